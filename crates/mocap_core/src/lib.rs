@@ -1,0 +1,25 @@
+//! # mocap_core
+//!
+//! The Bevy-free heart of bevy_mocap: everything that is pure data, math or file and
+//! wire formats, so it can be tested quickly and reused by the CLI, the ingest threads,
+//! the firmware tests and the Bevy plugin alike. Its only math dependency is `glam`, at the
+//! version `bevy_math` uses, so quaternions flow into Bevy unchanged.
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`sample`] | what a sensor sends: ids, payloads (quaternion, raw IMU, status), units |
+//! | [`protocol`] | the seed text protocol (v1) and the binary framed protocol (v2): streaming decoders and encoders |
+//! | [`frames`] | the coordinate frames and units used everywhere, written down once |
+//!
+//! ## Frames and units, in one sentence
+//! Sensors report orientation as a unit quaternion rotating vectors from the *sensor* frame
+//! to that sensor's own *sensor-world* frame (gravity along its −Z for the MPU-6050 DMP, an
+//! arbitrary yaw); angular rates are rad/s, accelerations m/s², magnetic field µT, device
+//! time µs. The Bevy world is right-handed, Y up, −Z forward. See [`frames`].
+#![warn(missing_docs)]
+
+pub mod frames;
+
+pub mod sample;
+
+pub use sample::{DecodedSample, Payload, RawImu, SensorId, Status};
