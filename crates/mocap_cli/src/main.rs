@@ -1,0 +1,34 @@
+//! `mocap`: the command-line face of bevy_mocap. One module per subcommand in [`cmd`].
+#![warn(missing_docs)]
+
+mod cmd;
+
+use clap::{Parser, Subcommand};
+
+/// Real-time IMU motion capture: list ports, monitor sensors, convert and record BVH.
+#[derive(Parser)]
+#[command(name = "mocap", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List serial ports (USB adapters, Bluetooth rfcomm links).
+    Ports(cmd::ports::PortsArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Ports(args) => cmd::ports::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
