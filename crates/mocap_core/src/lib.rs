@@ -19,6 +19,7 @@
 #![warn(missing_docs)]
 
 pub mod frames;
+pub mod protocol;
 
 pub mod sample;
 

@@ -1,0 +1,140 @@
+//! Decode errors and their counters.
+
+use crate::sample::SensorId;
+use core::fmt;
+
+/// Why a line or frame was rejected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum DecodeErrorKind {
+    /// Text: a line longer than [`crate::protocol::text::MAX_LINE`] bytes (usually two lines
+    /// run together after a lost newline).
+    LineTooLong,
+    /// Text: the line does not start with an ASCII letter.
+    BadSensorId,
+    /// Text: not exactly four `;`-separated numbers.
+    WrongFieldCount,
+    /// Text: a field is not a number as Arduino prints them (`-0.25`, `1`, `0.1234`).
+    BadNumber,
+    /// A value is NaN or infinite (Arduino prints `nan`, `inf`, `ovf`).
+    NonFinite,
+    /// The quaternion's norm is off by more than 5 %.
+    BadNorm,
+    /// Binary: more bytes than any frame before a delimiter.
+    FrameTooLong,
+    /// Binary: the COBS stuffing is inconsistent.
+    Cobs,
+    /// Binary: the CRC does not match.
+    Crc,
+    /// Binary: a frame too short for its header, or whose payload length does not match its type.
+    BadLength,
+    /// Binary: a payload type this decoder does not know.
+    UnknownPayload,
+}
+
+impl DecodeErrorKind {
+    /// Every kind, in a fixed order (the order of [`ErrorCounts`]).
+    pub const ALL: [DecodeErrorKind; 11] = [
+        Self::LineTooLong,
+        Self::BadSensorId,
+        Self::WrongFieldCount,
+        Self::BadNumber,
+        Self::NonFinite,
+        Self::BadNorm,
+        Self::FrameTooLong,
+        Self::Cobs,
+        Self::Crc,
+        Self::BadLength,
+        Self::UnknownPayload,
+    ];
+
+    /// Stable snake_case name, used in JSON and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::LineTooLong => "line_too_long",
+            Self::BadSensorId => "bad_sensor_id",
+            Self::WrongFieldCount => "wrong_field_count",
+            Self::BadNumber => "bad_number",
+            Self::NonFinite => "non_finite",
+            Self::BadNorm => "bad_norm",
+            Self::FrameTooLong => "frame_too_long",
+            Self::Cobs => "cobs",
+            Self::Crc => "crc",
+            Self::BadLength => "bad_length",
+            Self::UnknownPayload => "unknown_payload",
+        }
+    }
+
+    /// One sentence for people.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::LineTooLong => "line too long (lost newline?)",
+            Self::BadSensorId => "line does not start with a sensor letter",
+            Self::WrongFieldCount => "not four ';'-separated numbers",
+            Self::BadNumber => "malformed number",
+            Self::NonFinite => "NaN or infinite value",
+            Self::BadNorm => "quaternion norm off by more than 5%",
+            Self::FrameTooLong => "frame too long (lost delimiter?)",
+            Self::Cobs => "broken COBS stuffing",
+            Self::Crc => "CRC mismatch",
+            Self::BadLength => "frame length does not match its type",
+            Self::UnknownPayload => "unknown payload type",
+        }
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for DecodeErrorKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.describe())
+    }
+}
+
+/// One rejected line or frame.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{kind}{}", sensor.map(|s| format!(" (sensor {s})")).unwrap_or_default())]
+pub struct DecodeError {
+    /// Why it was rejected.
+    pub kind: DecodeErrorKind,
+    /// The sensor it came from, when that part was still readable.
+    pub sensor: Option<SensorId>,
+}
+
+/// Rejection counters, one per [`DecodeErrorKind`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ErrorCounts([u64; DecodeErrorKind::ALL.len()]);
+
+impl ErrorCounts {
+    /// Counts one rejection.
+    pub fn add(&mut self, kind: DecodeErrorKind) {
+        self.0[kind.index()] += 1;
+    }
+
+    /// How many rejections of `kind`.
+    pub fn get(&self, kind: DecodeErrorKind) -> u64 {
+        self.0[kind.index()]
+    }
+
+    /// All rejections.
+    pub fn total(&self) -> u64 {
+        self.0.iter().sum()
+    }
+
+    /// The kinds seen at least once, with their counts.
+    pub fn nonzero(&self) -> impl Iterator<Item = (DecodeErrorKind, u64)> + '_ {
+        DecodeErrorKind::ALL
+            .into_iter()
+            .map(|k| (k, self.get(k)))
+            .filter(|&(_, n)| n > 0)
+    }
+
+    /// Adds another set of counters to this one.
+    pub fn merge(&mut self, other: &ErrorCounts) {
+        for (a, b) in self.0.iter_mut().zip(other.0) {
+            *a += b;
+        }
+    }
+}
