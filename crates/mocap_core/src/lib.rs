@@ -23,4 +23,5 @@ pub mod protocol;
 
 pub mod sample;
 
+pub use glam;
 pub use sample::{DecodedSample, Payload, RawImu, SensorId, Status};

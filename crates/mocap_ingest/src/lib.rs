@@ -2,7 +2,214 @@
 //!
 //! Reads sensor links (serial ports, Bluetooth rfcomm devices, pseudo-terminals) on one
 //! thread each, decodes them with [`mocap_core::protocol`], stamps every sample with a
-//! monotonic host receive time and hands it to the application over a bounded channel.
+//! monotonic host receive time ([`Instant`]) and hands it to the application over one
+//! bounded crossbeam channel. Not tied to Bevy: the CLI uses it directly, the plugin
+//! drains the same channel once per frame.
+//!
+//! ```no_run
+//! use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig};
+//! let mut ingest = Ingest::new(IngestConfig::default());
+//! ingest.add_link(LinkConfig::new("/dev/rfcomm0"));
+//! for event in ingest.receiver().iter() {
+//!     if let IngestEvent::Sample(s) = event {
+//!         println!("{} {:?}", s.sample.sensor, s.sample.payload);
+//!     }
+//! }
+//! ```
+//!
+//! ## Threads and failure
+//! Each link's thread blocks in `read` with a timeout (no busy polling). A link whose port
+//! vanishes (unplugged, Bluetooth drop, pty closed) is reported with [`LinkEvent::Lost`]
+//! and reopened with exponential backoff until it returns or is removed; other links are
+//! unaffected. When the channel is full, new samples are dropped and counted per link
+//! ([`LinkStats::queue_dropped`]), so memory stays bounded when nobody drains it.
 #![warn(missing_docs)]
 
+mod config;
 pub mod discovery;
+mod error;
+mod link;
+pub mod pty;
+mod stats;
+
+pub use config::{DEFAULT_START_BYTE, IngestConfig, LinkConfig};
+pub use error::LinkError;
+pub use stats::{LinkState, LinkStats, SensorStats};
+
+use crossbeam_channel::{Receiver, Sender};
+use mocap_core::sample::DecodedSample;
+use stats::LinkAccumulator;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Instant;
+
+/// Identifies a link within one [`Ingest`] (its index of addition).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LinkId(pub u16);
+
+/// A decoded sample stamped with the host's monotonic receive time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReceivedSample {
+    /// The link it arrived on.
+    pub link: LinkId,
+    /// When the read that delivered it returned.
+    pub host_time: Instant,
+    /// The sample.
+    pub sample: DecodedSample,
+}
+
+/// Something a link reports besides samples.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LinkEvent {
+    /// The port is open and the start byte was sent.
+    Connected {
+        /// Which link.
+        link: LinkId,
+    },
+    /// The port could not be opened; retries continue (reported once per distinct error).
+    Failed {
+        /// Which link.
+        link: LinkId,
+        /// Why.
+        error: LinkError,
+    },
+    /// The open port failed or hung up; reopening starts.
+    Lost {
+        /// Which link.
+        link: LinkId,
+        /// Why.
+        error: LinkError,
+    },
+    /// Bytes arrive but nothing decodes (reported once per connection).
+    GarbageOnly {
+        /// Which link.
+        link: LinkId,
+        /// What to check.
+        hint: String,
+    },
+}
+
+/// What the channel carries.
+#[derive(Clone, Debug, PartialEq)]
+pub enum IngestEvent {
+    /// A decoded, stamped sample.
+    Sample(ReceivedSample),
+    /// A link changed state.
+    Link(LinkEvent),
+}
+
+struct LinkHandle {
+    id: LinkId,
+    stats: Arc<Mutex<LinkAccumulator>>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+/// Owns the reader threads and the channel they feed. Dropping it stops every thread.
+pub struct Ingest {
+    config: IngestConfig,
+    tx: Sender<IngestEvent>,
+    rx: Receiver<IngestEvent>,
+    links: Vec<LinkHandle>,
+    next_id: u16,
+}
+
+impl Ingest {
+    /// An ingest with no links yet.
+    pub fn new(config: IngestConfig) -> Self {
+        let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity.max(1));
+        Ingest {
+            config,
+            tx,
+            rx,
+            links: Vec::new(),
+            next_id: 0,
+        }
+    }
+
+    /// Starts a reader thread for `link`.
+    pub fn add_link(&mut self, link: LinkConfig) -> LinkId {
+        let id = LinkId(self.next_id);
+        self.next_id = self.next_id.wrapping_add(1);
+        let stats = Arc::new(Mutex::new(LinkAccumulator::new(
+            link.port.clone(),
+            self.config.rate_window,
+        )));
+        let stop = Arc::new(AtomicBool::new(false));
+        let worker = link::LinkWorker {
+            id,
+            config: link,
+            stats: stats.clone(),
+            stop: stop.clone(),
+            tx: self.tx.clone(),
+        };
+        let thread = match std::thread::Builder::new()
+            .name(format!("mocap-link-{}", id.0))
+            .spawn(move || worker.run())
+        {
+            Ok(t) => Some(t),
+            Err(e) => {
+                link::lock(&stats).state =
+                    LinkState::Disconnected(format!("cannot start reader thread: {e}"));
+                None
+            }
+        };
+        self.links.push(LinkHandle {
+            id,
+            stats,
+            stop,
+            thread,
+        });
+        id
+    }
+
+    /// Stops and forgets a link; returns `false` if it was not there. Blocks at most one
+    /// read timeout while the thread finishes.
+    pub fn remove_link(&mut self, id: LinkId) -> bool {
+        let Some(i) = self.links.iter().position(|l| l.id == id) else {
+            return false;
+        };
+        let mut handle = self.links.remove(i);
+        stop(&mut handle);
+        true
+    }
+
+    /// The channel of samples and link events. Drain it regularly.
+    pub fn receiver(&self) -> &Receiver<IngestEvent> {
+        &self.rx
+    }
+
+    /// A sender into the same channel, for in-process sources (the simulated suit) that
+    /// should look like links to the consumer.
+    pub fn sender(&self) -> Sender<IngestEvent> {
+        self.tx.clone()
+    }
+
+    /// A snapshot of every link's statistics, in the order the links were added.
+    pub fn stats(&self) -> Vec<(LinkId, LinkStats)> {
+        let now = Instant::now();
+        self.links
+            .iter()
+            .map(|l| (l.id, link::lock(&l.stats).snapshot(now)))
+            .collect()
+    }
+}
+
+fn stop(handle: &mut LinkHandle) {
+    handle.stop.store(true, Ordering::Relaxed);
+    if let Some(t) = handle.thread.take() {
+        let _ = t.join();
+    }
+}
+
+impl Drop for Ingest {
+    fn drop(&mut self) {
+        for l in &self.links {
+            l.stop.store(true, Ordering::Relaxed);
+        }
+        for l in &mut self.links {
+            stop(l);
+        }
+    }
+}

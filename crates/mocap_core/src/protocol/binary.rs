@@ -365,7 +365,7 @@ mod tests {
         encode_frame(&orientation(b'm', 1), &mut good);
         let mut flipped = good.clone();
         flipped[5] ^= 0x10;
-        let mut bad_type = vec![0x70 | 0, b'm', 0, 0, 0, 0, 0];
+        let mut bad_type = vec![0x70, b'm', 0, 0, 0, 0, 0];
         let crc = crc16::checksum(&bad_type);
         bad_type.extend_from_slice(&crc.to_le_bytes());
         let mut unknown = Vec::new();

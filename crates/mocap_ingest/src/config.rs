@@ -1,0 +1,75 @@
+//! How to open and read one link.
+
+use mocap_core::protocol::Protocol;
+use std::time::Duration;
+
+/// The byte the host sends after opening a link to start streaming (the thesis firmware
+/// starts on any byte; ours too).
+pub const DEFAULT_START_BYTE: u8 = b's';
+
+/// One sensor link: a serial device carrying one or more sensors (a master and its slave).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkConfig {
+    /// Device path, e.g. `/dev/rfcomm0`, `/dev/ttyUSB0`, or a pseudo-terminal.
+    pub port: String,
+    /// Baud rate (the HC-05 links run at 115200).
+    pub baud: u32,
+    /// Wire protocol spoken on the link.
+    pub protocol: Protocol,
+    /// Byte sent after every (re)open to start streaming; `None` sends nothing.
+    pub start_byte: Option<u8>,
+    /// How long one blocking read waits before the thread checks whether it should stop.
+    pub read_timeout: Duration,
+    /// First wait before reopening a lost link; doubles up to `max_backoff`.
+    pub min_backoff: Duration,
+    /// Longest wait between reopen attempts.
+    pub max_backoff: Duration,
+}
+
+impl LinkConfig {
+    /// A link on `port` with the thesis' settings: 115200 baud, text protocol, start byte
+    /// [`DEFAULT_START_BYTE`], 100 ms read timeout, reconnect backoff 100 ms → 2 s.
+    pub fn new(port: impl Into<String>) -> Self {
+        LinkConfig {
+            port: port.into(),
+            baud: 115_200,
+            protocol: Protocol::Text,
+            start_byte: Some(DEFAULT_START_BYTE),
+            read_timeout: Duration::from_millis(100),
+            min_backoff: Duration::from_millis(100),
+            max_backoff: Duration::from_secs(2),
+        }
+    }
+
+    /// Sets the protocol.
+    pub fn with_protocol(mut self, protocol: Protocol) -> Self {
+        self.protocol = protocol;
+        self
+    }
+
+    /// Sets the baud rate.
+    pub fn with_baud(mut self, baud: u32) -> Self {
+        self.baud = baud;
+        self
+    }
+}
+
+/// Settings shared by all links of an [`crate::Ingest`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct IngestConfig {
+    /// Capacity of the sample channel. When nobody drains it, newer samples are dropped and
+    /// counted ([`crate::LinkStats::queue_dropped`]) instead of growing memory. The default,
+    /// 8192, holds about 4 s of 10 sensors at 200 Hz.
+    pub queue_capacity: usize,
+    /// Length of the sliding window behind rates (samples/s, bytes/s).
+    pub rate_window: Duration,
+}
+
+impl Default for IngestConfig {
+    fn default() -> Self {
+        IngestConfig {
+            queue_capacity: 8192,
+            rate_window: Duration::from_secs(2),
+        }
+    }
+}

@@ -1,0 +1,309 @@
+//! Ingest over real pseudo-terminals: a writer thread plays a master+slave sensor pair the
+//! way the thesis firmware does (waits for the start byte, then interleaves both sensors'
+//! samples on one link), and the ingest must see both at the right rate, survive the link
+//! vanishing and coming back at the same path, bound its memory, and name bad ports.
+
+use glam::Quat;
+use mocap_core::protocol::{Protocol, binary, text};
+use mocap_core::sample::{DecodedSample, Payload, SensorId};
+use mocap_ingest::pty::PtyLink;
+use mocap_ingest::{
+    Ingest, IngestConfig, IngestEvent, LinkConfig, LinkError, LinkEvent, LinkState, LinkStats,
+};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Plays a master (`m`) and slave (`s`) at `rate_hz` each until `stop`; every
+/// `drop_every`-th binary sample is skipped (its sequence number still advances).
+fn sensor_pair(
+    mut pty: PtyLink,
+    protocol: Protocol,
+    rate_hz: f64,
+    drop_every: Option<u32>,
+    stop: Arc<AtomicBool>,
+) -> JoinHandle<PtyLink> {
+    std::thread::spawn(move || {
+        assert!(
+            pty.wait_for_start(Duration::from_secs(10)).is_some(),
+            "no start byte from the host"
+        );
+        let t0 = Instant::now();
+        let period = Duration::from_secs_f64(1.0 / rate_hz);
+        let mut n: u32 = 0;
+        let mut wire = Vec::new();
+        while !stop.load(Ordering::Relaxed) {
+            let due = t0 + period * n;
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            wire.clear();
+            let q = Quat::from_rotation_y(n as f32 * 0.01);
+            for id in [b'm', b's'] {
+                let sample = DecodedSample {
+                    sensor: SensorId(id),
+                    sequence: Some(n as u8),
+                    device_time_us: Some((t0.elapsed().as_micros() as u64) as u32),
+                    payload: Payload::Orientation(q),
+                };
+                match protocol {
+                    Protocol::Text => text::encode_line(sample.sensor, q, 2, &mut wire),
+                    Protocol::Binary if drop_every.is_some_and(|k| n % k == k - 1) => {}
+                    Protocol::Binary => binary::encode_frame(&sample, &mut wire),
+                }
+            }
+            if pty.write_all(&wire).is_err() {
+                break;
+            }
+            n += 1;
+        }
+        pty
+    })
+}
+
+fn stats_of(ingest: &Ingest) -> LinkStats {
+    ingest.stats().remove(0).1
+}
+
+fn drain(ingest: &Ingest, events: &mut Vec<LinkEvent>) -> usize {
+    let mut samples = 0;
+    for e in ingest.receiver().try_iter() {
+        match e {
+            IngestEvent::Sample(_) => samples += 1,
+            IngestEvent::Link(l) => events.push(l),
+        }
+    }
+    samples
+}
+
+fn wait_until(timeout: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+fn temp_link_path(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mocap-ingest-test-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join("link0")
+}
+
+#[test]
+fn master_and_slave_at_200_hz_then_the_link_vanishes_and_returns() {
+    let link_path = temp_link_path("reconnect");
+    let pty = PtyLink::open().unwrap();
+    pty.symlink_at(&link_path).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = sensor_pair(pty, Protocol::Text, 200.0, None, stop.clone());
+
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(link_path.to_string_lossy()));
+    let mut events = Vec::new();
+    let mut received = 0;
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_millis(2500) {
+        received += drain(&ingest, &mut events);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let stats = stats_of(&ingest);
+    assert_eq!(stats.state, LinkState::Connected);
+    assert_eq!(stats.sensors.len(), 2, "{stats:?}");
+    for s in &stats.sensors {
+        assert!(
+            (s.rate_hz - 200.0).abs() < 20.0,
+            "sensor {} at {:.1} Hz",
+            s.id,
+            s.rate_hz
+        );
+    }
+    assert_eq!(stats.errors.total(), 0);
+    // Every counted sample reaches the channel (stats are updated just before the send).
+    let total = |stats: &LinkStats| stats.sensors.iter().map(|s| s.samples).sum::<u64>();
+    received += drain(&ingest, &mut events);
+    assert!(total(&stats) <= received as u64 && received as u64 <= total(&stats_of(&ingest)));
+    let expected_bytes_per_s = 2.0 * 200.0 * 22.0; // "m0.99;0.00;0.10;0.00\r\n" is 22 bytes
+    assert!(
+        (stats.bytes_per_s / expected_bytes_per_s - 1.0).abs() < 0.15,
+        "{} B/s",
+        stats.bytes_per_s
+    );
+
+    // The sensors vanish: writer stops, the pty closes.
+    stop.store(true, Ordering::Relaxed);
+    drop(writer.join().unwrap());
+    assert!(
+        wait_until(Duration::from_secs(3), || matches!(
+            stats_of(&ingest).state,
+            LinkState::Disconnected(_)
+        )),
+        "loss not noticed"
+    );
+    let samples_before = stats_of(&ingest).sensors[0].samples;
+    std::thread::sleep(Duration::from_millis(700));
+
+    // They come back on a new pty behind the same path.
+    let pty = PtyLink::open().unwrap();
+    pty.symlink_at(&link_path).unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = sensor_pair(pty, Protocol::Text, 200.0, None, stop.clone());
+    assert!(
+        wait_until(Duration::from_secs(5), || stats_of(&ingest).sensors[0]
+            .samples
+            > samples_before + 100),
+        "samples did not flow again: {:?}",
+        stats_of(&ingest)
+    );
+    drain(&ingest, &mut events);
+    let stats = stats_of(&ingest);
+    assert_eq!(stats.state, LinkState::Connected);
+    assert_eq!(stats.reconnects, 1);
+    let outage = stats.last_outage.expect("the outage is in the stats");
+    assert!(outage >= Duration::from_millis(600), "{outage:?}");
+    assert!(
+        events.iter().any(|e| matches!(e, LinkEvent::Lost { .. })),
+        "{events:?}"
+    );
+    assert_eq!(
+        events
+            .iter()
+            .filter(|e| matches!(e, LinkEvent::Connected { .. }))
+            .count(),
+        2,
+        "{events:?}"
+    );
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+}
+
+#[test]
+fn binary_sequence_gaps_are_counted_as_missed_samples() {
+    let pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = sensor_pair(pty, Protocol::Binary, 200.0, Some(10), stop.clone());
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(path).with_protocol(Protocol::Binary));
+    let mut events = Vec::new();
+    assert!(wait_until(Duration::from_secs(5), || {
+        drain(&ingest, &mut events);
+        stats_of(&ingest).sensors.iter().all(|s| s.samples >= 180)
+            && stats_of(&ingest).sensors.len() == 2
+    }));
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    for s in stats_of(&ingest).sensors {
+        // One in ten dropped: missed ≈ samples / 9 (the first gap may fall before the first sample).
+        let expected = s.samples as f64 / 9.0;
+        assert!(
+            (s.missed as f64 - expected).abs() <= 2.0,
+            "sensor {}: {} missed of {}",
+            s.id,
+            s.missed,
+            s.samples
+        );
+        assert!((s.rate_hz - 180.0).abs() < 20.0, "{}", s.rate_hz);
+    }
+}
+
+#[test]
+fn memory_stays_bounded_when_nobody_drains() {
+    let pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = sensor_pair(pty, Protocol::Text, 400.0, None, stop.clone());
+    let mut ingest = Ingest::new(IngestConfig {
+        queue_capacity: 64,
+        ..IngestConfig::default()
+    });
+    ingest.add_link(LinkConfig::new(path));
+    assert!(wait_until(Duration::from_secs(5), || stats_of(&ingest)
+        .queue_dropped
+        > 100));
+    assert!(ingest.receiver().len() <= 64);
+    let stats = stats_of(&ingest);
+    let samples: u64 = stats.sensors.iter().map(|s| s.samples).sum();
+    // Everything decoded is either queued or counted as dropped (link events may take slots).
+    let queued = ingest
+        .receiver()
+        .try_iter()
+        .filter(|e| matches!(e, IngestEvent::Sample(_)))
+        .count() as u64;
+    assert!(
+        queued + stats_of(&ingest).queue_dropped >= samples,
+        "{queued} + {} < {samples}",
+        stats.queue_dropped
+    );
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+}
+
+#[test]
+fn garbage_at_the_wrong_baud_rate_is_reported() {
+    let mut pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(path));
+    assert!(pty.wait_for_start(Duration::from_secs(5)).is_some());
+    // What 115200-baud text looks like when read at the wrong rate: high-bit noise, no newlines.
+    let noise: Vec<u8> = (0..2000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8 | 0x80)
+        .collect();
+    pty.write_all(&noise).unwrap();
+    let mut events = Vec::new();
+    assert!(wait_until(Duration::from_secs(3), || {
+        drain(&ingest, &mut events);
+        events
+            .iter()
+            .any(|e| matches!(e, LinkEvent::GarbageOnly { .. }))
+    }));
+    let LinkEvent::GarbageOnly { hint, .. } = events
+        .iter()
+        .find(|e| matches!(e, LinkEvent::GarbageOnly { .. }))
+        .unwrap()
+    else {
+        unreachable!()
+    };
+    assert!(hint.contains("wrong baud rate"), "{hint}");
+    assert!(stats_of(&ingest).garbage_only);
+}
+
+#[test]
+fn a_missing_port_is_named_once_and_other_links_keep_running() {
+    let pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = sensor_pair(pty, Protocol::Text, 100.0, None, stop.clone());
+    let mut ingest = Ingest::new(IngestConfig::default());
+    let missing = ingest.add_link(LinkConfig::new("/dev/does-not-exist-mocap"));
+    ingest.add_link(LinkConfig::new(path));
+    let mut events = Vec::new();
+    std::thread::sleep(Duration::from_millis(1500));
+    let samples = drain(&ingest, &mut events);
+    assert!(samples > 100, "the good link must keep running: {samples}");
+    let failures: Vec<_> = events
+        .iter()
+        .filter(|e| matches!(e, LinkEvent::Failed { link, .. } if *link == missing))
+        .collect();
+    assert_eq!(
+        failures.len(),
+        1,
+        "reported once despite retries: {events:?}"
+    );
+    let LinkEvent::Failed { error, .. } = failures[0] else {
+        unreachable!()
+    };
+    assert!(matches!(error, LinkError::NotFound { .. }), "{error:?}");
+    assert!(error.to_string().contains("no such port"), "{error}");
+    assert!(ingest.remove_link(missing));
+    assert_eq!(ingest.stats().len(), 1);
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+}
