@@ -10,6 +10,7 @@
 //! | [`sample`] | what a sensor sends: ids, payloads (quaternion, raw IMU, status), units |
 //! | [`protocol`] | the seed text protocol (v1) and the binary framed protocol (v2): streaming decoders and encoders |
 //! | [`frames`] | the coordinate frames and units used everywhere, written down once |
+//! | [`skeleton`] | the canonical humanoid: joints, rest offsets from body height, poses, forward kinematics, sensor placements |
 //!
 //! ## Frames and units, in one sentence
 //! Sensors report orientation as a unit quaternion rotating vectors from the *sensor* frame
@@ -22,6 +23,7 @@ pub mod frames;
 pub mod protocol;
 
 pub mod sample;
+pub mod skeleton;
 
 pub use glam;
 pub use sample::{DecodedSample, Payload, RawImu, SensorId, Status};
