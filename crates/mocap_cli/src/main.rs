@@ -17,12 +17,18 @@ struct Cli {
 enum Command {
     /// List serial ports (USB adapters, Bluetooth rfcomm links).
     Ports(cmd::ports::PortsArgs),
+    /// Watch live sensors: rates, errors, last samples.
+    Monitor(cmd::monitor::MonitorArgs),
+    /// Accuracy of the orientation filters on the BROAD benchmark trials.
+    EvalBroad(cmd::eval_broad::EvalBroadArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Ports(args) => cmd::ports::run(args),
+        Command::Monitor(args) => cmd::monitor::run(args),
+        Command::EvalBroad(args) => cmd::eval_broad::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -68,3 +68,38 @@ impl PtyLink {
         self.master.write_all(bytes)
     }
 }
+
+/// Streams over `pty` from another thread, the way sensor firmware does: waits (up to 10 s)
+/// for the host's start byte, then every `1 / rate_hz` seconds (absolute deadlines, so no
+/// drift) calls `tick(n, &mut bytes)` and writes what it appended. Stops when `stop` is set,
+/// the reader goes away, or `tick` returns `false`; returns the pty so the caller decides
+/// when it closes.
+pub fn spawn_paced_writer(
+    mut pty: PtyLink,
+    rate_hz: f64,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    mut tick: impl FnMut(u64, &mut Vec<u8>) -> bool + Send + 'static,
+) -> std::thread::JoinHandle<PtyLink> {
+    use std::sync::atomic::Ordering;
+    std::thread::spawn(move || {
+        if pty.wait_for_start(Duration::from_secs(10)).is_none() {
+            return pty;
+        }
+        let t0 = Instant::now();
+        let period = Duration::from_secs_f64(1.0 / rate_hz.max(1e-3));
+        let mut bytes = Vec::new();
+        let mut n: u64 = 0;
+        while !stop.load(Ordering::Relaxed) {
+            let due = t0 + period.mul_f64(n as f64);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            bytes.clear();
+            if !tick(n, &mut bytes) || pty.write_all(&bytes).is_err() {
+                break;
+            }
+            n += 1;
+        }
+        pty
+    })
+}

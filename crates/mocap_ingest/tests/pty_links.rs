@@ -6,7 +6,7 @@
 use glam::Quat;
 use mocap_core::protocol::{Protocol, binary, text};
 use mocap_core::sample::{DecodedSample, Payload, SensorId};
-use mocap_ingest::pty::PtyLink;
+use mocap_ingest::pty::{PtyLink, spawn_paced_writer};
 use mocap_ingest::{
     Ingest, IngestConfig, IngestEvent, LinkConfig, LinkError, LinkEvent, LinkState, LinkStats,
 };
@@ -19,47 +19,29 @@ use std::time::{Duration, Instant};
 /// Plays a master (`m`) and slave (`s`) at `rate_hz` each until `stop`; every
 /// `drop_every`-th binary sample is skipped (its sequence number still advances).
 fn sensor_pair(
-    mut pty: PtyLink,
+    pty: PtyLink,
     protocol: Protocol,
     rate_hz: f64,
-    drop_every: Option<u32>,
+    drop_every: Option<u64>,
     stop: Arc<AtomicBool>,
 ) -> JoinHandle<PtyLink> {
-    std::thread::spawn(move || {
-        assert!(
-            pty.wait_for_start(Duration::from_secs(10)).is_some(),
-            "no start byte from the host"
-        );
-        let t0 = Instant::now();
-        let period = Duration::from_secs_f64(1.0 / rate_hz);
-        let mut n: u32 = 0;
-        let mut wire = Vec::new();
-        while !stop.load(Ordering::Relaxed) {
-            let due = t0 + period * n;
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
+    let t0 = Instant::now();
+    spawn_paced_writer(pty, rate_hz, stop, move |n, wire| {
+        let q = Quat::from_rotation_y(n as f32 * 0.01);
+        for id in [b'm', b's'] {
+            let sample = DecodedSample {
+                sensor: SensorId(id),
+                sequence: Some(n as u8),
+                device_time_us: Some(t0.elapsed().as_micros() as u32),
+                payload: Payload::Orientation(q),
+            };
+            match protocol {
+                Protocol::Text => text::encode_line(sample.sensor, q, 2, wire),
+                Protocol::Binary if drop_every.is_some_and(|k| n % k == k - 1) => {}
+                Protocol::Binary => binary::encode_frame(&sample, wire),
             }
-            wire.clear();
-            let q = Quat::from_rotation_y(n as f32 * 0.01);
-            for id in [b'm', b's'] {
-                let sample = DecodedSample {
-                    sensor: SensorId(id),
-                    sequence: Some(n as u8),
-                    device_time_us: Some((t0.elapsed().as_micros() as u64) as u32),
-                    payload: Payload::Orientation(q),
-                };
-                match protocol {
-                    Protocol::Text => text::encode_line(sample.sensor, q, 2, &mut wire),
-                    Protocol::Binary if drop_every.is_some_and(|k| n % k == k - 1) => {}
-                    Protocol::Binary => binary::encode_frame(&sample, &mut wire),
-                }
-            }
-            if pty.write_all(&wire).is_err() {
-                break;
-            }
-            n += 1;
         }
-        pty
+        true
     })
 }
 

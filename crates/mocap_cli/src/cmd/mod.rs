@@ -1,3 +1,5 @@
 //! The subcommands, one module each.
 
+pub mod eval_broad;
+pub mod monitor;
 pub mod ports;

@@ -1,0 +1,256 @@
+//! `mocap monitor <PORT>... [--baud 115200] [--protocol text|binary] [--duration SECS] [--json]`:
+//! watch live sensors. A table (sensor, link, rate, errors, last sample) refreshes in place;
+//! `--json` prints one summary at the end instead. Link problems (missing port, permission,
+//! garbage from a wrong baud rate) are reported on stderr as they happen.
+
+use anyhow::bail;
+use clap::Args;
+use mocap_core::protocol::{ErrorCounts, Protocol};
+use mocap_core::sample::Payload;
+use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent, LinkStats};
+use serde_json::{Map, Value, json};
+use std::io::{IsTerminal, Write};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// Arguments of `mocap monitor`.
+#[derive(Args)]
+pub struct MonitorArgs {
+    /// Serial ports to read, e.g. /dev/rfcomm0 /dev/rfcomm1 (one per master/slave pair).
+    #[arg(required = true)]
+    ports: Vec<String>,
+    /// Baud rate of every port.
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// Wire protocol: `text` (the thesis' lines) or `binary` (framed, raw or fused).
+    #[arg(long, default_value = "text")]
+    protocol: Protocol,
+    /// Stop after this many seconds (default: run until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Print one JSON summary at the end instead of the live table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `mocap monitor`.
+pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds, got {d}");
+    }
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
+    // Without a handler (e.g. inside a sandbox) Ctrl-C still ends the process, just without summary.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+
+    let mut ingest = Ingest::new(IngestConfig::default());
+    for port in &args.ports {
+        ingest.add_link(
+            LinkConfig::new(port.clone())
+                .with_baud(args.baud)
+                .with_protocol(args.protocol),
+        );
+    }
+    let start = Instant::now();
+    let end = args.duration.map(|d| start + Duration::from_secs_f64(d));
+    let live = !args.json && std::io::stdout().is_terminal();
+    let mut last_draw = start;
+    let mut drawn_lines = 0;
+    let mut samples = 0u64;
+    while !interrupted.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
+        let wait = end.map_or(Duration::from_millis(100), |e| {
+            e.saturating_duration_since(Instant::now())
+                .min(Duration::from_millis(100))
+        });
+        match ingest.receiver().recv_timeout(wait) {
+            Ok(IngestEvent::Sample(_)) => samples += 1,
+            Ok(IngestEvent::Link(event)) => report(&args.ports, &event),
+            Err(_) => {}
+        }
+        samples += ingest
+            .receiver()
+            .try_iter()
+            .filter(|e| match e {
+                IngestEvent::Sample(_) => true,
+                IngestEvent::Link(event) => {
+                    report(&args.ports, event);
+                    false
+                }
+            })
+            .count() as u64;
+        let refresh = if live {
+            Duration::from_millis(250)
+        } else {
+            Duration::from_secs(1)
+        };
+        if !args.json && last_draw.elapsed() >= refresh {
+            last_draw = Instant::now();
+            let table = render_table(
+                &ingest
+                    .stats()
+                    .into_iter()
+                    .map(|(_, s)| s)
+                    .collect::<Vec<_>>(),
+                start.elapsed(),
+            );
+            let mut out = std::io::stdout().lock();
+            if live && drawn_lines > 0 {
+                // Move up over the previous table and clear to the end of the screen.
+                write!(out, "\x1b[{drawn_lines}A\x1b[J")?;
+            }
+            write!(out, "{table}")?;
+            out.flush()?;
+            drawn_lines = table.lines().count();
+        }
+    }
+    let stats: Vec<LinkStats> = ingest.stats().into_iter().map(|(_, s)| s).collect();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&summary_json(&stats, start.elapsed()))?
+        );
+    } else {
+        if !live || drawn_lines == 0 {
+            print!("{}", render_table(&stats, start.elapsed()));
+        }
+        println!(
+            "{samples} samples in {:.1} s",
+            start.elapsed().as_secs_f64()
+        );
+    }
+    if samples == 0 {
+        let reasons: Vec<String> = stats
+            .iter()
+            .map(|s| {
+                s.last_error
+                    .clone()
+                    .unwrap_or_else(|| format!("{}: connected but no valid sample arrived", s.port))
+            })
+            .collect();
+        bail!("no samples received\n  {}", reasons.join("\n  "));
+    }
+    Ok(())
+}
+
+fn report(ports: &[String], event: &LinkEvent) {
+    match event {
+        LinkEvent::Connected { link } => {
+            eprintln!(
+                "connected: {}",
+                ports.get(usize::from(link.0)).map_or("?", String::as_str)
+            )
+        }
+        LinkEvent::Failed { error, .. } => eprintln!("warning: {error} (retrying)"),
+        LinkEvent::Lost { error, .. } => eprintln!("warning: {error} (reconnecting)"),
+        LinkEvent::GarbageOnly { hint, .. } => eprintln!("warning: {hint}"),
+    }
+}
+
+fn errors_json(errors: &ErrorCounts) -> Value {
+    Value::Object(
+        errors
+            .nonzero()
+            .map(|(k, n)| (k.name().to_owned(), json!(n)))
+            .collect::<Map<_, _>>(),
+    )
+}
+
+/// The `--json` summary: per sensor `id`, `link`, `samples`, `rate_hz`, `missed`, `errors`
+/// by kind; per link `port`, `state`, `bytes`, `reconnects`, `errors` by kind, `queue_dropped`.
+fn summary_json(stats: &[LinkStats], elapsed: Duration) -> Value {
+    let sensors: Vec<Value> = stats
+        .iter()
+        .flat_map(|link| {
+            link.sensors.iter().map(move |s| {
+                json!({
+                    "id": s.id.to_string(),
+                    "link": link.port,
+                    "samples": s.samples,
+                    "rate_hz": (s.rate_hz * 100.0).round() / 100.0,
+                    "missed": s.missed,
+                    "errors": errors_json(&s.errors),
+                    "last_seen_ms": s.last_seen_age.as_millis() as u64,
+                })
+            })
+        })
+        .collect();
+    let links: Vec<Value> = stats
+        .iter()
+        .map(|l| {
+            json!({
+                "port": l.port,
+                "state": l.state.name(),
+                "bytes": l.bytes,
+                "reconnects": l.reconnects,
+                "errors": errors_json(&l.errors),
+                "queue_dropped": l.queue_dropped,
+                "last_error": l.last_error,
+            })
+        })
+        .collect();
+    json!({ "duration_s": elapsed.as_secs_f64(), "sensors": sensors, "links": links })
+}
+
+fn describe_payload(p: &Payload) -> String {
+    match p {
+        Payload::Orientation(q) => format!("q {:+.3} {:+.3} {:+.3} {:+.3}", q.w, q.x, q.y, q.z),
+        Payload::Raw(r) => format!(
+            "gyro {:+.2} {:+.2} {:+.2} rad/s  acc {:+.2} {:+.2} {:+.2} m/s²{}",
+            r.gyro.x,
+            r.gyro.y,
+            r.gyro.z,
+            r.accel.x,
+            r.accel.y,
+            r.accel.z,
+            if r.mag.is_some() { "  +mag" } else { "" }
+        ),
+        Payload::Status(s) => format!("battery {} mV flags {:#04x}", s.battery_mv, s.flags),
+    }
+}
+
+fn render_table(stats: &[LinkStats], elapsed: Duration) -> String {
+    let mut t = format!("mocap monitor — {:.1} s\n", elapsed.as_secs_f64());
+    t += &format!(
+        "{:<6} {:<22} {:>8} {:>9} {:>7} {:>7} {:>8}  LAST\n",
+        "SENSOR", "LINK", "RATE Hz", "SAMPLES", "MISSED", "ERRORS", "AGE ms"
+    );
+    for link in stats {
+        for s in &link.sensors {
+            t += &format!(
+                "{:<6} {:<22} {:>8.1} {:>9} {:>7} {:>7} {:>8}  {}\n",
+                s.id.to_string(),
+                link.port,
+                s.rate_hz,
+                s.samples,
+                s.missed,
+                s.errors.total(),
+                s.last_seen_age.as_millis(),
+                describe_payload(&s.last.payload)
+            );
+        }
+    }
+    t += &format!(
+        "{:<22} {:<13} {:>9} {:>10} {:>7}  ERRORS BY KIND\n",
+        "PORT", "STATE", "B/s", "RECONNECTS", "ERRORS"
+    );
+    for l in stats {
+        let kinds: Vec<String> = l
+            .errors
+            .nonzero()
+            .map(|(k, n)| format!("{}={n}", k.name()))
+            .collect();
+        t += &format!(
+            "{:<22} {:<13} {:>9.0} {:>10} {:>7}  {}\n",
+            l.port,
+            l.state.name(),
+            l.bytes_per_s,
+            l.reconnects,
+            l.errors.total(),
+            kinds.join(" ")
+        );
+    }
+    t
+}

@@ -1,0 +1,91 @@
+//! `mocap monitor` as a user runs it: against a pseudo-terminal carrying an emulated
+//! master+slave pair, and against ports that do not exist.
+
+use mocap_core::glam::Quat;
+use mocap_core::protocol::text;
+use mocap_core::sample::SensorId;
+use mocap_ingest::pty::{PtyLink, spawn_paced_writer};
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
+
+#[test]
+fn json_summary_reports_both_sensors_at_their_true_rates() {
+    let pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let stop = Arc::new(AtomicBool::new(false));
+    // Master at 200 Hz, slave at 100 Hz (every other tick), interleaved on one link.
+    let writer = spawn_paced_writer(pty, 200.0, stop.clone(), |n, wire| {
+        let q = Quat::from_rotation_x(n as f32 * 0.005);
+        text::encode_line(SensorId(b'm'), q, 2, wire);
+        if n % 2 == 0 {
+            text::encode_line(SensorId(b's'), q.inverse(), 2, wire);
+        }
+        true
+    });
+    let out = Command::new(MOCAP)
+        .args(["monitor", &path, "--duration", "3", "--json"])
+        .output()
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    writer.join().unwrap();
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("stdout is one JSON document");
+    let sensors = summary["sensors"].as_array().unwrap();
+    assert_eq!(sensors.len(), 2, "{summary:#}");
+    for (id, truth) in [("m", 200.0), ("s", 100.0)] {
+        let s = sensors
+            .iter()
+            .find(|s| s["id"] == id)
+            .unwrap_or_else(|| panic!("sensor {id} missing: {summary:#}"));
+        let rate = s["rate_hz"].as_f64().unwrap();
+        assert!(
+            (rate / truth - 1.0).abs() < 0.10,
+            "sensor {id}: {rate} Hz, truth {truth}"
+        );
+        assert_eq!(s["link"], path.as_str());
+        assert!(s["samples"].as_u64().unwrap() > (truth * 2.5) as u64);
+        assert!(s["errors"].as_object().unwrap().is_empty());
+    }
+    let link = &summary["links"][0];
+    assert_eq!(link["port"], path.as_str());
+    assert_eq!(link["reconnects"], 0);
+    assert!(link["bytes"].as_u64().unwrap() > 3 * 300 * 20);
+}
+
+#[test]
+fn a_missing_port_is_a_clear_error() {
+    let out = Command::new(MOCAP)
+        .args(["monitor", "/dev/ttyNOPE-mocap", "--duration", "0.5"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("/dev/ttyNOPE-mocap: no such port"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("no samples received"), "{stderr}");
+}
+
+#[test]
+fn bad_arguments_are_rejected_before_anything_opens() {
+    let out = Command::new(MOCAP)
+        .args(["monitor", "/dev/null", "--protocol", "morse"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown protocol `morse`"));
+    let out = Command::new(MOCAP)
+        .args(["monitor", "/dev/null", "--duration", "-1"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}
