@@ -11,6 +11,7 @@
 //! | [`protocol`] | the seed text protocol (v1) and the binary framed protocol (v2): streaming decoders and encoders |
 //! | [`frames`] | the coordinate frames and units used everywhere, written down once |
 //! | [`skeleton`] | the canonical humanoid: joints, rest offsets from body height, poses, forward kinematics, sensor placements |
+//! | [`fusion`] | orientation filters turning raw gyro/accel/mag samples into sensor → earth quaternions |
 //!
 //! ## Frames and units, in one sentence
 //! Sensors report orientation as a unit quaternion rotating vectors from the *sensor* frame
@@ -20,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod frames;
+pub mod fusion;
 pub mod protocol;
 
 pub mod sample;

@@ -1,0 +1,687 @@
+//! A VQF-class filter: our own implementation of the method of D. Laidig and T. Seel, "VQF:
+//! Highly accurate IMU orientation estimation with bias estimation and magnetic disturbance
+//! rejection", Information Fusion 91, 2023.
+//!
+//! ## The idea
+//! The orientation is split into three factors, `sensor → earth = Rz(δ) · C · G`:
+//! * `G`, **strapdown integration** of the bias-corrected gyroscope: sensor → a quasi-inertial
+//!   frame that drifts only slowly (with the residual bias).
+//! * `C`, the **inclination correction** (quasi-inertial → 6D earth). The accelerometer reading is
+//!   rotated into the quasi-inertial frame with `G` and low-pass filtered there (second-order
+//!   Butterworth, time constant `tau_acc`). In that frame gravity is constant while the sensor
+//!   moves, so the filter removes the sensor's own accelerations without lagging behind its
+//!   rotation. Each sample, `C` is updated so the filtered vector points straight up.
+//! * `Rz(δ)`, the **heading correction** (6D earth → ENU): the magnetometer reading is rotated into
+//!   the 6D earth frame and its horizontal direction pulls δ towards north with a first-order
+//!   filter of time constant `tau_mag`. Because it only ever turns about the vertical, the
+//!   magnetometer can never disturb the inclination, and 6D and 9D outputs come from one filter.
+//!
+//! **Gyro bias** is a three-state Kalman filter. *At rest* (detected when the gyroscope and the
+//! accelerometer stay within small thresholds of their own low-passed values for
+//! `rest_min_time`), the low-passed gyroscope reading is a direct measurement of the bias.
+//! *In motion*, the inclination correction itself is the measurement: a horizontal bias error
+//! makes `G` drift, which `C` then has to undo, so the correction rate (low-passed like the
+//! accelerometer) equals the low-passed rotation `R` times the bias error. The vertical component
+//! is unobservable without the magnetometer and is pulled weakly to zero.
+//!
+//! **Magnetic disturbances** are detected from the field's norm and dip angle in the earth frame,
+//! compared with a slowly adapted reference. While disturbed, the heading follows the gyroscope
+//! alone (up to `mag_max_rejection_time`, then with a slowed correction); a different but
+//! homogeneous field seen long enough while moving becomes the new reference.
+//!
+//! Frames and units: see [`crate::fusion`]; `orientation_9d` is sensor → ENU, `orientation_6d`
+//! sensor → a Z-up frame of arbitrary heading. Internally everything is `f64`.
+
+use super::lowpass::Lowpass;
+use super::{CheckedSample, FusionError, FusionMode, OrientationFilter};
+use glam::{DMat3, DQuat, DVec3};
+
+/// Tuning of [`Vqf`]. Angles in degrees and rates in °/s, as they are easiest to think about.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VqfParams {
+    /// Time constant (s) of the accelerometer low-pass in the quasi-inertial frame.
+    pub tau_acc: f64,
+    /// Time constant (s) of the magnetometer heading correction.
+    pub tau_mag: f64,
+    /// Estimate gyro bias from the inclination correction during motion.
+    pub motion_bias: bool,
+    /// Detect rest and estimate gyro bias from the resting gyroscope.
+    pub rest_bias: bool,
+    /// Detect magnetic disturbances and suspend the heading correction during them.
+    pub mag_rejection: bool,
+    /// Initial bias uncertainty (standard deviation), °/s.
+    pub bias_sigma_init: f64,
+    /// Time (s) in which the bias uncertainty grows by 0.1 °/s without measurements.
+    pub bias_forgetting_time: f64,
+    /// Largest bias believed possible, °/s: limits the estimate and each measurement error.
+    pub bias_clip: f64,
+    /// Converged bias uncertainty during motion, °/s (smaller: trusts motion updates more).
+    pub bias_sigma_motion: f64,
+    /// Relative weight of the pull of the unobservable vertical bias to zero during motion.
+    pub bias_vertical_forgetting: f64,
+    /// Converged bias uncertainty at rest, °/s.
+    pub bias_sigma_rest: f64,
+    /// How long (s) the signals must be steady before rest is detected.
+    pub rest_min_time: f64,
+    /// Time constant (s) of the low-passes rest detection compares against.
+    pub rest_filter_tau: f64,
+    /// Gyroscope deviation allowed at rest, °/s.
+    pub rest_gyro_threshold: f64,
+    /// Accelerometer deviation allowed at rest, m/s².
+    pub rest_accel_threshold: f64,
+    /// Time constant (s) smoothing the field norm and dip before disturbance checks (≤ 0: off).
+    pub mag_current_tau: f64,
+    /// Time constant (s) of the adaptation of the undisturbed-field reference.
+    pub mag_ref_tau: f64,
+    /// Allowed relative deviation of the field norm from the reference.
+    pub mag_norm_threshold: f64,
+    /// Allowed deviation of the dip angle from the reference, degrees.
+    pub mag_dip_threshold: f64,
+    /// Time (s) of steady, moving observation after which a new field is accepted.
+    pub mag_new_time: f64,
+    /// As `mag_new_time`, for the very first reference.
+    pub mag_new_first_time: f64,
+    /// Minimum turn rate (°/s) for time to count towards accepting a new field.
+    pub mag_new_min_gyro: f64,
+    /// Time (s) within thresholds before the field counts as undisturbed again.
+    pub mag_min_undisturbed_time: f64,
+    /// Longest (s) the heading correction is fully suspended during a disturbance.
+    pub mag_max_rejection_time: f64,
+    /// Factor by which the heading correction is slowed after `mag_max_rejection_time`.
+    pub mag_rejection_factor: f64,
+}
+
+impl Default for VqfParams {
+    /// Values tuned on the 20 BROAD trials (see docs/FUSION.md).
+    fn default() -> Self {
+        VqfParams {
+            tau_acc: 3.0,
+            tau_mag: 9.0,
+            motion_bias: true,
+            rest_bias: true,
+            mag_rejection: true,
+            bias_sigma_init: 0.5,
+            bias_forgetting_time: 100.0,
+            bias_clip: 2.0,
+            bias_sigma_motion: 0.1,
+            bias_vertical_forgetting: 1e-4,
+            bias_sigma_rest: 0.03,
+            rest_min_time: 1.5,
+            rest_filter_tau: 0.5,
+            rest_gyro_threshold: 2.0,
+            rest_accel_threshold: 0.5,
+            mag_current_tau: 0.05,
+            mag_ref_tau: 20.0,
+            mag_norm_threshold: 0.1,
+            mag_dip_threshold: 10.0,
+            mag_new_time: 20.0,
+            mag_new_first_time: 5.0,
+            mag_new_min_gyro: 20.0,
+            mag_min_undisturbed_time: 0.5,
+            mag_max_rejection_time: 60.0,
+            mag_rejection_factor: 2.0,
+        }
+    }
+}
+
+/// Quantities derived from the parameters for one sampling interval.
+#[derive(Clone, Copy, Debug)]
+struct Gains {
+    /// Sampling interval they were computed for, s.
+    dt: f64,
+    /// Heading correction gain per sample.
+    k_mag: f64,
+    /// Field reference adaptation gain per sample.
+    k_mag_ref: f64,
+    /// Bias covariance growth per sample, (rad/s)².
+    bias_v: f64,
+    /// Bias covariance ceiling, (rad/s)².
+    bias_p0: f64,
+    /// Measurement variances, (rad/s)².
+    w_motion: f64,
+    w_vertical: f64,
+    w_rest: f64,
+}
+
+/// First-order low-pass gain for time constant `tau` at interval `dt`.
+fn gain_from_tau(tau: f64, dt: f64) -> f64 {
+    if tau <= 0.0 {
+        1.0
+    } else {
+        1.0 - (-dt / tau).exp()
+    }
+}
+
+impl Gains {
+    fn new(p: &VqfParams, dt: f64) -> Self {
+        let dps = |v: f64| v.to_radians();
+        let bias_v = dps(0.1).powi(2) * dt / p.bias_forgetting_time;
+        // Measurement variance that makes a scalar Kalman filter with process noise `bias_v`
+        // converge to posterior variance `s²`: W = s⁴/V + s².
+        let converged = |sigma: f64| {
+            let s2 = dps(sigma).powi(2);
+            s2 * s2 / bias_v + s2
+        };
+        let w_motion = converged(p.bias_sigma_motion);
+        Gains {
+            dt,
+            k_mag: gain_from_tau(p.tau_mag, dt),
+            k_mag_ref: gain_from_tau(p.mag_ref_tau, dt),
+            bias_v,
+            bias_p0: dps(p.bias_sigma_init).powi(2),
+            w_motion,
+            w_vertical: w_motion / p.bias_vertical_forgetting.max(1e-10),
+            w_rest: converged(p.bias_sigma_rest),
+        }
+    }
+}
+
+/// Rest detection from the deviation of gyro and accelerometer from their own low-passes.
+#[derive(Clone, Copy, Debug)]
+struct RestDetector {
+    gyro_lp: Lowpass<3>,
+    accel_lp: Lowpass<3>,
+    steady_time: f64,
+    at_rest: bool,
+}
+
+/// Magnetic field monitor: reference and candidate norm/dip, disturbance timers.
+#[derive(Clone, Copy, Debug)]
+struct MagMonitor {
+    norm_dip_lp: Lowpass<2>,
+    /// Reference field norm (0 until the first one is accepted) and dip angle (rad).
+    ref_norm: f64,
+    ref_dip: f64,
+    /// A candidate for a new reference and how long (moving) it has held.
+    cand_norm: f64,
+    cand_dip: f64,
+    cand_time: f64,
+    undisturbed_time: f64,
+    reject_time: f64,
+    disturbed: bool,
+}
+
+/// The VQF-class orientation filter. See the [module documentation](self).
+#[derive(Clone, Debug)]
+pub struct Vqf {
+    mode: FusionMode,
+    params: VqfParams,
+    gains: Gains,
+    /// Running mean of the time step, to notice a changed sampling rate.
+    dt_mean: f64,
+    initialised: bool,
+    /// Strapdown integration, sensor → quasi-inertial.
+    gyro_quat: DQuat,
+    /// Inclination correction, quasi-inertial → 6D earth.
+    incl_quat: DQuat,
+    /// Heading offset δ, 6D earth → ENU, rad.
+    delta: f64,
+    accel_lp: Lowpass<3>,
+    bias: DVec3,
+    bias_p: DMat3,
+    /// Low-passed rotation matrix (column-major) and low-passed horizontal `R·bias`.
+    rot_lp: Lowpass<9>,
+    rot_bias_lp: Lowpass<2>,
+    rest: RestDetector,
+    mag: MagMonitor,
+    /// Heading gain floor 1/N for the first samples (fast start), 0 once past `tau_mag`.
+    k_mag_start: f64,
+}
+
+/// Nominal interval used until the first sample tells the real one.
+const DEFAULT_DT: f64 = 0.01;
+
+impl Vqf {
+    /// A filter with default parameters.
+    pub fn new(mode: FusionMode) -> Self {
+        Self::with_params(mode, VqfParams::default())
+    }
+
+    /// A filter with the given parameters.
+    pub fn with_params(mode: FusionMode, params: VqfParams) -> Self {
+        Self::fresh(mode, params, DEFAULT_DT)
+    }
+
+    /// A filter that has seen no sample, designed for interval `dt`.
+    fn fresh(mode: FusionMode, p: VqfParams, dt: f64) -> Self {
+        Vqf {
+            mode,
+            params: p,
+            gains: Gains::new(&p, dt),
+            dt_mean: dt,
+            initialised: false,
+            gyro_quat: DQuat::IDENTITY,
+            incl_quat: DQuat::IDENTITY,
+            delta: 0.0,
+            accel_lp: Lowpass::new(p.tau_acc, dt),
+            bias: DVec3::ZERO,
+            bias_p: DMat3::from_diagonal(DVec3::splat(p.bias_sigma_init.to_radians().powi(2))),
+            rot_lp: Lowpass::new(p.tau_acc, dt),
+            rot_bias_lp: Lowpass::new(p.tau_acc, dt),
+            rest: RestDetector {
+                gyro_lp: Lowpass::new(p.rest_filter_tau, dt),
+                accel_lp: Lowpass::new(p.rest_filter_tau, dt),
+                steady_time: 0.0,
+                at_rest: false,
+            },
+            mag: MagMonitor {
+                norm_dip_lp: Lowpass::new(p.mag_current_tau.max(1e-9), dt),
+                ref_norm: 0.0,
+                ref_dip: 0.0,
+                cand_norm: -1.0,
+                cand_dip: 0.0,
+                cand_time: 0.0,
+                undisturbed_time: 0.0,
+                reject_time: 0.0,
+                disturbed: false,
+            },
+            k_mag_start: 1.0,
+        }
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &VqfParams {
+        &self.params
+    }
+
+    /// Sensor → Z-up earth of arbitrary heading (gyroscope + accelerometer only).
+    pub fn orientation_6d(&self) -> DQuat {
+        self.incl_quat * self.gyro_quat
+    }
+
+    /// Sensor → ENU (all three sensors); equals the 6D output turned by δ about the vertical.
+    pub fn orientation_9d(&self) -> DQuat {
+        DQuat::from_rotation_z(self.delta) * self.orientation_6d()
+    }
+
+    /// Heading offset δ (rad) between the 6D earth frame and ENU.
+    pub fn heading_offset(&self) -> f64 {
+        self.delta
+    }
+
+    /// Current gyroscope bias estimate, rad/s, sensor frame.
+    pub fn bias(&self) -> DVec3 {
+        self.bias
+    }
+
+    /// Standard deviation (rad/s) of the bias estimate in its least certain direction (bounded
+    /// above by the largest row sum of the covariance).
+    pub fn bias_sigma(&self) -> f64 {
+        let p = self.bias_p;
+        let row = |i: usize| p.row(i).abs().element_sum();
+        row(0).max(row(1)).max(row(2)).sqrt()
+    }
+
+    /// Whether the sensor is currently detected to be at rest.
+    pub fn at_rest(&self) -> bool {
+        self.rest.at_rest
+    }
+
+    /// Whether the magnetic field is currently regarded as disturbed.
+    pub fn mag_disturbed(&self) -> bool {
+        self.mag.disturbed
+    }
+
+    /// Redesigns every rate-dependent part when the mean time step drifted by more than 2 %.
+    fn track_rate(&mut self, dt: f64) {
+        self.dt_mean += 0.02 * (dt - self.dt_mean);
+        if (self.dt_mean - self.gains.dt).abs() > 0.02 * self.gains.dt {
+            self.retune(self.dt_mean);
+        }
+    }
+
+    fn retune(&mut self, dt: f64) {
+        self.gains = Gains::new(&self.params, dt);
+        self.accel_lp.set_dt(dt);
+        self.rot_lp.set_dt(dt);
+        self.rot_bias_lp.set_dt(dt);
+        self.rest.gyro_lp.set_dt(dt);
+        self.rest.accel_lp.set_dt(dt);
+        self.mag.norm_dip_lp.set_dt(dt);
+    }
+
+    /// Rest detection on the raw readings (before bias removal).
+    fn detect_rest(&mut self, gyro: DVec3, accel: Option<DVec3>, dt: f64) {
+        let p = &self.params;
+        let rest = &mut self.rest;
+        let gyro_lp = DVec3::from_array(rest.gyro_lp.step(gyro.to_array(), dt));
+        if !p.rest_bias {
+            return;
+        }
+        let clip = p.bias_clip.to_radians();
+        let mut steady = gyro.distance_squared(gyro_lp)
+            < p.rest_gyro_threshold.to_radians().powi(2)
+            && gyro_lp.abs().max_element() <= clip;
+        if let Some(a) = accel {
+            let accel_lp = DVec3::from_array(rest.accel_lp.step(a.to_array(), dt));
+            steady &= a.distance_squared(accel_lp) < p.rest_accel_threshold.powi(2);
+        }
+        if steady {
+            rest.steady_time += dt;
+            rest.at_rest |= rest.steady_time >= p.rest_min_time;
+        } else {
+            rest.steady_time = 0.0;
+            rest.at_rest = false;
+        }
+    }
+
+    /// Inclination correction from one accelerometer sample; returns the normalised low-passed
+    /// accelerometer direction in the 6D earth frame *before* this correction.
+    fn correct_inclination(&mut self, accel: DVec3, dt: f64) -> DVec3 {
+        let in_inertial = self.gyro_quat * accel;
+        let filtered = DVec3::from_array(self.accel_lp.step(in_inertial.to_array(), dt));
+        let up = (self.incl_quat * filtered).normalize_or(DVec3::Z);
+        // Smallest rotation taking `up` to +Z: axis up × Z = (up.y, −up.x, 0), half-angle form.
+        let w = ((up.z + 1.0) * 0.5).sqrt();
+        let correction = if w > 1e-6 {
+            DQuat::from_xyzw(0.5 * up.y / w, -0.5 * up.x / w, 0.0, w)
+        } else {
+            // Upside down: any half turn about a horizontal axis.
+            DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0)
+        };
+        self.incl_quat = (correction * self.incl_quat).normalize();
+        up
+    }
+
+    /// One Kalman step of the bias estimator; `up` is what [`Self::correct_inclination`] returned.
+    fn estimate_bias(&mut self, up: Option<DVec3>, dt: f64) {
+        let p = &self.params;
+        let g = self.gains;
+        if !(p.motion_bias || p.rest_bias) {
+            return;
+        }
+        let clip = p.bias_clip.to_radians();
+        // Low-pass the rotation and the rotated bias whenever the accelerometer is present, so
+        // they share the delay of the low-passed accelerometer.
+        let mut measurement = None;
+        if let Some(up) = up {
+            let rot = DMat3::from_quat(self.orientation_6d());
+            let rb = rot * self.bias;
+            let mut cols = [0.0; 9];
+            rot.write_cols_to_slice(&mut cols);
+            let rot_lp = DMat3::from_cols_slice(&self.rot_lp.step(cols, dt));
+            let [rbx, rby] = self.rot_bias_lp.step([rb.x, rb.y], dt);
+            if self.rest.at_rest && p.rest_bias {
+                let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
+                measurement = Some((DMat3::IDENTITY, gyro_lp - self.bias, DVec3::splat(g.w_rest)));
+            } else if p.motion_bias {
+                // Correction rate needed to undo the drift (earth frame), minus what the current
+                // bias estimate already explains.
+                let predicted = rot_lp * self.bias;
+                let e = DVec3::new(-up.y / dt + rbx, up.x / dt + rby, 0.0) - predicted;
+                measurement = Some((rot_lp, e, DVec3::new(g.w_motion, g.w_motion, g.w_vertical)));
+            }
+        }
+        // Covariance grows every sample (up to its ceiling), measured or not.
+        for i in 0..3 {
+            if self.bias_p.col(i)[i] < g.bias_p0 {
+                self.bias_p.col_mut(i)[i] += g.bias_v;
+            }
+        }
+        let Some((h, e, w)) = measurement else {
+            return;
+        };
+        let e = e.clamp(DVec3::splat(-clip), DVec3::splat(clip));
+        let pht = self.bias_p * h.transpose();
+        let s = h * pht + DMat3::from_diagonal(w);
+        let det = s.determinant();
+        if !(det.is_finite() && det.abs() > 1e-300) {
+            return;
+        }
+        let k = pht * s.inverse();
+        self.bias = (self.bias + k * e).clamp(DVec3::splat(-clip), DVec3::splat(clip));
+        self.bias_p -= k * pht.transpose();
+    }
+
+    /// Heading correction from one magnetometer sample.
+    fn correct_heading(&mut self, mag: DVec3, dt: f64) {
+        let m = self.orientation_6d() * mag;
+        let p = self.params;
+        let g = self.gains;
+        let mut k = g.k_mag;
+        if p.mag_rejection {
+            let norm = m.length();
+            let mut nd = [norm, -(m.z / norm).clamp(-1.0, 1.0).asin()];
+            if p.mag_current_tau > 0.0 {
+                nd = self.mag.norm_dip_lp.step(nd, dt);
+            }
+            let [norm, dip] = nd;
+            let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
+            let mm = &mut self.mag;
+            let dip_th = p.mag_dip_threshold.to_radians();
+            let near = |rn: f64, rd: f64| {
+                (norm - rn).abs() < p.mag_norm_threshold * rn && (dip - rd).abs() < dip_th
+            };
+            if near(mm.ref_norm, mm.ref_dip) {
+                mm.undisturbed_time += dt;
+                if mm.undisturbed_time >= p.mag_min_undisturbed_time {
+                    mm.disturbed = false;
+                    mm.ref_norm += g.k_mag_ref * (norm - mm.ref_norm);
+                    mm.ref_dip += g.k_mag_ref * (dip - mm.ref_dip);
+                }
+            } else {
+                mm.undisturbed_time = 0.0;
+                mm.disturbed = true;
+            }
+            // A steady field that differs from the reference may be a new homogeneous field.
+            if near(mm.cand_norm, mm.cand_dip) {
+                if gyro_lp.length() >= p.mag_new_min_gyro.to_radians() {
+                    mm.cand_time += dt;
+                }
+                mm.cand_norm += g.k_mag_ref * (norm - mm.cand_norm);
+                mm.cand_dip += g.k_mag_ref * (dip - mm.cand_dip);
+                let needed = if mm.ref_norm == 0.0 {
+                    p.mag_new_first_time
+                } else {
+                    p.mag_new_time
+                };
+                if mm.disturbed && mm.cand_time >= needed {
+                    mm.ref_norm = mm.cand_norm;
+                    mm.ref_dip = mm.cand_dip;
+                    mm.disturbed = false;
+                    mm.undisturbed_time = p.mag_min_undisturbed_time;
+                }
+            } else {
+                mm.cand_time = 0.0;
+                mm.cand_norm = norm;
+                mm.cand_dip = dip;
+            }
+            if mm.disturbed {
+                if mm.reject_time <= p.mag_max_rejection_time {
+                    mm.reject_time += dt;
+                    k = 0.0;
+                } else {
+                    k /= p.mag_rejection_factor;
+                }
+            } else {
+                mm.reject_time = (mm.reject_time - p.mag_rejection_factor * dt).max(0.0);
+            }
+        }
+        // Fast start: at least 1/N for the N-th sample until tau_mag has passed.
+        if self.k_mag_start > 0.0 {
+            k = k.max(self.k_mag_start);
+            self.k_mag_start /= self.k_mag_start + 1.0;
+            if self.k_mag_start * p.tau_mag < dt {
+                self.k_mag_start = 0.0;
+            }
+        }
+        // Heading of the field in the 6D frame, measured from north (+y) towards east (+x).
+        let disagreement = wrap_pi(m.x.atan2(m.y) - self.delta);
+        self.delta = wrap_pi(self.delta + k * disagreement);
+    }
+}
+
+/// Wraps an angle to [−π, π].
+fn wrap_pi(a: f64) -> f64 {
+    use core::f64::consts::{PI, TAU};
+    if a > PI {
+        a - TAU
+    } else if a < -PI {
+        a + TAU
+    } else {
+        a
+    }
+}
+
+impl OrientationFilter for Vqf {
+    fn name(&self) -> &'static str {
+        "vqf"
+    }
+
+    fn mode(&self) -> FusionMode {
+        self.mode
+    }
+
+    fn update(
+        &mut self,
+        gyro: DVec3,
+        accel: DVec3,
+        mag: Option<DVec3>,
+        dt: f64,
+    ) -> Result<(), FusionError> {
+        let s = CheckedSample::new(gyro, accel, mag, dt, self.mode.uses_mag())?;
+        if !self.initialised {
+            // The first interval sets the filter design; the first accelerometer sample then
+            // aligns the inclination at once (the low-pass starts at its input).
+            if s.accel.is_none() {
+                return Ok(());
+            }
+            self.dt_mean = s.dt;
+            self.retune(s.dt);
+            self.initialised = true;
+        } else {
+            self.track_rate(s.dt);
+        }
+        self.detect_rest(s.gyro, s.accel, s.dt);
+        let omega = s.gyro - self.bias;
+        let angle = omega.length() * s.dt;
+        if angle > 1e-15 {
+            let step = DQuat::from_axis_angle(omega / omega.length(), angle);
+            self.gyro_quat = (self.gyro_quat * step).normalize();
+        }
+        let up = s.accel.map(|a| self.correct_inclination(a, s.dt));
+        self.estimate_bias(up, s.dt);
+        if let Some(m) = s.mag {
+            self.correct_heading(m, s.dt);
+        }
+        Ok(())
+    }
+
+    fn orientation_f64(&self) -> DQuat {
+        match self.mode {
+            FusionMode::SixAxis => self.orientation_6d(),
+            FusionMode::NineAxis => self.orientation_9d(),
+        }
+    }
+
+    fn reset(&mut self) {
+        *self = Self::fresh(self.mode, self.params, self.gains.dt);
+    }
+
+    fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::test_support as ts;
+    use super::*;
+
+    fn make(mode: FusionMode) -> Box<dyn OrientationFilter> {
+        Box::new(Vqf::new(mode))
+    }
+
+    #[test]
+    fn static_sensor_converges() {
+        ts::static_sensor_converges(make);
+    }
+
+    #[test]
+    fn constant_rotation_is_tracked() {
+        ts::constant_rotation_is_tracked(make, 0.5);
+    }
+
+    #[test]
+    fn heading_integrates_gyro() {
+        ts::heading_integrates_gyro(make);
+    }
+
+    #[test]
+    fn bad_samples_do_not_poison() {
+        ts::bad_samples_do_not_poison(make);
+    }
+
+    #[test]
+    fn rest_bias_converges_on_a_biased_gyro() {
+        let bias = DVec3::new(0.5, -1.0, 0.8) * 1f64.to_radians(); // °/s-level bias
+        let q = DQuat::from_rotation_x(0.6) * DQuat::from_rotation_z(1.0);
+        let (_, a, m) = ts::readings(q, DVec3::ZERO);
+        let mut f = Vqf::new(FusionMode::NineAxis);
+        let dt = 0.005;
+        for _ in 0..(20.0 / dt) as usize {
+            f.update(bias, a, m, dt).unwrap();
+        }
+        assert!(f.at_rest());
+        let err = (f.bias() - bias).length().to_degrees();
+        assert!(err < 0.02, "bias error {err} °/s");
+        // With the bias removed the 6D heading stops drifting.
+        let before = f.orientation_6d();
+        for _ in 0..(10.0 / dt) as usize {
+            f.update(bias, a, m, dt).unwrap();
+        }
+        let drift = ts::total_deg(f.orientation_6d(), before);
+        assert!(drift < 0.2, "heading drift {drift}° in 10 s");
+    }
+
+    #[test]
+    fn motion_bias_is_learned_while_turning() {
+        // Turning continuously (never at rest) with a horizontal bias: the inclination
+        // correction must teach the bias estimator.
+        let bias = DVec3::new(1.0, -0.7, 0.0).to_array().map(f64::to_radians);
+        let bias = DVec3::from_array(bias);
+        let mut f = Vqf::new(FusionMode::SixAxis);
+        let dt = 0.005;
+        let mut truth = DQuat::IDENTITY;
+        for i in 0..(120.0 / dt) as usize {
+            let t = i as f64 * dt;
+            let rate = DVec3::new(0.3 * (0.7 * t).sin(), 0.4 * (0.5 * t).cos(), 0.6);
+            let (g, a, _) = ts::readings(truth, rate);
+            f.update(g + bias, a, None, dt).unwrap();
+            truth = (truth * DQuat::from_scaled_axis(rate * dt)).normalize();
+        }
+        assert!(!f.at_rest());
+        let err = (f.bias() - bias).length().to_degrees();
+        assert!(err < 0.3, "bias error {err} °/s, estimate {}", f.bias());
+    }
+
+    #[test]
+    fn magnetic_disturbance_is_rejected() {
+        let q = DQuat::from_rotation_z(0.7);
+        let (_, a, m) = ts::readings(q, DVec3::ZERO);
+        let mut f = Vqf::new(FusionMode::NineAxis);
+        let dt = 0.01;
+        for _ in 0..3000 {
+            f.update(DVec3::ZERO, a, m, dt).unwrap();
+        }
+        // A magnet doubles the field and turns it by 60° for 20 s.
+        let disturbed = DQuat::from_rotation_z(1.0) * (m.unwrap() * 2.0);
+        for _ in 0..2000 {
+            f.update(DVec3::ZERO, a, Some(disturbed), dt).unwrap();
+        }
+        assert!(f.mag_disturbed());
+        let err = ts::total_deg(f.orientation_9d(), q);
+        assert!(err < 1.0, "heading pulled by the magnet: {err}°");
+    }
+
+    #[test]
+    fn rate_change_is_followed() {
+        let mut f = Vqf::new(FusionMode::SixAxis);
+        let (_, a, _) = ts::readings(DQuat::IDENTITY, DVec3::ZERO);
+        f.update(DVec3::ZERO, a, None, 0.01).unwrap();
+        for _ in 0..2000 {
+            f.update(DVec3::ZERO, a, None, 0.002).unwrap();
+        }
+        assert!((f.gains.dt - 0.002).abs() < 0.0001);
+    }
+}
