@@ -107,16 +107,21 @@ impl BinaryDecoder {
     /// Feeds bytes; calls `sink` for every complete frame. Empty frames (two delimiters in
     /// a row, used to flush a link) are skipped silently.
     pub fn feed(&mut self, bytes: &[u8], mut sink: impl FnMut(Result<DecodedSample, DecodeError>)) {
-        for &b in bytes {
-            if b != 0 {
-                if self.len < MAX_ENCODED_FRAME {
-                    self.buf[self.len] = b;
-                    self.len += 1;
-                } else {
-                    self.overflowed = true;
-                }
-                continue;
+        let mut rest = bytes;
+        while !rest.is_empty() {
+            let (part, delimited) = match rest.iter().position(|&b| b == 0) {
+                Some(i) => (&rest[..i], Some(i)),
+                None => (rest, None),
+            };
+            let room = MAX_ENCODED_FRAME - self.len;
+            if part.len() <= room && !self.overflowed {
+                self.buf[self.len..self.len + part.len()].copy_from_slice(part);
+                self.len += part.len();
+            } else {
+                self.overflowed = true;
             }
+            let Some(i) = delimited else { break };
+            rest = &rest[i + 1..];
             let result = if self.overflowed {
                 Some(Err(DecodeError {
                     kind: DecodeErrorKind::FrameTooLong,
@@ -124,6 +129,9 @@ impl BinaryDecoder {
                 }))
             } else if self.len == 0 {
                 None
+            } else if self.len == part.len() {
+                // The whole frame is in this chunk: decode it in place.
+                Some(decode_frame(part))
             } else {
                 Some(decode_frame(&self.buf[..self.len]))
             };

@@ -36,25 +36,21 @@ pub fn encode(data: &[u8], out: &mut Vec<u8>) {
 pub struct CobsError;
 
 /// Decodes one COBS block (delimiter already removed) into `out`, returning the length.
-/// `out` must hold at least `encoded.len()` bytes.
+/// Fails on a zero byte inside the block, a code running past its end, or an `out` too small.
 pub fn decode(encoded: &[u8], out: &mut [u8]) -> Result<usize, CobsError> {
     let mut read = 0;
     let mut write = 0;
     while read < encoded.len() {
         let code = encoded[read] as usize;
-        if code == 0 || read + code > encoded.len() {
+        let run = encoded.get(read + 1..read + code).ok_or(CobsError)?;
+        if code == 0 || run.contains(&0) {
             return Err(CobsError);
         }
-        read += 1;
-        for _ in 1..code {
-            let b = encoded[read];
-            if b == 0 {
-                return Err(CobsError);
-            }
-            *out.get_mut(write).ok_or(CobsError)? = b;
-            write += 1;
-            read += 1;
-        }
+        out.get_mut(write..write + run.len())
+            .ok_or(CobsError)?
+            .copy_from_slice(run);
+        write += run.len();
+        read += code;
         if code != 0xFF && read < encoded.len() {
             *out.get_mut(write).ok_or(CobsError)? = 0;
             write += 1;
