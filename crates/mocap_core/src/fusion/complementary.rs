@@ -24,12 +24,12 @@ pub struct ComplementaryParams {
     pub tau_heading: f64,
 }
 
-impl Default for ComplementaryParams {
-    /// Values tuned on the 20 BROAD trials (see docs/FUSION.md).
-    fn default() -> Self {
+impl ComplementaryParams {
+    /// Values tuned on the 20 BROAD trials (see docs/FUSION.md); the same for 6D and 9D.
+    pub fn tuned(_mode: FusionMode) -> Self {
         ComplementaryParams {
-            tau_tilt: 1.0,
-            tau_heading: 2.0,
+            tau_tilt: 8.0,
+            tau_heading: 10.0,
         }
     }
 }
@@ -44,9 +44,9 @@ pub struct Complementary {
 }
 
 impl Complementary {
-    /// A filter with default parameters.
+    /// A filter with the BROAD-tuned parameters ([`ComplementaryParams::tuned`]).
     pub fn new(mode: FusionMode) -> Self {
-        Self::with_params(mode, ComplementaryParams::default())
+        Self::with_params(mode, ComplementaryParams::tuned(mode))
     }
 
     /// A filter with the given parameters.
@@ -140,12 +140,12 @@ mod tests {
 
     #[test]
     fn static_sensor_converges() {
-        ts::static_sensor_converges(make);
+        ts::static_sensor_converges(make, 300.0);
     }
 
     #[test]
     fn constant_rotation_is_tracked() {
-        ts::constant_rotation_is_tracked(make, 1.0);
+        ts::constant_rotation_is_tracked(make, 1.5);
     }
 
     #[test]

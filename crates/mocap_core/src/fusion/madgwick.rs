@@ -24,10 +24,14 @@ pub struct MadgwickParams {
     pub beta: f64,
 }
 
-impl Default for MadgwickParams {
-    /// Value tuned on the 20 BROAD trials (see docs/FUSION.md).
-    fn default() -> Self {
-        MadgwickParams { beta: 0.12 }
+impl MadgwickParams {
+    /// β tuned on the 20 BROAD trials (see docs/FUSION.md): 6D prefers a smaller gain, since
+    /// 9D's magnetometer term also has to hold the heading.
+    pub fn tuned(mode: FusionMode) -> Self {
+        match mode {
+            FusionMode::SixAxis => MadgwickParams { beta: 0.02 },
+            FusionMode::NineAxis => MadgwickParams { beta: 0.07 },
+        }
     }
 }
 
@@ -40,9 +44,9 @@ pub struct Madgwick {
 }
 
 impl Madgwick {
-    /// A filter with default parameters.
+    /// A filter with the BROAD-tuned parameters ([`MadgwickParams::tuned`]).
     pub fn new(mode: FusionMode) -> Self {
-        Self::with_params(mode, MadgwickParams::default())
+        Self::with_params(mode, MadgwickParams::tuned(mode))
     }
 
     /// A filter with the given parameters.
@@ -128,7 +132,7 @@ mod tests {
 
     #[test]
     fn static_sensor_converges() {
-        ts::static_sensor_converges(make);
+        ts::static_sensor_converges(make, 120.0);
     }
 
     #[test]

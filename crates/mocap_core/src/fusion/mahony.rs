@@ -25,10 +25,13 @@ pub struct MahonyParams {
     pub ki: f64,
 }
 
-impl Default for MahonyParams {
-    /// Values tuned on the 20 BROAD trials (see docs/FUSION.md).
-    fn default() -> Self {
-        MahonyParams { kp: 0.5, ki: 0.0 }
+impl MahonyParams {
+    /// Gains tuned on the 20 BROAD trials (see docs/FUSION.md).
+    pub fn tuned(mode: FusionMode) -> Self {
+        match mode {
+            FusionMode::SixAxis => MahonyParams { kp: 0.2, ki: 0.001 },
+            FusionMode::NineAxis => MahonyParams { kp: 0.7, ki: 0.001 },
+        }
     }
 }
 
@@ -43,9 +46,9 @@ pub struct Mahony {
 }
 
 impl Mahony {
-    /// A filter with default parameters.
+    /// A filter with the BROAD-tuned parameters ([`MahonyParams::tuned`]).
     pub fn new(mode: FusionMode) -> Self {
-        Self::with_params(mode, MahonyParams::default())
+        Self::with_params(mode, MahonyParams::tuned(mode))
     }
 
     /// A filter with the given parameters.
@@ -123,7 +126,7 @@ mod tests {
 
     #[test]
     fn static_sensor_converges() {
-        ts::static_sensor_converges(make);
+        ts::static_sensor_converges(make, 300.0);
     }
 
     #[test]

@@ -27,9 +27,12 @@ pub(crate) fn readings(q: DQuat, gyro: DVec3) -> (DVec3, DVec3, Option<DVec3>) {
 }
 
 /// A sensor initialised level, then found at rest at a 40° tilt (no gyro reading of the turn):
-/// within 120 s the filter must settle to the gravity-aligned inclination (and, in 9D, to the
-/// magnetometer's heading).
-pub(crate) fn static_sensor_converges(make: impl Fn(FusionMode) -> Box<dyn OrientationFilter>) {
+/// within `settle_s` seconds the filter must settle to the gravity-aligned inclination (and, in
+/// 9D, to the magnetometer's heading). Slowly tuned filters get more time.
+pub(crate) fn static_sensor_converges(
+    make: impl Fn(FusionMode) -> Box<dyn OrientationFilter>,
+    settle_s: f64,
+) {
     for mode in FusionMode::ALL {
         let mut f = make(mode);
         let dt = 0.01;
@@ -38,7 +41,7 @@ pub(crate) fn static_sensor_converges(make: impl Fn(FusionMode) -> Box<dyn Orien
         f.update(g, a, m, dt).unwrap();
         let truth = DQuat::from_rotation_x(40f64.to_radians()) * DQuat::from_rotation_z(0.3);
         let (g, a, m) = readings(truth, DVec3::ZERO);
-        for _ in 0..12_000 {
+        for _ in 0..(settle_s / dt) as usize {
             f.update(g, a, m, dt).unwrap();
         }
         let est = f.orientation_f64();

@@ -59,6 +59,10 @@ pub struct VqfParams {
     pub bias_sigma_motion: f64,
     /// Relative weight of the pull of the unobservable vertical bias to zero during motion.
     pub bias_vertical_forgetting: f64,
+    /// Interval (s) between bias-estimator updates. The estimator works on signals low-passed
+    /// with `tau_acc` (seconds), so updating it every few samples from block averages loses
+    /// nothing measurable and saves most of its cost; 0 updates every sample.
+    pub bias_update_interval: f64,
     /// Converged bias uncertainty at rest, °/s.
     pub bias_sigma_rest: f64,
     /// How long (s) the signals must be steady before rest is detected.
@@ -96,15 +100,16 @@ impl Default for VqfParams {
     fn default() -> Self {
         VqfParams {
             tau_acc: 3.0,
-            tau_mag: 9.0,
+            tau_mag: 15.0,
             motion_bias: true,
             rest_bias: true,
             mag_rejection: true,
             bias_sigma_init: 0.5,
             bias_forgetting_time: 100.0,
             bias_clip: 2.0,
-            bias_sigma_motion: 0.1,
+            bias_sigma_motion: 0.05,
             bias_vertical_forgetting: 1e-4,
+            bias_update_interval: 0.02,
             bias_sigma_rest: 0.03,
             rest_min_time: 1.5,
             rest_filter_tau: 0.5,
@@ -137,7 +142,9 @@ struct Gains {
     bias_v: f64,
     /// Bias covariance ceiling, (rad/s)².
     bias_p0: f64,
-    /// Measurement variances, (rad/s)².
+    /// Samples per bias-estimator update.
+    block_samples: u32,
+    /// Measurement variances, (rad/s)², for one sample.
     w_motion: f64,
     w_vertical: f64,
     w_rest: f64,
@@ -165,6 +172,7 @@ impl Gains {
         let w_motion = converged(p.bias_sigma_motion);
         Gains {
             dt,
+            block_samples: ((p.bias_update_interval / dt).round() as u32).max(1),
             k_mag: gain_from_tau(p.tau_mag, dt),
             k_mag_ref: gain_from_tau(p.mag_ref_tau, dt),
             bias_v,
@@ -183,6 +191,16 @@ struct RestDetector {
     accel_lp: Lowpass<3>,
     steady_time: f64,
     at_rest: bool,
+}
+
+/// Accelerometer samples gathered since the last bias-estimator update.
+#[derive(Clone, Copy, Debug, Default)]
+struct BiasBlock {
+    samples: u32,
+    time: f64,
+    /// Sum of the per-sample inclination corrections (earth x, y; rad), with the sign that
+    /// makes `sum / time` the drift rate the gyro bias error causes.
+    drift: [f64; 2],
 }
 
 /// Magnetic field monitor: reference and candidate norm/dip, disturbance timers.
@@ -219,7 +237,9 @@ pub struct Vqf {
     accel_lp: Lowpass<3>,
     bias: DVec3,
     bias_p: DMat3,
-    /// Low-passed rotation matrix (column-major) and low-passed horizontal `R·bias`.
+    block: BiasBlock,
+    /// Low-passed rotation matrix (column-major) and low-passed horizontal `R·bias`, both
+    /// sampled once per bias update.
     rot_lp: Lowpass<9>,
     rot_bias_lp: Lowpass<2>,
     rest: RestDetector,
@@ -244,10 +264,12 @@ impl Vqf {
 
     /// A filter that has seen no sample, designed for interval `dt`.
     fn fresh(mode: FusionMode, p: VqfParams, dt: f64) -> Self {
+        let gains = Gains::new(&p, dt);
+        let block_dt = dt * f64::from(gains.block_samples);
         Vqf {
             mode,
             params: p,
-            gains: Gains::new(&p, dt),
+            gains,
             dt_mean: dt,
             initialised: false,
             gyro_quat: DQuat::IDENTITY,
@@ -256,8 +278,9 @@ impl Vqf {
             accel_lp: Lowpass::new(p.tau_acc, dt),
             bias: DVec3::ZERO,
             bias_p: DMat3::from_diagonal(DVec3::splat(p.bias_sigma_init.to_radians().powi(2))),
-            rot_lp: Lowpass::new(p.tau_acc, dt),
-            rot_bias_lp: Lowpass::new(p.tau_acc, dt),
+            block: BiasBlock::default(),
+            rot_lp: Lowpass::new(p.tau_acc, block_dt),
+            rot_bias_lp: Lowpass::new(p.tau_acc, block_dt),
             rest: RestDetector {
                 gyro_lp: Lowpass::new(p.rest_filter_tau, dt),
                 accel_lp: Lowpass::new(p.rest_filter_tau, dt),
@@ -333,8 +356,9 @@ impl Vqf {
     fn retune(&mut self, dt: f64) {
         self.gains = Gains::new(&self.params, dt);
         self.accel_lp.set_dt(dt);
-        self.rot_lp.set_dt(dt);
-        self.rot_bias_lp.set_dt(dt);
+        let block_dt = dt * f64::from(self.gains.block_samples);
+        self.rot_lp.set_dt(block_dt);
+        self.rot_bias_lp.set_dt(block_dt);
         self.rest.gyro_lp.set_dt(dt);
         self.rest.accel_lp.set_dt(dt);
         self.mag.norm_dip_lp.set_dt(dt);
@@ -379,48 +403,69 @@ impl Vqf {
             // Upside down: any half turn about a horizontal axis.
             DQuat::from_xyzw(1.0, 0.0, 0.0, 0.0)
         };
-        self.incl_quat = (correction * self.incl_quat).normalize();
+        self.incl_quat = renormalise(correction * self.incl_quat);
         up
     }
 
-    /// One Kalman step of the bias estimator; `up` is what [`Self::correct_inclination`] returned.
+    /// Collects one sample for the bias estimator and runs a Kalman step once per block;
+    /// `up` is what [`Self::correct_inclination`] returned.
     fn estimate_bias(&mut self, up: Option<DVec3>, dt: f64) {
         let p = &self.params;
         let g = self.gains;
         if !(p.motion_bias || p.rest_bias) {
             return;
         }
-        let clip = p.bias_clip.to_radians();
-        // Low-pass the rotation and the rotated bias whenever the accelerometer is present, so
-        // they share the delay of the low-passed accelerometer.
-        let mut measurement = None;
-        if let Some(up) = up {
-            let rot = DMat3::from_quat(self.orientation_6d());
-            let rb = rot * self.bias;
-            let mut cols = [0.0; 9];
-            rot.write_cols_to_slice(&mut cols);
-            let rot_lp = DMat3::from_cols_slice(&self.rot_lp.step(cols, dt));
-            let [rbx, rby] = self.rot_bias_lp.step([rb.x, rb.y], dt);
-            if self.rest.at_rest && p.rest_bias {
-                let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
-                measurement = Some((DMat3::IDENTITY, gyro_lp - self.bias, DVec3::splat(g.w_rest)));
-            } else if p.motion_bias {
-                // Correction rate needed to undo the drift (earth frame), minus what the current
-                // bias estimate already explains.
-                let predicted = rot_lp * self.bias;
-                let e = DVec3::new(-up.y / dt + rbx, up.x / dt + rby, 0.0) - predicted;
-                measurement = Some((rot_lp, e, DVec3::new(g.w_motion, g.w_motion, g.w_vertical)));
-            }
+        let Some(up) = up else { return };
+        let b = &mut self.block;
+        b.samples += 1;
+        b.time += dt;
+        // The correction turned the earth frame by ≈ (up.y, −up.x, 0) rad; the bias error
+        // caused the opposite drift.
+        b.drift[0] -= up.y;
+        b.drift[1] += up.x;
+        if b.samples < g.block_samples {
+            return;
         }
-        // Covariance grows every sample (up to its ceiling), measured or not.
+        let BiasBlock {
+            samples,
+            time,
+            drift,
+        } = core::mem::take(b);
+        let n = f64::from(samples);
+        let clip = p.bias_clip.to_radians();
+        // Low-pass the rotation and the rotated bias estimate like the accelerometer, so the
+        // measurement and its model share the same delay.
+        let rot = DMat3::from_quat(self.orientation_6d());
+        let rb = rot * self.bias;
+        let mut cols = [0.0; 9];
+        rot.write_cols_to_slice(&mut cols);
+        let rot_lp = DMat3::from_cols_slice(&self.rot_lp.step(cols, time));
+        let [rbx, rby] = self.rot_bias_lp.step([rb.x, rb.y], time);
+        // (measurement matrix, measurement − prediction, variance for the whole block)
+        let (h, e, w) = if self.rest.at_rest && p.rest_bias {
+            let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
+            (
+                DMat3::IDENTITY,
+                gyro_lp - self.bias,
+                DVec3::splat(g.w_rest / n),
+            )
+        } else if p.motion_bias {
+            // Drift rate (earth frame, low-passed) = R_lp · (true bias − estimate).
+            let measured = DVec3::new(drift[0] / time + rbx, drift[1] / time + rby, 0.0);
+            let w = DVec3::new(g.w_motion, g.w_motion, g.w_vertical) / n;
+            (rot_lp, measured - rot_lp * self.bias, w)
+        } else {
+            (DMat3::ZERO, DVec3::ZERO, DVec3::ZERO)
+        };
+        // Covariance grows with time (up to its ceiling), measured or not.
         for i in 0..3 {
             if self.bias_p.col(i)[i] < g.bias_p0 {
-                self.bias_p.col_mut(i)[i] += g.bias_v;
+                self.bias_p.col_mut(i)[i] += n * g.bias_v;
             }
         }
-        let Some((h, e, w)) = measurement else {
+        if w == DVec3::ZERO {
             return;
-        };
+        }
         let e = e.clamp(DVec3::splat(-clip), DVec3::splat(clip));
         let pht = self.bias_p * h.transpose();
         let s = h * pht + DMat3::from_diagonal(w);
@@ -511,6 +556,31 @@ impl Vqf {
     }
 }
 
+/// `exp(ω·dt/2)`: the rotation by angle |ω|·dt about ω. Small steps (all but the most violent
+/// motion) use a series that needs neither trigonometry nor a square root.
+#[inline]
+fn rotation_step(omega: DVec3, dt: f64) -> DQuat {
+    let t2 = omega.length_squared() * dt * dt; // squared rotation angle θ²
+    let (c, s) = if t2 < 0.01 {
+        // cos(θ/2) and sin(θ/2)/θ to O(θ⁸): error about 1e-15 at θ = 0.1 rad.
+        let c = 1.0 - t2 / 8.0 * (1.0 - t2 / 48.0 * (1.0 - t2 / 120.0));
+        let s = 0.5 * (1.0 - t2 / 24.0 * (1.0 - t2 / 80.0 * (1.0 - t2 / 168.0)));
+        (c, s * dt)
+    } else {
+        let t = t2.sqrt();
+        let (sin, cos) = (0.5 * t).sin_cos();
+        (cos, sin / t * dt)
+    };
+    DQuat::from_xyzw(omega.x * s, omega.y * s, omega.z * s, c)
+}
+
+/// Pulls an almost-unit quaternion back to unit length (first-order, no square root); exact
+/// enough for the rounding drift of one product of unit quaternions.
+#[inline]
+fn renormalise(q: DQuat) -> DQuat {
+    q * (1.5 - 0.5 * q.length_squared())
+}
+
 /// Wraps an angle to [−π, π].
 fn wrap_pi(a: f64) -> f64 {
     use core::f64::consts::{PI, TAU};
@@ -553,12 +623,7 @@ impl OrientationFilter for Vqf {
             self.track_rate(s.dt);
         }
         self.detect_rest(s.gyro, s.accel, s.dt);
-        let omega = s.gyro - self.bias;
-        let angle = omega.length() * s.dt;
-        if angle > 1e-15 {
-            let step = DQuat::from_axis_angle(omega / omega.length(), angle);
-            self.gyro_quat = (self.gyro_quat * step).normalize();
-        }
+        self.gyro_quat = renormalise(self.gyro_quat * rotation_step(s.gyro - self.bias, s.dt));
         let up = s.accel.map(|a| self.correct_inclination(a, s.dt));
         self.estimate_bias(up, s.dt);
         if let Some(m) = s.mag {
@@ -594,7 +659,7 @@ mod tests {
 
     #[test]
     fn static_sensor_converges() {
-        ts::static_sensor_converges(make);
+        ts::static_sensor_converges(make, 120.0);
     }
 
     #[test]
