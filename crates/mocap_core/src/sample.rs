@@ -85,10 +85,10 @@ pub enum AccelRange {
     G2,
     /// ±4 g, 8192 LSB per g.
     G4,
-    /// ±8 g, 4096 LSB per g (the firmware default).
-    #[default]
+    /// ±8 g, 4096 LSB per g.
     G8,
-    /// ±16 g, 2048 LSB per g.
+    /// ±16 g, 2048 LSB per g (the recommended setting: feet exceed 8 g in kicks).
+    #[default]
     G16,
 }
 

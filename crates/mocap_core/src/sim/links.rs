@@ -1,0 +1,132 @@
+//! Link faults and encoding: turns a suit's samples into the bytes each link carries.
+//!
+//! Faults are applied per sample, independently per link, from the link's own random
+//! stream: a **drop** loses the sample (its sequence number is still used, so the binary
+//! protocol shows the gap); a **corruption** flips one random bit of the sample's bytes; a
+//! **burst** inserts 4–40 random bytes before it; an **outage** silences the link for
+//! [`LinkFaults::outage_duration`] seconds. [`FaultCounts`] says what was injected, so
+//! tests can compare it with what the ingest's error counters saw.
+
+use super::rng::SimRng;
+use super::suit::{SimError, SimSample};
+use crate::protocol::{Protocol, binary, text};
+use crate::sample::Payload;
+
+/// Fault rates of one link. `Default` is a clean link.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct LinkFaults {
+    /// Probability that a sample is lost.
+    pub drop_probability: f64,
+    /// Probability that one bit of a sample's bytes is flipped.
+    pub corrupt_probability: f64,
+    /// Probability that a burst of garbage precedes a sample.
+    pub burst_probability: f64,
+    /// Probability per second that an outage starts.
+    pub outage_per_second: f64,
+    /// Length of an outage, seconds.
+    pub outage_duration: f64,
+}
+
+/// What a link's encoder injected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct FaultCounts {
+    /// Samples encoded and sent intact.
+    pub sent: u64,
+    /// Samples dropped.
+    pub dropped: u64,
+    /// Samples sent with a flipped bit.
+    pub corrupted: u64,
+    /// Garbage bursts inserted.
+    pub bursts: u64,
+    /// Samples lost to outages.
+    pub outage_lost: u64,
+}
+
+/// Encodes one link's samples in a protocol, injecting faults.
+#[derive(Clone, Debug)]
+pub struct LinkEncoder {
+    protocol: Protocol,
+    decimals: u8,
+    faults: LinkFaults,
+    rng: SimRng,
+    outage_until: f64,
+    counts: FaultCounts,
+    scratch: Vec<u8>,
+}
+
+impl LinkEncoder {
+    /// An encoder for one link. Text lines carry `decimals` digits (the thesis used 2).
+    pub fn new(protocol: Protocol, decimals: u8, faults: LinkFaults, seed: u64) -> Self {
+        LinkEncoder {
+            protocol,
+            decimals,
+            faults,
+            rng: SimRng::new(seed),
+            outage_until: f64::NEG_INFINITY,
+            counts: FaultCounts::default(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// What was injected so far.
+    pub fn counts(&self) -> FaultCounts {
+        self.counts
+    }
+
+    /// Checks that the protocol can carry `sample`.
+    pub fn check(&self, sample: &SimSample) -> Result<(), SimError> {
+        match (self.protocol, sample.sample.payload) {
+            (Protocol::Text, Payload::Raw(_) | Payload::Status(_)) => Err(SimError::TextNeedsFused),
+            _ => Ok(()),
+        }
+    }
+
+    /// Appends `sample`'s bytes (with faults) to `out`. `period` is the sample period, used
+    /// to turn the per-second outage rate into a per-sample chance.
+    pub fn encode(
+        &mut self,
+        sample: &SimSample,
+        period: f64,
+        out: &mut Vec<u8>,
+    ) -> Result<(), SimError> {
+        self.check(sample)?;
+        let f = self.faults;
+        if sample.time < self.outage_until {
+            self.counts.outage_lost += 1;
+            return Ok(());
+        }
+        if self.rng.chance(f.outage_per_second * period) {
+            self.outage_until = sample.time + f.outage_duration;
+            self.counts.outage_lost += 1;
+            return Ok(());
+        }
+        if self.rng.chance(f.drop_probability) {
+            self.counts.dropped += 1;
+            return Ok(());
+        }
+        if self.rng.chance(f.burst_probability) {
+            self.counts.bursts += 1;
+            let n = 4 + (self.rng.unit() * 37.0) as usize;
+            out.extend((0..n).map(|_| self.rng.next_u64() as u8));
+        }
+        self.scratch.clear();
+        match sample.sample.payload {
+            Payload::Orientation(q) if self.protocol == Protocol::Text => {
+                text::encode_line(sample.sample.sensor, q, self.decimals, &mut self.scratch)
+            }
+            _ => binary::encode_frame(&sample.sample, &mut self.scratch),
+        }
+        if self.rng.chance(f.corrupt_probability) {
+            self.counts.corrupted += 1;
+            let i = (self.rng.unit() * self.scratch.len() as f64) as usize;
+            let bit = (self.rng.unit() * 8.0) as u32;
+            if let Some(b) = self.scratch.get_mut(i) {
+                *b ^= 1 << bit.min(7);
+            }
+        } else {
+            self.counts.sent += 1;
+        }
+        out.extend_from_slice(&self.scratch);
+        Ok(())
+    }
+}

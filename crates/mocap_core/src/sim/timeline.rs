@@ -1,0 +1,330 @@
+//! What the simulated actor does over time: a calibration prelude, then the clip.
+//!
+//! The prelude, all facing +Z (the canonical facing, see [`crate::skeleton`]):
+//!
+//! 1. **T-pose**, standing still ([`Prelude::t_pose_hold`], default 3 s);
+//! 2. a smooth move into the **ski pose** ([`Prelude::to_ski`], 1.5 s);
+//! 3. the ski pose, held still ([`Prelude::ski_hold`], 3 s): arms straight down at the
+//!    sides, knees bent forward (thighs 40° forward of vertical, shins 30° the other way),
+//!    pelvis tilted 15° and chest 25° forward, head 35° forward, heels raised 10°;
+//! 4. a smooth move into the clip's first frame ([`Prelude::to_clip`], 1.5 s);
+//!
+//! then the clip plays (optionally looping). Between the T-pose and the ski pose every
+//! segment a preset instruments turns about a horizontal axis (arms about the facing
+//! axis, everything else about the left–right axis), which is what lets calibration pin
+//! each sensor's mounting yaw. Moves use a quintic ease profile, so velocity and
+//! acceleration are continuous at both ends; the move into the clip arrives
+//! with the clip's own initial velocity.
+
+use crate::skeleton::{Joint, Pose, PoseClip, Skeleton};
+use glam::Quat;
+
+/// Durations of the calibration prelude, seconds. All may be zero.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Prelude {
+    /// Standing still in T-pose.
+    pub t_pose_hold: f64,
+    /// Moving from T-pose to the ski pose.
+    pub to_ski: f64,
+    /// Holding the ski pose still.
+    pub ski_hold: f64,
+    /// Moving from the ski pose to the clip's first frame.
+    pub to_clip: f64,
+}
+
+impl Default for Prelude {
+    fn default() -> Self {
+        Prelude {
+            t_pose_hold: 3.0,
+            to_ski: 1.5,
+            ski_hold: 3.0,
+            to_clip: 1.5,
+        }
+    }
+}
+
+impl Prelude {
+    /// No prelude: the clip starts at time 0.
+    pub const NONE: Prelude = Prelude {
+        t_pose_hold: 0.0,
+        to_ski: 0.0,
+        ski_hold: 0.0,
+        to_clip: 0.0,
+    };
+
+    /// Total duration.
+    pub fn duration(&self) -> f64 {
+        self.t_pose_hold + self.to_ski + self.ski_hold + self.to_clip
+    }
+
+    /// When the T-pose hold ends.
+    pub fn t_pose_end(&self) -> f64 {
+        self.t_pose_hold
+    }
+
+    /// When the ski-pose hold starts and ends.
+    pub fn ski_hold_span(&self) -> (f64, f64) {
+        let start = self.t_pose_hold + self.to_ski;
+        (start, start + self.ski_hold)
+    }
+
+    fn is_valid(&self) -> bool {
+        [self.t_pose_hold, self.to_ski, self.ski_hold, self.to_clip]
+            .iter()
+            .all(|d| d.is_finite() && *d >= 0.0)
+    }
+}
+
+/// World rotations (`bone_to_world`) of the ski pose, for the joints that differ from
+/// the T-pose; the rest follow their parent.
+fn ski_world_rotations() -> Vec<(Joint, Quat)> {
+    let fwd = |deg: f32| Quat::from_rotation_x(deg.to_radians()); // +: top of the bone toward +Z
+    let arm_down = 90f32.to_radians();
+    vec![
+        (Joint::Hips, fwd(15.0)),
+        (Joint::Spine, fwd(20.0)),
+        (Joint::Chest, fwd(25.0)),
+        (Joint::UpperChest, fwd(25.0)),
+        (Joint::Neck, fwd(30.0)),
+        (Joint::Head, fwd(35.0)),
+        (
+            Joint::LeftShoulder,
+            Quat::from_rotation_z(-10f32.to_radians()),
+        ),
+        (Joint::LeftUpperArm, Quat::from_rotation_z(-arm_down)),
+        (
+            Joint::RightShoulder,
+            Quat::from_rotation_z(10f32.to_radians()),
+        ),
+        (Joint::RightUpperArm, Quat::from_rotation_z(arm_down)),
+        (Joint::LeftUpperLeg, fwd(-40.0)),
+        (Joint::RightUpperLeg, fwd(-40.0)),
+        (Joint::LeftLowerLeg, fwd(30.0)),
+        (Joint::RightLowerLeg, fwd(30.0)),
+        (Joint::LeftFoot, fwd(10.0)),
+        (Joint::RightFoot, fwd(10.0)),
+        (Joint::LeftToes, Quat::IDENTITY),
+        (Joint::RightToes, Quat::IDENTITY),
+    ]
+}
+
+/// The ski pose on `skeleton`, root lowered so the ankles stay at T-pose height.
+pub fn ski_pose(skeleton: &Skeleton) -> Pose {
+    let targets = ski_world_rotations();
+    let mut world = [Quat::IDENTITY; Joint::COUNT];
+    let mut pose = skeleton.rest_pose();
+    for bone in skeleton.bones() {
+        let j = bone.joint;
+        let parent_world = skeleton
+            .parent(j)
+            .map_or(Quat::IDENTITY, |p| world[p.index()]);
+        let w = targets
+            .iter()
+            .find(|(t, _)| *t == j)
+            .map_or(parent_world, |&(_, q)| q);
+        world[j.index()] = w;
+        pose.set_rotation(j, parent_world.inverse() * w);
+    }
+    let ankle_y = |p: &Pose| {
+        let w = skeleton.forward_kinematics(p);
+        [Joint::LeftFoot, Joint::RightFoot]
+            .iter()
+            .filter_map(|&j| w.position(j))
+            .map(|v| v.y)
+            .fold(f32::INFINITY, f32::min)
+    };
+    let rest = skeleton.rest_pose();
+    let (a, b) = (ankle_y(&rest), ankle_y(&pose));
+    if a.is_finite() && b.is_finite() {
+        pose.root_position.y -= b - a;
+    }
+    pose
+}
+
+/// Quintic ease (0 → 1) with zero first and second derivatives at both ends, so the
+/// simulated accelerometers see no jerk spikes where a move starts or stops.
+fn ease(x: f64) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    (x * x * x * (10.0 + x * (-15.0 + 6.0 * x))) as f32
+}
+
+/// How far the clip is run backwards in time ahead of its first frame while blending in
+/// (seconds of clip motion at most), see [`Timeline::pose_at`].
+const LEAD_IN: f64 = 0.2;
+
+/// The actor's motion: prelude then clip.
+#[derive(Clone, Debug)]
+pub struct Timeline {
+    prelude: Prelude,
+    t_pose: Pose,
+    ski: Pose,
+    clip: PoseClip,
+    looping: bool,
+}
+
+impl Timeline {
+    /// Prelude, then `clip`, on `skeleton`. The prelude stands where the clip starts
+    /// (its first frame's horizontal root position). Invalid (negative or non-finite)
+    /// prelude durations are replaced by the defaults.
+    pub fn new(skeleton: &Skeleton, clip: PoseClip, prelude: Prelude, looping: bool) -> Self {
+        let prelude = if prelude.is_valid() {
+            prelude
+        } else {
+            Prelude::default()
+        };
+        let start = clip.sample(0.0).root_position;
+        let mut t_pose = skeleton.rest_pose();
+        t_pose.root_position.x = start.x;
+        t_pose.root_position.z = start.z;
+        let mut ski = ski_pose(skeleton);
+        ski.root_position.x = start.x;
+        ski.root_position.z = start.z;
+        Timeline {
+            prelude,
+            t_pose,
+            ski,
+            clip,
+            looping,
+        }
+    }
+
+    /// The prelude's timings.
+    pub fn prelude(&self) -> &Prelude {
+        &self.prelude
+    }
+
+    /// When the clip's first frame is reached.
+    pub fn clip_start(&self) -> f64 {
+        self.prelude.duration()
+    }
+
+    /// The clip.
+    pub fn clip(&self) -> &PoseClip {
+        &self.clip
+    }
+
+    /// Total duration (prelude + one play of the clip); a looping timeline goes on after.
+    pub fn duration(&self) -> f64 {
+        self.clip_start() + self.clip.duration()
+    }
+
+    /// `true` once a non-looping timeline has played its clip to the end.
+    pub fn finished(&self, t: f64) -> bool {
+        !self.looping && t > self.duration()
+    }
+
+    /// The clip extended before its first frame (`before < 0`) with its initial velocity,
+    /// tapering off (`LEAD_IN · tanh(before / LEAD_IN)`): blending the ski pose into this
+    /// instead of into a frozen first frame makes the actor arrive at frame 0 already
+    /// moving the way the clip moves, so velocity is continuous there.
+    fn lead_in(&self, before: f64) -> Pose {
+        let first = self.clip.sample(0.0);
+        let ft = self.clip.frame_time();
+        if self.clip.poses().len() < 2 || ft <= 0.0 {
+            return first;
+        }
+        let second = self.clip.poses()[1];
+        let g = (LEAD_IN * (before / LEAD_IN).tanh() / ft) as f32;
+        let mut pose = first;
+        pose.root_position = first.root_position + (second.root_position - first.root_position) * g;
+        for j in Joint::ALL {
+            let (a, b) = (first.rotation(j), second.rotation(j));
+            let step = (a.inverse() * b).to_scaled_axis();
+            pose.set_rotation(j, a * Quat::from_scaled_axis(step * g));
+        }
+        pose
+    }
+
+    /// The pose at time `t` (seconds from the start of the prelude).
+    pub fn pose_at(&self, t: f64) -> Pose {
+        let p = &self.prelude;
+        let t1 = p.t_pose_hold;
+        let t2 = t1 + p.to_ski;
+        let t3 = t2 + p.ski_hold;
+        let t4 = t3 + p.to_clip;
+        if t < t1 {
+            self.t_pose
+        } else if t < t2 {
+            self.t_pose
+                .interpolate(&self.ski, ease((t - t1) / p.to_ski))
+        } else if t < t3 {
+            self.ski
+        } else if t < t4 {
+            self.ski
+                .interpolate(&self.lead_in(t - t4), ease((t - t3) / p.to_clip))
+        } else {
+            let mut c = t - t4;
+            if self.looping && self.clip.duration() > 0.0 {
+                c = c.rem_euclid(self.clip.duration());
+            }
+            self.clip.sample(c)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::angle_between;
+    use glam::Vec3;
+
+    #[test]
+    fn every_instrumented_segment_turns_about_a_horizontal_axis_between_the_poses() {
+        let body = Skeleton::humanoid(1.75).unwrap();
+        let t = body.forward_kinematics(&body.rest_pose());
+        let s = body.forward_kinematics(&ski_pose(&body));
+        for site in crate::skeleton::SensorPreset::Full17.sites() {
+            let (a, b) = (
+                t.rotation(site.joint).unwrap(),
+                s.rotation(site.joint).unwrap(),
+            );
+            let turn = b * a.inverse();
+            let (axis, angle) = turn.to_axis_angle();
+            assert!(
+                angle > 9f32.to_radians(),
+                "{} turns only {angle}",
+                site.name
+            );
+            assert!(
+                axis.y.abs() < 1e-3,
+                "{} turns about a tilted axis {axis}",
+                site.name
+            );
+        }
+        // Arms hang straight down, ankles stay at their height.
+        let dir =
+            s.position(Joint::LeftLowerArm).unwrap() - s.position(Joint::LeftUpperArm).unwrap();
+        assert!(dir.normalize().abs_diff_eq(-Vec3::Y, 1e-4), "{dir}");
+        let ankle = |w: &crate::skeleton::WorldPose| w.position(Joint::LeftFoot).unwrap().y;
+        assert!((ankle(&t) - ankle(&s)).abs() < 1e-4);
+    }
+
+    #[test]
+    fn timeline_is_continuous_and_holds_still_in_the_holds() {
+        let body = Skeleton::humanoid(1.75).unwrap();
+        let mut moving = body.rest_pose();
+        moving.set_rotation(Joint::LeftLowerArm, Quat::from_rotation_y(1.0));
+        let clip = PoseClip::new(0.5, vec![moving, body.rest_pose()]).unwrap();
+        let tl = Timeline::new(&body, clip, Prelude::default(), false);
+        assert_eq!(tl.pose_at(0.5), tl.pose_at(2.9));
+        assert_eq!(tl.pose_at(4.6), tl.pose_at(7.4));
+        let mut t = 0.0;
+        while t < tl.duration() {
+            let (a, b) = (tl.pose_at(t), tl.pose_at(t + 0.01));
+            for j in Joint::ALL {
+                assert!(
+                    angle_between(a.rotation(j), b.rotation(j)) < 0.05,
+                    "jump at {t} in {j}"
+                );
+            }
+            t += 0.01;
+        }
+        assert!(
+            angle_between(
+                tl.pose_at(tl.clip_start()).rotation(Joint::LeftLowerArm),
+                Quat::from_rotation_y(1.0)
+            ) < 1e-4
+        );
+        assert!(tl.finished(tl.duration() + 0.1));
+    }
+}
