@@ -11,6 +11,7 @@
 //! | [`protocol`] | the seed text protocol (v1) and the binary framed protocol (v2): streaming decoders and encoders |
 //! | [`frames`] | the coordinate frames and units used everywhere, written down once |
 //! | [`skeleton`] | the canonical humanoid: joints, rest offsets from body height, poses, forward kinematics, sensor placements |
+//! | [`bvh`] | BVH motion files: reader, writer, Euler conventions, joint-name presets, retargeting onto the canonical skeleton |
 //! | [`fusion`] | orientation filters turning raw gyro/accel/mag samples into sensor → earth quaternions |
 //!
 //! ## Frames and units, in one sentence
@@ -24,6 +25,7 @@ pub mod frames;
 pub mod fusion;
 pub mod protocol;
 
+pub mod bvh;
 pub mod sample;
 pub mod skeleton;
 

@@ -47,6 +47,7 @@ mod pose;
 pub mod proportions;
 mod sensors;
 
+pub(crate) use clip::resampled_frame_count;
 pub use clip::{ClipError, PoseClip};
 pub use hierarchy::{Bone, HumanoidSpec, Skeleton, SkeletonError};
 pub use joint::{Joint, Side, UnknownJoint};

@@ -1,0 +1,305 @@
+//! Retargeting a BVH clip onto the canonical [`Skeleton`].
+//!
+//! Goal: every canonical segment keeps the world orientation it has *relative to each
+//! skeleton's own T-pose*. A source clip's rest pose (all channels zero) need not be a
+//! T-pose (CMU's arms hang down, its legs splay), so the source T-pose is derived from
+//! the rest offsets:
+//!
+//! 1. **Bone directions.** For each mapped canonical joint `c` (source joint `s`), the
+//!    source bone direction `d_src` points from `s` to the source joint playing the
+//!    nearest canonical descendant along the limb (`LeftUpperArm → LeftLowerArm`, …) that
+//!    sits at a distinct rest position; failing that (leaves, unmapped children) to the
+//!    first descendant of `s` at a distinct position or its End Site. The canonical
+//!    direction `d_can` is measured between the same two canonical joints (or along the
+//!    canonical segment).
+//! 2. **Facing.** `F` is the turn about +Y that carries the canonical left direction
+//!    (+X: left hip minus right hip, else left minus right upper arm) onto the source's,
+//!    so a source that faces −Z or +X stays facing that way.
+//! 3. **T-pose swing.** `A_c` is the shortest rotation carrying `F⁻¹·d_src` onto
+//!    `d_can` (no twist about the bone). For `Hips` the left direction is aligned too,
+//!    which fixes the pelvis' twist.
+//!
+//! Then, per frame, with `S_s` the source bone's world rotation (`bone_to_world`):
+//!
+//! ```text
+//! C_c = S_s · F · A_c⁻¹            canonical world rotation
+//! local_c = C_parent⁻¹ · C_c       canonical bone_to_parent
+//! ```
+//!
+//! At the source's T-pose every canonical bone gets the same world rotation `F` (the
+//! canonical T-pose, turned to face where the source faces); in general each canonical
+//! bone points exactly where its source bone points (`C_c·d_can ∥ S_s·d_src`).
+//! Canonical joints without a source follow their parent (identity local rotation).
+//! The root position is the source root's world position times
+//! [`Retargeter::scale`]: canonical hip height over source hip height, both measured
+//! above the lowest rest point (the soles), so feet meet the ground as in the source.
+//! Both skeletons are taken as Y-up, which BVH files are by convention.
+
+use glam::{DMat3, DQuat, DVec3, Quat, Vec3};
+
+use super::model::Bvh;
+use super::names::JointMap;
+use crate::skeleton::{ClipError, Joint, Pose, PoseClip, Skeleton};
+
+/// Why a clip could not be retargeted.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RetargetError {
+    /// No source joint plays `Hips`.
+    #[error("no BVH joint is mapped to Hips; pick a name preset that matches the file")]
+    NoHips,
+    /// The clip has no frames.
+    #[error("the clip has no frames")]
+    NoFrames,
+    /// The frame time does not make a clip.
+    #[error(transparent)]
+    Clip(#[from] ClipError),
+}
+
+const MIN_LENGTH: f64 = 1e-9;
+
+/// Precomputed T-pose references for retargeting one clip onto one skeleton.
+#[derive(Clone, Debug)]
+pub struct Retargeter<'a> {
+    bvh: &'a Bvh,
+    map: JointMap,
+    skeleton: &'a Skeleton,
+    facing: DQuat,
+    swing: [DQuat; Joint::COUNT],
+    scale: f64,
+}
+
+impl<'a> Retargeter<'a> {
+    /// Prepares retargeting of `bvh` onto `skeleton` with a joint map (see
+    /// [`super::NamePreset::map`]).
+    pub fn new(bvh: &'a Bvh, map: JointMap, skeleton: &'a Skeleton) -> Result<Self, RetargetError> {
+        if map.get(Joint::Hips).is_none() {
+            return Err(RetargetError::NoHips);
+        }
+        let src_rest = bvh.rest_positions();
+        let can_rest = |j: Joint| skeleton.rest_position(j).map(Vec3::as_dvec3);
+        let geometry = Geometry {
+            bvh,
+            map: &map,
+            skeleton,
+            src_rest: &src_rest,
+        };
+
+        let left_pairs = [
+            (Joint::LeftUpperLeg, Joint::RightUpperLeg),
+            (Joint::LeftUpperArm, Joint::RightUpperArm),
+        ];
+        let left = left_pairs.iter().find_map(|&(l, r)| {
+            let src = src_rest[map.get(l)?] - src_rest[map.get(r)?];
+            let can = can_rest(l)? - can_rest(r)?;
+            (horizontal(src).length() > MIN_LENGTH && horizontal(can).length() > MIN_LENGTH)
+                .then_some((src, can))
+        });
+        // A turn about +Y even when the two are opposite (a source facing −Z).
+        let facing = match left {
+            Some((src, can)) => {
+                let (a, b) = (horizontal(can), horizontal(src));
+                DQuat::from_rotation_y(a.cross(b).y.atan2(a.dot(b)))
+            }
+            None => DQuat::IDENTITY,
+        };
+
+        let mut swing = [DQuat::IDENTITY; Joint::COUNT];
+        for bone in skeleton.bones() {
+            let c = bone.joint;
+            if map.get(c).is_none() {
+                continue;
+            }
+            let Some((d_src, d_can)) = geometry.directions(c) else {
+                continue;
+            };
+            let d_src = facing.inverse() * d_src;
+            swing[c.index()] = match (c, left) {
+                (Joint::Hips, Some((l_src, l_can))) => {
+                    align_frames(d_src, facing.inverse() * l_src, d_can, l_can)
+                }
+                _ => DQuat::from_rotation_arc(d_src.normalize(), d_can.normalize()),
+            };
+        }
+
+        let hips = map.get(Joint::Hips).unwrap_or(0);
+        let scale = scale(bvh, &src_rest, src_rest[hips], skeleton);
+        Ok(Retargeter {
+            bvh,
+            map,
+            skeleton,
+            facing,
+            swing,
+            scale,
+        })
+    }
+
+    /// Canonical length per source length unit.
+    pub fn scale(&self) -> f64 {
+        self.scale
+    }
+
+    /// The turn about +Y from the canonical facing (+Z) to the source's.
+    pub fn facing(&self) -> DQuat {
+        self.facing
+    }
+
+    /// World rotation (`bone_to_world`) of the source bone playing `joint` when the
+    /// source skeleton stands in its own T-pose, `F · A · F⁻¹` (identity when the source
+    /// rest pose already is a T-pose facing +Z). `None` if the joint is unmapped.
+    pub fn source_t_pose(&self, joint: Joint) -> Option<DQuat> {
+        self.map.get(joint)?;
+        Some(self.facing * self.swing[joint.index()] * self.facing.inverse())
+    }
+
+    /// The canonical pose for one source frame.
+    ///
+    /// # Panics
+    /// If `frame` is out of range.
+    pub fn pose(&self, frame: usize) -> Pose {
+        let world = self.bvh.world_transforms(frame);
+        let mut canonical_world = [DQuat::IDENTITY; Joint::COUNT];
+        let hips_source = self.map.get(Joint::Hips).unwrap_or(0);
+        let mut pose = Pose::identity((world[hips_source].position * self.scale).as_vec3());
+        for bone in self.skeleton.bones() {
+            let c = bone.joint;
+            let parent = self.skeleton.parent(c);
+            let parent_world = parent.map_or(DQuat::IDENTITY, |p| canonical_world[p.index()]);
+            let w = match self.map.get(c) {
+                Some(s) => {
+                    (world[s].rotation * self.facing * self.swing[c.index()].inverse()).normalize()
+                }
+                None => parent_world,
+            };
+            canonical_world[c.index()] = w;
+            let local: Quat = (parent_world.inverse() * w).normalize().as_quat();
+            pose.set_rotation(c, local);
+        }
+        pose
+    }
+
+    /// Every frame as a canonical [`PoseClip`] at the source frame rate.
+    pub fn clip(&self) -> Result<PoseClip, RetargetError> {
+        if self.bvh.frame_count() == 0 {
+            return Err(RetargetError::NoFrames);
+        }
+        let poses = (0..self.bvh.frame_count()).map(|f| self.pose(f)).collect();
+        Ok(PoseClip::new(self.bvh.frame_time(), poses)?)
+    }
+}
+
+/// Retargets a whole clip (see the module docs).
+pub fn retarget(bvh: &Bvh, map: JointMap, skeleton: &Skeleton) -> Result<PoseClip, RetargetError> {
+    Retargeter::new(bvh, map, skeleton)?.clip()
+}
+
+struct Geometry<'g> {
+    bvh: &'g Bvh,
+    map: &'g JointMap,
+    skeleton: &'g Skeleton,
+    src_rest: &'g [DVec3],
+}
+
+impl Geometry<'_> {
+    fn is_ancestor(&self, ancestor: usize, mut joint: usize) -> bool {
+        while let Some(p) = self.bvh.joints()[joint].parent {
+            if p == ancestor {
+                return true;
+            }
+            joint = p;
+        }
+        false
+    }
+
+    /// `(d_src, d_can)` for a mapped canonical joint.
+    fn directions(&self, c: Joint) -> Option<(DVec3, DVec3)> {
+        let s = self.map.get(c)?;
+        let can = |j: Joint| self.skeleton.rest_position(j).map(Vec3::as_dvec3);
+        let mut k = c.primary_child();
+        while let Some(kj) = k {
+            if let (Some(sk), Some(ck), Some(cc)) = (self.map.get(kj), can(kj), can(c)) {
+                let d_src = self.src_rest[sk] - self.src_rest[s];
+                let d_can = ck - cc;
+                if self.is_ancestor(s, sk)
+                    && d_src.length() > MIN_LENGTH
+                    && d_can.length() > MIN_LENGTH
+                {
+                    return Some((d_src, d_can));
+                }
+            }
+            k = kj.primary_child();
+        }
+        let d_can = self.skeleton.segment(c)?.as_dvec3();
+        let d_src = self.source_tip(s)?;
+        (d_can.length() > MIN_LENGTH).then_some((d_src, d_can))
+    }
+
+    /// Direction from source joint `s` to the first descendant (first-child chain) at a
+    /// distinct rest position, or to an End Site on the way.
+    fn source_tip(&self, s: usize) -> Option<DVec3> {
+        let mut j = s;
+        loop {
+            if let Some(end) = self.bvh.joints()[j].end_site {
+                let d = self.src_rest[j] + end - self.src_rest[s];
+                if d.length() > MIN_LENGTH {
+                    return Some(d);
+                }
+            }
+            let child = self.bvh.children(j).next()?;
+            let d = self.src_rest[child] - self.src_rest[s];
+            if d.length() > MIN_LENGTH {
+                return Some(d);
+            }
+            j = child;
+        }
+    }
+}
+
+fn horizontal(v: DVec3) -> DVec3 {
+    DVec3::new(v.x, 0.0, v.z)
+}
+
+/// Rotation taking the frame spanned by (`p_src`, `s_src`) onto the one spanned by
+/// (`p_can`, `s_can`): primaries exactly, secondaries as close as possible.
+fn align_frames(p_src: DVec3, s_src: DVec3, p_can: DVec3, s_can: DVec3) -> DQuat {
+    let frame = |p: DVec3, s: DVec3| -> Option<DMat3> {
+        let x = p.normalize();
+        let z = x.cross(s);
+        if z.length() < MIN_LENGTH {
+            return None;
+        }
+        let z = z.normalize();
+        Some(DMat3::from_cols(x, z.cross(x), z))
+    };
+    match (frame(p_src, s_src), frame(p_can, s_can)) {
+        (Some(src), Some(can)) => DQuat::from_mat3(&(can * src.transpose())).normalize(),
+        _ => DQuat::from_rotation_arc(p_src.normalize(), p_can.normalize()),
+    }
+}
+
+/// Canonical hip height over source hip height (above the lowest rest point); falls
+/// back to the ratio of statures, then to 1.
+fn scale(bvh: &Bvh, src_rest: &[DVec3], src_hips: DVec3, skeleton: &Skeleton) -> f64 {
+    let mut lo = f64::INFINITY;
+    let mut hi = f64::NEG_INFINITY;
+    for (j, p) in bvh.joints().iter().zip(src_rest) {
+        for q in [Some(*p), j.end_site.map(|e| *p + e)].into_iter().flatten() {
+            lo = lo.min(q.y);
+            hi = hi.max(q.y);
+        }
+    }
+    let src_hip = src_hips.y - lo;
+    let mut can_lo = f64::INFINITY;
+    for b in skeleton.bones() {
+        if let Some(p) = skeleton.rest_position(b.joint) {
+            can_lo = can_lo.min(p.y as f64).min((p + b.tip).y as f64);
+        }
+    }
+    let can_hip = skeleton.bones()[0].offset.y as f64 - can_lo;
+    if src_hip > MIN_LENGTH && can_hip > MIN_LENGTH {
+        can_hip / src_hip
+    } else if hi - lo > MIN_LENGTH {
+        skeleton.height() as f64 / (hi - lo)
+    } else {
+        1.0
+    }
+}

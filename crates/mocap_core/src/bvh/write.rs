@@ -1,0 +1,162 @@
+//! The BVH writer: conventional output any reader accepts.
+//!
+//! - the channel layout of [`Bvh::to_conventional`]: position + three rotations on the
+//!   root, three rotations on every other joint;
+//! - one tab per nesting level, LF line ends, a final LF, one frame per line with values
+//!   separated by single spaces;
+//! - numbers in fixed-point with [`WriteOptions::decimals`] digits (6 by default:
+//!   1e-6° and 1e-6 file units), never exponents, no negative zero;
+//! - `Frame Time` as the shortest decimal that reads back to the same f64, so
+//!   `1 / fps` round-trips exactly (Rust prints floats without exponents).
+
+use std::fmt::Write as _;
+use std::io;
+
+use super::euler::EulerOrder;
+use super::model::Bvh;
+
+/// How [`write`] formats a clip.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WriteOptions {
+    /// Re-encode every joint's rotation in this order; `None` keeps each joint's own.
+    pub order: Option<EulerOrder>,
+    /// Digits after the decimal point for offsets and channel values (at most 15).
+    pub decimals: usize,
+}
+
+impl Default for WriteOptions {
+    /// Each joint's own order, 6 decimals.
+    fn default() -> Self {
+        WriteOptions {
+            order: None,
+            decimals: 6,
+        }
+    }
+}
+
+/// The clip as BVH text.
+pub fn to_string(bvh: &Bvh, options: &WriteOptions) -> String {
+    let bvh = bvh.to_conventional(options.order);
+    let decimals = options.decimals.min(15);
+    let mut out = String::with_capacity(64 * bvh.joints().len() + 12 * bvh.values().len());
+    out.push_str("HIERARCHY\n");
+    let mut depth = 0usize;
+    let joints = bvh.joints();
+    for (i, j) in joints.iter().enumerate() {
+        // Close the joints that are not ancestors of this one.
+        if let Some(p) = j.parent {
+            while depth > 0 && depth_of(&bvh, p) + 1 < depth {
+                depth -= 1;
+                line(&mut out, depth, "}");
+            }
+        }
+        let keyword = if i == 0 { "ROOT" } else { "JOINT" };
+        line(&mut out, depth, &format!("{keyword} {}", j.name));
+        line(&mut out, depth, "{");
+        depth += 1;
+        line(
+            &mut out,
+            depth,
+            &format!("OFFSET {}", vector(j.offset.to_array(), decimals)),
+        );
+        let names: Vec<&str> = j.channels.iter().map(|c| c.name()).collect();
+        line(
+            &mut out,
+            depth,
+            &format!("CHANNELS {} {}", j.channels.len(), names.join(" ")),
+        );
+        if let Some(end) = j.end_site {
+            line(&mut out, depth, "End Site");
+            line(&mut out, depth, "{");
+            line(
+                &mut out,
+                depth + 1,
+                &format!("OFFSET {}", vector(end.to_array(), decimals)),
+            );
+            line(&mut out, depth, "}");
+        }
+    }
+    while depth > 0 {
+        depth -= 1;
+        line(&mut out, depth, "}");
+    }
+    out.push_str("MOTION\n");
+    let _ = writeln!(out, "Frames: {}", bvh.frame_count());
+    let _ = writeln!(out, "Frame Time: {}", bvh.frame_time());
+    for f in 0..bvh.frame_count() {
+        for (k, v) in bvh.frame(f).unwrap_or(&[]).iter().enumerate() {
+            if k > 0 {
+                out.push(' ');
+            }
+            push_number(&mut out, *v, decimals);
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Writes the clip as BVH text.
+pub fn write(bvh: &Bvh, options: &WriteOptions, mut w: impl io::Write) -> io::Result<()> {
+    w.write_all(to_string(bvh, options).as_bytes())
+}
+
+/// Nesting depth of a joint: 0 for the root.
+fn depth_of(bvh: &Bvh, mut joint: usize) -> usize {
+    let mut d = 0;
+    while let Some(p) = bvh.joints()[joint].parent {
+        d += 1;
+        joint = p;
+    }
+    d
+}
+
+fn line(out: &mut String, depth: usize, text: &str) {
+    for _ in 0..depth {
+        out.push('\t');
+    }
+    out.push_str(text);
+    out.push('\n');
+}
+
+fn vector(v: [f64; 3], decimals: usize) -> String {
+    let mut s = String::new();
+    for (k, x) in v.iter().enumerate() {
+        if k > 0 {
+            s.push(' ');
+        }
+        push_number(&mut s, *x, decimals);
+    }
+    s
+}
+
+/// Fixed-point, no exponent, and `0.000` rather than `-0.000`.
+fn push_number(out: &mut String, v: f64, decimals: usize) {
+    let start = out.len();
+    let _ = write!(out, "{v:.decimals$}");
+    if out[start..].starts_with('-') && out[start + 1..].bytes().all(|b| b == b'0' || b == b'.') {
+        out.remove(start);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_fixed_point() {
+        let mut s = String::new();
+        push_number(&mut s, -0.0000001, 6);
+        s.push(' ');
+        push_number(&mut s, 1e-20, 6);
+        s.push(' ');
+        push_number(&mut s, -12345678.9, 3);
+        s.push(' ');
+        push_number(&mut s, 1e21, 2);
+        assert_eq!(
+            s,
+            "0.000000 0.000000 -12345678.900 1000000000000000000000.00"
+        );
+        assert_eq!(format!("{}", 1.0f64 / 120.0), "0.008333333333333333");
+        assert_eq!(format!("{}", 1e-7f64), "0.0000001");
+    }
+}
