@@ -17,6 +17,8 @@ struct Cli {
 enum Command {
     /// List serial ports (USB adapters, Bluetooth rfcomm links).
     Ports(cmd::ports::PortsArgs),
+    /// Convert BVH: retarget onto the canonical skeleton, change rotation order or frame rate.
+    Convert(cmd::convert::ConvertArgs),
     /// Watch live sensors: rates, errors, last samples.
     Monitor(cmd::monitor::MonitorArgs),
     /// Accuracy of the orientation filters on the BROAD benchmark trials.
@@ -27,6 +29,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Ports(args) => cmd::ports::run(args),
+        Command::Convert(args) => cmd::convert::run(args),
         Command::Monitor(args) => cmd::monitor::run(args),
         Command::EvalBroad(args) => cmd::eval_broad::run(args),
     };

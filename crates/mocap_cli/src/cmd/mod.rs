@@ -1,5 +1,6 @@
 //! The subcommands, one module each.
 
+pub mod convert;
 pub mod eval_broad;
 pub mod monitor;
 pub mod ports;

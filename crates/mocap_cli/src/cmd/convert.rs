@@ -1,0 +1,131 @@
+//! `mocap convert IN.bvh OUT.bvh [--skeleton canonical|source] [--order ZXY] [--fps N]`:
+//! read a BVH clip, optionally retarget it onto the canonical humanoid and/or resample it,
+//! and write it back as conventional BVH (tabs, LF, fixed decimals).
+//!
+//! - `--skeleton source` (default) keeps the file's hierarchy; `--order` re-encodes every
+//!   joint's rotation in one order, otherwise each joint keeps its own.
+//! - `--skeleton canonical` maps the joints by name (`--names`, else detected), retargets
+//!   the motion so every segment keeps its world orientation relative to the T-pose, and
+//!   writes the canonical skeleton (`--height` metres tall, rotations in `--order`, ZXY by
+//!   default).
+//! - `--fps N` resamples by slerp between neighbouring frames.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, anyhow};
+use clap::{Args, ValueEnum};
+use mocap_core::bvh::{self, Bvh, EulerOrder, NamePreset, WriteOptions};
+use mocap_core::skeleton::{Joint, Skeleton};
+
+/// Which hierarchy the output has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SkeletonChoice {
+    /// The input file's own joints.
+    Source,
+    /// The canonical humanoid (Hips, Spine, …, LeftUpperArm, …), retargeted.
+    Canonical,
+}
+
+/// Arguments of `mocap convert`.
+#[derive(Args)]
+pub struct ConvertArgs {
+    /// BVH file to read.
+    input: PathBuf,
+    /// BVH file to write.
+    output: PathBuf,
+    /// Output hierarchy: the input's own (`source`) or the canonical humanoid.
+    #[arg(long, value_enum, default_value_t = SkeletonChoice::Source)]
+    skeleton: SkeletonChoice,
+    /// Rotation order written for every joint: XYZ, XZY, YXZ, YZX, ZXY or ZYX [default:
+    /// each joint's own for `source`, ZXY for `canonical`].
+    #[arg(long)]
+    order: Option<EulerOrder>,
+    /// Resample to this many frames per second (slerp between neighbouring frames).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Joint-name preset for `--skeleton canonical`: cmu-joints, cmu-segments, mixamo or
+    /// vrm [default: detected from the names].
+    #[arg(long)]
+    names: Option<NamePreset>,
+    /// Stature of the canonical skeleton, metres.
+    #[arg(long, default_value_t = 1.75)]
+    height: f32,
+    /// Digits after the decimal point in the output.
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u8).range(0..=15))]
+    decimals: u8,
+}
+
+/// Runs `mocap convert`.
+pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
+    let input = args.input.display();
+    let bytes = std::fs::read(&args.input).with_context(|| format!("cannot read {input}"))?;
+    let source = Bvh::parse(&bytes).with_context(|| format!("{input} is not a valid BVH file"))?;
+    println!(
+        "read {input}: {} joints, {} frames at {:.3} fps",
+        source.joints().len(),
+        source.frame_count(),
+        source.fps()
+    );
+    let decimals = usize::from(args.decimals);
+    let (clip, order) = match args.skeleton {
+        SkeletonChoice::Source => {
+            let clip = match args.fps {
+                Some(fps) => source.resample(fps)?,
+                None => source,
+            };
+            (clip, args.order)
+        }
+        SkeletonChoice::Canonical => (canonical(&args, &source)?, None),
+    };
+    let text = clip.to_bvh_string(&WriteOptions { order, decimals });
+    std::fs::write(&args.output, text)
+        .with_context(|| format!("cannot write {}", args.output.display()))?;
+    println!(
+        "wrote {}: {} joints, {} frames at {:.3} fps",
+        args.output.display(),
+        clip.joints().len(),
+        clip.frame_count(),
+        clip.fps()
+    );
+    Ok(())
+}
+
+/// Retargets (and resamples) onto the canonical skeleton.
+fn canonical(args: &ConvertArgs, source: &Bvh) -> anyhow::Result<Bvh> {
+    let preset = match args.names {
+        Some(p) => p,
+        None => NamePreset::detect(source).ok_or_else(|| {
+            anyhow!(
+                "cannot tell which naming {} uses; pass --names cmu-joints, cmu-segments, mixamo or vrm",
+                args.input.display()
+            )
+        })?,
+    };
+    let map = preset.map(source);
+    let unmapped: Vec<&str> = Joint::ALL
+        .iter()
+        .filter(|j| map.get(**j).is_none())
+        .map(|j| j.name())
+        .collect();
+    println!(
+        "joint names: {preset}, {} of {} canonical joints found",
+        map.mapped_count(),
+        Joint::COUNT
+    );
+    if !unmapped.is_empty() {
+        eprintln!(
+            "warning: no source joint for {} (they follow their parents)",
+            unmapped.join(", ")
+        );
+    }
+    let body = Skeleton::humanoid(args.height)?;
+    let mut clip = bvh::retarget(source, map, &body)?;
+    if let Some(fps) = args.fps {
+        clip = clip.resample(fps)?;
+    }
+    Ok(bvh::from_pose_clip(
+        &body,
+        &clip,
+        args.order.unwrap_or(EulerOrder::ZXY),
+    ))
+}
