@@ -35,6 +35,7 @@
 
 pub mod complementary;
 mod euler;
+mod fastmath;
 mod init;
 pub mod kalman;
 mod lowpass;

@@ -32,6 +32,7 @@
 //! Frames and units: see [`crate::fusion`]; `orientation_9d` is sensor → ENU, `orientation_6d`
 //! sensor → a Z-up frame of arbitrary heading. Internally everything is `f64`.
 
+use super::fastmath;
 use super::lowpass::Lowpass;
 use super::{CheckedSample, FusionError, FusionMode, OrientationFilter};
 use glam::{DMat3, DQuat, DVec3};
@@ -481,12 +482,12 @@ impl Vqf {
     /// Heading correction from one magnetometer sample.
     fn correct_heading(&mut self, mag: DVec3, dt: f64) {
         let m = self.orientation_6d() * mag;
-        let p = self.params;
+        let p = &self.params;
         let g = self.gains;
         let mut k = g.k_mag;
         if p.mag_rejection {
             let norm = m.length();
-            let mut nd = [norm, -(m.z / norm).clamp(-1.0, 1.0).asin()];
+            let mut nd = [norm, -fastmath::asin(m.z / norm)];
             if p.mag_current_tau > 0.0 {
                 nd = self.mag.norm_dip_lp.step(nd, dt);
             }
@@ -551,7 +552,7 @@ impl Vqf {
             }
         }
         // Heading of the field in the 6D frame, measured from north (+y) towards east (+x).
-        let disagreement = wrap_pi(m.x.atan2(m.y) - self.delta);
+        let disagreement = wrap_pi(fastmath::atan2(m.x, m.y) - self.delta);
         self.delta = wrap_pi(self.delta + k * disagreement);
     }
 }
