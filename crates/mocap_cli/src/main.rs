@@ -21,6 +21,8 @@ enum Command {
     Convert(cmd::convert::ConvertArgs),
     /// Watch live sensors: rates, errors, last samples.
     Monitor(cmd::monitor::MonitorArgs),
+    /// Stream the simulated sensor suit over pseudo-terminals (no hardware needed).
+    Simulate(Box<cmd::simulate::SimulateArgs>),
     /// Accuracy of the orientation filters on the BROAD benchmark trials.
     EvalBroad(cmd::eval_broad::EvalBroadArgs),
 }
@@ -31,6 +33,7 @@ fn main() -> std::process::ExitCode {
         Command::Ports(args) => cmd::ports::run(args),
         Command::Convert(args) => cmd::convert::run(args),
         Command::Monitor(args) => cmd::monitor::run(args),
+        Command::Simulate(args) => cmd::simulate::run(*args),
         Command::EvalBroad(args) => cmd::eval_broad::run(args),
     };
     match result {

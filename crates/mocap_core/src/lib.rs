@@ -27,6 +27,7 @@ pub mod protocol;
 
 pub mod bvh;
 pub mod sample;
+pub mod sim;
 pub mod skeleton;
 
 pub use glam;

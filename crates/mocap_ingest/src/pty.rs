@@ -9,6 +9,9 @@ use std::io::{self, Read, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// How long a write may wait for a reader that has stopped reading.
+const WRITE_TIMEOUT: Duration = Duration::from_millis(100);
+
 /// The writing end of a pseudo-terminal pair.
 pub struct PtyLink {
     master: serialport::TTYPort,
@@ -48,19 +51,25 @@ impl PtyLink {
     }
 
     /// Waits until the reader sends a byte (the start command); returns it, or `None` on
-    /// timeout.
+    /// timeout. A zero timeout checks once without blocking.
     pub fn wait_for_start(&mut self, timeout: Duration) -> Option<u8> {
         let end = Instant::now() + timeout;
         let mut b = [0u8; 1];
-        while Instant::now() < end {
+        let found = loop {
+            let left = end.saturating_duration_since(Instant::now());
+            let _ = self
+                .master
+                .set_timeout(left.min(Duration::from_millis(100)));
             match self.master.read(&mut b) {
-                Ok(1) => return Some(b[0]),
+                Ok(1) => break Some(b[0]),
+                Ok(_) | Err(_) if Instant::now() >= end => break None,
                 Ok(_) => {}
                 Err(e) if e.kind() == io::ErrorKind::TimedOut => {}
-                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+                Err(_) => std::thread::sleep(left.min(Duration::from_millis(20))),
             }
-        }
-        None
+        };
+        let _ = self.master.set_timeout(WRITE_TIMEOUT);
+        found
     }
 
     /// Writes all of `bytes` to the reader.

@@ -4,3 +4,4 @@ pub mod convert;
 pub mod eval_broad;
 pub mod monitor;
 pub mod ports;
+pub mod simulate;

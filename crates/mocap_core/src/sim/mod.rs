@@ -7,7 +7,8 @@
 //! rotations and offsets, and samples them at a fixed rate with MPU-6050-level errors
 //! ([`ImuErrors`]), in fused (DMP-like quaternions) or raw (gyro, accel, optional
 //! magnetometer) mode. [`LinkEncoder`] turns samples into the bytes of either wire protocol,
-//! with dropped samples, flipped bits, garbage bursts and outages. Ground truth (pose,
+//! with dropped samples, flipped bits, garbage bursts and outages; [`SuitStream`] does
+//! both per tick for every link. Ground truth (pose,
 //! segment and sensor orientations) comes with every sample. Same seed, same simulation.
 //!
 //! ```
@@ -25,12 +26,14 @@
 mod imu_model;
 mod links;
 mod rng;
+mod stream;
 mod suit;
 mod timeline;
 
 pub use imu_model::{ImuErrors, MagneticField};
 pub use links::{FaultCounts, LinkEncoder, LinkFaults};
 pub use rng::SimRng;
+pub use stream::SuitStream;
 pub use suit::{
     SensorTruth, SimError, SimSample, Suit, SuitConfig, SuitMode, VirtualSensor, link_of,
 };

@@ -1,0 +1,346 @@
+//! `mocap simulate --clip FILE --pty`: the simulated suit on pseudo-terminals, so anything
+//! that reads serial ports (`mocap monitor`, the plugin, other tools) can be used without
+//! hardware.
+//!
+//! One pseudo-terminal per link (two sensors per link, master `m` and slave `s`, like the
+//! thesis' HC-05 pairs). `link N: /dev/pts/X` is printed per link (`--json`: one JSON line
+//! with links and sensors) before streaming starts. Each link streams after its reader
+//! sends a start byte, as the firmware does; the actor starts moving (calibration prelude,
+//! then the clip) when the first link is started. Streaming ends at `--duration`, at the
+//! end of the clip (unless `--loop`), or on Ctrl-C.
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use mocap_core::protocol::Protocol;
+use mocap_core::sim::{
+    ImuErrors, LinkFaults, Prelude, Suit, SuitConfig, SuitMode, SuitStream, load_clip,
+};
+use mocap_core::skeleton::SensorPreset;
+use mocap_ingest::pty::PtyLink;
+use serde_json::json;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// What the simulated sensors send.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
+    /// On-sensor fusion: orientation quaternions with a per-sensor heading offset and drift.
+    Fused,
+    /// Raw gyro + accelerometer (binary protocol only).
+    Raw,
+    /// Raw gyro + accelerometer + magnetometer (binary protocol only).
+    Raw9,
+}
+
+/// Arguments of `mocap simulate`. Defaults model the thesis suit with MPU-6050-level errors.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// BVH clip the actor performs after the calibration prelude (CMU, Mixamo, VRM or canonical names).
+    #[arg(long)]
+    clip: PathBuf,
+    /// Stream over pseudo-terminals, one per link.
+    #[arg(long)]
+    pty: bool,
+    /// Print link paths (and the final summary) as JSON lines.
+    #[arg(long)]
+    json: bool,
+    /// Stop after this many seconds from launch.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Repeat the clip forever (the prelude plays once).
+    #[arg(long = "loop")]
+    looping: bool,
+    /// Also create symlinks DIR/link0, DIR/link1, ... to the pseudo-terminals (stable names).
+    #[arg(long)]
+    link_dir: Option<PathBuf>,
+    /// Wire protocol.
+    #[arg(long, default_value = "text")]
+    protocol: Protocol,
+    /// Sensor output: fused quaternions, or raw samples for host fusion.
+    #[arg(long, value_enum, default_value_t = ModeArg::Fused)]
+    mode: ModeArg,
+    /// Decimals of text-protocol numbers (Arduino's Serial.print default is 2).
+    #[arg(long, default_value_t = 2)]
+    decimals: u8,
+    /// Samples per second per sensor (the MPU-6050 DMP runs at 100; raw 100–285).
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// Sensor layout: thesis10 (head, chest, upper/lower arms and legs), sparse6, full17.
+    #[arg(long, default_value = "thesis10")]
+    preset: SensorPreset,
+    /// Random seed (same seed, same mountings, noise and faults).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Actor stature, metres.
+    #[arg(long, default_value_t = 1.75)]
+    height: f32,
+    /// Mounting rotation error, uniform in ± this about each sensor axis, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    mounting_error: f32,
+    /// Fused mode: heading drift, degrees per minute (each sensor 0.5–1x, random sign).
+    #[arg(long, default_value_t = 2.0)]
+    drift: f32,
+    /// Fused mode: orientation noise, degrees.
+    #[arg(long, default_value_t = 0.3)]
+    fused_noise: f32,
+    /// Turn every sensor error off (noise, bias, scale, drift, heading offsets); quantisation stays.
+    #[arg(long)]
+    ideal: bool,
+    /// Probability that a sample is dropped.
+    #[arg(long, default_value_t = 0.0)]
+    drop: f64,
+    /// Probability that one bit of a sample is flipped.
+    #[arg(long, default_value_t = 0.0)]
+    corrupt: f64,
+    /// Probability that a burst of garbage bytes precedes a sample.
+    #[arg(long, default_value_t = 0.0)]
+    burst: f64,
+    /// Outages per second per link.
+    #[arg(long, default_value_t = 0.0)]
+    outage_rate: f64,
+    /// Length of an outage, seconds.
+    #[arg(long, default_value_t = 1.0)]
+    outage_duration: f64,
+    /// Prelude: seconds standing still in T-pose.
+    #[arg(long, default_value_t = 3.0)]
+    t_pose: f64,
+    /// Prelude: seconds moving from T-pose to the ski pose.
+    #[arg(long, default_value_t = 1.5)]
+    to_ski: f64,
+    /// Prelude: seconds holding the ski pose (arms down, knees bent, leaning forward).
+    #[arg(long, default_value_t = 3.0)]
+    ski: f64,
+    /// Prelude: seconds moving from the ski pose into the clip's first frame.
+    #[arg(long, default_value_t = 1.5)]
+    to_clip: f64,
+}
+
+impl SimulateArgs {
+    fn config(&self) -> anyhow::Result<SuitConfig> {
+        let prelude = Prelude {
+            t_pose_hold: self.t_pose,
+            to_ski: self.to_ski,
+            ski_hold: self.ski,
+            to_clip: self.to_clip,
+        };
+        if [
+            prelude.t_pose_hold,
+            prelude.to_ski,
+            prelude.ski_hold,
+            prelude.to_clip,
+            self.outage_duration,
+        ]
+        .iter()
+        .any(|d| !(d.is_finite() && *d >= 0.0))
+        {
+            bail!("prelude and outage durations must be non-negative seconds");
+        }
+        for (name, p) in [
+            ("--drop", self.drop),
+            ("--corrupt", self.corrupt),
+            ("--burst", self.burst),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                bail!("{name} is a probability between 0 and 1, got {p}");
+            }
+        }
+        let errors = if self.ideal {
+            ImuErrors::none()
+        } else {
+            ImuErrors {
+                yaw_drift_deg_per_min: self.drift,
+                fused_noise_deg: self.fused_noise,
+                ..ImuErrors::default()
+            }
+        };
+        let mode = match self.mode {
+            ModeArg::Fused => SuitMode::Fused,
+            ModeArg::Raw => SuitMode::Raw {
+                magnetometer: false,
+            },
+            ModeArg::Raw9 => SuitMode::Raw { magnetometer: true },
+        };
+        Ok(SuitConfig {
+            preset: self.preset,
+            mode,
+            rate_hz: self.rate,
+            body_height: self.height,
+            mounting_error_deg: self.mounting_error,
+            errors,
+            prelude,
+            looping: self.looping,
+            seed: self.seed,
+            ..SuitConfig::default()
+        })
+    }
+
+    fn faults(&self) -> LinkFaults {
+        LinkFaults {
+            drop_probability: self.drop,
+            corrupt_probability: self.corrupt,
+            burst_probability: self.burst,
+            outage_per_second: self.outage_rate,
+            outage_duration: self.outage_duration,
+        }
+    }
+}
+
+/// Runs `mocap simulate`.
+pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
+    if !args.pty {
+        bail!(
+            "nothing to stream to: pass --pty (the in-process suit is used by the plugin and tests)"
+        );
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds, got {d}");
+    }
+    let config = args.config()?;
+    let bytes = std::fs::read(&args.clip)
+        .with_context(|| format!("cannot read clip {}", args.clip.display()))?;
+    let (skeleton, clip) = load_clip(&bytes, config.body_height)
+        .with_context(|| format!("clip {}", args.clip.display()))?;
+    let suit = Suit::new(config, skeleton, clip)?;
+    let mut stream = SuitStream::new(suit, args.protocol, args.decimals, args.faults())?;
+
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+
+    let mut links = Vec::new();
+    for l in 0..stream.link_count() {
+        let pty = PtyLink::open().context("cannot open a pseudo-terminal")?;
+        if let Some(dir) = &args.link_dir {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create {}", dir.display()))?;
+            pty.symlink_at(&dir.join(format!("link{l}")))?;
+        }
+        links.push(Link::new(pty));
+    }
+    announce(&args, &stream, &links)?;
+
+    let launched = Instant::now();
+    let end = args.duration.map(|d| launched + Duration::from_secs_f64(d));
+    let period = Duration::from_secs_f64(stream.suit().period());
+    let mut bytes: Vec<Vec<u8>> = Vec::new();
+    let mut clock: Option<(Instant, u64)> = None;
+    let mut written = vec![0u64; links.len()];
+    loop {
+        if interrupted.load(Ordering::Relaxed)
+            || end.is_some_and(|e| Instant::now() >= e)
+            || stream.suit().finished()
+        {
+            break;
+        }
+        for link in &mut links {
+            link.poll_start();
+        }
+        let Some((t0, ticks)) = &mut clock else {
+            if links.iter().any(|l| l.streaming) {
+                clock = Some((Instant::now(), 0));
+            } else {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            continue;
+        };
+        let due = *t0 + period.mul_f64(*ticks as f64);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait.min(Duration::from_millis(20)));
+            continue;
+        }
+        *ticks += 1;
+        bytes.iter_mut().for_each(Vec::clear);
+        stream.tick(&mut bytes);
+        for (i, link) in links.iter_mut().enumerate() {
+            if link.streaming && !bytes[i].is_empty() {
+                if link.pty.write_all(&bytes[i]).is_ok() {
+                    written[i] += bytes[i].len() as u64;
+                } else {
+                    // The reader went away (or stopped reading): wait for a new start byte.
+                    link.streaming = false;
+                }
+            }
+        }
+    }
+    let counts = stream.fault_counts();
+    let t = stream.suit().time();
+    if args.json {
+        let links: Vec<_> = counts
+            .iter()
+            .zip(&written)
+            .enumerate()
+            .map(|(i, (c, w))| {
+                json!({"link": i, "bytes": w, "sent": c.sent, "dropped": c.dropped, "corrupted": c.corrupted, "bursts": c.bursts, "outage_lost": c.outage_lost})
+            })
+            .collect();
+        println!("{}", json!({"summary": {"sim_time_s": t, "links": links}}));
+    } else {
+        eprintln!("simulated {t:.1} s");
+        for (i, c) in counts.iter().enumerate() {
+            eprintln!(
+                "link {i}: {} bytes, {} samples sent, {} dropped, {} corrupted, {} bursts, {} lost in outages",
+                written[i], c.sent, c.dropped, c.corrupted, c.bursts, c.outage_lost
+            );
+        }
+    }
+    Ok(())
+}
+
+struct Link {
+    pty: PtyLink,
+    streaming: bool,
+}
+
+impl Link {
+    fn new(pty: PtyLink) -> Self {
+        Link {
+            pty,
+            streaming: false,
+        }
+    }
+
+    /// Non-blocking check for the start byte.
+    fn poll_start(&mut self) {
+        if !self.streaming && self.pty.wait_for_start(Duration::ZERO).is_some() {
+            self.streaming = true;
+        }
+    }
+}
+
+fn announce(args: &SimulateArgs, stream: &SuitStream, links: &[Link]) -> anyhow::Result<()> {
+    let suit = stream.suit();
+    if args.json {
+        let list: Vec<_> = links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let sensors: Vec<_> = suit
+                    .sensors()
+                    .iter()
+                    .filter(|s| s.link == i)
+                    .map(|s| json!({"id": s.id.to_string(), "site": s.site.name, "joint": s.site.joint.name()}))
+                    .collect();
+                json!({"link": i, "path": l.pty.path(), "sensors": sensors})
+            })
+            .collect();
+        let info = json!({
+            "links": list,
+            "protocol": args.protocol.name(),
+            "rate_hz": suit.config().rate_hz,
+            "clip_start_s": suit.timeline().clip_start(),
+            "duration_s": suit.timeline().duration(),
+        });
+        println!("{info}");
+    } else {
+        for (i, l) in links.iter().enumerate() {
+            println!("link {i}: {}", l.pty.path().display());
+        }
+    }
+    use std::io::Write;
+    std::io::stdout().flush()?;
+    Ok(())
+}

@@ -1,0 +1,198 @@
+//! `mocap simulate --pty` feeds the real ingest: all ten sensors arrive at the configured
+//! rate in both protocols, and injected faults show up in the ingest's counters.
+
+use mocap_core::protocol::Protocol;
+use mocap_ingest::{Ingest, IngestConfig, LinkConfig, LinkStats};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/data/bvh/cmu_131_01.bvh"
+);
+
+struct Run {
+    links: Vec<LinkStats>,
+    summary: serde_json::Value,
+}
+
+fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64) -> Option<Run> {
+    if !std::path::Path::new(CLIP).exists() {
+        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
+        return None;
+    }
+    let (rate_s, drop_s, corrupt_s) = (rate.to_string(), drop_p.to_string(), corrupt.to_string());
+    let mut args = vec![
+        "simulate",
+        "--clip",
+        CLIP,
+        "--pty",
+        "--json",
+        "--duration",
+        "6",
+        "--loop",
+        "--seed",
+        "3",
+    ];
+    args.extend([
+        "--protocol",
+        protocol.name(),
+        "--rate",
+        &rate_s,
+        "--drop",
+        &drop_s,
+        "--corrupt",
+        &corrupt_s,
+    ]);
+    args.extend(extra);
+    let mut child = Command::new(MOCAP)
+        .args(&args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    let paths: Vec<String> = info["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l["path"].as_str().unwrap().to_owned())
+        .collect();
+    assert_eq!(paths.len(), 5, "ten sensors on five links: {info}");
+    let mut ingest = Ingest::new(IngestConfig::default());
+    for p in &paths {
+        ingest.add_link(LinkConfig::new(p.clone()).with_protocol(protocol));
+    }
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(4) {
+        ingest.receiver().try_iter().for_each(drop);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let links = ingest.stats().into_iter().map(|(_, s)| s).collect();
+    drop(ingest);
+    line.clear();
+    out.read_line(&mut line).unwrap();
+    assert!(child.wait().unwrap().success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    Some(Run { links, summary })
+}
+
+/// Checks counts and rates; returns (accepted samples, errors, missed) over all links.
+fn check_rates(run: &Run, rate: f64, expected_loss: f64) -> (u64, u64, u64) {
+    let mut totals = (0, 0, 0);
+    let all: Vec<_> = run
+        .links
+        .iter()
+        .flat_map(|l| l.sensors.iter().map(move |s| (l, s)))
+        .collect();
+    // A flipped bit in a text line's id letter makes another letter: such phantom ids
+    // appear once or twice; the plugin reports unknown ids. The real ones are m and s.
+    let (sensors, phantoms): (Vec<_>, Vec<_>) = all
+        .into_iter()
+        .partition(|(_, s)| matches!(s.id.0, b'm' | b's'));
+    assert_eq!(sensors.len(), 10, "all ten sensors: {:?}", run.links);
+    assert!(phantoms.iter().all(|(_, s)| s.samples <= 3), "{phantoms:?}");
+    for (link, s) in sensors {
+        let expected = rate * (1.0 - expected_loss);
+        assert!(
+            (s.rate_hz / expected - 1.0).abs() < 0.10,
+            "{} on {}: {:.1} Hz, expected {expected:.1}",
+            s.id,
+            link.port,
+            s.rate_hz
+        );
+        totals.0 += s.samples;
+        totals.2 += s.missed;
+    }
+    totals.1 = run.links.iter().map(|l| l.errors.total()).sum();
+    totals
+}
+
+#[test]
+fn text_protocol_ten_sensors_at_100_hz_with_corrupted_lines() {
+    let (drop, corrupt) = (0.01, 0.03);
+    let Some(run) = run(Protocol::Text, &[], 100.0, drop, corrupt) else {
+        return;
+    };
+    let (samples, errors, _) = check_rates(&run, 100.0, drop + corrupt / 2.0);
+    // A flipped bit in a text line is caught when it breaks the grammar or the norm
+    // (about half the time; a flipped newline costs two lines): the counters show it.
+    let seen = errors as f64 / (samples + errors) as f64;
+    assert!(
+        seen > 0.25 * corrupt && seen < 1.5 * corrupt,
+        "error fraction {seen:.4} for corruption {corrupt}"
+    );
+    let injected: u64 = run.summary["summary"]["links"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l["corrupted"].as_u64().unwrap())
+        .sum();
+    assert!(
+        injected > 0 && errors <= injected,
+        "{errors} errors for {injected} corrupted lines"
+    );
+}
+
+#[test]
+fn binary_raw_ten_sensors_at_200_hz_with_drops_and_bit_flips() {
+    let (drop, corrupt) = (0.02, 0.02);
+    let Some(run) = run(Protocol::Binary, &["--mode", "raw"], 200.0, drop, corrupt) else {
+        return;
+    };
+    let (samples, errors, missed) = check_rates(&run, 200.0, drop + corrupt);
+    // Every flipped bit fails the CRC (or splits the frame): errors ≈ corrupted frames.
+    let seen = errors as f64 / (samples + missed) as f64;
+    assert!(
+        seen > 0.7 * corrupt && seen < 1.6 * corrupt,
+        "error fraction {seen:.4} for corruption {corrupt}"
+    );
+    // Dropped and rejected frames both leave sequence gaps.
+    let gaps = missed as f64 / (samples + missed) as f64;
+    assert!(
+        (gaps / (drop + corrupt) - 1.0).abs() < 0.35,
+        "missed fraction {gaps:.4}, expected {}",
+        drop + corrupt
+    );
+    for l in &run.links {
+        assert_eq!(
+            l.errors.get(mocap_core::protocol::DecodeErrorKind::BadNorm),
+            0
+        );
+    }
+}
+
+#[test]
+fn raw_mode_over_text_is_refused_with_a_reason() {
+    if !std::path::Path::new(CLIP).exists() {
+        eprintln!("SKIPPED: {CLIP} is absent");
+        return;
+    }
+    let out = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--mode",
+            "raw",
+            "--protocol",
+            "text",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("text protocol carries only fused"));
+    let out = Command::new(MOCAP)
+        .args(["simulate", "--clip", "/nonexistent.bvh", "--pty"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read clip /nonexistent.bvh"));
+}
