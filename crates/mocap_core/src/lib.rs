@@ -12,6 +12,7 @@
 //! | [`frames`] | the coordinate frames and units used everywhere, written down once |
 //! | [`skeleton`] | the canonical humanoid: joints, rest offsets from body height, poses, forward kinematics, sensor placements |
 //! | [`bvh`] | BVH motion files: reader, writer, Euler conventions, joint-name presets, retargeting onto the canonical skeleton |
+//! | [`sim`] | the simulated sensor suit: calibration prelude, virtual sensors with MPU-6050 errors, link faults, ground truth |
 //! | [`fusion`] | orientation filters turning raw gyro/accel/mag samples into sensor → earth quaternions |
 //!
 //! ## Frames and units, in one sentence
