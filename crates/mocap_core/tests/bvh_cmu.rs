@@ -131,6 +131,7 @@ fn cmu_retarget_points_every_bone_like_the_source() {
         - clip.rest_positions()[map.get(Joint::LeftUpperArm).unwrap()])
     .normalize();
     assert!((lift * src_arm).abs_diff_eq(DVec3::X, 1e-9));
+    eprintln!("CMU retarget scale: {:.4} m per CMU unit", rt.scale());
     assert!((rt.scale() - 0.0564).abs() < 0.01, "scale {}", rt.scale());
 
     let pairs = [
@@ -176,5 +177,5 @@ fn cmu_retarget_points_every_bone_like_the_source() {
         assert!(pose.root_position.as_dvec3().abs_diff_eq(root, 1e-5));
     }
     eprintln!("CMU retarget: worst bone direction difference {worst:.2e}°");
-    assert!(worst < 0.01, "{worst}°");
+    assert!(worst < 1e-3, "{worst}°");
 }

@@ -95,7 +95,8 @@ mod tests {
                 assert!(a.root_position.abs_diff_eq(b.root_position, 1e-5));
                 for j in Joint::ALL {
                     let err = angle_between(a.rotation(j), b.rotation(j)).to_degrees();
-                    assert!(err < 2e-3, "{order} {j}: {err}°");
+                    // f32 poses: a few 1e-5° of rounding, far below 1e-4°.
+                    assert!(err < 1e-4, "{order} {j}: {err}°");
                 }
             }
         }

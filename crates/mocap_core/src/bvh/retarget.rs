@@ -303,3 +303,102 @@ fn scale(bvh: &Bvh, src_rest: &[DVec3], src_hips: DVec3, skeleton: &Skeleton) ->
         1.0
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bvh::{EulerOrder, NamePreset, from_pose_clip};
+    use crate::frames::angle_between;
+
+    fn body() -> Skeleton {
+        Skeleton::humanoid(1.7).unwrap()
+    }
+
+    /// The canonical skeleton written as BVH with every rest offset turned by `turn`
+    /// and the arms' rest offsets swung down by `arms_down` (like CMU), zero motion.
+    fn source(turn: DQuat, arms_down: bool) -> Bvh {
+        let b = body();
+        let clip = PoseClip::new(0.1, vec![b.rest_pose()]).unwrap();
+        let bvh = from_pose_clip(&b, &clip, EulerOrder::ZXY);
+        let mut joints = bvh.joints().to_vec();
+        for j in &mut joints {
+            let arm = ["LeftLowerArm", "LeftHand", "RightLowerArm", "RightHand"]
+                .contains(&j.name.as_str());
+            let down = |v: DVec3| DVec3::new(0.0, -v.x.abs(), v.z);
+            if arms_down && arm {
+                j.offset = down(j.offset);
+            }
+            if arms_down && j.name.ends_with("Hand") {
+                j.end_site = j.end_site.map(down);
+            }
+            j.offset = turn * j.offset;
+            j.end_site = j.end_site.map(|e| turn * e);
+        }
+        let values = vec![0.0; bvh.channel_count()];
+        Bvh::new(joints, 0.1, 1, values).unwrap()
+    }
+
+    #[test]
+    fn a_t_pose_source_gives_the_t_pose() {
+        let src = source(DQuat::IDENTITY, false);
+        let b = body();
+        let pose = Retargeter::new(&src, NamePreset::Vrm.map(&src), &b)
+            .unwrap()
+            .pose(0);
+        for j in Joint::ALL {
+            assert!(
+                angle_between(pose.rotation(j), Quat::IDENTITY) < 1e-5,
+                "{j}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_source_facing_minus_z_keeps_facing_minus_z() {
+        let turn = DQuat::from_rotation_y(core::f64::consts::PI);
+        let src = source(turn, false);
+        let b = body();
+        let rt = Retargeter::new(&src, NamePreset::Vrm.map(&src), &b).unwrap();
+        assert!(rt.facing().abs_diff_eq(turn, 1e-9) || rt.facing().abs_diff_eq(-turn, 1e-9));
+        let pose = rt.pose(0);
+        // The whole body turns at the hips; every other joint stays in its T-pose.
+        assert!(angle_between(pose.rotation(Joint::Hips), turn.as_quat()) < 1e-5);
+        for j in Joint::ALL.into_iter().skip(1) {
+            assert!(
+                angle_between(pose.rotation(j), Quat::IDENTITY) < 1e-5,
+                "{j}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_arms_down_rest_is_lifted_into_the_t_pose_reference() {
+        let src = source(DQuat::from_rotation_y(0.7), true);
+        let b = body();
+        let rt = Retargeter::new(&src, NamePreset::Vrm.map(&src), &b).unwrap();
+        let world = b.forward_kinematics(&rt.pose(0));
+        // The source stands in its rest pose with the arms hanging: so does the result.
+        for (upper, lower) in [
+            (Joint::LeftUpperArm, Joint::LeftLowerArm),
+            (Joint::RightLowerArm, Joint::RightHand),
+        ] {
+            let d = world.position(lower).unwrap() - world.position(upper).unwrap();
+            assert!(d.normalize().abs_diff_eq(-Vec3::Y, 1e-5), "{upper}: {d}");
+        }
+        // The legs and spine are untouched.
+        let leg = world.position(Joint::LeftLowerLeg).unwrap()
+            - world.position(Joint::LeftUpperLeg).unwrap();
+        assert!(leg.normalize().abs_diff_eq(-Vec3::Y, 1e-5));
+    }
+
+    #[test]
+    fn unmapped_hips_is_an_error() {
+        let src = source(DQuat::IDENTITY, false);
+        let mut map = NamePreset::Vrm.map(&src);
+        map.set(Joint::Hips, None);
+        assert_eq!(
+            retarget(&src, map, &body()).unwrap_err(),
+            RetargetError::NoHips
+        );
+    }
+}
