@@ -18,7 +18,16 @@ pub enum ClipError {
     /// The requested frame rate is not a positive finite number.
     #[error("frame rate must be a positive number of frames per second, got {0}")]
     BadFrameRate(f64),
+    /// Resampling would make more than [`MAX_FRAMES`] frames.
+    #[error("resampling would make {0} frames, more than the limit of {MAX_FRAMES}")]
+    TooManyFrames(f64),
+    /// A pose holds a NaN or infinite rotation or root position.
+    #[error("pose {0} holds a non-finite rotation or root position")]
+    NonFinite(usize),
 }
+
+/// The most frames resampling will make (about 2.3 hours at 120 fps).
+pub const MAX_FRAMES: usize = 1_000_000;
 
 /// Poses at a fixed frame rate.
 #[derive(Clone, Debug, PartialEq)]
@@ -28,13 +37,19 @@ pub struct PoseClip {
 }
 
 impl PoseClip {
-    /// A clip from at least one pose, `frame_time` seconds apart.
+    /// A clip from at least one pose, `frame_time` seconds apart; every rotation and
+    /// root position must be finite.
     pub fn new(frame_time: f64, poses: Vec<Pose>) -> Result<PoseClip, ClipError> {
         if !(frame_time.is_finite() && frame_time > 0.0) {
             return Err(ClipError::BadFrameTime(frame_time));
         }
         if poses.is_empty() {
             return Err(ClipError::Empty);
+        }
+        let finite =
+            |p: &Pose| p.root_position.is_finite() && p.rotations().iter().all(|q| q.is_finite());
+        if let Some(bad) = poses.iter().position(|p| !finite(p)) {
+            return Err(ClipError::NonFinite(bad));
         }
         Ok(PoseClip { frame_time, poses })
     }
@@ -89,11 +104,11 @@ pub(crate) fn resampled_frame_count(duration: f64, fps: f64) -> Result<usize, Cl
     if !(fps.is_finite() && fps > 0.0) {
         return Err(ClipError::BadFrameRate(fps));
     }
-    let periods = (duration * fps + 1e-6).floor();
-    if !(periods.is_finite() && periods < 1e8) {
-        return Err(ClipError::BadFrameRate(fps));
+    let frames = (duration * fps + 1e-6).floor() + 1.0;
+    if !(frames.is_finite() && frames <= MAX_FRAMES as f64) {
+        return Err(ClipError::TooManyFrames(frames));
     }
-    Ok(periods as usize + 1)
+    Ok(frames as usize)
 }
 
 #[cfg(test)]
@@ -135,6 +150,10 @@ mod tests {
         assert!(c.resample(0.0).is_err());
         assert!(c.resample(f64::INFINITY).is_err());
         assert_eq!(PoseClip::new(0.1, vec![]), Err(ClipError::Empty));
+        assert!(matches!(c.resample(1e9), Err(ClipError::TooManyFrames(_))));
+        let mut bad = c.poses().to_vec();
+        bad[3].set_rotation(Joint::Head, Quat::from_xyzw(0.0, 0.0, 0.0, 0.0));
+        assert_eq!(PoseClip::new(0.1, bad), Err(ClipError::NonFinite(3)));
         assert!(PoseClip::new(-1.0, c.poses().to_vec()).is_err());
     }
 }

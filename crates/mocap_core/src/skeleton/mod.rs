@@ -48,7 +48,7 @@ pub mod proportions;
 mod sensors;
 
 pub(crate) use clip::resampled_frame_count;
-pub use clip::{ClipError, PoseClip};
+pub use clip::{ClipError, MAX_FRAMES, PoseClip};
 pub use hierarchy::{Bone, HumanoidSpec, Skeleton, SkeletonError};
 pub use joint::{Joint, Side, UnknownJoint};
 pub use pose::{Pose, WorldPose};
