@@ -13,6 +13,7 @@
 //! | [`skeleton`] | the canonical humanoid: joints, rest offsets from body height, poses, forward kinematics, sensor placements |
 //! | [`bvh`] | BVH motion files: reader, writer, Euler conventions, joint-name presets, retargeting onto the canonical skeleton |
 //! | [`sim`] | the simulated sensor suit: calibration prelude, virtual sensors with MPU-6050 errors, link faults, ground truth |
+//! | [`solve`] | sensor → bone mapping, pose capture, two-pose and T-pose calibration, heading reset, filling unmeasured bones |
 //! | [`fusion`] | orientation filters turning raw gyro/accel/mag samples into sensor → earth quaternions |
 //!
 //! ## Frames and units, in one sentence
@@ -30,6 +31,7 @@ pub mod bvh;
 pub mod sample;
 pub mod sim;
 pub mod skeleton;
+pub mod solve;
 
 pub use glam;
 pub use sample::{DecodedSample, Payload, RawImu, SensorId, Status};

@@ -1,0 +1,115 @@
+//! From segment orientations to a whole skeleton pose.
+//!
+//! Measured segments come from their sensors (`W · Q · M⁻¹`, see [`super::calibrate`]);
+//! the rest are filled in:
+//!
+//! - **Hips** without a pelvis sensor: upright, facing where the chest (or upper chest,
+//!   or spine) faces (its rotation about the vertical).
+//! - **Spine** between hips and chest: halfway between them (slerp).
+//! - **Neck** between chest and head: halfway between them.
+//! - Everything else without a sensor (shoulders, hands, feet, toes, unmeasured limbs)
+//!   follows its parent: its local rotation stays the T-pose's identity, so hands and
+//!   feet continue their lower limb.
+//!
+//! Then the thesis' parent-inverse step turns world rotations into the local rotations a
+//! skeleton is driven with: `local = world_parent⁻¹ · world`. The root stays at its rest
+//! position (IMUs alone give no root translation).
+
+use super::calibrate::{Calibration, vertical_twist};
+use crate::skeleton::{Joint, Pose, Skeleton};
+use glam::Quat;
+
+/// A solved frame: every joint's world rotation and the local pose.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SolvedBody {
+    /// `bone_to_world` of every joint (Bevy world, Y up).
+    pub world: [Quat; Joint::COUNT],
+    /// Which joints came from a sensor this frame.
+    pub measured: [bool; Joint::COUNT],
+    /// Local rotations (`bone_to_parent`) for driving a skeleton.
+    pub pose: Pose,
+}
+
+/// Solves poses for one skeleton.
+#[derive(Clone, Debug)]
+pub struct BodySolver {
+    skeleton: Skeleton,
+}
+
+impl BodySolver {
+    /// A solver for `skeleton`.
+    pub fn new(skeleton: Skeleton) -> Self {
+        BodySolver { skeleton }
+    }
+
+    /// The skeleton.
+    pub fn skeleton(&self) -> &Skeleton {
+        &self.skeleton
+    }
+
+    /// Solves a frame. `reading(key)` gives a sensor's latest `sensor → sensor-world`
+    /// orientation, or `None` if it has none; non-finite readings are treated as absent.
+    pub fn solve(
+        &self,
+        calibration: &Calibration,
+        reading: impl Fn(super::SensorKey) -> Option<Quat>,
+    ) -> SolvedBody {
+        let mut measured_world: [Option<Quat>; Joint::COUNT] = [None; Joint::COUNT];
+        for s in &calibration.sensors {
+            if let Some(q) = reading(s.key).filter(|q| q.is_finite() && q.length_squared() > 0.5) {
+                let w = s.segment_to_world(q.normalize());
+                if w.is_finite() {
+                    measured_world[s.joint.index()] = Some(w);
+                }
+            }
+        }
+        self.fill(measured_world)
+    }
+
+    /// Fills unmeasured joints and computes local rotations.
+    pub fn fill(&self, measured_world: [Option<Quat>; Joint::COUNT]) -> SolvedBody {
+        let m = |j: Joint| measured_world[j.index()];
+        let mut world = [Quat::IDENTITY; Joint::COUNT];
+        let torso = [Joint::Chest, Joint::UpperChest, Joint::Spine]
+            .into_iter()
+            .find_map(m);
+        for bone in self.skeleton.bones() {
+            let j = bone.joint;
+            let parent = self
+                .skeleton
+                .parent(j)
+                .map_or(Quat::IDENTITY, |p| world[p.index()]);
+            world[j.index()] = match (m(j), j) {
+                (Some(q), _) => q,
+                (None, Joint::Hips) => {
+                    torso.map_or(Quat::IDENTITY, |t| Quat::from_rotation_y(vertical_twist(t)))
+                }
+                (None, Joint::Spine) => match m(Joint::Chest).or(m(Joint::UpperChest)) {
+                    Some(chest) => parent.slerp(chest, 0.5),
+                    None => parent,
+                },
+                (None, Joint::Neck) => match m(Joint::Head) {
+                    Some(head) => parent.slerp(head, 0.5),
+                    None => parent,
+                },
+                (None, _) => parent,
+            }
+            .normalize();
+        }
+        let mut pose = self.skeleton.rest_pose();
+        for bone in self.skeleton.bones() {
+            let j = bone.joint;
+            let parent = self
+                .skeleton
+                .parent(j)
+                .map_or(Quat::IDENTITY, |p| world[p.index()]);
+            pose.set_rotation(j, parent.inverse() * world[j.index()]);
+        }
+        let measured = core::array::from_fn(|i| measured_world[i].is_some());
+        SolvedBody {
+            world,
+            measured,
+            pose,
+        }
+    }
+}

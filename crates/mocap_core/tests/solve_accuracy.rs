@@ -1,0 +1,272 @@
+//! The whole Bevy-free pipeline against ground truth: simulated suit → wire → decoder →
+//! (host fusion for raw sensors) → calibration from the prelude → body solver.
+//! Prints per-segment RMSE tables (run with `--nocapture` to see them).
+
+use mocap_core::frames::angle_between;
+use mocap_core::fusion::{FusionMode, OrientationFilter, vqf::Vqf};
+use mocap_core::glam::Quat;
+use mocap_core::protocol::{Protocol, StreamDecoder};
+use mocap_core::sample::Payload;
+use mocap_core::sim::{
+    ImuErrors, LinkFaults, SimSample, Suit, SuitConfig, SuitMode, SuitStream, load_clip, ski_pose,
+};
+use mocap_core::skeleton::{Joint, SensorPreset};
+use mocap_core::solve::{
+    BodyMap, BodySolver, Calibration, PoseCapture, SensorKey, calibrate_t_pose_only,
+    calibrate_two_pose,
+};
+use std::collections::HashMap;
+
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/data/bvh/cmu_131_01.bvh"
+);
+
+struct Outcome {
+    segment_rmse: Vec<(String, f32)>,
+    relative_rmse: Vec<(String, f32)>,
+}
+
+/// Runs the suit through the wire and the solver; calibrates from the prelude.
+fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome> {
+    let Ok(bytes) = std::fs::read(CLIP) else {
+        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
+        return None;
+    };
+    let (skeleton, clip) = load_clip(&bytes, config.body_height).unwrap();
+    let preset = config.preset;
+    let suit = Suit::new(config, skeleton.clone(), clip).unwrap();
+    let (ski_start, ski_end) = suit.timeline().prelude().ski_hold_span();
+    let clip_start = suit.timeline().clip_start();
+    let end = suit.timeline().duration();
+    let mut stream = SuitStream::new(suit, protocol, 2, LinkFaults::default()).unwrap();
+    let mut decoders: Vec<StreamDecoder> = (0..stream.link_count())
+        .map(|_| StreamDecoder::new(protocol))
+        .collect();
+    let mut filters: HashMap<SensorKey, Vqf> = HashMap::new();
+    let mut latest: HashMap<SensorKey, Quat> = HashMap::new();
+    let map = BodyMap::from_preset(preset);
+    let solver = BodySolver::new(skeleton.clone());
+    let (mut t_capture, mut ski_capture) = (PoseCapture::new(), PoseCapture::new());
+    let mut calibration: Option<Calibration> = None;
+    let t_world = skeleton.forward_kinematics(&skeleton.rest_pose());
+    let ski_world = skeleton.forward_kinematics(&ski_pose(&skeleton));
+    let mut sq: HashMap<String, (f64, usize)> = HashMap::new();
+    let mut sq_rel: HashMap<String, (f64, usize)> = HashMap::new();
+    let mut links: Vec<Vec<u8>> = Vec::new();
+    let dt = stream.suit().period() as f32;
+    while stream.suit().time() < end {
+        links.iter_mut().for_each(Vec::clear);
+        let t = stream.suit().time();
+        let truth: Vec<SimSample> = stream.tick(&mut links).to_vec();
+        for (link, bytes) in links.iter().enumerate() {
+            decoders[link].feed(bytes, |r| {
+                let s = r.expect("clean link");
+                let key = SensorKey {
+                    link: link as u16,
+                    id: s.sensor,
+                };
+                let q = match s.payload {
+                    Payload::Orientation(q) => q,
+                    Payload::Raw(raw) => {
+                        let f = filters
+                            .entry(key)
+                            .or_insert_with(|| Vqf::new(FusionMode::SixAxis));
+                        f.update_f32(raw.gyro, raw.accel, None, dt).unwrap();
+                        f.orientation()
+                    }
+                    Payload::Status(_) => return,
+                };
+                latest.insert(key, q);
+            });
+        }
+        // Calibrate from the prelude's holds (the plugin does this with countdowns).
+        for (&key, &q) in &latest {
+            if (1.9..2.9).contains(&t) {
+                t_capture.add(key, q);
+            }
+            if (ski_start + 0.5..ski_end - 1.0).contains(&t) {
+                ski_capture.add(key, q);
+            }
+        }
+        if calibration.is_none() && t >= ski_end - 1.0 {
+            let tp = t_capture.finish(&map, 50, 3f32.to_radians()).unwrap();
+            calibration = Some(if two_pose {
+                let sp = ski_capture.finish(&map, 50, 3f32.to_radians()).unwrap();
+                calibrate_two_pose(&map, &tp, &sp, &t_world, &ski_world).unwrap()
+            } else {
+                calibrate_t_pose_only(&map, &tp, &t_world).unwrap()
+            });
+        }
+        if t < clip_start {
+            continue;
+        }
+        let Some(cal) = &calibration else { continue };
+        let solved = solver.solve(cal, |k| latest.get(&k).copied());
+        let truth_world = |j: Joint| {
+            truth
+                .iter()
+                .find(|s| stream.suit().sensors()[s.sensor].site.joint == j)
+                .map(|s| s.truth.segment_to_world)
+        };
+        for b in &map.bindings {
+            let (Some(tw), sw) = (truth_world(b.joint), solved.world[b.joint.index()]) else {
+                continue;
+            };
+            let e = angle_between(tw, sw).to_degrees() as f64;
+            let acc = sq.entry(b.name.clone()).or_default();
+            acc.0 += e * e;
+            acc.1 += 1;
+            // Relative to the nearest measured ancestor.
+            let mut a = b.joint.parent();
+            while let Some(p) = a {
+                if map.binding_for(p).is_some() {
+                    break;
+                }
+                a = p.parent();
+            }
+            if let Some(p) = a
+                && let Some(tp) = truth_world(p)
+            {
+                let e = angle_between(tp.inverse() * tw, solved.world[p.index()].inverse() * sw)
+                    .to_degrees() as f64;
+                let acc = sq_rel
+                    .entry(format!("{} / {}", b.name, map.binding_for(p).unwrap().name))
+                    .or_default();
+                acc.0 += e * e;
+                acc.1 += 1;
+            }
+        }
+    }
+    let rmse = |m: HashMap<String, (f64, usize)>| {
+        let mut v: Vec<(String, f32)> = m
+            .into_iter()
+            .map(|(k, (s, n))| (k, (s / n as f64).sqrt() as f32))
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    };
+    Some(Outcome {
+        segment_rmse: rmse(sq),
+        relative_rmse: rmse(sq_rel),
+    })
+}
+
+fn check(label: &str, o: &Outcome, segment_limit: f32, relative_limit: f32) {
+    println!("{label}: segment world orientation RMSE (deg)");
+    for (name, e) in &o.segment_rmse {
+        println!("  {name:<18} {e:6.2}");
+    }
+    println!("{label}: relative to the nearest measured parent segment (deg)");
+    for (name, e) in &o.relative_rmse {
+        println!("  {name:<34} {e:6.2}");
+    }
+    assert!(!o.segment_rmse.is_empty() && !o.relative_rmse.is_empty());
+    for (name, e) in &o.segment_rmse {
+        assert!(
+            *e <= segment_limit,
+            "{label}: {name} segment RMSE {e:.2}° > {segment_limit}°"
+        );
+    }
+    for (name, e) in &o.relative_rmse {
+        assert!(
+            *e <= relative_limit,
+            "{label}: {name} relative RMSE {e:.2}° > {relative_limit}°"
+        );
+    }
+}
+
+#[test]
+fn fused_text_suit_with_random_mountings_two_pose_calibration() {
+    let config = SuitConfig {
+        errors: ImuErrors::default().without_drift(),
+        mounting_error_deg: 30.0,
+        seed: 11,
+        ..SuitConfig::default()
+    };
+    let Some(o) = run(config, Protocol::Text, true) else {
+        return;
+    };
+    check(
+        "thesis10 fused, text 2 decimals, ±30° mountings",
+        &o,
+        2.0,
+        3.0,
+    );
+}
+
+#[test]
+fn thesis_style_nearly_aligned_sensors_t_pose_only() {
+    let config = SuitConfig {
+        errors: ImuErrors::default().without_drift(),
+        mounting_error_deg: 1.0,
+        seed: 12,
+        ..SuitConfig::default()
+    };
+    let Some(o) = run(config, Protocol::Text, false) else {
+        return;
+    };
+    check("thesis10 fused, ±1° mountings, T-pose only", &o, 2.0, 3.0);
+}
+
+#[test]
+fn full_body_binary_fused() {
+    let config = SuitConfig {
+        preset: SensorPreset::Full17,
+        errors: ImuErrors::default().without_drift(),
+        seed: 13,
+        ..SuitConfig::default()
+    };
+    let Some(o) = run(config, Protocol::Binary, true) else {
+        return;
+    };
+    check("full17 fused, binary", &o, 2.0, 3.0);
+}
+
+#[test]
+fn raw_suit_with_gyro_bias_fused_on_the_host() {
+    // Gyro bias (±1 °/s), bias random walk, gyro and accel noise, accel bias on; gyro scale
+    // error off: a 6-axis sensor cannot observe the heading error a scale error builds up
+    // in fast turns (see the next test for its cost).
+    let errors = ImuErrors {
+        gyro_scale_error: 0.0,
+        ..ImuErrors::default()
+    };
+    let config = SuitConfig {
+        mode: SuitMode::Raw {
+            magnetometer: false,
+        },
+        rate_hz: 200.0,
+        errors,
+        seed: 14,
+        ..SuitConfig::default()
+    };
+    let Some(o) = run(config, Protocol::Binary, true) else {
+        return;
+    };
+    check("thesis10 raw 200 Hz, gyro bias on, + VQF 6D", &o, 2.0, 3.0);
+}
+
+#[test]
+fn raw_suit_with_every_default_error_including_gyro_scale() {
+    // With ±1 % gyro scale error as well, fast swings add heading error no 6-axis filter
+    // can see; measured with seed 14: worst segment 1.97°, worst relative 2.30° (vs 1.46° /
+    // 1.6° without scale error). The looser bound leaves room for other seeds.
+    let config = SuitConfig {
+        mode: SuitMode::Raw {
+            magnetometer: false,
+        },
+        rate_hz: 200.0,
+        seed: 14,
+        ..SuitConfig::default()
+    };
+    let Some(o) = run(config, Protocol::Binary, true) else {
+        return;
+    };
+    check(
+        "thesis10 raw 200 Hz, all default errors, + VQF 6D",
+        &o,
+        3.0,
+        4.0,
+    );
+}
