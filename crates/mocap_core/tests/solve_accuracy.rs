@@ -12,8 +12,7 @@ use mocap_core::sim::{
 };
 use mocap_core::skeleton::{Joint, SensorPreset};
 use mocap_core::solve::{
-    BodyMap, BodySolver, Calibration, PoseCapture, SensorKey, calibrate_t_pose_only,
-    calibrate_two_pose,
+    BodyMap, BodySolver, Calibration, CalibrationSession, CalibrationSettings, SensorKey,
 };
 use std::collections::HashMap;
 
@@ -27,7 +26,8 @@ struct Outcome {
     relative_rmse: Vec<(String, f32)>,
 }
 
-/// Runs the suit through the wire and the solver; calibrates from the prelude.
+/// Runs the suit through the wire and the solver; calibrates during the prelude with the
+/// same timed procedure the plugin uses.
 fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome> {
     let Ok(bytes) = std::fs::read(CLIP) else {
         eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
@@ -36,7 +36,6 @@ fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome
     let (skeleton, clip) = load_clip(&bytes, config.body_height).unwrap();
     let preset = config.preset;
     let suit = Suit::new(config, skeleton.clone(), clip).unwrap();
-    let (ski_start, ski_end) = suit.timeline().prelude().ski_hold_span();
     let clip_start = suit.timeline().clip_start();
     let end = suit.timeline().duration();
     let mut stream = SuitStream::new(suit, protocol, 2, LinkFaults::default()).unwrap();
@@ -47,10 +46,17 @@ fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome
     let mut latest: HashMap<SensorKey, Quat> = HashMap::new();
     let map = BodyMap::from_preset(preset);
     let solver = BodySolver::new(skeleton.clone());
-    let (mut t_capture, mut ski_capture) = (PoseCapture::new(), PoseCapture::new());
     let mut calibration: Option<Calibration> = None;
     let t_world = skeleton.forward_kinematics(&skeleton.rest_pose());
     let ski_world = skeleton.forward_kinematics(&ski_pose(&skeleton));
+    // The procedure the plugin runs, started at power-on; the T-pose capture falls at
+    // 1.9–2.9 s, when host filters have had time to learn the gyro bias at rest.
+    let settings = CalibrationSettings {
+        countdown: 1.9,
+        second_pose: two_pose,
+        ..CalibrationSettings::default()
+    };
+    let mut session = CalibrationSession::new(map.clone(), settings, t_world, ski_world, 0.0);
     let mut sq: HashMap<String, (f64, usize)> = HashMap::new();
     let mut sq_rel: HashMap<String, (f64, usize)> = HashMap::new();
     let mut links: Vec<Vec<u8>> = Vec::new();
@@ -78,25 +84,11 @@ fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome
                     Payload::Status(_) => return,
                 };
                 latest.insert(key, q);
+                session.push(key, q, t);
             });
         }
-        // Calibrate from the prelude's holds (the plugin does this with countdowns).
-        for (&key, &q) in &latest {
-            if (1.9..2.9).contains(&t) {
-                t_capture.add(key, q);
-            }
-            if (ski_start + 0.5..ski_end - 1.0).contains(&t) {
-                ski_capture.add(key, q);
-            }
-        }
-        if calibration.is_none() && t >= ski_end - 1.0 {
-            let tp = t_capture.finish(&map, 50, 3f32.to_radians()).unwrap();
-            calibration = Some(if two_pose {
-                let sp = ski_capture.finish(&map, 50, 3f32.to_radians()).unwrap();
-                calibrate_two_pose(&map, &tp, &sp, &t_world, &ski_world).unwrap()
-            } else {
-                calibrate_t_pose_only(&map, &tp, &t_world).unwrap()
-            });
+        if let Some(result) = session.update(t) {
+            calibration = Some(result.expect("calibration succeeds on the simulated prelude"));
         }
         if t < clip_start {
             continue;

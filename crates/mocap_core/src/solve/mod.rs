@@ -17,12 +17,14 @@
 //!    torso and head leaning forward, heels slightly raised; hold still for one second.
 //!    Exact angles do not matter: only the direction each segment turned.
 //!
-//! See [`calibrate`] for the method and [`body`] for how missing bones are filled.
+//! See [`calibrate`] for the method, [`session`] for the timed procedure and [`body`]
+//! for how missing bones are filled.
 
 pub mod body;
 pub mod calibrate;
 mod capture;
 mod map;
+pub mod session;
 
 pub use body::{BodySolver, SolvedBody};
 pub use calibrate::{
@@ -31,6 +33,7 @@ pub use calibrate::{
 };
 pub use capture::{PoseCapture, mean_rotation};
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
+pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};
 
 use crate::skeleton::Joint;
 
