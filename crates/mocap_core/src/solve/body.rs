@@ -54,62 +54,74 @@ impl BodySolver {
         calibration: &Calibration,
         reading: impl Fn(super::SensorKey) -> Option<Quat>,
     ) -> SolvedBody {
-        let mut measured_world: [Option<Quat>; Joint::COUNT] = [None; Joint::COUNT];
-        for s in &calibration.sensors {
-            if let Some(q) = reading(s.key).filter(|q| q.is_finite() && q.length_squared() > 0.5) {
-                let w = s.segment_to_world(q.normalize());
-                if w.is_finite() {
-                    measured_world[s.joint.index()] = Some(w);
-                }
-            }
-        }
-        self.fill(measured_world)
+        solve_body(&self.skeleton, calibration, reading)
     }
 
     /// Fills unmeasured joints and computes local rotations.
     pub fn fill(&self, measured_world: [Option<Quat>; Joint::COUNT]) -> SolvedBody {
-        let m = |j: Joint| measured_world[j.index()];
-        let mut world = [Quat::IDENTITY; Joint::COUNT];
-        let torso = [Joint::Chest, Joint::UpperChest, Joint::Spine]
-            .into_iter()
-            .find_map(m);
-        for bone in self.skeleton.bones() {
-            let j = bone.joint;
-            let parent = self
-                .skeleton
-                .parent(j)
-                .map_or(Quat::IDENTITY, |p| world[p.index()]);
-            world[j.index()] = match (m(j), j) {
-                (Some(q), _) => q,
-                (None, Joint::Hips) => {
-                    torso.map_or(Quat::IDENTITY, |t| Quat::from_rotation_y(vertical_twist(t)))
-                }
-                (None, Joint::Spine) => match m(Joint::Chest).or(m(Joint::UpperChest)) {
-                    Some(chest) => parent.slerp(chest, 0.5),
-                    None => parent,
-                },
-                (None, Joint::Neck) => match m(Joint::Head) {
-                    Some(head) => parent.slerp(head, 0.5),
-                    None => parent,
-                },
-                (None, _) => parent,
+        fill_body(&self.skeleton, measured_world)
+    }
+}
+
+/// [`BodySolver::solve`] on a borrowed skeleton.
+pub fn solve_body(
+    skeleton: &Skeleton,
+    calibration: &Calibration,
+    reading: impl Fn(super::SensorKey) -> Option<Quat>,
+) -> SolvedBody {
+    let mut measured_world: [Option<Quat>; Joint::COUNT] = [None; Joint::COUNT];
+    for s in &calibration.sensors {
+        if let Some(q) = reading(s.key).filter(|q| q.is_finite() && q.length_squared() > 0.5) {
+            let w = s.segment_to_world(q.normalize());
+            if w.is_finite() {
+                measured_world[s.joint.index()] = Some(w);
             }
-            .normalize();
         }
-        let mut pose = self.skeleton.rest_pose();
-        for bone in self.skeleton.bones() {
-            let j = bone.joint;
-            let parent = self
-                .skeleton
-                .parent(j)
-                .map_or(Quat::IDENTITY, |p| world[p.index()]);
-            pose.set_rotation(j, parent.inverse() * world[j.index()]);
+    }
+    fill_body(skeleton, measured_world)
+}
+
+/// [`BodySolver::fill`] on a borrowed skeleton.
+pub fn fill_body(skeleton: &Skeleton, measured_world: [Option<Quat>; Joint::COUNT]) -> SolvedBody {
+    let m = |j: Joint| measured_world[j.index()];
+    let mut world = [Quat::IDENTITY; Joint::COUNT];
+    let torso = [Joint::Chest, Joint::UpperChest, Joint::Spine]
+        .into_iter()
+        .find_map(m);
+    for bone in skeleton.bones() {
+        let j = bone.joint;
+        let parent = skeleton
+            .parent(j)
+            .map_or(Quat::IDENTITY, |p| world[p.index()]);
+        world[j.index()] = match (m(j), j) {
+            (Some(q), _) => q,
+            (None, Joint::Hips) => {
+                torso.map_or(Quat::IDENTITY, |t| Quat::from_rotation_y(vertical_twist(t)))
+            }
+            (None, Joint::Spine) => match m(Joint::Chest).or(m(Joint::UpperChest)) {
+                Some(chest) => parent.slerp(chest, 0.5),
+                None => parent,
+            },
+            (None, Joint::Neck) => match m(Joint::Head) {
+                Some(head) => parent.slerp(head, 0.5),
+                None => parent,
+            },
+            (None, _) => parent,
         }
-        let measured = core::array::from_fn(|i| measured_world[i].is_some());
-        SolvedBody {
-            world,
-            measured,
-            pose,
-        }
+        .normalize();
+    }
+    let mut pose = skeleton.rest_pose();
+    for bone in skeleton.bones() {
+        let j = bone.joint;
+        let parent = skeleton
+            .parent(j)
+            .map_or(Quat::IDENTITY, |p| world[p.index()]);
+        pose.set_rotation(j, parent.inverse() * world[j.index()]);
+    }
+    let measured = core::array::from_fn(|i| measured_world[i].is_some());
+    SolvedBody {
+        world,
+        measured,
+        pose,
     }
 }

@@ -26,7 +26,7 @@ mod capture;
 mod map;
 pub mod session;
 
-pub use body::{BodySolver, SolvedBody};
+pub use body::{BodySolver, SolvedBody, fill_body, solve_body};
 pub use calibrate::{
     Calibration, CalibrationMethod, SensorCalibration, calibrate_t_pose_only, calibrate_two_pose,
     reset_heading,
