@@ -111,7 +111,14 @@ $(CORE_LIB): $(CORE_OBJ)
 
 # --- Firmware images --------------------------------------------------------------------
 # Each image compiles the portable code, the AVR drivers and its sketch with its defines.
+# A stamp holding the image's defines, rewritten when they change, so that a new
+# SENSOR_DEFINES rebuilds the sketch.
 define image_rule
+$(1)_STAMP := $(BUILD)/avr/$(1)/defines.txt
+ifneq ($$(strip $$(file <$$($(1)_STAMP))),$$(strip $(defines_of_$(1)) .))
+$$(shell mkdir -p $(BUILD)/avr/$(1))
+$$(file >$$($(1)_STAMP),$(defines_of_$(1)) .)
+endif
 $(1)_OBJ := $(patsubst lib/%.c,$(BUILD)/avr/$(1)/lib/%.o,$(PORTABLE_SRC)) \
 	$(patsubst avr/%.cpp,$(BUILD)/avr/$(1)/avr/%.o,$(wildcard avr/*.cpp)) \
 	$(BUILD)/avr/$(1)/$(sketch_of_$(1)).o
@@ -123,7 +130,7 @@ $(BUILD)/avr/$(1)/avr/%.o: avr/%.cpp | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CXX,$$< [$(1)])
 	$(Q)$(AVR_CXX) $(AVR_CXXFLAGS) $(OWN_WARNINGS) $(ARDUINO_INCLUDES) -Ilib -Iavr -c $$< -o $$@
-$(BUILD)/avr/$(1)/$(sketch_of_$(1)).o: sketches/$(sketch_of_$(1))/$(sketch_of_$(1)).ino $(wildcard sketches/$(sketch_of_$(1))/*.h) Makefile | check-avr-tools
+$(BUILD)/avr/$(1)/$(sketch_of_$(1)).o: sketches/$(sketch_of_$(1))/$(sketch_of_$(1)).ino $(wildcard sketches/$(sketch_of_$(1))/*.h) $$($(1)_STAMP) Makefile | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CXX,$$< [$(1)])
 	$(Q)$(AVR_CXX) $(AVR_CXXFLAGS) $(OWN_WARNINGS) $(defines_of_$(1)) $(ARDUINO_INCLUDES) -Ilib -Iavr -Isketches/$(sketch_of_$(1)) -x c++ -include Arduino.h -c $$< -o $$@

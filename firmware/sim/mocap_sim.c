@@ -17,6 +17,8 @@
  *     --noise              datasheet-like noise: 0.05 °/s and 4 mg rms
  *     --eeprom FILE        EEPROM image: loaded at boot if FILE exists, saved at exit
  *     --role master|slave  level on the role jumper pin D4 (default master: open, high)
+ *     --realtime           pace the simulation to the wall clock (for watching it live, e.g.
+ *                          with `mocap monitor`); tests run it as fast as it goes
  *     --boot S             pty input waits until S s of simulated time (default 0.3), as if
  *                          the host connected to a sensor already switched on: bytes sent
  *                          before the firmware enables its UART would be lost
@@ -71,7 +73,7 @@ static void usage(void)
 {
     fprintf(stderr, "usage: mocap_sim --firmware FILE.elf [--stdout] [--start-at S] [--seconds S] "
                     "[--run-after-start S] [--until TEXT] [--rotate X,Y,Z,DPS] [--motion-delay S] [--gyro-bias X,Y,Z] "
-                    "[--accel-bias X,Y,Z] [--noise] [--eeprom FILE] [--role master|slave] [--boot S]\n");
+                    "[--accel-bias X,Y,Z] [--noise] [--eeprom FILE] [--role master|slave] [--boot S] [--realtime]\n");
     exit(2);
 }
 
@@ -116,7 +118,7 @@ static void save_eeprom(avr_t *avr, const char *path)
 int main(int argc, char **argv)
 {
     const char *firmware = NULL, *eeprom = NULL, *until = NULL;
-    int use_pty = 1, master = 1, noise = 0;
+    int use_pty = 1, master = 1, noise = 0, realtime = 0;
     double start_at = -1, seconds = 0, motion_delay = 0.5, run_after_start = 0, boot = 0.3;
     double rotate[4] = {0, 0, 0, 0}, gyro_bias[3] = {0, 0, 0}, accel_bias[3] = {0, 0, 0};
     for (int i = 1; i < argc; i++) {
@@ -126,6 +128,8 @@ int main(int argc, char **argv)
             use_pty = 0;
         } else if (!strcmp(a, "--noise")) {
             noise = 1;
+        } else if (!strcmp(a, "--realtime")) {
+            realtime = 1;
         } else if (!v) {
             usage();
         } else if (!strcmp(a, "--firmware")) {
@@ -249,6 +253,12 @@ int main(int argc, char **argv)
             continue;
         }
         next_poll = avr->cycle + poll_every;
+        if (realtime) {
+            double ahead = (double)avr->cycle / F_CPU - (wall_seconds() - wall0);
+            if (ahead > 0.002) {
+                usleep((useconds_t)(ahead * 1e6));
+            }
+        }
         if (avr->cycle >= start_cycle) {
             uart_link_inject(&link, 's');
             start_cycle = UINT64_MAX;
