@@ -1,0 +1,75 @@
+//! Actors: a person wearing sensors, with a sensor → bone map, a calibration, and a rig
+//! whose joint entities the plugin drives.
+
+use bevy_ecs::prelude::*;
+use mocap_core::skeleton::{SensorPreset, Skeleton, WorldPose};
+use mocap_core::solve::{BodyMap, Calibration, CalibrationSettings, SolvedBody};
+
+/// A person wearing sensors. Add it to an entity (with [`crate::rig`] joints below it) and
+/// the plugin solves and drives its rig every frame once it is calibrated.
+#[derive(Component, Clone, Debug)]
+pub struct MocapActor {
+    /// Which sensor is on which bone.
+    pub map: BodyMap,
+    /// The actor's canonical skeleton (proportions from stature).
+    pub skeleton: Skeleton,
+    /// Frame corrections; `None` until calibrated (or loaded).
+    pub calibration: Option<Calibration>,
+    /// The calibration procedure's timings and thresholds.
+    pub calibration_settings: CalibrationSettings,
+    /// Hold each sensor's heading while it is at rest (cancels 6-axis yaw drift at rest).
+    pub yaw_hold: bool,
+}
+
+impl MocapActor {
+    /// The thesis' ten sensors on a canonical skeleton of `height` metres (1.75 if the
+    /// height is out of range).
+    pub fn thesis(height: f32) -> Self {
+        Self::with_preset(SensorPreset::Thesis10, height)
+    }
+
+    /// A preset layout (sensor `i` on link `i / 2`, id `m`/`s`) on a skeleton of `height`.
+    pub fn with_preset(preset: SensorPreset, height: f32) -> Self {
+        let skeleton = Skeleton::humanoid(height)
+            .or_else(|_| Skeleton::humanoid(1.75))
+            .expect("1.75 m is a valid height");
+        MocapActor {
+            map: BodyMap::from_preset(preset),
+            skeleton,
+            calibration: None,
+            calibration_settings: CalibrationSettings::default(),
+            yaw_hold: true,
+        }
+    }
+
+    /// Replaces the sensor map.
+    pub fn with_map(mut self, map: BodyMap) -> Self {
+        self.map = map;
+        self
+    }
+
+    /// The model's segment orientations in the T-pose and the second (ski) pose.
+    pub fn model_poses(&self) -> (WorldPose, WorldPose) {
+        let t = self.skeleton.forward_kinematics(&self.skeleton.rest_pose());
+        let ski = self
+            .skeleton
+            .forward_kinematics(&mocap_core::sim::ski_pose(&self.skeleton));
+        (t, ski)
+    }
+}
+
+impl Default for MocapActor {
+    fn default() -> Self {
+        MocapActor::thesis(1.75)
+    }
+}
+
+/// The actor's latest solved frame (world rotations of every canonical joint and the local
+/// pose), written in [`crate::MocapSystems::Solve`].
+#[derive(Component, Clone, Debug, Default)]
+pub struct ActorPose {
+    /// `None` until the actor is calibrated and sensors report.
+    pub solved: Option<SolvedBody>,
+    /// Source time of the newest sample that went into it, seconds.
+    pub time: f64,
+}

@@ -1,0 +1,242 @@
+//! Calibration in the app: messages to start it or reset heading, observer events for
+//! its outcome, and saving/loading an actor's calibration.
+//!
+//! Send [`StartCalibration`] (what the demo's UI and keyboard shortcut do); the actor gets
+//! a [`CalibrationInProgress`] component showing the current phase (countdown, hold the
+//! T-pose, move into the ski pose, hold it) and, at the end, [`CalibrationFinished`] or
+//! [`CalibrationFailed`] (with the reason to show) is triggered on it. The procedure and
+//! its math are in [`mocap_core::solve`].
+
+use crate::actor::MocapActor;
+use crate::readings::{SensorReadings, SensorSample};
+use bevy_ecs::prelude::*;
+use bevy_log::{info, warn};
+use mocap_core::solve::{
+    Calibration, CalibrationMethod, CalibrationPhase, CalibrationSession, reset_heading,
+};
+use std::path::Path;
+
+/// Starts the calibration procedure of an actor (restarts it if one is running).
+#[derive(Message, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StartCalibration {
+    /// The actor.
+    pub actor: Entity,
+}
+
+/// Re-aligns every sensor's heading without a full calibration: the person stands
+/// upright facing forward (T-pose or arms down) when this is sent.
+#[derive(Message, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ResetHeading {
+    /// The actor.
+    pub actor: Entity,
+}
+
+/// Triggered on an actor when its calibration starts.
+#[derive(EntityEvent, Clone, Copy, Debug)]
+pub struct CalibrationStarted {
+    /// The actor.
+    pub entity: Entity,
+}
+
+/// Triggered on an actor when its calibration succeeded.
+#[derive(EntityEvent, Clone, Copy, Debug)]
+pub struct CalibrationFinished {
+    /// The actor.
+    pub entity: Entity,
+    /// How it was made.
+    pub method: CalibrationMethod,
+}
+
+/// Triggered on an actor when its calibration failed; the previous calibration is kept.
+#[derive(EntityEvent, Clone, Debug)]
+pub struct CalibrationFailed {
+    /// The actor.
+    pub entity: Entity,
+    /// What went wrong and what to do, for people.
+    pub reason: String,
+}
+
+/// Triggered on an actor after a heading reset.
+#[derive(EntityEvent, Clone, Copy, Debug)]
+pub struct HeadingReset {
+    /// The actor.
+    pub entity: Entity,
+    /// How many sensors were re-aligned.
+    pub sensors: usize,
+}
+
+/// Present on an actor while its calibration runs.
+#[derive(Component, Debug)]
+pub struct CalibrationInProgress {
+    session: CalibrationSession,
+    clock: f64,
+}
+
+impl CalibrationInProgress {
+    /// The current phase, for a UI.
+    pub fn phase(&self) -> CalibrationPhase {
+        self.session.phase(self.clock)
+    }
+}
+
+/// Latest sample time among an actor's sensors: the actor's clock.
+fn actor_clock(actor: &MocapActor, readings: &SensorReadings) -> Option<f64> {
+    actor
+        .map
+        .bindings
+        .iter()
+        .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
+        .map(|s| s.time)
+        .reduce(f64::max)
+}
+
+/// Handles [`StartCalibration`] and [`ResetHeading`].
+pub(crate) fn handle_calibration_requests(
+    mut commands: Commands,
+    mut starts: MessageReader<StartCalibration>,
+    mut resets: MessageReader<ResetHeading>,
+    mut actors: Query<&mut MocapActor>,
+    readings: Res<SensorReadings>,
+) {
+    for StartCalibration { actor: entity } in starts.read().copied() {
+        let Ok(actor) = actors.get(entity) else {
+            warn!("mocap: StartCalibration for {entity}, which is not a MocapActor");
+            continue;
+        };
+        let Some(clock) = actor_clock(actor, &readings) else {
+            commands.trigger(CalibrationFailed {
+                entity,
+                reason: "no sensor of this actor has sent data yet: check the connections".into(),
+            });
+            continue;
+        };
+        let (t, ski) = actor.model_poses();
+        let session =
+            CalibrationSession::new(actor.map.clone(), actor.calibration_settings, t, ski, clock);
+        commands
+            .entity(entity)
+            .insert(CalibrationInProgress { session, clock });
+        commands.trigger(CalibrationStarted { entity });
+        info!("mocap: calibration started for {entity}: stand in a T-pose");
+    }
+    for ResetHeading { actor: entity } in resets.read().copied() {
+        let Ok(mut actor) = actors.get_mut(entity) else {
+            continue;
+        };
+        let current: Vec<_> = actor
+            .map
+            .bindings
+            .iter()
+            .filter_map(|b| readings.latest(b.key).map(|q| (b.key, q)))
+            .collect();
+        let Some(cal) = actor.calibration.as_mut() else {
+            commands.trigger(CalibrationFailed {
+                entity,
+                reason: "heading reset needs a calibration first".into(),
+            });
+            continue;
+        };
+        let sensors = reset_heading(cal, &current);
+        commands.trigger(HeadingReset { entity, sensors });
+    }
+}
+
+/// Feeds this frame's samples to running calibrations and finishes them.
+pub(crate) fn run_calibrations(
+    mut commands: Commands,
+    mut samples: MessageReader<SensorSample>,
+    mut actors: Query<(Entity, &mut MocapActor, &mut CalibrationInProgress)>,
+    readings: Res<SensorReadings>,
+) {
+    let frame: Vec<SensorSample> = samples.read().copied().collect();
+    for (entity, mut actor, mut run) in &mut actors {
+        for s in &frame {
+            run.session.push(s.key, s.sample.orientation, s.sample.time);
+        }
+        if let Some(clock) = actor_clock(&actor, &readings) {
+            run.clock = run.clock.max(clock);
+        }
+        let clock = run.clock;
+        let Some(outcome) = run.session.update(clock) else {
+            continue;
+        };
+        commands.entity(entity).remove::<CalibrationInProgress>();
+        match outcome {
+            Ok(calibration) => {
+                let method = calibration.method;
+                actor.calibration = Some(calibration);
+                info!("mocap: calibration finished for {entity}");
+                commands.trigger(CalibrationFinished { entity, method });
+            }
+            Err(e) => {
+                warn!("mocap: calibration failed for {entity}: {e}");
+                commands.trigger(CalibrationFailed {
+                    entity,
+                    reason: e.to_string(),
+                });
+            }
+        }
+    }
+}
+
+/// Why a calibration file could not be saved or loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum CalibrationFileError {
+    /// Reading or writing failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The file is not a calibration.
+    #[error("{path}: not a calibration file: {message}")]
+    Format {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// Nothing to save.
+    #[error("the actor is not calibrated")]
+    NotCalibrated,
+}
+
+/// Saves a calibration as TOML (written to a temporary file, then renamed).
+pub fn save_calibration(
+    calibration: &Calibration,
+    path: &Path,
+) -> Result<(), CalibrationFileError> {
+    let io = |source| CalibrationFileError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let text = toml::to_string_pretty(calibration).map_err(|e| CalibrationFileError::Format {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let tmp = path.with_extension("toml.tmp");
+    std::fs::write(&tmp, text).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// Loads a calibration saved by [`save_calibration`]; rejects non-finite rotations.
+pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let format = |message: String| CalibrationFileError::Format {
+        path: path.display().to_string(),
+        message,
+    };
+    let cal: Calibration = toml::from_str(&text).map_err(|e| format(e.to_string()))?;
+    for s in &cal.sensors {
+        let ok = |q: mocap_core::glam::Quat| q.is_finite() && (q.length() - 1.0).abs() < 1e-3;
+        if !ok(s.world_from_sensor_world) || !ok(s.sensor_to_bone) {
+            return Err(format(format!("sensor {} has an invalid rotation", s.key)));
+        }
+    }
+    Ok(cal)
+}

@@ -1,0 +1,370 @@
+//! Opens the configured sources at startup and, every frame in `PreUpdate`, drains them
+//! into [`SensorReadings`] and [`SensorSample`] messages. Raw sensors get their own host
+//! filter, fed every sample in timestamp order.
+
+use crate::readings::{SensorReadings, SensorSample, TimedOrientation, UnknownSensor};
+use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
+use crate::{MocapConfig, MocapSettings};
+use bevy_ecs::prelude::*;
+use bevy_log::{error, info, warn};
+use bevy_time::Time;
+use mocap_core::fusion::{FusionMode, OrientationFilter};
+use mocap_core::protocol::StreamDecoder;
+use mocap_core::sample::{DecodedSample, Payload};
+use mocap_core::sim::{Suit, SuitStream, load_clip};
+use mocap_core::solve::SensorKey;
+use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent, LinkId};
+use std::collections::HashMap;
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// The in-process simulated suit and its decoders.
+struct SimulatedLinks {
+    stream: SuitStream,
+    first_link: u16,
+    decoders: Vec<StreamDecoder>,
+    bytes: Vec<Vec<u8>>,
+    /// App time at which the suit started.
+    started: Option<f64>,
+}
+
+/// Per-sensor host fusion state.
+struct RawFusion {
+    filter: Box<dyn OrientationFilter>,
+    last_device_us: Option<u32>,
+    last_time: f64,
+}
+
+/// Every open source. Created at `Startup` from [`MocapConfig`].
+#[derive(Resource)]
+pub struct MocapLinks {
+    ingest: Option<Ingest>,
+    /// Serial link ids → link index.
+    serial: Vec<(LinkId, u16)>,
+    sim: Option<SimulatedLinks>,
+    names: Vec<String>,
+    epoch: Instant,
+    injected: Vec<(u16, DecodedSample)>,
+    fusion: Mutex<HashMap<SensorKey, RawFusion>>,
+}
+
+impl MocapLinks {
+    /// Name of a link (port path, `sim/link0`, `injected/…`).
+    pub fn link_name(&self, link: u16) -> Option<&str> {
+        self.names.get(usize::from(link)).map(String::as_str)
+    }
+
+    /// Number of links.
+    pub fn link_count(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Statistics of the serial links (bytes, reconnects, decode errors), if any.
+    pub fn serial_stats(&self) -> Vec<(u16, mocap_ingest::LinkStats)> {
+        let Some(ingest) = &self.ingest else {
+            return Vec::new();
+        };
+        ingest
+            .stats()
+            .into_iter()
+            .filter_map(|(id, s)| {
+                self.serial
+                    .iter()
+                    .find(|(l, _)| *l == id)
+                    .map(|&(_, idx)| (idx, s))
+            })
+            .collect()
+    }
+
+    /// The simulated suit, if one runs (its ground truth is what tests compare with).
+    pub fn simulated_suit(&self) -> Option<&Suit> {
+        self.sim.as_ref().map(|s| s.stream.suit())
+    }
+
+    /// App time at which the simulated suit started (its time 0), once it has.
+    pub fn simulation_started_at(&self) -> Option<f64> {
+        self.sim.as_ref().and_then(|s| s.started)
+    }
+
+    /// Adds a link for samples pushed with [`MocapLinks::inject`] (custom sources, tests);
+    /// returns its index.
+    pub fn add_injected_link(&mut self, name: impl Into<String>) -> u16 {
+        self.names.push(name.into());
+        (self.names.len() - 1) as u16
+    }
+
+    /// Queues a decoded sample as if it had just arrived on `link`; it is processed in the
+    /// next `PreUpdate`, stamped with the host time of that moment.
+    pub fn inject(&mut self, link: u16, sample: DecodedSample) {
+        self.injected.push((link, sample));
+    }
+
+    fn host_seconds(&self, t: Instant) -> f64 {
+        t.saturating_duration_since(self.epoch).as_secs_f64()
+    }
+}
+
+fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks, String> {
+    let bytes: std::sync::Arc<[u8]> = match &sim.clip {
+        ClipSource::Bytes(b) => b.clone(),
+        ClipSource::File(path) => std::fs::read(path)
+            .map_err(|e| format!("cannot read clip {}: {e}", path.display()))?
+            .into(),
+    };
+    let (skeleton, clip) =
+        load_clip(&bytes, sim.suit.body_height).map_err(|e| format!("clip: {e}"))?;
+    let suit = Suit::new(sim.suit.clone(), skeleton, clip).map_err(|e| e.to_string())?;
+    let stream =
+        SuitStream::new(suit, sim.protocol, sim.decimals, sim.faults).map_err(|e| e.to_string())?;
+    let decoders = (0..stream.link_count())
+        .map(|_| StreamDecoder::new(sim.protocol))
+        .collect();
+    Ok(SimulatedLinks {
+        stream,
+        first_link,
+        decoders,
+        bytes: Vec::new(),
+        started: None,
+    })
+}
+
+/// `Startup`: opens every configured source.
+pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
+    let mut links = MocapLinks {
+        ingest: None,
+        serial: Vec::new(),
+        sim: None,
+        names: Vec::new(),
+        epoch: Instant::now(),
+        injected: Vec::new(),
+        fusion: Mutex::new(HashMap::new()),
+    };
+    for source in &config.sources {
+        match source {
+            MocapSource::Serial {
+                port,
+                baud,
+                protocol,
+            } => {
+                let index = links.names.len() as u16;
+                let ingest = links
+                    .ingest
+                    .get_or_insert_with(|| Ingest::new(IngestConfig::default()));
+                let id = ingest.add_link(
+                    LinkConfig::new(port.clone())
+                        .with_baud(*baud)
+                        .with_protocol(*protocol),
+                );
+                links.serial.push((id, index));
+                links.names.push(port.clone());
+                info!("mocap: reading {port} at {baud} baud ({})", protocol.name());
+            }
+            MocapSource::Simulated(sim) => {
+                if links.sim.is_some() {
+                    error!("mocap: only one simulated suit is supported; ignoring the second");
+                    continue;
+                }
+                let first = links.names.len() as u16;
+                match load_simulated(sim, first) {
+                    Ok(s) => {
+                        for l in 0..s.stream.link_count() {
+                            links.names.push(format!("sim/link{l}"));
+                        }
+                        info!(
+                            "mocap: simulated suit with {} sensors on {} links",
+                            s.stream.suit().sensors().len(),
+                            s.stream.link_count()
+                        );
+                        links.sim = Some(s);
+                    }
+                    Err(e) => error!("mocap: simulated suit not started: {e}"),
+                }
+            }
+        }
+    }
+    commands.insert_resource(links);
+}
+
+/// `PreUpdate`: drains every source into the readings and the message stream.
+pub(crate) fn drain_sources(
+    mut links: ResMut<MocapLinks>,
+    mut readings: ResMut<SensorReadings>,
+    mut samples: MessageWriter<SensorSample>,
+    settings: Res<MocapSettings>,
+    time: Res<Time>,
+) {
+    let now = time.elapsed_secs_f64();
+    for s in readings.states_mut() {
+        s.this_frame.clear();
+    }
+    let links = &mut *links;
+    let host_now = links.host_seconds(Instant::now());
+    let mut ctx = Ctx {
+        readings: &mut readings,
+        samples: &mut samples,
+        settings: &settings,
+        names: &links.names,
+        fusion: links.fusion.get_mut().unwrap_or_else(|p| p.into_inner()),
+        now,
+    };
+
+    if let Some(ingest) = &links.ingest {
+        for event in ingest.receiver().try_iter() {
+            match event {
+                IngestEvent::Sample(s) => {
+                    if let Some(&(_, link)) = links.serial.iter().find(|(id, _)| *id == s.link) {
+                        let t = s
+                            .host_time
+                            .saturating_duration_since(links.epoch)
+                            .as_secs_f64();
+                        ctx.process(link, s.sample, t);
+                    }
+                }
+                IngestEvent::Link(LinkEvent::Failed { error, .. }) => {
+                    warn!("mocap: {error} (retrying)")
+                }
+                IngestEvent::Link(LinkEvent::Lost { error, .. }) => {
+                    warn!("mocap: {error} (reconnecting)")
+                }
+                IngestEvent::Link(LinkEvent::GarbageOnly { hint, .. }) => warn!("mocap: {hint}"),
+                IngestEvent::Link(LinkEvent::Connected { link }) => {
+                    info!("mocap: link {} connected", link.0)
+                }
+            }
+        }
+    }
+    for (link, sample) in std::mem::take(&mut links.injected) {
+        ctx.process(link, sample, host_now);
+    }
+    if let Some(sim) = &mut links.sim {
+        let started = *sim.started.get_or_insert(now);
+        let sim_now = now - started;
+        // Catch up at most two seconds per frame, so a long stall cannot snowball.
+        let mut budget = (2.0 / sim.stream.suit().period()) as usize;
+        while sim.stream.suit().time() <= sim_now + 1e-9
+            && budget > 0
+            && !sim.stream.suit().finished()
+        {
+            budget -= 1;
+            let t = sim.stream.suit().time();
+            sim.bytes.iter_mut().for_each(Vec::clear);
+            sim.stream.tick(&mut sim.bytes);
+            for (l, bytes) in sim.bytes.iter().enumerate() {
+                let link = sim.first_link + l as u16;
+                let mut decoded = Vec::new();
+                sim.decoders[l].feed(bytes, |r| {
+                    if let Ok(s) = r {
+                        decoded.push(s);
+                    }
+                });
+                for s in decoded {
+                    ctx.process(link, s, t);
+                }
+            }
+        }
+    }
+    let stale_after = settings.stale_after;
+    for s in readings.states_mut() {
+        s.refresh(now, stale_after);
+    }
+}
+
+struct Ctx<'a, 'w> {
+    readings: &'a mut SensorReadings,
+    samples: &'a mut MessageWriter<'w, SensorSample>,
+    settings: &'a MocapSettings,
+    names: &'a [String],
+    fusion: &'a mut HashMap<SensorKey, RawFusion>,
+    now: f64,
+}
+
+impl Ctx<'_, '_> {
+    /// One decoded sample of `link` taken at source time `t`.
+    fn process(&mut self, link: u16, sample: DecodedSample, t: f64) {
+        let key = SensorKey {
+            link,
+            id: sample.sensor,
+        };
+        let names = self.names;
+        let state = self.readings.entry(key, || {
+            names
+                .get(usize::from(link))
+                .cloned()
+                .unwrap_or_else(|| format!("link{link}"))
+        });
+        let orientation = match sample.payload {
+            Payload::Orientation(q) => Some(q),
+            Payload::Raw(raw) => {
+                state.raw = true;
+                let kind = self
+                    .settings
+                    .fusion
+                    .per_sensor
+                    .iter()
+                    .find(|(k, _)| *k == key)
+                    .map_or(self.settings.fusion.default, |&(_, f)| f);
+                let mode = if raw.mag.is_some() {
+                    FusionMode::NineAxis
+                } else {
+                    FusionMode::SixAxis
+                };
+                let f = self.fusion.entry(key).or_insert_with(|| RawFusion {
+                    filter: kind.build(mode),
+                    last_device_us: None,
+                    last_time: t,
+                });
+                let dt = match (f.last_device_us, sample.device_time_us) {
+                    (Some(a), Some(b)) => f64::from(b.wrapping_sub(a)) * 1e-6,
+                    _ => t - f.last_time,
+                };
+                let dt = if dt > 0.0 && dt < 0.5 { dt } else { 0.01 };
+                f.last_device_us = sample.device_time_us;
+                f.last_time = t;
+                f.filter
+                    .update_f32(raw.gyro, raw.accel, raw.mag, dt as f32)
+                    .ok()
+                    .map(|()| f.filter.orientation())
+            }
+            Payload::Status(_) => return,
+        };
+        match orientation.filter(|q| q.is_finite() && (q.length() - 1.0).abs() < 0.05) {
+            Some(q) => {
+                let sample_t = TimedOrientation {
+                    time: t,
+                    orientation: q.normalize(),
+                };
+                state.accept(sample_t, sample.sequence, self.now);
+                self.samples.write(SensorSample {
+                    key,
+                    sample: sample_t,
+                });
+            }
+            None => state.rejected += 1,
+        }
+    }
+}
+
+/// `PreUpdate`, after draining: reports sensors no actor maps, once each.
+pub(crate) fn report_unknown_sensors(
+    mut readings: ResMut<SensorReadings>,
+    actors: Query<&crate::actor::MocapActor>,
+    mut unknown: MessageWriter<UnknownSensor>,
+) {
+    if actors.is_empty() {
+        return;
+    }
+    let fresh: Vec<SensorKey> = readings
+        .iter()
+        .filter(|(_, s)| !s.this_frame.is_empty())
+        .map(|(k, _)| k)
+        .collect();
+    for key in fresh {
+        if actors.iter().any(|a| a.map.binding(key).is_some()) {
+            continue;
+        }
+        if readings.report_unknown_once(key) {
+            warn!("mocap: {key} is not mapped to any bone (check the actor's sensor map)");
+            unknown.write(UnknownSensor { key });
+        }
+    }
+}

@@ -1,0 +1,206 @@
+//! # bevy_mocap
+//!
+//! Real-time IMU motion capture for Bevy: body-worn sensors (or the built-in simulated
+//! suit) drive a skeleton live.
+//!
+//! ```no_run
+//! use bevy_app::App;
+//! use bevy_mocap::prelude::*;
+//! App::new()
+//!     .add_plugins(MocapPlugin::new().with_source(MocapSource::serial("/dev/rfcomm0")))
+//!     .run();
+//! ```
+//!
+//! ## Data flow and schedule
+//! [`MocapSystems`] is one chained set per schedule; its docs give the order:
+//! - `PreUpdate`, [`MocapSystems::Ingest`]: sources are drained into [`SensorReadings`]
+//!   (latest orientation per sensor plus this frame's samples, status) and
+//!   [`SensorSample`] messages; raw sensors are fused on the host per sample.
+//! - `PostUpdate`, before `TransformSystems::Propagate`: [`MocapSystems::Calibrate`] runs
+//!   calibration procedures, [`MocapSystems::Solve`] turns readings into canonical
+//!   segment rotations ([`ActorPose`]), [`MocapSystems::WritePose`] writes the rig's joint
+//!   `Transform`s. A sample that arrives before `PreUpdate` of frame N is therefore visible
+//!   in `Transform` and `GlobalTransform` in frame N.
+//!
+//! ## Frames
+//! Sensor readings are `sensor → sensor-world` (Z-up); actors' solved rotations are
+//! `bone_to_world` in actor space (Bevy convention: right-handed, Y up), with the actor
+//! facing +Z at calibration; rigs map that into their own space ([`rig`]). See
+//! `mocap_core::frames` and `mocap_core::solve`.
+#![warn(missing_docs)]
+
+pub mod actor;
+pub mod calibration;
+mod ingest;
+pub mod readings;
+pub mod rig;
+mod solve;
+pub mod sources;
+
+pub use ingest::MocapLinks;
+pub use solve::YawHold;
+
+use bevy_app::{App, Plugin, PluginGroup, PluginGroupBuilder, PostUpdate, PreUpdate, Startup};
+use bevy_ecs::prelude::*;
+use bevy_transform::TransformSystems;
+
+/// Everything most apps need.
+pub mod prelude {
+    pub use crate::actor::{ActorPose, MocapActor};
+    pub use crate::calibration::{
+        CalibrationFailed, CalibrationFinished, CalibrationInProgress, CalibrationStarted,
+        HeadingReset, ResetHeading, StartCalibration,
+    };
+    pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
+    pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
+    pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
+    pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
+}
+
+/// The plugin's systems, in order. Each variant runs in the schedule named in its docs;
+/// `Calibrate`, `Solve` and `WritePose` are chained and run before
+/// `TransformSystems::Propagate`.
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum MocapSystems {
+    /// `PreUpdate`: drain sources into [`SensorReadings`] and [`SensorSample`] messages.
+    Ingest,
+    /// `PostUpdate`: run calibration procedures.
+    Calibrate,
+    /// `PostUpdate`: solve actors ([`ActorPose`]).
+    Solve,
+    /// `PostUpdate`: write rig joint transforms.
+    WritePose,
+}
+
+/// Where data comes from; read at `Startup`.
+#[derive(Resource, Clone, Debug, Default)]
+pub struct MocapConfig {
+    /// Sources in link order.
+    pub sources: Vec<sources::MocapSource>,
+}
+
+/// Tunables of the running plugin.
+#[derive(Resource, Clone, Debug)]
+pub struct MocapSettings {
+    /// A sensor is stale after this many seconds without a sample.
+    pub stale_after: f64,
+    /// Host fusion for raw sensors.
+    pub fusion: sources::FusionSettings,
+}
+
+impl Default for MocapSettings {
+    fn default() -> Self {
+        MocapSettings {
+            stale_after: 0.5,
+            fusion: sources::FusionSettings::default(),
+        }
+    }
+}
+
+/// The plugin group: [`MocapCorePlugin`] (config, sets, messages), [`MocapIngestPlugin`]
+/// (sources), [`MocapActorPlugin`] (calibration, solve, rig writes). Each can be replaced
+/// or disabled through the group builder.
+#[derive(Default)]
+pub struct MocapPlugin {
+    config: MocapConfig,
+    settings: MocapSettings,
+}
+
+impl MocapPlugin {
+    /// No sources yet.
+    pub fn new() -> Self {
+        MocapPlugin::default()
+    }
+
+    /// Adds a source (links are numbered in the order sources are added).
+    pub fn with_source(mut self, source: sources::MocapSource) -> Self {
+        self.config.sources.push(source);
+        self
+    }
+
+    /// Replaces the settings.
+    pub fn with_settings(mut self, settings: MocapSettings) -> Self {
+        self.settings = settings;
+        self
+    }
+}
+
+impl PluginGroup for MocapPlugin {
+    fn build(self) -> PluginGroupBuilder {
+        PluginGroupBuilder::start::<Self>()
+            .add(MocapCorePlugin {
+                config: self.config,
+                settings: self.settings,
+            })
+            .add(MocapIngestPlugin)
+            .add(MocapActorPlugin)
+    }
+}
+
+/// Resources, messages and system-set order.
+pub struct MocapCorePlugin {
+    /// Sources.
+    pub config: MocapConfig,
+    /// Settings.
+    pub settings: MocapSettings,
+}
+
+impl Plugin for MocapCorePlugin {
+    fn build(&self, app: &mut App) {
+        app.insert_resource(self.config.clone())
+            .insert_resource(self.settings.clone())
+            .init_resource::<readings::SensorReadings>()
+            .add_message::<readings::SensorSample>()
+            .add_message::<readings::UnknownSensor>()
+            .add_message::<calibration::StartCalibration>()
+            .add_message::<calibration::ResetHeading>()
+            .configure_sets(PreUpdate, MocapSystems::Ingest)
+            .configure_sets(
+                PostUpdate,
+                (
+                    MocapSystems::Calibrate,
+                    MocapSystems::Solve,
+                    MocapSystems::WritePose,
+                )
+                    .chain()
+                    .before(TransformSystems::Propagate),
+            );
+    }
+}
+
+/// Opens sources at `Startup`, drains them in `PreUpdate`.
+pub struct MocapIngestPlugin;
+
+impl Plugin for MocapIngestPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Startup, ingest::open_sources).add_systems(
+            PreUpdate,
+            (ingest::drain_sources, ingest::report_unknown_sensors)
+                .chain()
+                .in_set(MocapSystems::Ingest),
+        );
+    }
+}
+
+/// Calibration, solving and rig writes for every [`actor::MocapActor`].
+pub struct MocapActorPlugin;
+
+impl Plugin for MocapActorPlugin {
+    fn build(&self, app: &mut App) {
+        app.register_required_components::<actor::MocapActor, actor::ActorPose>()
+            .register_required_components::<actor::MocapActor, YawHold>()
+            .add_systems(
+                PostUpdate,
+                (
+                    (
+                        calibration::handle_calibration_requests,
+                        calibration::run_calibrations,
+                    )
+                        .chain()
+                        .in_set(MocapSystems::Calibrate),
+                    solve::solve_actors.in_set(MocapSystems::Solve),
+                    solve::write_rigs.in_set(MocapSystems::WritePose),
+                ),
+            );
+    }
+}

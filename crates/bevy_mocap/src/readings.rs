@@ -1,0 +1,156 @@
+//! The sensor readings resource: the latest orientation of every sensor, every sample of
+//! this frame, and each sensor's status.
+
+use bevy_ecs::prelude::*;
+use mocap_core::glam::Quat;
+use mocap_core::solve::SensorKey;
+use std::collections::{HashMap, VecDeque};
+
+/// One orientation sample: `sensor → sensor-world` (Z-up), at `time` seconds on its
+/// source's clock (sensor time for the simulated suit, host receive time for serial links).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TimedOrientation {
+    /// Source clock, seconds.
+    pub time: f64,
+    /// The orientation (after host fusion for raw sensors).
+    pub orientation: Quat,
+}
+
+/// Every accepted sample, as a message stream (for full-rate consumers like the recorder).
+#[derive(Message, Clone, Copy, Debug, PartialEq)]
+pub struct SensorSample {
+    /// The sensor.
+    pub key: SensorKey,
+    /// The sample.
+    pub sample: TimedOrientation,
+}
+
+/// A sensor id arrived that no actor maps: sent once per sensor, not per sample.
+#[derive(Message, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct UnknownSensor {
+    /// The sensor.
+    pub key: SensorKey,
+}
+
+/// Status and data of one sensor.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SensorState {
+    /// Name of the link it arrives on (port path or `sim/linkN`).
+    pub link_name: String,
+    /// Latest accepted sample.
+    pub latest: Option<TimedOrientation>,
+    /// Samples accepted this frame, in time order.
+    pub this_frame: Vec<TimedOrientation>,
+    /// Samples accepted since start.
+    pub samples: u64,
+    /// Samples rejected by the plugin (non-finite or degenerate after decoding/fusion).
+    pub rejected: u64,
+    /// Samples known missing (sequence gaps, binary protocol).
+    pub missed: u64,
+    /// Samples per second over the last second of app time.
+    pub rate_hz: f64,
+    /// App time of the last accepted sample, seconds.
+    pub last_seen: f64,
+    /// No sample for longer than [`crate::MocapSettings::stale_after`].
+    pub stale: bool,
+    /// The sensor sends raw data (fused on the host).
+    pub raw: bool,
+    arrivals: VecDeque<f64>,
+    last_sequence: Option<u8>,
+}
+
+impl SensorState {
+    pub(crate) fn new(link_name: String) -> Self {
+        SensorState {
+            link_name,
+            latest: None,
+            this_frame: Vec::new(),
+            samples: 0,
+            rejected: 0,
+            missed: 0,
+            rate_hz: 0.0,
+            last_seen: 0.0,
+            stale: false,
+            raw: false,
+            arrivals: VecDeque::new(),
+            last_sequence: None,
+        }
+    }
+
+    /// Records an accepted sample that arrived at app time `now`.
+    pub(crate) fn accept(&mut self, sample: TimedOrientation, sequence: Option<u8>, now: f64) {
+        if let (Some(a), Some(b)) = (self.last_sequence, sequence) {
+            self.missed += u64::from(b.wrapping_sub(a).wrapping_sub(1));
+        }
+        self.last_sequence = sequence.or(self.last_sequence);
+        self.latest = Some(sample);
+        self.this_frame.push(sample);
+        self.samples += 1;
+        self.last_seen = now;
+        self.arrivals.push_back(now);
+    }
+
+    /// Updates rate and staleness at app time `now`.
+    pub(crate) fn refresh(&mut self, now: f64, stale_after: f64) {
+        while self.arrivals.front().is_some_and(|&t| now - t > 1.0) {
+            self.arrivals.pop_front();
+        }
+        self.rate_hz = self.arrivals.len() as f64;
+        self.stale = self.latest.is_some() && now - self.last_seen > stale_after;
+    }
+}
+
+/// The latest orientation of every sensor heard so far, plus this frame's samples.
+/// Updated in [`crate::MocapSystems::Ingest`] (`PreUpdate`).
+#[derive(Resource, Default, Debug)]
+pub struct SensorReadings {
+    sensors: HashMap<SensorKey, SensorState>,
+    reported_unknown: Vec<SensorKey>,
+}
+
+impl SensorReadings {
+    /// A sensor's state.
+    pub fn get(&self, key: SensorKey) -> Option<&SensorState> {
+        self.sensors.get(&key)
+    }
+
+    /// A sensor's latest orientation, `sensor → sensor-world`.
+    pub fn latest(&self, key: SensorKey) -> Option<Quat> {
+        self.sensors
+            .get(&key)
+            .and_then(|s| s.latest)
+            .map(|s| s.orientation)
+    }
+
+    /// Every sensor, sorted by key.
+    pub fn iter(&self) -> impl Iterator<Item = (SensorKey, &SensorState)> {
+        let mut keys: Vec<_> = self.sensors.keys().copied().collect();
+        keys.sort();
+        keys.into_iter()
+            .filter_map(|k| self.sensors.get(&k).map(|s| (k, s)))
+    }
+
+    pub(crate) fn entry(
+        &mut self,
+        key: SensorKey,
+        link_name: impl FnOnce() -> String,
+    ) -> &mut SensorState {
+        self.sensors
+            .entry(key)
+            .or_insert_with(|| SensorState::new(link_name()))
+    }
+
+    pub(crate) fn states_mut(&mut self) -> impl Iterator<Item = &mut SensorState> {
+        self.sensors.values_mut()
+    }
+
+    /// Marks `key` as reported unknown; `true` the first time.
+    pub(crate) fn report_unknown_once(&mut self, key: SensorKey) -> bool {
+        if self.reported_unknown.contains(&key) {
+            false
+        } else {
+            self.reported_unknown.push(key);
+            true
+        }
+    }
+}

@@ -1,0 +1,312 @@
+//! Rigs: the joint entities an actor drives, and how the canonical solve maps onto them.
+//!
+//! A [`MocapRig`] lists bones in parent-first order, each with its rest local rotation
+//! and, for bones that play a canonical joint, the bone's world rotation at the
+//! canonical T-pose (`t_pose`). All rotations live in *rig space*, the frame of the rig
+//! root's parent. With `S` a canonical segment's solved rotation (actor space) and
+//! `F` the actor → rig-space rotation, a played bone's world rotation is
+//! `G = F · S · F⁻¹ · t_pose`, an unplayed bone's is `G = G_parent · rest_local`, and the
+//! bone's `Transform.rotation` is `G_parent⁻¹ · G`. So a rig whose rest pose is not a
+//! T-pose and whose bone axes are arbitrary (like RiggedFigure) is driven correctly: each
+//! played bone points where its canonical segment points.
+//!
+//! - [`spawn_canonical_rig`] builds joint entities for the canonical skeleton itself
+//!   (`t_pose` and `rest_local` identity, rig space = actor space).
+//! - [`bind_named_rig`] adopts an existing hierarchy (a glTF scene) by joint names, with
+//!   name presets ([`RigNames`]) for Mixamo, VRM, the canonical names and RiggedFigure.
+
+use bevy_ecs::prelude::*;
+use bevy_transform::components::Transform;
+use mocap_core::glam::{Quat, Vec3};
+use mocap_core::skeleton::{Joint, Skeleton};
+
+/// One bone of a rig.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RigBone {
+    /// The joint entity.
+    pub entity: Entity,
+    /// Index of the parent bone in [`MocapRig::bones`] (`None` for the rig root).
+    pub parent: Option<usize>,
+    /// Rest local rotation (kept for bones no canonical joint plays).
+    pub rest_local: Quat,
+    /// The canonical joint this bone plays, with its world rotation at the T-pose.
+    pub plays: Option<(Joint, Quat)>,
+}
+
+/// The bones an actor drives. On the actor entity.
+#[derive(Component, Clone, Debug, PartialEq)]
+pub struct MocapRig {
+    /// Parent-first.
+    pub bones: Vec<RigBone>,
+    /// `F`: actor space → rig space.
+    pub actor_to_rig: Quat,
+}
+
+impl MocapRig {
+    /// The world rotations (rig space) of every bone for solved canonical rotations
+    /// `segment` (actor space), and each bone's new local rotation.
+    pub fn drive(&self, segment: &[Quat; Joint::COUNT], out: &mut Vec<(Entity, Quat)>) {
+        let f = self.actor_to_rig;
+        let mut world: Vec<Quat> = Vec::with_capacity(self.bones.len());
+        for bone in &self.bones {
+            let parent = bone.parent.map_or(Quat::IDENTITY, |p| world[p]);
+            let g = match bone.plays {
+                Some((joint, t_pose)) => {
+                    (f * segment[joint.index()] * f.inverse() * t_pose).normalize()
+                }
+                None => (parent * bone.rest_local).normalize(),
+            };
+            world.push(g);
+            out.push((bone.entity, (parent.inverse() * g).normalize()));
+        }
+    }
+}
+
+/// Marks a joint entity with the canonical joint it is (or plays) and its actor.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MocapJoint {
+    /// The actor driving it.
+    pub actor: Entity,
+    /// The canonical joint.
+    pub joint: Joint,
+}
+
+/// Spawns the canonical skeleton's joints as children of `actor` (named after the
+/// joints, at their rest offsets) and returns the rig to insert on the actor.
+pub fn spawn_canonical_rig(
+    commands: &mut Commands,
+    actor: Entity,
+    skeleton: &Skeleton,
+) -> MocapRig {
+    let mut bones: Vec<RigBone> = Vec::new();
+    let mut entities: Vec<(Joint, Entity)> = Vec::new();
+    for bone in skeleton.bones() {
+        let parent_joint = skeleton.parent(bone.joint);
+        let parent_entity = parent_joint
+            .and_then(|p| entities.iter().find(|(j, _)| *j == p))
+            .map_or(actor, |&(_, e)| e);
+        let entity = commands
+            .spawn((
+                bevy_ecs::name::Name::new(bone.joint.name()),
+                Transform::from_translation(bone.offset),
+                MocapJoint {
+                    actor,
+                    joint: bone.joint,
+                },
+                ChildOf(parent_entity),
+            ))
+            .id();
+        let parent = parent_joint.and_then(|p| {
+            bones
+                .iter()
+                .position(|b| b.plays.is_some_and(|(j, _)| j == p))
+        });
+        entities.push((bone.joint, entity));
+        bones.push(RigBone {
+            entity,
+            parent,
+            rest_local: Quat::IDENTITY,
+            plays: Some((bone.joint, Quat::IDENTITY)),
+        });
+    }
+    MocapRig {
+        bones,
+        actor_to_rig: Quat::IDENTITY,
+    }
+}
+
+/// Joint-name presets for existing humanoid rigs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RigNames {
+    /// The canonical names (`Hips`, `LeftUpperArm`, ...), as exported by [`spawn_canonical_rig`].
+    Canonical,
+    /// VRM humanoid bone names (`hips`, `leftUpperArm`, ...).
+    Vrm,
+    /// Mixamo (`mixamorig:Hips`, `mixamorig:LeftArm`, ...; the prefix is optional).
+    Mixamo,
+    /// Cesium's RiggedFigure (`torso_joint_1`, `arm_joint_L_1`, ...).
+    RiggedFigure,
+}
+
+impl RigNames {
+    /// The node name playing `joint`, if the preset has one.
+    pub fn name(self, joint: Joint) -> Option<String> {
+        use Joint::*;
+        match self {
+            RigNames::Canonical => Some(joint.name().to_owned()),
+            RigNames::Vrm => Some(joint.vrm_name()),
+            RigNames::Mixamo => Some(
+                match joint {
+                    Hips => "Hips",
+                    Spine => "Spine",
+                    Chest => "Spine1",
+                    UpperChest => "Spine2",
+                    Neck => "Neck",
+                    Head => "Head",
+                    LeftShoulder => "LeftShoulder",
+                    LeftUpperArm => "LeftArm",
+                    LeftLowerArm => "LeftForeArm",
+                    LeftHand => "LeftHand",
+                    RightShoulder => "RightShoulder",
+                    RightUpperArm => "RightArm",
+                    RightLowerArm => "RightForeArm",
+                    RightHand => "RightHand",
+                    LeftUpperLeg => "LeftUpLeg",
+                    LeftLowerLeg => "LeftLeg",
+                    LeftFoot => "LeftFoot",
+                    LeftToes => "LeftToeBase",
+                    RightUpperLeg => "RightUpLeg",
+                    RightLowerLeg => "RightLeg",
+                    RightFoot => "RightFoot",
+                    RightToes => "RightToeBase",
+                }
+                .to_owned(),
+            ),
+            RigNames::RiggedFigure => match joint {
+                Hips => Some("torso_joint_1"),
+                Spine => Some("torso_joint_2"),
+                Chest => Some("torso_joint_3"),
+                Neck => Some("neck_joint_1"),
+                Head => Some("neck_joint_2"),
+                LeftUpperArm => Some("arm_joint_L_1"),
+                LeftLowerArm => Some("arm_joint_L_2"),
+                LeftHand => Some("arm_joint_L_3"),
+                RightUpperArm => Some("arm_joint_R_1"),
+                RightLowerArm => Some("arm_joint_R_2"),
+                RightHand => Some("arm_joint_R_3"),
+                LeftUpperLeg => Some("leg_joint_L_1"),
+                LeftLowerLeg => Some("leg_joint_L_2"),
+                LeftFoot => Some("leg_joint_L_3"),
+                LeftToes => Some("leg_joint_L_5"),
+                RightUpperLeg => Some("leg_joint_R_1"),
+                RightLowerLeg => Some("leg_joint_R_2"),
+                RightFoot => Some("leg_joint_R_3"),
+                RightToes => Some("leg_joint_R_5"),
+                _ => None,
+            }
+            .map(str::to_owned),
+        }
+    }
+
+    /// Whether a node name means `joint` in this preset (Mixamo prefixes such as
+    /// `mixamorig:` are ignored; VRM names compare case-insensitively).
+    pub fn matches(self, joint: Joint, node: &str) -> bool {
+        let Some(want) = self.name(joint) else {
+            return false;
+        };
+        let node = node.rsplit(':').next().unwrap_or(node);
+        match self {
+            RigNames::Vrm => node.eq_ignore_ascii_case(&want),
+            _ => node == want,
+        }
+    }
+}
+
+/// Why a hierarchy could not be bound as a rig.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RigError {
+    /// No node plays `Hips`.
+    #[error("no node named for Hips ({0:?} names); is this the right name preset?")]
+    NoHips(RigNames),
+}
+
+/// A node of an existing hierarchy, as [`bind_named_rig`] needs it.
+#[derive(Clone, Debug)]
+pub struct RigNode {
+    /// The entity.
+    pub entity: Entity,
+    /// Its name.
+    pub name: String,
+    /// Parent index in the list (`None` for the top node given).
+    pub parent: Option<usize>,
+    /// Its rest local transform.
+    pub rest: Transform,
+}
+
+/// Builds a rig from an existing hierarchy (parent-first `nodes`, all at rest), whose
+/// top node's parent frame is `rig_space_in_actor` as seen from the actor (the rotation
+/// of the top node's parent relative to the actor entity). Each played bone's T-pose is
+/// its rest rotation turned (shortest arc) so that the bone points along the canonical
+/// T-pose direction of its joint; the bone direction runs from the joint to the node
+/// playing the next joint along the limb (or its first child).
+pub fn bind_named_rig(
+    nodes: &[RigNode],
+    names: RigNames,
+    skeleton: &Skeleton,
+    rig_space_in_actor: Quat,
+) -> Result<MocapRig, RigError> {
+    let plays: Vec<Option<Joint>> = nodes
+        .iter()
+        .map(|n| Joint::ALL.into_iter().find(|&j| names.matches(j, &n.name)))
+        .collect();
+    let Some(root) = plays.iter().position(|p| *p == Some(Joint::Hips)) else {
+        return Err(RigError::NoHips(names));
+    };
+    // Keep the hips' subtree only, parent-first.
+    let mut keep = vec![false; nodes.len()];
+    keep[root] = true;
+    for i in root + 1..nodes.len() {
+        keep[i] = nodes[i].parent.is_some_and(|p| keep[p]);
+    }
+    // Rest world transforms in rig space (the frame of the hips' parent).
+    let mut world: Vec<Transform> = vec![Transform::IDENTITY; nodes.len()];
+    for i in root..nodes.len() {
+        if keep[i] {
+            let parent = if i == root {
+                Transform::IDENTITY
+            } else {
+                nodes[i].parent.map_or(Transform::IDENTITY, |p| world[p])
+            };
+            world[i] = parent.mul_transform(nodes[i].rest);
+        }
+    }
+    let f = rig_space_in_actor.inverse();
+    let index_of = |j: Joint| (0..nodes.len()).find(|&i| keep[i] && plays[i] == Some(j));
+    let mut bones = Vec::new();
+    let mut new_index = vec![usize::MAX; nodes.len()];
+    for i in (root..nodes.len()).filter(|&i| keep[i]) {
+        let parent = if i == root {
+            None
+        } else {
+            nodes[i].parent.map(|p| new_index[p])
+        };
+        let t_pose = plays[i].map(|joint| {
+            let mut child = joint.primary_child();
+            let mut tip = None;
+            while let Some(c) = child {
+                if let Some(ci) = index_of(c) {
+                    tip = Some(world[ci].translation);
+                    break;
+                }
+                child = c.primary_child();
+            }
+            let tip = tip.or_else(|| {
+                (i + 1..nodes.len())
+                    .find(|&c| nodes[c].parent == Some(i))
+                    .map(|c| world[c].translation)
+            });
+            let rest_rot = world[i].rotation;
+            let swing = match (
+                tip.map(|t| (t - world[i].translation).normalize_or_zero()),
+                skeleton.segment(joint),
+            ) {
+                (Some(d_rig), Some(seg)) if d_rig != Vec3::ZERO => {
+                    Quat::from_rotation_arc(d_rig, (f * seg.normalize()).normalize())
+                }
+                _ => Quat::IDENTITY,
+            };
+            (joint, (swing * rest_rot).normalize())
+        });
+        new_index[i] = bones.len();
+        bones.push(RigBone {
+            entity: nodes[i].entity,
+            parent,
+            rest_local: nodes[i].rest.rotation,
+            plays: t_pose,
+        });
+    }
+    Ok(MocapRig {
+        bones,
+        actor_to_rig: f,
+    })
+}

@@ -1,0 +1,141 @@
+//! Per frame: solve each calibrated actor from the latest readings, then write its rig's
+//! joint rotations (before transform propagation, so the frame's `GlobalTransform`s
+//! already show this frame's samples).
+
+use crate::actor::{ActorPose, MocapActor};
+use crate::readings::SensorReadings;
+use crate::rig::MocapRig;
+use bevy_ecs::prelude::*;
+use bevy_transform::components::Transform;
+use mocap_core::frames::angle_between;
+use mocap_core::glam::Quat;
+use mocap_core::solve::{SensorKey, solve_body};
+
+/// Rest-based heading hold for one sensor: while the sensor has stayed within
+/// [`REST_DEG`] of a reference for [`REST_SECONDS`], any slow turn it reports about its
+/// vertical is drift and is cancelled in its calibration.
+#[derive(Clone, Copy, Debug)]
+struct RestTracker {
+    reference: Quat,
+    since: f64,
+    held_twist: f32,
+}
+
+const REST_DEG: f32 = 1.0;
+const REST_SECONDS: f64 = 1.0;
+/// Turns faster than this (deg/s) are never treated as drift.
+const MAX_DRIFT_DEG_PER_S: f32 = 0.2;
+
+/// Per-actor state of the heading hold.
+#[derive(Component, Default, Debug)]
+pub struct YawHold {
+    sensors: Vec<(SensorKey, RestTracker)>,
+}
+
+fn zup_twist(q: Quat) -> f32 {
+    let q = if q.w < 0.0 { -q } else { q };
+    2.0 * q.z.atan2(q.w)
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then the body solve.
+pub(crate) fn solve_actors(
+    mut actors: Query<(&mut MocapActor, &mut ActorPose, &mut YawHold)>,
+    readings: Res<SensorReadings>,
+) {
+    for (mut actor, mut pose, mut hold) in &mut actors {
+        if actor.yaw_hold {
+            apply_yaw_hold(&mut actor, &mut hold, &readings);
+        }
+        let actor = &*actor;
+        let Some(calibration) = &actor.calibration else {
+            continue;
+        };
+        let solved = solve_body(&actor.skeleton, calibration, |k| readings.latest(k));
+        pose.time = actor
+            .map
+            .bindings
+            .iter()
+            .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
+            .map(|s| s.time)
+            .fold(pose.time, f64::max);
+        pose.solved = Some(solved);
+    }
+}
+
+fn apply_yaw_hold(actor: &mut MocapActor, hold: &mut YawHold, readings: &SensorReadings) {
+    let MocapActor {
+        map, calibration, ..
+    } = actor;
+    let Some(calibration) = calibration.as_mut() else {
+        return;
+    };
+    for b in &map.bindings {
+        let Some(state) = readings.get(b.key) else {
+            continue;
+        };
+        let Some(latest) = state.latest else { continue };
+        let (q, t) = (latest.orientation, latest.time);
+        let tracker = match hold.sensors.iter_mut().find(|(k, _)| *k == b.key) {
+            Some((_, tr)) => tr,
+            None => {
+                hold.sensors.push((
+                    b.key,
+                    RestTracker {
+                        reference: q,
+                        since: t,
+                        held_twist: 0.0,
+                    },
+                ));
+                continue;
+            }
+        };
+        // Compare without the vertical part: drift is exactly a turn about it.
+        let twist = zup_twist(q * tracker.reference.inverse());
+        let untwisted = Quat::from_rotation_z(-twist) * q;
+        if angle_between(untwisted, tracker.reference) > REST_DEG.to_radians() {
+            *tracker = RestTracker {
+                reference: q,
+                since: t,
+                held_twist: 0.0,
+            };
+            continue;
+        }
+        let rested = t - tracker.since;
+        if rested < REST_SECONDS || twist.abs().to_degrees() > MAX_DRIFT_DEG_PER_S * rested as f32 {
+            continue;
+        }
+        let delta = twist - tracker.held_twist;
+        tracker.held_twist = twist;
+        if let Some(s) = calibration.sensors.iter_mut().find(|s| s.key == b.key) {
+            s.world_from_sensor_world =
+                (s.world_from_sensor_world * Quat::from_rotation_z(-delta)).normalize();
+        }
+    }
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::WritePose`]): writes joint rotations. Non-finite
+/// rotations are never written (debug builds assert they cannot occur).
+pub(crate) fn write_rigs(
+    actors: Query<(&ActorPose, &MocapRig)>,
+    mut transforms: Query<&mut Transform>,
+    mut scratch: Local<Vec<(Entity, Quat)>>,
+) {
+    for (pose, rig) in &actors {
+        let Some(solved) = &pose.solved else { continue };
+        scratch.clear();
+        rig.drive(&solved.world, &mut scratch);
+        for &(entity, rotation) in scratch.iter() {
+            let valid = rotation.is_finite() && rotation.is_normalized();
+            debug_assert!(
+                valid,
+                "mocap: computed a non-unit rotation {rotation} for {entity}"
+            );
+            if !valid {
+                continue;
+            }
+            if let Ok(mut t) = transforms.get_mut(entity) {
+                t.rotation = rotation;
+            }
+        }
+    }
+}

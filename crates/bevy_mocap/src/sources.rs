@@ -1,0 +1,99 @@
+//! Where sensor data comes from: serial links (real sensors, or anything on a pseudo-
+//! terminal) and the built-in simulated suit.
+//!
+//! Each source contributes links, numbered in configuration order: a serial source is one
+//! link, a simulated suit as many links as it has master/slave pairs. A sensor is known by
+//! `SensorKey { link, id }`, which is what actor body maps refer to.
+
+use mocap_core::fusion::FilterKind;
+use mocap_core::protocol::Protocol;
+use mocap_core::sim::{LinkFaults, SuitConfig};
+use std::path::PathBuf;
+
+/// One source of sensor data.
+#[derive(Clone, Debug)]
+pub enum MocapSource {
+    /// A serial port (HC-05 rfcomm device, USB adapter, pseudo-terminal).
+    Serial {
+        /// Device path.
+        port: String,
+        /// Baud rate.
+        baud: u32,
+        /// Wire protocol.
+        protocol: Protocol,
+    },
+    /// The simulated suit, stepped in process with the app's clock (deterministic with
+    /// manual time).
+    Simulated(SimulatedSuit),
+}
+
+impl MocapSource {
+    /// A serial port at the thesis' 115200 baud, text protocol.
+    pub fn serial(port: impl Into<String>) -> Self {
+        MocapSource::Serial {
+            port: port.into(),
+            baud: 115_200,
+            protocol: Protocol::Text,
+        }
+    }
+}
+
+/// Configuration of the in-process simulated suit.
+#[derive(Clone, Debug)]
+pub struct SimulatedSuit {
+    /// BVH clip the actor performs after the calibration prelude.
+    pub clip: ClipSource,
+    /// The suit (sensors, errors, prelude, seed).
+    pub suit: SuitConfig,
+    /// Wire protocol the sensors speak (samples go through encoder and decoder, so
+    /// quantisation and faults are real).
+    pub protocol: Protocol,
+    /// Decimals of text-protocol numbers.
+    pub decimals: u8,
+    /// Link faults.
+    pub faults: LinkFaults,
+}
+
+impl SimulatedSuit {
+    /// The thesis suit with default errors playing `clip`, text protocol (like the DMP
+    /// firmware), looping.
+    pub fn new(clip: ClipSource) -> Self {
+        SimulatedSuit {
+            clip,
+            suit: SuitConfig {
+                looping: true,
+                ..SuitConfig::default()
+            },
+            protocol: Protocol::Text,
+            decimals: 2,
+            faults: LinkFaults::default(),
+        }
+    }
+}
+
+/// A BVH clip, from a file or already in memory.
+#[derive(Clone, Debug)]
+pub enum ClipSource {
+    /// Read from this path at startup.
+    File(PathBuf),
+    /// The file's bytes.
+    Bytes(std::sync::Arc<[u8]>),
+}
+
+/// Which host filter estimates the orientation of sensors that send raw samples.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FusionSettings {
+    /// Filter for every raw sensor not listed in `per_sensor`.
+    pub default: FilterKind,
+    /// Overrides per sensor.
+    pub per_sensor: Vec<(mocap_core::solve::SensorKey, FilterKind)>,
+}
+
+impl Default for FusionSettings {
+    fn default() -> Self {
+        FusionSettings {
+            default: FilterKind::Vqf,
+            per_sensor: Vec::new(),
+        }
+    }
+}
