@@ -1,0 +1,140 @@
+//! What can go wrong while recording, recovering and re-solving, worded for the person
+//! who has to act on it.
+
+use std::io;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// A journal or raw take that cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum FormatError {
+    /// Reading failed.
+    #[error("read failed: {0}")]
+    Io(#[from] io::Error),
+    /// The file does not start with the expected magic line.
+    #[error("this is not a {what} (it does not start with the expected header line)")]
+    NotThisKind {
+        /// `"recording journal"`, `"raw take"`.
+        what: &'static str,
+    },
+    /// A version this build does not read.
+    #[error("{what} version {found} is not supported (this build reads version {supported})")]
+    Version {
+        /// The kind of file.
+        what: &'static str,
+        /// Version in the file.
+        found: u32,
+        /// Version this build reads.
+        supported: u32,
+    },
+    /// A bad header line.
+    #[error("header line {line}: {message}")]
+    Header {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A required header line is missing.
+    #[error("the header has no `{key}` line")]
+    MissingKey {
+        /// The key.
+        key: String,
+    },
+    /// A record that passed its checksum but does not make sense.
+    #[error("record {index}: {message}")]
+    BadRecord {
+        /// 0-based record index.
+        index: u64,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Why a recording, recovery or re-solve failed.
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum RecordError {
+    /// Settings that cannot work.
+    #[error("invalid recording settings: {0}")]
+    Settings(String),
+    /// A file could not be created (unwritable directory, missing directory, disk full).
+    #[error("cannot create {}: {source}", path.display())]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: Arc<io::Error>,
+    },
+    /// Writing the journal (or raw take) failed mid-take: the recording stopped.
+    #[error(
+        "recording stopped: cannot write {}: {source}. The {frames_safe} frames written before the failure are safe in {}; free some space and run `mocap recover {} --out TAKE.bvh`",
+        path.display(),
+        journal.display(),
+        journal.display()
+    )]
+    Write {
+        /// The file that failed.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: Arc<io::Error>,
+        /// Frames safely in the journal.
+        frames_safe: u64,
+        /// The journal holding them.
+        journal: PathBuf,
+    },
+    /// Writing the final BVH failed; the journal is kept.
+    #[error(
+        "cannot write the BVH {}: {source}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
+        path.display(),
+        journal.display(),
+        journal.display()
+    )]
+    Finalise {
+        /// The BVH.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: Arc<io::Error>,
+        /// The journal that still holds the take.
+        journal: PathBuf,
+    },
+    /// A journal or raw take could not be read.
+    #[error("{}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: Arc<FormatError>,
+    },
+    /// Frames were due but no calibration was ever given.
+    #[error("no calibration was given, so no frame could be solved")]
+    NoCalibration,
+    /// The take ended before its first frame.
+    #[error("the take has no frames (it ended before frame 0 at {take_start:.3} s)")]
+    Empty {
+        /// Time of frame 0, seconds.
+        take_start: f64,
+    },
+    /// The background writer died (a bug): the journal keeps what it wrote.
+    #[error("the recorder's writer thread ended unexpectedly; the journal keeps what it wrote")]
+    WriterGone,
+}
+
+impl RecordError {
+    pub(crate) fn create(path: impl Into<PathBuf>, source: io::Error) -> Self {
+        RecordError::Create {
+            path: path.into(),
+            source: Arc::new(source),
+        }
+    }
+
+    pub(crate) fn read(path: impl Into<PathBuf>, source: FormatError) -> Self {
+        RecordError::Read {
+            path: path.into(),
+            source: Arc::new(source),
+        }
+    }
+}

@@ -1,0 +1,67 @@
+//! # mocap_record
+//!
+//! Recording motion-capture takes as BVH, Bevy-free, for the plugin and the `mocap` CLI.
+//!
+//! - **Sensor-timed frames.** The application pushes every reading with its sensor
+//!   timestamp ([`Recorder::push`]); frames are made at exact times
+//!   `take_start + k / fps` by slerp between the readings around them and solved with the
+//!   calibration ([`FrameSampler`]), so a take stays correct however the application's own
+//!   frame rate lags. Up to [`MAX_FPS`] frames per second, channel order configurable.
+//! - **Nothing on the caller's thread.** A push is a `Vec` push; [`Recorder::end_frame`]
+//!   is one channel send per application frame. Resampling, solving and all disk I/O run
+//!   on the writer thread.
+//! - **Crash-safe.** Frames go to a [journal](journal) as they are made, handed to the OS
+//!   every 250 ms and synced about once a second; a normal stop writes the BVH atomically
+//!   (temporary file + rename) and removes the journal; after a crash [`recover`] turns
+//!   the journal into the BVH. A write error (disk full, unwritable path) stops the take
+//!   with [`RecorderEvent::Failed`] naming the journal that keeps what was recorded.
+//! - **Raw takes.** Optionally every sample as it arrived ([raw](raw)), so
+//!   [`resolve()`] can solve the take again with another calibration, filter or rate.
+//!
+//! Times are seconds on the readings' clock (any monotonic clock, the same for every
+//! sensor); orientations are `sensor → sensor-world` (Z-up), as `mocap_core::solve` takes
+//! them; the BVH is the canonical skeleton in the Bevy world (Y up), metres and degrees.
+//! See docs/RECORDING.md for the file formats.
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`recorder`] | [`Recorder`], its settings, events and progress counters |
+//! | [`sampler`] | [`FrameSampler`]: readings → poses at exact frame times |
+//! | [`journal`] | the journal format, [`JournalReader`] |
+//! | [`raw`] | the raw-take format, [`RawReader`] |
+//! | [`recover`](mod@recover) | journal → BVH |
+//! | [`resolve`](mod@resolve) | raw take → BVH, optionally with another calibration or filter |
+//! | [`record`] | the checksummed record framing both formats share |
+#![warn(missing_docs)]
+
+mod bvh_out;
+mod crc32;
+mod error;
+mod header;
+pub mod host_fusion;
+pub mod journal;
+pub mod raw;
+pub mod record;
+pub mod recorder;
+pub mod recover;
+pub mod resolve;
+pub mod sampler;
+mod writer;
+
+pub use bvh_out::temp_path;
+pub use error::{FormatError, RecordError};
+pub use header::TakeLayout;
+pub use host_fusion::HostFusion;
+pub use journal::JournalReader;
+pub use raw::{RawEvent, RawReader, RawSample};
+pub use record::Tail;
+pub use recorder::{Progress, Recorder, RecorderEvent, RecorderSettings, TakeSummary};
+pub use recover::{Recovered, recover};
+pub use resolve::{CalibrationChoice, ResolveOptions, Resolved, resolve};
+pub use sampler::FrameSampler;
+
+/// The default output frame rate, frames per second.
+pub const DEFAULT_FPS: f64 = 100.0;
+
+/// The highest output frame rate, frames per second.
+pub const MAX_FPS: f64 = 240.0;

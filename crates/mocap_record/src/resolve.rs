@@ -1,0 +1,299 @@
+//! Solving a raw take again: `raw take → BVH`, with the recorded calibration, another
+//! one, or a fresh calibration from the poses at the start of the raw stream, and the
+//! recorded orientations or a host filter re-run on the raw IMU samples.
+//!
+//! The same [`FrameSampler`] as the live recorder makes the frames, so resolving with
+//! the recorded calibration and orientations reproduces the take. The take keeps its
+//! span: with the recorded frame rate, its recorded frame count; at another rate, every
+//! frame from `take_start` to the recorded last frame (or, after a crash, the last
+//! sample).
+//!
+//! A re-run filter starts at the first sample of the raw take. When the live filter
+//! started there too (the CLI's raw takes begin at the first sample), the recorded
+//! calibration still fits; otherwise pass [`CalibrationChoice::Recalibrate`].
+
+use crate::bvh_out::{self, AtomicWriteError};
+use crate::error::{FormatError, RecordError};
+use crate::header::TakeLayout;
+use crate::host_fusion::HostFusion;
+use crate::raw::{RawEvent, RawReader, RawSample};
+use crate::sampler::FrameSampler;
+use mocap_core::bvh::EulerOrder;
+use mocap_core::fusion::FilterKind;
+use mocap_core::glam::Quat;
+use mocap_core::sim::ski_pose;
+use mocap_core::skeleton::Pose;
+use mocap_core::solve::{
+    BodyMap, Calibration, CalibrationSession, CalibrationSettings, SensorBinding,
+};
+use std::collections::VecDeque;
+use std::path::Path;
+
+/// Which calibration to solve with.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub enum CalibrationChoice {
+    /// The ones recorded in the raw take (including changes during it).
+    #[default]
+    Recorded,
+    /// This one, for the whole take.
+    Use(Calibration),
+    /// Run the calibration procedure on the raw stream from its first sample (the person
+    /// must have done the poses then, as with `mocap record`); the sensors are the
+    /// recorded calibration's.
+    Recalibrate(CalibrationSettings),
+}
+
+/// How to solve a raw take.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResolveOptions {
+    /// Frame rate; `None` keeps the recorded one.
+    pub fps: Option<f64>,
+    /// Rotation channel order; `None` keeps the recorded one.
+    pub order: Option<EulerOrder>,
+    /// The calibration.
+    pub calibration: CalibrationChoice,
+    /// Re-run this filter on raw IMU samples; `None` uses the orientations the
+    /// application fused live. Fused sensors are not affected.
+    pub filter: Option<FilterKind>,
+    /// See [`crate::RecorderSettings::max_latency`].
+    pub max_latency: f64,
+}
+
+impl Default for ResolveOptions {
+    fn default() -> Self {
+        ResolveOptions {
+            fps: None,
+            order: None,
+            calibration: CalibrationChoice::Recorded,
+            filter: None,
+            max_latency: 0.25,
+        }
+    }
+}
+
+/// What [`resolve()`] made.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Resolved {
+    /// Frames in the BVH.
+    pub frames: u64,
+    /// Its frame rate.
+    pub fps: f64,
+    /// The calibration that solved frame 0.
+    pub calibration: Calibration,
+    /// Whether the raw take ended normally (else it was cut by a crash).
+    pub complete: bool,
+}
+
+/// What a first pass over the raw take finds.
+struct Scan {
+    layout: TakeLayout,
+    first_calibration: Option<Calibration>,
+    end: Option<(f64, u64)>,
+    last_sample: Option<f64>,
+}
+
+fn open(raw: &Path) -> Result<RawReader, RecordError> {
+    RawReader::open(raw).map_err(|e| RecordError::read(raw, e))
+}
+
+fn scan(raw: &Path) -> Result<Scan, RecordError> {
+    let mut r = open(raw)?;
+    let mut s = Scan {
+        layout: r.layout().clone(),
+        first_calibration: r.calibration().cloned(),
+        end: None,
+        last_sample: None,
+    };
+    while let Some(e) = r.next_event().map_err(|e| RecordError::read(raw, e))? {
+        match e {
+            RawEvent::Sample(x) => {
+                s.last_sample = Some(s.last_sample.map_or(x.time, |t: f64| t.max(x.time)))
+            }
+            RawEvent::Calibration { calibration, .. } => {
+                s.first_calibration.get_or_insert(calibration);
+            }
+            RawEvent::End { time, frames } => s.end = Some((time, frames)),
+        }
+    }
+    Ok(s)
+}
+
+/// The orientation a sample contributes, recorded or re-fused.
+fn orientation(fusion: &mut Option<HostFusion>, s: &RawSample) -> Option<Quat> {
+    match fusion {
+        Some(f) => f.orientation(s.key, s.time, &s.sample),
+        None => s.orientation,
+    }
+}
+
+fn recalibrate(
+    raw: &Path,
+    scan: &Scan,
+    settings: CalibrationSettings,
+    filter: Option<FilterKind>,
+) -> Result<Calibration, RecordError> {
+    let sensors = scan
+        .first_calibration
+        .as_ref()
+        .ok_or(RecordError::NoCalibration)?;
+    let map = BodyMap {
+        bindings: sensors
+            .sensors
+            .iter()
+            .map(|s| SensorBinding {
+                key: s.key,
+                joint: s.joint,
+                name: s.joint.name().to_owned(),
+            })
+            .collect(),
+    };
+    let skeleton = &scan.layout.skeleton;
+    let t_world = skeleton.forward_kinematics(&skeleton.rest_pose());
+    let ski_world = skeleton.forward_kinematics(&ski_pose(skeleton));
+    let mut r = open(raw)?;
+    let mut fusion = filter.map(HostFusion::new);
+    let mut session = None;
+    while let Some(e) = r.next_event().map_err(|e| RecordError::read(raw, e))? {
+        let RawEvent::Sample(s) = e else { continue };
+        let session = session.get_or_insert_with(|| {
+            CalibrationSession::new(map.clone(), settings, t_world, ski_world, s.time)
+        });
+        if let Some(q) = orientation(&mut fusion, &s) {
+            session.push(s.key, q, s.time);
+        }
+        if let Some(result) = session.update(s.time) {
+            return result.map_err(|e| RecordError::Settings(format!("recalibration: {e}")));
+        }
+    }
+    Err(RecordError::Settings(
+        "recalibration: the raw take ended before the calibration poses were complete".into(),
+    ))
+}
+
+/// Solves the raw take `raw` and writes the BVH to `out` (atomically).
+pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resolved, RecordError> {
+    let scan = scan(raw)?;
+    let layout = &scan.layout;
+    let fps = options.fps.unwrap_or(layout.fps);
+    if !(fps.is_finite() && fps > 0.0 && fps <= crate::MAX_FPS) {
+        return Err(RecordError::Settings(format!(
+            "the frame rate must be in (0, {}] fps, got {fps}",
+            crate::MAX_FPS
+        )));
+    }
+    let order = options.order.unwrap_or(layout.order);
+    let frames = match (scan.end, scan.last_sample) {
+        (Some((_, n)), _) if fps == layout.fps => n,
+        (Some((t, _)), _) | (None, Some(t)) if t >= layout.take_start => {
+            ((t - layout.take_start) * fps + 1e-6).floor() as u64 + 1
+        }
+        _ => 0,
+    };
+    if frames == 0 {
+        return Err(RecordError::Empty {
+            take_start: layout.take_start,
+        });
+    }
+    let fixed = match &options.calibration {
+        CalibrationChoice::Recorded => None,
+        CalibrationChoice::Use(c) => Some(c.clone()),
+        CalibrationChoice::Recalibrate(settings) => {
+            Some(recalibrate(raw, &scan, *settings, options.filter)?)
+        }
+    };
+    let mut sampler = FrameSampler::new(
+        layout.skeleton.clone(),
+        fps,
+        layout.take_start,
+        options.max_latency,
+    )
+    .with_frame_limit(Some(frames));
+    let reader = open(raw)?;
+    let first = match &fixed {
+        Some(c) => Some(c.clone()),
+        None => reader.calibration().cloned(),
+    };
+    if let Some(c) = &first {
+        sampler.set_calibration(c.clone(), f64::NEG_INFINITY);
+    }
+    let used = first
+        .or_else(|| scan.first_calibration.clone())
+        .ok_or(RecordError::NoCalibration)?;
+    let mut stream = FrameStream {
+        reader,
+        sampler,
+        fusion: options.filter.map(HostFusion::new),
+        recorded_calibrations: fixed.is_none(),
+        queue: VecDeque::new(),
+        at_end: false,
+    };
+    bvh_out::write_atomically(
+        out,
+        &layout.skeleton,
+        order,
+        fps,
+        frames,
+        std::iter::from_fn(|| stream.next_frame().transpose()),
+    )
+    .map_err(|e| match e {
+        AtomicWriteError::Io(io) => RecordError::create(out, io),
+        AtomicWriteError::Source(f) => RecordError::read(raw, f),
+    })?;
+    Ok(Resolved {
+        frames,
+        fps,
+        calibration: used,
+        complete: scan.end.is_some(),
+    })
+}
+
+/// Frames made from the raw take as it is read.
+struct FrameStream {
+    reader: RawReader,
+    sampler: FrameSampler,
+    fusion: Option<HostFusion>,
+    recorded_calibrations: bool,
+    queue: VecDeque<Pose>,
+    at_end: bool,
+}
+
+impl FrameStream {
+    fn next_frame(&mut self) -> Result<Option<Pose>, FormatError> {
+        loop {
+            if let Some(p) = self.queue.pop_front() {
+                return Ok(Some(p));
+            }
+            if self.sampler.done() {
+                return Ok(None);
+            }
+            if self.at_end {
+                let q = &mut self.queue;
+                self.sampler
+                    .drain_until(f64::INFINITY, |_, p| q.push_back(*p));
+                if self.queue.is_empty() {
+                    return Err(FormatError::BadRecord {
+                        index: self.sampler.next_frame(),
+                        message: "no calibration for the remaining frames".into(),
+                    });
+                }
+                continue;
+            }
+            match self.reader.next_event()? {
+                None => self.at_end = true,
+                Some(RawEvent::Sample(s)) => {
+                    if let Some(q) = orientation(&mut self.fusion, &s) {
+                        self.sampler.push(s.key, s.time, q);
+                    }
+                }
+                Some(RawEvent::Calibration { from, calibration }) => {
+                    if self.recorded_calibrations {
+                        self.sampler.set_calibration(calibration, from);
+                    }
+                }
+                Some(RawEvent::End { .. }) => self.at_end = true,
+            }
+            let q = &mut self.queue;
+            self.sampler.drain_ready(|_, p| q.push_back(*p));
+        }
+    }
+}

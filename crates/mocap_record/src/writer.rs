@@ -1,0 +1,392 @@
+//! The writer thread: receives readings, resamples and solves frames
+//! ([`FrameSampler`]), appends them to the journal (and samples to the raw take), hands
+//! both to the OS every flush interval and syncs them to disk about once a second. On a
+//! normal stop it writes the BVH from the journal atomically and removes the journal. On
+//! a write error it stops, keeps the journal and reports how many frames are safe.
+
+use crate::bvh_out;
+use crate::error::RecordError;
+use crate::header::TakeLayout;
+use crate::journal::{self, FrameRecords};
+use crate::raw::{self, RawSample};
+use crate::recorder::{Reading, RecorderEvent, RecorderSettings, TakeSummary};
+use crate::sampler::FrameSampler;
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
+use mocap_core::sample::Payload;
+use mocap_core::solve::Calibration;
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// How often written data is forced to the disk (not only to the OS).
+const SYNC_INTERVAL: Duration = Duration::from_secs(1);
+
+/// What the caller sends.
+pub(crate) enum Message {
+    Readings(Vec<Reading>),
+    Calibration(Calibration, f64),
+    Stop { end: Option<f64> },
+}
+
+/// Counters shared with the caller.
+#[derive(Default)]
+pub(crate) struct Shared {
+    frames: AtomicU64,
+    frames_safe: AtomicU64,
+    readings: AtomicU64,
+    pub dropped: AtomicU64,
+    stopped: AtomicBool,
+}
+
+impl Shared {
+    pub fn progress(&self) -> crate::Progress {
+        crate::Progress {
+            frames: self.frames.load(Ordering::Relaxed),
+            frames_safe: self.frames_safe.load(Ordering::Relaxed),
+            readings: self.readings.load(Ordering::Relaxed),
+            dropped_readings: self.dropped.load(Ordering::Relaxed),
+            stopped: self.stopped.load(Ordering::Relaxed),
+        }
+    }
+}
+
+pub(crate) fn spawn(
+    settings: RecorderSettings,
+    rx: Receiver<Message>,
+    spare: Sender<Vec<Reading>>,
+    events: Sender<RecorderEvent>,
+    shared: Arc<Shared>,
+) -> Result<JoinHandle<()>, RecordError> {
+    std::thread::Builder::new()
+        .name("mocap-recorder".into())
+        .spawn(move || {
+            let outcome = run(&settings, &rx, &spare, &events, &shared);
+            shared.stopped.store(true, Ordering::Relaxed);
+            let _ = events.send(match outcome {
+                Ok(summary) => RecorderEvent::Finished(summary),
+                Err(e) => RecorderEvent::Failed(e),
+            });
+        })
+        .map_err(|e| RecordError::Settings(format!("cannot start the writer thread: {e}")))
+}
+
+/// A file being appended to, with its path for messages.
+struct Sink {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl Sink {
+    fn create(path: &Path, exclusive: bool) -> Result<Sink, RecordError> {
+        let mut o = OpenOptions::new();
+        o.write(true);
+        if exclusive {
+            o.create_new(true);
+        } else {
+            o.create(true).truncate(true);
+        }
+        let file = o.open(path).map_err(|e| {
+            if e.kind() == io::ErrorKind::AlreadyExists {
+                RecordError::create(
+                    path,
+                    io::Error::new(
+                        e.kind(),
+                        "a journal of an unfinished take is already there: recover it with `mocap recover` or remove it",
+                    ),
+                )
+            } else {
+                RecordError::create(path, e)
+            }
+        })?;
+        Ok(Sink {
+            path: path.to_owned(),
+            out: BufWriter::with_capacity(1 << 16, file),
+        })
+    }
+}
+
+struct Writer<'a> {
+    settings: &'a RecorderSettings,
+    journal_path: PathBuf,
+    journal: Sink,
+    raw: Option<Sink>,
+    frames: FrameRecords,
+    sampler: FrameSampler,
+    shared: &'a Shared,
+    appended: u64,
+    safe: u64,
+    raw_body: Vec<u8>,
+    raw_out: Vec<u8>,
+    last_flush: Instant,
+    last_sync: Instant,
+}
+
+fn run(
+    settings: &RecorderSettings,
+    rx: &Receiver<Message>,
+    spare: &Sender<Vec<Reading>>,
+    events: &Sender<RecorderEvent>,
+    shared: &Shared,
+) -> Result<TakeSummary, RecordError> {
+    let mut w = Writer::open(settings, shared)?;
+    let _ = events.send(RecorderEvent::Started {
+        journal: w.journal_path.clone(),
+    });
+    let mut end = None;
+    loop {
+        if w.sampler.done() {
+            break;
+        }
+        let wait = settings
+            .flush_interval
+            .saturating_sub(w.last_flush.elapsed());
+        match rx.recv_timeout(wait) {
+            Ok(Message::Readings(mut batch)) => {
+                w.readings(&batch)?;
+                batch.clear();
+                let _ = spare.try_send(batch);
+            }
+            Ok(Message::Calibration(c, from)) => w.calibration(c, from)?,
+            Ok(Message::Stop { end: e }) => {
+                end = Some(e);
+                break;
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => break,
+        }
+        w.flush_if_due()?;
+    }
+    w.finish(end.flatten())
+}
+
+impl<'a> Writer<'a> {
+    fn open(settings: &'a RecorderSettings, shared: &'a Shared) -> Result<Writer<'a>, RecordError> {
+        let layout = TakeLayout {
+            skeleton: settings.skeleton.clone(),
+            fps: settings.fps,
+            order: settings.order,
+            take_start: settings.take_start,
+        };
+        // Fail now, not at the end of the take, if the BVH's directory is not writable.
+        let probe = bvh_out::temp_path(&settings.bvh);
+        File::create(&probe).map_err(|e| RecordError::create(&settings.bvh, e))?;
+        let _ = std::fs::remove_file(&probe);
+
+        let journal_path = settings.journal_path();
+        let mut journal = Sink::create(&journal_path, true)?;
+        let header_failed = |path: &Path, e| RecordError::create(path, e);
+        journal
+            .out
+            .write_all(&journal::header_bytes(&layout))
+            .and_then(|()| journal.out.flush())
+            .map_err(|e| header_failed(&journal_path, e))?;
+        let raw = match &settings.raw {
+            Some(path) => {
+                let mut sink = Sink::create(path, false)?;
+                sink.out
+                    .write_all(&raw::header_bytes(&layout, settings.calibration.as_ref()))
+                    .and_then(|()| sink.out.flush())
+                    .map_err(|e| header_failed(path, e))?;
+                Some(sink)
+            }
+            None => None,
+        };
+        let mut sampler = FrameSampler::new(
+            settings.skeleton.clone(),
+            settings.fps,
+            settings.take_start,
+            settings.max_latency,
+        )
+        .with_frame_limit(settings.frame_limit);
+        if let Some(c) = &settings.calibration {
+            sampler.set_calibration(c.clone(), f64::NEG_INFINITY);
+        }
+        let now = Instant::now();
+        Ok(Writer {
+            frames: FrameRecords::new(&layout),
+            settings,
+            journal_path,
+            journal,
+            raw,
+            sampler,
+            shared,
+            appended: 0,
+            safe: 0,
+            raw_body: Vec::new(),
+            raw_out: Vec::new(),
+            last_flush: now,
+            last_sync: now,
+        })
+    }
+
+    fn write_error(&self, path: &Path, e: io::Error) -> RecordError {
+        RecordError::Write {
+            path: path.to_owned(),
+            source: Arc::new(e),
+            frames_safe: self.safe,
+            journal: self.journal_path.clone(),
+        }
+    }
+
+    fn readings(&mut self, batch: &[Reading]) -> Result<(), RecordError> {
+        self.shared
+            .readings
+            .fetch_add(batch.len() as u64, Ordering::Relaxed);
+        for r in batch {
+            let status = matches!(r.sample.map(|s| s.payload), Some(Payload::Status(_)));
+            if let (Some(raw), Some(sample)) = (&mut self.raw, r.sample) {
+                self.raw_out.clear();
+                raw::encode_sample(
+                    &RawSample {
+                        key: r.key,
+                        time: r.time,
+                        sample,
+                        orientation: (!status).then_some(r.orientation),
+                    },
+                    &mut self.raw_body,
+                    &mut self.raw_out,
+                );
+                if let Err(e) = raw.out.write_all(&self.raw_out) {
+                    let path = raw.path.clone();
+                    return Err(self.write_error(&path, e));
+                }
+            }
+            if !status {
+                self.sampler.push(r.key, r.time, r.orientation);
+            }
+        }
+        self.emit_ready()
+    }
+
+    fn calibration(&mut self, c: Calibration, from: f64) -> Result<(), RecordError> {
+        if let Some(raw) = &mut self.raw {
+            self.raw_out.clear();
+            raw::encode_calibration(from, &c, &mut self.raw_out);
+            if let Err(e) = raw.out.write_all(&self.raw_out) {
+                let path = raw.path.clone();
+                return Err(self.write_error(&path, e));
+            }
+        }
+        self.sampler.set_calibration(c, from);
+        self.emit_ready()
+    }
+
+    fn emit_ready(&mut self) -> Result<(), RecordError> {
+        let mut failed = None;
+        let (frames, journal, appended) = (&mut self.frames, &mut self.journal, &mut self.appended);
+        self.sampler.drain_ready(|k, pose| {
+            if failed.is_none() {
+                match frames.write(k, pose, &mut journal.out) {
+                    Ok(()) => *appended += 1,
+                    Err(e) => failed = Some(e),
+                }
+            }
+        });
+        self.shared.frames.store(self.appended, Ordering::Relaxed);
+        match failed {
+            Some(e) => Err(self.write_error(&self.journal_path.clone(), e)),
+            None => Ok(()),
+        }
+    }
+
+    fn flush_if_due(&mut self) -> Result<(), RecordError> {
+        if self.last_flush.elapsed() < self.settings.flush_interval {
+            return Ok(());
+        }
+        self.flush(self.last_sync.elapsed() >= SYNC_INTERVAL)
+    }
+
+    /// Hands buffered bytes to the OS; with `sync`, also to the disk.
+    fn flush(&mut self, sync: bool) -> Result<(), RecordError> {
+        self.last_flush = Instant::now();
+        let appended = self.appended;
+        if let Err(e) = self.journal.out.flush() {
+            return Err(self.write_error(&self.journal_path.clone(), e));
+        }
+        self.safe = appended;
+        self.shared.frames_safe.store(appended, Ordering::Relaxed);
+        if let Some(raw) = &mut self.raw
+            && let Err(e) = raw.out.flush()
+        {
+            let path = raw.path.clone();
+            return Err(self.write_error(&path, e));
+        }
+        if sync {
+            self.last_sync = Instant::now();
+            if let Err(e) = self.journal.out.get_ref().sync_data() {
+                return Err(self.write_error(&self.journal_path.clone(), e));
+            }
+            if let Some(raw) = &self.raw
+                && let Err(e) = raw.out.get_ref().sync_data()
+            {
+                return Err(self.write_error(&raw.path.clone(), e));
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the last frames, the BVH (from the journal) and the raw take's end record.
+    fn finish(mut self, end: Option<f64>) -> Result<TakeSummary, RecordError> {
+        if !self.sampler.done() {
+            if !self.sampler.has_calibration() && self.sampler.newest() >= self.settings.take_start
+            {
+                return Err(RecordError::NoCalibration);
+            }
+            let end = end.unwrap_or(self.sampler.newest());
+            let mut failed = None;
+            let (frames, journal, appended) =
+                (&mut self.frames, &mut self.journal, &mut self.appended);
+            self.sampler.drain_until(end, |k, pose| {
+                if failed.is_none() {
+                    match frames.write(k, pose, &mut journal.out) {
+                        Ok(()) => *appended += 1,
+                        Err(e) => failed = Some(e),
+                    }
+                }
+            });
+            self.shared.frames.store(self.appended, Ordering::Relaxed);
+            if let Some(e) = failed {
+                return Err(self.write_error(&self.journal_path.clone(), e));
+            }
+        }
+        let frames = self.appended;
+        if let Some(raw) = &mut self.raw {
+            self.raw_out.clear();
+            let last = self.sampler.frame_time(frames.saturating_sub(1));
+            raw::encode_end(last, frames, &mut self.raw_out);
+            if let Err(e) = raw.out.write_all(&self.raw_out) {
+                let path = raw.path.clone();
+                return Err(self.write_error(&path, e));
+            }
+        }
+        self.flush(true)?;
+        if frames == 0 {
+            return Err(RecordError::Empty {
+                take_start: self.settings.take_start,
+            });
+        }
+        crate::recover::journal_to_bvh(&self.journal_path, &self.settings.bvh, Some(frames))
+            .map_err(|e| match e {
+                RecordError::Create { source, .. } => RecordError::Finalise {
+                    path: self.settings.bvh.clone(),
+                    source,
+                    journal: self.journal_path.clone(),
+                },
+                other => other,
+            })?;
+        drop(self.journal);
+        let _ = std::fs::remove_file(&self.journal_path);
+        bvh_out::sync_dir(&self.journal_path);
+        Ok(TakeSummary {
+            bvh: self.settings.bvh.clone(),
+            raw: self.settings.raw.clone(),
+            frames,
+            fps: self.settings.fps,
+            dropped_readings: self.shared.dropped.load(Ordering::Relaxed),
+        })
+    }
+}
