@@ -31,6 +31,8 @@
 //! | [`raw`] | the raw-take format, [`RawReader`] |
 //! | [`recover`](mod@recover) | journal → BVH |
 //! | [`resolve`](mod@resolve) | raw take → BVH, optionally with another calibration or filter |
+//! | [`session`] | [`TakeSession`]: fusion, timed calibration, then recording, for headless takes |
+//! | [`host_fusion`] | [`HostFusion`]: one filter per raw IMU sensor |
 //! | [`record`] | the checksummed record framing both formats share |
 #![warn(missing_docs)]
 
@@ -46,6 +48,7 @@ pub mod recorder;
 pub mod recover;
 pub mod resolve;
 pub mod sampler;
+pub mod session;
 mod writer;
 
 pub use bvh_out::temp_path;
@@ -59,6 +62,7 @@ pub use recorder::{Progress, Recorder, RecorderEvent, RecorderSettings, TakeSumm
 pub use recover::{Recovered, recover};
 pub use resolve::{CalibrationChoice, ResolveOptions, Resolved, resolve};
 pub use sampler::FrameSampler;
+pub use session::{SessionEvent, TakeSession, TakeStart};
 
 /// The default output frame rate, frames per second.
 pub const DEFAULT_FPS: f64 = 100.0;
