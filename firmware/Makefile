@@ -46,8 +46,8 @@ endif
 CORE_DIR := $(ARDUINO_AVR)/cores/arduino
 VARIANT_DIR := $(ARDUINO_AVR)/variants/eightanaloginputs
 LIB_DIR := $(ARDUINO_AVR)/libraries
-ARDUINO_INCLUDES := -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(LIB_DIR)/Wire/src \
-	-I$(LIB_DIR)/Wire/src/utility -I$(LIB_DIR)/SoftwareSerial/src -I$(LIB_DIR)/EEPROM/src
+ARDUINO_INCLUDES := -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(LIB_DIR)/SoftwareSerial/src \
+	-I$(LIB_DIR)/EEPROM/src
 
 # DECIMAL_DIG: Debian's avr-gcc 5.4 lacks it, the Arduino core's WString.cpp needs it.
 AVR_COMMON := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_AVR_PRO \
@@ -64,8 +64,8 @@ PORTABLE_HDR := $(wildcard lib/*.h)
 
 # Arduino core and the libraries the sketches use.
 CORE_SRC := $(wildcard $(CORE_DIR)/*.c) $(wildcard $(CORE_DIR)/*.cpp) $(wildcard $(CORE_DIR)/*.S)
-LIBS_SRC := $(LIB_DIR)/Wire/src/Wire.cpp $(LIB_DIR)/Wire/src/utility/twi.c \
-	$(LIB_DIR)/SoftwareSerial/src/SoftwareSerial.cpp
+# No Wire: avr/twi_master.c polls the bus instead (see there why).
+LIBS_SRC := $(LIB_DIR)/SoftwareSerial/src/SoftwareSerial.cpp
 vendor_obj = $(BUILD)/avr/vendor/$(notdir $(1)).o
 CORE_OBJ := $(foreach s,$(CORE_SRC) $(LIBS_SRC),$(call vendor_obj,$(s)))
 CORE_LIB := $(BUILD)/avr/libarduino.a
@@ -121,11 +121,16 @@ $$(file >$$($(1)_STAMP),$(defines_of_$(1)) .)
 endif
 $(1)_OBJ := $(patsubst lib/%.c,$(BUILD)/avr/$(1)/lib/%.o,$(PORTABLE_SRC)) \
 	$(patsubst avr/%.cpp,$(BUILD)/avr/$(1)/avr/%.o,$(wildcard avr/*.cpp)) \
+	$(patsubst avr/%.c,$(BUILD)/avr/$(1)/avr/%.o,$(wildcard avr/*.c)) \
 	$(BUILD)/avr/$(1)/$(sketch_of_$(1)).o
 $(BUILD)/avr/$(1)/lib/%.o: lib/%.c | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CC,$$< [$(1)])
 	$(Q)$(AVR_CC) $(AVR_CFLAGS) $(OWN_WARNINGS) -Ilib -c $$< -o $$@
+$(BUILD)/avr/$(1)/avr/%.o: avr/%.c | check-avr-tools
+	@mkdir -p $$(dir $$@)
+	$$(call say,CC,$$< [$(1)])
+	$(Q)$(AVR_CC) $(AVR_CFLAGS) $(OWN_WARNINGS) -Iavr -c $$< -o $$@
 $(BUILD)/avr/$(1)/avr/%.o: avr/%.cpp | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CXX,$$< [$(1)])

@@ -1,37 +1,20 @@
 #include "mpu6050.h"
 
 #include <Arduino.h>
-#include <Wire.h>
+
+#include "twi_master.h"
 
 static bool write_register(uint8_t reg, uint8_t value)
 {
-    Wire.beginTransmission(MPU6050_ADDRESS);
-    Wire.write(reg);
-    Wire.write(value);
-    return Wire.endTransmission() == 0;
-}
-
-/* Reads `n` consecutive registers from `reg` (repeated start, no stop in between). */
-static bool read_registers(uint8_t reg, uint8_t *out, uint8_t n)
-{
-    Wire.beginTransmission(MPU6050_ADDRESS);
-    Wire.write(reg);
-    if (Wire.endTransmission(false) != 0) {
-        return false;
-    }
-    if (Wire.requestFrom((uint8_t)MPU6050_ADDRESS, n) != n) {
-        return false;
-    }
-    for (uint8_t i = 0; i < n; i++) {
-        out[i] = (uint8_t)Wire.read();
-    }
-    return true;
+    return twi_master_write(MPU6050_ADDRESS, reg, &value, 1) == TWI_MASTER_OK;
 }
 
 bool mpu6050_begin(uint8_t gyro_code, uint8_t accel_code, uint8_t dlpf)
 {
+    twi_master_begin(400000);
     uint8_t who = 0;
-    if (!read_registers(MPU6050_WHO_AM_I, &who, 1) || who != MPU6050_WHO_AM_I_VALUE) {
+    if (twi_master_read(MPU6050_ADDRESS, MPU6050_WHO_AM_I, &who, 1) != TWI_MASTER_OK ||
+        who != MPU6050_WHO_AM_I_VALUE) {
         return false;
     }
     if (!write_register(MPU6050_PWR_MGMT_1, 0x80)) { /* DEVICE_RESET */
@@ -48,7 +31,7 @@ bool mpu6050_begin(uint8_t gyro_code, uint8_t accel_code, uint8_t dlpf)
 bool mpu6050_read(int16_t gyro[3], int16_t accel[3])
 {
     uint8_t b[14];
-    if (!read_registers(MPU6050_ACCEL_XOUT_H, b, sizeof b)) {
+    if (twi_master_read(MPU6050_ADDRESS, MPU6050_ACCEL_XOUT_H, b, sizeof b) != TWI_MASTER_OK) {
         return false;
     }
     /* Big-endian pairs; bytes 6-7 are the temperature, unused. */

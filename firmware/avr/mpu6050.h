@@ -1,4 +1,4 @@
-/* A minimal MPU-6050 driver over the Arduino Wire library (I2C at 400 kHz): the registers
+/* A minimal MPU-6050 driver over the polled I2C master in twi_master.c (400 kHz): the registers
  * this firmware uses, from InvenSense's register map (RM-MPU-6000A). Raw counts in the
  * chip's own axes (the sensor frame), accelerometer +1 g on the axis facing up at rest. */
 #ifndef MOCAP_MPU6050_H
@@ -19,7 +19,7 @@
 
 /* Resets and configures the chip: PLL clock from the x gyro, 1 kHz internal sampling,
  * digital low-pass `dlpf` (CONFIG's DLPF_CFG, 1..6), ranges as FS_SEL / AFS_SEL codes.
- * Returns false if no MPU-6050 answers. Call after Wire.begin(). */
+ * Returns false if no MPU-6050 answers. Enables the I2C bus itself. */
 bool mpu6050_begin(uint8_t gyro_code, uint8_t accel_code, uint8_t dlpf);
 
 /* Reads the latest gyro and accel counts in one burst. Returns false on a bus error. */

@@ -9,7 +9,6 @@
  * Progress and the result are printed as text; nothing is stored if it does not converge. */
 #include <Arduino.h>
 #include <EEPROM.h>
-#include <Wire.h>
 
 #include "mocap_calib.h"
 #include "mpu6050.h"
@@ -91,9 +90,6 @@ static bool calibrate(mocap_offsets *off)
 void setup()
 {
     Serial.begin(115200);
-    Wire.begin();
-    Wire.setClock(400000);
-    Wire.setWireTimeout(3000, true);
     Serial.println(F("mocap_calibrate: lay the sensor flat (+Z up) and still, then send any byte"));
     while (Serial.available() <= 0) {
     }

@@ -13,13 +13,23 @@
 #define MOCAP_MODE MOCAP_MODE_RAW
 #endif
 
-/* Samples per second. The text protocol has no timestamps; 100 Hz as in the thesis. */
+/* Samples per second of a master. The text protocol has no timestamps; 100 Hz as in the
+ * thesis. */
 #ifndef MOCAP_RATE_HZ
 #if MOCAP_MODE == MOCAP_MODE_TEXT
 #define MOCAP_RATE_HZ 100
 #else
 #define MOCAP_RATE_HZ 200
 #endif
+#endif
+
+/* Samples per second of a slave. Its master receives it with SoftwareSerial, whose
+ * interrupt holds the master's CPU for a whole byte (174 µs at 57600 baud). Measured in the
+ * simulator with a 200 Hz raw master: a 200 Hz raw slave (4600 B/s, ~80 % of the master's
+ * CPU) makes the master lose 43 % of its own samples; 150 Hz works but corrupts about one
+ * slave frame in 750; 100 Hz ran clean. */
+#ifndef MOCAP_SLAVE_RATE_HZ
+#define MOCAP_SLAVE_RATE_HZ 100
 #endif
 
 /* Role: a jumper from MOCAP_ROLE_PIN to GND makes a board the slave; without it (the pin
@@ -65,6 +75,10 @@
 #define MOCAP_PAIR_BAUD 57600
 #define MOCAP_PAIR_RX_PIN 10
 #define MOCAP_PAIR_TX_PIN 11
+/* Pause after every byte a slave sends, µs (see send() in mocap_sensor.ino). */
+#ifndef MOCAP_PAIR_GAP_US
+#define MOCAP_PAIR_GAP_US 20
+#endif
 
 /* Status frames (binary modes) once per second; battery low below this supply voltage. */
 #define MOCAP_STATUS_PERIOD_MS 1000
@@ -76,10 +90,10 @@
 #if MOCAP_MODE < MOCAP_MODE_RAW || MOCAP_MODE > MOCAP_MODE_TEXT
 #error "MOCAP_MODE must be MOCAP_MODE_RAW, MOCAP_MODE_QUAT or MOCAP_MODE_TEXT"
 #endif
-#if MOCAP_RATE_HZ < 1 || MOCAP_RATE_HZ > 500
-#error "MOCAP_RATE_HZ must be 1..500"
+#if MOCAP_RATE_HZ < 1 || MOCAP_RATE_HZ > 500 || MOCAP_SLAVE_RATE_HZ < 1 || MOCAP_SLAVE_RATE_HZ > 500
+#error "MOCAP_RATE_HZ and MOCAP_SLAVE_RATE_HZ must be 1..500"
 #endif
-#if MOCAP_MODE != MOCAP_MODE_RAW && MOCAP_RATE_HZ < 100
+#if MOCAP_MODE != MOCAP_MODE_RAW && (MOCAP_RATE_HZ < 100 || MOCAP_SLAVE_RATE_HZ < 100)
 #error "on-board fusion needs at least 100 Hz"
 #endif
 #if MOCAP_GYRO_RANGE < 0 || MOCAP_GYRO_RANGE > 3 || MOCAP_ACCEL_RANGE < 0 || MOCAP_ACCEL_RANGE > 3

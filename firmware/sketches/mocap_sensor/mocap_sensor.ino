@@ -4,13 +4,13 @@
  * output, received over SoftwareSerial (pins 10 RX / 11 TX, 57600 baud), in whole frames or
  * lines. A slave streams to its master on those pins. Nothing is sent until a start byte
  * arrives (host -> master -> slave). Output (config.h): binary raw 6-axis at 200 Hz by
- * default, binary orientation or seed text with on-board Mahony fusion. Offsets from the
+ * default (a slave 100 Hz: SoftwareSerial limits), binary orientation or seed text with
+ * on-board Mahony fusion. Offsets from the
  * mocap_calibrate sketch are loaded from EEPROM at boot. Protocols: docs/PROTOCOL.md;
  * wiring and setup: docs/HARDWARE.md. */
 #include <Arduino.h>
 #include <EEPROM.h>
 #include <SoftwareSerial.h>
-#include <Wire.h>
 
 #include "config.h"
 #include "mocap_calib.h"
@@ -31,15 +31,24 @@ static mocap_link link_state;
 static mocap_mahony fusion;
 static uint8_t sequence;
 static uint32_t next_sample_us, last_sample_us, last_status_ms, last_imu_try_ms;
-static const uint32_t period_us = 1000000UL / MOCAP_RATE_HZ;
+static uint32_t period_us; /* 1 / rate, by role */
+static uint8_t dlpf;        /* the MPU-6050's low-pass setting for that rate */
 
-/* Where this board's own output goes. */
-static Print &output()
+/* Sends this board's own output: a master on its Bluetooth link, a slave to its master with
+ * a pause after every byte. The master receives with SoftwareSerial, whose pin-change
+ * interrupt must start within about half a bit (8.7 µs at 57600 baud) of each start bit;
+ * right after a byte, the interrupts that waited for the receiver (timer, UART, I2C) run
+ * first, and a start bit arriving meanwhile is sampled late. The pause lets them finish. */
+static void send(const uint8_t *bytes, uint8_t n)
 {
     if (is_master) {
-        return Serial;
+        Serial.write(bytes, n);
+        return;
     }
-    return pair_serial;
+    for (uint8_t i = 0; i < n; i++) {
+        pair_serial.write(bytes[i]);
+        delayMicroseconds(MOCAP_PAIR_GAP_US);
+    }
 }
 
 static void load_offsets()
@@ -85,7 +94,7 @@ static void send_status(uint32_t now_us, uint32_t now_ms)
     uint8_t wire[MOCAP_FRAME_MAX_WIRE];
     /* A status report is not a sample: it carries the next sample's number. */
     uint8_t n = mocap_frame_status(wire, sensor_id, sequence, now_us, mv, flags);
-    output().write(wire, n);
+    send(wire, n);
 }
 #endif
 
@@ -95,7 +104,7 @@ static void send_sample(uint32_t t_us, const int16_t gyro[3], const int16_t acce
     uint8_t wire[MOCAP_FRAME_MAX_WIRE];
     uint8_t n = mocap_frame_raw(wire, sensor_id, sequence, t_us, MOCAP_GYRO_RANGE,
                                 MOCAP_ACCEL_RANGE, gyro, accel, NULL);
-    output().write(wire, n);
+    send(wire, n);
 #else
     static const float lsb_per_dps[4] = {131.0f, 65.5f, 32.8f, 16.4f};
     const float rad_per_count = 0.017453293f / lsb_per_dps[MOCAP_GYRO_RANGE];
@@ -117,11 +126,11 @@ static void send_sample(uint32_t t_us, const int16_t gyro[3], const int16_t acce
     }
     uint8_t wire[MOCAP_FRAME_MAX_WIRE];
     uint8_t n = mocap_frame_orientation(wire, sensor_id, sequence, t_us, q);
-    output().write(wire, n);
+    send(wire, n);
 #else
     char line[MOCAP_TEXT_MAX_LINE];
     uint8_t n = mocap_text_line(line, sensor_id, fusion.q, MOCAP_TEXT_DECIMALS);
-    output().write((const uint8_t *)line, n);
+    send((const uint8_t *)line, n);
 #endif
 #endif
     last_sample_us = t_us;
@@ -178,13 +187,14 @@ void setup()
     is_master = MOCAP_ROLE == MOCAP_ROLE_MASTER;
 #endif
     sensor_id = MOCAP_SENSOR_ID ? MOCAP_SENSOR_ID : (is_master ? 'm' : 's');
+    uint16_t rate = is_master ? MOCAP_RATE_HZ : MOCAP_SLAVE_RATE_HZ;
+    period_us = 1000000UL / rate;
+    /* Bandwidth below half the rate: DLPF_CFG 2 (~95 Hz) from 200 Hz, 3 (~43 Hz) below. */
+    dlpf = rate >= 200 ? 2 : 3;
     Serial.begin(MOCAP_HOST_BAUD);
     pair_serial.begin(MOCAP_PAIR_BAUD);
-    Wire.begin();
-    Wire.setClock(400000);
-    Wire.setWireTimeout(3000, true);
     load_offsets();
-    imu_ready = mpu6050_begin(MOCAP_GYRO_RANGE, MOCAP_ACCEL_RANGE, MOCAP_RATE_HZ >= 200 ? 2 : 3);
+    imu_ready = mpu6050_begin(MOCAP_GYRO_RANGE, MOCAP_ACCEL_RANGE, dlpf);
     last_imu_try_ms = millis();
     mocap_link_init(&link_state, MOCAP_MODE == MOCAP_MODE_TEXT ? MOCAP_LINK_TEXT : MOCAP_LINK_BINARY);
     mocap_mahony_init(&fusion, MOCAP_FUSION_KP, MOCAP_FUSION_KI);
@@ -213,8 +223,7 @@ void loop()
     if (!imu_ready) {
         if ((uint32_t)(now_ms - last_imu_try_ms) >= 1000) {
             last_imu_try_ms = now_ms;
-            imu_ready = mpu6050_begin(MOCAP_GYRO_RANGE, MOCAP_ACCEL_RANGE,
-                                      MOCAP_RATE_HZ >= 200 ? 2 : 3);
+            imu_ready = mpu6050_begin(MOCAP_GYRO_RANGE, MOCAP_ACCEL_RANGE, dlpf);
             next_sample_us = micros();
         }
     } else {
