@@ -17,6 +17,9 @@
  *     --noise              datasheet-like noise: 0.05 °/s and 4 mg rms
  *     --eeprom FILE        EEPROM image: loaded at boot if FILE exists, saved at exit
  *     --role master|slave  level on the role jumper pin D4 (default master: open, high)
+ *     --slave FILE.elf     a slave board wired to the master's SoftwareSerial pins (10/11),
+ *                          its own simulated MPU-6050 (same bias and noise settings)
+ *     --slave-rotate X,Y,Z,DPS   the slave's rotation (default: the master's)
  *     --realtime           pace the simulation to the wall clock (for watching it live, e.g.
  *                          with `mocap monitor`); tests run it as fast as it goes
  *     --boot S             pty input waits until S s of simulated time (default 0.3), as if
@@ -24,8 +27,9 @@
  *                          before the firmware enables its UART would be lost
  *
  * Reports on stderr, one `mocap_sim: ...` line each: the pty path, when the start byte
- * arrived, when the firmware sent its first byte and when the rotation begins (simulated µs, the firmware's micros() clock), and at the
- * end how fast the simulation ran against real time. */
+ * arrived, when the firmware sent its first byte and when the rotations begin (simulated
+ * µs, which the firmware's micros() follows), and at the end how fast the simulation ran
+ * against real time. */
 #define _GNU_SOURCE
 #include <math.h>
 #include <signal.h>
@@ -73,7 +77,7 @@ static void usage(void)
 {
     fprintf(stderr, "usage: mocap_sim --firmware FILE.elf [--stdout] [--start-at S] [--seconds S] "
                     "[--run-after-start S] [--until TEXT] [--rotate X,Y,Z,DPS] [--motion-delay S] [--gyro-bias X,Y,Z] "
-                    "[--accel-bias X,Y,Z] [--noise] [--eeprom FILE] [--role master|slave] [--boot S] [--realtime]\n");
+                    "[--accel-bias X,Y,Z] [--noise] [--eeprom FILE] [--role master|slave] [--boot S] [--realtime] [--slave FILE.elf] [--slave-rotate X,Y,Z,DPS]\n");
     exit(2);
 }
 
@@ -115,9 +119,75 @@ static void save_eeprom(avr_t *avr, const char *path)
     }
 }
 
+/* Loads `firmware` into a new ATmega328P at 16 MHz, 5 V. Exits on failure. */
+static avr_t *boot_board(const char *firmware)
+{
+    /* simavr reports what it loads on stdout, which may carry the UART: keep it on stderr. */
+    fflush(stdout);
+    int saved_stdout = dup(STDOUT_FILENO);
+    dup2(STDERR_FILENO, STDOUT_FILENO);
+    elf_firmware_t fw;
+    memset(&fw, 0, sizeof fw);
+    if (elf_read_firmware(firmware, &fw) != 0) {
+        fprintf(stderr, "mocap_sim: cannot read %s\n", firmware);
+        exit(1);
+    }
+    avr_t *avr = avr_make_mcu_by_name("atmega328p");
+    if (!avr) {
+        fprintf(stderr, "mocap_sim: simavr has no atmega328p\n");
+        exit(1);
+    }
+    avr_init(avr);
+    avr->frequency = F_CPU;
+    avr->vcc = avr->avcc = avr->aref = 5000; /* mV: a 5 V Pro Mini */
+    avr->log = 0;
+    avr_load_firmware(avr, &fw);
+    fflush(stdout);
+    dup2(saved_stdout, STDOUT_FILENO);
+    close(saved_stdout);
+    return avr;
+}
+
+/* A rotation from --rotate's X,Y,Z,DPS (axis normalised); none for a zero rate or axis. */
+static motion motion_from(const double rotate[4])
+{
+    motion m = {{1, 0, 0}, 0, -1};
+    double norm = sqrt(rotate[0] * rotate[0] + rotate[1] * rotate[1] + rotate[2] * rotate[2]);
+    if (rotate[3] != 0 && norm > 0) {
+        for (int i = 0; i < 3; i++) {
+            m.axis[i] = rotate[i] / norm;
+        }
+        m.rate = rotate[3] * M_PI / 180.0;
+    }
+    return m;
+}
+
+static void set_errors(mpu6050_part *mpu, const double gyro_bias[3], const double accel_bias[3],
+                       int noise)
+{
+    for (int i = 0; i < 3; i++) {
+        mpu->gyro_bias[i] = gyro_bias[i] * M_PI / 180.0;
+        mpu->accel_bias[i] = accel_bias[i] * MOTION_G;
+    }
+    if (noise) {
+        mpu->gyro_noise = 0.05 * M_PI / 180.0;
+        mpu->accel_noise = 0.004 * MOTION_G;
+    }
+}
+
+static void set_jumper(avr_t *avr, int master)
+{
+    /* The role jumper on D4: open (pulled up) for a master, to GND for a slave. An
+     * "external" level holds whatever the firmware does with the pin's pull-up. */
+    avr_ioport_external_t jumper = {.name = 'D', .mask = 1 << 4, .value = master ? 1 << 4 : 0};
+    avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('D'), &jumper);
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 4), master ? 1 : 0);
+}
+
 int main(int argc, char **argv)
 {
-    const char *firmware = NULL, *eeprom = NULL, *until = NULL;
+    const char *firmware = NULL, *eeprom = NULL, *until = NULL, *slave_firmware = NULL;
+    double slave_rotate[4] = {0, 0, 0, 0};
     int use_pty = 1, master = 1, noise = 0, realtime = 0;
     double start_at = -1, seconds = 0, motion_delay = 0.5, run_after_start = 0, boot = 0.3;
     double rotate[4] = {0, 0, 0, 0}, gyro_bias[3] = {0, 0, 0}, accel_bias[3] = {0, 0, 0};
@@ -134,6 +204,14 @@ int main(int argc, char **argv)
             usage();
         } else if (!strcmp(a, "--firmware")) {
             firmware = v, i++;
+        } else if (!strcmp(a, "--slave")) {
+            slave_firmware = v, i++;
+        } else if (!strcmp(a, "--slave-rotate")) {
+            if (sscanf(v, "%lf,%lf,%lf,%lf", &slave_rotate[0], &slave_rotate[1], &slave_rotate[2],
+                       &slave_rotate[3]) != 4) {
+                usage();
+            }
+            i++;
         } else if (!strcmp(a, "--eeprom")) {
             eeprom = v, i++;
         } else if (!strcmp(a, "--until")) {
@@ -176,50 +254,30 @@ int main(int argc, char **argv)
         usage();
     }
 
-    /* simavr reports what it loads on stdout, which may carry the UART: keep it on stderr. */
-    fflush(stdout);
-    int saved_stdout = dup(STDOUT_FILENO);
-    dup2(STDERR_FILENO, STDOUT_FILENO);
-    elf_firmware_t fw;
-    memset(&fw, 0, sizeof fw);
-    if (elf_read_firmware(firmware, &fw) != 0) {
-        fprintf(stderr, "mocap_sim: cannot read %s\n", firmware);
-        return 1;
-    }
-    avr_t *avr = avr_make_mcu_by_name("atmega328p");
-    if (!avr) {
-        fprintf(stderr, "mocap_sim: simavr has no atmega328p\n");
-        return 1;
-    }
-    avr_init(avr);
-    avr->frequency = F_CPU;
-    avr->vcc = avr->avcc = avr->aref = 5000; /* mV: a 5 V Pro Mini */
-    avr->log = 0;
-    avr_load_firmware(avr, &fw);
-    fflush(stdout);
-    dup2(saved_stdout, STDOUT_FILENO);
-    close(saved_stdout);
+    avr_t *avr = boot_board(firmware);
     if (eeprom) {
         load_eeprom(avr, eeprom);
     }
-
-    motion m = {{1, 0, 0}, 0, -1};
-    double norm = sqrt(rotate[0] * rotate[0] + rotate[1] * rotate[1] + rotate[2] * rotate[2]);
-    if (rotate[3] != 0 && norm > 0) {
-        for (int i = 0; i < 3; i++) {
-            m.axis[i] = rotate[i] / norm;
-        }
-        m.rate = rotate[3] * M_PI / 180.0;
-    }
+    motion m = motion_from(rotate);
     mpu6050_part mpu;
     mpu6050_part_init(&mpu, avr, &m);
-    for (int i = 0; i < 3; i++) {
-        mpu.gyro_bias[i] = gyro_bias[i] * M_PI / 180.0;
-        mpu.accel_bias[i] = accel_bias[i] * MOTION_G;
-    }
-    if (noise) {
-        mpu.gyro_noise = 0.05 * M_PI / 180.0;
-        mpu.accel_noise = 0.004 * MOTION_G;
+    set_errors(&mpu, gyro_bias, accel_bias, noise);
+
+    /* A slave on the SoftwareSerial pins: D11 (PB3, TX) of each board drives D10 (PB2, RX) of
+     * the other. Both boards run in lockstep on one simulated clock. */
+    avr_t *slave = NULL;
+    motion slave_motion = motion_from(slave_rotate[3] != 0 ? slave_rotate : rotate);
+    static mpu6050_part slave_mpu;
+    if (slave_firmware) {
+        slave = boot_board(slave_firmware);
+        mpu6050_part_init(&slave_mpu, slave, &slave_motion);
+        slave_mpu.rng ^= 0x5A5A5A5A5A5A5A5AULL; /* its own noise */
+        set_errors(&slave_mpu, gyro_bias, accel_bias, noise);
+        set_jumper(slave, 0);
+        avr_connect_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 3),
+                        avr_io_getirq(slave, AVR_IOCTL_IOPORT_GETIRQ('B'), 2));
+        avr_connect_irq(avr_io_getirq(slave, AVR_IOCTL_IOPORT_GETIRQ('B'), 3),
+                        avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('B'), 2));
     }
 
     uart_link link;
@@ -227,8 +285,7 @@ int main(int argc, char **argv)
         return 1;
     }
     link.until = until;
-    /* The role jumper: open (pulled up) for a master, to GND for a slave. */
-    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('D'), 4), master ? 1 : 0);
+    set_jumper(avr, master);
     if (use_pty) {
         fprintf(stderr, "mocap_sim: pty %s\n", link.path);
     }
@@ -246,6 +303,17 @@ int main(int argc, char **argv)
     int state = cpu_Running;
     while (!stop_requested && avr->cycle < end_cycle && !link.until_seen) {
         state = avr_run(avr);
+        if (state == cpu_Done || state == cpu_Crashed) {
+            break;
+        }
+        while (slave && slave->cycle < avr->cycle) {
+            int s = avr_run(slave);
+            if (s == cpu_Done || s == cpu_Crashed) {
+                fprintf(stderr, "mocap_sim: the slave's firmware stopped\n");
+                state = s;
+                break;
+            }
+        }
         if (state == cpu_Done || state == cpu_Crashed) {
             break;
         }
@@ -277,6 +345,13 @@ int main(int argc, char **argv)
                 uint64_t end = link.first_in_cycle + (uint64_t)(run_after_start * F_CPU);
                 end_cycle = end < end_cycle ? end : end_cycle;
             }
+            slave_motion.start_s = t0 + motion_delay;
+            if (slave && slave_motion.rate != 0) {
+                fprintf(stderr,
+                        "mocap_sim: slave rotation about %.4f,%.4f,%.4f at %.3f deg/s from %.0f us\n",
+                        slave_motion.axis[0], slave_motion.axis[1], slave_motion.axis[2],
+                        slave_motion.rate * 180.0 / M_PI, slave_motion.start_s * 1e6);
+            }
             if (m.rate != 0) {
                 m.start_s = t0 + motion_delay;
                 fprintf(stderr,
@@ -293,9 +368,9 @@ int main(int argc, char **argv)
     double simulated = (double)avr->cycle / F_CPU;
     fprintf(stderr,
             "mocap_sim: simulated %.3f s in %.3f s wall (%.2fx real time), %llu bytes out, "
-            "%u IMU reads, %s\n",
+            "%u IMU reads, %u slave IMU reads, %s\n",
             simulated, wall, wall > 0 ? simulated / wall : 0.0,
-            (unsigned long long)link.bytes_out, mpu.reads,
+            (unsigned long long)link.bytes_out, mpu.reads, slave ? slave_mpu.reads : 0,
             state == cpu_Crashed ? "firmware crashed" : "ok");
     if (eeprom) {
         save_eeprom(avr, eeprom);

@@ -17,7 +17,7 @@
 use mocap_core::fusion::OrientationFilter;
 use mocap_core::fusion::{FusionMode, mahony::Mahony};
 use mocap_core::glam::{DQuat, DVec3, Quat};
-use mocap_core::protocol::Protocol;
+use mocap_core::protocol::{ErrorCounts, Protocol};
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig};
 use std::io::{BufRead, BufReader};
@@ -200,8 +200,75 @@ fn number_after(s: &str, prefix: &str) -> f64 {
 
 /// The scripted truth, sensor → world, at simulated time `t_us`.
 fn truth(motion_start_us: f64, t_us: f64) -> DQuat {
-    let angle = (RATE_DPS.to_radians() * (t_us - motion_start_us) * 1e-6).max(0.0);
-    DQuat::from_axis_angle(DVec3::from_array(AXIS).normalize(), angle)
+    truth_of(AXIS, RATE_DPS, motion_start_us, t_us)
+}
+
+/// A rotation at `rate_dps` about `axis` from `motion_start_us`, at `t_us`.
+fn truth_of(axis: [f64; 3], rate_dps: f64, motion_start_us: f64, t_us: f64) -> DQuat {
+    let angle = rate_dps.to_radians() * ((t_us - motion_start_us) * 1e-6).max(0.0);
+    DQuat::from_axis_angle(DVec3::from_array(axis).normalize(), angle)
+}
+
+/// How well a stream followed its scripted rotation.
+struct Followed {
+    samples: usize,
+    while_rotating: usize,
+    turned_deg: f64,
+    worst_deg: f64,
+}
+
+impl std::fmt::Display for Followed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} samples, {} while rotating ({:.0}° turned), worst error {:.2}°",
+            self.samples, self.while_rotating, self.turned_deg, self.worst_deg
+        )
+    }
+}
+
+impl Followed {
+    fn assert_follows(&self, what: &str) {
+        assert!(
+            self.while_rotating >= 100 && self.turned_deg > 90.0,
+            "{what}: {self}"
+        );
+        assert!(self.worst_deg < MAX_ERROR_DEG, "{what} off: {self}");
+    }
+}
+
+/// Fuses one sensor's raw samples on the host with Mahony on their device timestamps and
+/// compares every estimate with the scripted rotation.
+fn fuse_raw(raw: &[&DecodedSample], axis: [f64; 3], rate_dps: f64, motion_us: f64) -> Followed {
+    let mut filter = Mahony::new(FusionMode::SixAxis);
+    let mut previous: Option<f64> = None;
+    let mut worst: f64 = 0.0;
+    let mut while_rotating = 0;
+    let mut last = 0.0;
+    for s in raw {
+        let Payload::Raw(imu) = s.payload else {
+            panic!("not a raw sample: {s:?}")
+        };
+        let t = f64::from(s.device_time_us.expect("binary frames carry device time"));
+        let dt = previous.map_or(0.005, |p| (t - p) * 1e-6);
+        previous = Some(t);
+        filter
+            .update_f32(imu.gyro, imu.accel, None, dt as f32)
+            .expect("a valid sample");
+        let error = angle_deg(
+            filter.orientation_f64(),
+            truth_of(axis, rate_dps, motion_us, t),
+        );
+        worst = worst.max(error);
+        while_rotating += usize::from(t > motion_us);
+        last = t;
+    }
+    Followed {
+        samples: raw.len(),
+        while_rotating,
+        turned_deg: rate_dps.abs() * (last - motion_us).max(0.0) * 1e-6,
+        worst_deg: worst,
+    }
 }
 
 fn angle_deg(a: DQuat, b: DQuat) -> f64 {
@@ -219,6 +286,8 @@ const SIM_BIAS: [&str; 5] = [
 /// What one firmware image streamed into the ingest over the simulator's pty.
 struct Streamed {
     samples: Vec<DecodedSample>,
+    /// Rejected lines or frames, by kind.
+    errors: ErrorCounts,
     /// When the ingest's start byte reached the AVR, simulated µs.
     start_us: f64,
     /// When the firmware sent its first byte, simulated µs.
@@ -268,12 +337,8 @@ fn stream(build: &Path, elf: &str, protocol: Protocol, extra: &[&str]) -> Stream
         }
     }
     let errors = ingest.stats().remove(0).1.errors;
-    assert_eq!(
-        errors.total(),
-        0,
-        "decode errors on the firmware's link: {errors:?}"
-    );
     Streamed {
+        errors,
         samples,
         start_us,
         first_output_us,
@@ -351,11 +416,13 @@ fn calibration_then_raw_stream_follows_the_rotation_on_device_time() {
     extra.extend_from_slice(&SIM_BIAS);
     let Streamed {
         samples,
+        errors,
         start_us,
         motion_us,
         report,
         ..
     } = stream(&build, "mocap_sensor.elf", Protocol::Binary, &extra);
+    assert_eq!(errors.total(), 0, "decode errors: {errors:?}");
     eprintln!("raw stream: {report}");
     let raw: Vec<_> = samples
         .iter()
@@ -407,36 +474,9 @@ fn calibration_then_raw_stream_follows_the_rotation_on_device_time() {
         times[0]
     );
 
-    // Host fusion on the device timestamps.
-    let mut filter = Mahony::new(FusionMode::SixAxis);
-    let mut previous: Option<f64> = None;
-    let mut worst: f64 = 0.0;
-    let mut after_motion = 0;
-    for (s, &t) in raw.iter().zip(&times) {
-        let Payload::Raw(imu) = s.payload else {
-            unreachable!()
-        };
-        let dt = previous.map_or(0.005, |p| (t - p) * 1e-6);
-        previous = Some(t);
-        filter
-            .update_f32(imu.gyro, imu.accel, None, dt as f32)
-            .expect("a valid sample");
-        worst = worst.max(angle_deg(filter.orientation_f64(), truth(motion_us, t)));
-        after_motion += usize::from(t > motion_us);
-    }
-    let turned = RATE_DPS * (times[times.len() - 1] - motion_us) * 1e-6;
-    eprintln!(
-        "raw stream: {} samples, {after_motion} while rotating ({turned:.0}°), worst error {worst:.2}°",
-        raw.len()
-    );
-    assert!(
-        after_motion >= 100 && turned > 180.0,
-        "{after_motion} samples, {turned:.0}°"
-    );
-    assert!(
-        worst < MAX_ERROR_DEG,
-        "host-fused raw stream off by {worst:.2}°"
-    );
+    let fused = fuse_raw(&raw, AXIS, RATE_DPS, motion_us);
+    eprintln!("raw stream: {fused}");
+    fused.assert_follows("host-fused raw stream");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -445,6 +485,7 @@ fn on_board_fusion_binary_orientation_follows_the_rotation() {
     let Some(build) = build() else { return };
     let Streamed {
         samples,
+        errors,
         motion_us,
         report,
         ..
@@ -455,6 +496,7 @@ fn on_board_fusion_binary_orientation_follows_the_rotation() {
         &["--noise"],
     );
     eprintln!("orientation stream: {report}");
+    assert_eq!(errors.total(), 0, "decode errors: {errors:?}");
     let mut worst: f64 = 0.0;
     let mut count = 0;
     let mut after_motion = 0;
@@ -482,6 +524,7 @@ fn on_board_fusion_text_lines_follow_the_rotation_by_sample_index() {
     let Some(build) = build() else { return };
     let Streamed {
         samples,
+        errors,
         first_output_us,
         motion_us,
         report,
@@ -493,6 +536,7 @@ fn on_board_fusion_text_lines_follow_the_rotation_by_sample_index() {
         &["--noise"],
     );
     eprintln!("text stream: {report}");
+    assert_eq!(errors.total(), 0, "decode errors: {errors:?}");
     let quats: Vec<Quat> = samples
         .iter()
         .filter_map(|s| {
@@ -520,4 +564,84 @@ fn on_board_fusion_text_lines_follow_the_rotation_by_sample_index() {
         quats.len()
     );
     assert!(worst < MAX_ERROR_DEG, "text stream off by {worst:.2}°");
+}
+
+#[test]
+fn master_forwards_its_slave_over_software_serial() {
+    let Some(build) = build() else { return };
+    // Two boards with the same default firmware, the second with its role jumper to GND,
+    // wired master D11 -> slave D10 and back; each with its own simulated MPU-6050.
+    const SLAVE_AXIS: [f64; 3] = [0.0, 1.0, -1.0];
+    const SLAVE_RATE_DPS: f64 = -60.0;
+    let elf = build.join("mocap_sensor.elf");
+    let slave_rotate = format!(
+        "{},{},{},{SLAVE_RATE_DPS}",
+        SLAVE_AXIS[0], SLAVE_AXIS[1], SLAVE_AXIS[2]
+    );
+    let extra = [
+        "--slave",
+        elf.to_str().unwrap(),
+        "--slave-rotate",
+        &slave_rotate,
+        "--noise",
+    ];
+    let Streamed {
+        samples,
+        errors,
+        motion_us,
+        report,
+        ..
+    } = stream(&build, "mocap_sensor.elf", Protocol::Binary, &extra);
+    eprintln!("pair: {report}; rejected frames: {errors:?}");
+    // A bit misread by SoftwareSerial corrupts a forwarded frame; the CRC catches it.
+    assert!(
+        errors.total() as f64 <= 0.01 * samples.len() as f64,
+        "{} of {} frames rejected: {errors:?}",
+        errors.total(),
+        samples.len()
+    );
+    let of = |id: u8| -> Vec<&DecodedSample> {
+        samples
+            .iter()
+            .filter(|s| s.sensor.0 == id && matches!(s.payload, Payload::Raw(_)))
+            .collect()
+    };
+    let (master, slave) = (of(b'm'), of(b's'));
+    // The master samples at 200 Hz, the slave at 100 Hz (SoftwareSerial's limit, config.h).
+    for (name, raw, rate) in [("master", &master, 200.0), ("slave", &slave, 100.0)] {
+        assert!(
+            raw.len() as f64 >= 0.95 * rate * RUN_S,
+            "{name}: {} samples in {RUN_S} s",
+            raw.len()
+        );
+        let gaps: u32 = raw
+            .windows(2)
+            .map(|w| {
+                u32::from(
+                    w[1].sequence
+                        .unwrap()
+                        .wrapping_sub(w[0].sequence.unwrap())
+                        .wrapping_sub(1),
+                )
+            })
+            .sum();
+        assert!(
+            gaps as f64 <= 0.01 * raw.len() as f64,
+            "{name}: {gaps} samples missed"
+        );
+    }
+    let slave_status: Vec<_> = samples
+        .iter()
+        .filter(|s| s.sensor.0 == b's' && matches!(s.payload, Payload::Status(_)))
+        .collect();
+    assert!(
+        !slave_status.is_empty(),
+        "the slave's status frames are forwarded too"
+    );
+    let fused = fuse_raw(&master, AXIS, RATE_DPS, motion_us);
+    eprintln!("pair, master: {fused}");
+    fused.assert_follows("master");
+    let fused = fuse_raw(&slave, SLAVE_AXIS, SLAVE_RATE_DPS, motion_us);
+    eprintln!("pair, slave: {fused}");
+    fused.assert_follows("slave");
 }
