@@ -71,7 +71,7 @@ CORE_OBJ := $(foreach s,$(CORE_SRC) $(LIBS_SRC),$(call vendor_obj,$(s)))
 CORE_LIB := $(BUILD)/avr/libarduino.a
 
 # Firmware images: name, sketch, extra defines.
-IMAGES := mocap_sensor mocap_sensor_quat mocap_sensor_text mocap_calibrate
+IMAGES := mocap_sensor mocap_sensor_quat mocap_sensor_text mocap_calibrate print_check
 sketch_of_mocap_sensor := mocap_sensor
 defines_of_mocap_sensor := $(SENSOR_DEFINES)
 sketch_of_mocap_sensor_quat := mocap_sensor
@@ -80,6 +80,9 @@ sketch_of_mocap_sensor_text := mocap_sensor
 defines_of_mocap_sensor_text := -DMOCAP_MODE=MOCAP_MODE_TEXT $(SENSOR_DEFINES)
 sketch_of_mocap_calibrate := mocap_calibrate
 defines_of_mocap_calibrate :=
+# A test image, run in the simulator: our float printing against Arduino's.
+sketch_of_print_check := print_check
+defines_of_print_check :=
 
 ELFS := $(foreach i,$(IMAGES),$(BUILD)/$(i).elf)
 HEXES := $(ELFS:.elf=.hex)

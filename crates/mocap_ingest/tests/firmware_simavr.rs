@@ -645,3 +645,37 @@ fn master_forwards_its_slave_over_software_serial() {
     eprintln!("pair, slave: {fused}");
     fused.assert_follows("slave");
 }
+
+#[test]
+fn text_numbers_print_exactly_as_arduino_prints_them_on_the_avr() {
+    let Some(build) = build() else { return };
+    // The print_check image prints 10100 values both with Arduino's Print::print(float, d)
+    // and with the firmware's encoder, on the simulated ATmega328P, and reports differences.
+    let elf = build.join("print_check.elf");
+    let args = [
+        "--firmware",
+        elf.to_str().unwrap(),
+        "--stdout",
+        "--seconds",
+        "60",
+        "--until",
+        " mismatches",
+    ];
+    let mut sim = Sim::spawn(&build, &args, Stdio::piped());
+    let stdout = sim.child.stdout.take().unwrap();
+    let report = sim.finish();
+    let text: Vec<String> = BufReader::new(stdout)
+        .lines()
+        .map_while(Result::ok)
+        .collect();
+    eprintln!("print check: {report}\n{}", text.join("\n"));
+    let summary = text
+        .iter()
+        .find(|l| l.starts_with("print_check:"))
+        .expect("the check finished");
+    assert!(
+        number_after(summary, "print_check:") >= 10_000.0,
+        "{summary}"
+    );
+    assert_eq!(number_after(summary, "values,"), 0.0, "{}", text.join("\n"));
+}
