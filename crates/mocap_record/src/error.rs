@@ -58,17 +58,16 @@ pub enum RecordError {
     #[error("invalid recording settings: {0}")]
     Settings(String),
     /// A file could not be created (unwritable directory, missing directory, disk full).
-    #[error("cannot create {}: {source}", path.display())]
+    #[error("cannot create {}: {error}", path.display())]
     Create {
         /// The file.
         path: PathBuf,
         /// The OS error.
-        #[source]
-        source: Arc<io::Error>,
+        error: Arc<io::Error>,
     },
     /// Writing the journal (or raw take) failed mid-take: the recording stopped.
     #[error(
-        "recording stopped: cannot write {}: {source}. The {frames_safe} frames written before the failure are safe in {}; free some space and run `mocap recover {} --out TAKE.bvh`",
+        "recording stopped: cannot write {}: {error}. The {frames_safe} frames written before the failure are safe in {}; free some space and run `mocap recover {} --out TAKE.bvh`",
         path.display(),
         journal.display(),
         journal.display()
@@ -77,8 +76,7 @@ pub enum RecordError {
         /// The file that failed.
         path: PathBuf,
         /// The OS error.
-        #[source]
-        source: Arc<io::Error>,
+        error: Arc<io::Error>,
         /// Frames safely in the journal.
         frames_safe: u64,
         /// The journal holding them.
@@ -86,7 +84,7 @@ pub enum RecordError {
     },
     /// Writing the final BVH failed; the journal is kept.
     #[error(
-        "cannot write the BVH {}: {source}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
+        "cannot write the BVH {}: {error}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
         path.display(),
         journal.display(),
         journal.display()
@@ -95,19 +93,17 @@ pub enum RecordError {
         /// The BVH.
         path: PathBuf,
         /// The OS error.
-        #[source]
-        source: Arc<io::Error>,
+        error: Arc<io::Error>,
         /// The journal that still holds the take.
         journal: PathBuf,
     },
     /// A journal or raw take could not be read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {error}", path.display())]
     Read {
         /// The file.
         path: PathBuf,
         /// What is wrong with it.
-        #[source]
-        source: Arc<FormatError>,
+        error: Arc<FormatError>,
     },
     /// Frames were due but no calibration was ever given.
     #[error("no calibration was given, so no frame could be solved")]
@@ -127,14 +123,14 @@ impl RecordError {
     pub(crate) fn create(path: impl Into<PathBuf>, source: io::Error) -> Self {
         RecordError::Create {
             path: path.into(),
-            source: Arc::new(source),
+            error: Arc::new(source),
         }
     }
 
     pub(crate) fn read(path: impl Into<PathBuf>, source: FormatError) -> Self {
         RecordError::Read {
             path: path.into(),
-            source: Arc::new(source),
+            error: Arc::new(source),
         }
     }
 }

@@ -31,6 +31,11 @@ pub(crate) fn header_bytes(layout: &TakeLayout) -> Vec<u8> {
     h.finish()
 }
 
+/// Bytes of one frame record on disk for this layout.
+pub(crate) fn record_len(layout: &TakeLayout) -> u64 {
+    (3 + 4 + 12 + 16 * layout.skeleton.bones().len() + 4) as u64
+}
+
 /// Encodes one frame record.
 pub(crate) struct FrameRecords {
     joints: Vec<Joint>,
@@ -173,9 +178,11 @@ mod tests {
                 p
             })
             .collect();
+        let header_len = bytes.len() as u64;
         for (i, p) in poses.iter().enumerate() {
             rec.write(i as u64, p, &mut bytes).unwrap();
         }
+        assert_eq!(bytes.len() as u64, header_len + 5 * record_len(&layout));
         let dir = std::env::temp_dir().join(format!("mocap_journal_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("t.journal");

@@ -179,6 +179,11 @@ impl TakeSession {
         self.recorder.as_mut()
     }
 
+    /// The recorder's counters, once the calibration is done.
+    pub fn recorder_progress(&self) -> Option<crate::Progress> {
+        self.recorder.as_ref().map(Recorder::progress)
+    }
+
     /// Hands the samples pushed since the last call to the writer (once per loop round).
     pub fn end_frame(&mut self) {
         if let Some(r) = &mut self.recorder {

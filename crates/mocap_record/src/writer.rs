@@ -119,6 +119,11 @@ struct Writer<'a> {
     shared: &'a Shared,
     appended: u64,
     safe: u64,
+    /// Journal bytes given to the `BufWriter` (header included) and the fixed sizes that
+    /// turn bytes the OS has into whole frames.
+    journal_bytes: u64,
+    header_len: u64,
+    record_len: u64,
     raw_body: Vec<u8>,
     raw_out: Vec<u8>,
     last_flush: Instant,
@@ -179,9 +184,10 @@ impl<'a> Writer<'a> {
         let journal_path = settings.journal_path();
         let mut journal = Sink::create(&journal_path, true)?;
         let header_failed = |path: &Path, e| RecordError::create(path, e);
+        let header = journal::header_bytes(&layout);
         journal
             .out
-            .write_all(&journal::header_bytes(&layout))
+            .write_all(&header)
             .and_then(|()| journal.out.flush())
             .map_err(|e| header_failed(&journal_path, e))?;
         let raw = match &settings.raw {
@@ -216,6 +222,9 @@ impl<'a> Writer<'a> {
             shared,
             appended: 0,
             safe: 0,
+            journal_bytes: header.len() as u64,
+            header_len: header.len() as u64,
+            record_len: journal::record_len(&layout),
             raw_body: Vec::new(),
             raw_out: Vec::new(),
             last_flush: now,
@@ -223,10 +232,19 @@ impl<'a> Writer<'a> {
         })
     }
 
-    fn write_error(&self, path: &Path, e: io::Error) -> RecordError {
+    /// Whole frames the OS has: everything given to the journal's buffer minus what is
+    /// still in it (a failed write leaves the unwritten bytes there).
+    fn note_safe(&mut self) {
+        let in_os = self.journal_bytes - self.journal.out.buffer().len() as u64;
+        self.safe = in_os.saturating_sub(self.header_len) / self.record_len;
+        self.shared.frames_safe.store(self.safe, Ordering::Relaxed);
+    }
+
+    fn write_error(&mut self, path: &Path, e: io::Error) -> RecordError {
+        self.note_safe();
         RecordError::Write {
             path: path.to_owned(),
-            source: Arc::new(e),
+            error: Arc::new(e),
             frames_safe: self.safe,
             journal: self.journal_path.clone(),
         }
@@ -278,10 +296,15 @@ impl<'a> Writer<'a> {
     fn emit_ready(&mut self) -> Result<(), RecordError> {
         let mut failed = None;
         let (frames, journal, appended) = (&mut self.frames, &mut self.journal, &mut self.appended);
+        let bytes = &mut self.journal_bytes;
+        let record_len = self.record_len;
         self.sampler.drain_ready(|k, pose| {
             if failed.is_none() {
                 match frames.write(k, pose, &mut journal.out) {
-                    Ok(()) => *appended += 1,
+                    Ok(()) => {
+                        *appended += 1;
+                        *bytes += record_len;
+                    }
                     Err(e) => failed = Some(e),
                 }
             }
@@ -289,7 +312,10 @@ impl<'a> Writer<'a> {
         self.shared.frames.store(self.appended, Ordering::Relaxed);
         match failed {
             Some(e) => Err(self.write_error(&self.journal_path.clone(), e)),
-            None => Ok(()),
+            None => {
+                self.note_safe();
+                Ok(())
+            }
         }
     }
 
@@ -307,8 +333,11 @@ impl<'a> Writer<'a> {
         if let Err(e) = self.journal.out.flush() {
             return Err(self.write_error(&self.journal_path.clone(), e));
         }
-        self.safe = appended;
-        self.shared.frames_safe.store(appended, Ordering::Relaxed);
+        debug_assert_eq!(
+            self.journal_bytes,
+            self.header_len + appended * self.record_len
+        );
+        self.note_safe();
         if let Some(raw) = &mut self.raw
             && let Err(e) = raw.out.flush()
         {
@@ -340,10 +369,15 @@ impl<'a> Writer<'a> {
             let mut failed = None;
             let (frames, journal, appended) =
                 (&mut self.frames, &mut self.journal, &mut self.appended);
+            let bytes = &mut self.journal_bytes;
+            let record_len = self.record_len;
             self.sampler.drain_until(end, |k, pose| {
                 if failed.is_none() {
                     match frames.write(k, pose, &mut journal.out) {
-                        Ok(()) => *appended += 1,
+                        Ok(()) => {
+                            *appended += 1;
+                            *bytes += record_len;
+                        }
                         Err(e) => failed = Some(e),
                     }
                 }
@@ -371,9 +405,9 @@ impl<'a> Writer<'a> {
         }
         crate::recover::journal_to_bvh(&self.journal_path, &self.settings.bvh, Some(frames))
             .map_err(|e| match e {
-                RecordError::Create { source, .. } => RecordError::Finalise {
+                RecordError::Create { error, .. } => RecordError::Finalise {
                     path: self.settings.bvh.clone(),
-                    source,
+                    error,
                     journal: self.journal_path.clone(),
                 },
                 other => other,
