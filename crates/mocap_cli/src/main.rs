@@ -25,6 +25,12 @@ enum Command {
     Simulate(Box<cmd::simulate::SimulateArgs>),
     /// Accuracy of the orientation filters on the BROAD benchmark trials.
     EvalBroad(cmd::eval_broad::EvalBroadArgs),
+    /// Record a BVH take from sensor links or the simulated suit (calibration included).
+    Record(Box<cmd::record::RecordArgs>),
+    /// Turn the journal of an interrupted recording into a BVH.
+    Recover(cmd::recover::RecoverArgs),
+    /// Solve a raw take again (other frame rate, calibration or filter) into a BVH.
+    Resolve(cmd::resolve::ResolveArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -35,6 +41,9 @@ fn main() -> std::process::ExitCode {
         Command::Monitor(args) => cmd::monitor::run(args),
         Command::Simulate(args) => cmd::simulate::run(*args),
         Command::EvalBroad(args) => cmd::eval_broad::run(args),
+        Command::Record(args) => cmd::record::run(*args),
+        Command::Recover(args) => cmd::recover::run(args),
+        Command::Resolve(args) => cmd::resolve::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,0 +1,616 @@
+//! `mocap record (--port P [--port P]… | --simulate CLIP) --out take.bvh [--fps 100]
+//! [--duration SECS] [--raw take.raw]`: a headless take.
+//!
+//! Both sources run the same [`TakeSession`]: host fusion for raw sensors, the timed
+//! calibration (T-pose, then ski pose, with a countdown on the progress line), then the
+//! recorder with its crash-safe journal (`OUT.journal` until the take is finished).
+//!
+//! - `--port`: real links through `mocap_ingest`, one per port, in order (thesis layout:
+//!   link N carries sensors `m` and `s` of pair N). Frame 0 is when the calibration ends.
+//! - `--simulate CLIP`: the simulated suit in-process, in real time (`--fast`: as fast as
+//!   the machine goes, for tests). It performs the calibration prelude and the session
+//!   calibrates on it (countdown 1.9 s, so the T-pose capture falls in the prelude's
+//!   T-pose hold); frame 0 is the clip's first frame. Without `--duration` the take ends
+//!   with the clip; with it the clip loops as needed.
+//!
+//! A progress line (elapsed, frames, per-sensor rate, dropped) is redrawn in place on a
+//! terminal and printed once a second otherwise, on stderr. Ctrl-C ends the take
+//! normally.
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use mocap_core::bvh::EulerOrder;
+use mocap_core::fusion::FilterKind;
+use mocap_core::protocol::{Protocol, StreamDecoder};
+use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
+use mocap_core::skeleton::{SensorPreset, Skeleton};
+use mocap_core::solve::{BodyMap, CalibrationPhase, CalibrationSettings, SensorKey};
+use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent};
+use mocap_record::{
+    Recorder, RecorderEvent, RecorderSettings, SessionEvent, TakeSession, TakeStart, TakeSummary,
+};
+use std::collections::{HashMap, VecDeque};
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// What the simulated sensors send.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SimMode {
+    /// On-sensor fusion: orientation quaternions.
+    Fused,
+    /// Raw gyro + accelerometer, fused on the host (binary protocol only).
+    Raw,
+}
+
+/// Arguments of `mocap record`.
+#[derive(Args, Debug)]
+pub struct RecordArgs {
+    /// Serial port of a sensor link (repeat for each link, in the body map's order).
+    #[arg(
+        long = "port",
+        required_unless_present = "simulate",
+        conflicts_with = "simulate"
+    )]
+    ports: Vec<String>,
+    /// Record the simulated suit performing this BVH clip instead of real sensors.
+    #[arg(long)]
+    simulate: Option<PathBuf>,
+    /// The BVH to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Output frame rate, frames per second (up to 240).
+    #[arg(long, default_value_t = mocap_record::DEFAULT_FPS)]
+    fps: f64,
+    /// Length of the take, seconds (default: until Ctrl-C; simulated: the clip's length).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Also write the raw sensor stream (from the first sample, calibration included).
+    #[arg(long)]
+    raw: Option<PathBuf>,
+    /// Rotation channel order of every joint.
+    #[arg(long, default_value = "ZXY")]
+    order: EulerOrder,
+    /// Journal path (default: OUT.journal).
+    #[arg(long)]
+    journal: Option<PathBuf>,
+    /// Actor stature, metres (scales the recorded skeleton).
+    #[arg(long, default_value_t = 1.75)]
+    height: f32,
+    /// Wire protocol of the links (or of the simulated suit's links).
+    #[arg(long, default_value = "text")]
+    protocol: Protocol,
+    /// Baud rate of every port.
+    #[arg(long, default_value_t = 115_200)]
+    baud: u32,
+    /// Seconds from the start to the T-pose capture (default 3; simulated: 1.9).
+    #[arg(long)]
+    countdown: Option<f64>,
+    /// Calibrate from the T-pose alone (sensors strapped aligned with their segments).
+    #[arg(long)]
+    t_pose_only: bool,
+    /// Host filter for raw IMU sensors.
+    #[arg(long, default_value = "vqf")]
+    filter: String,
+    /// Simulated suit: what the sensors send.
+    #[arg(long, value_enum, default_value_t = SimMode::Fused)]
+    mode: SimMode,
+    /// Simulated suit: samples per second per sensor.
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// Simulated suit: random seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Simulated suit: run as fast as possible instead of in real time.
+    #[arg(long)]
+    fast: bool,
+}
+
+/// Runs `mocap record`.
+pub fn run(args: RecordArgs) -> anyhow::Result<()> {
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds, got {d}");
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= mocap_record::MAX_FPS) {
+        bail!(
+            "--fps must be in (0, {}], got {}",
+            mocap_record::MAX_FPS,
+            args.fps
+        );
+    }
+    if let Some(c) = args.countdown
+        && !(c.is_finite() && c >= 0.0)
+    {
+        bail!("--countdown must be non-negative seconds, got {c}");
+    }
+    let filter = FilterKind::from_name(&args.filter).with_context(|| {
+        format!(
+            "unknown filter `{}` (one of: complementary, kalman, madgwick, mahony, vqf)",
+            args.filter
+        )
+    })?;
+    let interrupted = Arc::new(AtomicBool::new(false));
+    let flag = interrupted.clone();
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+    let summary = match &args.simulate {
+        Some(clip) => simulate(&args, clip, filter, &interrupted)?,
+        None => ports(&args, filter, &interrupted)?,
+    };
+    eprintln!(
+        "wrote {}: {} frames at {} fps ({:.2} s){}",
+        summary.bvh.display(),
+        summary.frames,
+        summary.fps,
+        summary.frames.saturating_sub(1) as f64 / summary.fps,
+        summary
+            .raw
+            .as_ref()
+            .map(|r| format!(", raw take {}", r.display()))
+            .unwrap_or_default()
+    );
+    if summary.dropped_readings > 0 {
+        eprintln!(
+            "warning: {} readings were dropped because the writer fell behind",
+            summary.dropped_readings
+        );
+    }
+    Ok(())
+}
+
+fn recorder_settings(
+    args: &RecordArgs,
+    skeleton: Skeleton,
+    frames: Option<u64>,
+) -> RecorderSettings {
+    let mut s = RecorderSettings::new(&args.out, skeleton, 0.0);
+    s.fps = args.fps;
+    s.order = args.order;
+    s.raw = args.raw.clone();
+    s.journal = args.journal.clone();
+    s.frame_limit = frames;
+    s
+}
+
+/// Frames of a take of `seconds`: frame times in `[0, seconds)`.
+fn frames_for(seconds: f64, fps: f64) -> u64 {
+    ((seconds * fps - 1e-9).ceil() as u64).max(1)
+}
+
+fn calibration_settings(args: &RecordArgs, default_countdown: f64) -> CalibrationSettings {
+    CalibrationSettings {
+        countdown: args.countdown.unwrap_or(default_countdown),
+        second_pose: !args.t_pose_only,
+        ..CalibrationSettings::default()
+    }
+}
+
+fn simulate(
+    args: &RecordArgs,
+    clip_path: &PathBuf,
+    filter: FilterKind,
+    interrupted: &AtomicBool,
+) -> anyhow::Result<TakeSummary> {
+    let bytes = std::fs::read(clip_path)
+        .with_context(|| format!("cannot read clip {}", clip_path.display()))?;
+    let (skeleton, clip) =
+        load_clip(&bytes, args.height).with_context(|| format!("clip {}", clip_path.display()))?;
+    let config = SuitConfig {
+        mode: match args.mode {
+            SimMode::Fused => SuitMode::Fused,
+            SimMode::Raw => SuitMode::Raw {
+                magnetometer: false,
+            },
+        },
+        rate_hz: args.rate,
+        body_height: args.height,
+        looping: args.duration.is_some(),
+        seed: args.seed,
+        ..SuitConfig::default()
+    };
+    let preset = config.preset;
+    let frames = match args.duration {
+        Some(d) => frames_for(d, args.fps),
+        None => (clip.duration() * args.fps + 1e-6).floor() as u64 + 1,
+    };
+    let suit = Suit::new(config, skeleton.clone(), clip)?;
+    let clip_start = suit.timeline().clip_start();
+    let last_frame = clip_start + (frames - 1) as f64 / args.fps;
+    let mut stream = SuitStream::new(suit, args.protocol, 4, LinkFaults::default())?;
+    let mut decoders: Vec<StreamDecoder> = (0..stream.link_count())
+        .map(|_| StreamDecoder::new(args.protocol))
+        .collect();
+    let mut session = TakeSession::new(
+        BodyMap::from_preset(preset),
+        calibration_settings(args, 1.9),
+        filter,
+        recorder_settings(args, skeleton, Some(frames)),
+        TakeStart::At(clip_start),
+        0.0,
+    );
+    eprintln!(
+        "simulated suit: {} sensors on {} links at {} Hz; the clip starts at {clip_start:.1} s",
+        stream.suit().sensors().len(),
+        stream.link_count(),
+        args.rate
+    );
+    let mut display = Display::new();
+    let mut rates = Rates::default();
+    let mut decode_errors = 0u64;
+    let mut links: Vec<Vec<u8>> = Vec::new();
+    let started = Instant::now();
+    let period = stream.suit().period();
+    let mut announced_frame0 = false;
+    loop {
+        if interrupted.load(Ordering::Relaxed) {
+            break;
+        }
+        let t = stream.suit().time();
+        if !args.fast {
+            let due = started + Duration::from_secs_f64(t);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait.min(Duration::from_millis(20)));
+                continue;
+            }
+        }
+        links.iter_mut().for_each(Vec::clear);
+        stream.tick(&mut links);
+        for (link, bytes) in links.iter().enumerate() {
+            decoders[link].feed(bytes, |r| match r {
+                Ok(s) => {
+                    let key = SensorKey {
+                        link: link as u16,
+                        id: s.sensor,
+                    };
+                    rates.add(key, t);
+                    session.push(key, t, &s);
+                }
+                Err(_) => decode_errors += 1,
+            });
+        }
+        on_session_event(session.update(t)?, &mut display, false)?;
+        session.end_frame();
+        if !announced_frame0 && t >= clip_start && session.recorder().is_some() {
+            announced_frame0 = true;
+            display.event(&format!(
+                "recording: frame 0 (the clip's first frame) at {clip_start:.3} s"
+            ));
+        }
+        if let Some(r) = session.recorder()
+            && let Some(outcome) = recorder_events(r, &mut display)?
+        {
+            display.finish();
+            return Ok(outcome);
+        }
+        let line = status_line(
+            &session,
+            t,
+            args.fps,
+            &rates,
+            decode_errors,
+            Some(clip_start),
+        );
+        display.progress(&line);
+        if t > last_frame + 1.0 + period {
+            break;
+        }
+    }
+    finish(session, &mut display)
+}
+
+fn ports(
+    args: &RecordArgs,
+    filter: FilterKind,
+    interrupted: &AtomicBool,
+) -> anyhow::Result<TakeSummary> {
+    let mut ingest = Ingest::new(IngestConfig::default());
+    for port in &args.ports {
+        ingest.add_link(
+            LinkConfig::new(port.clone())
+                .with_baud(args.baud)
+                .with_protocol(args.protocol),
+        );
+    }
+    let skeleton = Skeleton::humanoid(args.height)?;
+    let frames = args.duration.map(|d| frames_for(d, args.fps));
+    let start = Instant::now();
+    let mut session = TakeSession::new(
+        BodyMap::from_preset(SensorPreset::Thesis10),
+        calibration_settings(args, 3.0),
+        filter,
+        recorder_settings(args, skeleton, frames),
+        TakeStart::AfterCalibration,
+        0.0,
+    );
+    eprintln!(
+        "{} links; stand in a T-pose (arms out to the sides, palms down, feet together) and hold still",
+        args.ports.len()
+    );
+    let mut display = Display::new();
+    let mut failures = 0;
+    loop {
+        if interrupted.load(Ordering::Relaxed) {
+            break;
+        }
+        let handle =
+            |event: IngestEvent, session: &mut TakeSession, display: &mut Display| match event {
+                IngestEvent::Sample(s) => {
+                    let key = SensorKey {
+                        link: s.link.0,
+                        id: s.sample.sensor,
+                    };
+                    let t = s.host_time.saturating_duration_since(start).as_secs_f64();
+                    session.push(key, t, &s.sample);
+                }
+                IngestEvent::Link(e) => display.event(&describe(&args.ports, &e)),
+            };
+        if let Ok(e) = ingest.receiver().recv_timeout(Duration::from_millis(50)) {
+            handle(e, &mut session, &mut display);
+        }
+        while let Ok(e) = ingest.receiver().try_recv() {
+            handle(e, &mut session, &mut display);
+        }
+        let now = start.elapsed().as_secs_f64();
+        if on_session_event(session.update(now)?, &mut display, true)? {
+            failures += 1;
+            if failures >= 3 {
+                bail!("calibration failed three times; check the sensors and the poses");
+            }
+        }
+        session.end_frame();
+        if let Some(r) = session.recorder()
+            && let Some(outcome) = recorder_events(r, &mut display)?
+        {
+            display.finish();
+            return Ok(outcome);
+        }
+        let stats = ingest.stats();
+        let mut rates = Rates::default();
+        let mut dropped = 0;
+        for (id, link) in &stats {
+            dropped += link.queue_dropped + link.errors.total();
+            for s in &link.sensors {
+                dropped += s.missed;
+                rates.fixed.push((
+                    SensorKey {
+                        link: id.0,
+                        id: s.id,
+                    },
+                    s.rate_hz,
+                ));
+            }
+        }
+        display.progress(&status_line(&session, now, args.fps, &rates, dropped, None));
+    }
+    finish(session, &mut display)
+}
+
+fn describe(ports: &[String], e: &LinkEvent) -> String {
+    let port = |l: &mocap_ingest::LinkId| ports.get(usize::from(l.0)).map_or("?", String::as_str);
+    match e {
+        LinkEvent::Connected { link } => format!("connected: {}", port(link)),
+        LinkEvent::Failed { error, .. } => format!("warning: {error} (retrying)"),
+        LinkEvent::Lost { error, .. } => format!("warning: {error} (reconnecting)"),
+        LinkEvent::GarbageOnly { hint, .. } => format!("warning: {hint}"),
+    }
+}
+
+/// Prints a session event; returns whether it was a failed calibration.
+fn on_session_event(
+    e: Option<SessionEvent>,
+    display: &mut Display,
+    retry: bool,
+) -> anyhow::Result<bool> {
+    match e {
+        None => Ok(false),
+        Some(SessionEvent::Calibrated {
+            calibration,
+            take_start,
+        }) => {
+            display.event(&format!(
+                "calibrated ({} sensors, {:?}); frame 0 at {take_start:.3} s",
+                calibration.sensors.len(),
+                calibration.method
+            ));
+            Ok(false)
+        }
+        Some(SessionEvent::CalibrationFailed { error, .. }) => {
+            if !retry {
+                bail!("calibration failed: {error}");
+            }
+            display.event(&format!(
+                "calibration failed: {error}. Again: stand in the T-pose and hold still"
+            ));
+            Ok(true)
+        }
+    }
+}
+
+/// Handles the recorder's events; `Some` once the take is finished.
+fn recorder_events(r: &mut Recorder, display: &mut Display) -> anyhow::Result<Option<TakeSummary>> {
+    while let Some(e) = r.poll_event() {
+        match e {
+            RecorderEvent::Started { journal } => {
+                display.event(&format!("journal: {}", journal.display()))
+            }
+            RecorderEvent::Failed(err) => {
+                display.finish();
+                return Err(err.into());
+            }
+            RecorderEvent::Finished(s) => return Ok(Some(s)),
+        }
+    }
+    Ok(None)
+}
+
+/// Ends the take (Ctrl-C, end of the source) and waits for the BVH.
+fn finish(session: TakeSession, display: &mut Display) -> anyhow::Result<TakeSummary> {
+    display.finish();
+    match session.into_recorder() {
+        Some(r) => Ok(r.finish()?),
+        None => bail!("stopped before the calibration finished: nothing was recorded"),
+    }
+}
+
+/// Per-sensor sample rates over the last two seconds of sample time.
+#[derive(Default)]
+struct Rates {
+    times: HashMap<SensorKey, VecDeque<f64>>,
+    fixed: Vec<(SensorKey, f64)>,
+}
+
+impl Rates {
+    fn add(&mut self, key: SensorKey, t: f64) {
+        let q = self.times.entry(key).or_default();
+        q.push_back(t);
+        while q.front().is_some_and(|&f| t - f > 2.0) {
+            q.pop_front();
+        }
+    }
+
+    fn all(&self) -> Vec<(SensorKey, f64)> {
+        let mut v: Vec<(SensorKey, f64)> = self
+            .times
+            .iter()
+            .map(|(k, q)| {
+                let span = q.back().zip(q.front()).map_or(0.0, |(b, f)| b - f);
+                (
+                    *k,
+                    if span > 0.0 {
+                        (q.len() - 1) as f64 / span
+                    } else {
+                        0.0
+                    },
+                )
+            })
+            .chain(self.fixed.iter().copied())
+            .collect();
+        v.sort_by_key(|r| r.0);
+        v
+    }
+}
+
+fn phase_text(phase: CalibrationPhase) -> String {
+    match phase {
+        CalibrationPhase::Countdown { remaining } => {
+            format!("T-pose: arms out to the sides, hold still — capture in {remaining:.1} s")
+        }
+        CalibrationPhase::CaptureTPose { remaining } => {
+            format!("hold the T-pose still ({remaining:.1} s)")
+        }
+        CalibrationPhase::MoveToSecondPose => {
+            "now the ski pose: arms down, knees bent, lean forward".into()
+        }
+        CalibrationPhase::Settle => "hold the ski pose still".into(),
+        CalibrationPhase::CaptureSecondPose { remaining } => {
+            format!("hold the ski pose still ({remaining:.1} s)")
+        }
+        CalibrationPhase::Done => "calibrated".into(),
+    }
+}
+
+fn status_line(
+    session: &TakeSession,
+    now: f64,
+    fps: f64,
+    rates: &Rates,
+    dropped: u64,
+    clip_start: Option<f64>,
+) -> String {
+    let all = rates.all();
+    let rate = match (
+        all.iter().map(|r| r.1).reduce(f64::min),
+        all.iter().map(|r| r.1).reduce(f64::max),
+    ) {
+        (Some(lo), Some(hi)) => {
+            let slowest = all
+                .iter()
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(k, _)| format!(" (slowest {}/{})", k.link, k.id))
+                .unwrap_or_default();
+            format!("{} sensors {lo:.0}–{hi:.0} Hz{slowest}", all.len())
+        }
+        _ => "no sensor yet".into(),
+    };
+    let phase = session.phase(now);
+    let head = if phase != CalibrationPhase::Done {
+        format!("calibrating: {}", phase_text(phase))
+    } else {
+        match clip_start {
+            Some(c) if now < c => format!("calibrated; recording starts in {:.1} s", c - now),
+            _ => "REC".into(),
+        }
+    };
+    let progress = session_progress(session);
+    let (frames, safe, lost) = progress.unwrap_or((0, 0, 0));
+    format!(
+        "{head} | {:.2} s | {frames} frames ({safe} on disk) | {rate} | dropped {}",
+        frames as f64 / fps,
+        dropped + lost
+    )
+}
+
+fn session_progress(session: &TakeSession) -> Option<(u64, u64, u64)> {
+    session
+        .recorder_progress()
+        .map(|p| (p.frames, p.frames_safe, p.dropped_readings))
+}
+
+/// The progress line: redrawn in place on a terminal, once a second otherwise.
+struct Display {
+    tty: bool,
+    last: Option<Instant>,
+    drawn: bool,
+}
+
+impl Display {
+    fn new() -> Self {
+        Display {
+            tty: std::io::stderr().is_terminal(),
+            last: None,
+            drawn: false,
+        }
+    }
+
+    fn progress(&mut self, line: &str) {
+        let every = if self.tty {
+            Duration::from_millis(200)
+        } else {
+            Duration::from_secs(1)
+        };
+        if self.last.is_some_and(|l| l.elapsed() < every) {
+            return;
+        }
+        self.last = Some(Instant::now());
+        let mut err = std::io::stderr().lock();
+        if self.tty {
+            let _ = write!(err, "\r\x1b[K{line}");
+            self.drawn = true;
+        } else {
+            let _ = writeln!(err, "{line}");
+        }
+        let _ = err.flush();
+    }
+
+    /// A line that stays (events), printed above the progress line.
+    fn event(&mut self, text: &str) {
+        let mut err = std::io::stderr().lock();
+        if self.tty && self.drawn {
+            let _ = write!(err, "\r\x1b[K");
+            self.drawn = false;
+        }
+        let _ = writeln!(err, "{text}");
+        let _ = err.flush();
+        self.last = None;
+    }
+
+    fn finish(&mut self) {
+        if self.tty && self.drawn {
+            let _ = writeln!(std::io::stderr());
+            self.drawn = false;
+        }
+    }
+}

@@ -1,0 +1,39 @@
+//! `mocap recover JOURNAL --out take.bvh`: the BVH of a take whose recording was cut short
+//! (crash, power loss, kill), from its journal. The journal is left in place; remove it
+//! once the BVH is checked.
+
+use clap::Args;
+use mocap_record::{Tail, recover};
+use std::path::PathBuf;
+
+/// Arguments of `mocap recover`.
+#[derive(Args, Debug)]
+pub struct RecoverArgs {
+    /// The journal of the unfinished take (`TAKE.bvh.journal`).
+    journal: PathBuf,
+    /// The BVH to write.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Runs `mocap recover`.
+pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
+    let r = recover(&args.journal, &args.out)?;
+    println!(
+        "recovered {} frames at {} fps ({:.2} s) into {}",
+        r.frames,
+        r.fps,
+        r.frames.saturating_sub(1) as f64 / r.fps,
+        args.out.display()
+    );
+    match r.tail {
+        None => {}
+        Some(Tail::Truncated { bytes }) => eprintln!(
+            "note: the journal's last record was cut short ({bytes} bytes ignored): the recording stopped mid-write"
+        ),
+        Some(Tail::Damaged { offset }) => eprintln!(
+            "warning: the journal is damaged at byte {offset} of its records; the frames before it were recovered"
+        ),
+    }
+    Ok(())
+}

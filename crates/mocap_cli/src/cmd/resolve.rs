@@ -1,0 +1,84 @@
+//! `mocap resolve RAW --out take.bvh [--fps N]`: solve a raw take again, with the
+//! recorded calibration (default), a fresh calibration from the poses at the start of the
+//! raw stream (`--recalibrate`), or another host filter for raw IMU sensors (`--filter`).
+
+use anyhow::Context;
+use clap::Args;
+use mocap_core::bvh::EulerOrder;
+use mocap_core::fusion::FilterKind;
+use mocap_core::solve::CalibrationSettings;
+use mocap_record::{CalibrationChoice, ResolveOptions, resolve};
+use std::path::PathBuf;
+
+/// Arguments of `mocap resolve`.
+#[derive(Args, Debug)]
+pub struct ResolveArgs {
+    /// The raw take (`mocap record --raw`).
+    raw: PathBuf,
+    /// The BVH to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Frame rate (default: the recorded one).
+    #[arg(long)]
+    fps: Option<f64>,
+    /// Rotation channel order (default: the recorded one).
+    #[arg(long)]
+    order: Option<EulerOrder>,
+    /// Re-run this host filter on raw IMU samples (fused sensors are not affected).
+    #[arg(long)]
+    filter: Option<String>,
+    /// Calibrate again from the T-pose / ski pose at the start of the raw stream.
+    #[arg(long)]
+    recalibrate: bool,
+    /// With --recalibrate: seconds from the first sample to the T-pose capture.
+    #[arg(long, default_value_t = 3.0, requires = "recalibrate")]
+    countdown: f64,
+    /// With --recalibrate: from the T-pose alone.
+    #[arg(long, requires = "recalibrate")]
+    t_pose_only: bool,
+}
+
+/// Runs `mocap resolve`.
+pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
+    let filter = args
+        .filter
+        .as_deref()
+        .map(|name| {
+            FilterKind::from_name(name).with_context(|| {
+                format!(
+                    "unknown filter `{name}` (one of: complementary, kalman, madgwick, mahony, vqf)"
+                )
+            })
+        })
+        .transpose()?;
+    let calibration = if args.recalibrate {
+        CalibrationChoice::Recalibrate(CalibrationSettings {
+            countdown: args.countdown,
+            second_pose: !args.t_pose_only,
+            ..CalibrationSettings::default()
+        })
+    } else {
+        CalibrationChoice::Recorded
+    };
+    let options = ResolveOptions {
+        fps: args.fps,
+        order: args.order,
+        calibration,
+        filter,
+        ..ResolveOptions::default()
+    };
+    let r = resolve(&args.raw, &args.out, &options)?;
+    println!(
+        "solved {} frames at {} fps ({:.2} s) into {}",
+        r.frames,
+        r.fps,
+        r.frames.saturating_sub(1) as f64 / r.fps,
+        args.out.display()
+    );
+    if !r.complete {
+        eprintln!(
+            "note: the raw take has no end record (the recording was cut short); solved up to its last sample"
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,386 @@
+//! `mocap record`, `mocap recover` and `mocap resolve` end to end, as a user runs them:
+//! takes from the simulated suit (in-process and over pseudo-terminals), a recording
+//! killed with SIGKILL and recovered, a recording that hits a file-size limit mid-take,
+//! unwritable output paths. Every BVH is read back by our strict reader and by an
+//! independent one.
+
+#[path = "../../../tests/independent_reader.rs"]
+mod independent_reader;
+
+use mocap_core::bvh::Bvh;
+use mocap_core::sim::load_clip;
+use mocap_core::skeleton::SensorPreset;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/data/bvh/cmu_131_01.bvh"
+);
+
+fn clip_present() -> bool {
+    let ok = Path::new(CLIP).exists();
+    if !ok {
+        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
+    }
+    ok
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mocap_cli_record_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn mocap(args: &[&str]) -> Output {
+    Command::new(MOCAP).args(args).output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// Parses with our strict reader and checks with the independent one.
+fn read_back(path: &Path) -> Bvh {
+    let bvh = Bvh::parse(std::fs::read(path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    independent_reader::check(path, &bvh);
+    bvh
+}
+
+/// Worst per-joint segment RMSE (degrees) of the sensor-driven joints against the clip.
+fn worst_rmse(bvh: &Bvh) -> f64 {
+    let (skeleton, clip) = load_clip(&std::fs::read(CLIP).unwrap(), 1.75).unwrap();
+    let mut worst: f64 = 0.0;
+    for site in SensorPreset::Thesis10.sites() {
+        let i = bvh.joint_index(site.joint.name()).unwrap();
+        let mut sq = 0.0;
+        for k in 0..bvh.frame_count() {
+            let truth = skeleton.forward_kinematics(&clip.sample(k as f64 * bvh.frame_time()));
+            let want = truth.rotation(site.joint).unwrap().as_dquat();
+            let e = want
+                .angle_between(bvh.world_transforms(k)[i].rotation)
+                .to_degrees();
+            sq += e * e;
+        }
+        worst = worst.max((sq / bvh.frame_count() as f64).sqrt());
+    }
+    worst
+}
+
+#[test]
+fn simulated_take_is_accurate_and_resolves_at_another_rate() {
+    if !clip_present() {
+        return;
+    }
+    let dir = temp_dir("sim");
+    let (out, raw) = (dir.join("take.bvh"), dir.join("take.raw"));
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--fps",
+        "120",
+        "--out",
+        out.to_str().unwrap(),
+        "--raw",
+        raw.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bvh = read_back(&out);
+    // The clip: 994 frames at 1/120 s (8.275 s); frame 0 is its first frame.
+    let expected = (993.0 * 0.0083333 * 120.0 + 1e-6f64).floor() as usize + 1;
+    assert_eq!(bvh.frame_count(), expected);
+    assert_eq!(bvh.frame_time(), 1.0 / 120.0);
+    let worst = worst_rmse(&bvh);
+    println!("mocap record --simulate: worst mapped-joint RMSE {worst:.2}°");
+    assert!(worst <= 3.0, "{worst}");
+    assert!(text(&o).contains("wrote"), "{}", text(&o));
+    assert!(!dir.join("take.bvh.journal").exists());
+
+    let again = dir.join("again.bvh");
+    let o = mocap(&[
+        "resolve",
+        raw.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+        "--fps",
+        "50",
+        "--order",
+        "YXZ",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let b = read_back(&again);
+    assert_eq!(b.frame_count(), (8.275f64 * 50.0).floor() as usize + 1);
+    assert_eq!(b.frame_time(), 1.0 / 50.0);
+    assert!(worst_rmse(&b) <= 3.0);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_killed_recording_is_recovered_up_to_its_last_second() {
+    if !clip_present() {
+        return;
+    }
+    let dir = temp_dir("kill");
+    let out = dir.join("take.bvh");
+    let mut child = Command::new(MOCAP)
+        .args([
+            "record",
+            "--simulate",
+            CLIP,
+            "--duration",
+            "20",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = BufReader::new(child.stderr.take().unwrap());
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in stderr.lines().map_while(Result::ok) {
+            if line.starts_with("recording: frame 0") {
+                let _ = tx.send(Instant::now());
+            }
+        }
+    });
+    let frame0 = rx
+        .recv_timeout(Duration::from_secs(30))
+        .expect("the take starts after the calibration prelude");
+    std::thread::sleep(Duration::from_secs(10).saturating_sub(frame0.elapsed()));
+    child.kill().unwrap(); // SIGKILL
+    let recorded = frame0.elapsed().as_secs_f64();
+    child.wait().unwrap();
+    assert!(!out.exists(), "no BVH: the take was never finished");
+    let journal = dir.join("take.bvh.journal");
+    assert!(journal.exists());
+
+    let recovered = dir.join("recovered.bvh");
+    let o = mocap(&[
+        "recover",
+        journal.to_str().unwrap(),
+        "--out",
+        recovered.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bvh = read_back(&recovered);
+    let frames = bvh.frame_count() as f64;
+    println!("killed after {recorded:.2} s of take: {frames} frames recovered (100 fps)");
+    // Frame 0 was announced when the simulation reached it; every frame up to the last
+    // second before the kill must be there, none from the future.
+    assert!(
+        frames >= (recorded - 1.0) * 100.0,
+        "{frames} frames after {recorded:.2} s"
+    );
+    assert!(
+        frames <= recorded * 100.0 + 5.0,
+        "{frames} frames after {recorded:.2} s"
+    );
+    assert_eq!(bvh.frame_time(), 0.01);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[cfg(unix)]
+#[test]
+fn a_write_error_mid_take_stops_clearly_and_keeps_what_was_recorded() {
+    use std::os::unix::process::CommandExt;
+    if !clip_present() {
+        return;
+    }
+    let dir = temp_dir("full");
+    let out = dir.join("take.bvh");
+    // Files of this process may not grow past 300 kB (the journal reaches that after
+    // about 800 frames); SIGXFSZ ignored, so the write fails with EFBIG like a full disk.
+    let mut cmd = Command::new(MOCAP);
+    cmd.args([
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--duration",
+        "30",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+            let limit = libc::rlimit {
+                rlim_cur: 300_000,
+                rlim_max: 300_000,
+            };
+            if libc::setrlimit(libc::RLIMIT_FSIZE, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let o = cmd.output().unwrap();
+    let msg = text(&o);
+    assert!(!o.status.success(), "{msg}");
+    assert!(msg.contains("recording stopped: cannot write"), "{msg}");
+    assert!(msg.contains("mocap recover"), "{msg}");
+    let safe: u64 = msg
+        .split("The ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no frame count in: {msg}"));
+    assert!(safe > 100, "{msg}");
+    assert!(!out.exists());
+    let recovered = dir.join("recovered.bvh");
+    let o = mocap(&[
+        "recover",
+        dir.join("take.bvh.journal").to_str().unwrap(),
+        "--out",
+        recovered.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bvh = read_back(&recovered);
+    println!(
+        "write error after {safe} safe frames; {} recovered",
+        bvh.frame_count()
+    );
+    assert!(bvh.frame_count() as u64 >= safe);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn unwritable_outputs_fail_at_once_with_the_path_named() {
+    if !clip_present() {
+        return;
+    }
+    let dir = temp_dir("unwritable");
+    // A regular file where a directory should be: unwritable even for root.
+    let blocker = dir.join("not_a_dir");
+    std::fs::write(&blocker, b"x").unwrap();
+    let bad = blocker.join("take.bvh");
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    let msg = text(&o);
+    assert!(!o.status.success(), "{msg}");
+    assert!(
+        msg.contains("cannot create") && msg.contains("not_a_dir"),
+        "{msg}"
+    );
+
+    // A journal left by an unfinished take is never overwritten.
+    let out = dir.join("take.bvh");
+    std::fs::write(dir.join("take.bvh.journal"), b"MOCAP-JOURNAL 1\n").unwrap();
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let msg = text(&o);
+    assert!(!o.status.success(), "{msg}");
+    assert!(msg.contains("unfinished take"), "{msg}");
+
+    let o = mocap(&[
+        "recover",
+        blocker.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("not a recording journal"), "{}", text(&o));
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--out",
+        out.to_str().unwrap(),
+        "--fps",
+        "500",
+    ]);
+    assert!(
+        text(&o).contains("--fps must be in (0, 240]"),
+        "{}",
+        text(&o)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn real_links_over_pseudo_terminals_calibrate_and_record() {
+    if !clip_present() {
+        return;
+    }
+    let dir = temp_dir("ports");
+    let links = dir.join("links");
+    // The simulated suit on pseudo-terminals; a 5 s T-pose leaves room around the 1.9 s
+    // countdown for the time between the two processes' starts.
+    let mut sim = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--loop",
+            "--duration",
+            "40",
+            "--t-pose",
+            "5",
+            "--link-dir",
+            links.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(sim.stdout.take().unwrap());
+    let mut line = String::new();
+    for _ in 0..5 {
+        line.clear();
+        stdout.read_line(&mut line).unwrap();
+        assert!(line.starts_with("link "), "{line}");
+    }
+    let out = dir.join("take.bvh");
+    let mut args: Vec<String> = vec!["record".into()];
+    for l in 0..5 {
+        args.push("--port".into());
+        args.push(
+            links
+                .join(format!("link{l}"))
+                .to_string_lossy()
+                .into_owned(),
+        );
+    }
+    args.extend(
+        ["--countdown", "1.9", "--duration", "3", "--out"]
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    args.push(out.to_string_lossy().into_owned());
+    let o = Command::new(MOCAP).args(&args).output().unwrap();
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let msg = text(&o);
+    assert!(o.status.success(), "{msg}");
+    assert!(msg.contains("calibrated (10 sensors"), "{msg}");
+    let bvh = read_back(&out);
+    assert_eq!(bvh.frame_count(), 300);
+    assert_eq!(bvh.frame_time(), 0.01);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
