@@ -90,20 +90,49 @@ fn actor_clock(actor: &MocapActor, readings: &SensorReadings) -> Option<f64> {
         .reduce(f64::max)
 }
 
-/// Handles [`StartCalibration`] and [`ResetHeading`].
-pub(crate) fn handle_calibration_requests(
+/// Handles [`StartCalibration`] and [`ResetHeading`], then advances running calibrations
+/// (one system: the plugin's per-frame cost is mostly per-system overhead).
+pub(crate) fn calibrate(
     mut commands: Commands,
     mut starts: MessageReader<StartCalibration>,
     mut resets: MessageReader<ResetHeading>,
-    mut actors: Query<&mut MocapActor>,
+    mut actors: ActorQuery,
+    samples: MessageReader<SensorSample>,
     readings: Res<SensorReadings>,
 ) {
+    handle_requests(
+        &mut commands,
+        &mut starts,
+        &mut resets,
+        &mut actors,
+        &readings,
+    );
+    run_calibrations(&mut commands, samples, &mut actors, &readings);
+}
+
+type ActorQuery<'w, 's> = Query<
+    'w,
+    's,
+    (
+        Entity,
+        &'static mut MocapActor,
+        Option<&'static mut CalibrationInProgress>,
+    ),
+>;
+
+fn handle_requests(
+    commands: &mut Commands,
+    starts: &mut MessageReader<StartCalibration>,
+    resets: &mut MessageReader<ResetHeading>,
+    actors: &mut ActorQuery,
+    readings: &SensorReadings,
+) {
     for StartCalibration { actor: entity } in starts.read().copied() {
-        let Ok(actor) = actors.get(entity) else {
+        let Ok((_, actor, _)) = actors.get(entity) else {
             warn!("mocap: StartCalibration for {entity}, which is not a MocapActor");
             continue;
         };
-        let Some(clock) = actor_clock(actor, &readings) else {
+        let Some(clock) = actor_clock(actor, readings) else {
             commands.trigger(CalibrationFailed {
                 entity,
                 reason: "no sensor of this actor has sent data yet: check the connections".into(),
@@ -120,7 +149,7 @@ pub(crate) fn handle_calibration_requests(
         info!("mocap: calibration started for {entity}: stand in a T-pose");
     }
     for ResetHeading { actor: entity } in resets.read().copied() {
-        let Ok(mut actor) = actors.get_mut(entity) else {
+        let Ok((_, mut actor, _)) = actors.get_mut(entity) else {
             continue;
         };
         let current: Vec<_> = actor
@@ -142,18 +171,23 @@ pub(crate) fn handle_calibration_requests(
 }
 
 /// Feeds this frame's samples to running calibrations and finishes them.
-pub(crate) fn run_calibrations(
-    mut commands: Commands,
+fn run_calibrations(
+    commands: &mut Commands,
     mut samples: MessageReader<SensorSample>,
-    mut actors: Query<(Entity, &mut MocapActor, &mut CalibrationInProgress)>,
-    readings: Res<SensorReadings>,
+    actors: &mut ActorQuery,
+    readings: &SensorReadings,
 ) {
+    if actors.iter().all(|(_, _, run)| run.is_none()) {
+        samples.clear();
+        return;
+    }
     let frame: Vec<SensorSample> = samples.read().copied().collect();
-    for (entity, mut actor, mut run) in &mut actors {
+    for (entity, mut actor, run) in actors.iter_mut() {
+        let Some(mut run) = run else { continue };
         for s in &frame {
             run.session.push(s.key, s.sample.orientation, s.sample.time);
         }
-        if let Some(clock) = actor_clock(&actor, &readings) {
+        if let Some(clock) = actor_clock(&actor, readings) {
             run.clock = run.clock.max(clock);
         }
         let clock = run.clock;

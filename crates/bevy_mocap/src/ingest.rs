@@ -7,6 +7,7 @@ use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
 use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
+use bevy_platform::collections::HashMap;
 use bevy_time::Time;
 use mocap_core::fusion::{FusionMode, OrientationFilter};
 use mocap_core::protocol::StreamDecoder;
@@ -14,7 +15,6 @@ use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::sim::{Suit, SuitStream, load_clip};
 use mocap_core::solve::SensorKey;
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent, LinkId};
-use std::collections::HashMap;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -185,13 +185,16 @@ pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
     commands.insert_resource(links);
 }
 
-/// `PreUpdate`: drains every source into the readings and the message stream.
+/// `PreUpdate`: drains every source into the readings and the message stream, then
+/// reports sensors no actor maps.
 pub(crate) fn drain_sources(
     mut links: ResMut<MocapLinks>,
     mut readings: ResMut<SensorReadings>,
     mut samples: MessageWriter<SensorSample>,
     settings: Res<MocapSettings>,
     time: Res<Time>,
+    actors: Query<&crate::actor::MocapActor>,
+    unknown: MessageWriter<UnknownSensor>,
 ) {
     let now = time.elapsed_secs_f64();
     for s in readings.states_mut() {
@@ -267,6 +270,7 @@ pub(crate) fn drain_sources(
     for s in readings.states_mut() {
         s.refresh(now, stale_after);
     }
+    report_unknown_sensors(&mut readings, &actors, unknown);
 }
 
 struct Ctx<'a, 'w> {
@@ -344,24 +348,26 @@ impl Ctx<'_, '_> {
     }
 }
 
-/// `PreUpdate`, after draining: reports sensors no actor maps, once each.
-pub(crate) fn report_unknown_sensors(
-    mut readings: ResMut<SensorReadings>,
-    actors: Query<&crate::actor::MocapActor>,
+/// `PreUpdate`, after draining: reports sensors no actor maps, once each (each sensor
+/// is checked when it first appears while at least one actor exists).
+fn report_unknown_sensors(
+    readings: &mut SensorReadings,
+    actors: &Query<&crate::actor::MocapActor>,
     mut unknown: MessageWriter<UnknownSensor>,
 ) {
     if actors.is_empty() {
         return;
     }
-    let fresh: Vec<SensorKey> = readings
-        .iter()
-        .filter(|(_, s)| !s.this_frame.is_empty())
-        .map(|(k, _)| k)
-        .collect();
-    for key in fresh {
-        if actors.iter().any(|a| a.map.binding(key).is_some()) {
-            continue;
+    let mut fresh = Vec::new();
+    for (key, state) in readings.iter_mut() {
+        if !state.mapping_checked {
+            state.mapping_checked = true;
+            if !actors.iter().any(|a| a.map.binding(key).is_some()) {
+                fresh.push(key);
+            }
         }
+    }
+    for key in fresh {
         if readings.report_unknown_once(key) {
             warn!("mocap: {key} is not mapped to any bone (check the actor's sensor map)");
             unknown.write(UnknownSensor { key });

@@ -175,9 +175,7 @@ impl Plugin for MocapIngestPlugin {
     fn build(&self, app: &mut App) {
         app.add_systems(Startup, ingest::open_sources).add_systems(
             PreUpdate,
-            (ingest::drain_sources, ingest::report_unknown_sensors)
-                .chain()
-                .in_set(MocapSystems::Ingest),
+            ingest::drain_sources.in_set(MocapSystems::Ingest),
         );
     }
 }
@@ -192,12 +190,7 @@ impl Plugin for MocapActorPlugin {
             .add_systems(
                 PostUpdate,
                 (
-                    (
-                        calibration::handle_calibration_requests,
-                        calibration::run_calibrations,
-                    )
-                        .chain()
-                        .in_set(MocapSystems::Calibrate),
+                    calibration::calibrate.in_set(MocapSystems::Calibrate),
                     solve::solve_actors.in_set(MocapSystems::Solve),
                     solve::write_rigs.in_set(MocapSystems::WritePose),
                 ),

@@ -2,9 +2,10 @@
 //! this frame, and each sensor's status.
 
 use bevy_ecs::prelude::*;
+use bevy_platform::collections::HashMap;
 use mocap_core::glam::Quat;
 use mocap_core::solve::SensorKey;
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 
 /// One orientation sample: `sensor → sensor-world` (Z-up), at `time` seconds on its
 /// source's clock (sensor time for the simulated suit, host receive time for serial links).
@@ -55,6 +56,8 @@ pub struct SensorState {
     pub stale: bool,
     /// The sensor sends raw data (fused on the host).
     pub raw: bool,
+    /// Whether the unknown-sensor check has looked at this sensor yet.
+    pub(crate) mapping_checked: bool,
     arrivals: VecDeque<f64>,
     last_sequence: Option<u8>,
 }
@@ -72,6 +75,7 @@ impl SensorState {
             last_seen: 0.0,
             stale: false,
             raw: false,
+            mapping_checked: false,
             arrivals: VecDeque::new(),
             last_sequence: None,
         }
@@ -142,6 +146,10 @@ impl SensorReadings {
 
     pub(crate) fn states_mut(&mut self) -> impl Iterator<Item = &mut SensorState> {
         self.sensors.values_mut()
+    }
+
+    pub(crate) fn iter_mut(&mut self) -> impl Iterator<Item = (SensorKey, &mut SensorState)> {
+        self.sensors.iter_mut().map(|(k, s)| (*k, s))
     }
 
     /// Marks `key` as reported unknown; `true` the first time.
