@@ -184,7 +184,9 @@ impl FrameSampler {
             return h.front().map(|&(_, q)| q);
         }
         let (ta, qa) = h[after - 1];
-        let Some(&(tb, qb)) = h.get(after) else {
+        // A reading exactly at `t` is used as it is, whether or not the next one has
+        // arrived yet, so the result does not depend on when readings are handed over.
+        let Some(&(tb, qb)) = h.get(after).filter(|_| ta < t) else {
             return Some(qa);
         };
         let u = ((t - ta) / (tb - ta)) as f32;

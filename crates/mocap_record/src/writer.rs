@@ -192,12 +192,22 @@ impl<'a> Writer<'a> {
             .map_err(|e| header_failed(&journal_path, e))?;
         let raw = match &settings.raw {
             Some(path) => {
-                let mut sink = Sink::create(path, false)?;
-                sink.out
-                    .write_all(&raw::header_bytes(&layout, settings.calibration.as_ref()))
-                    .and_then(|()| sink.out.flush())
-                    .map_err(|e| header_failed(path, e))?;
-                Some(sink)
+                let created = Sink::create(path, false).and_then(|mut sink| {
+                    sink.out
+                        .write_all(&raw::header_bytes(&layout, settings.calibration.as_ref()))
+                        .and_then(|()| sink.out.flush())
+                        .map_err(|e| header_failed(path, e))?;
+                    Ok(sink)
+                });
+                match created {
+                    Ok(sink) => Some(sink),
+                    Err(e) => {
+                        // Nothing was recorded: leave no journal that looks unfinished.
+                        drop(journal);
+                        let _ = std::fs::remove_file(&journal_path);
+                        return Err(e);
+                    }
+                }
             }
             None => None,
         };
