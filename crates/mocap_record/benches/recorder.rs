@@ -115,7 +115,7 @@ fn main() {
         .configure_from_args()
         .sample_size(10)
         .warm_up_time(Duration::from_millis(500))
-        .measurement_time(Duration::from_secs(3));
+        .measurement_time(Duration::from_secs(5));
     let mut group = c.benchmark_group("take_of_9000_app_frames");
     for (name, record) in [("baseline", false), ("recording", true)] {
         group.bench_function(name, |b| {

@@ -90,7 +90,7 @@ impl Sink {
             o.create(true).truncate(true);
         }
         let file = o.open(path).map_err(|e| {
-            if e.kind() == io::ErrorKind::AlreadyExists {
+            if e.kind() == io::ErrorKind::AlreadyExists && path.is_file() {
                 RecordError::create(
                     path,
                     io::Error::new(
@@ -185,11 +185,15 @@ impl<'a> Writer<'a> {
         let mut journal = Sink::create(&journal_path, true)?;
         let header_failed = |path: &Path, e| RecordError::create(path, e);
         let header = journal::header_bytes(&layout);
-        journal
+        if let Err(e) = journal
             .out
             .write_all(&header)
             .and_then(|()| journal.out.flush())
-            .map_err(|e| header_failed(&journal_path, e))?;
+        {
+            drop(journal);
+            let _ = std::fs::remove_file(&journal_path);
+            return Err(header_failed(&journal_path, e));
+        }
         let raw = match &settings.raw {
             Some(path) => {
                 let created = Sink::create(path, false).and_then(|mut sink| {
