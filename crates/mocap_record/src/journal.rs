@@ -2,7 +2,7 @@
 //! at most the last flush interval. See docs/RECORDING.md for the byte layout.
 //!
 //! A journal is a [text header](crate::header) (`MOCAP-JOURNAL 1`, the skeleton, fps,
-//! channel order and `take_start`) followed by one `F` [record](crate::record) per frame:
+//! channel order and `take_start`) followed by one `F` [record] per frame:
 //! `index: u32`, the root position (3 × f32, metres), then every skeleton bone's local
 //! rotation `bone_to_parent` (x, y, z, w as f32), bones in the header's order.
 //! [`JournalReader`] reads it back and stops quietly at a cut or damaged last record.

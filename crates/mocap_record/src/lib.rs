@@ -10,12 +10,12 @@
 //! - **Nothing on the caller's thread.** A push is a `Vec` push; [`Recorder::end_frame`]
 //!   is one channel send per application frame. Resampling, solving and all disk I/O run
 //!   on the writer thread.
-//! - **Crash-safe.** Frames go to a [journal](journal) as they are made, handed to the OS
+//! - **Crash-safe.** Frames go to a [journal] as they are made, handed to the OS
 //!   every 250 ms and synced about once a second; a normal stop writes the BVH atomically
-//!   (temporary file + rename) and removes the journal; after a crash [`recover`] turns
+//!   (temporary file + rename) and removes the journal; after a crash [`recover()`] turns
 //!   the journal into the BVH. A write error (disk full, unwritable path) stops the take
 //!   with [`RecorderEvent::Failed`] naming the journal that keeps what was recorded.
-//! - **Raw takes.** Optionally every sample as it arrived ([raw](raw)), so
+//! - **Raw takes.** Optionally every sample as it arrived ([raw]), so
 //!   [`resolve()`] can solve the take again with another calibration, filter or rate.
 //!
 //! Times are seconds on the readings' clock (any monotonic clock, the same for every
@@ -33,13 +33,14 @@
 //! | [`resolve`](mod@resolve) | raw take → BVH, optionally with another calibration or filter |
 //! | [`session`] | [`TakeSession`]: fusion, timed calibration, then recording, for headless takes |
 //! | [`host_fusion`] | [`HostFusion`]: one filter per raw IMU sensor |
+//! | [`header`] | the text header both formats start with |
 //! | [`record`] | the checksummed record framing both formats share |
 #![warn(missing_docs)]
 
 mod bvh_out;
 mod crc32;
 mod error;
-mod header;
+pub mod header;
 pub mod host_fusion;
 pub mod journal;
 pub mod raw;
