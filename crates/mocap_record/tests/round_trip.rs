@@ -11,7 +11,7 @@ use mocap_core::bvh::{Bvh, EulerOrder};
 use mocap_core::fusion::FilterKind;
 use mocap_core::glam::DQuat;
 use mocap_core::protocol::{Protocol, StreamDecoder};
-use mocap_core::sim::{ImuErrors, LinkFaults, Suit, SuitConfig, SuitStream, load_clip};
+use mocap_core::sim::{ImuErrors, LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
 use mocap_core::skeleton::{Joint, PoseClip, Skeleton};
 use mocap_core::solve::{BodyMap, CalibrationSettings, SensorKey};
 use mocap_record::{
@@ -42,13 +42,25 @@ struct Take {
 }
 
 /// Runs the simulated suit through the headless session and records at `fps`.
-fn record(dir: &Path, fps: f64, protocol: Protocol) -> Option<Take> {
+fn record(dir: &Path, fps: f64, protocol: Protocol, mode: SuitMode) -> Option<Take> {
     let Ok(bytes) = std::fs::read(CLIP) else {
         eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
         return None;
     };
+    let raw_mode = mode != SuitMode::Fused;
     let config = SuitConfig {
-        errors: ImuErrors::default().without_drift(),
+        mode,
+        rate_hz: if raw_mode { 200.0 } else { 100.0 },
+        // Raw sensors: gyro scale error off, as in mocap_core's solve_accuracy (a 6-axis
+        // filter cannot see the heading error it builds up).
+        errors: if raw_mode {
+            ImuErrors {
+                gyro_scale_error: 0.0,
+                ..ImuErrors::default()
+            }
+        } else {
+            ImuErrors::default().without_drift()
+        },
         mounting_error_deg: 30.0,
         seed: 21,
         ..SuitConfig::default()
@@ -173,10 +185,74 @@ fn check_take(label: &str, take: &Take, path: &Path, fps: f64) {
     }
 }
 
+fn max_difference_deg(a: &Path, b: &Path) -> f64 {
+    let a = Bvh::parse(std::fs::read(a).unwrap()).unwrap();
+    let b = Bvh::parse(std::fs::read(b).unwrap()).unwrap();
+    assert_eq!(a.frame_count(), b.frame_count());
+    let mut worst: f64 = 0.0;
+    for k in 0..a.frame_count() {
+        for j in 0..a.joints().len() {
+            let e = a
+                .local_rotation(k, j)
+                .angle_between(b.local_rotation(k, j))
+                .to_degrees();
+            worst = worst.max(e);
+        }
+    }
+    worst
+}
+
+#[test]
+fn raw_imu_take_resolves_with_the_same_or_another_filter() {
+    let dir = temp_dir("raw");
+    let Some(take) = record(
+        &dir,
+        100.0,
+        Protocol::Binary,
+        SuitMode::Raw {
+            magnetometer: false,
+        },
+    ) else {
+        return;
+    };
+    check_take("raw 200 Hz + VQF, 100 fps", &take, &take.bvh, 100.0);
+    // The same filter re-run from the raw take's first sample reproduces the take.
+    let vqf = dir.join("vqf.bvh");
+    let options = ResolveOptions {
+        filter: Some(FilterKind::Vqf),
+        ..ResolveOptions::default()
+    };
+    resolve(&take.raw, &vqf, &options).unwrap();
+    let same = max_difference_deg(&take.bvh, &vqf);
+    assert!(same < 1e-3, "{same}°");
+    // Another filter (recalibrated, since its heading differs) changes the result and
+    // still makes a complete take; Madgwick has no gyro-bias estimation, so it is worse.
+    let madgwick = dir.join("madgwick.bvh");
+    let options = ResolveOptions {
+        filter: Some(FilterKind::Madgwick),
+        calibration: CalibrationChoice::Recalibrate(CalibrationSettings {
+            countdown: 1.9,
+            ..CalibrationSettings::default()
+        }),
+        ..ResolveOptions::default()
+    };
+    resolve(&take.raw, &madgwick, &options).unwrap();
+    let other = max_difference_deg(&take.bvh, &madgwick);
+    println!("re-solved with madgwick: differs from the VQF take by up to {other:.2}°");
+    assert!(other > 1e-3);
+    let bvh = Bvh::parse(std::fs::read(&madgwick).unwrap()).unwrap();
+    independent_reader::check(&madgwick, &bvh);
+    let rmse = segment_rmse(&take, &bvh);
+    for (j, e) in &rmse {
+        println!("  madgwick {:<16} {e:6.2}", j.name());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn recorded_take_matches_the_clip_at_the_default_rate() {
     let dir = temp_dir("100");
-    let Some(take) = record(&dir, 100.0, Protocol::Text) else {
+    let Some(take) = record(&dir, 100.0, Protocol::Text, SuitMode::Fused) else {
         return;
     };
     check_take("100 fps, text wire", &take, &take.bvh, 100.0);
@@ -229,7 +305,7 @@ fn recorded_take_matches_the_clip_at_the_default_rate() {
 #[test]
 fn recorded_take_matches_the_clip_at_240_fps_from_100_hz_sensors() {
     let dir = temp_dir("240");
-    let Some(take) = record(&dir, 240.0, Protocol::Binary) else {
+    let Some(take) = record(&dir, 240.0, Protocol::Binary, SuitMode::Fused) else {
         return;
     };
     check_take("240 fps from 100 Hz, binary wire", &take, &take.bvh, 240.0);
