@@ -17,7 +17,11 @@ pub struct MocapActor {
     pub calibration: Option<Calibration>,
     /// The calibration procedure's timings and thresholds.
     pub calibration_settings: CalibrationSettings,
-    /// Hold each sensor's heading while it is at rest (cancels 6-axis yaw drift at rest).
+    /// Hold each sensor's heading while it is at rest: cancels the yaw drift of 6-axis
+    /// fused sensors during still periods (measured in `tests/drift.rs`: a still actor with
+    /// 12 °/min drift: mean error grows 0.01° over 46 s instead of 7.4°). Off by default: each rest period leaves
+    /// its reading noise in the heading and slow real turns at rest are taken for drift,
+    /// which costs about 0.3–0.5° RMSE on motion-rich takes with non-drifting sensors.
     pub yaw_hold: bool,
 }
 
@@ -38,7 +42,7 @@ impl MocapActor {
             skeleton,
             calibration: None,
             calibration_settings: CalibrationSettings::default(),
-            yaw_hold: true,
+            yaw_hold: false,
         }
     }
 

@@ -32,8 +32,11 @@
 pub mod actor;
 pub mod calibration;
 mod ingest;
+#[cfg(feature = "mannequin")]
+pub mod mannequin;
 pub mod readings;
 pub mod rig;
+pub mod sensor_map;
 mod solve;
 pub mod sources;
 

@@ -11,11 +11,15 @@ use mocap_core::frames::angle_between;
 use mocap_core::glam::Quat;
 use mocap_core::solve::{SensorKey, solve_body};
 
-/// Rest-based heading hold for one sensor: while the sensor has stayed within
-/// [`REST_DEG`] of a reference for [`REST_SECONDS`], any slow turn it reports about its
-/// vertical is drift and is cancelled in its calibration.
+/// Rest-based heading hold for one sensor. Readings are smoothed (exponential average,
+/// so sample noise does not look like motion); while the smoothed orientation has stayed
+/// within [`REST_DEG`] of a reference — ignoring turns about the vertical — for
+/// [`REST_SECONDS`], any slow turn about the vertical is drift and is cancelled in the
+/// sensor's calibration.
 #[derive(Clone, Copy, Debug)]
 struct RestTracker {
+    smoothed: Quat,
+    last_time: f64,
     reference: Quat,
     since: f64,
     held_twist: f32,
@@ -23,8 +27,11 @@ struct RestTracker {
 
 const REST_DEG: f32 = 1.0;
 const REST_SECONDS: f64 = 1.0;
-/// Turns faster than this (deg/s) are never treated as drift.
-const MAX_DRIFT_DEG_PER_S: f32 = 0.2;
+/// Smoothing weight of a new reading.
+const SMOOTHING: f32 = 0.1;
+/// Turns about the vertical faster than this (deg/s) are never treated as drift (DMP
+/// drift is well under 0.1 °/s; a person turning on purpose is far above this).
+const MAX_DRIFT_DEG_PER_S: f32 = 0.5;
 
 /// Per-actor state of the heading hold.
 #[derive(Component, Default, Debug)]
@@ -81,6 +88,8 @@ fn apply_yaw_hold(actor: &mut MocapActor, hold: &mut YawHold, readings: &SensorR
                 hold.sensors.push((
                     b.key,
                     RestTracker {
+                        smoothed: q,
+                        last_time: t,
                         reference: q,
                         since: t,
                         held_twist: 0.0,
@@ -89,6 +98,12 @@ fn apply_yaw_hold(actor: &mut MocapActor, hold: &mut YawHold, readings: &SensorR
                 continue;
             }
         };
+        if t <= tracker.last_time {
+            continue;
+        }
+        tracker.last_time = t;
+        tracker.smoothed = tracker.smoothed.slerp(q, SMOOTHING).normalize();
+        let q = tracker.smoothed;
         // Compare without the vertical part: drift is exactly a turn about it.
         let twist = zup_twist(q * tracker.reference.inverse());
         let untwisted = Quat::from_rotation_z(-twist) * q;
@@ -97,6 +112,7 @@ fn apply_yaw_hold(actor: &mut MocapActor, hold: &mut YawHold, readings: &SensorR
                 reference: q,
                 since: t,
                 held_twist: 0.0,
+                ..*tracker
             };
             continue;
         }
