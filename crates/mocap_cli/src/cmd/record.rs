@@ -526,10 +526,12 @@ fn status_line(
         all.iter().map(|r| r.1).reduce(f64::max),
     ) {
         (Some(lo), Some(hi)) => {
+            // Name the slowest sensor only when the rates differ noticeably.
             let slowest = all
                 .iter()
                 .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map(|(k, _)| format!(" (slowest {}/{})", k.link, k.id))
+                .filter(|_| hi - lo >= 1.0)
+                .map(|(k, _)| format!(" (slowest: link {} sensor {})", k.link, k.id))
                 .unwrap_or_default();
             format!("{} sensors {lo:.0}–{hi:.0} Hz{slowest}", all.len())
         }
