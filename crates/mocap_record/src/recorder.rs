@@ -375,3 +375,16 @@ impl Drop for Recorder {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recorder_can_live_in_an_ecs_resource() {
+        fn send_sync<T: Send + Sync + 'static>() {}
+        send_sync::<Recorder>();
+        send_sync::<RecorderEvent>();
+        send_sync::<RecordError>();
+    }
+}
