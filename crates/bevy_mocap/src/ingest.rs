@@ -93,6 +93,49 @@ impl MocapLinks {
         (self.names.len() - 1) as u16
     }
 
+    /// Opens a serial port while the app runs; returns its new link index. (Actor maps
+    /// refer to link indices: bind the new sensors with a map that names this index.)
+    pub fn connect_serial(
+        &mut self,
+        port: &str,
+        baud: u32,
+        protocol: mocap_core::protocol::Protocol,
+    ) -> u16 {
+        let index = self.names.len() as u16;
+        let ingest = self
+            .ingest
+            .get_or_insert_with(|| Ingest::new(IngestConfig::default()));
+        let id = ingest.add_link(
+            LinkConfig::new(port)
+                .with_baud(baud)
+                .with_protocol(protocol),
+        );
+        self.serial.push((id, index));
+        self.names.push(port.to_owned());
+        index
+    }
+
+    /// Closes a serial link opened at startup or with [`MocapLinks::connect_serial`]; its
+    /// index stays reserved (sensors on it turn stale). Returns `false` if `link` is not
+    /// an open serial link.
+    pub fn disconnect_serial(&mut self, link: u16) -> bool {
+        let Some(i) = self.serial.iter().position(|&(_, l)| l == link) else {
+            return false;
+        };
+        let (id, _) = self.serial.remove(i);
+        self.ingest
+            .as_mut()
+            .is_some_and(|ingest| ingest.remove_link(id))
+    }
+
+    /// Link indices of the open serial links, with their port paths.
+    pub fn serial_links(&self) -> Vec<(u16, &str)> {
+        self.serial
+            .iter()
+            .map(|&(_, l)| (l, self.names[usize::from(l)].as_str()))
+            .collect()
+    }
+
     /// Queues a decoded sample as if it had just arrived on `link`; it is processed in the
     /// next `PreUpdate`, stamped with the host time of that moment.
     pub fn inject(&mut self, link: u16, sample: DecodedSample) {

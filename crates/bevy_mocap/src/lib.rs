@@ -34,6 +34,7 @@ pub mod calibration;
 mod ingest;
 #[cfg(feature = "mannequin")]
 pub mod mannequin;
+pub mod playback;
 pub mod readings;
 pub mod rig;
 pub mod sensor_map;
@@ -54,6 +55,7 @@ pub mod prelude {
         CalibrationFailed, CalibrationFinished, CalibrationInProgress, CalibrationStarted,
         HeadingReset, ResetHeading, StartCalibration,
     };
+    pub use crate::playback::BvhPlayback;
     pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
     pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
@@ -194,7 +196,9 @@ impl Plugin for MocapActorPlugin {
                 PostUpdate,
                 (
                     calibration::calibrate.in_set(MocapSystems::Calibrate),
-                    solve::solve_actors.in_set(MocapSystems::Solve),
+                    (solve::solve_actors, playback::play)
+                        .chain()
+                        .in_set(MocapSystems::Solve),
                     solve::write_rigs.in_set(MocapSystems::WritePose),
                 ),
             );

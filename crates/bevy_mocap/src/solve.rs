@@ -46,7 +46,10 @@ fn zup_twist(q: Quat) -> f32 {
 
 /// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then the body solve.
 pub(crate) fn solve_actors(
-    mut actors: Query<(&mut MocapActor, &mut ActorPose, &mut YawHold)>,
+    mut actors: Query<
+        (&mut MocapActor, &mut ActorPose, &mut YawHold),
+        Without<crate::playback::BvhPlayback>,
+    >,
     readings: Res<SensorReadings>,
 ) {
     for (mut actor, mut pose, mut hold) in &mut actors {

@@ -1,0 +1,92 @@
+//! Playing a BVH take on an actor's rig (loop, speed, scrub): the demo's playback panel,
+//! and a way to compare takes. While an actor has a [`BvhPlayback`], its rig shows the
+//! clip instead of the live solve.
+
+use crate::actor::{ActorPose, MocapActor};
+use bevy_ecs::prelude::*;
+use bevy_time::Time;
+use mocap_core::bvh::{Bvh, NamePreset, retarget};
+use mocap_core::glam::Quat;
+use mocap_core::skeleton::{Joint, PoseClip, Skeleton};
+use mocap_core::solve::SolvedBody;
+
+/// Plays a clip on the actor it is on.
+#[derive(Component, Clone, Debug)]
+pub struct BvhPlayback {
+    /// The clip, on the actor's canonical skeleton.
+    pub clip: PoseClip,
+    /// Current position, seconds.
+    pub time: f64,
+    /// Playback speed (1 = real time, 0 = paused, negative = backwards).
+    pub speed: f64,
+    /// Wrap around at the ends.
+    pub looping: bool,
+}
+
+/// Why a BVH could not be prepared for playback.
+#[derive(Debug, thiserror::Error)]
+pub enum PlaybackError {
+    /// Reading failed.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// Not a valid BVH.
+    #[error(transparent)]
+    Bvh(#[from] mocap_core::bvh::BvhError),
+    /// No joint-name preset fits.
+    #[error("no joint-name preset matches this BVH's joint names")]
+    UnknownNames,
+    /// Retargeting failed.
+    #[error(transparent)]
+    Retarget(#[from] mocap_core::bvh::RetargetError),
+}
+
+impl BvhPlayback {
+    /// Loads a BVH file and retargets it onto `skeleton`; playing from 0 at normal speed, looping.
+    pub fn load(path: &std::path::Path, skeleton: &Skeleton) -> Result<Self, PlaybackError> {
+        let bvh = Bvh::parse(std::fs::read(path)?)?;
+        let preset = NamePreset::detect(&bvh).ok_or(PlaybackError::UnknownNames)?;
+        let clip = retarget(&bvh, preset.map(&bvh), skeleton)?;
+        Ok(BvhPlayback {
+            clip,
+            time: 0.0,
+            speed: 1.0,
+            looping: true,
+        })
+    }
+
+    /// The clip's length, seconds.
+    pub fn duration(&self) -> f64 {
+        self.clip.duration()
+    }
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::Solve`], after the live solve): advances playbacks
+/// and writes their pose as the actor's solved body.
+pub(crate) fn play(
+    time: Res<Time>,
+    mut actors: Query<(&MocapActor, &mut ActorPose, &mut BvhPlayback)>,
+) {
+    let dt = time.delta_secs_f64();
+    for (actor, mut pose, mut playback) in &mut actors {
+        let d = playback.duration();
+        let mut t = playback.time + dt * playback.speed;
+        if playback.looping && d > 0.0 {
+            t = t.rem_euclid(d);
+        } else {
+            t = t.clamp(0.0, d);
+        }
+        playback.time = t;
+        let local = playback.clip.sample(t);
+        let world = actor.skeleton.forward_kinematics(&local);
+        let rotations: [Quat; Joint::COUNT] = core::array::from_fn(|i| {
+            Joint::from_index(i)
+                .and_then(|j| world.rotation(j))
+                .unwrap_or(Quat::IDENTITY)
+        });
+        pose.solved = Some(SolvedBody {
+            world: rotations,
+            measured: [false; Joint::COUNT],
+            pose: local,
+        });
+    }
+}
