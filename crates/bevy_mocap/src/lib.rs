@@ -36,6 +36,7 @@ mod ingest;
 pub mod mannequin;
 pub mod playback;
 pub mod readings;
+pub mod recording;
 pub mod rig;
 pub mod sensor_map;
 mod solve;
@@ -57,13 +58,16 @@ pub mod prelude {
     };
     pub use crate::playback::BvhPlayback;
     pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
+    pub use crate::recording::{
+        RecordingFailed, RecordingFinished, RecordingStarted, StartRecording, StopRecording,
+    };
     pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
 }
 
 /// The plugin's systems, in order. Each variant runs in the schedule named in its docs;
-/// `Calibrate`, `Solve` and `WritePose` are chained and run before
+/// `Calibrate`, `Solve`, `WritePose` and `Record` are chained and run before
 /// `TransformSystems::Propagate`.
 #[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum MocapSystems {
@@ -75,6 +79,8 @@ pub enum MocapSystems {
     Solve,
     /// `PostUpdate`: write rig joint transforms.
     WritePose,
+    /// `PostUpdate`: feed recorders (see [`recording`]).
+    Record,
 }
 
 /// Where data comes from; read at `Startup`.
@@ -91,6 +97,9 @@ pub struct MocapSettings {
     pub stale_after: f64,
     /// Host fusion for raw sensors.
     pub fusion: sources::FusionSettings,
+    /// Where takes are recorded; unfinished journals found here at startup are listed in
+    /// [`recording::RecoverableTakes`].
+    pub recordings_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for MocapSettings {
@@ -98,12 +107,14 @@ impl Default for MocapSettings {
         MocapSettings {
             stale_after: 0.5,
             fusion: sources::FusionSettings::default(),
+            recordings_dir: None,
         }
     }
 }
 
 /// The plugin group: [`MocapCorePlugin`] (config, sets, messages), [`MocapIngestPlugin`]
-/// (sources), [`MocapActorPlugin`] (calibration, solve, rig writes). Each can be replaced
+/// (sources), [`MocapActorPlugin`] (calibration, solve, rig writes), [`MocapRecordingPlugin`]
+/// (takes). Each can be replaced
 /// or disabled through the group builder.
 #[derive(Default)]
 pub struct MocapPlugin {
@@ -139,6 +150,7 @@ impl PluginGroup for MocapPlugin {
             })
             .add(MocapIngestPlugin)
             .add(MocapActorPlugin)
+            .add(MocapRecordingPlugin)
     }
 }
 
@@ -159,6 +171,8 @@ impl Plugin for MocapCorePlugin {
             .add_message::<readings::UnknownSensor>()
             .add_message::<calibration::StartCalibration>()
             .add_message::<calibration::ResetHeading>()
+            .add_message::<recording::StartRecording>()
+            .add_message::<recording::StopRecording>()
             .configure_sets(PreUpdate, MocapSystems::Ingest)
             .configure_sets(
                 PostUpdate,
@@ -166,6 +180,7 @@ impl Plugin for MocapCorePlugin {
                     MocapSystems::Calibrate,
                     MocapSystems::Solve,
                     MocapSystems::WritePose,
+                    MocapSystems::Record,
                 )
                     .chain()
                     .before(TransformSystems::Propagate),
@@ -182,6 +197,16 @@ impl Plugin for MocapIngestPlugin {
             PreUpdate,
             ingest::drain_sources.in_set(MocapSystems::Ingest),
         );
+    }
+}
+
+/// Recording takes ([`recording`]).
+pub struct MocapRecordingPlugin;
+
+impl Plugin for MocapRecordingPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_systems(Startup, recording::find_recoverable)
+            .add_systems(PostUpdate, recording::record.in_set(MocapSystems::Record));
     }
 }
 

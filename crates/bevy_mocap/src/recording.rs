@@ -1,0 +1,233 @@
+//! Recording takes from the app: [`StartRecording`] / [`StopRecording`] messages, the
+//! recorder of `mocap_record` behind them (sensor-timed frames, crash-safe journal, no
+//! disk I/O on the app's thread), and observer events for the outcome. Journals left by a
+//! crash are listed at startup ([`RecoverableTakes`]) so an app can offer recovery.
+
+use crate::actor::MocapActor;
+use crate::readings::{SensorReadings, SensorSample};
+use bevy_ecs::prelude::*;
+use bevy_log::{info, warn};
+use mocap_core::solve::Calibration;
+use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
+use std::path::PathBuf;
+
+/// Starts recording an actor to a BVH file.
+#[derive(Message, Clone, Debug, PartialEq)]
+pub struct StartRecording {
+    /// The actor (must be calibrated).
+    pub actor: Entity,
+    /// The BVH to write; its journal is this path plus `.journal`.
+    pub path: PathBuf,
+    /// Frames per second, up to 240 (100 is a good default).
+    pub fps: f64,
+    /// Also keep the raw sensor stream here (for `mocap resolve`).
+    pub raw: Option<PathBuf>,
+}
+
+/// Stops an actor's recording; [`RecordingFinished`] follows once the BVH is written.
+#[derive(Message, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StopRecording {
+    /// The actor.
+    pub actor: Entity,
+}
+
+/// Triggered on the actor when the journal exists and recording runs.
+#[derive(EntityEvent, Clone, Debug)]
+pub struct RecordingStarted {
+    /// The actor.
+    pub entity: Entity,
+    /// The journal being written.
+    pub journal: PathBuf,
+}
+
+/// Triggered on the actor when the take's BVH has been written.
+#[derive(EntityEvent, Clone, Debug)]
+pub struct RecordingFinished {
+    /// The actor.
+    pub entity: Entity,
+    /// The BVH.
+    pub path: PathBuf,
+    /// Frames in it.
+    pub frames: u64,
+}
+
+/// Triggered on the actor when recording could not start or stopped with an error;
+/// what was already recorded stays in the journal the reason names.
+#[derive(EntityEvent, Clone, Debug)]
+pub struct RecordingFailed {
+    /// The actor.
+    pub entity: Entity,
+    /// For people.
+    pub reason: String,
+}
+
+/// On an actor while it records.
+#[derive(Component)]
+pub struct ActiveRecording {
+    recorder: Recorder,
+    path: PathBuf,
+    calibration: Option<Calibration>,
+    stopping: bool,
+    take_start: f64,
+}
+
+impl ActiveRecording {
+    /// Frames made so far.
+    pub fn frames(&self) -> u64 {
+        self.recorder.progress().frames
+    }
+
+    /// The BVH being recorded.
+    pub fn path(&self) -> &std::path::Path {
+        &self.path
+    }
+
+    /// Time of frame 0 on the sensors' clock, seconds (frame `k` is at
+    /// `take_start + k / fps`).
+    pub fn take_start(&self) -> f64 {
+        self.take_start
+    }
+}
+
+/// Journals of takes that were never finished (found at startup in
+/// [`crate::MocapSettings::recordings_dir`]); `mocap_record::recover::recover` turns one
+/// into its BVH.
+#[derive(Resource, Default, Debug, Clone)]
+pub struct RecoverableTakes(pub Vec<PathBuf>);
+
+/// `Startup`: lists unfinished journals.
+pub(crate) fn find_recoverable(mut commands: Commands, settings: Res<crate::MocapSettings>) {
+    let mut found = Vec::new();
+    if let Some(dir) = &settings.recordings_dir
+        && let Ok(entries) = std::fs::read_dir(dir)
+    {
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.extension().is_some_and(|x| x == "journal") {
+                warn!(
+                    "mocap: unfinished take {} (recover it with `mocap recover`)",
+                    p.display()
+                );
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    commands.insert_resource(RecoverableTakes(found));
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::Record`]): starts and stops recorders, feeds them
+/// this frame's samples, reports their events.
+pub(crate) fn record(
+    mut commands: Commands,
+    mut starts: MessageReader<StartRecording>,
+    mut stops: MessageReader<StopRecording>,
+    mut samples: MessageReader<SensorSample>,
+    mut actors: Query<(Entity, &MocapActor, Option<&mut ActiveRecording>)>,
+    readings: Res<SensorReadings>,
+) {
+    for start in starts.read() {
+        let Ok((entity, actor, active)) = actors.get(start.actor) else {
+            continue;
+        };
+        let fail = |commands: &mut Commands, reason: String| {
+            commands.trigger(RecordingFailed { entity, reason })
+        };
+        if active.is_some() {
+            fail(&mut commands, "already recording".into());
+            continue;
+        }
+        let Some(calibration) = actor.calibration.clone() else {
+            fail(&mut commands, "calibrate the actor before recording".into());
+            continue;
+        };
+        let clock = actor
+            .map
+            .bindings
+            .iter()
+            .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
+            .map(|s| s.time)
+            .reduce(f64::max);
+        let Some(clock) = clock else {
+            fail(
+                &mut commands,
+                "no sensor of this actor has sent data".into(),
+            );
+            continue;
+        };
+        let mut settings = RecorderSettings::new(start.path.clone(), actor.skeleton.clone(), clock);
+        settings.fps = start.fps;
+        settings.raw = start.raw.clone();
+        settings.calibration = Some(calibration.clone());
+        match Recorder::start(settings) {
+            Ok(recorder) => {
+                info!(
+                    "mocap: recording {} at {} fps",
+                    start.path.display(),
+                    start.fps
+                );
+                commands.entity(entity).insert(ActiveRecording {
+                    recorder,
+                    path: start.path.clone(),
+                    calibration: Some(calibration),
+                    stopping: false,
+                    take_start: clock,
+                });
+            }
+            Err(e) => fail(&mut commands, e.to_string()),
+        }
+    }
+    let stop_requests: Vec<Entity> = stops.read().map(|s| s.actor).collect();
+    let frame: Vec<SensorSample> = samples.read().copied().collect();
+    for (entity, actor, active) in &mut actors {
+        let Some(mut active) = active else { continue };
+        let active = &mut *active;
+        if !active.stopping {
+            if actor.calibration != active.calibration
+                && let Some(cal) = actor.calibration.clone()
+            {
+                let from = frame.last().map_or(0.0, |s| s.sample.time);
+                active.recorder.set_calibration(cal.clone(), from);
+                active.calibration = Some(cal);
+            }
+            for s in frame.iter().filter(|s| actor.map.binding(s.key).is_some()) {
+                active
+                    .recorder
+                    .push(s.key, s.sample.time, s.sample.orientation);
+            }
+            active.recorder.end_frame();
+            if stop_requests.contains(&entity) {
+                active.recorder.stop(None);
+                active.stopping = true;
+            }
+        }
+        while let Some(event) = active.recorder.poll_event() {
+            match event {
+                RecorderEvent::Started { journal } => {
+                    commands.trigger(RecordingStarted { entity, journal })
+                }
+                RecorderEvent::Failed(e) => {
+                    warn!("mocap: recording failed: {e}");
+                    commands.trigger(RecordingFailed {
+                        entity,
+                        reason: e.to_string(),
+                    });
+                    commands.entity(entity).remove::<ActiveRecording>();
+                }
+                RecorderEvent::Finished(summary) => {
+                    info!(
+                        "mocap: wrote {} ({} frames)",
+                        summary.bvh.display(),
+                        summary.frames
+                    );
+                    commands.trigger(RecordingFinished {
+                        entity,
+                        path: summary.bvh,
+                        frames: summary.frames,
+                    });
+                    commands.entity(entity).remove::<ActiveRecording>();
+                }
+            }
+        }
+    }
+}
