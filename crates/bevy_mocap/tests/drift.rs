@@ -3,7 +3,6 @@
 
 mod common;
 
-use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
 use bevy_transform::components::Transform;
 use mocap_core::bvh::{EulerOrder, WriteOptions, from_pose_clip};

@@ -20,7 +20,10 @@ fn the_rig_follows_the_clip_at_the_playback_time() {
     let mut playback = BvhPlayback::load(std::path::Path::new(common::CLIP), &skeleton).unwrap();
     playback.speed = 2.0;
     let duration = playback.duration();
-    let entity = app.world_mut().spawn((actor, Transform::default(), playback)).id();
+    let entity = app
+        .world_mut()
+        .spawn((actor, Transform::default(), playback))
+        .id();
     let mut commands = app.world_mut().commands();
     let rig = spawn_canonical_rig(&mut commands, entity, &skeleton);
     commands.entity(entity).insert(rig);
@@ -30,10 +33,19 @@ fn the_rig_follows_the_clip_at_the_playback_time() {
         app.update();
         let t = app.world().get::<BvhPlayback>(entity).unwrap().time;
         assert!((0.0..=duration).contains(&t));
-        let expected = app.world().get::<BvhPlayback>(entity).unwrap().clip.sample(t);
+        let expected = app
+            .world()
+            .get::<BvhPlayback>(entity)
+            .unwrap()
+            .clip
+            .sample(t);
         let mut joints = app.world_mut().query::<(&MocapJoint, &Transform)>();
         for (j, tf) in joints.iter(app.world()) {
-            assert!(angle_between(tf.rotation, expected.rotation(j.joint)) < 1e-3, "{} at {t}", j.joint);
+            assert!(
+                angle_between(tf.rotation, expected.rotation(j.joint)) < 1e-3,
+                "{} at {t}",
+                j.joint
+            );
             checked += 1;
         }
     }
