@@ -9,15 +9,9 @@ use bevy_transform::components::Transform;
 use mocap_core::frames::angle_between;
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{ImuErrors, SuitConfig, SuitMode};
-use mocap_core::solve::CalibrationSettings;
-use std::collections::HashMap;
+use mocap_core::solve::{AccuracyReport, CalibrationSettings};
 
-struct Errors {
-    segment: Vec<(String, f32)>,
-    relative: Vec<(String, f32)>,
-}
-
-fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<Errors> {
+fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<AccuracyReport> {
     let clip = common::clip()?;
     let sim = SimulatedSuit {
         suit: SuitConfig {
@@ -55,8 +49,7 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<Errors
             .unwrap();
         (suit.timeline().clip_start(), suit.timeline().duration())
     };
-    let mut sq: HashMap<String, (f64, usize)> = HashMap::new();
-    let mut sq_rel: HashMap<String, (f64, usize)> = HashMap::new();
+    let mut report = AccuracyReport::new();
     loop {
         app.update();
         let pose = app.world().get::<ActorPose>(entity).unwrap().clone();
@@ -73,31 +66,7 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<Errors
             .simulated_suit()
             .unwrap()
             .truth_at(pose.time);
-        for b in &map.bindings {
-            let t = truth.rotation(b.joint).unwrap();
-            let s = solved.world[b.joint.index()];
-            let e = angle_between(t, s).to_degrees() as f64;
-            let acc = sq.entry(b.name.clone()).or_default();
-            acc.0 += e * e;
-            acc.1 += 1;
-            let mut parent = b.joint.parent();
-            while let Some(p) = parent {
-                if map.binding_for(p).is_some() {
-                    break;
-                }
-                parent = p.parent();
-            }
-            if let Some(p) = parent {
-                let tp = truth.rotation(p).unwrap();
-                let e = angle_between(tp.inverse() * t, solved.world[p.index()].inverse() * s)
-                    .to_degrees() as f64;
-                let acc = sq_rel
-                    .entry(format!("{} / {}", b.name, map.binding_for(p).unwrap().name))
-                    .or_default();
-                acc.0 += e * e;
-                acc.1 += 1;
-            }
-        }
+        report.add(&map, |j| truth.rotation(j), &solved.world);
     }
     // The rig shows the solve: every driven joint's local rotation matches the solved pose.
     let solved = app
@@ -115,32 +84,18 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<Errors
             j.joint
         );
     }
-    let rmse = |m: HashMap<String, (f64, usize)>| {
-        let mut v: Vec<_> = m
-            .into_iter()
-            .map(|(k, (s, n))| (k, (s / n as f64).sqrt() as f32))
-            .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
-    };
-    Some(Errors {
-        segment: rmse(sq),
-        relative: rmse(sq_rel),
-    })
+    Some(report)
 }
 
-fn check(label: &str, e: &Errors, seg: f32, rel: f32) {
-    println!("{label}");
-    for (n, v) in e.segment.iter().chain(&e.relative) {
-        println!("  {n:<34} {v:5.2}°");
-    }
-    assert_eq!(e.segment.len(), 10, "every mapped segment was compared");
-    for (n, v) in &e.segment {
-        assert!(*v <= seg, "{label}: {n} {v:.2}° > {seg}°");
-    }
-    for (n, v) in &e.relative {
-        assert!(*v <= rel, "{label}: {n} {v:.2}° > {rel}°");
-    }
+fn check(label: &str, report: &AccuracyReport, segment_limit: f32, relative_limit: f32) {
+    assert_eq!(
+        report.segment_rmse().len(),
+        10,
+        "every mapped segment was compared"
+    );
+    report
+        .print_and_check(label, segment_limit, relative_limit)
+        .unwrap();
 }
 
 #[test]
@@ -151,12 +106,12 @@ fn fused_suit_random_mountings_and_headings_two_pose_calibration() {
         seed: 21,
         ..SuitConfig::default()
     };
-    let Some(e) = run(suit, Protocol::Text, true) else {
+    let Some(r) = run(suit, Protocol::Text, true) else {
         return;
     };
     check(
         "plugin: fused, ±30° mountings, random headings, two-pose",
-        &e,
+        &r,
         2.0,
         3.0,
     );
@@ -170,10 +125,10 @@ fn thesis_style_nearly_aligned_t_pose_only() {
         seed: 22,
         ..SuitConfig::default()
     };
-    let Some(e) = run(suit, Protocol::Text, false) else {
+    let Some(r) = run(suit, Protocol::Text, false) else {
         return;
     };
-    check("plugin: fused, ±1° mountings, T-pose only", &e, 2.0, 3.0);
+    check("plugin: fused, ±1° mountings, T-pose only", &r, 2.0, 3.0);
 }
 
 #[test]
@@ -191,12 +146,12 @@ fn raw_suit_with_gyro_bias_fused_per_sample_on_the_host() {
         seed: 23,
         ..SuitConfig::default()
     };
-    let Some(e) = run(suit, Protocol::Binary, true) else {
+    let Some(r) = run(suit, Protocol::Binary, true) else {
         return;
     };
     check(
         "plugin: raw 200 Hz with gyro bias, VQF per sensor",
-        &e,
+        &r,
         2.0,
         3.0,
     );

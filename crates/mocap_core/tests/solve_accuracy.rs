@@ -2,7 +2,6 @@
 //! (host fusion for raw sensors) → calibration from the prelude → body solver.
 //! Prints per-segment RMSE tables (run with `--nocapture` to see them).
 
-use mocap_core::frames::angle_between;
 use mocap_core::fusion::{FusionMode, OrientationFilter, vqf::Vqf};
 use mocap_core::glam::Quat;
 use mocap_core::protocol::{Protocol, StreamDecoder};
@@ -12,7 +11,8 @@ use mocap_core::sim::{
 };
 use mocap_core::skeleton::{Joint, SensorPreset};
 use mocap_core::solve::{
-    BodyMap, BodySolver, Calibration, CalibrationSession, CalibrationSettings, SensorKey,
+    AccuracyReport, BodyMap, BodySolver, Calibration, CalibrationSession, CalibrationSettings,
+    SensorKey,
 };
 use std::collections::HashMap;
 
@@ -21,14 +21,9 @@ const CLIP: &str = concat!(
     "/../../../shared/data/bvh/cmu_131_01.bvh"
 );
 
-struct Outcome {
-    segment_rmse: Vec<(String, f32)>,
-    relative_rmse: Vec<(String, f32)>,
-}
-
 /// Runs the suit through the wire and the solver; calibrates during the prelude with the
 /// same timed procedure the plugin uses.
-fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome> {
+fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<AccuracyReport> {
     let Ok(bytes) = std::fs::read(CLIP) else {
         eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
         return None;
@@ -57,8 +52,7 @@ fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome
         ..CalibrationSettings::default()
     };
     let mut session = CalibrationSession::new(map.clone(), settings, t_world, ski_world, 0.0);
-    let mut sq: HashMap<String, (f64, usize)> = HashMap::new();
-    let mut sq_rel: HashMap<String, (f64, usize)> = HashMap::new();
+    let mut report = AccuracyReport::new();
     let mut links: Vec<Vec<u8>> = Vec::new();
     let dt = stream.suit().period() as f32;
     while stream.suit().time() < end {
@@ -101,71 +95,15 @@ fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Outcome
                 .find(|s| stream.suit().sensors()[s.sensor].site.joint == j)
                 .map(|s| s.truth.segment_to_world)
         };
-        for b in &map.bindings {
-            let (Some(tw), sw) = (truth_world(b.joint), solved.world[b.joint.index()]) else {
-                continue;
-            };
-            let e = angle_between(tw, sw).to_degrees() as f64;
-            let acc = sq.entry(b.name.clone()).or_default();
-            acc.0 += e * e;
-            acc.1 += 1;
-            // Relative to the nearest measured ancestor.
-            let mut a = b.joint.parent();
-            while let Some(p) = a {
-                if map.binding_for(p).is_some() {
-                    break;
-                }
-                a = p.parent();
-            }
-            if let Some(p) = a
-                && let Some(tp) = truth_world(p)
-            {
-                let e = angle_between(tp.inverse() * tw, solved.world[p.index()].inverse() * sw)
-                    .to_degrees() as f64;
-                let acc = sq_rel
-                    .entry(format!("{} / {}", b.name, map.binding_for(p).unwrap().name))
-                    .or_default();
-                acc.0 += e * e;
-                acc.1 += 1;
-            }
-        }
+        report.add(&map, truth_world, &solved.world);
     }
-    let rmse = |m: HashMap<String, (f64, usize)>| {
-        let mut v: Vec<(String, f32)> = m
-            .into_iter()
-            .map(|(k, (s, n))| (k, (s / n as f64).sqrt() as f32))
-            .collect();
-        v.sort_by(|a, b| a.0.cmp(&b.0));
-        v
-    };
-    Some(Outcome {
-        segment_rmse: rmse(sq),
-        relative_rmse: rmse(sq_rel),
-    })
+    Some(report)
 }
 
-fn check(label: &str, o: &Outcome, segment_limit: f32, relative_limit: f32) {
-    println!("{label}: segment world orientation RMSE (deg)");
-    for (name, e) in &o.segment_rmse {
-        println!("  {name:<18} {e:6.2}");
-    }
-    println!("{label}: relative to the nearest measured parent segment (deg)");
-    for (name, e) in &o.relative_rmse {
-        println!("  {name:<34} {e:6.2}");
-    }
-    assert!(!o.segment_rmse.is_empty() && !o.relative_rmse.is_empty());
-    for (name, e) in &o.segment_rmse {
-        assert!(
-            *e <= segment_limit,
-            "{label}: {name} segment RMSE {e:.2}° > {segment_limit}°"
-        );
-    }
-    for (name, e) in &o.relative_rmse {
-        assert!(
-            *e <= relative_limit,
-            "{label}: {name} relative RMSE {e:.2}° > {relative_limit}°"
-        );
-    }
+fn check(label: &str, report: &AccuracyReport, segment_limit: f32, relative_limit: f32) {
+    report
+        .print_and_check(label, segment_limit, relative_limit)
+        .unwrap();
 }
 
 #[test]

@@ -20,12 +20,14 @@
 //! See [`calibrate`] for the method, [`session`] for the timed procedure and [`body`]
 //! for how missing bones are filled.
 
+pub mod accuracy;
 pub mod body;
 pub mod calibrate;
 mod capture;
 mod map;
 pub mod session;
 
+pub use accuracy::AccuracyReport;
 pub use body::{BodySolver, SolvedBody, fill_body, solve_body};
 pub use calibrate::{
     Calibration, CalibrationMethod, SensorCalibration, calibrate_t_pose_only, calibrate_two_pose,
