@@ -166,9 +166,12 @@ impl CalibrationSession {
             return;
         }
         self.latest_time = self.latest_time.max(time);
+        // The T-pose window is fixed from the start, so samples count by their own time
+        // even when a slow frame delivers the whole window before `update` sees it.
+        let t_start = self.started + self.settings.countdown;
         match self.state {
-            State::CaptureT { until }
-                if time < until && time >= self.started + self.settings.countdown =>
+            State::Countdown | State::CaptureT { .. }
+                if time >= t_start && time < t_start + self.settings.capture =>
             {
                 self.t_capture.add(key, q)
             }
@@ -378,6 +381,36 @@ mod tests {
             "countdown, capture, move, settle, capture, done"
         );
         assert!(vertical_twist(Quat::IDENTITY).abs() < 1e-6);
+    }
+
+    #[test]
+    fn slow_frames_that_deliver_a_whole_capture_at_once_still_calibrate() {
+        let (map, t, ski) = setup();
+        let key = map.bindings[0].key;
+        let mount = Quat::from_rotation_y(0.4);
+        let settings = CalibrationSettings {
+            countdown: 1.0,
+            ..CalibrationSettings::default()
+        };
+        let mut session = CalibrationSession::new(map, settings, t, ski, 0.0);
+        let arm_t = t.rotation(Joint::LeftUpperArm).unwrap();
+        let arm_ski = ski.rotation(Joint::LeftUpperArm).unwrap();
+        // Samples at 100 Hz, but `update` only every 1.5 s (a stall of software rendering,
+        // longer than the whole capture).
+        let mut outcome = None;
+        for k in 0..1500 {
+            let time = k as f64 * 0.01;
+            let s = ((time - 3.0).clamp(0.0, 1.0)) as f32;
+            session.push(key, reading(arm_t.slerp(arm_ski, s), mount, 0.7), time);
+            if k % 150 == 149
+                && let Some(r) = session.update(time)
+            {
+                outcome = Some(r);
+                break;
+            }
+        }
+        let cal = outcome.expect("finishes").unwrap();
+        assert!(angle_between(cal.sensors[0].sensor_to_bone, mount) < 1e-3);
     }
 
     #[test]
