@@ -395,14 +395,14 @@ mod tests {
         let mut session = CalibrationSession::new(map, settings, t, ski, 0.0);
         let arm_t = t.rotation(Joint::LeftUpperArm).unwrap();
         let arm_ski = ski.rotation(Joint::LeftUpperArm).unwrap();
-        // Samples at 100 Hz, but `update` only every 1.5 s (a stall of software rendering,
+        // Samples at 100 Hz, but `update` only every 2.5 s (stalls of software rendering,
         // longer than the whole capture).
         let mut outcome = None;
         for k in 0..1500 {
             let time = k as f64 * 0.01;
             let s = ((time - 3.0).clamp(0.0, 1.0)) as f32;
             session.push(key, reading(arm_t.slerp(arm_ski, s), mount, 0.7), time);
-            if k % 150 == 149
+            if k % 250 == 249
                 && let Some(r) = session.update(time)
             {
                 outcome = Some(r);
