@@ -48,7 +48,8 @@ pub struct SensorState {
     pub rejected: u64,
     /// Samples known missing (sequence gaps, binary protocol).
     pub missed: u64,
-    /// Samples per second over the last second of app time.
+    /// Samples per second over the last second of the sensor's own clock (so a slow app
+    /// frame rate does not distort it).
     pub rate_hz: f64,
     /// App time of the last accepted sample, seconds.
     pub last_seen: f64,
@@ -91,13 +92,15 @@ impl SensorState {
         self.this_frame.push(sample);
         self.samples += 1;
         self.last_seen = now;
-        self.arrivals.push_back(now);
+        self.arrivals.push_back(sample.time);
     }
 
     /// Updates rate and staleness at app time `now`.
     pub(crate) fn refresh(&mut self, now: f64, stale_after: f64) {
-        while self.arrivals.front().is_some_and(|&t| now - t > 1.0) {
-            self.arrivals.pop_front();
+        if let Some(newest) = self.latest.map(|l| l.time) {
+            while self.arrivals.front().is_some_and(|&t| newest - t >= 1.0) {
+                self.arrivals.pop_front();
+            }
         }
         self.rate_hz = self.arrivals.len() as f64;
         self.stale = self.latest.is_some() && now - self.last_seen > stale_after;

@@ -8,14 +8,22 @@
 
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::protocol::{Protocol, StreamDecoder, binary, text};
-use mocap_core::sample::{AccelRange, DecodedSample, GyroRange, MAG_UT_PER_LSB, Payload, RawImu, SensorId, Status};
+use mocap_core::sample::{
+    AccelRange, DecodedSample, GyroRange, MAG_UT_PER_LSB, Payload, RawImu, SensorId, Status,
+};
 
 fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ")
+    bytes
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect::<Vec<_>>()
+        .join(" ")
 }
 
 fn parse_hex(s: &str) -> Vec<u8> {
-    s.split_whitespace().map(|h| u8::from_str_radix(h, 16).expect("hex byte")).collect()
+    s.split_whitespace()
+        .map(|h| u8::from_str_radix(h, 16).expect("hex byte"))
+        .collect()
 }
 
 struct Vector {
@@ -44,11 +52,22 @@ fn load() -> Vec<Vector> {
         let (protocol, sample, decimals) = match parts[0] {
             "text" => (
                 Protocol::Text,
-                DecodedSample { sensor: id, sequence: None, device_time_us: None, payload: Payload::Orientation(Quat::from_xyzw(num(2), num(3), num(4), num(1))) },
+                DecodedSample {
+                    sensor: id,
+                    sequence: None,
+                    device_time_us: None,
+                    payload: Payload::Orientation(Quat::from_xyzw(num(2), num(3), num(4), num(1))),
+                },
                 int(5) as u8,
             ),
             "binary" => {
-                let counts = |k: usize, scale: f32| Vec3::new(int(k) as f32 * scale, int(k + 1) as f32 * scale, int(k + 2) as f32 * scale);
+                let counts = |k: usize, scale: f32| {
+                    Vec3::new(
+                        int(k) as f32 * scale,
+                        int(k + 1) as f32 * scale,
+                        int(k + 2) as f32 * scale,
+                    )
+                };
                 let payload = match f[3] {
                     "quat" => Payload::Orientation(Quat::from_xyzw(num(5), num(6), num(7), num(4))),
                     "raw6" | "raw9" => {
@@ -62,14 +81,32 @@ fn load() -> Vec<Vector> {
                             accel_range: a,
                         })
                     }
-                    "status" => Payload::Status(Status { battery_mv: int(4) as u16, flags: int(5) as u8 }),
+                    "status" => Payload::Status(Status {
+                        battery_mv: int(4) as u16,
+                        flags: int(5) as u8,
+                    }),
                     other => panic!("line {}: unknown kind {other}", i + 1),
                 };
-                (Protocol::Binary, DecodedSample { sensor: id, sequence: Some(int(1) as u8), device_time_us: Some(int(2) as u32), payload }, 0)
+                (
+                    Protocol::Binary,
+                    DecodedSample {
+                        sensor: id,
+                        sequence: Some(int(1) as u8),
+                        device_time_us: Some(int(2) as u32),
+                        payload,
+                    },
+                    0,
+                )
             }
             other => panic!("line {}: unknown protocol {other}", i + 1),
         };
-        out.push(Vector { protocol, sample, decimals, bytes: parse_hex(parts[2]), line: i + 1 });
+        out.push(Vector {
+            protocol,
+            sample,
+            decimals,
+            bytes: parse_hex(parts[2]),
+            line: i + 1,
+        });
     }
     out
 }
@@ -82,7 +119,9 @@ fn encoders_produce_the_shared_vectors() {
         let mut wire = Vec::new();
         match v.protocol {
             Protocol::Text => {
-                let Payload::Orientation(q) = v.sample.payload else { unreachable!() };
+                let Payload::Orientation(q) = v.sample.payload else {
+                    unreachable!()
+                };
                 text::encode_line(v.sample.sensor, q, v.decimals, &mut wire);
             }
             Protocol::Binary => binary::encode_frame(&v.sample, &mut wire),
@@ -99,7 +138,10 @@ fn decoders_read_the_shared_vectors_back() {
         decoder.feed(&v.bytes, |r| out.push(r));
         assert_eq!(out.len(), 1, "vector on line {}", v.line);
         let got = out[0].unwrap_or_else(|e| panic!("vector on line {}: {e}", v.line));
-        assert_eq!((got.sensor, got.sequence, got.device_time_us), (v.sample.sensor, v.sample.sequence, v.sample.device_time_us));
+        assert_eq!(
+            (got.sensor, got.sequence, got.device_time_us),
+            (v.sample.sensor, v.sample.sequence, v.sample.device_time_us)
+        );
         let mut reencoded = Vec::new();
         if v.protocol == Protocol::Binary {
             binary::encode_frame(&got, &mut reencoded);

@@ -1,0 +1,155 @@
+//! Smoke test of the live avatar demo as a person sees it: the example runs under Xvfb
+//! with Mesa's software Vulkan on the simulated suit, calibrates through the same message
+//! the UI sends (`--calibrate-at`), saves two screenshots a second apart, and the test
+//! checks that the avatar is in view (its skin-coloured pixels in the 3D view's middle)
+//! and that its pose changed between the two.
+//!
+//! Skips (with a message) when `xvfb-run` is missing, unless `CI` is set: then it fails.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// The example binary cargo built next to this test (`target/<profile>/examples/`).
+fn demo_binary() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    exe.parent()
+        .and_then(Path::parent)
+        .unwrap()
+        .join("examples/live_avatar")
+}
+
+fn have(cmd: &str) -> bool {
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("command -v {cmd}"))
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// RGB pixels of a PNG screenshot.
+fn load_rgb(path: &Path) -> (usize, usize, Vec<[u8; 3]>) {
+    let decoder = png::Decoder::new(std::io::BufReader::new(
+        std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    ));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    let channels = info.color_type.samples();
+    let px = buf[..info.buffer_size()]
+        .chunks(channels)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    (info.width as usize, info.height as usize, px)
+}
+
+/// The mannequin's skin: clearly orange (red > green > blue, red well above blue). The
+/// room is grey, the mirror frame dark brown, the UI dark grey.
+fn is_skin(p: [u8; 3]) -> bool {
+    let [r, g, b] = p.map(i32::from);
+    r > 90 && r > g && g > b && r - b > 50
+}
+
+/// Skin pixels in the middle of the 3D view (between the two side panels).
+fn skin_mask(w: usize, h: usize, px: &[[u8; 3]]) -> Vec<bool> {
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            (x > w * 36 / 100 && x < w * 76 / 100 && y > h / 10 && y < h * 95 / 100)
+                && is_skin(px[i])
+        })
+        .collect()
+}
+
+#[test]
+fn the_demo_shows_a_moving_calibrated_avatar() {
+    if !have("xvfb-run") {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "CI: xvfb-run is required for the demo smoke test (apt-get install xvfb mesa-vulkan-drivers)"
+        );
+        eprintln!(
+            "SKIPPED: xvfb-run is not installed (apt-get install xvfb mesa-vulkan-drivers libxkbcommon-x11-0)"
+        );
+        return;
+    }
+    let bin = demo_binary();
+    assert!(
+        bin.exists(),
+        "{} was not built (cargo test builds examples)",
+        bin.display()
+    );
+    let dir = std::env::temp_dir().join(format!("live-avatar-smoke-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("first.png"), dir.join("second.png"));
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let started = Instant::now();
+    let out = Command::new("timeout")
+        .args(["300", "xvfb-run", "-a", "-s", "-screen 0 1280x720x24"])
+        .arg(&bin)
+        .args([
+            "--calibrate-at",
+            "0.3",
+            "--exit-after",
+            "16",
+            "--screenshot-at",
+        ])
+        .arg(format!("15={}", a.display()))
+        .arg("--screenshot")
+        .arg(&b)
+        .arg("--recordings")
+        .arg(dir.join("recordings"))
+        .env("BEVY_ASSET_ROOT", &repo)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let context = format!(
+        "screenshots in {}\nstdout:\n{stdout}\nstderr (tail):\n{}",
+        dir.display(),
+        stderr
+            .lines()
+            .rev()
+            .take(40)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    assert!(
+        out.status.success(),
+        "the demo failed ({:?} after {:?})\n{context}",
+        out.status,
+        started.elapsed()
+    );
+    assert!(
+        stdout.contains("calibration finished") || stderr.contains("calibration finished"),
+        "the demo did not calibrate\n{context}"
+    );
+    assert!(a.exists() && b.exists(), "screenshots missing\n{context}");
+    let (w, h, first) = load_rgb(&a);
+    let (w2, h2, second) = load_rgb(&b);
+    assert_eq!((w, h), (w2, h2), "{context}");
+    let (ma, mb) = (skin_mask(w, h, &first), skin_mask(w, h, &second));
+    let (na, nb) = (
+        ma.iter().filter(|&&m| m).count(),
+        mb.iter().filter(|&&m| m).count(),
+    );
+    let changed = ma.iter().zip(&mb).filter(|(x, y)| x != y).count();
+    println!(
+        "avatar pixels {na} / {nb}, changed {changed}; frame stats: {}",
+        stdout
+            .lines()
+            .find(|l| l.contains("frame time"))
+            .unwrap_or("?")
+    );
+    assert!(
+        na > 1500 && nb > 1500,
+        "the avatar is not in view ({na} / {nb} skin pixels)\n{context}"
+    );
+    assert!(
+        changed > 2000,
+        "the pose did not change between the screenshots ({changed} pixels)\n{context}"
+    );
+}
