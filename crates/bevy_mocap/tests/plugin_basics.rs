@@ -258,3 +258,19 @@ fn calibration_without_data_fails_with_a_reason_and_calibrations_round_trip_thro
     assert!(err.contains("not a calibration file"), "{err}");
     assert!(load_calibration(&dir.join("missing.toml")).is_err());
 }
+
+#[test]
+fn sensor_rates_are_the_sensors_own_even_at_a_low_frame_rate() {
+    let Some(clip) = common::clip() else { return };
+    let sim = SimulatedSuit::new(clip);
+    // 2.3 frames per second (the demo on software rendering): each frame delivers
+    // 0.43 s of samples.
+    let mut app = common::app(MocapPlugin::new().with_source(MocapSource::Simulated(sim)), 2.3);
+    for _ in 0..16 {
+        app.update();
+    }
+    let readings = app.world().resource::<SensorReadings>();
+    let rates: Vec<f64> = readings.iter().map(|(_, s)| s.rate_hz).collect();
+    assert_eq!(rates.len(), 10);
+    assert!(rates.iter().all(|r| (r - 100.0).abs() <= 1.0), "{rates:?}");
+}
