@@ -13,6 +13,7 @@ pub struct AutomationPlugin;
 impl Plugin for AutomationPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<Script>()
+            .add_systems(Startup, clear_old_screenshots)
             .add_systems(Update, run_script);
     }
 }
@@ -37,6 +38,17 @@ struct Script {
     shots_taken: Vec<PathBuf>,
     final_shot: Option<f64>,
     frame_times: Vec<f64>,
+}
+
+/// Old files at the screenshot paths would look like finished screenshots: remove them.
+fn clear_old_screenshots(args: Res<crate::Args>) {
+    for path in args
+        .screenshot
+        .iter()
+        .chain(args.screenshot_at.iter().map(|(_, p)| p))
+    {
+        let _ = std::fs::remove_file(path);
+    }
 }
 
 fn run_script(
