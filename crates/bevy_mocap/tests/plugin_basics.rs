@@ -265,7 +265,10 @@ fn sensor_rates_are_the_sensors_own_even_at_a_low_frame_rate() {
     let sim = SimulatedSuit::new(clip);
     // 2.3 frames per second (the demo on software rendering): each frame delivers
     // 0.43 s of samples.
-    let mut app = common::app(MocapPlugin::new().with_source(MocapSource::Simulated(sim)), 2.3);
+    let mut app = common::app(
+        MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
+        2.3,
+    );
     for _ in 0..16 {
         app.update();
     }
