@@ -39,6 +39,13 @@ impl Plugin for UiPlugin {
             })
             .add_observer(|e: On<RecordingFailed>, mut ui: ResMut<UiState>| {
                 ui.recording = format!("failed: {}", e.reason)
+            })
+            .add_observer(|e: On<RigTakeWritten>, mut ui: ResMut<UiState>| {
+                ui.recording = format!(
+                    "wrote {} on the character's skeleton ({} frames)",
+                    e.path.display(),
+                    e.frames
+                )
             });
     }
 }
@@ -105,6 +112,12 @@ pub fn toggle_recording(
             path,
             fps: ui.fps,
             raw: None,
+            // With a glTF character, also write the take on its own skeleton.
+            rig_bvh: args.character.is_some().then(|| {
+                args.recordings
+                    .join(&ui.take_name)
+                    .with_extension("rig.bvh")
+            }),
         });
         ui.recording_started = Some(now);
     }

@@ -59,7 +59,8 @@ pub mod prelude {
     pub use crate::playback::BvhPlayback;
     pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
     pub use crate::recording::{
-        RecordingFailed, RecordingFinished, RecordingStarted, StartRecording, StopRecording,
+        RecordingFailed, RecordingFinished, RecordingStarted, RigTakeWritten, StartRecording,
+        StopRecording,
     };
     pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
@@ -206,7 +207,10 @@ pub struct MocapRecordingPlugin;
 impl Plugin for MocapRecordingPlugin {
     fn build(&self, app: &mut App) {
         app.add_systems(Startup, recording::find_recoverable)
-            .add_systems(PostUpdate, recording::record.in_set(MocapSystems::Record));
+            .add_systems(
+                PostUpdate,
+                (recording::record, recording::poll_rig_conversions).in_set(MocapSystems::Record),
+            );
     }
 }
 

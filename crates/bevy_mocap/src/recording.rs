@@ -7,7 +7,9 @@ use crate::actor::MocapActor;
 use crate::readings::{SensorReadings, SensorSample};
 use bevy_ecs::prelude::*;
 use bevy_log::{info, warn};
-use mocap_core::solve::Calibration;
+use mocap_core::bvh::{Bvh, EulerOrder, WriteOptions};
+use mocap_core::skeleton::Skeleton;
+use mocap_core::solve::{Calibration, RigSkeleton, canonical_poses};
 use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
 use std::path::PathBuf;
 
@@ -22,6 +24,9 @@ pub struct StartRecording {
     pub fps: f64,
     /// Also keep the raw sensor stream here (for `mocap resolve`).
     pub raw: Option<PathBuf>,
+    /// Also write the take on the skeleton of the actor's driven rig (e.g. a glTF
+    /// character) to this BVH, once the canonical take is finished.
+    pub rig_bvh: Option<PathBuf>,
 }
 
 /// Stops an actor's recording; [`RecordingFinished`] follows once the BVH is written.
@@ -61,6 +66,42 @@ pub struct RecordingFailed {
     pub reason: String,
 }
 
+/// Triggered on the actor when the take on its rig's skeleton has been written
+/// (requested with [`StartRecording::rig_bvh`]).
+#[derive(EntityEvent, Clone, Debug)]
+pub struct RigTakeWritten {
+    /// The actor.
+    pub entity: Entity,
+    /// The BVH on the rig's skeleton.
+    pub path: PathBuf,
+    /// Frames in it.
+    pub frames: u64,
+}
+
+/// A conversion of a finished canonical take to the rig's skeleton, running on its own
+/// thread (no disk I/O on the app's thread).
+#[derive(Component)]
+pub struct RigConversion(crossbeam_channel::Receiver<Result<(PathBuf, u64), String>>);
+
+/// Converts the canonical take at `canonical` to `rig`'s skeleton, written to `out`
+/// (temporary file, then rename).
+pub fn write_rig_take(
+    canonical: &std::path::Path,
+    skeleton: &Skeleton,
+    rig: &RigSkeleton,
+    out: &std::path::Path,
+) -> Result<u64, String> {
+    let text = std::fs::read(canonical).map_err(|e| format!("{}: {e}", canonical.display()))?;
+    let bvh = Bvh::parse(text).map_err(|e| format!("{}: {e}", canonical.display()))?;
+    let poses = canonical_poses(&bvh, skeleton);
+    let rig_bvh = rig.bvh_from_poses(skeleton, &poses, bvh.frame_time(), EulerOrder::ZXY);
+    let tmp = out.with_extension("bvh.tmp");
+    std::fs::write(&tmp, rig_bvh.to_bvh_string(&WriteOptions::default()))
+        .map_err(|e| format!("{}: {e}", tmp.display()))?;
+    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(poses.len() as u64)
+}
+
 /// On an actor while it records.
 #[derive(Component)]
 pub struct ActiveRecording {
@@ -69,6 +110,7 @@ pub struct ActiveRecording {
     calibration: Option<Calibration>,
     stopping: bool,
     take_start: f64,
+    rig: Option<(RigSkeleton, Skeleton, PathBuf)>,
 }
 
 impl ActiveRecording {
@@ -116,6 +158,31 @@ pub(crate) fn find_recoverable(mut commands: Commands, settings: Res<crate::Moca
     commands.insert_resource(RecoverableTakes(found));
 }
 
+/// `PostUpdate` ([`crate::MocapSystems::Record`]): reports finished conversions of takes
+/// to the rig's skeleton.
+pub(crate) fn poll_rig_conversions(
+    mut commands: Commands,
+    conversions: Query<(Entity, &RigConversion)>,
+) {
+    for (entity, conversion) in &conversions {
+        let Ok(result) = conversion.0.try_recv() else {
+            continue;
+        };
+        commands.entity(entity).remove::<RigConversion>();
+        match result {
+            Ok((path, frames)) => commands.trigger(RigTakeWritten {
+                entity,
+                path,
+                frames,
+            }),
+            Err(reason) => commands.trigger(RecordingFailed {
+                entity,
+                reason: format!("the take on the rig's skeleton: {reason}"),
+            }),
+        }
+    }
+}
+
 /// `PostUpdate` ([`crate::MocapSystems::Record`]): starts and stops recorders, feeds them
 /// this frame's samples, reports their events.
 pub(crate) fn record(
@@ -123,11 +190,20 @@ pub(crate) fn record(
     mut starts: MessageReader<StartRecording>,
     mut stops: MessageReader<StopRecording>,
     mut samples: MessageReader<SensorSample>,
-    mut actors: Query<(Entity, &MocapActor, Option<&mut ActiveRecording>)>,
+    mut actors: Query<(
+        Entity,
+        &MocapActor,
+        Option<&mut ActiveRecording>,
+        Option<&crate::rig::MocapRig>,
+    )>,
     readings: Res<SensorReadings>,
+    nodes: Query<(
+        Option<&bevy_ecs::name::Name>,
+        &bevy_transform::components::Transform,
+    )>,
 ) {
     for start in starts.read() {
-        let Ok((entity, actor, active)) = actors.get(start.actor) else {
+        let Ok((entity, actor, active, rig)) = actors.get(start.actor) else {
             continue;
         };
         let fail = |commands: &mut Commands, reason: String| {
@@ -172,6 +248,22 @@ pub(crate) fn record(
                     calibration: Some(calibration),
                     stopping: false,
                     take_start: clock,
+                    rig: start.rig_bvh.clone().zip(rig).map(|(out, rig)| {
+                        let skeleton = rig.skeleton(
+                            |e| {
+                                nodes.get(e).ok().and_then(|(n, _)| n).map_or_else(
+                                    || format!("bone{}", e.index()),
+                                    |n| n.as_str().to_owned(),
+                                )
+                            },
+                            |e| {
+                                nodes
+                                    .get(e)
+                                    .map_or(mocap_core::glam::Vec3::ZERO, |(_, t)| t.translation)
+                            },
+                        );
+                        (skeleton, actor.skeleton.clone(), out)
+                    }),
                 });
             }
             Err(e) => fail(&mut commands, e.to_string()),
@@ -179,7 +271,7 @@ pub(crate) fn record(
     }
     let stop_requests: Vec<Entity> = stops.read().map(|s| s.actor).collect();
     let frame: Vec<SensorSample> = samples.read().copied().collect();
-    for (entity, actor, active) in &mut actors {
+    for (entity, actor, active, _) in &mut actors {
         let Some(mut active) = active else { continue };
         let active = &mut *active;
         if !active.stopping {
@@ -220,6 +312,16 @@ pub(crate) fn record(
                         summary.bvh.display(),
                         summary.frames
                     );
+                    if let Some((rig, skeleton, out)) = active.rig.take() {
+                        let (tx, rx) = crossbeam_channel::bounded(1);
+                        let canonical = summary.bvh.clone();
+                        std::thread::spawn(move || {
+                            let _ = tx.send(
+                                write_rig_take(&canonical, &skeleton, &rig, &out).map(|n| (out, n)),
+                            );
+                        });
+                        commands.entity(entity).insert(RigConversion(rx));
+                    }
                     commands.trigger(RecordingFinished {
                         entity,
                         path: summary.bvh,

@@ -46,18 +46,36 @@ impl MocapRig {
     /// The world rotations (rig space) of every bone for solved canonical rotations
     /// `segment` (actor space), and each bone's new local rotation.
     pub fn drive(&self, segment: &[Quat; Joint::COUNT], out: &mut Vec<(Entity, Quat)>) {
-        let f = self.actor_to_rig;
-        let mut world: Vec<Quat> = Vec::with_capacity(self.bones.len());
-        for bone in &self.bones {
-            let parent = bone.parent.map_or(Quat::IDENTITY, |p| world[p]);
-            let g = match bone.plays {
-                Some((joint, t_pose)) => {
-                    (f * segment[joint.index()] * f.inverse() * t_pose).normalize()
-                }
-                None => (parent * bone.rest_local).normalize(),
-            };
-            world.push(g);
-            out.push((bone.entity, (parent.inverse() * g).normalize()));
+        let mut locals = Vec::with_capacity(self.bones.len());
+        mocap_core::solve::drive_rig(
+            self.bones.iter().map(|b| (b.parent, b.rest_local, b.plays)),
+            self.actor_to_rig,
+            segment,
+            &mut locals,
+        );
+        out.extend(self.bones.iter().map(|b| b.entity).zip(locals));
+    }
+
+    /// The rig as a Bevy-free skeleton (for recording takes on it), with each bone's name
+    /// and rest translation looked up by entity.
+    pub fn skeleton(
+        &self,
+        name: impl Fn(Entity) -> String,
+        rest_translation: impl Fn(Entity) -> Vec3,
+    ) -> mocap_core::solve::RigSkeleton {
+        mocap_core::solve::RigSkeleton {
+            bones: self
+                .bones
+                .iter()
+                .map(|b| mocap_core::solve::RigBoneSpec {
+                    name: name(b.entity),
+                    parent: b.parent,
+                    rest_translation: rest_translation(b.entity),
+                    rest_local: b.rest_local,
+                    plays: b.plays,
+                })
+                .collect(),
+            actor_to_rig: self.actor_to_rig,
         }
     }
 }

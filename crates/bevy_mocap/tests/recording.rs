@@ -2,6 +2,8 @@
 //! StopRecording → a BVH that our strict reader reads back, matching the ground truth.
 
 mod common;
+#[path = "../../../tests/independent_reader.rs"]
+mod independent_reader;
 
 use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
@@ -58,6 +60,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         path: path.clone(),
         fps: 100.0,
         raw: None,
+        rig_bvh: None,
     });
     app.update();
     assert!(
@@ -87,6 +90,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
                 path: path.clone(),
                 fps: 100.0,
                 raw: None,
+                rig_bvh: None,
             });
             started = Some(t);
         }
@@ -115,6 +119,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
     let finished: Vec<&String> = log.iter().filter(|l| l.starts_with("finished")).collect();
     assert_eq!(finished.len(), 1, "{log:?}");
     let bvh = Bvh::parse(std::fs::read(&path).unwrap()).unwrap();
+    independent_reader::check(&path, &bvh);
     let frames = bvh.frame_count();
     assert!((595..=605).contains(&frames), "6 s at 100 fps: {frames}");
     assert!((bvh.frame_time() - 0.01).abs() < 1e-9);
@@ -158,4 +163,138 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         !path.with_extension("bvh.journal").exists(),
         "the journal is removed after a normal stop"
     );
+}
+
+#[derive(Resource, Default)]
+struct RigLog(Vec<(String, u64)>);
+
+#[test]
+fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical_take() {
+    let Some(clip) = common::clip() else { return };
+    let Ok(text) = std::fs::read_to_string(common::GLTF) else {
+        eprintln!("SKIPPED: {} is absent", common::GLTF);
+        return;
+    };
+    let gltf: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let suit = SuitConfig {
+        errors: ImuErrors::default().without_drift(),
+        seed: 52,
+        ..SuitConfig::default()
+    };
+    let sim = SimulatedSuit {
+        suit,
+        ..SimulatedSuit::new(clip)
+    };
+    let mut app = common::app(
+        MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
+        60.0,
+    );
+    app.init_resource::<RigLog>();
+    app.add_observer(|e: On<RigTakeWritten>, mut log: ResMut<RigLog>| {
+        log.0.push((e.path.display().to_string(), e.frames))
+    });
+    app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<RigLog>| {
+        log.0.push((format!("failed {}", e.reason), 0))
+    });
+    app.update();
+    let mut actor = MocapActor::thesis(1.75);
+    actor.calibration_settings = CalibrationSettings {
+        countdown: 1.9,
+        ..CalibrationSettings::default()
+    };
+    let skeleton = actor.skeleton.clone();
+    let entity = app.world_mut().spawn((actor, Transform::default())).id();
+    let nodes = common::spawn_gltf_nodes(app.world_mut(), entity, &gltf);
+    let hips = nodes
+        .iter()
+        .position(|n| n.name == "torso_joint_1")
+        .unwrap();
+    let mut rig_space = mocap_core::glam::Quat::IDENTITY;
+    let mut p = nodes[hips].parent;
+    while let Some(i) = p {
+        rig_space = nodes[i].rest.rotation * rig_space;
+        p = nodes[i].parent;
+    }
+    let rig = bevy_mocap::rig::bind_named_rig(&nodes, RigNames::RiggedFigure, &skeleton, rig_space)
+        .unwrap();
+    app.world_mut().entity_mut(entity).insert(rig);
+    app.update();
+    app.world_mut()
+        .write_message(StartCalibration { actor: entity });
+    let dir = std::env::temp_dir().join(format!("bevy-mocap-rigtake-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (canonical, on_rig) = (dir.join("take.bvh"), dir.join("take.rig.bvh"));
+    let _ = std::fs::remove_file(&canonical);
+    let clip_start = app
+        .world()
+        .resource::<MocapLinks>()
+        .simulated_suit()
+        .unwrap()
+        .timeline()
+        .clip_start();
+    let (mut started, mut stopped) = (None::<f64>, false);
+    for _ in 0..(60 * 20) {
+        app.update();
+        let t = app.world().get::<ActorPose>(entity).unwrap().time;
+        if started.is_none() && t >= clip_start {
+            app.world_mut().write_message(StartRecording {
+                actor: entity,
+                path: canonical.clone(),
+                fps: 60.0,
+                raw: None,
+                rig_bvh: Some(on_rig.clone()),
+            });
+            started = Some(t);
+        }
+        if !stopped && started.is_some_and(|s| t >= s + 3.0) {
+            app.world_mut()
+                .write_message(StopRecording { actor: entity });
+            stopped = true;
+        }
+        if !app.world().resource::<RigLog>().0.is_empty() {
+            break;
+        }
+    }
+    let log = app.world().resource::<RigLog>().0.clone();
+    assert_eq!(log.len(), 1, "{log:?}");
+    let theirs = Bvh::parse(std::fs::read(&on_rig).unwrap()).unwrap();
+    let ours = Bvh::parse(std::fs::read(&canonical).unwrap()).unwrap();
+    assert_eq!(
+        theirs.joints().len(),
+        19,
+        "the RiggedFigure's bones below its hips"
+    );
+    assert_eq!(theirs.frame_count(), ours.frame_count());
+    assert_eq!(log[0].1 as usize, theirs.frame_count());
+    assert!((theirs.frame_time() - ours.frame_time()).abs() < 1e-12);
+    let find = |bvh: &Bvh, name: &str| bvh.joints().iter().position(|j| j.name == name).unwrap();
+    let pairs = [
+        (
+            "arm_joint_L_1",
+            "arm_joint_L_2",
+            "LeftUpperArm",
+            "LeftLowerArm",
+        ),
+        (
+            "leg_joint_R_1",
+            "leg_joint_R_2",
+            "RightUpperLeg",
+            "RightLowerLeg",
+        ),
+        ("neck_joint_1", "neck_joint_2", "Neck", "Head"),
+    ];
+    let mut worst = 0f64;
+    for f in 0..theirs.frame_count() {
+        let (wt, wo) = (theirs.world_transforms(f), ours.world_transforms(f));
+        for (a, b, c, d) in pairs {
+            let dt = (wt[find(&theirs, b)].position - wt[find(&theirs, a)].position).normalize();
+            let dc = (wo[find(&ours, d)].position - wo[find(&ours, c)].position).normalize();
+            worst = worst.max(dt.angle_between(dc).to_degrees());
+        }
+    }
+    println!(
+        "rig take: {} frames, worst bone direction difference {worst:.3}°",
+        theirs.frame_count()
+    );
+    assert!(worst < 3.0, "{worst:.2}°");
 }

@@ -4,9 +4,13 @@
 #![allow(dead_code)]
 
 use bevy_app::{App, TaskPoolPlugin};
+use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
+use bevy_mocap::rig::RigNode;
 use bevy_time::{TimePlugin, TimeUpdateStrategy};
 use bevy_transform::TransformPlugin;
+use bevy_transform::components::Transform;
+use mocap_core::glam::{Mat4, Quat, Vec3};
 use std::time::Duration;
 
 pub const CLIP: &str = concat!(
@@ -38,4 +42,82 @@ pub fn clip() -> Option<ClipSource> {
             None
         }
     }
+}
+
+pub const GLTF: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../../shared/assets/RiggedFigure.gltf"
+);
+
+fn f32s(v: &serde_json::Value) -> Vec<f32> {
+    v.as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|x| x.as_f64())
+                .map(|x| x as f32)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Spawns the glTF's scene hierarchy under `parent`; returns the nodes parent-first.
+pub fn spawn_gltf_nodes(
+    world: &mut World,
+    parent: Entity,
+    gltf: &serde_json::Value,
+) -> Vec<RigNode> {
+    let nodes = gltf["nodes"].as_array().unwrap();
+    let mut out: Vec<RigNode> = Vec::new();
+    let mut stack: Vec<(usize, Option<usize>, Entity)> = gltf["scenes"][0]["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| (n.as_u64().unwrap() as usize, None, parent))
+        .collect();
+    while let Some((i, parent_index, parent_entity)) = stack.pop() {
+        let n = &nodes[i];
+        let rest = if n.get("matrix").is_some() {
+            Transform::from_matrix(Mat4::from_cols_slice(&f32s(&n["matrix"])))
+        } else {
+            let t = f32s(&n["translation"]);
+            let r = f32s(&n["rotation"]);
+            let s = f32s(&n["scale"]);
+            Transform {
+                translation: if t.len() == 3 {
+                    Vec3::from_slice(&t)
+                } else {
+                    Vec3::ZERO
+                },
+                rotation: if r.len() == 4 {
+                    Quat::from_slice(&r).normalize()
+                } else {
+                    Quat::IDENTITY
+                },
+                scale: if s.len() == 3 {
+                    Vec3::from_slice(&s)
+                } else {
+                    Vec3::ONE
+                },
+            }
+        };
+        let name = n["name"].as_str().unwrap_or("").to_owned();
+        let entity = world
+            .spawn((
+                bevy_ecs::name::Name::new(name.clone()),
+                rest,
+                ChildOf(parent_entity),
+            ))
+            .id();
+        out.push(RigNode {
+            entity,
+            name,
+            parent: parent_index,
+            rest,
+        });
+        let me = out.len() - 1;
+        for c in n["children"].as_array().into_iter().flatten().rev() {
+            stack.push((c.as_u64().unwrap() as usize, Some(me), entity));
+        }
+    }
+    out
 }

@@ -37,7 +37,7 @@
 mod canonical;
 mod error;
 pub mod euler;
-mod layout;
+pub(crate) mod layout;
 mod lexer;
 mod model;
 mod names;

@@ -25,6 +25,7 @@ pub mod body;
 pub mod calibrate;
 mod capture;
 mod map;
+pub mod rig;
 pub mod session;
 
 pub use accuracy::AccuracyReport;
@@ -35,6 +36,7 @@ pub use calibrate::{
 };
 pub use capture::{PoseCapture, mean_rotation};
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
+pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};
 
 use crate::skeleton::Joint;
