@@ -47,6 +47,7 @@ pub use solve::YawHold;
 
 use bevy_app::{App, Plugin, PluginGroup, PluginGroupBuilder, PostUpdate, PreUpdate, Startup};
 use bevy_ecs::prelude::*;
+use bevy_ecs::schedule::common_conditions::{any_with_component, on_message};
 use bevy_transform::TransformSystems;
 
 /// Everything most apps need.
@@ -209,7 +210,15 @@ impl Plugin for MocapRecordingPlugin {
         app.add_systems(Startup, recording::find_recoverable)
             .add_systems(
                 PostUpdate,
-                (recording::record, recording::poll_rig_conversions).in_set(MocapSystems::Record),
+                (
+                    recording::record.run_if(
+                        on_message::<recording::StartRecording>
+                            .or_eager(any_with_component::<recording::ActiveRecording>),
+                    ),
+                    recording::poll_rig_conversions
+                        .run_if(any_with_component::<recording::RigConversion>),
+                )
+                    .in_set(MocapSystems::Record),
             );
     }
 }
@@ -224,8 +233,17 @@ impl Plugin for MocapActorPlugin {
             .add_systems(
                 PostUpdate,
                 (
-                    calibration::calibrate.in_set(MocapSystems::Calibrate),
-                    (solve::solve_actors, playback::play)
+                    calibration::calibrate
+                        .run_if(
+                            on_message::<calibration::StartCalibration>
+                                .or_eager(on_message::<calibration::ResetHeading>)
+                                .or_eager(any_with_component::<calibration::CalibrationInProgress>),
+                        )
+                        .in_set(MocapSystems::Calibrate),
+                    (
+                        solve::solve_actors,
+                        playback::play.run_if(any_with_component::<playback::BvhPlayback>),
+                    )
                         .chain()
                         .in_set(MocapSystems::Solve),
                     solve::write_rigs.in_set(MocapSystems::WritePose),

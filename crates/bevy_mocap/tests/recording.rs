@@ -115,6 +115,19 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
             break;
         }
     }
+    // The recorder writes on its own thread: give it (wall-clock) time to finish.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while !app
+        .world()
+        .resource::<Log>()
+        .0
+        .iter()
+        .any(|l| l.starts_with("finished"))
+        && std::time::Instant::now() < deadline
+    {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        app.update();
+    }
     let log = app.world().resource::<Log>().0.clone();
     let finished: Vec<&String> = log.iter().filter(|l| l.starts_with("finished")).collect();
     assert_eq!(finished.len(), 1, "{log:?}");
@@ -254,6 +267,12 @@ fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical
         if !app.world().resource::<RigLog>().0.is_empty() {
             break;
         }
+    }
+    // The recorder and the conversion run on their own threads: give them wall-clock time.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    while app.world().resource::<RigLog>().0.is_empty() && std::time::Instant::now() < deadline {
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        app.update();
     }
     let log = app.world().resource::<RigLog>().0.clone();
     assert_eq!(log.len(), 1, "{log:?}");
