@@ -7,14 +7,13 @@ use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
 use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
-use bevy_platform::collections::HashMap;
 use bevy_time::Time;
-use mocap_core::fusion::{FusionMode, OrientationFilter};
 use mocap_core::protocol::StreamDecoder;
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::sim::{Suit, SuitStream, load_clip};
 use mocap_core::solve::SensorKey;
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent, LinkId};
+use mocap_record::host_fusion::HostFusion;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -28,13 +27,6 @@ struct SimulatedLinks {
     started: Option<f64>,
 }
 
-/// Per-sensor host fusion state.
-struct RawFusion {
-    filter: Box<dyn OrientationFilter>,
-    last_device_us: Option<u32>,
-    last_time: f64,
-}
-
 /// Every open source. Created at `Startup` from [`MocapConfig`].
 #[derive(Resource)]
 pub struct MocapLinks {
@@ -45,7 +37,8 @@ pub struct MocapLinks {
     names: Vec<String>,
     epoch: Instant,
     injected: Vec<(u16, DecodedSample)>,
-    fusion: Mutex<HashMap<SensorKey, RawFusion>>,
+    /// One host filter per raw sensor (the same code the recorder's re-solve uses).
+    fusion: Mutex<HostFusion>,
 }
 
 impl MocapLinks {
@@ -172,7 +165,15 @@ fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks
 }
 
 /// `Startup`: opens every configured source.
-pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
+pub(crate) fn open_sources(
+    mut commands: Commands,
+    config: Res<MocapConfig>,
+    settings: Res<MocapSettings>,
+) {
+    let mut fusion = HostFusion::new(settings.fusion.default);
+    for &(key, kind) in &settings.fusion.per_sensor {
+        fusion.set_kind_for(key, kind);
+    }
     let mut links = MocapLinks {
         ingest: None,
         serial: Vec::new(),
@@ -180,7 +181,7 @@ pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
         names: Vec::new(),
         epoch: Instant::now(),
         injected: Vec::new(),
-        fusion: Mutex::new(HashMap::new()),
+        fusion: Mutex::new(fusion),
     };
     for source in &config.sources {
         match source {
@@ -248,7 +249,6 @@ pub(crate) fn drain_sources(
     let mut ctx = Ctx {
         readings: &mut readings,
         samples: &mut samples,
-        settings: &settings,
         names: &links.names,
         fusion: links.fusion.get_mut().unwrap_or_else(|p| p.into_inner()),
         now,
@@ -319,9 +319,8 @@ pub(crate) fn drain_sources(
 struct Ctx<'a, 'w> {
     readings: &'a mut SensorReadings,
     samples: &'a mut MessageWriter<'w, SensorSample>,
-    settings: &'a MocapSettings,
     names: &'a [String],
-    fusion: &'a mut HashMap<SensorKey, RawFusion>,
+    fusion: &'a mut HostFusion,
     now: f64,
 }
 
@@ -341,36 +340,9 @@ impl Ctx<'_, '_> {
         });
         let orientation = match sample.payload {
             Payload::Orientation(q) => Some(q),
-            Payload::Raw(raw) => {
+            Payload::Raw(_) => {
                 state.raw = true;
-                let kind = self
-                    .settings
-                    .fusion
-                    .per_sensor
-                    .iter()
-                    .find(|(k, _)| *k == key)
-                    .map_or(self.settings.fusion.default, |&(_, f)| f);
-                let mode = if raw.mag.is_some() {
-                    FusionMode::NineAxis
-                } else {
-                    FusionMode::SixAxis
-                };
-                let f = self.fusion.entry(key).or_insert_with(|| RawFusion {
-                    filter: kind.build(mode),
-                    last_device_us: None,
-                    last_time: t,
-                });
-                let dt = match (f.last_device_us, sample.device_time_us) {
-                    (Some(a), Some(b)) => f64::from(b.wrapping_sub(a)) * 1e-6,
-                    _ => t - f.last_time,
-                };
-                let dt = if dt > 0.0 && dt < 0.5 { dt } else { 0.01 };
-                f.last_device_us = sample.device_time_us;
-                f.last_time = t;
-                f.filter
-                    .update_f32(raw.gyro, raw.accel, raw.mag, dt as f32)
-                    .ok()
-                    .map(|()| f.filter.orientation())
+                self.fusion.orientation(key, t, &sample)
             }
             Payload::Status(_) => return,
         };

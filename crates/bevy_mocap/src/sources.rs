@@ -80,7 +80,8 @@ pub enum ClipSource {
     Bytes(std::sync::Arc<[u8]>),
 }
 
-/// Which host filter estimates the orientation of sensors that send raw samples.
+/// Which host filter estimates the orientation of sensors that send raw samples (read
+/// when the sources open, at `Startup`).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FusionSettings {
     /// Filter for every raw sensor not listed in `per_sensor`.

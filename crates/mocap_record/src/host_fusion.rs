@@ -23,6 +23,7 @@ struct SensorFilter {
 /// One filter per raw sensor.
 pub struct HostFusion {
     kind: FilterKind,
+    overrides: Vec<(SensorKey, FilterKind)>,
     sensors: Vec<SensorFilter>,
     rejected: u64,
 }
@@ -32,14 +33,22 @@ impl HostFusion {
     pub fn new(kind: FilterKind) -> Self {
         HostFusion {
             kind,
+            overrides: Vec::new(),
             sensors: Vec::new(),
             rejected: 0,
         }
     }
 
-    /// The filter kind.
+    /// The filter kind (for sensors without an override).
     pub fn kind(&self) -> FilterKind {
         self.kind
+    }
+
+    /// Uses `kind` for `key` instead (takes effect when the sensor's filter is made, at its
+    /// first raw sample).
+    pub fn set_kind_for(&mut self, key: SensorKey, kind: FilterKind) {
+        self.overrides.retain(|(k, _)| *k != key);
+        self.overrides.push((key, kind));
     }
 
     /// Raw samples a filter rejected (non-finite values).
@@ -68,9 +77,14 @@ impl HostFusion {
                 } else {
                     FusionMode::SixAxis
                 };
+                let kind = self
+                    .overrides
+                    .iter()
+                    .find(|(k, _)| *k == key)
+                    .map_or(self.kind, |&(_, kind)| kind);
                 self.sensors.push(SensorFilter {
                     key,
-                    filter: self.kind.build(mode),
+                    filter: kind.build(mode),
                     last: None,
                     dt: 0.01,
                 });
