@@ -52,6 +52,17 @@ impl MocapActor {
         self
     }
 
+    /// The actor's clock: the newest sample time among its sensors (seconds on their
+    /// source's clock), `None` before any of them has reported.
+    pub fn clock(&self, readings: &crate::readings::SensorReadings) -> Option<f64> {
+        self.map
+            .bindings
+            .iter()
+            .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
+            .map(|s| s.time)
+            .reduce(f64::max)
+    }
+
     /// The model's segment orientations in the T-pose and the second (ski) pose.
     pub fn model_poses(&self) -> (WorldPose, WorldPose) {
         let t = self.skeleton.forward_kinematics(&self.skeleton.rest_pose());

@@ -79,17 +79,6 @@ impl CalibrationInProgress {
     }
 }
 
-/// Latest sample time among an actor's sensors: the actor's clock.
-fn actor_clock(actor: &MocapActor, readings: &SensorReadings) -> Option<f64> {
-    actor
-        .map
-        .bindings
-        .iter()
-        .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
-        .map(|s| s.time)
-        .reduce(f64::max)
-}
-
 /// Handles [`StartCalibration`] and [`ResetHeading`], then advances running calibrations
 /// (one system: the plugin's per-frame cost is mostly per-system overhead).
 pub(crate) fn calibrate(
@@ -132,7 +121,7 @@ fn handle_requests(
             warn!("mocap: StartCalibration for {entity}, which is not a MocapActor");
             continue;
         };
-        let Some(clock) = actor_clock(actor, readings) else {
+        let Some(clock) = actor.clock(readings) else {
             commands.trigger(CalibrationFailed {
                 entity,
                 reason: "no sensor of this actor has sent data yet: check the connections".into(),
@@ -187,7 +176,7 @@ fn run_calibrations(
         for s in &frame {
             run.session.push(s.key, s.sample.orientation, s.sample.time);
         }
-        if let Some(clock) = actor_clock(&actor, readings) {
+        if let Some(clock) = actor.clock(readings) {
             run.clock = run.clock.max(clock);
         }
         let clock = run.clock;

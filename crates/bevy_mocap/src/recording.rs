@@ -217,14 +217,7 @@ pub(crate) fn record(
             fail(&mut commands, "calibrate the actor before recording".into());
             continue;
         };
-        let clock = actor
-            .map
-            .bindings
-            .iter()
-            .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
-            .map(|s| s.time)
-            .reduce(f64::max);
-        let Some(clock) = clock else {
+        let Some(clock) = actor.clock(&readings) else {
             fail(
                 &mut commands,
                 "no sensor of this actor has sent data".into(),

@@ -62,12 +62,8 @@ pub(crate) fn solve_actors(
         };
         let solved = solve_body(&actor.skeleton, calibration, |k| readings.latest(k));
         pose.time = actor
-            .map
-            .bindings
-            .iter()
-            .filter_map(|b| readings.get(b.key).and_then(|s| s.latest))
-            .map(|s| s.time)
-            .fold(pose.time, f64::max);
+            .clock(&readings)
+            .map_or(pose.time, |t| t.max(pose.time));
         pose.solved = Some(solved);
     }
 }
