@@ -9,7 +9,7 @@ use bevy::prelude::*;
 use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
 use bevy_mocap::mannequin::spawn_mannequin;
 use bevy_mocap::prelude::*;
-use bevy_mocap::rig::{RigNode, bind_named_rig};
+use bevy_mocap::rig::{RigNode, bind_named_rig_in_actor};
 use mocap_core::skeleton::Joint;
 use std::path::Path;
 
@@ -156,23 +156,7 @@ fn bind_character(
             .count()
     });
     let Some(names) = best else { return };
-    let Some(hips) = list
-        .iter()
-        .position(|n| names.matches(Joint::Hips, &n.name))
-    else {
-        error!(
-            "live_avatar: the character has no hips joint this demo knows (RiggedFigure, Mixamo, VRM or canonical names)"
-        );
-        return;
-    };
-    // Rotation of the hips' parent frame as seen from the actor.
-    let mut rig_space = Quat::IDENTITY;
-    let mut p = list[hips].parent;
-    while let Some(i) = p {
-        rig_space = list[i].rest.rotation * rig_space;
-        p = list[i].parent;
-    }
-    match bind_named_rig(&list, names, &actor.skeleton, rig_space) {
+    match bind_named_rig_in_actor(&list, names, &actor.skeleton) {
         Ok(rig) => {
             avatar.head = rig
                 .bones

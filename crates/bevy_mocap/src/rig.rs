@@ -328,3 +328,24 @@ pub fn bind_named_rig(
         actor_to_rig: f,
     })
 }
+
+/// [`bind_named_rig`] for a hierarchy whose top node is a child of the actor entity (a
+/// glTF scene spawned under it): the rig space is then the product of the rest rotations
+/// of the hips' ancestors in `nodes`.
+pub fn bind_named_rig_in_actor(
+    nodes: &[RigNode],
+    names: RigNames,
+    skeleton: &Skeleton,
+) -> Result<MocapRig, RigError> {
+    let hips = nodes
+        .iter()
+        .position(|n| names.matches(Joint::Hips, &n.name))
+        .ok_or(RigError::NoHips(names))?;
+    let mut rig_space = Quat::IDENTITY;
+    let mut parent = nodes[hips].parent;
+    while let Some(i) = parent {
+        rig_space = nodes[i].rest.rotation * rig_space;
+        parent = nodes[i].parent;
+    }
+    bind_named_rig(nodes, names, skeleton, rig_space)
+}

@@ -218,17 +218,7 @@ fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical
     let skeleton = actor.skeleton.clone();
     let entity = app.world_mut().spawn((actor, Transform::default())).id();
     let nodes = common::spawn_gltf_nodes(app.world_mut(), entity, &gltf);
-    let hips = nodes
-        .iter()
-        .position(|n| n.name == "torso_joint_1")
-        .unwrap();
-    let mut rig_space = mocap_core::glam::Quat::IDENTITY;
-    let mut p = nodes[hips].parent;
-    while let Some(i) = p {
-        rig_space = nodes[i].rest.rotation * rig_space;
-        p = nodes[i].parent;
-    }
-    let rig = bevy_mocap::rig::bind_named_rig(&nodes, RigNames::RiggedFigure, &skeleton, rig_space)
+    let rig = bevy_mocap::rig::bind_named_rig_in_actor(&nodes, RigNames::RiggedFigure, &skeleton)
         .unwrap();
     app.world_mut().entity_mut(entity).insert(rig);
     app.update();

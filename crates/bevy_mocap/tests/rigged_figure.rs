@@ -9,9 +9,8 @@ mod common;
 
 use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
-use bevy_mocap::rig::bind_named_rig;
+use bevy_mocap::rig::bind_named_rig_in_actor;
 use bevy_transform::components::{GlobalTransform, Transform};
-use mocap_core::glam::Quat;
 use mocap_core::sim::{ImuErrors, SuitConfig};
 use mocap_core::skeleton::Joint;
 use mocap_core::solve::CalibrationSettings;
@@ -62,18 +61,7 @@ fn rigged_figure_bones_point_where_the_canonical_bones_point() {
     commands.entity(canonical).insert(rig);
     app.world_mut().flush();
     let nodes = common::spawn_gltf_nodes(app.world_mut(), figure, &gltf);
-    // The hips' parent frame as seen from the actor: the product of the ancestors' rotations.
-    let hips = nodes
-        .iter()
-        .position(|n| n.name == "torso_joint_1")
-        .unwrap();
-    let mut rig_space = Quat::IDENTITY;
-    let mut p = nodes[hips].parent;
-    while let Some(i) = p {
-        rig_space = nodes[i].rest.rotation * rig_space;
-        p = nodes[i].parent;
-    }
-    let rig = bind_named_rig(&nodes, RigNames::RiggedFigure, &skeleton, rig_space).unwrap();
+    let rig = bind_named_rig_in_actor(&nodes, RigNames::RiggedFigure, &skeleton).unwrap();
     assert_eq!(rig.bones.iter().filter(|b| b.plays.is_some()).count(), 19);
     app.world_mut().entity_mut(figure).insert(rig);
     app.update();
