@@ -260,8 +260,12 @@ proptest! {
         let text = b.to_bvh_string(&opts);
         let back = Bvh::parse(&text).map_err(|e| TestCaseError::fail(format!("{e}\n{text}")))?;
         assert_same_motion(&b, &back)?;
-        // Conventional layout.
+        // Conventional layout (a joint other than the root without channels keeps none).
         for (i, j) in back.joints().iter().enumerate() {
+            if i > 0 && b.joints()[i].channels.is_empty() {
+                prop_assert!(j.channels.is_empty());
+                continue;
+            }
             let rot: Vec<_> = j.channels.iter().filter(|c| c.is_rotation()).collect();
             prop_assert_eq!(rot.len(), 3);
             if let Some(o) = order {

@@ -168,6 +168,14 @@ pub enum BvhError {
         /// Frame lines found (when there are too many: at least this many).
         found: usize,
     },
+    /// Joints nested deeper than [`MAX_DEPTH`](super::MAX_DEPTH) levels.
+    #[error("line {line}: joints nested more than {limit} levels deep")]
+    TooDeep {
+        /// Line of the joint that goes one level too deep.
+        line: usize,
+        /// The limit, [`MAX_DEPTH`](super::MAX_DEPTH).
+        limit: usize,
+    },
     /// The parts are consistent syntax but not a valid clip (should not happen for
     /// parsed files; kept so the reader never has to panic).
     #[error("invalid clip: {0}")]
@@ -197,7 +205,8 @@ impl BvhError {
             | BadFrameCount { line, .. }
             | BadFrameTime { line, .. }
             | WrongValueCount { line, .. }
-            | FrameCountMismatch { line, .. } => Some(*line),
+            | FrameCountMismatch { line, .. }
+            | TooDeep { line, .. } => Some(*line),
         }
     }
 }

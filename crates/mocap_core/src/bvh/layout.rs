@@ -2,10 +2,12 @@
 //! turns per-joint rotations and translations back into channel values.
 //!
 //! Conventional layout: the root has `Xposition Yposition Zposition` then three rotation
-//! channels; every other joint has three rotation channels, preceded by the three
-//! position channels only if it had a position channel in the source (so animated
-//! translations are not lost). The rotation order is the one asked for, else the joint's
-//! own (its listed rotation axes, completed with the missing ones in X, Y, Z order).
+//! channels; every other joint with channels has three rotation channels, preceded by the
+//! three position channels only if it had a position channel in the source (so animated
+//! translations are not lost). A joint other than the root without channels (it never
+//! moves) keeps `CHANNELS 0`, so the output grows with the input's channels, not with
+//! frames × joints. The rotation order is the one asked for, else the joint's own (its
+//! listed rotation axes, completed with the missing ones in X, Y, Z order).
 //!
 //! A joint whose channels already match is copied value for value. Otherwise rotations
 //! are decomposed again ([`EulerOrder::angles_near`]) close to the source's angles when
@@ -58,8 +60,11 @@ pub(crate) fn conventional_channels(with_position: bool, order: EulerOrder) -> V
 
 /// Turns per-frame joint rotations and translations into channel values for a fixed
 /// set of joints (their `channels` must be conventional).
+/// Joints without channels are skipped (they have no values).
 pub(crate) struct Encoder {
     joints: Vec<BvhJoint>,
+    /// The joints that have channels, in order: the only ones visited per frame.
+    animated: Vec<usize>,
     orders: Vec<EulerOrder>,
     previous: Vec<Option<[f64; 3]>>,
     values: Vec<f64>,
@@ -70,8 +75,12 @@ impl Encoder {
     pub fn new(joints: Vec<BvhJoint>) -> Encoder {
         let orders = joints.iter().map(|j| own_order(&j.channels)).collect();
         let previous = vec![None; joints.len()];
+        let animated = (0..joints.len())
+            .filter(|&j| !joints[j].channels.is_empty())
+            .collect();
         Encoder {
             joints,
+            animated,
             orders,
             previous,
             values: Vec::new(),
@@ -81,13 +90,13 @@ impl Encoder {
 
     /// Appends one frame. `pose(j)` gives joint `j`'s translation and rotation;
     /// `hint(j)` optionally gives angles (in the joint's order) the output should stay
-    /// close to.
+    /// close to. Called only for joints with channels.
     pub fn push(
         &mut self,
         mut pose: impl FnMut(usize) -> (DVec3, DQuat),
         mut hint: impl FnMut(usize) -> Option<[f64; 3]>,
     ) {
-        for j in 0..self.joints.len() {
+        for &j in &self.animated {
             let (t, q) = pose(j);
             let order = self.orders[j];
             let angles = match hint(j).or(self.previous[j]) {
@@ -113,27 +122,42 @@ impl Encoder {
 /// The joints of `bvh` with conventional channels.
 /// Names with whitespace get `_` instead (other readers split names at spaces), made
 /// unique with a numeric suffix if that collides.
+/// Joints other than the root without channels keep none.
 pub(crate) fn conventional_joints(bvh: &Bvh, order: Option<EulerOrder>) -> Vec<BvhJoint> {
     let mut taken: std::collections::HashSet<String> =
         bvh.joints().iter().map(|j| j.name.clone()).collect();
+    // Next suffix to try per base name: each suffix is tried at most once per base, so
+    // many names sharing a base (`a b_c`, `a_b c`) cost linear, not quadratic, time.
+    let mut next_suffix: std::collections::HashMap<String, usize> = Default::default();
     bvh.joints()
         .iter()
         .map(|j| {
-            let with_position = j.parent.is_none() || j.channels.iter().any(|c| !c.is_rotation());
+            let is_root = j.parent.is_none();
+            let with_position = is_root || j.channels.iter().any(|c| !c.is_rotation());
             let order = order.unwrap_or_else(|| own_order(&j.channels));
             let mut name = j.name.clone();
             if name.chars().any(char::is_whitespace) {
                 let base = name.split_whitespace().collect::<Vec<_>>().join("_");
                 name = base.clone();
-                let mut n = 2;
-                while taken.contains(&name) {
-                    name = format!("{base}_{n}");
-                    n += 1;
+                if taken.contains(&name) {
+                    let n = next_suffix.entry(base.clone()).or_insert(2);
+                    loop {
+                        name = format!("{base}_{n}");
+                        *n += 1;
+                        if !taken.contains(&name) {
+                            break;
+                        }
+                    }
                 }
                 taken.insert(name.clone());
             }
+            let channels = if is_root || !j.channels.is_empty() {
+                conventional_channels(with_position, order)
+            } else {
+                Vec::new()
+            };
             BvhJoint {
-                channels: conventional_channels(with_position, order),
+                channels,
                 name,
                 ..j.clone()
             }

@@ -146,6 +146,14 @@ impl<'a> Lines<'a> {
     pub fn line(&self) -> usize {
         self.line
     }
+
+    /// Line-break bytes (CR and LF each count) from here to the end.
+    pub fn breaks_left(&self) -> usize {
+        self.src[self.pos.min(self.src.len())..]
+            .iter()
+            .filter(|&&b| is_break(b))
+            .count()
+    }
 }
 
 impl<'a> Iterator for Lines<'a> {

@@ -11,7 +11,7 @@
 //!
 //! | item | what it does |
 //! |---|---|
-//! | [`Bvh::parse`] | reads any channel order/count, End Sites, tabs/spaces, LF/CR/CRLF, exponents; errors with line numbers ([`BvhError`]) |
+//! | [`Bvh::parse`] | reads any channel order/count, End Sites, tabs/spaces, LF/CR/CRLF, exponents; errors with line numbers ([`BvhError`]); bounded work ([`MAX_DEPTH`], frames backed by lines) |
 //! | [`write::to_string`], [`write::write`] | conventional output: tabs, LF, fixed decimals, position + 3 rotations on the root, 3 rotations elsewhere |
 //! | [`Bvh::to_conventional`], [`Bvh::resample`] | re-encode into another rotation order; change frame rate by slerp |
 //! | [`NamePreset`], [`JointMap`] | which BVH joint plays which canonical joint (CMU ×2, Mixamo, VRM) |
@@ -52,6 +52,7 @@ pub use euler::{Axis, EulerOrder, UnknownOrder};
 pub use layout::own_order;
 pub use model::{Bvh, BvhJoint, Channel, InvalidBvh, WorldTransform};
 pub use names::{JointMap, NamePreset, UnknownNamePreset, names_match};
+pub use parse::MAX_DEPTH;
 pub use retarget::{RetargetError, Retargeter, retarget};
 pub use write::WriteOptions;
 

@@ -7,6 +7,13 @@
 //! motion line; blank lines are skipped. It never panics: every problem is a
 //! [`BvhError`] with its line number. The hierarchy is read with an explicit stack, so
 //! deep nesting cannot overflow the call stack.
+//!
+//! ## Limits
+//! The work a file causes is bounded by its size: joints may nest at most
+//! [`MAX_DEPTH`] levels deep, every frame is a line of the file (a clip without channels
+//! still needs one line break per frame, so `Frames: 1000000000000` in a 200-byte file
+//! is refused), and no memory is reserved from a count the file declares before the
+//! values are read.
 
 use std::collections::HashSet;
 
@@ -15,6 +22,11 @@ use glam::DVec3;
 use super::error::BvhError;
 use super::lexer::{Lexer, Token, fields};
 use super::model::{Bvh, BvhJoint, Channel};
+
+/// How deep joints may nest: the root is level 1, so a chain of `MAX_DEPTH` joints is
+/// the deepest hierarchy read. Real skeletons are 10 to 20 levels deep; the limit only
+/// keeps deep-recursing consumers (scene graphs, other tools) safe from crafted files.
+pub const MAX_DEPTH: usize = 1024;
 
 /// Reads a BVH file from its bytes.
 pub fn parse(input: &[u8]) -> Result<Bvh, BvhError> {
@@ -256,6 +268,12 @@ impl<'a> Parser<'a> {
                 top.has_end_site = true;
                 self.joints[joint].end_site = Some(self.end_site()?);
             } else if is(&t, "JOINT") {
+                if stack.len() >= MAX_DEPTH {
+                    return Err(BvhError::TooDeep {
+                        line: t.line,
+                        limit: MAX_DEPTH,
+                    });
+                }
                 let open = self.joint_head(t.line, Some(joint))?;
                 stack.push(open);
             } else if t.text == "}" {
@@ -370,6 +388,10 @@ impl<'a> Parser<'a> {
 /// Reads the motion lines after `Frame Time:`.
 fn motion_values(lx: Lexer, channels: usize, declared: usize) -> Result<Vec<f64>, BvhError> {
     let mut lines = lx.remaining_lines()?;
+    // Without channels every frame is an empty line, so the frame count cannot be checked
+    // against lines of values; it must still be backed by the file: at least one line
+    // break (CR or LF, each counted) per frame after the `Frame Time:` line.
+    let breaks = lines.breaks_left();
     // Never trust the declared count for memory: cap the reservation.
     let mut values = Vec::with_capacity(declared.saturating_mul(channels).min(1 << 16));
     let mut found = 0usize;
@@ -406,7 +428,13 @@ fn motion_values(lx: Lexer, channels: usize, declared: usize) -> Result<Vec<f64>
             });
         }
     }
-    // With no channels every frame is an empty line: nothing to count.
+    if channels == 0 && declared > breaks {
+        return Err(BvhError::FrameCountMismatch {
+            line: last_line,
+            declared,
+            found: breaks,
+        });
+    }
     if found < declared && channels > 0 {
         return Err(BvhError::FrameCountMismatch {
             line: last_line,

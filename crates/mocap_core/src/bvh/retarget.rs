@@ -34,10 +34,17 @@
 //! [`Retargeter::scale`]: canonical hip height over source hip height, both measured
 //! above the lowest rest point (the soles), so feet meet the ground as in the source.
 //! Both skeletons are taken as Y-up, which BVH files are by convention.
+//!
+//! ## Cost
+//! Linear in the clip: preparing visits every joint a bounded number of times, and each
+//! frame evaluates forward kinematics only on the joints that matter ([`Chains`]): the
+//! mapped source joints and their ancestors that have channels. Joints without channels
+//! in between are folded into a fixed offset, so a 20,000-joint chain of static joints
+//! costs per frame what its few animated joints cost.
 
 use glam::{DMat3, DQuat, DVec3, Quat, Vec3};
 
-use super::model::Bvh;
+use super::model::{Bvh, WorldTransform};
 use super::names::JointMap;
 use crate::skeleton::{ClipError, Joint, Pose, PoseClip, Skeleton};
 
@@ -62,6 +69,7 @@ const MIN_LENGTH: f64 = 1e-9;
 pub struct Retargeter<'a> {
     bvh: &'a Bvh,
     map: JointMap,
+    chains: Chains,
     skeleton: &'a Skeleton,
     facing: DQuat,
     swing: [DQuat; Joint::COUNT],
@@ -82,6 +90,7 @@ impl<'a> Retargeter<'a> {
             map: &map,
             skeleton,
             src_rest: &src_rest,
+            first_child: first_children(bvh),
         };
 
         let left_pairs = [
@@ -123,9 +132,11 @@ impl<'a> Retargeter<'a> {
 
         let hips = map.get(Joint::Hips).unwrap_or(0);
         let scale = scale(bvh, &src_rest, src_rest[hips], skeleton);
+        let chains = Chains::new(bvh, &map);
         Ok(Retargeter {
             bvh,
             map,
+            chains,
             skeleton,
             facing,
             swing,
@@ -156,17 +167,24 @@ impl<'a> Retargeter<'a> {
     /// # Panics
     /// If `frame` is out of range.
     pub fn pose(&self, frame: usize) -> Pose {
-        let world = self.bvh.world_transforms(frame);
+        let world = self.chains.world_transforms(self.bvh, frame);
         let mut canonical_world = [DQuat::IDENTITY; Joint::COUNT];
+        // Mapped joints are nodes by construction, so `of` finds them.
+        let at = |s: usize| {
+            self.chains.of(&world, s).unwrap_or(WorldTransform {
+                position: DVec3::ZERO,
+                rotation: DQuat::IDENTITY,
+            })
+        };
         let hips_source = self.map.get(Joint::Hips).unwrap_or(0);
-        let mut pose = Pose::identity((world[hips_source].position * self.scale).as_vec3());
+        let mut pose = Pose::identity((at(hips_source).position * self.scale).as_vec3());
         for bone in self.skeleton.bones() {
             let c = bone.joint;
             let parent = self.skeleton.parent(c);
             let parent_world = parent.map_or(DQuat::IDENTITY, |p| canonical_world[p.index()]);
             let w = match self.map.get(c) {
                 Some(s) => {
-                    (world[s].rotation * self.facing * self.swing[c.index()].inverse()).normalize()
+                    (at(s).rotation * self.facing * self.swing[c.index()].inverse()).normalize()
                 }
                 None => parent_world,
             };
@@ -192,11 +210,126 @@ pub fn retarget(bvh: &Bvh, map: JointMap, skeleton: &Skeleton) -> Result<PoseCli
     Retargeter::new(bvh, map, skeleton)?.clip()
 }
 
+/// Forward kinematics restricted to the joints retargeting reads: the mapped source joints
+/// and their ancestors with channels ("nodes"). Every other ancestor has no channels, so
+/// its local rotation is the identity and its translation its OFFSET: a run of them
+/// between two nodes is one fixed translation.
+#[derive(Clone, Debug)]
+struct Chains {
+    nodes: Vec<Node>,
+    /// For each source joint, its index in `nodes` (only for nodes).
+    node_of: Vec<Option<usize>>,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    joint: usize,
+    /// The nearest ancestor that is a node (index into `nodes`); `None`: the world.
+    parent: Option<usize>,
+    /// Sum of the OFFSETs of the channel-less joints between the parent node and this one
+    /// (in the parent node's frame).
+    fixed: DVec3,
+}
+
+impl Chains {
+    fn new(bvh: &Bvh, map: &JointMap) -> Chains {
+        let joints = bvh.joints();
+        let mut is_node = vec![false; joints.len()];
+        let mut visited = vec![false; joints.len()];
+        for c in Joint::ALL {
+            let Some(s) = map.get(c) else { continue };
+            is_node[s] = true;
+            // Walk up until a joint already walked: every joint is walked at most once.
+            let mut j = s;
+            while !visited[j] {
+                visited[j] = true;
+                if !joints[j].channels.is_empty() {
+                    is_node[j] = true;
+                }
+                match joints[j].parent {
+                    Some(p) => j = p,
+                    None => break,
+                }
+            }
+        }
+        // Parents come before children, so one pass finds each joint's nearest node at or
+        // above it and the offset accumulated since.
+        let mut nodes = Vec::new();
+        let mut node_of = vec![None; joints.len()];
+        let mut above: Vec<(Option<usize>, DVec3)> = Vec::with_capacity(joints.len());
+        for (i, j) in joints.iter().enumerate() {
+            let (parent, fixed) = match j.parent {
+                None => (None, DVec3::ZERO),
+                Some(p) => match node_of[p] {
+                    Some(n) => (Some(n), DVec3::ZERO),
+                    None => above[p],
+                },
+            };
+            if is_node[i] {
+                node_of[i] = Some(nodes.len());
+                nodes.push(Node {
+                    joint: i,
+                    parent,
+                    fixed,
+                });
+                above.push((None, DVec3::ZERO));
+            } else {
+                // Only meaningful for channel-less joints, which are the only non-nodes
+                // between nodes.
+                above.push((parent, fixed + j.offset));
+            }
+        }
+        Chains { nodes, node_of }
+    }
+
+    /// World transforms of the nodes for one frame, in node order (read them with
+    /// [`Chains::of`]).
+    fn world_transforms(&self, bvh: &Bvh, frame: usize) -> Vec<WorldTransform> {
+        let mut world: Vec<WorldTransform> = Vec::with_capacity(self.nodes.len());
+        for node in &self.nodes {
+            let local = bvh.local_rotation(frame, node.joint);
+            let t = node.fixed + bvh.local_translation(frame, node.joint);
+            world.push(match node.parent {
+                None => WorldTransform {
+                    position: t,
+                    rotation: local,
+                },
+                Some(p) => {
+                    let parent = world[p];
+                    WorldTransform {
+                        position: parent.position + parent.rotation * t,
+                        rotation: (parent.rotation * local).normalize(),
+                    }
+                }
+            });
+        }
+        world
+    }
+
+    /// The world transform of source joint `s` in `world` (from
+    /// [`Chains::world_transforms`]); `None` if `s` is not a node.
+    fn of(&self, world: &[WorldTransform], s: usize) -> Option<WorldTransform> {
+        self.node_of.get(s).copied().flatten().map(|n| world[n])
+    }
+}
+
+/// The first child of every joint, in one pass.
+fn first_children(bvh: &Bvh) -> Vec<Option<usize>> {
+    let mut first = vec![None; bvh.joints().len()];
+    for (i, j) in bvh.joints().iter().enumerate().rev() {
+        if let Some(p) = j.parent {
+            first[p] = Some(i);
+        }
+    }
+    first
+}
+
 struct Geometry<'g> {
     bvh: &'g Bvh,
     map: &'g JointMap,
     skeleton: &'g Skeleton,
     src_rest: &'g [DVec3],
+    first_child: Vec<Option<usize>>,
 }
 
 impl Geometry<'_> {
@@ -244,7 +377,7 @@ impl Geometry<'_> {
                     return Some(d);
                 }
             }
-            let child = self.bvh.children(j).next()?;
+            let child = self.first_child[j]?;
             let d = self.src_rest[child] - self.src_rest[s];
             if d.length() > MIN_LENGTH {
                 return Some(d);

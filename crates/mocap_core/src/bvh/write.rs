@@ -2,7 +2,9 @@
 //!
 //! - the channel layout of [`Bvh::to_conventional`]: position + three rotations on the
 //!   root, three rotations on every other joint;
-//! - one tab per nesting level, LF line ends, a final LF, one frame per line with values
+//! - one tab per nesting level up to [`MAX_INDENT`] tabs (deeper levels stay at that
+//!   indentation, so the output stays linear in the clip's size however deep it nests;
+//!   readers ignore indentation), LF line ends, a final LF, one frame per line with values
 //!   separated by single spaces;
 //! - numbers in fixed-point with [`WriteOptions::decimals`] digits (6 by default:
 //!   1e-6° and 1e-6 file units), never exponents, no negative zero;
@@ -14,6 +16,9 @@ use std::io;
 
 use super::euler::EulerOrder;
 use super::model::Bvh;
+
+/// The most tabs a line is indented by.
+pub const MAX_INDENT: usize = 32;
 
 /// How [`write`] formats a clip.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -42,13 +47,15 @@ pub fn to_string(bvh: &Bvh, options: &WriteOptions) -> String {
     out.push_str("HIERARCHY\n");
     let mut depth = 0usize;
     let joints = bvh.joints();
+    // Nesting depth of every joint (0 for the root), in one pass: parents come first.
+    let mut depths: Vec<usize> = Vec::with_capacity(joints.len());
     for (i, j) in joints.iter().enumerate() {
+        let own_depth = j.parent.map_or(0, |p| depths[p] + 1);
+        depths.push(own_depth);
         // Close the joints that are not ancestors of this one.
-        if let Some(p) = j.parent {
-            while depth > 0 && depth_of(&bvh, p) + 1 < depth {
-                depth -= 1;
-                line(&mut out, depth, "}");
-            }
+        while depth > own_depth {
+            depth -= 1;
+            line(&mut out, depth, "}");
         }
         let keyword = if i == 0 { "ROOT" } else { "JOINT" };
         line(&mut out, depth, &format!("{keyword} {}", j.name));
@@ -100,18 +107,8 @@ pub fn write(bvh: &Bvh, options: &WriteOptions, mut w: impl io::Write) -> io::Re
     w.write_all(to_string(bvh, options).as_bytes())
 }
 
-/// Nesting depth of a joint: 0 for the root.
-fn depth_of(bvh: &Bvh, mut joint: usize) -> usize {
-    let mut d = 0;
-    while let Some(p) = bvh.joints()[joint].parent {
-        d += 1;
-        joint = p;
-    }
-    d
-}
-
 fn line(out: &mut String, depth: usize, text: &str) {
-    for _ in 0..depth {
+    for _ in 0..depth.min(MAX_INDENT) {
         out.push('\t');
     }
     out.push_str(text);
