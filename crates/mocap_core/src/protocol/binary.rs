@@ -107,6 +107,16 @@ impl BinaryDecoder {
     /// Feeds bytes; calls `sink` for every complete frame. Empty frames (two delimiters in
     /// a row, used to flush a link) are skipped silently.
     pub fn feed(&mut self, bytes: &[u8], mut sink: impl FnMut(Result<DecodedSample, DecodeError>)) {
+        self.feed_with_precision(bytes, |r| sink(r.map(|(s, _)| s)));
+    }
+
+    /// Like [`BinaryDecoder::feed`], with each sample's rounding half-width (0.5/16384 for
+    /// a Q14 quaternion, 0 for other payloads).
+    pub fn feed_with_precision(
+        &mut self,
+        bytes: &[u8],
+        mut sink: impl FnMut(Result<(DecodedSample, f32), DecodeError>),
+    ) {
         let mut rest = bytes;
         while !rest.is_empty() {
             let (part, delimited) = match rest.iter().position(|&b| b == 0) {
@@ -141,11 +151,20 @@ impl BinaryDecoder {
                 if let Err(e) = &result {
                     self.errors.add(e.kind);
                 }
-                sink(result);
+                sink(result.map(|s| {
+                    let precision = match s.payload {
+                        Payload::Orientation(_) => Q14_HALF_WIDTH,
+                        _ => 0.0,
+                    };
+                    (s, precision)
+                }));
             }
         }
     }
 }
+
+/// Rounding half-width of a Q14 quaternion component.
+const Q14_HALF_WIDTH: f32 = 0.5 / QUAT_SCALE;
 
 fn i16_at(b: &[u8], i: usize) -> i16 {
     i16::from_le_bytes([b[i], b[i + 1]])
@@ -185,8 +204,8 @@ pub fn decode_frame(encoded: &[u8]) -> Result<DecodedSample, DecodeError> {
     let payload = match kind {
         TYPE_ORIENTATION => {
             let c = |i| f32::from(i16_at(p, i)) / QUAT_SCALE;
-            let q =
-                validate_quaternion(c(0), c(2), c(4), c(6)).map_err(|k| err(k, Some(sensor)))?;
+            let q = validate_quaternion([c(0), c(2), c(4), c(6)], [Q14_HALF_WIDTH; 4])
+                .map_err(|k| err(k, Some(sensor)))?;
             Payload::Orientation(q)
         }
         TYPE_RAW6 | TYPE_RAW9 => {

@@ -1,4 +1,9 @@
 //! Decode errors and their counters.
+//!
+//! Two families share one counter array: the line or frame could not be read (grammar,
+//! COBS, CRC, length), or it was read but is not plausible as a body-worn sensor's output
+//! (norm, rate of turn, jump off its path, not yet confirmed): see
+//! [`DecodeErrorKind::is_implausible`] and [`crate::protocol::gate`].
 
 use crate::sample::SensorId;
 use core::fmt;
@@ -18,7 +23,8 @@ pub enum DecodeErrorKind {
     BadNumber,
     /// A value is NaN or infinite (Arduino prints `nan`, `inf`, `ovf`).
     NonFinite,
-    /// The quaternion's norm is off by more than 5 %.
+    /// The quaternion's norm is further from 1 than its printed precision allows (text:
+    /// the decimals on the line; binary: Q14), plus [`crate::protocol::NORM_SLACK`].
     BadNorm,
     /// Binary: more bytes than any frame before a delimiter.
     FrameTooLong,
@@ -30,11 +36,22 @@ pub enum DecodeErrorKind {
     BadLength,
     /// Binary: a payload type this decoder does not know.
     UnknownPayload,
+    /// Gate: turned further since the sensor's last accepted sample than any human segment
+    /// can in the time between them ([`crate::protocol::gate::GateSettings::max_rate_dps`]).
+    TooFast,
+    /// Gate: jumped off the path of the sensor's recent motion by more than any human
+    /// segment's angular acceleration allows
+    /// ([`crate::protocol::gate::GateSettings::max_accel_dps2`]).
+    OffPath,
+    /// Gate: the first sample of a sensor id (or the first after a restart of its gate),
+    /// held until a second sample agrees with it; also where a flipped sensor-id letter
+    /// ends up.
+    Unconfirmed,
 }
 
 impl DecodeErrorKind {
     /// Every kind, in a fixed order (the order of [`ErrorCounts`]).
-    pub const ALL: [DecodeErrorKind; 11] = [
+    pub const ALL: [DecodeErrorKind; 14] = [
         Self::LineTooLong,
         Self::BadSensorId,
         Self::WrongFieldCount,
@@ -46,7 +63,19 @@ impl DecodeErrorKind {
         Self::Crc,
         Self::BadLength,
         Self::UnknownPayload,
+        Self::TooFast,
+        Self::OffPath,
+        Self::Unconfirmed,
     ];
+
+    /// `true` for rejections of samples that were read correctly but are not plausible
+    /// (norm, gates); `false` for lines or frames that could not be read at all.
+    pub fn is_implausible(self) -> bool {
+        matches!(
+            self,
+            Self::BadNorm | Self::TooFast | Self::OffPath | Self::Unconfirmed
+        )
+    }
 
     /// Stable snake_case name, used in JSON and tables.
     pub fn name(self) -> &'static str {
@@ -62,6 +91,9 @@ impl DecodeErrorKind {
             Self::Crc => "crc",
             Self::BadLength => "bad_length",
             Self::UnknownPayload => "unknown_payload",
+            Self::TooFast => "too_fast",
+            Self::OffPath => "off_path",
+            Self::Unconfirmed => "unconfirmed",
         }
     }
 
@@ -73,12 +105,15 @@ impl DecodeErrorKind {
             Self::WrongFieldCount => "not four ';'-separated numbers",
             Self::BadNumber => "malformed number",
             Self::NonFinite => "NaN or infinite value",
-            Self::BadNorm => "quaternion norm off by more than 5%",
+            Self::BadNorm => "quaternion norm off by more than its printed precision allows",
             Self::FrameTooLong => "frame too long (lost delimiter?)",
             Self::Cobs => "broken COBS stuffing",
             Self::Crc => "CRC mismatch",
             Self::BadLength => "frame length does not match its type",
             Self::UnknownPayload => "unknown payload type",
+            Self::TooFast => "turned faster than a human segment can",
+            Self::OffPath => "jumped off the sensor's path of motion",
+            Self::Unconfirmed => "not yet confirmed by a second agreeing sample",
         }
     }
 
@@ -129,6 +164,21 @@ impl ErrorCounts {
             .into_iter()
             .map(|k| (k, self.get(k)))
             .filter(|&(_, n)| n > 0)
+    }
+
+    /// Rejections of samples that were read but not plausible
+    /// ([`DecodeErrorKind::is_implausible`]).
+    pub fn implausible(&self) -> u64 {
+        DecodeErrorKind::ALL
+            .into_iter()
+            .filter(|k| k.is_implausible())
+            .map(|k| self.get(k))
+            .sum()
+    }
+
+    /// Lines or frames that could not be read (everything but the implausible).
+    pub fn unreadable(&self) -> u64 {
+        self.total() - self.implausible()
     }
 
     /// Adds another set of counters to this one.

@@ -10,22 +10,32 @@
 //! Both decoders are *streaming*: feed them byte chunks cut anywhere, get every complete
 //! sample or error through a callback. They never panic, never allocate per sample,
 //! resynchronise at the next line / frame after garbage, reject non-finite values and
-//! quaternions whose norm is off by more than [`NORM_TOLERANCE`], and count every rejection
-//! by [`DecodeErrorKind`] in [`ErrorCounts`].
+//! quaternions whose norm is further from 1 than their printed precision allows (see
+//! [`NORM_SLACK`]), and count every rejection by [`DecodeErrorKind`] in [`ErrorCounts`].
+//!
+//! A flipped bit that still makes a valid, unit-norm number passes a decoder; the
+//! [`gate`] behind it compares each sample with the sensor's own recent motion.
+//! [`GatedDecoder`] is the two together, what every live link should use.
 
 pub mod binary;
 pub mod cobs;
 pub mod crc16;
 mod error;
+pub mod gate;
 pub mod text;
 
 pub use error::{DecodeError, DecodeErrorKind, ErrorCounts};
+pub use gate::{GateSettings, GatedDecoder, Judgement, PlausibilityGate, Verdict};
 
 use crate::sample::DecodedSample;
 use glam::Quat;
 
-/// A quaternion is accepted when its norm is within `1 ± NORM_TOLERANCE`, then normalised.
-pub const NORM_TOLERANCE: f32 = 0.05;
+/// Norm slack on top of the printed precision: a quaternion is accepted when some unit
+/// quaternion lies within its rounding box (each component ± half a unit of its last
+/// printed digit: ±0.005 for two decimals, ±0.5/16384 in Q14) grown by this much, then
+/// normalised. It covers the sensor's own float error (firmware normalises before
+/// printing); anything more is a corrupted digit.
+pub const NORM_SLACK: f32 = 0.003;
 
 /// Which wire protocol a link speaks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -87,6 +97,20 @@ impl StreamDecoder {
         }
     }
 
+    /// Like [`StreamDecoder::feed`], with each sample's precision: the half-width of its
+    /// rounding (text: half a unit of the fewest decimals on the line; binary Q14:
+    /// 0.5/16384; 0 for payloads without a quaternion).
+    pub fn feed_with_precision(
+        &mut self,
+        bytes: &[u8],
+        sink: impl FnMut(Result<(DecodedSample, f32), DecodeError>),
+    ) {
+        match self {
+            StreamDecoder::Text(d) => d.feed_with_precision(bytes, sink),
+            StreamDecoder::Binary(d) => d.feed_with_precision(bytes, sink),
+        }
+    }
+
     /// Every rejection so far, by kind.
     pub fn errors(&self) -> &ErrorCounts {
         match self {
@@ -104,15 +128,28 @@ impl StreamDecoder {
     }
 }
 
-/// Checks a decoded quaternion's components: all finite and norm within tolerance.
-/// Returns it normalised.
-pub(crate) fn validate_quaternion(w: f32, x: f32, y: f32, z: f32) -> Result<Quat, DecodeErrorKind> {
-    if !(w.is_finite() && x.is_finite() && y.is_finite() && z.is_finite()) {
+/// Checks a decoded quaternion's components `[w, x, y, z]`, each known to ± its
+/// `half_width` (rounding): all finite, and some unit quaternion within the rounding box
+/// (grown by [`NORM_SLACK`]). Returns it normalised.
+pub(crate) fn validate_quaternion(
+    c: [f32; 4],
+    half_width: [f32; 4],
+) -> Result<Quat, DecodeErrorKind> {
+    if !c.iter().all(|v| v.is_finite()) {
         return Err(DecodeErrorKind::NonFinite);
     }
-    let norm = (w * w + x * x + y * y + z * z).sqrt();
-    if (norm - 1.0).abs() > NORM_TOLERANCE {
+    let (mut lo, mut hi, mut norm) = (0.0f32, 0.0f32, 0.0f32);
+    for (v, h) in c.into_iter().zip(half_width) {
+        let a = v.abs();
+        lo += (a - h).max(0.0).powi(2);
+        hi += (a + h).powi(2);
+        norm += v * v;
+    }
+    if lo > (1.0 + NORM_SLACK) * (1.0 + NORM_SLACK) || hi < (1.0 - NORM_SLACK) * (1.0 - NORM_SLACK)
+    {
         return Err(DecodeErrorKind::BadNorm);
     }
+    let norm = norm.sqrt();
+    let [w, x, y, z] = c;
     Ok(Quat::from_xyzw(x / norm, y / norm, z / norm, w / norm))
 }

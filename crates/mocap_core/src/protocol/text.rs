@@ -58,6 +58,16 @@ impl TextDecoder {
 
     /// Feeds bytes; calls `sink` for every complete line that is not blank.
     pub fn feed(&mut self, bytes: &[u8], mut sink: impl FnMut(Result<DecodedSample, DecodeError>)) {
+        self.feed_with_precision(bytes, |r| sink(r.map(|(s, _)| s)));
+    }
+
+    /// Like [`TextDecoder::feed`], with each sample's rounding half-width (half a unit of
+    /// the fewest decimals on its line).
+    pub fn feed_with_precision(
+        &mut self,
+        bytes: &[u8],
+        mut sink: impl FnMut(Result<(DecodedSample, f32), DecodeError>),
+    ) {
         for &b in bytes {
             if b == b'\n' {
                 let result = if self.overflowed {
@@ -70,7 +80,7 @@ impl TextDecoder {
                     if let [rest @ .., b'\r'] = line {
                         line = rest;
                     }
-                    (!line.is_empty()).then(|| parse_line(line))
+                    (!line.is_empty()).then(|| parse_line_with_precision(line))
                 };
                 self.len = 0;
                 self.overflowed = false;
@@ -92,6 +102,18 @@ impl TextDecoder {
 
 /// Parses one line without its line ending.
 pub fn parse_line(line: &[u8]) -> Result<DecodedSample, DecodeError> {
+    parse_line_with_precision(line).map(|(s, _)| s)
+}
+
+/// Half a unit of the last digit of a number printed with `decimals` decimals.
+fn half_unit(decimals: usize) -> f32 {
+    (0.5 / POW10[decimals.min(POW10.len() - 1)]) as f32
+}
+
+/// Parses one line without its line ending; also returns the rounding half-width of its
+/// coarsest number (0.005 for two decimals). The norm check allows exactly what each
+/// number's own decimals can carry (see [`crate::protocol::NORM_SLACK`]).
+pub fn parse_line_with_precision(line: &[u8]) -> Result<(DecodedSample, f32), DecodeError> {
     let (&first, rest) = line.split_first().ok_or(DecodeError {
         kind: DecodeErrorKind::WrongFieldCount,
         sensor: None,
@@ -108,14 +130,18 @@ pub fn parse_line(line: &[u8]) -> Result<DecodedSample, DecodeError> {
         sensor: Some(sensor),
     };
     let mut values = [0f32; 4];
+    let mut half_widths = [0f32; 4];
     let mut count = 0;
     let mut worst: Option<DecodeErrorKind> = None;
     for field in rest.split(|&b| b == b';') {
         if count == 4 {
             return Err(fail(DecodeErrorKind::WrongFieldCount));
         }
-        match parse_arduino_float(field) {
-            Ok(v) => values[count] = v,
+        match parse_with_decimals(field) {
+            Ok((v, decimals)) => {
+                values[count] = v;
+                half_widths[count] = half_unit(decimals);
+            }
             // Malformed text outranks a well-printed `nan`: it says the line is corrupt.
             Err(kind) => {
                 if worst != Some(DecodeErrorKind::BadNumber) {
@@ -131,14 +157,17 @@ pub fn parse_line(line: &[u8]) -> Result<DecodedSample, DecodeError> {
     if let Some(kind) = worst {
         return Err(fail(kind));
     }
-    let [w, x, y, z] = values;
-    let q = validate_quaternion(w, x, y, z).map_err(fail)?;
-    Ok(DecodedSample {
-        sensor,
-        sequence: None,
-        device_time_us: None,
-        payload: Payload::Orientation(q),
-    })
+    let q = validate_quaternion(values, half_widths).map_err(fail)?;
+    let coarsest = half_widths.into_iter().fold(0.0, f32::max);
+    Ok((
+        DecodedSample {
+            sensor,
+            sequence: None,
+            device_time_us: None,
+            payload: Payload::Orientation(q),
+        },
+        coarsest,
+    ))
 }
 
 const POW10: [f64; 20] = [
@@ -149,6 +178,11 @@ const POW10: [f64; 20] = [
 /// Parses a number as Arduino's `Serial.print(float)` prints it: `-?[0-9]+(\.[0-9]*)?`,
 /// or `nan`/`inf`/`ovf` (→ [`DecodeErrorKind::NonFinite`]).
 pub fn parse_arduino_float(field: &[u8]) -> Result<f32, DecodeErrorKind> {
+    parse_with_decimals(field).map(|(v, _)| v)
+}
+
+/// [`parse_arduino_float`], also returning how many decimals the number has.
+fn parse_with_decimals(field: &[u8]) -> Result<(f32, usize), DecodeErrorKind> {
     let (negative, digits) = match field {
         [b'-', rest @ ..] => (true, rest),
         _ => (false, field),
@@ -183,7 +217,7 @@ pub fn parse_arduino_float(field: &[u8]) -> Result<f32, DecodeErrorKind> {
         return Err(DecodeErrorKind::BadNumber);
     }
     let value = (mantissa as f64 / POW10[frac_digits]) as f32;
-    Ok(if negative { -value } else { value })
+    Ok((if negative { -value } else { value }, frac_digits))
 }
 
 /// Appends `value` printed exactly as Arduino's `Serial.print(value, decimals)` prints it

@@ -34,7 +34,7 @@ pub use calibrate::{
     Calibration, CalibrationMethod, SensorCalibration, calibrate_t_pose_only, calibrate_two_pose,
     reset_heading,
 };
-pub use capture::{PoseCapture, mean_rotation};
+pub use capture::{PoseCapture, RobustPose, mean_rotation, median_rotation};
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};

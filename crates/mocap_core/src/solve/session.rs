@@ -3,20 +3,24 @@
 //!
 //! 1. **Countdown** ([`CalibrationSettings::countdown`], default 3 s): the person gets into
 //!    the T-pose.
-//! 2. **T-pose capture** (`capture`, 1 s): every sensor's orientation is averaged; if one
-//!    moved more than `max_motion_deg`, the calibration fails and says which.
+//! 2. **T-pose capture** (`capture`, 1 s): every sensor's orientation is averaged robustly
+//!    (median centre, stray samples dropped: see [`super::capture`]); if one really moved
+//!    more than `max_motion_deg`, the calibration fails and says which.
 //! 3. With a second pose: **move** — waiting until most sensors have turned more than
 //!    `moved_deg` from their T-pose (the person moves into the ski pose), then **settle** —
 //!    waiting until every sensor has stayed within `still_deg` for `settle` seconds;
 //!    fails after `second_pose_timeout`.
 //! 4. **Second-pose capture** (`capture`), then the solve ([`super::calibrate`]).
 //!
+//! The "moved" and "still" checks of steps 3 use the same robust statistics over recent
+//! samples, so one corrupted sample neither starts the second pose nor keeps it unsettled.
+//!
 //! Feed every sample with [`CalibrationSession::push`] in time order and call
 //! [`CalibrationSession::update`] with the current time; it returns the result once.
 
 use super::CalibrationError;
 use super::calibrate::{Calibration, calibrate_t_pose_only, calibrate_two_pose};
-use super::capture::{PoseCapture, mean_rotation};
+use super::capture::{PoseCapture, RobustPose, median_rotation};
 use super::map::{BodyMap, SensorKey};
 use crate::frames::angle_between;
 use crate::skeleton::WorldPose;
@@ -240,7 +244,7 @@ impl CalibrationSession {
                     .t_means
                     .iter()
                     .filter(|(k, t)| {
-                        self.latest(*k)
+                        self.current(*k)
                             .is_some_and(|q| angle_between(q, *t) > s.moved_deg.to_radians())
                     })
                     .count();
@@ -285,14 +289,21 @@ impl CalibrationSession {
         }
     }
 
-    fn latest(&self, key: SensorKey) -> Option<Quat> {
-        self.recent
+    /// Where a sensor is now: the median of its samples of the last
+    /// [`CURRENT_WINDOW`] seconds (one stray sample cannot say it moved).
+    fn current(&self, key: SensorKey) -> Option<Quat> {
+        let (_, r) = self.recent.iter().find(|(k, _)| *k == key)?;
+        let &(newest, _) = r.back()?;
+        let qs: Vec<Quat> = r
             .iter()
-            .find(|(k, _)| *k == key)
-            .and_then(|(_, r)| r.back().map(|&(_, q)| q))
+            .filter(|&&(t, _)| newest - t <= CURRENT_WINDOW)
+            .map(|&(_, q)| q)
+            .collect();
+        Some(median_rotation(&qs))
     }
 
-    /// Whether a sensor stayed within `still_deg` of its recent mean over the settle window.
+    /// Whether a sensor stayed within `still_deg` of its recent median over the settle
+    /// window (90 % of its samples: stray samples do not count).
     fn still(&self, key: SensorKey, now: f64, s: CalibrationSettings) -> bool {
         let Some((_, r)) = self.recent.iter().find(|(k, _)| *k == key) else {
             return false;
@@ -304,11 +315,12 @@ impl CalibrationSession {
             return false;
         }
         let qs: Vec<Quat> = r.iter().map(|&(_, q)| q).collect();
-        let mean = mean_rotation(&qs);
-        qs.iter()
-            .all(|&q| angle_between(q, mean) < s.still_deg.to_radians())
+        RobustPose::of(&qs, s.still_deg.to_radians()).spread < s.still_deg.to_radians()
     }
 }
+
+/// Span of samples whose median says where a sensor is now, seconds.
+const CURRENT_WINDOW: f64 = 0.1;
 
 #[cfg(test)]
 mod tests {
@@ -381,6 +393,45 @@ mod tests {
             "countdown, capture, move, settle, capture, done"
         );
         assert!(vertical_twist(Quat::IDENTITY).abs() < 1e-6);
+    }
+
+    #[test]
+    fn stray_samples_in_every_phase_neither_fail_nor_bend_the_calibration() {
+        let (map, t, ski) = setup();
+        let key = map.bindings[0].key;
+        let mount = Quat::from_euler(glam::EulerRot::XYZ, 0.3, -0.4, 0.5);
+        let psi = 2.0;
+        let settings = CalibrationSettings {
+            countdown: 1.0,
+            ..CalibrationSettings::default()
+        };
+        let mut session = CalibrationSession::new(map, settings, t, ski, 0.0);
+        let arm_t = t.rotation(Joint::LeftUpperArm).unwrap();
+        let arm_ski = ski.rotation(Joint::LeftUpperArm).unwrap();
+        let mut outcome = None;
+        for k in 0..1000 {
+            let time = k as f64 * 0.01;
+            let s = ((time - 3.0).clamp(0.0, 1.0)) as f32;
+            let mut q = reading(arm_t.slerp(arm_ski, s), mount, psi);
+            // Every 13th sample is corrupted: a 12° jump, every 39th a wild orientation.
+            if k % 13 == 5 {
+                q *= Quat::from_rotation_x(0.21);
+            }
+            if k % 39 == 7 {
+                q = Quat::from_rotation_z(2.0 + k as f32);
+            }
+            session.push(key, q, time);
+            if let Some(r) = session.update(time) {
+                outcome = Some((time, r));
+                break;
+            }
+        }
+        let (done_at, result) = outcome.expect("finishes");
+        let cal = result.unwrap();
+        // No spurious start of the second pose, no stall in the settle phase.
+        assert!((4.5..6.0).contains(&done_at), "{done_at}");
+        let error = angle_between(cal.sensors[0].sensor_to_bone, mount).to_degrees();
+        assert!(error < 0.2, "mounting off by {error}°");
     }
 
     #[test]
