@@ -14,6 +14,13 @@
 # Debian packages: gcc-avr avr-libc arduino-core-avr (firmware); simavr libsimavr-dev
 # libelf-dev (simulation); avrdude (flashing).
 
+# No built-in rules or suffix rules: every file this Makefile makes is under build/, by the
+# rules below. With make's built-in rules, `make -B` once "remade" the Arduino core's
+# installed header `new` from `new.cpp` with the host compiler (the header was listed in a
+# dependency file), failed and deleted it.
+MAKEFLAGS += --no-builtin-rules --no-builtin-variables
+.SUFFIXES:
+
 ARDUINO_AVR ?= /usr/share/arduino/hardware/arduino/avr
 MCU := atmega328p
 F_CPU := 16000000L
@@ -48,10 +55,15 @@ VARIANT_DIR := $(ARDUINO_AVR)/variants/eightanaloginputs
 LIB_DIR := $(ARDUINO_AVR)/libraries
 ARDUINO_INCLUDES := -I$(CORE_DIR) -I$(VARIANT_DIR) -I$(LIB_DIR)/SoftwareSerial/src \
 	-I$(LIB_DIR)/EEPROM/src
+# Run after every compile: drops from the new dependency file (-MMD -MP) every path outside
+# firmware/ (they are all absolute: the Arduino core, avr-libc), so that no installed file
+# ever becomes a prerequisite or a target here. (`-isystem` would leave them out too, but
+# avr-g++ then wraps those headers in extern "C" and the core no longer compiles.)
+fix_deps = $(Q)sed -i -E -e 's@(^|[[:space:]])/[^[:space:]]+@@g' -e '/^[[:space:]]*:/d' $(1)
 
 # DECIMAL_DIG: Debian's avr-gcc 5.4 lacks it, the Arduino core's WString.cpp needs it.
 AVR_COMMON := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10819 -DARDUINO_AVR_PRO \
-	-DARDUINO_ARCH_AVR -DDECIMAL_DIG=9 -Os -g -flto -ffunction-sections -fdata-sections -MMD
+	-DARDUINO_ARCH_AVR -DDECIMAL_DIG=9 -Os -g -flto -ffunction-sections -fdata-sections -MMD -MP
 AVR_CFLAGS := $(AVR_COMMON) -std=gnu11
 AVR_CXXFLAGS := $(AVR_COMMON) -std=gnu++11 -fpermissive -fno-exceptions -fno-threadsafe-statics
 # Our own code is warning-clean; the Arduino core and libraries are compiled as the IDE does.
@@ -104,6 +116,7 @@ $(call vendor_obj,$(1)): $(1) | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CC,$$(notdir $$<))
 	$(Q)$(if $(filter %.c,$(1)),$(AVR_CC) $(AVR_CFLAGS),$(if $(filter %.S,$(1)),$(AVR_CC) $(AVR_CFLAGS) -x assembler-with-cpp,$(AVR_CXX) $(AVR_CXXFLAGS))) $(VENDOR_WARNINGS) $(ARDUINO_INCLUDES) -c $$< -o $$@
+	$$(call fix_deps,$$(@:.o=.d))
 endef
 $(foreach s,$(CORE_SRC) $(LIBS_SRC),$(eval $(call vendor_rule,$(s))))
 
@@ -130,18 +143,22 @@ $(BUILD)/avr/$(1)/lib/%.o: lib/%.c | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CC,$$< [$(1)])
 	$(Q)$(AVR_CC) $(AVR_CFLAGS) $(OWN_WARNINGS) -Ilib -c $$< -o $$@
+	$$(call fix_deps,$$(@:.o=.d))
 $(BUILD)/avr/$(1)/avr/%.o: avr/%.c | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CC,$$< [$(1)])
 	$(Q)$(AVR_CC) $(AVR_CFLAGS) $(OWN_WARNINGS) -Iavr -c $$< -o $$@
+	$$(call fix_deps,$$(@:.o=.d))
 $(BUILD)/avr/$(1)/avr/%.o: avr/%.cpp | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CXX,$$< [$(1)])
 	$(Q)$(AVR_CXX) $(AVR_CXXFLAGS) $(OWN_WARNINGS) $(ARDUINO_INCLUDES) -Ilib -Iavr -c $$< -o $$@
+	$$(call fix_deps,$$(@:.o=.d))
 $(BUILD)/avr/$(1)/$(sketch_of_$(1)).o: sketches/$(sketch_of_$(1))/$(sketch_of_$(1)).ino $(wildcard sketches/$(sketch_of_$(1))/*.h) $$($(1)_STAMP) Makefile | check-avr-tools
 	@mkdir -p $$(dir $$@)
 	$$(call say,CXX,$$< [$(1)])
 	$(Q)$(AVR_CXX) $(AVR_CXXFLAGS) $(OWN_WARNINGS) $(defines_of_$(1)) $(ARDUINO_INCLUDES) -Ilib -Iavr -Isketches/$(sketch_of_$(1)) -x c++ -include Arduino.h -c $$< -o $$@
+	$$(call fix_deps,$$(@:.o=.d))
 $(BUILD)/$(1).elf: $$($(1)_OBJ) $(CORE_LIB)
 	$$(call say,LD,$$@)
 	$(Q)$(AVR_CC) $(AVR_LDFLAGS) -o $$@ $$($(1)_OBJ) $(CORE_LIB) -lm
@@ -193,4 +210,6 @@ flash: $(BUILD)/$(IMAGE).hex
 clean:
 	rm -rf $(BUILD)
 
+# Dependency files (-MMD). One left by an older Makefile may still name the Arduino core's
+# headers; without built-in rules make has no way to "remake" them, so they are only read.
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)

@@ -2,8 +2,10 @@
 //! `bvh` package from PyPI. Included by the Rust tests of several crates with
 //! `#[path = "../../../tests/independent_reader.rs"] mod independent_reader;`.
 //!
-//! Without Python 3 or the package the check is skipped with a message, except under
-//! `CI=true`, where it fails (CI installs the package, see .ci/run).
+//! The including crate's build script sets `cfg(has_python_bvh)` when Python 3 has the
+//! package, or under `CI=true` (see tests/tool_probe.rs). Without it [`check`] does nothing
+//! and the crate's test `the_independent_bvh_reader_reads_our_takes` is marked ignored, so
+//! `cargo test` shows that the check did not run. With it, an unavailable reader fails.
 
 use std::path::Path;
 use std::process::Command;
@@ -23,26 +25,21 @@ pub struct Found {
     pub frame_time: f64,
 }
 
-fn skip_or_fail(why: &str) -> Option<Found> {
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("independent BVH reader unavailable under CI=true: {why}");
-    }
-    eprintln!("SKIPPED independent BVH reader check: {why}");
-    None
+fn unavailable(why: &str) -> ! {
+    panic!("the independent BVH reader is unavailable: {why} (python3 -m pip install bvh==0.3)");
 }
 
-/// Reads `bvh` with the independent reader; `None` if it is not available (outside CI).
-/// Panics if the reader rejects the file.
-pub fn read(bvh: &Path) -> Option<Found> {
+/// Reads `bvh` with the independent reader. Panics if it is unavailable or rejects the file.
+pub fn read(bvh: &Path) -> Found {
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/read_bvh.py");
     let out = match Command::new("python3").arg(&script).arg(bvh).output() {
         Ok(o) => o,
-        Err(e) => return skip_or_fail(&format!("cannot run python3: {e}")),
+        Err(e) => unavailable(&format!("cannot run python3: {e}")),
     };
     let stderr = String::from_utf8_lossy(&out.stderr);
     match out.status.code() {
         Some(0) => {}
-        Some(3) => return skip_or_fail(stderr.trim()),
+        Some(3) => unavailable(stderr.trim()),
         _ => panic!(
             "the independent reader rejected {}: {stderr}",
             bvh.display()
@@ -54,18 +51,22 @@ pub fn read(bvh: &Path) -> Option<Found> {
             .find_map(|l| l.strip_prefix(key)?.strip_prefix(' ')?.trim().parse().ok())
             .unwrap_or_else(|| panic!("no `{key}` in the reader's output: {text}"))
     };
-    Some(Found {
+    Found {
         joints: value("joints") as usize,
         frames: value("frames") as usize,
         rows: value("rows") as usize,
         channels: value("channels") as usize,
         frame_time: value("frame_time"),
-    })
+    }
 }
 
-/// Checks joint, frame and channel counts against what our strict reader found.
+/// Checks joint, frame and channel counts against what our strict reader found; does
+/// nothing where the build script found no reader (see the module docs).
 pub fn check(bvh: &Path, ours: &mocap_core::bvh::Bvh) {
-    let Some(found) = read(bvh) else { return };
+    if cfg!(not(has_python_bvh)) {
+        return;
+    }
+    let found = read(bvh);
     assert_eq!(found.joints, ours.joints().len(), "joint count");
     assert_eq!(found.frames, ours.frame_count(), "frame count");
     assert_eq!(found.rows, ours.frame_count(), "motion lines");

@@ -106,6 +106,8 @@ pub fn toggle_recording(
         ui.recording_started = None;
     } else {
         let _ = std::fs::create_dir_all(&args.recordings);
+        // Never replace an earlier take: `take1.bvh` taken means `take1-2.bvh`, and so on.
+        ui.take_name = free_take_name(&args.recordings, &ui.take_name);
         let path = args.recordings.join(&ui.take_name);
         commands.write_message(StartRecording {
             actor,
@@ -118,9 +120,31 @@ pub fn toggle_recording(
                     .join(&ui.take_name)
                     .with_extension("rig.bvh")
             }),
+            overwrite: false,
         });
         ui.recording_started = Some(now);
     }
+}
+
+/// `name` if no take (nor its journal or rig take) uses it in `dir`, else the first free
+/// `stem-N.ext`.
+fn free_take_name(dir: &std::path::Path, name: &str) -> String {
+    let taken = |n: &str| {
+        let p = dir.join(n);
+        p.exists()
+            || p.with_extension("rig.bvh").exists()
+            || dir.join(format!("{n}.journal")).exists()
+    };
+    if !taken(name) {
+        return name.to_owned();
+    }
+    let path = std::path::Path::new(name);
+    let stem = path.file_stem().map_or("take".into(), |s| s.to_string_lossy());
+    let ext = path.extension().map_or("bvh".into(), |s| s.to_string_lossy());
+    (2..)
+        .map(|n| format!("{stem}-{n}.{ext}"))
+        .find(|n| !taken(n))
+        .unwrap_or_else(|| name.to_owned())
 }
 
 #[allow(clippy::too_many_arguments)] // a Bevy system: each argument is a query or resource
@@ -440,8 +464,12 @@ fn panels(
                                     .trim_end_matches(".journal")
                                     .to_owned(),
                             );
-                            ui_state.recording = match mocap_record::recover::recover(journal, &out)
-                            {
+                            // Refuses to replace a BVH already at that name (the message says so).
+                            ui_state.recording = match mocap_record::recover::recover(
+                                journal,
+                                &out,
+                                mocap_record::Existing::Refuse,
+                            ) {
                                 Ok(_) => format!("recovered {}", out.display()),
                                 Err(e) => format!("recovery failed: {e}"),
                             };

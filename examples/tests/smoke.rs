@@ -4,7 +4,8 @@
 //! checks that the avatar is in view (its skin-coloured pixels in the 3D view's middle)
 //! and that its pose changed between the two.
 //!
-//! Skips (with a message) when `xvfb-run` is missing, unless `CI` is set: then it fails.
+//! Marked ignored by the build script where `xvfb-run` is missing; under `CI=true` it runs
+//! (and fails without it).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -62,17 +63,15 @@ fn skin_mask(w: usize, h: usize, px: &[[u8; 3]]) -> Vec<bool> {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_xvfb),
+    ignore = "needs xvfb-run and Mesa (apt-get install xvfb xauth mesa-vulkan-drivers libxkbcommon-x11-0)"
+)]
 fn the_demo_shows_a_moving_calibrated_avatar() {
-    if !have("xvfb-run") {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI: xvfb-run is required for the demo smoke test (apt-get install xvfb mesa-vulkan-drivers)"
-        );
-        eprintln!(
-            "SKIPPED: xvfb-run is not installed (apt-get install xvfb mesa-vulkan-drivers libxkbcommon-x11-0)"
-        );
-        return;
-    }
+    assert!(
+        have("xvfb-run"),
+        "xvfb-run is required for the demo smoke test (apt-get install xvfb xauth mesa-vulkan-drivers)"
+    );
     let bin = demo_binary();
     assert!(
         bin.exists(),

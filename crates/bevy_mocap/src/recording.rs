@@ -10,6 +10,7 @@ use bevy_log::{info, warn};
 use mocap_core::bvh::{Bvh, EulerOrder, WriteOptions};
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::{Calibration, RigSkeleton, canonical_poses};
+use mocap_record::files::{Existing, Output, check_paths};
 use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
 use std::path::PathBuf;
 
@@ -27,6 +28,9 @@ pub struct StartRecording {
     /// Also write the take on the skeleton of the actor's driven rig (e.g. a glTF
     /// character) to this BVH, once the canonical take is finished.
     pub rig_bvh: Option<PathBuf>,
+    /// Replace existing files at these paths. `false` (the safe choice): an existing file
+    /// makes the start fail with [`RecordingFailed`] and stays as it is.
+    pub overwrite: bool,
 }
 
 /// Stops an actor's recording; [`RecordingFinished`] follows once the BVH is written.
@@ -79,27 +83,67 @@ pub struct RigTakeWritten {
 }
 
 /// A conversion of a finished canonical take to the rig's skeleton, running on its own
-/// thread (no disk I/O on the app's thread).
+/// thread (no disk I/O on the app's thread). A thread that panics is reported as a
+/// [`RecordingFailed`], like one that returns an error.
 #[derive(Component)]
 pub struct RigConversion(crossbeam_channel::Receiver<Result<(PathBuf, u64), String>>);
 
 /// Converts the canonical take at `canonical` to `rig`'s skeleton, written to `out`
-/// (temporary file, then rename).
+/// atomically (`mocap_record::files`); an existing `out` is replaced only with
+/// [`Existing::Replace`].
 pub fn write_rig_take(
     canonical: &std::path::Path,
     skeleton: &Skeleton,
     rig: &RigSkeleton,
     out: &std::path::Path,
+    existing: Existing,
 ) -> Result<u64, String> {
     let text = std::fs::read(canonical).map_err(|e| format!("{}: {e}", canonical.display()))?;
     let bvh = Bvh::parse(text).map_err(|e| format!("{}: {e}", canonical.display()))?;
     let poses = canonical_poses(&bvh, skeleton);
     let rig_bvh = rig.bvh_from_poses(skeleton, &poses, bvh.frame_time(), EulerOrder::ZXY);
-    let tmp = out.with_extension("bvh.tmp");
-    std::fs::write(&tmp, rig_bvh.to_bvh_string(&WriteOptions::default()))
-        .map_err(|e| format!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))?;
+    mocap_record::files::write_atomically(
+        out,
+        existing,
+        rig_bvh.to_bvh_string(&WriteOptions::default()).as_bytes(),
+    )
+    .map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(poses.len() as u64)
+}
+
+/// Runs [`write_rig_take`] on its own thread; a panic there arrives as an error.
+fn spawn_rig_conversion(
+    canonical: PathBuf,
+    skeleton: Skeleton,
+    rig: RigSkeleton,
+    out: PathBuf,
+    existing: Existing,
+) -> RigConversion {
+    let (tx, rx) = crossbeam_channel::bounded(1);
+    let spawned = std::thread::Builder::new()
+        .name("mocap-rig-take".into())
+        .spawn(move || {
+            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                write_rig_take(&canonical, &skeleton, &rig, &out, existing)
+            }))
+            .unwrap_or_else(|panic| {
+                Err(format!(
+                    "the conversion thread failed: {}",
+                    panic
+                        .downcast_ref::<&str>()
+                        .map(|s| (*s).to_owned())
+                        .or_else(|| panic.downcast_ref::<String>().cloned())
+                        .unwrap_or_else(|| "a panic".into())
+                ))
+            });
+            let _ = tx.send(result.map(|n| (out, n)));
+        });
+    if let Err(e) = spawned {
+        let (tx, rx) = crossbeam_channel::bounded(1);
+        let _ = tx.send(Err(format!("cannot start the conversion thread: {e}")));
+        return RigConversion(rx);
+    }
+    RigConversion(rx)
 }
 
 /// On an actor while it records.
@@ -111,6 +155,7 @@ pub struct ActiveRecording {
     stopping: bool,
     take_start: f64,
     rig: Option<(RigSkeleton, Skeleton, PathBuf)>,
+    existing: Existing,
 }
 
 impl ActiveRecording {
@@ -165,8 +210,12 @@ pub(crate) fn poll_rig_conversions(
     conversions: Query<(Entity, &RigConversion)>,
 ) {
     for (entity, conversion) in &conversions {
-        let Ok(result) = conversion.0.try_recv() else {
-            continue;
+        let result = match conversion.0.try_recv() {
+            Ok(result) => result,
+            Err(crossbeam_channel::TryRecvError::Empty) => continue,
+            Err(crossbeam_channel::TryRecvError::Disconnected) => {
+                Err("the conversion thread ended without a result".into())
+            }
         };
         commands.entity(entity).remove::<RigConversion>();
         match result {
@@ -224,10 +273,48 @@ pub(crate) fn record(
             );
             continue;
         };
+        let existing = if start.overwrite {
+            Existing::Replace
+        } else {
+            Existing::Refuse
+        };
         let mut settings = RecorderSettings::new(start.path.clone(), actor.skeleton.clone(), clock);
         settings.fps = start.fps;
         settings.raw = start.raw.clone();
         settings.calibration = Some(calibration.clone());
+        settings.existing = existing;
+        // The rig take is one more output: it must not be any other file, nor exist.
+        if let Some(rig_out) = &start.rig_bvh {
+            let journal = settings.journal_path();
+            let mut outputs = vec![
+                Output {
+                    role: "the BVH",
+                    path: &settings.bvh,
+                    existing: None,
+                },
+                Output {
+                    role: "the journal",
+                    path: &journal,
+                    existing: None,
+                },
+            ];
+            if let Some(raw) = &settings.raw {
+                outputs.push(Output {
+                    role: "the raw take",
+                    path: raw,
+                    existing: None,
+                });
+            }
+            outputs.push(Output {
+                role: "the rig take",
+                path: rig_out,
+                existing: Some(existing),
+            });
+            if let Err(e) = check_paths(&[], &outputs) {
+                fail(&mut commands, e.to_string());
+                continue;
+            }
+        }
         match Recorder::start(settings) {
             Ok(recorder) => {
                 info!(
@@ -257,6 +344,7 @@ pub(crate) fn record(
                         );
                         (skeleton, actor.skeleton.clone(), out)
                     }),
+                    existing,
                 });
             }
             Err(e) => fail(&mut commands, e.to_string()),
@@ -306,14 +394,13 @@ pub(crate) fn record(
                         summary.frames
                     );
                     if let Some((rig, skeleton, out)) = active.rig.take() {
-                        let (tx, rx) = crossbeam_channel::bounded(1);
-                        let canonical = summary.bvh.clone();
-                        std::thread::spawn(move || {
-                            let _ = tx.send(
-                                write_rig_take(&canonical, &skeleton, &rig, &out).map(|n| (out, n)),
-                            );
-                        });
-                        commands.entity(entity).insert(RigConversion(rx));
+                        commands.entity(entity).insert(spawn_rig_conversion(
+                            summary.bvh.clone(),
+                            skeleton,
+                            rig,
+                            out,
+                            active.existing,
+                        ));
                     }
                     commands.trigger(RecordingFinished {
                         entity,

@@ -61,6 +61,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         fps: 100.0,
         raw: None,
         rig_bvh: None,
+        overwrite: false,
     });
     app.update();
     assert!(
@@ -91,6 +92,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
                 fps: 100.0,
                 raw: None,
                 rig_bvh: None,
+                overwrite: false,
             });
             started = Some(t);
         }
@@ -184,11 +186,7 @@ struct RigLog(Vec<(String, u64)>);
 #[test]
 fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical_take() {
     let Some(clip) = common::clip() else { return };
-    let Ok(text) = std::fs::read_to_string(common::GLTF) else {
-        eprintln!("SKIPPED: {} is absent", common::GLTF);
-        return;
-    };
-    let gltf: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let gltf = common::rigged_figure_gltf();
     let suit = SuitConfig {
         errors: ImuErrors::default().without_drift(),
         seed: 52,
@@ -246,6 +244,7 @@ fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical
                 fps: 60.0,
                 raw: None,
                 rig_bvh: Some(on_rig.clone()),
+                overwrite: false,
             });
             started = Some(t);
         }

@@ -18,11 +18,7 @@ use mocap_core::solve::CalibrationSettings;
 #[test]
 fn rigged_figure_bones_point_where_the_canonical_bones_point() {
     let Some(clip) = common::clip() else { return };
-    let Ok(text) = std::fs::read_to_string(common::GLTF) else {
-        eprintln!("SKIPPED: {} is absent", common::GLTF);
-        return;
-    };
-    let gltf: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let gltf = common::rigged_figure_gltf();
     let suit = SuitConfig {
         errors: ImuErrors::default().without_drift(),
         seed: 31,

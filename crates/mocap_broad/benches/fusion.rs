@@ -1,7 +1,8 @@
 //! Filter throughput (updates/s) for every filter in 6D and 9D, and the speed ratio of our VQF-class
 //! filter to the `vqf-rs` crate on the same samples, measured in the same run.
 //!
-//! Data: the first 20 000 samples of BROAD trial 01 if ../shared/data/broad is present, else a
+//! Data: the 17 000 samples of the trimmed BROAD trial 01 in tests/data/broad (the full
+//! trial's first 17 000 samples were used before the trimmed copy existed), else a
 //! synthetic recording (printed which). `cargo bench -p mocap_broad --bench fusion`
 
 use criterion::{Criterion, Throughput};
@@ -12,7 +13,7 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
 
-const SAMPLES: usize = 20_000;
+const SAMPLES: usize = 17_000;
 
 /// Gyro, accel, mag samples and their interval.
 struct Data {
@@ -24,7 +25,7 @@ struct Data {
 
 fn load() -> Data {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/broad/01_undisturbed_slow_rotation_A.mat");
+        .join("../../tests/data/broad/01_undisturbed_slow_rotation_A.mat");
     if let Ok(t) = Trial::load(&path) {
         eprintln!("bench data: {} ({SAMPLES} samples)", t.name);
         let n = SAMPLES.min(t.len());

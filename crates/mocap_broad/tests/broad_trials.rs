@@ -1,11 +1,12 @@
-//! End-to-end accuracy on two real BROAD trials (skipped when the data is not present).
+//! End-to-end accuracy on two real BROAD trials, trimmed to a minute each and shipped in
+//! `tests/data/broad/` (see its README) so the test runs on a fresh clone.
 
 use mocap_broad::{Trial, evaluate_trial};
 use mocap_core::fusion::FilterKind;
 use std::path::PathBuf;
 
 fn data_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/broad")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/broad")
 }
 
 #[test]
@@ -13,13 +14,6 @@ fn best_filter_meets_the_inclination_target_on_two_trials() {
     let dir = data_dir();
     let names = ["01_undisturbed_slow_rotation_A", "24_disturbed_tapping_A"];
     let paths: Vec<PathBuf> = names.iter().map(|n| dir.join(format!("{n}.mat"))).collect();
-    if let Some(missing) = paths.iter().find(|p| !p.exists()) {
-        eprintln!(
-            "SKIPPED: BROAD trial {} not found; put the dataset at ../shared/data/broad to run this test",
-            missing.display()
-        );
-        return;
-    }
     let mut incl = Vec::new();
     for path in &paths {
         let trial = Trial::load(path).expect("trial loads");

@@ -1,8 +1,5 @@
-//! `mocap convert` end to end: the built binary converts the shared CMU clip and the
-//! output is read back and checked against the input.
-//!
-//! The CMU tests skip (with a message) when `../shared/data/bvh/cmu_131_01.bvh` is not
-//! beside the project.
+//! `mocap convert` end to end: the built binary converts the CMU clip shipped in
+//! `assets/clips/` and the output is read back and checked against the input.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -16,23 +13,14 @@ fn cmu_path() -> Option<PathBuf> {
         env!("CARGO_MANIFEST_DIR"),
         "..",
         "..",
-        "..",
-        "shared",
-        "data",
-        "bvh",
+        "assets",
+        "clips",
         "cmu_131_01.bvh",
     ]
     .iter()
     .collect();
-    if path.is_file() {
-        Some(path)
-    } else {
-        eprintln!(
-            "SKIPPED: {} is absent (shared data not beside the project)",
-            path.display()
-        );
-        None
-    }
+    assert!(path.is_file(), "{} is missing from the repo", path.display());
+    Some(path)
 }
 
 fn scratch(name: &str) -> PathBuf {

@@ -1,4 +1,4 @@
-//! `mocap eval-broad` end to end on one real BROAD trial (skipped when the data is absent).
+//! `mocap eval-broad` end to end on one real BROAD trial (trimmed, in `tests/data/broad/`).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -6,11 +6,7 @@ use std::process::Command;
 #[test]
 fn json_has_the_documented_shape_and_sane_numbers() {
     let trial = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/broad/24_disturbed_tapping_A.mat");
-    if !trial.exists() {
-        eprintln!("SKIPPED: {} not found (BROAD data absent)", trial.display());
-        return;
-    }
+        .join("../../tests/data/broad/24_disturbed_tapping_A.mat");
     let dir = std::env::temp_dir().join(format!("mocap-eval-broad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::copy(&trial, dir.join("24_disturbed_tapping_A.mat")).unwrap();

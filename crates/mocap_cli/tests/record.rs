@@ -18,15 +18,11 @@ use std::time::{Duration, Instant};
 const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/bvh/cmu_131_01.bvh"
+    "/../../assets/clips/cmu_131_01.bvh"
 );
 
-fn clip_present() -> bool {
-    let ok = Path::new(CLIP).exists();
-    if !ok {
-        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
-    }
-    ok
+fn assert_clip_present() {
+    assert!(Path::new(CLIP).exists(), "{CLIP} is missing from the repo");
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -77,10 +73,36 @@ fn worst_rmse(bvh: &Bvh) -> f64 {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_python_bvh),
+    ignore = "needs python3 with the bvh package (python3 -m pip install bvh==0.3)"
+)]
+fn the_independent_bvh_reader_reads_our_takes() {
+    let dir = temp_dir("independent");
+    let out = dir.join("take.bvh");
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--duration",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let ours = Bvh::parse(std::fs::read(&out).unwrap()).unwrap();
+    let found = independent_reader::read(&out);
+    assert_eq!(found.frames, 50);
+    assert_eq!(found.rows, ours.frame_count());
+    assert_eq!(found.joints, ours.joints().len());
+    assert_eq!(found.channels, ours.channel_count());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn simulated_take_is_accurate_and_resolves_at_another_rate() {
-    if !clip_present() {
-        return;
-    }
+    assert_clip_present();
     let dir = temp_dir("sim");
     let (out, raw) = (dir.join("take.bvh"), dir.join("take.raw"));
     let o = mocap(&[
@@ -128,9 +150,7 @@ fn simulated_take_is_accurate_and_resolves_at_another_rate() {
 
 #[test]
 fn a_killed_recording_is_recovered_up_to_its_last_second() {
-    if !clip_present() {
-        return;
-    }
+    assert_clip_present();
     let dir = temp_dir("kill");
     let out = dir.join("take.bvh");
     let mut child = Command::new(MOCAP)
@@ -196,9 +216,7 @@ fn a_killed_recording_is_recovered_up_to_its_last_second() {
 #[test]
 fn a_write_error_mid_take_stops_clearly_and_keeps_what_was_recorded() {
     use std::os::unix::process::CommandExt;
-    if !clip_present() {
-        return;
-    }
+    assert_clip_present();
     let dir = temp_dir("full");
     let out = dir.join("take.bvh");
     // Files of this process may not grow past 300 kB (the journal reaches that after
@@ -259,9 +277,7 @@ fn a_write_error_mid_take_stops_clearly_and_keeps_what_was_recorded() {
 
 #[test]
 fn unwritable_outputs_fail_at_once_with_the_path_named() {
-    if !clip_present() {
-        return;
-    }
+    assert_clip_present();
     let dir = temp_dir("unwritable");
     // A regular file where a directory should be: unwritable even for root.
     let blocker = dir.join("not_a_dir");
@@ -314,8 +330,9 @@ fn unwritable_outputs_fail_at_once_with_the_path_named() {
         "--fps",
         "500",
     ]);
+    assert_eq!(o.status.code(), Some(2), "a usage error: {}", text(&o));
     assert!(
-        text(&o).contains("--fps must be in (0, 240]"),
+        text(&o).contains("'--fps <FPS>': must be between 1 and 240"),
         "{}",
         text(&o)
     );
@@ -324,9 +341,7 @@ fn unwritable_outputs_fail_at_once_with_the_path_named() {
 
 #[test]
 fn real_links_over_pseudo_terminals_calibrate_and_record() {
-    if !clip_present() {
-        return;
-    }
+    assert_clip_present();
     let dir = temp_dir("ports");
     let links = dir.join("links");
     // The simulated suit on pseudo-terminals; a 5 s T-pose leaves room around the 1.9 s

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/bvh/cmu_131_01.bvh"
+    "/../../assets/clips/cmu_131_01.bvh"
 );
 
 struct Run {
@@ -19,10 +19,10 @@ struct Run {
 }
 
 fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64) -> Option<Run> {
-    if !std::path::Path::new(CLIP).exists() {
-        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
-        return None;
-    }
+    assert!(
+        std::path::Path::new(CLIP).exists(),
+        "{CLIP} is missing from the repo"
+    );
     let (rate_s, drop_s, corrupt_s) = (rate.to_string(), drop_p.to_string(), corrupt.to_string());
     let mut args = vec![
         "simulate",
@@ -171,10 +171,6 @@ fn binary_raw_ten_sensors_at_200_hz_with_drops_and_bit_flips() {
 
 #[test]
 fn raw_mode_over_text_is_refused_with_a_reason() {
-    if !std::path::Path::new(CLIP).exists() {
-        eprintln!("SKIPPED: {CLIP} is absent");
-        return;
-    }
     let out = Command::new(MOCAP)
         .args([
             "simulate",

@@ -1,8 +1,6 @@
-//! The shared CMU clip (`../shared/data/bvh/cmu_131_01.bvh`): read → write → read is
+//! The CMU clip shipped in `assets/clips/cmu_131_01.bvh`: read → write → read is
 //! lossless to 1e-4°, in its own rotation order and re-encoded in every other; and
 //! retargeting keeps every canonical bone pointing where its CMU bone points.
-//!
-//! Skips (with a message) when the shared data is not checked out beside the project.
 
 use std::path::PathBuf;
 
@@ -15,24 +13,14 @@ fn cmu_clip() -> Option<Bvh> {
         env!("CARGO_MANIFEST_DIR"),
         "..",
         "..",
-        "..",
-        "shared",
-        "data",
-        "bvh",
+        "assets",
+        "clips",
         "cmu_131_01.bvh",
     ]
     .iter()
     .collect();
-    match std::fs::read(&path) {
-        Ok(bytes) => Some(Bvh::parse(bytes).expect("the CMU clip parses")),
-        Err(e) => {
-            eprintln!(
-                "SKIPPED: {} not readable ({e}); the shared data is not beside the project",
-                path.display()
-            );
-            None
-        }
-    }
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{} (in the repo): {e}", path.display()));
+    Some(Bvh::parse(bytes).expect("the CMU clip parses"))
 }
 
 fn angle_deg(a: DQuat, b: DQuat) -> f64 {

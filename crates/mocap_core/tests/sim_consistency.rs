@@ -12,14 +12,11 @@ use mocap_core::skeleton::SensorPreset;
 
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/bvh/cmu_131_01.bvh"
+    "/../../assets/clips/cmu_131_01.bvh"
 );
 
 fn suit(config: SuitConfig) -> Option<Suit> {
-    let Ok(bytes) = std::fs::read(CLIP) else {
-        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
-        return None;
-    };
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let (skeleton, clip) = load_clip(&bytes, config.body_height).expect("the CMU clip loads");
     Some(Suit::new(config, skeleton, clip).unwrap())
 }

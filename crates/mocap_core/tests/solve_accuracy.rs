@@ -18,16 +18,13 @@ use std::collections::HashMap;
 
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/bvh/cmu_131_01.bvh"
+    "/../../assets/clips/cmu_131_01.bvh"
 );
 
 /// Runs the suit through the wire and the solver; calibrates during the prelude with the
 /// same timed procedure the plugin uses.
 fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<AccuracyReport> {
-    let Ok(bytes) = std::fs::read(CLIP) else {
-        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
-        return None;
-    };
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let (skeleton, clip) = load_clip(&bytes, config.body_height).unwrap();
     let preset = config.preset;
     let suit = Suit::new(config, skeleton.clone(), clip).unwrap();

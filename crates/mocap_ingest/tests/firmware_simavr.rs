@@ -11,8 +11,9 @@
 //! - **On-board fusion**: the binary-orientation build (timestamps on every frame) and the
 //!   seed-text build (no timestamps: sample `k` is taken `k / 100` s after the start byte).
 //!
-//! Needs avr-gcc, Debian's Arduino core and simavr (see `.ci/run`). Without them the tests
-//! print why and pass, unless the `CI` environment variable is set: then they fail.
+//! Needs avr-gcc, Debian's Arduino core and simavr (see `.ci/run`). Without them the build
+//! script marks these tests ignored (`cargo test` lists them as such); under `CI=true` they
+//! run and fail.
 
 use mocap_core::fusion::OrientationFilter;
 use mocap_core::fusion::{FusionMode, mahony::Mahony};
@@ -38,10 +39,6 @@ const MAX_ERROR_DEG: f64 = 5.0;
 
 fn firmware_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../firmware")
-}
-
-fn in_ci() -> bool {
-    std::env::var("CI").is_ok_and(|v| !v.is_empty() && v != "0" && v != "false")
 }
 
 /// Why the firmware cannot be built and simulated here, if it cannot.
@@ -74,8 +71,8 @@ fn missing_tools() -> Option<String> {
     None
 }
 
-/// Builds the firmware images and the simulator once per test run. `None`: skip the test.
-fn build() -> Option<PathBuf> {
+/// Builds the firmware images and the simulator once per test run.
+fn build() -> PathBuf {
     static BUILT: OnceLock<Result<PathBuf, String>> = OnceLock::new();
     let result = BUILT.get_or_init(|| {
         if let Some(why) = missing_tools() {
@@ -97,12 +94,8 @@ fn build() -> Option<PathBuf> {
         Ok(firmware_dir().join("build"))
     });
     match result {
-        Ok(dir) => Some(dir.clone()),
-        Err(why) if in_ci() => panic!("CI is set but the firmware simulation cannot run: {why}"),
-        Err(why) => {
-            eprintln!("skipping the firmware simulation test: {why}");
-            None
-        }
+        Ok(dir) => dir.clone(),
+        Err(why) => panic!("the firmware simulation cannot run: {why}"),
     }
 }
 
@@ -348,8 +341,12 @@ fn stream(build: &Path, elf: &str, protocol: Protocol, extra: &[&str]) -> Stream
 }
 
 #[test]
+#[cfg_attr(
+    not(has_simavr),
+    ignore = "needs avr-gcc, arduino-core-avr and simavr (apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev)"
+)]
 fn calibration_then_raw_stream_follows_the_rotation_on_device_time() {
-    let Some(build) = build() else { return };
+    let build = build();
     let dir = std::env::temp_dir().join(format!("mocap-firmware-sim-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let eeprom = dir.join("eeprom.bin");
@@ -481,8 +478,12 @@ fn calibration_then_raw_stream_follows_the_rotation_on_device_time() {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_simavr),
+    ignore = "needs avr-gcc, arduino-core-avr and simavr (apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev)"
+)]
 fn on_board_fusion_binary_orientation_follows_the_rotation() {
-    let Some(build) = build() else { return };
+    let build = build();
     let Streamed {
         samples,
         errors,
@@ -520,8 +521,12 @@ fn on_board_fusion_binary_orientation_follows_the_rotation() {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_simavr),
+    ignore = "needs avr-gcc, arduino-core-avr and simavr (apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev)"
+)]
 fn on_board_fusion_text_lines_follow_the_rotation_by_sample_index() {
-    let Some(build) = build() else { return };
+    let build = build();
     let Streamed {
         samples,
         errors,
@@ -567,8 +572,12 @@ fn on_board_fusion_text_lines_follow_the_rotation_by_sample_index() {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_simavr),
+    ignore = "needs avr-gcc, arduino-core-avr and simavr (apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev)"
+)]
 fn master_forwards_its_slave_over_software_serial() {
-    let Some(build) = build() else { return };
+    let build = build();
     // Two boards with the same default firmware, the second with its role jumper to GND,
     // wired master D11 -> slave D10 and back; each with its own simulated MPU-6050.
     const SLAVE_AXIS: [f64; 3] = [0.0, 1.0, -1.0];
@@ -647,8 +656,12 @@ fn master_forwards_its_slave_over_software_serial() {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_simavr),
+    ignore = "needs avr-gcc, arduino-core-avr and simavr (apt-get install gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libelf-dev)"
+)]
 fn text_numbers_print_exactly_as_arduino_prints_them_on_the_avr() {
-    let Some(build) = build() else { return };
+    let build = build();
     // The print_check image prints 10100 values both with Arduino's Print::print(float, d)
     // and with the firmware's encoder, on the simulated ATmega328P, and reports differences.
     let elf = build.join("print_check.elf");

@@ -4,16 +4,16 @@
 //! [`from_pose_clip`](mocap_core::bvh::from_pose_clip) (the canonical hierarchy, position +
 //! three rotations on `Hips`, three rotations elsewhere, continuous Euler angles, six
 //! decimals), so every BVH bevy_mocap writes looks the same, but frames stream from the
-//! journal instead of sitting in memory. [`write_atomically`] writes a temporary file
-//! beside the target, syncs it and renames it over the target: a reader sees either no
-//! file or the whole take, never half of one.
+//! journal instead of sitting in memory. [`write_atomically`] writes through an
+//! [`AtomicFile`]: a reader sees either no file or the whole take, never half of one, and
+//! an existing file is replaced only when the caller allows it.
 
+use crate::files::{AtomicFile, Existing};
 use mocap_core::bvh::{Bvh, EulerOrder, WriteOptions, skeleton_joints};
 use mocap_core::skeleton::{Pose, Skeleton};
 use std::fmt::Write as _;
-use std::fs::File;
 use std::io::{self, BufWriter, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Encodes poses of one skeleton as BVH frame lines.
 pub(crate) struct FrameEncoder {
@@ -93,29 +93,20 @@ pub(crate) fn header(
     out
 }
 
-/// The temporary file a BVH is written to before it is renamed over `target`.
-pub fn temp_path(target: &Path) -> PathBuf {
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "take.bvh".into());
-    target.with_file_name(format!(".{name}.{}.tmp", std::process::id()))
-}
-
-/// Writes `frame_count` frames from `frames` as BVH to `target` atomically (temporary file,
-/// fsync, rename, fsync of the directory). The temporary file is removed on failure.
-/// `frames` must yield exactly `frame_count` poses.
+/// Writes `frame_count` frames from `frames` as BVH to `target` atomically (see
+/// [`AtomicFile`]); an existing `target` is replaced only with [`Existing::Replace`]. The
+/// temporary file is removed on failure. `frames` must yield exactly `frame_count` poses.
 pub(crate) fn write_atomically<E>(
     target: &Path,
+    existing: Existing,
     skeleton: &Skeleton,
     order: EulerOrder,
     fps: f64,
     frame_count: u64,
     frames: impl Iterator<Item = Result<Pose, E>>,
 ) -> Result<(), AtomicWriteError<E>> {
-    let temp = temp_path(target);
-    let result = (|| {
-        let file = File::create(&temp).map_err(AtomicWriteError::Io)?;
+    (|| {
+        let file = AtomicFile::create(target, existing).map_err(AtomicWriteError::Io)?;
         let mut out = BufWriter::with_capacity(1 << 16, file);
         out.write_all(header(skeleton, order, frame_count, 1.0 / fps).as_bytes())
             .map_err(AtomicWriteError::Io)?;
@@ -135,16 +126,8 @@ pub(crate) fn write_atomically<E>(
         let file = out
             .into_inner()
             .map_err(|e| AtomicWriteError::Io(e.into_error()))?;
-        file.sync_all().map_err(AtomicWriteError::Io)?;
-        drop(file);
-        std::fs::rename(&temp, target).map_err(AtomicWriteError::Io)?;
-        sync_dir(target);
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&temp);
-    }
-    result
+        file.commit().map_err(AtomicWriteError::Io)
+    })()
 }
 
 /// Why [`write_atomically`] failed.
@@ -154,17 +137,6 @@ pub(crate) enum AtomicWriteError<E> {
     Io(io::Error),
     /// The frame source failed.
     Source(E),
-}
-
-/// Makes a rename durable (best effort: not every file system lets a directory be synced).
-pub(crate) fn sync_dir(file: &Path) {
-    let dir = match file.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
 }
 
 #[cfg(test)]
@@ -214,8 +186,14 @@ mod tests {
         let target = dir.join("t.bvh");
         let body = Skeleton::humanoid(1.7).unwrap();
         let poses = wild_poses(3);
+        let no_temp = || {
+            std::fs::read_dir(&dir)
+                .unwrap()
+                .all(|e| !e.unwrap().file_name().to_string_lossy().ends_with(".tmp"))
+        };
         write_atomically::<()>(
             &target,
+            Existing::Refuse,
             &body,
             EulerOrder::ZXY,
             100.0,
@@ -225,10 +203,11 @@ mod tests {
         .unwrap();
         let back = Bvh::parse(std::fs::read(&target).unwrap()).unwrap();
         assert_eq!(back.frame_count(), 3);
-        assert!(!temp_path(&target).exists());
+        assert!(no_temp());
         // A failing source leaves the old file untouched and no temporary file.
         let r = write_atomically(
             &target,
+            Existing::Replace,
             &body,
             EulerOrder::ZXY,
             100.0,
@@ -236,7 +215,26 @@ mod tests {
             [Ok(poses[0]), Err("boom")].into_iter(),
         );
         assert!(matches!(r, Err(AtomicWriteError::Source("boom"))));
-        assert!(!temp_path(&target).exists());
+        assert!(no_temp());
+        assert_eq!(
+            Bvh::parse(std::fs::read(&target).unwrap())
+                .unwrap()
+                .frame_count(),
+            3
+        );
+        // Without permission to replace, the existing take stays.
+        let r = write_atomically::<()>(
+            &target,
+            Existing::Refuse,
+            &body,
+            EulerOrder::ZXY,
+            100.0,
+            1,
+            [Ok(poses[0])].into_iter(),
+        );
+        assert!(
+            matches!(r, Err(AtomicWriteError::Io(e)) if e.kind() == io::ErrorKind::AlreadyExists)
+        );
         assert_eq!(
             Bvh::parse(std::fs::read(&target).unwrap())
                 .unwrap()

@@ -57,6 +57,10 @@ pub enum RecordError {
     /// Settings that cannot work.
     #[error("invalid recording settings: {0}")]
     Settings(String),
+    /// Input and output paths that would lose data (one file named twice, an existing
+    /// file that may not be replaced).
+    #[error(transparent)]
+    Paths(#[from] crate::files::PathError),
     /// A file could not be created (unwritable directory, missing directory, disk full).
     #[error("cannot create {}: {error}", path.display())]
     Create {
@@ -117,6 +121,30 @@ pub enum RecordError {
     /// The background writer died (a bug): the journal keeps what it wrote.
     #[error("the recorder's writer thread ended unexpectedly; the journal keeps what it wrote")]
     WriterGone,
+    /// The writer thread panicked (a bug); the journal keeps what it wrote.
+    #[error(
+        "the recorder's writer thread failed: {reason}. The frames written so far are in {}; run `mocap recover {} --out TAKE.bvh`",
+        journal.display(),
+        journal.display()
+    )]
+    WriterPanicked {
+        /// The panic message.
+        reason: String,
+        /// The journal.
+        journal: PathBuf,
+    },
+    /// The writer did not finish within the stop timeout (a stalled disk); it goes on in
+    /// the background and the journal keeps what it wrote.
+    #[error(
+        "the recorder did not finish writing within {seconds} s (is the disk stalled?); the journal {} keeps the take",
+        journal.display()
+    )]
+    StopTimedOut {
+        /// The timeout.
+        seconds: f64,
+        /// The journal.
+        journal: PathBuf,
+    },
 }
 
 impl RecordError {

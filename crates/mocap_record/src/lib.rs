@@ -35,11 +35,13 @@
 //! | [`host_fusion`] | [`HostFusion`]: one filter per raw IMU sensor |
 //! | [`header`] | the text header both formats start with |
 //! | [`record`] | the checksummed record framing both formats share |
+//! | [`files`] | paths compared as files, refusing to replace what was not asked for, atomic writes |
 #![warn(missing_docs)]
 
 mod bvh_out;
 mod crc32;
 mod error;
+pub mod files;
 pub mod header;
 pub mod host_fusion;
 pub mod journal;
@@ -52,8 +54,8 @@ pub mod sampler;
 pub mod session;
 mod writer;
 
-pub use bvh_out::temp_path;
 pub use error::{FormatError, RecordError};
+pub use files::{Existing, PathError};
 pub use header::TakeLayout;
 pub use host_fusion::HostFusion;
 pub use journal::JournalReader;
@@ -70,3 +72,7 @@ pub const DEFAULT_FPS: f64 = 100.0;
 
 /// The highest output frame rate, frames per second.
 pub const MAX_FPS: f64 = 240.0;
+
+/// The lowest output frame rate, frames per second (a slower "take" is a mistake, and
+/// `1 / fps` must stay a sane frame time).
+pub const MIN_FPS: f64 = 1.0;

@@ -19,8 +19,9 @@
 //! ```
 
 use crate::error::RecordError;
+use crate::files::{Existing, Output, check_paths};
 use crate::writer::{self, Message, Shared};
-use crate::{DEFAULT_FPS, MAX_FPS};
+use crate::{DEFAULT_FPS, MAX_FPS, MIN_FPS};
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 use mocap_core::bvh::EulerOrder;
 use mocap_core::glam::Quat;
@@ -31,19 +32,22 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How a take is recorded.
 #[derive(Clone, Debug)]
 pub struct RecorderSettings {
-    /// The BVH to write (replaced atomically when the take ends).
+    /// The BVH to write (atomically, when the take ends).
     pub bvh: PathBuf,
+    /// Whether an existing BVH (and raw take) may be replaced. Default: refuse, checked
+    /// before the take starts and again when the BVH is written.
+    pub existing: Existing,
     /// The journal; default: the BVH path with `.journal` appended. Must not exist yet
     /// (an existing one belongs to a take that was never finished: recover it first).
     pub journal: Option<PathBuf>,
     /// Also write the raw take here.
     pub raw: Option<PathBuf>,
-    /// Output frame rate, frames per second, in (0, 240]. Default 100.
+    /// Output frame rate, frames per second, in [1, 240]. Default 100.
     pub fps: f64,
     /// Rotation channel order of every joint. Default ZXY.
     pub order: EulerOrder,
@@ -64,6 +68,10 @@ pub struct RecorderSettings {
     /// Batches ([`Recorder::end_frame`] calls) that may wait for the writer before new
     /// ones are dropped (and counted). Default 4096 (45 s at 90 frames per second).
     pub queue_capacity: usize,
+    /// How long [`Recorder::finish`] and dropping the recorder wait for the writer to
+    /// finish the BVH before they give up ([`RecordError::StopTimedOut`]; the writer goes
+    /// on in the background). Default 60 s.
+    pub stop_timeout: Duration,
 }
 
 impl RecorderSettings {
@@ -72,6 +80,7 @@ impl RecorderSettings {
     pub fn new(bvh: impl Into<PathBuf>, skeleton: Skeleton, take_start: f64) -> Self {
         RecorderSettings {
             bvh: bvh.into(),
+            existing: Existing::Refuse,
             journal: None,
             raw: None,
             fps: DEFAULT_FPS,
@@ -83,6 +92,7 @@ impl RecorderSettings {
             max_latency: 0.25,
             flush_interval: Duration::from_millis(250),
             queue_capacity: 4096,
+            stop_timeout: Duration::from_secs(60),
         }
     }
 
@@ -95,11 +105,41 @@ impl RecorderSettings {
         })
     }
 
+    /// Checks the output paths against each other and against `inputs` (role, path):
+    /// no two name one file, no existing output is replaced without
+    /// [`RecorderSettings::existing`]. [`Recorder::start`] does this without inputs; call
+    /// it first to fail before a calibration rather than after.
+    pub fn check_paths(&self, inputs: &[(&str, &std::path::Path)]) -> Result<(), RecordError> {
+        let journal = self.journal_path();
+        let mut outputs = vec![
+            Output {
+                role: "the BVH",
+                path: &self.bvh,
+                existing: Some(self.existing),
+            },
+            // An existing journal is an unfinished take: the writer refuses it with advice.
+            Output {
+                role: "the journal",
+                path: &journal,
+                existing: None,
+            },
+        ];
+        if let Some(raw) = &self.raw {
+            outputs.push(Output {
+                role: "the raw take",
+                path: raw,
+                existing: Some(self.existing),
+            });
+        }
+        check_paths(inputs, &outputs)?;
+        Ok(())
+    }
+
     fn check(&self) -> Result<(), RecordError> {
         let bad = |m: String| Err(RecordError::Settings(m));
-        if !(self.fps.is_finite() && self.fps > 0.0 && self.fps <= MAX_FPS) {
+        if !(self.fps.is_finite() && (MIN_FPS..=MAX_FPS).contains(&self.fps)) {
             return bad(format!(
-                "the frame rate must be in (0, {MAX_FPS}] fps, got {}",
+                "the frame rate must be between {MIN_FPS} and {MAX_FPS} fps, got {}",
                 self.fps
             ));
         }
@@ -124,16 +164,10 @@ impl RecorderSettings {
         if self.frame_limit == Some(0) {
             return bad("a frame limit of 0 records nothing".into());
         }
-        let journal = self.journal_path();
-        if journal == self.bvh
-            || self
-                .raw
-                .as_ref()
-                .is_some_and(|r| *r == journal || *r == self.bvh)
-        {
-            return bad("the BVH, journal and raw take need three different paths".into());
+        if self.stop_timeout.is_zero() {
+            return bad("the stop timeout must be positive".into());
         }
-        Ok(())
+        self.check_paths(&[])
     }
 }
 
@@ -199,6 +233,8 @@ pub struct Recorder {
     events: Receiver<RecorderEvent>,
     shared: Arc<Shared>,
     thread: Option<JoinHandle<()>>,
+    journal: PathBuf,
+    stop_timeout: Duration,
     stopped: bool,
     dropped: u64,
     finished: Option<Result<TakeSummary, RecordError>>,
@@ -214,6 +250,7 @@ impl Recorder {
         let (spare_tx, spare) = crossbeam_channel::bounded(16);
         let (event_tx, events) = crossbeam_channel::unbounded();
         let shared = Arc::new(Shared::default());
+        let (journal, stop_timeout) = (settings.journal_path(), settings.stop_timeout);
         let thread = writer::spawn(settings, rx, spare_tx, event_tx, shared.clone())?;
         Ok(Recorder {
             batch: Vec::with_capacity(64),
@@ -222,6 +259,8 @@ impl Recorder {
             events,
             shared,
             thread: Some(thread),
+            journal,
+            stop_timeout,
             stopped: false,
             dropped: 0,
             finished: None,
@@ -300,11 +339,22 @@ impl Recorder {
         self.shared.progress()
     }
 
-    /// The next event from the writer, if any (never blocks).
+    /// The next event from the writer, if any (never blocks). A writer that ended without
+    /// saying how is reported once as [`RecorderEvent::Failed`] with
+    /// [`RecordError::WriterGone`], so a caller never waits for an outcome that cannot come.
     pub fn poll_event(&mut self) -> Option<RecorderEvent> {
-        let e = self.events.try_recv().ok()?;
-        self.note(&e);
-        Some(e)
+        match self.events.try_recv() {
+            Ok(e) => {
+                self.note(&e);
+                Some(e)
+            }
+            Err(crossbeam_channel::TryRecvError::Disconnected) if self.finished.is_none() => {
+                let e = RecorderEvent::Failed(RecordError::WriterGone);
+                self.note(&e);
+                Some(e)
+            }
+            Err(_) => None,
+        }
     }
 
     fn note(&mut self, e: &RecorderEvent) {
@@ -317,13 +367,17 @@ impl Recorder {
 
     /// Ends the take: frames up to `end` seconds (default: the newest reading) are
     /// written, the BVH is finalised and the journal removed, all on the writer thread;
-    /// this returns at once. [`RecorderEvent::Finished`] (or `Failed`) follows.
+    /// this returns at once. [`RecorderEvent::Finished`] (or `Failed`) follows. The stop
+    /// request is never lost, even when the writer's queue is full: the writer sees it as
+    /// soon as it has written what was queued before it.
     pub fn stop(&mut self, end: Option<f64>) {
         if self.stopped {
             return;
         }
         self.end_frame();
-        self.send(Message::Stop { end });
+        self.shared.request_stop(end);
+        // Wakes a writer waiting for readings; when the queue is full the flag suffices.
+        let _ = self.tx.try_send(Message::Stop { end });
         self.stopped = true;
     }
 
@@ -341,24 +395,47 @@ impl Recorder {
         }
     }
 
-    /// Stops (if not yet stopped) and blocks until the BVH is written.
+    /// Stops (if not yet stopped) and blocks until the BVH is written, at most
+    /// [`RecorderSettings::stop_timeout`].
     pub fn finish(mut self) -> Result<TakeSummary, RecordError> {
         self.stop(None);
-        self.join()
+        self.join(Some(self.stop_timeout))
     }
 
     /// Blocks until the writer ends by itself (frame limit reached, or failure) or after
-    /// [`Recorder::stop`], and returns the outcome.
+    /// [`Recorder::stop`], and returns the outcome. Without a stop or a frame limit this
+    /// waits as long as the take goes on.
     pub fn wait(mut self) -> Result<TakeSummary, RecordError> {
-        self.join()
+        self.join(None)
     }
 
-    fn join(&mut self) -> Result<TakeSummary, RecordError> {
+    /// Waits for the writer's final event (at most `timeout`), then for its thread.
+    fn join(&mut self, timeout: Option<Duration>) -> Result<TakeSummary, RecordError> {
+        let deadline = timeout.map(|t| Instant::now() + t);
+        while self.finished.is_none() {
+            let event = match deadline {
+                Some(d) => self
+                    .events
+                    .recv_timeout(d.saturating_duration_since(Instant::now()))
+                    .map_err(|e| e.is_timeout()),
+                None => self.events.recv().map_err(|_| false),
+            };
+            match event {
+                Ok(e) => self.note(&e),
+                // Timed out: the writer goes on in the background, detached.
+                Err(true) => {
+                    self.thread = None;
+                    return Err(RecordError::StopTimedOut {
+                        seconds: timeout.unwrap_or_default().as_secs_f64(),
+                        journal: self.journal.clone(),
+                    });
+                }
+                // The writer ended without a final event.
+                Err(false) => break,
+            }
+        }
         if let Some(t) = self.thread.take() {
             let _ = t.join();
-        }
-        while let Ok(e) = self.events.try_recv() {
-            self.note(&e);
         }
         self.finished
             .clone()
@@ -367,11 +444,12 @@ impl Recorder {
 }
 
 impl Drop for Recorder {
-    /// Stops the take and waits for the BVH to be written.
+    /// Stops the take and waits for the BVH to be written, at most
+    /// [`RecorderSettings::stop_timeout`].
     fn drop(&mut self) {
         self.stop(None);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+        if self.thread.is_some() {
+            let _ = self.join(Some(self.stop_timeout));
         }
     }
 }
@@ -379,6 +457,43 @@ impl Drop for Recorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_writer_panic_becomes_a_failure_event_naming_the_journal() {
+        let dir = std::env::temp_dir().join(format!("mocap_writer_panic_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let skeleton = Skeleton::humanoid(1.75).unwrap();
+        let mut recorder =
+            Recorder::start(RecorderSettings::new(dir.join("t.bvh"), skeleton, 0.0)).unwrap();
+        recorder.wait_started().unwrap();
+        recorder.shared.panic_next.store(true, Ordering::Relaxed);
+        let key = SensorKey {
+            link: 0,
+            id: mocap_core::sample::SensorId(b'm'),
+        };
+        recorder.push(key, 0.0, Quat::IDENTITY);
+        recorder.end_frame();
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        let event = loop {
+            if let Some(e) = recorder.poll_event() {
+                break e;
+            }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "no event after the panic"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        let RecorderEvent::Failed(err @ RecordError::WriterPanicked { .. }) = event else {
+            panic!("expected WriterPanicked, got {event:?}");
+        };
+        assert!(err.to_string().contains("injected writer panic"), "{err}");
+        assert!(err.to_string().contains("t.bvh.journal"), "{err}");
+        assert!(recorder.progress().stopped);
+        drop(recorder);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn a_recorder_can_live_in_an_ecs_resource() {

@@ -7,6 +7,7 @@
 
 use crate::bvh_out::{self, AtomicWriteError};
 use crate::error::{FormatError, RecordError};
+use crate::files::{Existing, Output, check_paths};
 use crate::journal::JournalReader;
 use crate::record::Tail;
 use std::path::Path;
@@ -25,15 +26,26 @@ pub struct Recovered {
 }
 
 /// Writes the BVH of the take in `journal` to `out` (atomically). The journal is left as
-/// it is.
-pub fn recover(journal: &Path, out: &Path) -> Result<Recovered, RecordError> {
-    journal_to_bvh(journal, out, None)
+/// it is. `out` must not be the journal, and an existing `out` is replaced only with
+/// [`Existing::Replace`].
+pub fn recover(journal: &Path, out: &Path, existing: Existing) -> Result<Recovered, RecordError> {
+    check_paths(
+        &[("journal", journal)],
+        &[Output {
+            role: "the BVH",
+            path: out,
+            existing: Some(existing),
+        }],
+    )?;
+    journal_to_bvh(journal, out, existing, None)
 }
 
-/// [`recover`], optionally checking that the journal holds `expected` frames.
+/// [`recover`] without the path check, optionally checking that the journal holds
+/// `expected` frames.
 pub(crate) fn journal_to_bvh(
     journal: &Path,
     out: &Path,
+    existing: Existing,
     expected: Option<u64>,
 ) -> Result<Recovered, RecordError> {
     let read_err = |e: FormatError| RecordError::read(journal, e);
@@ -66,6 +78,7 @@ pub(crate) fn journal_to_bvh(
     });
     bvh_out::write_atomically(
         out,
+        existing,
         &layout.skeleton,
         layout.order,
         layout.fps,

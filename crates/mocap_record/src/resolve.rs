@@ -14,6 +14,7 @@
 
 use crate::bvh_out::{self, AtomicWriteError};
 use crate::error::{FormatError, RecordError};
+use crate::files::{Existing, Output, check_paths};
 use crate::header::TakeLayout;
 use crate::host_fusion::HostFusion;
 use crate::raw::{RawEvent, RawReader, RawSample};
@@ -55,6 +56,8 @@ pub struct ResolveOptions {
     /// Re-run this filter on raw IMU samples; `None` uses the orientations the
     /// application fused live. Fused sensors are not affected.
     pub filter: Option<FilterKind>,
+    /// Whether an existing BVH at the output path may be replaced. Default: refuse.
+    pub existing: Existing,
     /// See [`crate::RecorderSettings::max_latency`].
     pub max_latency: f64,
 }
@@ -67,6 +70,7 @@ impl Default for ResolveOptions {
             calibration: CalibrationChoice::Recorded,
             filter: None,
             max_latency: 0.25,
+            existing: Existing::Refuse,
         }
     }
 }
@@ -170,14 +174,25 @@ fn recalibrate(
     ))
 }
 
-/// Solves the raw take `raw` and writes the BVH to `out` (atomically).
+/// Solves the raw take `raw` and writes the BVH to `out` (atomically). `out` must not be
+/// the raw take itself, and an existing `out` is replaced only with
+/// [`ResolveOptions::existing`] set to [`Existing::Replace`].
 pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resolved, RecordError> {
+    check_paths(
+        &[("raw take", raw)],
+        &[Output {
+            role: "the BVH",
+            path: out,
+            existing: Some(options.existing),
+        }],
+    )?;
     let scan = scan(raw)?;
     let layout = &scan.layout;
     let fps = options.fps.unwrap_or(layout.fps);
-    if !(fps.is_finite() && fps > 0.0 && fps <= crate::MAX_FPS) {
+    if !(fps.is_finite() && (crate::MIN_FPS..=crate::MAX_FPS).contains(&fps)) {
         return Err(RecordError::Settings(format!(
-            "the frame rate must be in (0, {}] fps, got {fps}",
+            "the frame rate must be between {} and {} fps, got {fps}",
+            crate::MIN_FPS,
             crate::MAX_FPS
         )));
     }
@@ -229,6 +244,7 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     };
     bvh_out::write_atomically(
         out,
+        options.existing,
         &layout.skeleton,
         order,
         fps,

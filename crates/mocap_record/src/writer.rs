@@ -2,10 +2,11 @@
 //! ([`FrameSampler`]), appends them to the journal (and samples to the raw take), hands
 //! both to the OS every flush interval and syncs them to disk about once a second. On a
 //! normal stop it writes the BVH from the journal atomically and removes the journal. On
-//! a write error it stops, keeps the journal and reports how many frames are safe.
+//! a write error it stops, keeps the journal and reports how many frames are safe. A panic
+//! (a bug) is caught and reported as [`RecordError::WriterPanicked`], never a silent end.
 
-use crate::bvh_out;
 use crate::error::RecordError;
+use crate::files::{AtomicFile, Existing, sync_dir};
 use crate::header::TakeLayout;
 use crate::journal::{self, FrameRecords};
 use crate::raw::{self, RawSample};
@@ -17,8 +18,8 @@ use mocap_core::solve::Calibration;
 use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -40,9 +41,25 @@ pub(crate) struct Shared {
     readings: AtomicU64,
     pub dropped: AtomicU64,
     stopped: AtomicBool,
+    /// A stop asked for by the caller (with its end time), seen even when the `Stop`
+    /// message could not be queued.
+    stop: Mutex<Option<Option<f64>>>,
+    /// Tests only: the writer panics at its next batch of readings.
+    #[cfg(test)]
+    pub panic_next: AtomicBool,
 }
 
 impl Shared {
+    pub fn request_stop(&self, end: Option<f64>) {
+        if let Ok(mut s) = self.stop.lock() {
+            s.get_or_insert(end);
+        }
+    }
+
+    fn stop_requested(&self) -> Option<Option<f64>> {
+        self.stop.lock().ok().and_then(|s| *s)
+    }
+
     pub fn progress(&self) -> crate::Progress {
         crate::Progress {
             frames: self.frames.load(Ordering::Relaxed),
@@ -64,7 +81,20 @@ pub(crate) fn spawn(
     std::thread::Builder::new()
         .name("mocap-recorder".into())
         .spawn(move || {
-            let outcome = run(&settings, &rx, &spare, &events, &shared);
+            let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                run(&settings, &rx, &spare, &events, &shared)
+            }))
+            .unwrap_or_else(|panic| {
+                let reason = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| (*s).to_owned())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "a panic".to_owned());
+                Err(RecordError::WriterPanicked {
+                    reason,
+                    journal: settings.journal_path(),
+                })
+            });
             shared.stopped.store(true, Ordering::Relaxed);
             let _ = events.send(match outcome {
                 Ok(summary) => RecorderEvent::Finished(summary),
@@ -81,23 +111,19 @@ struct Sink {
 }
 
 impl Sink {
-    fn create(path: &Path, exclusive: bool) -> Result<Sink, RecordError> {
+    /// Creates `path`; with `exists` (what to tell the user when it is already there) it
+    /// must not exist, else it is truncated.
+    fn create(path: &Path, exists: Option<&str>) -> Result<Sink, RecordError> {
         let mut o = OpenOptions::new();
         o.write(true);
-        if exclusive {
+        if exists.is_some() {
             o.create_new(true);
         } else {
             o.create(true).truncate(true);
         }
         let file = o.open(path).map_err(|e| {
-            if e.kind() == io::ErrorKind::AlreadyExists && path.is_file() {
-                RecordError::create(
-                    path,
-                    io::Error::new(
-                        e.kind(),
-                        "a journal of an unfinished take is already there: recover it with `mocap recover` or remove it",
-                    ),
-                )
+            if let (io::ErrorKind::AlreadyExists, Some(hint)) = (e.kind(), exists) {
+                RecordError::create(path, io::Error::new(e.kind(), hint.to_owned()))
             } else {
                 RecordError::create(path, e)
             }
@@ -106,6 +132,15 @@ impl Sink {
             path: path.to_owned(),
             out: BufWriter::with_capacity(1 << 16, file),
         })
+    }
+}
+
+/// `fdatasync`, except that files which cannot be synced (a pipe, a terminal: `EINVAL`)
+/// are not an error: there is no disk to sync to.
+fn sync_data(file: &File) -> io::Result<()> {
+    match file.sync_data() {
+        Err(e) if e.kind() == io::ErrorKind::InvalidInput => Ok(()),
+        other => other,
     }
 }
 
@@ -146,11 +181,21 @@ fn run(
         if w.sampler.done() {
             break;
         }
+        if let Some(e) = shared.stop_requested()
+            && rx.is_empty()
+        {
+            end = Some(e);
+            break;
+        }
         let wait = settings
             .flush_interval
             .saturating_sub(w.last_flush.elapsed());
         match rx.recv_timeout(wait) {
             Ok(Message::Readings(mut batch)) => {
+                #[cfg(test)]
+                if shared.panic_next.load(Ordering::Relaxed) {
+                    panic!("injected writer panic");
+                }
                 w.readings(&batch)?;
                 batch.clear();
                 let _ = spare.try_send(batch);
@@ -176,13 +221,20 @@ impl<'a> Writer<'a> {
             order: settings.order,
             take_start: settings.take_start,
         };
-        // Fail now, not at the end of the take, if the BVH's directory is not writable.
-        let probe = bvh_out::temp_path(&settings.bvh);
-        File::create(&probe).map_err(|e| RecordError::create(&settings.bvh, e))?;
-        let _ = std::fs::remove_file(&probe);
+        // Fail now, not at the end of the take, if the BVH's directory is not writable or
+        // the BVH exists and may not be replaced (the probe is removed when dropped).
+        drop(
+            AtomicFile::create(&settings.bvh, settings.existing)
+                .map_err(|e| RecordError::create(&settings.bvh, e))?,
+        );
 
         let journal_path = settings.journal_path();
-        let mut journal = Sink::create(&journal_path, true)?;
+        let mut journal = Sink::create(
+            &journal_path,
+            Some(
+                "a journal of an unfinished take is already there: recover it with `mocap recover` or remove it",
+            ),
+        )?;
         let header_failed = |path: &Path, e| RecordError::create(path, e);
         let header = journal::header_bytes(&layout);
         if let Err(e) = journal
@@ -196,7 +248,9 @@ impl<'a> Writer<'a> {
         }
         let raw = match &settings.raw {
             Some(path) => {
-                let created = Sink::create(path, false).and_then(|mut sink| {
+                let exists = (settings.existing == Existing::Refuse)
+                    .then_some("it already exists (allow replacing it, or choose another name)");
+                let created = Sink::create(path, exists).and_then(|mut sink| {
                     sink.out
                         .write_all(&raw::header_bytes(&layout, settings.calibration.as_ref()))
                         .and_then(|()| sink.out.flush())
@@ -360,11 +414,11 @@ impl<'a> Writer<'a> {
         }
         if sync {
             self.last_sync = Instant::now();
-            if let Err(e) = self.journal.out.get_ref().sync_data() {
+            if let Err(e) = sync_data(self.journal.out.get_ref()) {
                 return Err(self.write_error(&self.journal_path.clone(), e));
             }
             if let Some(raw) = &self.raw
-                && let Err(e) = raw.out.get_ref().sync_data()
+                && let Err(e) = sync_data(raw.out.get_ref())
             {
                 return Err(self.write_error(&raw.path.clone(), e));
             }
@@ -417,18 +471,23 @@ impl<'a> Writer<'a> {
                 take_start: self.settings.take_start,
             });
         }
-        crate::recover::journal_to_bvh(&self.journal_path, &self.settings.bvh, Some(frames))
-            .map_err(|e| match e {
-                RecordError::Create { error, .. } => RecordError::Finalise {
-                    path: self.settings.bvh.clone(),
-                    error,
-                    journal: self.journal_path.clone(),
-                },
-                other => other,
-            })?;
+        crate::recover::journal_to_bvh(
+            &self.journal_path,
+            &self.settings.bvh,
+            self.settings.existing,
+            Some(frames),
+        )
+        .map_err(|e| match e {
+            RecordError::Create { error, .. } => RecordError::Finalise {
+                path: self.settings.bvh.clone(),
+                error,
+                journal: self.journal_path.clone(),
+            },
+            other => other,
+        })?;
         drop(self.journal);
         let _ = std::fs::remove_file(&self.journal_path);
-        bvh_out::sync_dir(&self.journal_path);
+        sync_dir(&self.journal_path);
         Ok(TakeSummary {
             bvh: self.settings.bvh.clone(),
             raw: self.settings.raw.clone(),

@@ -92,15 +92,14 @@ impl Drop for Mount {
 }
 
 #[test]
+#[cfg_attr(
+    not(has_tmpfs_mount),
+    ignore = "needs root to mount a tmpfs (the file-size-limit test of `mocap record` covers write errors)"
+)]
 fn a_full_disk_stops_the_take_with_an_error_and_keeps_every_safe_frame() {
     let dir = temp_dir("full");
     let mnt = dir.join("tiny");
-    let Some(mount) = Mount::tiny(&mnt, "160k") else {
-        eprintln!(
-            "SKIPPED: cannot mount a tmpfs here (needs root); the file-size-limit test of `mocap record` covers write errors"
-        );
-        return;
-    };
+    let mount = Mount::tiny(&mnt, "160k").expect("cannot mount a tmpfs (needs root)");
     let mut recorder = Recorder::start(settings(&mnt.join("take.bvh"))).unwrap();
     recorder.wait_started().unwrap();
     let event = feed(&mut recorder, 60.0).expect("the disk fills up");
@@ -128,7 +127,7 @@ fn a_full_disk_stops_the_take_with_an_error_and_keeps_every_safe_frame() {
     drop(recorder);
 
     let out = dir.join("recovered.bvh");
-    let r = recover(&journal, &out).unwrap();
+    let r = recover(&journal, &out, mocap_record::Existing::Refuse).unwrap();
     assert!(r.frames >= frames_safe, "{} < {frames_safe}", r.frames);
     let bvh = Bvh::parse(std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(bvh.frame_count() as u64, r.frames);
@@ -138,6 +137,31 @@ fn a_full_disk_stops_the_take_with_an_error_and_keeps_every_safe_frame() {
         r.frames
     );
     drop(mount);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[cfg_attr(
+    not(has_python_bvh),
+    ignore = "needs python3 with the bvh package (python3 -m pip install bvh==0.3)"
+)]
+fn the_independent_bvh_reader_reads_our_takes() {
+    let dir = temp_dir("independent");
+    let out = dir.join("take.bvh");
+    let mut s = settings(&out);
+    s.frame_limit = Some(120);
+    let mut recorder = Recorder::start(s).unwrap();
+    recorder.wait_started().unwrap();
+    let event = feed(&mut recorder, 2.0).expect("the take ends at its frame limit");
+    assert!(matches!(event, RecorderEvent::Finished(_)), "{event:?}");
+    drop(recorder);
+    let ours = Bvh::parse(std::fs::read(&out).unwrap()).unwrap();
+    let found = independent_reader::read(&out);
+    assert_eq!(found.frames, 120);
+    assert_eq!(found.rows, ours.frame_count());
+    assert_eq!(found.joints, ours.joints().len());
+    assert_eq!(found.channels, ours.channel_count());
+    assert!((found.frame_time - 1.0 / 240.0).abs() < 1e-12);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -169,5 +193,99 @@ fn unwritable_paths_fail_before_the_take_with_the_path_named() {
         s.fps = bad;
         assert!(matches!(Recorder::start(s), Err(RecordError::Settings(_))));
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A named pipe: opening it for writing blocks until a reader opens it, which stalls the
+/// writer thread exactly like a hung disk or network file system.
+fn fifo(path: &Path) {
+    let ok = Command::new("mkfifo")
+        .arg(path)
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(ok, "mkfifo {}", path.display());
+}
+
+/// Opens the pipe for reading and throws away what arrives, on a thread.
+fn drain_fifo(path: &Path) -> std::thread::JoinHandle<()> {
+    let path = path.to_owned();
+    std::thread::spawn(move || {
+        let mut f = std::fs::File::open(&path).unwrap();
+        let _ = std::io::copy(&mut f, &mut std::io::sink());
+    })
+}
+
+#[test]
+fn a_stop_is_never_lost_when_the_writer_queue_is_full() {
+    let dir = temp_dir("queue_full");
+    let raw = dir.join("take.raw");
+    fifo(&raw);
+    let mut s = settings(&dir.join("take.bvh"));
+    s.raw = Some(raw.clone());
+    s.existing = mocap_record::Existing::Replace;
+    s.queue_capacity = 2;
+    let mut recorder = Recorder::start(s).unwrap();
+    // The writer is stuck opening the raw take: the queue fills and readings are dropped.
+    let keys: Vec<_> = calibration().sensors.iter().map(|s| s.key).collect();
+    for tick in 0..240u32 {
+        let t = f64::from(tick) / 240.0;
+        for k in &keys {
+            recorder.push(*k, t, Quat::IDENTITY);
+        }
+        recorder.end_frame();
+    }
+    assert!(
+        recorder.progress().dropped_readings > 0,
+        "the queue never filled"
+    );
+    let started = Instant::now();
+    recorder.stop(None);
+    assert!(
+        started.elapsed() < Duration::from_millis(500),
+        "stop blocked"
+    );
+    // The writer gets going again; the stop it could not be sent must still reach it.
+    let reader = drain_fifo(&raw);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(recorder.finish());
+    });
+    let outcome = rx
+        .recv_timeout(Duration::from_secs(20))
+        .expect("finish() hung: the stop request was lost");
+    let summary = outcome.unwrap();
+    assert!(summary.frames > 0);
+    reader.join().unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn finish_and_drop_give_up_after_the_stop_timeout_on_a_stalled_writer() {
+    let dir = temp_dir("stalled");
+    let raw = dir.join("take.raw");
+    fifo(&raw);
+    let mut s = settings(&dir.join("take.bvh"));
+    s.raw = Some(raw.clone());
+    s.existing = mocap_record::Existing::Replace;
+    s.stop_timeout = Duration::from_millis(300);
+    let recorder = Recorder::start(s.clone()).unwrap();
+    let started = Instant::now();
+    let err = recorder.finish().unwrap_err();
+    assert!(
+        started.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        started.elapsed()
+    );
+    assert!(matches!(err, RecordError::StopTimedOut { .. }), "{err}");
+    assert!(err.to_string().contains("take.bvh.journal"), "{err}");
+    // Dropping is bounded the same way.
+    let mut s2 = s;
+    s2.bvh = dir.join("second.bvh");
+    let recorder = Recorder::start(s2).unwrap();
+    let started = Instant::now();
+    drop(recorder);
+    assert!(started.elapsed() < Duration::from_secs(5));
+    // One reader unblocks both writers (each blocked opening the pipe), so they end.
+    drain_fifo(&raw).join().unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
 }

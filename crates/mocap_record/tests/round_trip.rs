@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/bvh/cmu_131_01.bvh"
+    "/../../assets/clips/cmu_131_01.bvh"
 );
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -43,10 +43,7 @@ struct Take {
 
 /// Runs the simulated suit through the headless session and records at `fps`.
 fn record(dir: &Path, fps: f64, protocol: Protocol, mode: SuitMode) -> Option<Take> {
-    let Ok(bytes) = std::fs::read(CLIP) else {
-        eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
-        return None;
-    };
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let raw_mode = mode != SuitMode::Fused;
     let config = SuitConfig {
         mode,

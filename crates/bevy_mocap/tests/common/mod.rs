@@ -15,7 +15,7 @@ use std::time::Duration;
 
 pub const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/data/bvh/cmu_131_01.bvh"
+    "/../../assets/clips/cmu_131_01.bvh"
 );
 
 /// A headless app stepping `1 / fps` seconds per update.
@@ -35,19 +35,26 @@ pub fn app(plugin: MocapPlugin, fps: f64) -> App {
 
 /// The shared CMU clip, or `None` (with a message) when it is absent.
 pub fn clip() -> Option<ClipSource> {
-    match std::fs::read(CLIP) {
-        Ok(bytes) => Some(ClipSource::Bytes(bytes.into())),
-        Err(_) => {
-            eprintln!("SKIPPED: {CLIP} is absent (the shared CMU clip)");
-            None
-        }
-    }
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
+    Some(ClipSource::Bytes(bytes.into()))
 }
 
-pub const GLTF: &str = concat!(
+/// The character shipped in the repo (glTF binary).
+pub const GLB: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/assets/RiggedFigure.gltf"
+    "/../../assets/characters/RiggedFigure.glb"
 );
+
+/// The JSON document of the shipped RiggedFigure: the first chunk of the `.glb` (a
+/// 12-byte header `glTF`, version, length; then chunks of length, type, data).
+pub fn rigged_figure_gltf() -> serde_json::Value {
+    let bytes = std::fs::read(GLB).unwrap_or_else(|e| panic!("{GLB} (in the repo): {e}"));
+    let u32_at = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap()) as usize;
+    assert_eq!(&bytes[0..4], b"glTF", "{GLB} is not a glTF binary");
+    let (len, kind) = (u32_at(12), &bytes[16..20]);
+    assert_eq!(kind, b"JSON", "the first chunk of {GLB} is not JSON");
+    serde_json::from_slice(&bytes[20..20 + len]).expect("the glTF JSON parses")
+}
 
 fn f32s(v: &serde_json::Value) -> Vec<f32> {
     v.as_array()

@@ -41,22 +41,34 @@ pub struct ConvertArgs {
     #[arg(long)]
     order: Option<EulerOrder>,
     /// Resample to this many frames per second (slerp between neighbouring frames).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::values::fps)]
     fps: Option<f64>,
     /// Joint-name preset for `--skeleton canonical`: cmu-joints, cmu-segments, mixamo or
     /// vrm [default: detected from the names].
     #[arg(long)]
     names: Option<NamePreset>,
     /// Stature of the canonical skeleton, metres.
-    #[arg(long, default_value_t = 1.75)]
+    #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
     height: f32,
     /// Digits after the decimal point in the output.
     #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u8).range(0..=15))]
     decimals: u8,
+    /// Replace the output if it exists (by default an existing file is never overwritten).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `mocap convert`.
 pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
+    let existing = crate::cmd::existing(args.force);
+    mocap_record::files::check_paths(
+        &[("BVH", &args.input)],
+        &[mocap_record::files::Output {
+            role: "the output",
+            path: &args.output,
+            existing: Some(existing),
+        }],
+    )?;
     let input = args.input.display();
     let bytes = std::fs::read(&args.input).with_context(|| format!("cannot read {input}"))?;
     let source = Bvh::parse(&bytes).with_context(|| format!("{input} is not a valid BVH file"))?;
@@ -78,7 +90,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
         SkeletonChoice::Canonical => (canonical(&args, &source)?, None),
     };
     let text = clip.to_bvh_string(&WriteOptions { order, decimals });
-    std::fs::write(&args.output, text)
+    mocap_record::files::write_atomically(&args.output, existing, text.as_bytes())
         .with_context(|| format!("cannot write {}", args.output.display()))?;
     println!(
         "wrote {}: {} joints, {} frames at {:.3} fps",

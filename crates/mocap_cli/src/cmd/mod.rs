@@ -8,3 +8,36 @@ pub mod record;
 pub mod recover;
 pub mod resolve;
 pub mod simulate;
+pub mod values;
+
+/// A mistake in how a command was called (exit code 2, like clap's own usage errors).
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl std::fmt::Display for UsageError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
+
+/// `--force` as the library's choice for existing outputs.
+pub fn existing(force: bool) -> mocap_record::Existing {
+    if force {
+        mocap_record::Existing::Replace
+    } else {
+        mocap_record::Existing::Refuse
+    }
+}
+
+/// Whether `err` is a usage error: wrong paths (one file named twice, an existing output
+/// without `--force`) or settings that cannot work.
+pub fn is_usage_error(err: &anyhow::Error) -> bool {
+    err.downcast_ref::<UsageError>().is_some()
+        || err.downcast_ref::<mocap_record::PathError>().is_some()
+        || matches!(
+            err.downcast_ref::<mocap_record::RecordError>(),
+            Some(mocap_record::RecordError::Paths(_) | mocap_record::RecordError::Settings(_))
+        )
+}

@@ -21,13 +21,13 @@ pub struct MonitorArgs {
     #[arg(required = true)]
     ports: Vec<String>,
     /// Baud rate of every port.
-    #[arg(long, default_value_t = 115_200)]
+    #[arg(long, default_value_t = 115_200, value_parser = crate::cmd::values::baud)]
     baud: u32,
     /// Wire protocol: `text` (the thesis' lines) or `binary` (framed, raw or fused).
     #[arg(long, default_value = "text")]
     protocol: Protocol,
     /// Stop after this many seconds (default: run until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::values::seconds)]
     duration: Option<f64>,
     /// Print one JSON summary at the end instead of the live table.
     #[arg(long)]

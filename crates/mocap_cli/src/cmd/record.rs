@@ -62,10 +62,10 @@ pub struct RecordArgs {
     #[arg(long)]
     out: PathBuf,
     /// Output frame rate, frames per second (up to 240).
-    #[arg(long, default_value_t = mocap_record::DEFAULT_FPS)]
+    #[arg(long, default_value_t = mocap_record::DEFAULT_FPS, value_parser = crate::cmd::values::fps)]
     fps: f64,
     /// Length of the take, seconds (default: until Ctrl-C; simulated: the clip's length).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::values::seconds)]
     duration: Option<f64>,
     /// Also write the raw sensor stream (from the first sample, calibration included).
     #[arg(long)]
@@ -77,16 +77,16 @@ pub struct RecordArgs {
     #[arg(long)]
     journal: Option<PathBuf>,
     /// Actor stature, metres (scales the recorded skeleton).
-    #[arg(long, default_value_t = 1.75)]
+    #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
     height: f32,
     /// Wire protocol of the links (or of the simulated suit's links).
     #[arg(long, default_value = "text")]
     protocol: Protocol,
     /// Baud rate of every port.
-    #[arg(long, default_value_t = 115_200)]
+    #[arg(long, default_value_t = 115_200, value_parser = crate::cmd::values::baud)]
     baud: u32,
     /// Seconds from the start to the T-pose capture (default 3; simulated: 1.9).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::values::non_negative_seconds)]
     countdown: Option<f64>,
     /// Calibrate from the T-pose alone (sensors strapped aligned with their segments).
     #[arg(long)]
@@ -98,7 +98,7 @@ pub struct RecordArgs {
     #[arg(long, value_enum, default_value_t = SimMode::Fused)]
     mode: SimMode,
     /// Simulated suit: samples per second per sensor.
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, value_parser = crate::cmd::values::sample_rate)]
     rate: f64,
     /// Simulated suit: random seed.
     #[arg(long, default_value_t = 1)]
@@ -106,27 +106,22 @@ pub struct RecordArgs {
     /// Simulated suit: run as fast as possible instead of in real time.
     #[arg(long)]
     fast: bool,
+    /// Replace the BVH and raw take if they exist (by default an existing file is never
+    /// overwritten).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `mocap record`.
 pub fn run(args: RecordArgs) -> anyhow::Result<()> {
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration must be a positive number of seconds, got {d}");
-    }
-    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= mocap_record::MAX_FPS) {
-        bail!(
-            "--fps must be in (0, {}], got {}",
-            mocap_record::MAX_FPS,
-            args.fps
-        );
-    }
-    if let Some(c) = args.countdown
-        && !(c.is_finite() && c >= 0.0)
-    {
-        bail!("--countdown must be non-negative seconds, got {c}");
-    }
+    // Paths first: a take must not start (nor a person calibrate) only to be refused or
+    // lost at the end.
+    let inputs: Vec<(&str, &std::path::Path)> = args
+        .simulate
+        .iter()
+        .map(|clip| ("clip", clip.as_path()))
+        .collect();
+    recorder_settings(&args, Skeleton::humanoid(args.height)?, None).check_paths(&inputs)?;
     let filter = FilterKind::from_name(&args.filter).with_context(|| {
         format!(
             "unknown filter `{}` (one of: complementary, kalman, madgwick, mahony, vqf)",
@@ -172,6 +167,7 @@ fn recorder_settings(
     s.raw = args.raw.clone();
     s.journal = args.journal.clone();
     s.frame_limit = frames;
+    s.existing = crate::cmd::existing(args.force);
     s
 }
 

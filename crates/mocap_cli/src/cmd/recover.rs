@@ -14,11 +14,14 @@ pub struct RecoverArgs {
     /// The BVH to write.
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output if it exists (by default an existing file is never overwritten).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `mocap recover`.
 pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
-    let r = recover(&args.journal, &args.out)?;
+    let r = recover(&args.journal, &args.out, crate::cmd::existing(args.force))?;
     println!(
         "recovered {} frames at {} fps ({:.2} s) into {}",
         r.frames,

@@ -19,7 +19,7 @@ pub struct ResolveArgs {
     #[arg(long)]
     out: PathBuf,
     /// Frame rate (default: the recorded one).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::values::fps)]
     fps: Option<f64>,
     /// Rotation channel order (default: the recorded one).
     #[arg(long)]
@@ -31,11 +31,14 @@ pub struct ResolveArgs {
     #[arg(long)]
     recalibrate: bool,
     /// With --recalibrate: seconds from the first sample to the T-pose capture.
-    #[arg(long, default_value_t = 3.0, requires = "recalibrate")]
+    #[arg(long, default_value_t = 3.0, requires = "recalibrate", value_parser = crate::cmd::values::non_negative_seconds)]
     countdown: f64,
     /// With --recalibrate: from the T-pose alone.
     #[arg(long, requires = "recalibrate")]
     t_pose_only: bool,
+    /// Replace the output if it exists (by default an existing file is never overwritten).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `mocap resolve`.
@@ -65,6 +68,7 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         order: args.order,
         calibration,
         filter,
+        existing: crate::cmd::existing(args.force),
         ..ResolveOptions::default()
     };
     let r = resolve(&args.raw, &args.out, &options)?;

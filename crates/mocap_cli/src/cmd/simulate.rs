@@ -47,7 +47,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     json: bool,
     /// Stop after this many seconds from launch.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::cmd::values::seconds)]
     duration: Option<f64>,
     /// Repeat the clip forever (the prelude plays once).
     #[arg(long = "loop")]
@@ -65,7 +65,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 2)]
     decimals: u8,
     /// Samples per second per sensor (the MPU-6050 DMP runs at 100; raw 100–285).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, value_parser = crate::cmd::values::sample_rate)]
     rate: f64,
     /// Sensor layout: thesis10 (head, chest, upper/lower arms and legs), sparse6, full17.
     #[arg(long, default_value = "thesis10")]
@@ -74,46 +74,46 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Actor stature, metres.
-    #[arg(long, default_value_t = 1.75)]
+    #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
     height: f32,
     /// Mounting rotation error, uniform in ± this about each sensor axis, degrees.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = crate::cmd::values::degrees)]
     mounting_error: f32,
     /// Fused mode: heading drift, degrees per minute (each sensor 0.5–1x, random sign).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = crate::cmd::values::degrees_per_minute)]
     drift: f32,
     /// Fused mode: orientation noise, degrees.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = crate::cmd::values::degrees)]
     fused_noise: f32,
     /// Turn every sensor error off (noise, bias, scale, drift, heading offsets); quantisation stays.
     #[arg(long)]
     ideal: bool,
     /// Probability that a sample is dropped.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::cmd::values::probability)]
     drop: f64,
     /// Probability that one bit of a sample is flipped.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::cmd::values::probability)]
     corrupt: f64,
     /// Probability that a burst of garbage bytes precedes a sample.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::cmd::values::probability)]
     burst: f64,
     /// Outages per second per link.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = crate::cmd::values::per_second)]
     outage_rate: f64,
     /// Length of an outage, seconds.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::cmd::values::non_negative_seconds)]
     outage_duration: f64,
     /// Prelude: seconds standing still in T-pose.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = crate::cmd::values::non_negative_seconds)]
     t_pose: f64,
     /// Prelude: seconds moving from T-pose to the ski pose.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = crate::cmd::values::non_negative_seconds)]
     to_ski: f64,
     /// Prelude: seconds holding the ski pose (arms down, knees bent, leaning forward).
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, value_parser = crate::cmd::values::non_negative_seconds)]
     ski: f64,
     /// Prelude: seconds moving from the ski pose into the clip's first frame.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, value_parser = crate::cmd::values::non_negative_seconds)]
     to_clip: f64,
 }
 

@@ -13,8 +13,7 @@
 //!
 //! ```
 //! use mocap_core::sim::{Suit, SuitConfig, load_clip};
-//! # let bvh = std::fs::read("../../../shared/data/bvh/cmu_131_01.bvh");
-//! # let Ok(bvh) = bvh else { return };
+//! # let bvh = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/clips/cmu_131_01.bvh")).unwrap();
 //! let config = SuitConfig::default();
 //! let (skeleton, clip) = load_clip(&bvh, config.body_height).unwrap();
 //! let mut suit = Suit::new(config, skeleton, clip).unwrap();

@@ -1,0 +1,422 @@
+//! The files a take reads and writes, handled so that nothing the user did not ask to
+//! replace is ever lost.
+//!
+//! - **Paths are compared as files, not as spellings.** `take.bvh`, `./take.bvh`,
+//!   `dir/../take.bvh`, a symbolic link to it and a hard link of it are all the same file:
+//!   [`FileId`] is the canonical parent directory plus the file name, and for a file that
+//!   exists also its device and inode. [`check_paths`] refuses two outputs that are one
+//!   file, an output that is one of the inputs, and an existing output unless it may be
+//!   replaced ([`Existing::Replace`], the CLI's `--force`).
+//! - **Outputs appear whole or not at all.** [`AtomicFile`] writes to a new temporary file
+//!   beside the target (created with `O_CREAT | O_EXCL`, so a file or symbolic link planted
+//!   under that name is never followed or truncated), syncs it, gives it the mode of the
+//!   file it replaces, renames it into place and syncs the directory. Without permission to
+//!   replace, the rename is a hard link that fails if the target appeared meanwhile, so
+//!   even a file created during a long take is not overwritten.
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// What to do when an output file already exists.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Existing {
+    /// Refuse: the file is left as it is and the operation fails before it starts.
+    #[default]
+    Refuse,
+    /// Replace the file (atomically, keeping its permissions).
+    Replace,
+}
+
+/// Why a set of input and output paths cannot be used.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum PathError {
+    /// Two roles name the same file.
+    #[error("{first_role} `{}` and {second_role} `{}` are the same file", first.display(), second.display())]
+    SameFile {
+        /// What the first path is for (e.g. "the BVH").
+        first_role: String,
+        /// The first path as given.
+        first: PathBuf,
+        /// What the second path is for.
+        second_role: String,
+        /// The second path as given.
+        second: PathBuf,
+    },
+    /// An output exists and may not be replaced.
+    #[error("{role} `{}` already exists; choose another name or allow replacing it (--force)", path.display())]
+    Exists {
+        /// What the path is for.
+        role: String,
+        /// The path as given.
+        path: PathBuf,
+    },
+    /// The path cannot name a file to write.
+    #[error("{role} `{}`: {reason}", path.display())]
+    Unusable {
+        /// What the path is for.
+        role: String,
+        /// The path as given.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A file's identity: its canonical location and, when it exists, its device and inode.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FileId {
+    /// Canonical parent directory joined with the file name.
+    pub location: PathBuf,
+    /// Device and inode of the file (following symbolic links), if it exists.
+    pub inode: Option<(u64, u64)>,
+}
+
+impl FileId {
+    /// The identity of `path`; its directory must exist.
+    pub fn of(path: &Path) -> io::Result<FileId> {
+        let name = path
+            .file_name()
+            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path names no file"))?;
+        let parent = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let dir = parent.canonicalize()?;
+        Ok(FileId {
+            location: dir.join(name),
+            inode: std::fs::metadata(path).ok().map(|m| inode(&m)),
+        })
+    }
+
+    /// Whether both name the same file.
+    pub fn same_file(&self, other: &FileId) -> bool {
+        match (self.inode, other.inode) {
+            (Some(a), Some(b)) => a == b,
+            _ => self.location == other.location,
+        }
+    }
+}
+
+#[cfg(unix)]
+fn inode(m: &std::fs::Metadata) -> (u64, u64) {
+    use std::os::unix::fs::MetadataExt;
+    (m.dev(), m.ino())
+}
+
+#[cfg(not(unix))]
+fn inode(_: &std::fs::Metadata) -> (u64, u64) {
+    (0, 0)
+}
+
+/// One output path for [`check_paths`].
+#[derive(Clone, Copy, Debug)]
+pub struct Output<'a> {
+    /// What it is for, as the user knows it (`"--out"`, `"the journal"`).
+    pub role: &'a str,
+    /// The path.
+    pub path: &'a Path,
+    /// Whether an existing file there may be replaced. `None`: existence is checked by
+    /// whoever creates it (a journal, which is never replaced).
+    pub existing: Option<Existing>,
+}
+
+/// Checks that every output is a writable file name in an existing directory, that no two
+/// paths (inputs and outputs) name the same file, and that no existing output is replaced
+/// without permission. Touches nothing.
+pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(), PathError> {
+    let unusable = |role: &str, path: &Path, reason: String| PathError::Unusable {
+        role: role.to_owned(),
+        path: path.to_owned(),
+        reason,
+    };
+    let mut seen: Vec<(&str, &Path, FileId)> = Vec::new();
+    for &(role, path) in inputs {
+        // An input that cannot be identified is reported by whoever opens it.
+        if let Ok(id) = FileId::of(path) {
+            seen.push((role, path, id));
+        }
+    }
+    let inputs_seen = seen.len();
+    for out in outputs {
+        let id = FileId::of(out.path).map_err(|e| {
+            let reason = match e.kind() {
+                io::ErrorKind::NotFound => "its directory does not exist".to_owned(),
+                io::ErrorKind::InvalidInput => "the path names no file".to_owned(),
+                _ => e.to_string(),
+            };
+            unusable(out.role, out.path, reason)
+        })?;
+        if out.path.is_dir() {
+            return Err(unusable(out.role, out.path, "is a directory".into()));
+        }
+        if let Some((i, (role, path, _))) = seen
+            .iter()
+            .enumerate()
+            .find(|(_, (_, _, other))| other.same_file(&id))
+        {
+            let first_role = if i < inputs_seen {
+                format!("the input {role}")
+            } else {
+                (*role).to_owned()
+            };
+            return Err(PathError::SameFile {
+                first_role,
+                first: path.to_path_buf(),
+                second_role: out.role.to_owned(),
+                second: out.path.to_owned(),
+            });
+        }
+        if out.existing == Some(Existing::Refuse) && std::fs::symlink_metadata(out.path).is_ok() {
+            return Err(PathError::Exists {
+                role: out.role.to_owned(),
+                path: out.path.to_owned(),
+            });
+        }
+        seen.push((out.role, out.path, id));
+    }
+    Ok(())
+}
+
+/// A new file beside `target` that becomes `target` on [`AtomicFile::commit`] and is
+/// removed if dropped uncommitted.
+pub struct AtomicFile {
+    target: PathBuf,
+    temp: PathBuf,
+    file: Option<File>,
+    existing: Existing,
+}
+
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+impl AtomicFile {
+    /// Creates the temporary file (exclusively: never through a planted link). With
+    /// [`Existing::Refuse`] an existing `target` is an error now (and again at commit).
+    pub fn create(target: &Path, existing: Existing) -> io::Result<AtomicFile> {
+        let name = target
+            .file_name()
+            .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path names no file"))?;
+        if existing == Existing::Refuse && std::fs::symlink_metadata(target).is_ok() {
+            return Err(already_exists());
+        }
+        let replaced = std::fs::metadata(target).ok();
+        for _ in 0..64 {
+            let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+            let temp = target.with_file_name(format!(
+                ".{}.{}.{n}.tmp",
+                name.to_string_lossy(),
+                std::process::id()
+            ));
+            match OpenOptions::new().write(true).create_new(true).open(&temp) {
+                Ok(file) => {
+                    if let Some(m) = &replaced
+                        && let Err(e) = file.set_permissions(m.permissions())
+                    {
+                        drop(file);
+                        let _ = std::fs::remove_file(&temp);
+                        return Err(e);
+                    }
+                    return Ok(AtomicFile {
+                        target: target.to_owned(),
+                        temp,
+                        file: Some(file),
+                        existing,
+                    });
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(e),
+            }
+        }
+        Err(io::Error::new(
+            io::ErrorKind::AlreadyExists,
+            "no free temporary file name beside the target",
+        ))
+    }
+
+    /// The open temporary file.
+    pub fn file(&mut self) -> &mut File {
+        self.file.as_mut().expect("the file is open until commit")
+    }
+
+    /// The temporary file's path.
+    pub fn temp_path(&self) -> &Path {
+        &self.temp
+    }
+
+    /// Syncs the data, moves the file into place (see the module docs) and syncs the
+    /// directory. On failure the temporary file is removed and the target left as it was.
+    pub fn commit(mut self) -> io::Result<()> {
+        let file = self.file.take().expect("committed once");
+        file.sync_all()?;
+        drop(file);
+        match self.existing {
+            Existing::Replace => std::fs::rename(&self.temp, &self.target)?,
+            Existing::Refuse => match std::fs::hard_link(&self.temp, &self.target) {
+                Ok(()) => {
+                    let _ = std::fs::remove_file(&self.temp);
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => return Err(already_exists()),
+                // File systems without hard links: check, then rename (a small window).
+                Err(_) => {
+                    if std::fs::symlink_metadata(&self.target).is_ok() {
+                        return Err(already_exists());
+                    }
+                    std::fs::rename(&self.temp, &self.target)?;
+                }
+            },
+        }
+        sync_dir(&self.target);
+        Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file().write(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.file().flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.is_some() || std::fs::symlink_metadata(&self.temp).is_ok() {
+            self.file = None;
+            let _ = std::fs::remove_file(&self.temp);
+        }
+    }
+}
+
+fn already_exists() -> io::Error {
+    io::Error::new(
+        io::ErrorKind::AlreadyExists,
+        "the file already exists and may not be replaced",
+    )
+}
+
+/// Writes `bytes` to `target` through an [`AtomicFile`].
+pub fn write_atomically(target: &Path, existing: Existing, bytes: &[u8]) -> io::Result<()> {
+    let mut f = AtomicFile::create(target, existing)?;
+    f.write_all(bytes)?;
+    f.commit()
+}
+
+/// Makes a rename durable (best effort: not every file system lets a directory be synced).
+pub(crate) fn sync_dir(file: &Path) {
+    let dir = match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("mocap_files_{name}_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    fn out<'a>(role: &'a str, path: &'a Path) -> Output<'a> {
+        Output {
+            role,
+            path,
+            existing: Some(Existing::Refuse),
+        }
+    }
+
+    #[test]
+    fn spellings_of_one_file_are_one_file() {
+        let d = scratch("spellings");
+        let a = d.join("take.bvh");
+        let b = d.join("sub/../take.bvh");
+        std::fs::create_dir_all(d.join("sub")).unwrap();
+        let dot = d.join("./take.bvh");
+        for other in [&b, &dot] {
+            let e = check_paths(&[], &[out("--out", &a), out("--journal", other)]).unwrap_err();
+            assert!(matches!(e, PathError::SameFile { .. }), "{e}");
+        }
+        // A symbolic link and a hard link of an existing input.
+        std::fs::write(&a, b"x").unwrap();
+        #[cfg(unix)]
+        std::os::unix::fs::symlink(&a, d.join("link.bvh")).unwrap();
+        std::fs::hard_link(&a, d.join("hard.bvh")).unwrap();
+        for alias in ["hard.bvh", "link.bvh"] {
+            let alias = d.join(alias);
+            let e = check_paths(
+                &[("raw take", &a)],
+                &[Output {
+                    existing: Some(Existing::Replace),
+                    ..out("--out", &alias)
+                }],
+            )
+            .unwrap_err();
+            assert!(
+                e.to_string().contains("the input raw take") && e.to_string().contains("same file"),
+                "{e}"
+            );
+        }
+        // Different names are fine; an existing output needs permission.
+        assert!(check_paths(&[("in", &a)], &[out("--out", &d.join("new.bvh"))]).is_ok());
+        let e = check_paths(&[], &[out("--out", &a)]).unwrap_err();
+        assert!(e.to_string().contains("already exists"), "{e}");
+        let e = check_paths(&[], &[out("--out", &d.join("missing/x.bvh"))]).unwrap_err();
+        assert!(e.to_string().contains("directory does not exist"), "{e}");
+        let e = check_paths(&[], &[out("--out", &d.join("sub"))]).unwrap_err();
+        assert!(e.to_string().contains("is a directory"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn atomic_files_never_follow_planted_links_and_keep_the_mode() {
+        let d = scratch("atomic");
+        let target = d.join("take.bvh");
+        // Refuse: an existing file stays untouched, at create and at commit.
+        std::fs::write(&target, b"old").unwrap();
+        assert!(AtomicFile::create(&target, Existing::Refuse).is_err());
+        let new = d.join("new.bvh");
+        let mut f = AtomicFile::create(&new, Existing::Refuse).unwrap();
+        f.write_all(b"take").unwrap();
+        std::fs::write(&new, b"appeared meanwhile").unwrap();
+        let temp = f.temp_path().to_owned();
+        assert_eq!(f.commit().unwrap_err().kind(), io::ErrorKind::AlreadyExists);
+        assert_eq!(std::fs::read(&new).unwrap(), b"appeared meanwhile");
+        assert!(!temp.exists(), "the temporary file is removed");
+        // Replace keeps the replaced file's permissions.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&target, std::fs::Permissions::from_mode(0o600)).unwrap();
+            write_atomically(&target, Existing::Replace, b"new").unwrap();
+            assert_eq!(std::fs::read(&target).unwrap(), b"new");
+            let mode = std::fs::metadata(&target).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode, 0o600);
+            // A symbolic link planted under the next temporary name is not followed.
+            let victim = d.join("victim");
+            std::fs::write(&victim, b"precious").unwrap();
+            let next = TEMP_COUNTER.load(Ordering::Relaxed);
+            for n in next..next + 4 {
+                let planted = d.join(format!(".take.bvh.{}.{n}.tmp", std::process::id()));
+                std::os::unix::fs::symlink(&victim, planted).unwrap();
+            }
+            write_atomically(&target, Existing::Replace, b"newer").unwrap();
+            assert_eq!(std::fs::read(&victim).unwrap(), b"precious");
+            assert_eq!(std::fs::read(&target).unwrap(), b"newer");
+        }
+        // Dropped uncommitted: no temporary file left, target unchanged.
+        let f = AtomicFile::create(&target, Existing::Replace).unwrap();
+        let temp = f.temp_path().to_owned();
+        drop(f);
+        assert!(!temp.exists());
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
