@@ -1,11 +1,14 @@
 //! How to open and read one link.
 
-use mocap_core::protocol::Protocol;
+use mocap_core::protocol::{GateSettings, Protocol};
 use std::time::Duration;
 
 /// The byte the host sends after opening a link to start streaming (the thesis firmware
 /// starts on any byte; ours too).
 pub const DEFAULT_START_BYTE: u8 = b's';
+
+/// How long an open link may stay silent before it is reported lost and reopened.
+pub const DEFAULT_SILENCE_TIMEOUT: Duration = Duration::from_secs(2);
 
 /// One sensor link: a serial device carrying one or more sensors (a master and its slave).
 #[derive(Clone, Debug, PartialEq)]
@@ -24,11 +27,19 @@ pub struct LinkConfig {
     pub min_backoff: Duration,
     /// Longest wait between reopen attempts.
     pub max_backoff: Duration,
+    /// An open link that delivers no byte for this long is reported lost and reopened
+    /// (a Bluetooth peer gone without hanging up, a sensor that reset and waits for its
+    /// start byte). `None` waits forever.
+    pub silence_timeout: Option<Duration>,
+    /// Plausibility gates applied to every decoded sample (see
+    /// [`mocap_core::protocol::gate`]).
+    pub gate: GateSettings,
 }
 
 impl LinkConfig {
     /// A link on `port` with the thesis' settings: 115200 baud, text protocol, start byte
-    /// [`DEFAULT_START_BYTE`], 100 ms read timeout, reconnect backoff 100 ms → 2 s.
+    /// [`DEFAULT_START_BYTE`], 100 ms read timeout, reconnect backoff 100 ms → 2 s,
+    /// reopened after [`DEFAULT_SILENCE_TIMEOUT`] without a byte, default gates.
     pub fn new(port: impl Into<String>) -> Self {
         LinkConfig {
             port: port.into(),
@@ -38,7 +49,21 @@ impl LinkConfig {
             read_timeout: Duration::from_millis(100),
             min_backoff: Duration::from_millis(100),
             max_backoff: Duration::from_secs(2),
+            silence_timeout: Some(DEFAULT_SILENCE_TIMEOUT),
+            gate: GateSettings::default(),
         }
+    }
+
+    /// Sets the silence timeout (`None`: never reopen a link for being silent).
+    pub fn with_silence_timeout(mut self, timeout: Option<Duration>) -> Self {
+        self.silence_timeout = timeout;
+        self
+    }
+
+    /// Sets the plausibility gates.
+    pub fn with_gate(mut self, gate: GateSettings) -> Self {
+        self.gate = gate;
+        self
     }
 
     /// Sets the protocol.

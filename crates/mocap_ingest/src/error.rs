@@ -43,6 +43,29 @@ pub enum LinkError {
         /// What the read reported.
         message: String,
     },
+    /// The port stayed open but delivered nothing for too long.
+    #[error(
+        "{port}: link silent for {:.1} s (sensor off or reset, Bluetooth peer out of range?): reopening",
+        seconds(.millis)
+    )]
+    Silent {
+        /// The port that was being read.
+        port: String,
+        /// How long nothing arrived, milliseconds.
+        millis: u64,
+    },
+    /// The link's reader thread panicked (a bug); the link is restarted after a backoff.
+    #[error("{port}: reader thread panicked: {message} (restarting the link; please report this)")]
+    Panicked {
+        /// The port of the link.
+        port: String,
+        /// The panic message.
+        message: String,
+    },
+}
+
+fn seconds(millis: &u64) -> f64 {
+    *millis as f64 / 1000.0
 }
 
 impl LinkError {

@@ -21,8 +21,18 @@
 //! Each link's thread blocks in `read` with a timeout (no busy polling). A link whose port
 //! vanishes (unplugged, Bluetooth drop, pty closed) is reported with [`LinkEvent::Lost`]
 //! and reopened with exponential backoff until it returns or is removed; other links are
-//! unaffected. When the channel is full, new samples are dropped and counted per link
-//! ([`LinkStats::queue_dropped`]), so memory stays bounded when nobody drains it.
+//! unaffected. So is a port that stays open but delivers nothing for
+//! [`LinkConfig::silence_timeout`] (default [`DEFAULT_SILENCE_TIMEOUT`], 2 s:
+//! [`LinkError::Silent`]), and a reader thread that panics ([`LinkError::Panicked`]: the
+//! link restarts, the panic's message is in the event and the stats). When the channel is
+//! full, new samples are dropped and counted per link ([`LinkStats::queue_dropped`]), so
+//! memory stays bounded when nobody drains it.
+//!
+//! ## Plausibility gates
+//! Every decoded sample passes [`mocap_core::protocol::gate`] before it is sent
+//! ([`LinkConfig::gate`]): samples whose norm, rate of turn or path no human segment can
+//! have are counted per sensor under their own kind in [`SensorStats::errors`] and never
+//! reach the channel; a new sensor id's first two samples are withheld until confirmed.
 #![warn(missing_docs)]
 
 mod config;
@@ -32,7 +42,7 @@ mod link;
 pub mod pty;
 mod stats;
 
-pub use config::{DEFAULT_START_BYTE, IngestConfig, LinkConfig};
+pub use config::{DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig};
 pub use error::LinkError;
 pub use stats::{LinkState, LinkStats, SensorStats};
 

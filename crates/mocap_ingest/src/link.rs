@@ -1,13 +1,21 @@
 //! The reader thread of one link: open, send the start byte, read with a timeout, decode,
-//! stamp, send; on loss, report and reopen with exponential backoff until removed.
+//! gate, stamp, send; on loss, report and reopen with exponential backoff until removed.
+//!
+//! A link is lost when the port fails or hangs up, and also when it stays open but silent
+//! for [`LinkConfig::silence_timeout`] (a Bluetooth peer gone without hanging up): the port
+//! is closed and reopened, which also resends the start byte. A panic inside the thread
+//! (a bug) is caught, reported as [`LinkError::Panicked`] through [`LinkEvent::Lost`], and
+//! the link restarts after a growing backoff; other links never notice.
 
 use crate::config::LinkConfig;
 use crate::error::LinkError;
 use crate::stats::LinkAccumulator;
 use crate::{IngestEvent, LinkEvent, LinkId, ReceivedSample};
 use crossbeam_channel::{Sender, TrySendError};
-use mocap_core::protocol::StreamDecoder;
+use mocap_core::protocol::GatedDecoder;
+use std::any::Any;
 use std::io::{self, Read, Write};
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
@@ -27,64 +35,132 @@ pub(crate) fn lock(stats: &Mutex<LinkAccumulator>) -> MutexGuard<'_, LinkAccumul
         .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// What one connection attempt carries over to the next.
+struct Reconnect {
+    decoder: GatedDecoder,
+    backoff: Duration,
+    last_reported: Option<LinkError>,
+    /// Silence allowed before the next reopen: doubles while a reopened link stays silent.
+    silence: Option<Duration>,
+}
+
+/// The longest silence timeout a link backs off to while it stays silent.
+const MAX_SILENCE_BACKOFF: Duration = Duration::from_secs(30);
+
 impl LinkWorker {
     pub(crate) fn run(self) {
-        let mut decoder = StreamDecoder::new(self.config.protocol);
-        let mut backoff = self.config.min_backoff;
-        let mut last_reported: Option<LinkError> = None;
-        while !self.stopped() {
-            let opened = serialport::new(&self.config.port, self.config.baud)
-                .timeout(self.config.read_timeout)
-                .open_native();
-            let mut port = match opened {
-                Ok(port) => port,
-                Err(err) => {
-                    let err = LinkError::from_open(&self.config.port, err);
-                    lock(&self.stats).on_lost(Instant::now(), err.to_string());
-                    // Report each distinct failure once, not every retry.
-                    if last_reported.as_ref() != Some(&err) {
-                        self.event(LinkEvent::Failed {
-                            link: self.id,
-                            error: err.clone(),
-                        });
-                        last_reported = Some(err);
-                    }
-                    self.sleep(backoff);
-                    backoff = (backoff * 2).min(self.config.max_backoff);
-                    continue;
-                }
+        let epoch = Instant::now();
+        let mut state: Option<Reconnect> = None;
+        self.supervise(|worker, after_panic| {
+            // After a panic the decoder and gates may be half-updated: start them afresh.
+            let state = if after_panic {
+                state.insert(worker.fresh_state())
+            } else {
+                state.get_or_insert_with(|| worker.fresh_state())
             };
-            backoff = self.config.min_backoff;
-            last_reported = None;
-            decoder.reset_partial();
-            lock(&self.stats).on_connected(Instant::now());
-            self.event(LinkEvent::Connected { link: self.id });
-            if let Some(b) = self.config.start_byte
-                && let Err(e) = port.write_all(&[b]).and_then(|()| port.flush())
-            {
-                let err = LinkError::Lost {
-                    port: self.config.port.clone(),
-                    message: format!("sending the start byte: {e}"),
-                };
-                self.lose(err);
-                continue;
-            }
-            if let Some(err) = self.read_until_lost(&mut port, &mut decoder) {
-                self.lose(err);
-            }
-        }
+            worker.connect_once(state, epoch);
+        });
         lock(&self.stats).state = crate::LinkState::Removed;
     }
 
-    /// Reads until the port fails (returns why) or the link is removed (returns `None`).
+    fn fresh_state(&self) -> Reconnect {
+        Reconnect {
+            decoder: GatedDecoder::new(self.config.protocol, self.config.gate),
+            backoff: self.config.min_backoff,
+            last_reported: None,
+            silence: self.config.silence_timeout,
+        }
+    }
+
+    /// Runs `attempt` until the link is removed. A panic in it is reported as a lost link
+    /// with the panic's message; the next attempt is told so (`true`: reset what the
+    /// panicking one may have left half-done) and waits a backoff that doubles with every
+    /// panic in a row.
+    fn supervise(&self, mut attempt: impl FnMut(&Self, bool)) {
+        let mut panic_backoff = self.config.min_backoff;
+        let mut after_panic = false;
+        while !self.stopped() {
+            match catch_unwind(AssertUnwindSafe(|| attempt(self, after_panic))) {
+                Ok(()) => {
+                    panic_backoff = self.config.min_backoff;
+                    after_panic = false;
+                }
+                Err(payload) => {
+                    let err = LinkError::Panicked {
+                        port: self.config.port.clone(),
+                        message: panic_message(payload.as_ref()),
+                    };
+                    after_panic = true;
+                    self.lose(err);
+                    self.sleep(panic_backoff);
+                    panic_backoff = (panic_backoff * 2).min(self.config.max_backoff);
+                }
+            }
+        }
+    }
+
+    /// One attempt: open the port, start the sensors, read until the link is lost (or
+    /// wait the backoff when it cannot be opened).
+    fn connect_once(&self, state: &mut Reconnect, epoch: Instant) {
+        let opened = serialport::new(&self.config.port, self.config.baud)
+            .timeout(self.config.read_timeout)
+            .open_native();
+        let mut port = match opened {
+            Ok(port) => port,
+            Err(err) => {
+                let err = LinkError::from_open(&self.config.port, err);
+                lock(&self.stats).on_lost(Instant::now(), err.to_string());
+                // Report each distinct failure once, not every retry.
+                if state.last_reported.as_ref() != Some(&err) {
+                    self.event(LinkEvent::Failed {
+                        link: self.id,
+                        error: err.clone(),
+                    });
+                    state.last_reported = Some(err);
+                }
+                self.sleep(state.backoff);
+                state.backoff = (state.backoff * 2).min(self.config.max_backoff);
+                return;
+            }
+        };
+        state.backoff = self.config.min_backoff;
+        state.last_reported = None;
+        state.decoder.reset_partial();
+        lock(&self.stats).on_connected(Instant::now());
+        self.event(LinkEvent::Connected { link: self.id });
+        if let Some(b) = self.config.start_byte
+            && let Err(e) = port.write_all(&[b]).and_then(|()| port.flush())
+        {
+            let err = LinkError::Lost {
+                port: self.config.port.clone(),
+                message: format!("sending the start byte: {e}"),
+            };
+            self.lose(err);
+            return;
+        }
+        match self.read_until_lost(&mut port, state, epoch) {
+            Some(err @ LinkError::Silent { .. }) => {
+                // Still silent after the next reopen: wait longer before the one after.
+                state.silence = state.silence.map(|d| (d * 2).min(MAX_SILENCE_BACKOFF));
+                self.lose(err);
+            }
+            Some(err) => self.lose(err),
+            None => {}
+        }
+    }
+
+    /// Reads until the port fails or stays silent (returns why) or the link is removed
+    /// (returns `None`).
     fn read_until_lost(
         &self,
         port: &mut serialport::TTYPort,
-        decoder: &mut StreamDecoder,
+        state: &mut Reconnect,
+        epoch: Instant,
     ) -> Option<LinkError> {
         let mut buf = [0u8; 4096];
         let mut warned_garbage = false;
         let mut batch: Vec<ReceivedSample> = Vec::with_capacity(64);
+        let mut last_byte = Instant::now();
         while !self.stopped() {
             let n = match port.read(&mut buf) {
                 Ok(0) => return Some(self.lost("device hung up")),
@@ -97,24 +173,36 @@ impl LinkWorker {
                             | io::ErrorKind::WouldBlock
                     ) =>
                 {
+                    let silent = last_byte.elapsed();
+                    if state.silence.is_some_and(|limit| silent >= limit) {
+                        return Some(LinkError::Silent {
+                            port: self.config.port.clone(),
+                            millis: silent.as_millis() as u64,
+                        });
+                    }
                     continue;
                 }
                 Err(e) => return Some(self.lost(&e.to_string())),
             };
             let now = Instant::now();
+            last_byte = now;
+            state.silence = self.config.silence_timeout;
+            let host_time = now.saturating_duration_since(epoch).as_secs_f64();
             let mut stats = lock(&self.stats);
             stats.on_bytes(now, n);
-            decoder.feed(&buf[..n], |result| match result {
-                Ok(sample) => {
-                    stats.on_sample(now, &sample);
-                    batch.push(ReceivedSample {
-                        link: self.id,
-                        host_time: now,
-                        sample,
-                    });
-                }
-                Err(err) => stats.on_error(&err),
-            });
+            state
+                .decoder
+                .feed(&buf[..n], host_time, |result| match result {
+                    Ok(sample) => {
+                        stats.on_sample(now, &sample);
+                        batch.push(ReceivedSample {
+                            link: self.id,
+                            host_time: now,
+                            sample,
+                        });
+                    }
+                    Err(err) => stats.on_error(&err),
+                });
             for sample in batch.drain(..) {
                 match self.tx.try_send(IngestEvent::Sample(sample)) {
                     Ok(()) => {}
@@ -175,5 +263,117 @@ impl LinkWorker {
             }
             std::thread::sleep(left.min(Duration::from_millis(20)));
         }
+    }
+}
+
+/// The message of a caught panic (`panic!` with a string or a format).
+fn panic_message(payload: &(dyn Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_owned())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "panic without a message".to_owned())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pty::PtyLink;
+    use crate::stats::LinkAccumulator;
+    use mocap_core::glam::Quat;
+    use mocap_core::protocol::text;
+    use mocap_core::sample::SensorId;
+
+    fn worker(port: &str, tx: Sender<IngestEvent>, id: u16) -> LinkWorker {
+        LinkWorker {
+            id: LinkId(id),
+            config: LinkConfig::new(port),
+            stats: Arc::new(Mutex::new(LinkAccumulator::new(
+                port.to_owned(),
+                Duration::from_secs(2),
+            ))),
+            stop: Arc::new(AtomicBool::new(false)),
+            tx,
+        }
+    }
+
+    #[test]
+    fn a_panicking_link_says_why_restarts_and_other_links_keep_running() {
+        let (tx, rx) = crossbeam_channel::bounded(10_000);
+        // A healthy link on a pty, run by the real reader thread.
+        let mut pty = PtyLink::open().unwrap();
+        let healthy = worker(&pty.path().to_string_lossy(), tx.clone(), 0);
+        let healthy_stop = healthy.stop.clone();
+        let healthy_thread = std::thread::spawn(move || healthy.run());
+        // A link whose attempts panic three times (a bug), then behaves.
+        let mut broken = worker("/dev/mocap-test-broken", tx, 1);
+        broken.config.min_backoff = Duration::from_millis(10);
+        broken.config.max_backoff = Duration::from_millis(40);
+        let broken_stats = broken.stats.clone();
+        let broken_stop = broken.stop.clone();
+        let broken_thread = std::thread::spawn(move || {
+            let mut calls = Vec::new();
+            broken.supervise(|w, after_panic| {
+                calls.push(after_panic);
+                if calls.len() <= 3 {
+                    panic!("decoder bug #{}", calls.len());
+                }
+                w.sleep(Duration::from_millis(20));
+            });
+            calls
+        });
+        assert!(pty.wait_for_start(Duration::from_secs(5)).is_some());
+        let mut wire = Vec::new();
+        for n in 0..100 {
+            wire.clear();
+            text::encode_line(
+                SensorId(b'm'),
+                Quat::from_rotation_z(n as f32 * 0.01),
+                2,
+                &mut wire,
+            );
+            pty.write_all(&wire).unwrap();
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        std::thread::sleep(Duration::from_millis(200));
+        broken_stop.store(true, Ordering::Relaxed);
+        let calls = broken_thread
+            .join()
+            .expect("the supervisor itself never dies");
+        healthy_stop.store(true, Ordering::Relaxed);
+        healthy_thread.join().unwrap();
+
+        // Restarted after each panic, told so, and carried on.
+        assert!(calls.len() >= 4, "{calls:?}");
+        assert_eq!(&calls[..4], &[false, true, true, true]);
+        let events: Vec<IngestEvent> = rx.try_iter().collect();
+        let panics: Vec<String> = events
+            .iter()
+            .filter_map(|e| match e {
+                IngestEvent::Link(LinkEvent::Lost {
+                    link: LinkId(1),
+                    error: err @ LinkError::Panicked { .. },
+                }) => Some(err.to_string()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(panics.len(), 3, "{events:?}");
+        assert!(
+            panics[0].contains("panicked: decoder bug #1"),
+            "{}",
+            panics[0]
+        );
+        assert!(
+            lock(&broken_stats)
+                .last_error
+                .as_deref()
+                .is_some_and(|e| e.contains("decoder bug #3"))
+        );
+        // The healthy link delivered every sample meanwhile (two withheld until confirmed).
+        let samples = events
+            .iter()
+            .filter(|e| matches!(e, IngestEvent::Sample(s) if s.link == LinkId(0)))
+            .count();
+        assert_eq!(samples, 98);
     }
 }

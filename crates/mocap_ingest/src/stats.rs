@@ -76,14 +76,15 @@ impl RateWindow {
 pub struct SensorStats {
     /// The sensor.
     pub id: SensorId,
-    /// Samples received (accepted by the decoder).
+    /// Samples received (accepted by the decoder and the plausibility gates).
     pub samples: u64,
     /// Receive rate over the sliding window, Hz.
     pub rate_hz: f64,
     /// Samples known to be missing: sequence-number gaps (binary protocol), estimated from
     /// the device clock across outages longer than the sequence wrap.
     pub missed: u64,
-    /// Rejected lines/frames that could still be attributed to this sensor.
+    /// Rejected lines/frames that could still be attributed to this sensor, and samples
+    /// the plausibility gates rejected (`ErrorCounts::implausible`).
     pub errors: ErrorCounts,
     /// Time since the last accepted sample.
     pub last_seen_age: Duration,
@@ -237,7 +238,9 @@ impl LinkAccumulator {
         };
         let s = &mut self.sensors[index].1;
         if s.samples > 0 && !matches!(sample.payload, Payload::Status(_)) {
-            s.missed += missed_between(&s.last, sample, &mut s.period_us);
+            s.missed = s
+                .missed
+                .saturating_add(missed_between(&s.last, sample, &mut s.period_us));
         }
         s.samples += 1;
         s.rate.push(now, 1, window);
@@ -276,9 +279,16 @@ impl LinkAccumulator {
     }
 }
 
+/// Shortest device-clock spacing taken as a sample period, µs (no sensor samples faster
+/// than 10 kHz).
+const MIN_PERIOD_US: f64 = 100.0;
+
 /// Samples missing between two consecutive samples of one sensor. Uses the sequence number;
 /// when the device clock says more time passed than 256 samples span (an outage longer than
-/// the 8-bit wrap), estimates from the clock instead. Updates the period estimate.
+/// the 8-bit wrap), counts the wraps from the clock: the count nearest to the clock's that
+/// agrees with the sequence gap modulo 256. The period estimate learns only from
+/// consecutive samples spaced like the period (a frozen clock, dt = 0, or one that steps
+/// teaches it nothing), so no clock can make the estimate absurd.
 fn missed_between(prev: &DecodedSample, next: &DecodedSample, period_us: &mut Option<f64>) -> u64 {
     let (Some(a), Some(b)) = (prev.sequence, next.sequence) else {
         return 0;
@@ -288,16 +298,21 @@ fn missed_between(prev: &DecodedSample, next: &DecodedSample, period_us: &mut Op
         return seq_gap;
     };
     let dt = f64::from(tb.wrapping_sub(ta));
+    if seq_gap == 0 {
+        *period_us = match *period_us {
+            None if dt >= MIN_PERIOD_US => Some(dt),
+            Some(p) if (0.25 * p..=4.0 * p).contains(&dt) => Some(p + 0.05 * (dt - p)),
+            keep => keep,
+        };
+        return 0;
+    }
     match *period_us {
-        None if seq_gap == 0 => {
-            *period_us = Some(dt);
-            0
+        Some(p) if p >= MIN_PERIOD_US && dt > 256.0 * p => {
+            // dt < 2³² µs and p ≥ 100 µs: at most ~43 million samples, no overflow.
+            let by_clock = (dt / p).round() - 1.0;
+            let wraps = ((by_clock - seq_gap as f64) / 256.0).round().max(0.0) as u64;
+            seq_gap + 256 * wraps
         }
-        Some(p) if seq_gap == 0 => {
-            *period_us = Some(p + 0.05 * (dt - p));
-            0
-        }
-        Some(p) if p > 0.0 && dt > 256.0 * p => ((dt / p).round() as u64).saturating_sub(1),
         _ => seq_gap,
     }
 }
@@ -327,12 +342,43 @@ mod tests {
             missed_between(&sample(255, 5000), &sample(2, 20_000), &mut p),
             2
         );
-        // 10 s outage at 200 Hz: the clock tells 1999 samples were missed, not (seq gap) 206.
+        // 10 s outage at 200 Hz: the clock tells 1999 samples were missed, not (seq gap) 207.
         let mut p = Some(5000.0);
         assert_eq!(
-            missed_between(&sample(10, 0), &sample(217, 10_000_000), &mut p),
+            missed_between(&sample(10, 0), &sample(218, 10_000_000), &mut p),
             1999
         );
+        // A clock running 0.2 % fast still lands on the count the sequence agrees with.
+        assert_eq!(
+            missed_between(&sample(10, 0), &sample(218, 10_020_000), &mut p),
+            1999
+        );
+    }
+
+    #[test]
+    fn a_frozen_then_stepping_device_clock_never_overflows_the_missed_count() {
+        let mut acc = LinkAccumulator::new("pty".into(), Duration::from_secs(2));
+        let now = Instant::now();
+        let (mut seq, mut t) = (0u8, 0u32);
+        // One second at 200 Hz...
+        for _ in 0..200 {
+            acc.on_sample(now, &sample(seq, t));
+            seq = seq.wrapping_add(1);
+            t += 5000;
+        }
+        // ...then the device clock freezes for 2000 samples (nothing lost)...
+        for _ in 0..2000 {
+            acc.on_sample(now, &sample(seq, t));
+            seq = seq.wrapping_add(1);
+        }
+        // ...then steps a whole second per sample, while one sample is lost each time.
+        for _ in 0..10 {
+            seq = seq.wrapping_add(1); // lost
+            t = t.wrapping_add(1_000_000);
+            acc.on_sample(now, &sample(seq, t));
+            seq = seq.wrapping_add(1);
+        }
+        assert_eq!(acc.snapshot(now).sensors[0].missed, 10);
     }
 
     #[test]

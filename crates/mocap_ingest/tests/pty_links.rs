@@ -289,3 +289,74 @@ fn a_missing_port_is_named_once_and_other_links_keep_running() {
     stop.store(true, Ordering::Relaxed);
     writer.join().unwrap();
 }
+
+#[test]
+fn a_link_that_stays_open_but_goes_silent_is_reported_and_reopened() {
+    // A Bluetooth peer gone without hanging up: the port stays open, nothing arrives.
+    let mut pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(path)); // default: reopen after 2 s of silence
+    assert_eq!(
+        pty.wait_for_start(Duration::from_secs(5)),
+        Some(mocap_ingest::DEFAULT_START_BYTE)
+    );
+    let line = |n: u32, wire: &mut Vec<u8>| {
+        text::encode_line(
+            SensorId(b'm'),
+            Quat::from_rotation_y(n as f32 * 0.01),
+            2,
+            wire,
+        )
+    };
+    let mut wire = Vec::new();
+    for n in 0..50 {
+        wire.clear();
+        line(n, &mut wire);
+        pty.write_all(&wire).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    // Silence. The host must notice, say why, reopen the port and send the start byte again.
+    let silent_since = Instant::now();
+    assert!(
+        pty.wait_for_start(Duration::from_secs(5)).is_some(),
+        "no start byte after the silence"
+    );
+    let noticed = silent_since.elapsed();
+    assert!(
+        noticed >= Duration::from_millis(1900) && noticed < Duration::from_millis(3000),
+        "reopened after {noticed:?} of silence"
+    );
+    for n in 50..100 {
+        wire.clear();
+        line(n, &mut wire);
+        pty.write_all(&wire).unwrap();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let mut events = Vec::new();
+    assert!(wait_until(Duration::from_secs(2), || {
+        drain(&ingest, &mut events);
+        stats_of(&ingest)
+            .sensors
+            .first()
+            .is_some_and(|s| s.samples >= 95)
+    }));
+    let stats = stats_of(&ingest);
+    assert_eq!(stats.state, LinkState::Connected);
+    assert_eq!(stats.reconnects, 1);
+    let lost: Vec<_> = events
+        .iter()
+        .filter_map(|e| match e {
+            LinkEvent::Lost { error, .. } => Some(error),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(lost.len(), 1, "{events:?}");
+    assert!(matches!(lost[0], LinkError::Silent { .. }), "{lost:?}");
+    assert!(lost[0].to_string().contains("silent for 2."), "{}", lost[0]);
+    let connected = events
+        .iter()
+        .filter(|e| matches!(e, LinkEvent::Connected { .. }))
+        .count();
+    assert_eq!(connected, 2, "{events:?}");
+}
