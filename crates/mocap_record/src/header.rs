@@ -28,6 +28,10 @@ use std::io::BufRead;
 /// Longest header accepted, bytes (a header is a few kilobytes).
 const MAX_HEADER: usize = 1 << 20;
 
+/// Largest bone offset or tip component accepted, metres: a body is not kilometres tall,
+/// and keeping lengths sane keeps forward kinematics finite in f32.
+pub const MAX_BONE_METRES: f32 = 100.0;
+
 /// What journals and raw takes both describe: the skeleton, the frame rate and channel
 /// order of the BVH to make, and when frame 0 is.
 #[derive(Clone, Debug, PartialEq)]
@@ -234,8 +238,12 @@ pub(crate) fn single<'a>(lines: &'a [Line], key: &str) -> Result<&'a Line, Forma
 pub(crate) fn parse_layout(lines: &[Line]) -> Result<TakeLayout, FormatError> {
     let fps_line = single(lines, "fps")?;
     let fps: f64 = fps_line.number(&fps_line.words[1], "fps")?;
-    if !(fps.is_finite() && fps > 0.0 && fps <= crate::MAX_FPS) {
-        return Err(fps_line.error(format!("fps must be in (0, {}], got {fps}", crate::MAX_FPS)));
+    if !(fps.is_finite() && (crate::MIN_FPS..=crate::MAX_FPS).contains(&fps)) {
+        return Err(fps_line.error(format!(
+            "fps must be in [{}, {}], got {fps}",
+            crate::MIN_FPS,
+            crate::MAX_FPS
+        )));
     }
     let order_line = single(lines, "order")?;
     let order: EulerOrder = order_line.words[1]
@@ -255,6 +263,11 @@ pub(crate) fn parse_layout(lines: &[Line]) -> Result<TakeLayout, FormatError> {
         let mut v = [0f32; 6];
         for (slot, word) in v.iter_mut().zip(&a[1..]) {
             *slot = l.number(word, "joint offset")?;
+            if !slot.is_finite() || slot.abs() > MAX_BONE_METRES {
+                return Err(l.error(format!(
+                    "joint offset: `{word}` is not a length within ±{MAX_BONE_METRES} m"
+                )));
+            }
         }
         bones.push(Bone {
             joint,
@@ -296,7 +309,7 @@ pub(crate) fn parse_calibration(lines: &[Line]) -> Result<Option<Calibration>, F
         }
         let w = Quat::from_xyzw(v[0], v[1], v[2], v[3]);
         let m = Quat::from_xyzw(v[4], v[5], v[6], v[7]);
-        if !(w.is_finite() && m.is_finite() && w.length() > 0.5 && m.length() > 0.5) {
+        if !(crate::record::usable_rotation(w) && crate::record::usable_rotation(m)) {
             return Err(l.error("calibration quaternions must be finite unit quaternions"));
         }
         sensors.push(SensorCalibration {
@@ -382,5 +395,25 @@ mod tests {
         assert!(e.to_string().contains("before its `end`"), "{e}");
         let e = err("MOCAP-TEST 1\nfps 1000\norder ZXY\ntake_start 0\nend\n").unwrap_err();
         assert!(e.to_string().contains("fps must be"), "{e}");
+        // 1/fps must stay a sane frame time: 1e-320 fps used to pass.
+        let e = err("MOCAP-TEST 1\nfps 1e-320\norder ZXY\ntake_start 0\nend\n").unwrap_err();
+        assert!(e.to_string().contains("fps must be"), "{e}");
+        let e =
+            err("MOCAP-TEST 1\nfps 100\norder ZXY\ntake_start 0\njoint Hips 0 1e38 0 0 0 0\nend\n")
+                .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "header line 5: joint offset: `1e38` is not a length within ±100 m"
+        );
+        // A huge but finite calibration quaternion: its f32 norm overflowed and passed.
+        let cal = |q: &str| {
+            let text =
+                format!("MOCAP-TEST 1\ncalibration two_pose\nsensor 0 109 Hips {q} 0 0 0 1\nend\n");
+            let mut r = text.as_bytes();
+            read(&mut r, "MOCAP-TEST", "test file").and_then(|(_, l)| parse_calibration(&l))
+        };
+        assert!(cal("0 0 0 1").is_ok());
+        let e = cal("1e20 0 0 1e20").unwrap_err();
+        assert!(e.to_string().contains("unit quaternions"), "{e}");
     }
 }

@@ -9,11 +9,11 @@
 
 use crate::error::FormatError;
 use crate::header::{self, HeaderWriter, TakeLayout};
-use crate::record::{self, Fields, RecordReader, Tail};
+use crate::record::{self, Fields, RecordReader, Tail, usable_rotation};
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::skeleton::{Joint, Pose};
 use std::fs::File;
-use std::io::{self, BufReader, Write};
+use std::io::{self, BufRead, BufReader, Read, Write};
 use std::path::Path;
 
 /// First word of a journal.
@@ -75,7 +75,7 @@ impl FrameRecords {
 pub struct JournalReader {
     layout: TakeLayout,
     joints: Vec<Joint>,
-    records: RecordReader<BufReader<File>>,
+    records: RecordReader<Box<dyn BufRead + Send>>,
     frames: u64,
     damaged: Option<Tail>,
 }
@@ -83,7 +83,13 @@ pub struct JournalReader {
 impl JournalReader {
     /// Opens a journal and reads its header.
     pub fn open(path: &Path) -> Result<JournalReader, FormatError> {
-        let mut r = BufReader::with_capacity(1 << 16, File::open(path)?);
+        Self::from_reader(File::open(path)?)
+    }
+
+    /// Reads a journal's header from any byte stream (a file, a buffer); frames follow
+    /// with [`JournalReader::next_frame`].
+    pub fn from_reader(reader: impl Read + Send + 'static) -> Result<JournalReader, FormatError> {
+        let mut r: Box<dyn BufRead + Send> = Box::new(BufReader::with_capacity(1 << 16, reader));
         let (_, lines) = header::read(&mut r, JOURNAL_MAGIC, "recording journal")?;
         let layout = header::parse_layout(&lines)?;
         let joints = layout.skeleton.bones().iter().map(|b| b.joint).collect();
@@ -141,7 +147,8 @@ impl JournalReader {
         let mut pose = Pose::identity(root);
         for &j in &self.joints {
             let q = Quat::from_xyzw(f.f32()?, f.f32()?, f.f32()?, f.f32()?);
-            if !(q.is_finite() && q.length_squared() > 0.5 && root.is_finite()) {
+            // A huge but finite quaternion passes `is_finite` yet normalises to NaN.
+            if !(usable_rotation(q) && root.is_finite()) {
                 return None;
             }
             pose.set_rotation(j, q);

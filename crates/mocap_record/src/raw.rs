@@ -16,17 +16,25 @@
 
 use crate::error::FormatError;
 use crate::header::{self, HeaderWriter, TakeLayout};
-use crate::record::{self, Fields, RecordReader, Tail};
+use crate::record::{self, Fields, RecordReader, Tail, usable_rotation};
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sample::{AccelRange, DecodedSample, GyroRange, Payload, RawImu, SensorId, Status};
 use mocap_core::skeleton::Joint;
 use mocap_core::solve::{Calibration, CalibrationMethod, SensorCalibration, SensorKey};
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
 /// First word of a raw take.
 pub const RAW_MAGIC: &str = "MOCAP-RAW";
+
+/// How far from `take_start` a sample or the end may lie, seconds (a week). Times are
+/// what the reader trusts to size the BVH it makes, so a crafted time cannot ask for
+/// billions of frames.
+pub const MAX_TAKE_SECONDS: f64 = 7.0 * 24.0 * 3600.0;
+
+/// Bytes of one sensor in a `C` record.
+const CALIBRATION_SENSOR_LEN: usize = 2 + 1 + 1 + 16 + 16;
 const SAMPLE: u8 = b'S';
 const CALIBRATION: u8 = b'C';
 const END: u8 = b'E';
@@ -180,6 +188,9 @@ fn decode_sample(body: &[u8]) -> Option<RawSample> {
     let (payload, orientation) = match kind {
         0 => {
             let q = quat(&mut f)?;
+            if !usable_rotation(q) {
+                return None;
+            }
             (Payload::Orientation(q), Some(q))
         }
         1 => {
@@ -192,6 +203,13 @@ fn decode_sample(body: &[u8]) -> Option<RawSample> {
                 None
             };
             let used = quat(&mut f)?;
+            // NaN marks "not fused"; any other unusable value is damage.
+            if used.is_finite() && !usable_rotation(used) {
+                return None;
+            }
+            if !(gyro.is_finite() && accel.is_finite() && mag.is_none_or(Vec3::is_finite)) {
+                return None;
+            }
             let raw = RawImu {
                 gyro,
                 accel,
@@ -233,6 +251,10 @@ fn decode_calibration(body: &[u8]) -> Option<(f64, Calibration)> {
         _ => return None,
     };
     let n = f.u16()?;
+    // The count must be what the record holds: never reserve from it otherwise.
+    if usize::from(n) * CALIBRATION_SENSOR_LEN != f.remaining() {
+        return None;
+    }
     let mut sensors = Vec::with_capacity(usize::from(n));
     for _ in 0..n {
         let key = SensorKey {
@@ -242,7 +264,7 @@ fn decode_calibration(body: &[u8]) -> Option<(f64, Calibration)> {
         let joint = Joint::from_index(usize::from(f.u8()?))?;
         let w = quat(&mut f)?;
         let m = quat(&mut f)?;
-        if !(w.is_finite() && m.is_finite()) {
+        if !(usable_rotation(w) && usable_rotation(m)) {
             return None;
         }
         sensors.push(SensorCalibration {
@@ -252,22 +274,27 @@ fn decode_calibration(body: &[u8]) -> Option<(f64, Calibration)> {
             sensor_to_bone: m,
         });
     }
-    f.is_empty()
-        .then_some((from, Calibration { method, sensors }))
+    (f.is_empty() && !from.is_nan()).then_some((from, Calibration { method, sensors }))
 }
 
 /// Reads a raw take.
 pub struct RawReader {
     layout: TakeLayout,
     calibration: Option<Calibration>,
-    records: RecordReader<BufReader<File>>,
+    records: RecordReader<Box<dyn BufRead + Send>>,
     index: u64,
 }
 
 impl RawReader {
     /// Opens a raw take and reads its header.
     pub fn open(path: &Path) -> Result<RawReader, FormatError> {
-        let mut r = BufReader::with_capacity(1 << 16, File::open(path)?);
+        Self::from_reader(File::open(path)?)
+    }
+
+    /// Reads a raw take's header from any byte stream (a file, a buffer); records follow
+    /// with [`RawReader::next_event`].
+    pub fn from_reader(reader: impl Read + Send + 'static) -> Result<RawReader, FormatError> {
+        let mut r: Box<dyn BufRead + Send> = Box::new(BufReader::with_capacity(1 << 16, reader));
         let (_, lines) = header::read(&mut r, RAW_MAGIC, "raw take")?;
         let layout = header::parse_layout(&lines)?;
         let calibration = header::parse_calibration(&lines)?;
@@ -295,7 +322,10 @@ impl RawReader {
     }
 
     /// The next record; `None` at the end. A record that passed its checksum but cannot be
-    /// decoded is an error naming its index.
+    /// decoded is an error naming its index: unknown kinds, wrong lengths, rotations that
+    /// are not finite near-unit quaternions, non-finite sensor values, times further than
+    /// [`MAX_TAKE_SECONDS`] from `take_start`, and an end record claiming more frames
+    /// than its time spans at the take's frame rate.
     pub fn next_event(&mut self) -> Result<Option<RawEvent>, FormatError> {
         let Some(rec) = self.records.next_record()? else {
             return Ok(None);
@@ -306,8 +336,22 @@ impl RawReader {
             index,
             message: format!("malformed {what} record"),
         };
+        let start = self.layout.take_start;
+        let in_take = |t: f64| (t - start).abs() <= MAX_TAKE_SECONDS;
         let event = match rec.tag {
-            SAMPLE => RawEvent::Sample(decode_sample(&rec.body).ok_or_else(|| bad("sample"))?),
+            SAMPLE => {
+                let s = decode_sample(&rec.body).ok_or_else(|| bad("sample"))?;
+                if !in_take(s.time) {
+                    return Err(FormatError::BadRecord {
+                        index,
+                        message: format!(
+                            "sample time {} s is more than {MAX_TAKE_SECONDS} s from take_start {start} s",
+                            s.time
+                        ),
+                    });
+                }
+                RawEvent::Sample(s)
+            }
             CALIBRATION => {
                 let (from, calibration) =
                     decode_calibration(&rec.body).ok_or_else(|| bad("calibration"))?;
@@ -315,10 +359,24 @@ impl RawReader {
             }
             END => {
                 let mut f = Fields::new(&rec.body);
-                match (f.f64(), f.u64(), f.is_empty()) {
-                    (Some(time), Some(frames), true) => RawEvent::End { time, frames },
+                let (time, frames) = match (f.f64(), f.u64(), f.is_empty()) {
+                    (Some(time), Some(frames), true) if time.is_finite() && in_take(time) => {
+                        (time, frames)
+                    }
                     _ => return Err(bad("end")),
+                };
+                // Frame k is at take_start + k / fps: the last one at or before `time`.
+                let spanned = ((time - start) * self.layout.fps + 1e-6).floor().max(-1.0) + 1.0;
+                if frames as f64 > spanned {
+                    return Err(FormatError::BadRecord {
+                        index,
+                        message: format!(
+                            "end record claims {frames} frames but {time} s spans {spanned} at {} fps",
+                            self.layout.fps
+                        ),
+                    });
                 }
+                RawEvent::End { time, frames }
             }
             other => {
                 return Err(FormatError::BadRecord {

@@ -7,6 +7,7 @@
 //! everything before it is kept.
 
 use crate::crc32;
+use mocap_core::glam::Quat;
 use std::io::{self, Read};
 
 /// Largest record body.
@@ -108,6 +109,14 @@ impl<R: Read> RecordReader<R> {
     }
 }
 
+/// Whether a stored rotation can be used: finite, with a norm between 0.5 and 2 (the
+/// writers store unit quaternions; anything far from that is damage). The norm is
+/// computed in f64 so a huge but finite f32 quaternion cannot overflow to infinity and
+/// normalise to zero or NaN.
+pub(crate) fn usable_rotation(q: Quat) -> bool {
+    q.is_finite() && (0.25..=4.0).contains(&q.as_dquat().length_squared())
+}
+
 /// Reads until `buf` is full or the stream ends; returns the bytes read.
 fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
     let mut n = 0;
@@ -165,6 +174,11 @@ impl<'a> Fields<'a> {
     pub fn is_empty(&self) -> bool {
         self.bytes.is_empty()
     }
+
+    /// Bytes not read yet.
+    pub fn remaining(&self) -> usize {
+        self.bytes.len()
+    }
 }
 
 #[cfg(test)]
@@ -201,6 +215,19 @@ mod tests {
         assert!(r.next_record().unwrap().is_some());
         assert_eq!(r.next_record().unwrap(), None);
         assert_eq!(r.tail(), Some(Tail::Damaged { offset: 12 }));
+    }
+
+    #[test]
+    fn huge_or_tiny_rotations_are_not_usable() {
+        assert!(usable_rotation(Quat::from_xyzw(0.0, 0.0, 0.0, 1.0)));
+        assert!(usable_rotation(Quat::from_xyzw(0.6, 0.0, 0.0, 1.0)));
+        // Finite, but its f32 norm overflows: normalising gave 0 0 0 0, then NaN.
+        let huge = Quat::from_xyzw(1e20, 0.0, 0.0, 1e20);
+        assert!(huge.is_finite() && !huge.length().is_finite());
+        assert!(!usable_rotation(huge));
+        assert!(!usable_rotation(Quat::from_xyzw(3.0, 0.0, 0.0, 0.0)));
+        assert!(!usable_rotation(Quat::from_xyzw(0.0, 0.0, 0.0, 0.1)));
+        assert!(!usable_rotation(Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0)));
     }
 
     #[test]
