@@ -18,6 +18,7 @@
 //! `dt = 1 / sampling_rate`.
 
 pub mod evaluate;
+pub mod mat_limits;
 pub mod metrics;
 pub mod trial;
 

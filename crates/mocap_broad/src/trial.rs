@@ -5,9 +5,11 @@
 //! orientation sensor → ENU, NaN where markers were lost; `movement` N×1, 1 during the movement
 //! phase; `sampling_rate` (Hz). Matrices are column-major, as MATLAB stores them.
 
+use crate::mat_limits::{MAX_FILE_BYTES, normalise};
 use glam::{DQuat, DVec3};
 use matfile::{MatFile, NumericData};
 use mocap_core::glam;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// Why a trial could not be loaded.
@@ -76,16 +78,30 @@ impl Trial {
         1.0 / self.rate_hz
     }
 
-    /// Reads a trial file.
+    /// Reads a trial file (at most [`MAX_FILE_BYTES`] bytes, see [`crate::mat_limits`]).
     pub fn load(path: &Path) -> Result<Trial, TrialError> {
-        let file = std::fs::File::open(path).map_err(|source| TrialError::Io {
+        let io = |source| TrialError::Io {
             path: path.to_owned(),
             source,
-        })?;
-        let mat = MatFile::parse(std::io::BufReader::new(file)).map_err(|e| TrialError::Mat {
+        };
+        let file = std::fs::File::open(path).map_err(io)?;
+        let mut bytes = Vec::new();
+        file.take(MAX_FILE_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(io)?;
+        Self::parse(path, &bytes)
+    }
+
+    /// Reads a trial from the bytes of its `.mat` file; `path` names it in errors and
+    /// gives [`Trial::name`]. The file's sizes are checked before it is parsed
+    /// ([`crate::mat_limits`]).
+    pub fn parse(path: &Path, bytes: &[u8]) -> Result<Trial, TrialError> {
+        let mat_error = |reason: String| TrialError::Mat {
             path: path.to_owned(),
-            reason: e.to_string(),
-        })?;
+            reason,
+        };
+        let checked = normalise(bytes).map_err(mat_error)?;
+        let mat = MatFile::parse(&checked[..]).map_err(|e| mat_error(e.to_string()))?;
         let var = |name: &'static str, problem: String| TrialError::Variable {
             path: path.to_owned(),
             name,
@@ -109,6 +125,19 @@ impl Trial {
                     return Err(var(name, format!("unsupported element type {other:?}")));
                 }
             };
+            // matfile checks the element count against the dimensions; check anyway, so
+            // indexing below can never go out of bounds.
+            if size[0].checked_mul(size[1]) != Some(values.len()) {
+                return Err(var(
+                    name,
+                    format!(
+                        "{}×{} matrix holds {} values",
+                        size[0],
+                        size[1],
+                        values.len()
+                    ),
+                ));
+            }
             Ok((size[0], size[1], values))
         };
         let (_, _, rate) = read("sampling_rate")?;
@@ -149,7 +178,7 @@ impl Trial {
             })
             .collect();
         let (rows, cols, m) = read("movement")?;
-        if rows * cols != n {
+        if rows.checked_mul(cols) != Some(n) {
             return Err(var(
                 "movement",
                 format!("expected {n} values, got {rows}×{cols}"),
