@@ -81,19 +81,17 @@ fn probe(tool: Tool) {
                     .then_some("python3 with the bvh package (python3 -m pip install bvh==0.3)"),
             )
         }
-        Tool::TmpfsMount => (
-            "has_tmpfs_mount",
-            (!python_output("import os; print(os.geteuid())")
-                .or_else(|| {
-                    Command::new("id")
-                        .arg("-u")
-                        .output()
-                        .ok()
-                        .map(|o| String::from_utf8_lossy(&o.stdout).into_owned())
-                })
-                .is_some_and(|uid| uid.trim() == "0"))
-            .then_some("root, to mount a small tmpfs"),
-        ),
+        Tool::TmpfsMount => {
+            let root = Command::new("id")
+                .arg("-u")
+                .output()
+                .ok()
+                .is_some_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+            (
+                "has_tmpfs_mount",
+                (!root).then_some("root, to mount a small tmpfs"),
+            )
+        }
     };
     println!("cargo::rustc-check-cfg=cfg({cfg})");
     println!("cargo::rerun-if-env-changed=CI");

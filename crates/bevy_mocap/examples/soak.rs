@@ -2,7 +2,9 @@
 //! suit's bytes through the same stream decoder the serial link threads run, calibration,
 //! the solver, the rig) and the recorder, on manual time as fast as the machine goes.
 //! Checks what a long session needs: resident memory flat after warm-up (≤ 1 MB growth
-//! from minute 5 to minute 60), every sample accepted and none missed, no reading dropped
+//! from minute 5 to the end; the peak in between is printed with how far the recorder's
+//! writer was behind, since its queue is the one buffer allowed to grow, up to
+//! `queue_capacity`), every sample accepted and none missed, no reading dropped
 //! by the recorder, and a take with exactly one frame per 1/100 s.
 //!
 //! A script, not a test (it takes minutes): `cargo run -p bevy_mocap --example soak`
@@ -41,6 +43,7 @@ fn main() {
         suit: SuitConfig {
             rate_hz: 200.0,
             seed: 7,
+            looping: true,
             ..SuitConfig::default()
         },
         ..SimulatedSuit::new(clip)
@@ -83,6 +86,8 @@ fn main() {
     let (mut started_at, mut stopped) = (None::<f64>, false);
     let mut rss_at_5_min = None;
     let mut rss_max_after = 0u64;
+    let mut next_report = 0.0;
+    let (mut next_sample, mut peak_lag) = (300.0, 0i64);
     loop {
         app.update();
         let t = app.world().get::<ActorPose>(entity).unwrap().time;
@@ -108,9 +113,30 @@ fn main() {
         if rss_at_5_min.is_none() && t >= 300.0 {
             rss_at_5_min = Some(rss_bytes());
         }
-        if rss_at_5_min.is_some() && (t as u64).is_multiple_of(60) {
-            rss_max_after = rss_max_after.max(rss_bytes());
+        if rss_at_5_min.is_some() && t >= next_sample {
+            next_sample += 1.0;
+            let rss = rss_bytes();
+            if rss > rss_max_after {
+                rss_max_after = rss;
+                // How far the recorder's writer is behind: frames due minus frames made.
+                peak_lag = app
+                    .world()
+                    .get::<bevy_mocap::recording::ActiveRecording>(entity)
+                    .map_or(0, |r| ((t - r.take_start()) * 100.0) as i64 - r.frames() as i64);
+            }
         }
+        if t >= next_report {
+            eprintln!(
+                "soak: {t:.0} s of suit time, {:.0} s of wall time, RSS {:.1} MB",
+                wall.elapsed().as_secs_f64(),
+                rss_bytes() as f64 / 1e6
+            );
+            next_report += 300.0;
+        }
+        assert!(
+            wall.elapsed() < Duration::from_secs(3 * 3600),
+            "the soak stalled at {t:.1} s of suit time"
+        );
         if !stopped && started_at.is_some_and(|s| t >= s + HOUR) {
             app.world_mut()
                 .write_message(StopRecording { actor: entity });
@@ -137,16 +163,18 @@ fn main() {
     }
     let suit_seconds = app.world().get::<ActorPose>(entity).unwrap().time;
     let rss_5 = rss_at_5_min.unwrap();
-    let growth = rss_max_after.max(rss_end).saturating_sub(rss_5);
+    let growth = rss_end.saturating_sub(rss_5);
     println!(
         "soak: {suit_seconds:.0} s of suit time in {:.0} s of wall time; {samples} samples \
-         ({:.1} per sensor per second); RSS at 5 min {:.1} MB, at the end {:.1} MB, \
-         growth {:.0} kB; recorder: {outcome:?}",
+         ({:.1} per sensor per second); RSS at 5 min {:.1} MB, at the end {:.1} MB \
+         (growth {:.0} kB), peak {:.1} MB with the writer {peak_lag} frames behind; \
+         recorder: {outcome:?}",
         wall.elapsed().as_secs_f64(),
         samples as f64 / map.bindings.len() as f64 / suit_seconds,
         rss_5 as f64 / 1e6,
         rss_end as f64 / 1e6,
         growth as f64 / 1e3,
+        rss_max_after as f64 / 1e6,
     );
     assert!(
         samples as f64 >= 0.999 * 200.0 * suit_seconds * map.bindings.len() as f64,
