@@ -413,3 +413,32 @@ pub(crate) fn record(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy_ecs::system::RunSystemOnce;
+
+    #[derive(Resource, Default)]
+    struct Failures(Vec<String>);
+
+    /// A conversion thread that ended without sending (it panicked before the fix, or
+    /// was killed) must not leave the actor waiting forever.
+    #[test]
+    fn a_conversion_thread_that_vanishes_is_a_recording_failure() {
+        let mut world = World::new();
+        world.init_resource::<Failures>();
+        world.add_observer(|e: On<RecordingFailed>, mut f: ResMut<Failures>| {
+            f.0.push(e.reason.clone())
+        });
+        let (tx, rx) = crossbeam_channel::bounded(1);
+        drop(tx);
+        let actor = world.spawn(RigConversion(rx)).id();
+        world.run_system_once(poll_rig_conversions).unwrap();
+        world.flush();
+        let failures = &world.resource::<Failures>().0;
+        assert_eq!(failures.len(), 1, "{failures:?}");
+        assert!(failures[0].contains("without a result"), "{failures:?}");
+        assert!(world.get::<RigConversion>(actor).is_none());
+    }
+}
