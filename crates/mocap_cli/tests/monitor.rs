@@ -89,3 +89,102 @@ fn bad_arguments_are_rejected_before_anything_opens() {
         .unwrap();
     assert!(!out.status.success());
 }
+
+#[test]
+fn corrupted_samples_that_still_parse_are_rejected_and_counted_by_kind() {
+    let pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let stop = Arc::new(AtomicBool::new(false));
+    // A sensor held still, 250 lines at 100 Hz; every 20th has one flipped bit that keeps
+    // the line valid and its norm within what two decimals carry (`0.10` → `0.00`: 11.5°).
+    let writer = spawn_paced_writer(pty, 100.0, stop.clone(), |n, wire| {
+        if n >= 250 {
+            return false;
+        }
+        wire.extend_from_slice(if n % 20 == 10 {
+            b"m0.15;0.00;0.05;0.98\r\n"
+        } else {
+            b"m0.15;0.10;0.05;0.98\r\n"
+        });
+        true
+    });
+    let out = Command::new(MOCAP)
+        .args(["monitor", &path, "--duration", "4", "--json"])
+        .output()
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let _pty = writer.join().unwrap();
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sensors = summary["sensors"].as_array().unwrap();
+    assert_eq!(sensors.len(), 1, "{summary:#}");
+    let m = &sensors[0];
+    // 12 flips rejected as off the (resting) sensor's path; the first two lines were
+    // withheld until confirmed; everything else passed.
+    assert_eq!(m["errors"]["off_path"], 12, "{summary:#}");
+    assert_eq!(m["rejected"], 12, "{summary:#}");
+    assert_eq!(m["samples"], 250 - 12 - 2, "{summary:#}");
+    assert_eq!(summary["links"][0]["errors"]["off_path"], 12, "{summary:#}");
+    // The existing fields are all still there.
+    for field in [
+        "id",
+        "link",
+        "samples",
+        "rate_hz",
+        "missed",
+        "errors",
+        "last_seen_ms",
+    ] {
+        assert!(m.get(field).is_some(), "{field} missing: {summary:#}");
+    }
+}
+
+#[test]
+fn the_table_shows_rejected_samples_per_sensor() {
+    let pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let stop = Arc::new(AtomicBool::new(false));
+    let writer = spawn_paced_writer(pty, 100.0, stop.clone(), |n, wire| {
+        if n >= 150 {
+            return false;
+        }
+        wire.extend_from_slice(if n % 30 == 15 {
+            b"m0.15;0.00;0.05;0.98\r\n"
+        } else {
+            b"m0.15;0.10;0.05;0.98\r\n"
+        });
+        true
+    });
+    let out = Command::new(MOCAP)
+        .args(["monitor", &path, "--duration", "2.5"])
+        .output()
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    let _pty = writer.join().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    // The last table printed (not a terminal: once a second and at the end).
+    let table = stdout.rsplit("mocap monitor").next().unwrap();
+    let header = table.lines().nth(1).unwrap();
+    let columns: Vec<&str> = header.split_whitespace().collect();
+    let col = |name: &str| columns.iter().position(|c| *c == name).unwrap();
+    let row: Vec<&str> = table
+        .lines()
+        .find(|l| l.starts_with("m "))
+        .unwrap_or_else(|| panic!("{table}"))
+        .split_whitespace()
+        .collect();
+    // "RATE Hz" and "AGE ms" are two words each in the header, one value in a row.
+    let value = |name: &str| {
+        let i = col(name);
+        let shift = usize::from(i > col("RATE"));
+        row[i - shift]
+    };
+    assert_eq!(value("REJECTED"), "5", "{table}");
+    assert_eq!(value("ERRORS"), "0", "{table}");
+    assert!(table.contains("off_path=5"), "{table}");
+}

@@ -1,7 +1,13 @@
 //! `mocap monitor <PORT>... [--baud 115200] [--protocol text|binary] [--duration SECS] [--json]`:
-//! watch live sensors. A table (sensor, link, rate, errors, last sample) refreshes in place;
-//! `--json` prints one summary at the end instead. Link problems (missing port, permission,
-//! garbage from a wrong baud rate) are reported on stderr as they happen.
+//! watch live sensors. A table (sensor, link, rate, unreadable lines, rejected samples, last
+//! sample) refreshes in place; `--json` prints one summary at the end instead. Link
+//! problems (missing port, permission, garbage from a wrong baud rate, a link gone silent)
+//! are reported on stderr as they happen.
+//!
+//! REJECTED counts samples that decoded but failed a plausibility gate (norm, rate of
+//! turn, off the sensor's path, unconfirmed id: see `mocap_core::protocol::gate`); ERRORS
+//! counts lines or frames that could not be read. Both are broken down by kind in the
+//! per-link ERRORS BY KIND column and in the JSON `errors` objects.
 
 use anyhow::bail;
 use clap::Args;
@@ -159,7 +165,9 @@ fn errors_json(errors: &ErrorCounts) -> Value {
 }
 
 /// The `--json` summary: per sensor `id`, `link`, `samples`, `rate_hz`, `missed`, `errors`
-/// by kind; per link `port`, `state`, `bytes`, `reconnects`, `errors` by kind, `queue_dropped`.
+/// by kind (gate rejections too: `bad_norm`, `too_fast`, `off_path`, `unconfirmed`),
+/// `rejected` (their total); per link `port`, `state`, `bytes`, `reconnects`, `errors` by
+/// kind, `rejected`, `queue_dropped`.
 fn summary_json(stats: &[LinkStats], elapsed: Duration) -> Value {
     let sensors: Vec<Value> = stats
         .iter()
@@ -172,6 +180,7 @@ fn summary_json(stats: &[LinkStats], elapsed: Duration) -> Value {
                     "rate_hz": (s.rate_hz * 100.0).round() / 100.0,
                     "missed": s.missed,
                     "errors": errors_json(&s.errors),
+                    "rejected": s.errors.implausible(),
                     "last_seen_ms": s.last_seen_age.as_millis() as u64,
                 })
             })
@@ -186,6 +195,7 @@ fn summary_json(stats: &[LinkStats], elapsed: Duration) -> Value {
                 "bytes": l.bytes,
                 "reconnects": l.reconnects,
                 "errors": errors_json(&l.errors),
+                "rejected": l.errors.implausible(),
                 "queue_dropped": l.queue_dropped,
                 "last_error": l.last_error,
             })
@@ -214,27 +224,28 @@ fn describe_payload(p: &Payload) -> String {
 fn render_table(stats: &[LinkStats], elapsed: Duration) -> String {
     let mut t = format!("mocap monitor — {:.1} s\n", elapsed.as_secs_f64());
     t += &format!(
-        "{:<6} {:<22} {:>8} {:>9} {:>7} {:>7} {:>8}  LAST\n",
-        "SENSOR", "LINK", "RATE Hz", "SAMPLES", "MISSED", "ERRORS", "AGE ms"
+        "{:<6} {:<22} {:>8} {:>9} {:>7} {:>7} {:>8} {:>8}  LAST\n",
+        "SENSOR", "LINK", "RATE Hz", "SAMPLES", "MISSED", "ERRORS", "REJECTED", "AGE ms"
     );
     for link in stats {
         for s in &link.sensors {
             t += &format!(
-                "{:<6} {:<22} {:>8.1} {:>9} {:>7} {:>7} {:>8}  {}\n",
+                "{:<6} {:<22} {:>8.1} {:>9} {:>7} {:>7} {:>8} {:>8}  {}\n",
                 s.id.to_string(),
                 link.port,
                 s.rate_hz,
                 s.samples,
                 s.missed,
-                s.errors.total(),
+                s.errors.unreadable(),
+                s.errors.implausible(),
                 s.last_seen_age.as_millis(),
                 describe_payload(&s.last.payload)
             );
         }
     }
     t += &format!(
-        "{:<22} {:<13} {:>9} {:>10} {:>7}  ERRORS BY KIND\n",
-        "PORT", "STATE", "B/s", "RECONNECTS", "ERRORS"
+        "{:<22} {:<13} {:>9} {:>10} {:>7} {:>8}  ERRORS BY KIND\n",
+        "PORT", "STATE", "B/s", "RECONNECTS", "ERRORS", "REJECTED"
     );
     for l in stats {
         let kinds: Vec<String> = l
@@ -243,12 +254,13 @@ fn render_table(stats: &[LinkStats], elapsed: Duration) -> String {
             .map(|(k, n)| format!("{}={n}", k.name()))
             .collect();
         t += &format!(
-            "{:<22} {:<13} {:>9.0} {:>10} {:>7}  {}\n",
+            "{:<22} {:<13} {:>9.0} {:>10} {:>7} {:>8}  {}\n",
             l.port,
             l.state.name(),
             l.bytes_per_s,
             l.reconnects,
-            l.errors.total(),
+            l.errors.unreadable(),
+            l.errors.implausible(),
             kinds.join(" ")
         );
     }
