@@ -5,7 +5,8 @@
 //! a [`CalibrationInProgress`] component showing the current phase (countdown, hold the
 //! T-pose, move into the ski pose, hold it) and, at the end, [`CalibrationFinished`] or
 //! [`CalibrationFailed`] (with the reason to show) is triggered on it. The procedure and
-//! its math are in [`mocap_core::solve`].
+//! its math are in [`mocap_core::solve`]. Calibration files are read by
+//! [`mocap_record::calibration_file`] (re-exported here, with its limits).
 
 use crate::actor::MocapActor;
 use crate::readings::{SensorReadings, SensorSample};
@@ -202,29 +203,9 @@ fn run_calibrations(
     }
 }
 
-/// Why a calibration file could not be saved or loaded.
-#[derive(Debug, thiserror::Error)]
-pub enum CalibrationFileError {
-    /// Reading or writing failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The error.
-        source: std::io::Error,
-    },
-    /// The file is not a calibration.
-    #[error("{path}: not a calibration file: {message}")]
-    Format {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        message: String,
-    },
-    /// Nothing to save.
-    #[error("the actor is not calibrated")]
-    NotCalibrated,
-}
+pub use mocap_record::calibration_file::{
+    CalibrationFileError, load_calibration, parse_calibration,
+};
 
 /// Saves a calibration as TOML (written to a temporary file, then renamed).
 pub fn save_calibration(
@@ -242,24 +223,4 @@ pub fn save_calibration(
     let tmp = path.with_extension("toml.tmp");
     std::fs::write(&tmp, text).map_err(io)?;
     std::fs::rename(&tmp, path).map_err(io)
-}
-
-/// Loads a calibration saved by [`save_calibration`]; rejects non-finite rotations.
-pub fn load_calibration(path: &Path) -> Result<Calibration, CalibrationFileError> {
-    let text = std::fs::read_to_string(path).map_err(|source| CalibrationFileError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
-    let format = |message: String| CalibrationFileError::Format {
-        path: path.display().to_string(),
-        message,
-    };
-    let cal: Calibration = toml::from_str(&text).map_err(|e| format(e.to_string()))?;
-    for s in &cal.sensors {
-        let ok = |q: mocap_core::glam::Quat| q.is_finite() && (q.length() - 1.0).abs() < 1e-3;
-        if !ok(s.world_from_sensor_world) || !ok(s.sensor_to_bone) {
-            return Err(format(format!("sensor {} has an invalid rotation", s.key)));
-        }
-    }
-    Ok(cal)
 }

@@ -36,9 +36,12 @@
 //! | [`header`] | the text header both formats start with |
 //! | [`record`] | the checksummed record framing both formats share |
 //! | [`files`] | paths compared as files, refusing to replace what was not asked for, atomic writes |
+//! | [`sensor_map`] | sensor → bone maps in TOML files |
+//! | [`calibration_file`] | calibrations in TOML files |
 #![warn(missing_docs)]
 
 mod bvh_out;
+pub mod calibration_file;
 mod crc32;
 mod error;
 pub mod files;
@@ -51,6 +54,7 @@ pub mod recorder;
 pub mod recover;
 pub mod resolve;
 pub mod sampler;
+pub mod sensor_map;
 pub mod session;
 mod writer;
 
