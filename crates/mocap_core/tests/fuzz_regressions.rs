@@ -5,7 +5,8 @@
 //!   the input, reads back with the same joints and frames, and retargeting returns
 //!   (poses or an error, never a panic);
 //! - `fuzz_regressions/text/`, `fuzz_regressions/binary/`: the streaming decoders, fed
-//!   in two chunks, never panic and only ever yield finite, unit-norm orientations.
+//!   in two chunks (the first byte says where to cut, as in the fuzz targets), never
+//!   panic and only ever yield finite, unit-norm orientations.
 
 use std::path::{Path, PathBuf};
 
@@ -82,28 +83,45 @@ fn bvh_regressions_read_or_fail_cleanly() {
     }
 }
 
+/// Feeds a decoder input as the fuzz targets do: the first byte says where to cut the
+/// rest into two chunks.
+fn feed_in_two(bytes: &[u8], mut feed: impl FnMut(&[u8])) {
+    let Some((&cut, rest)) = bytes.split_first() else {
+        return;
+    };
+    let cut = usize::from(cut).min(rest.len());
+    feed(&rest[..cut]);
+    feed(&rest[cut..]);
+}
+
+/// `m0;0;0;0` (a zero quaternion written without decimals, whose norm slack was huge)
+/// came out of the text decoder as a NaN orientation (found by the text_decoder fuzzer).
 #[test]
-fn decoder_regressions_never_panic() {
-    for (path, bytes) in inputs("text") {
+fn text_decoder_regressions_yield_only_unit_orientations() {
+    let files = inputs("text");
+    assert!(!files.is_empty(), "no text regression inputs found");
+    for (path, bytes) in files {
         let mut d = TextDecoder::new();
-        let cut = bytes.len() / 2;
-        for chunk in [&bytes[..cut], &bytes[cut..]] {
+        feed_in_two(&bytes, |chunk| {
             d.feed(chunk, |r| {
                 if let Ok(s) = r {
                     check_sample(&path, &s);
                 }
-            });
-        }
+            })
+        });
     }
+}
+
+#[test]
+fn binary_decoder_regressions_yield_only_unit_orientations() {
     for (path, bytes) in inputs("binary") {
         let mut d = BinaryDecoder::new();
-        let cut = bytes.len() / 2;
-        for chunk in [&bytes[..cut], &bytes[cut..]] {
+        feed_in_two(&bytes, |chunk| {
             d.feed(chunk, |r| {
                 if let Ok(s) = r {
                     check_sample(&path, &s);
                 }
-            });
-        }
+            })
+        });
     }
 }
