@@ -2,11 +2,13 @@
 //!
 //! Criterion measures MB/s; afterwards the bench prints samples/s and the ratio to what one
 //! 115200-baud 8N1 link can carry (11 520 B/s). Target: ≥ 10 000× for both protocols, so
-//! decoding is never what limits how many sensors a host can take.
+//! decoding is never what limits how many sensors a host can take. `+gates` is the same
+//! stream through [`GatedDecoder`], what a live link runs (the plausibility gates judge
+//! every orientation); it has the same target.
 
 use criterion::{Criterion, Throughput};
 use mocap_core::glam::{Quat, Vec3};
-use mocap_core::protocol::{Protocol, StreamDecoder, binary, text};
+use mocap_core::protocol::{GateSettings, GatedDecoder, Protocol, StreamDecoder, binary, text};
 use mocap_core::sample::{AccelRange, DecodedSample, GyroRange, Payload, RawImu, SensorId};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -59,45 +61,69 @@ fn decode(protocol: Protocol, wire: &[u8]) -> usize {
     ok
 }
 
+/// The same through the decoder and the plausibility gates, one host time per chunk (a
+/// 4 KiB read arriving at once: 93 lines per sensor, 0.93 s at 100 Hz).
+fn decode_gated(protocol: Protocol, wire: &[u8]) -> usize {
+    let mut decoder = GatedDecoder::new(protocol, GateSettings::default());
+    let mut ok = 0;
+    for (i, chunk) in wire.chunks(4096).enumerate() {
+        decoder.feed(chunk, i as f64 * 0.93, |r| ok += usize::from(r.is_ok()));
+    }
+    ok
+}
+
+type Decode = fn(Protocol, &[u8]) -> usize;
+
 fn main() {
     let streams = streams();
     let mut c = Criterion::default()
         .configure_from_args()
         .measurement_time(Duration::from_secs(3));
+    let variants: [(&str, Decode); 2] = [("", decode), ("+gates", decode_gated)];
     let mut group = c.benchmark_group("decode");
     for (protocol, wire, _) in &streams {
-        group.throughput(Throughput::Bytes(wire.len() as u64));
-        group.bench_function(protocol.name(), |b| {
-            b.iter(|| decode(*protocol, black_box(wire)))
-        });
+        for (suffix, f) in variants {
+            group.throughput(Throughput::Bytes(wire.len() as u64));
+            group.bench_function(format!("{}{suffix}", protocol.name()), |b| {
+                b.iter(|| f(*protocol, black_box(wire)))
+            });
+        }
     }
     group.finish();
     c.final_summary();
 
     println!("\nratio to one 115200-baud link ({LINK_BYTES_PER_S} B/s), one core:");
     for (protocol, wire, n) in &streams {
-        assert_eq!(
-            decode(*protocol, wire),
-            *n,
-            "the stream must decode completely"
-        );
-        let start = Instant::now();
-        let mut rounds = 0u32;
-        while start.elapsed() < Duration::from_secs(1) {
-            black_box(decode(*protocol, black_box(wire)));
-            rounds += 1;
+        for (suffix, f) in variants {
+            // Gated text: the first two samples of each of the two sensors are withheld.
+            let expected = if suffix.is_empty() || *protocol == Protocol::Binary {
+                *n
+            } else {
+                *n - 4
+            };
+            assert_eq!(
+                f(*protocol, wire),
+                expected,
+                "the stream must decode completely"
+            );
+            let start = Instant::now();
+            let mut rounds = 0u32;
+            while start.elapsed() < Duration::from_secs(1) {
+                black_box(f(*protocol, black_box(wire)));
+                rounds += 1;
+            }
+            let secs = start.elapsed().as_secs_f64();
+            let bytes_per_s = wire.len() as f64 * f64::from(rounds) / secs;
+            let samples_per_s = *n as f64 * f64::from(rounds) / secs;
+            let ratio = bytes_per_s / LINK_BYTES_PER_S;
+            println!(
+                "  {:<13} {:>8.1} MB/s {:>12.0} samples/s {:>9.0}x link capacity (target >= 10000x: {})",
+                format!("{}{suffix}", protocol.name()),
+                bytes_per_s / 1e6,
+                samples_per_s,
+                ratio,
+                if ratio >= 10_000.0 { "met" } else { "NOT met" }
+            );
         }
-        let secs = start.elapsed().as_secs_f64();
-        let bytes_per_s = wire.len() as f64 * f64::from(rounds) / secs;
-        let samples_per_s = *n as f64 * f64::from(rounds) / secs;
-        let ratio = bytes_per_s / LINK_BYTES_PER_S;
-        println!(
-            "  {:<6} {:>8.1} MB/s {:>12.0} samples/s {:>9.0}x link capacity (target >= 10000x: {})",
-            protocol.name(),
-            bytes_per_s / 1e6,
-            samples_per_s,
-            ratio,
-            if ratio >= 10_000.0 { "met" } else { "NOT met" }
-        );
     }
 }

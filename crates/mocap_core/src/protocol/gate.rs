@@ -19,8 +19,9 @@
 //!    in time, the sensor's angular velocity predicts this sample; it must lie within
 //!    `max_accel_dps2 · Δt · (Δt + Δt_velocity) / 2` (what the largest human angular
 //!    acceleration changes in that time) plus the per-sample errors. This is what catches
-//!    the small flips: at rest or in smooth motion, a 5–12° jump for one sample is no
-//!    motion a limb makes.
+//!    the small flips: at rest or in smooth motion, a 6–12° jump for one sample is no
+//!    motion a limb makes. Skipped when the slots since the last sample are uncertain
+//!    (text lines lost without their sensor letter show only as extra host time).
 //! 3. **Confirmation** ([`DecodeErrorKind::Unconfirmed`]): a sensor id's first samples are
 //!    withheld until three in a row agree with each other (rate gate between them, at most
 //!    [`GateSettings::max_candidate_age`] apart); the two withheld ones are not counted.
@@ -39,9 +40,12 @@
 //! [`GateSettings::restart_after`] consecutive rejections the gate restarts unconditionally.
 //!
 //! What is not detected: a flip that moves the sample by less than the allowances (about
-//! 8° at 100 Hz for two-decimal text at rest, less at higher rates and in binary), and a
-//! flipped id letter that names another sensor on the same link. Binary frames carry a
-//! CRC that catches every single-bit flip before the gate sees them.
+//! 5° at 100 Hz for two-decimal text: the property test `tests/gate_props.rs` bounds an
+//! accepted flipped sample at 6° from the truth; less at higher rates and in binary), a
+//! flip right after a loss the gate could not time (no path check then), and a flipped id
+//! letter that names another sensor on the same link. Binary frames carry a CRC that
+//! catches every single-bit flip before the gate sees them; the gates there catch what the
+//! sensor itself got wrong.
 
 use super::{DecodeError, DecodeErrorKind, ErrorCounts, Protocol, StreamDecoder};
 use crate::sample::{DecodedSample, Payload, SensorId};
