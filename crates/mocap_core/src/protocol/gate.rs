@@ -215,6 +215,19 @@ fn angle(a: Quat, b: Quat) -> f32 {
     2.0 * a.dot(b).abs().min(1.0).acos()
 }
 
+/// Whether `a` and `b` are at most `limit` radians apart. Same answer as
+/// `angle(a, b) <= limit`, without the arc cosine in the common case (close orientations):
+/// cos(h) ≤ 1 − h²/2 + h⁴/24 for every h.
+fn within(a: Quat, b: Quat, limit: f32) -> bool {
+    if limit >= core::f32::consts::PI {
+        return true;
+    }
+    let d = a.dot(b).abs();
+    let h = 0.5 * limit;
+    let h2 = h * h;
+    d >= 1.0 - 0.5 * h2 + h2 * h2 / 24.0 || angle(a, b) <= limit
+}
+
 /// The rotation taking `from` to `to` in the world frame, as a rotation vector.
 fn world_turn(from: Quat, to: Quat) -> Vec3 {
     let d = to * from.conjugate();
@@ -362,8 +375,7 @@ fn judge(track: &mut Track, now: Observation, precision: f32, s: &GateSettings) 
         };
     };
     let (dt, slots, certain) = track.elapsed(&last.at, &now.at);
-    let turn = angle(now.q, last.q);
-    let verdict = if turn > 2.0 * per_sample + max_rate * dt as f32 {
+    let verdict = if !within(now.q, last.q, 2.0 * per_sample + max_rate * dt as f32) {
         Err(DecodeErrorKind::TooFast)
     } else {
         match track.velocity {
@@ -373,7 +385,7 @@ fn judge(track: &mut Track, now: Observation, precision: f32, s: &GateSettings) 
                 let dt_v = v_slots as f64 * track.period;
                 let motion = max_accel * (dt * (dt + dt_v) / 2.0) as f32;
                 let noise = per_sample * (1.5 + r);
-                if angle(now.q, predicted) > noise + motion {
+                if !within(now.q, predicted, noise + motion) {
                     Err(DecodeErrorKind::OffPath)
                 } else {
                     Ok(())
@@ -433,7 +445,7 @@ fn chain(
     if let Some(c) = track.candidate {
         let (dt, slots, certain) = track.elapsed(&c.held.at, &now.at);
         let agrees = dt <= s.max_candidate_age
-            && angle(now.q, c.held.q) <= 2.0 * per_sample + max_rate * dt as f32;
+            && within(now.q, c.held.q, 2.0 * per_sample + max_rate * dt as f32);
         if agrees && c.agreeing + 1 >= needed {
             accept(track, now, certain.then_some((c.held, slots)));
             return (true, 0);
@@ -761,6 +773,19 @@ mod tests {
         let rejected: Vec<_> = out.iter().filter(|(_, r)| r.is_err()).collect();
         assert_eq!(rejected, vec![&(12, Err(DecodeErrorKind::OffPath))]);
         assert_eq!(out.iter().filter(|(_, r)| r.is_ok()).count(), 30 - 2 - 1);
+    }
+
+    #[test]
+    fn the_quick_closeness_test_agrees_with_the_angle() {
+        let a = Quat::from_euler(EulerRot::YXZ, 0.3, -1.1, 2.0);
+        for i in 0..2000 {
+            let turn = i as f32 * 0.0017;
+            let b = Quat::from_axis_angle(glam::Vec3::new(0.6, -0.8, 0.0), turn) * a;
+            for limit in [0.01f32, 0.05, 0.2, 0.7, 1.5, 3.0, 3.2] {
+                assert_eq!(within(a, b, limit), angle(a, b) <= limit, "{turn} {limit}");
+                assert_eq!(within(a, -b, limit), angle(a, b) <= limit);
+            }
+        }
     }
 
     #[test]
