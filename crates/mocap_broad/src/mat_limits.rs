@@ -187,7 +187,8 @@ fn check_matrix(endian: Endian, body: &[u8], at: usize) -> Result<(), String> {
         return Err(bad("no dimensions"));
     };
     let size = size as usize;
-    if kind != INT32 || size < 8 || !size.is_multiple_of(4) || size > body.len().saturating_sub(24) {
+    if kind != INT32 || size < 8 || !size.is_multiple_of(4) || size > body.len().saturating_sub(24)
+    {
         return Err(bad("malformed dimensions"));
     }
     let mut product: i64 = 1;

@@ -111,7 +111,10 @@ mod tests {
     #[test]
     fn the_fixture_reads() {
         // tests/fixtures/calibration.toml seeds the calibration fuzzer (fuzz/seed.sh).
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/calibration.toml");
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/fixtures/calibration.toml"
+        );
         let cal = load_calibration(Path::new(path)).unwrap();
         assert_eq!(cal.sensors.len(), 1);
         assert_eq!(cal.sensors[0].joint, Joint::Head);
