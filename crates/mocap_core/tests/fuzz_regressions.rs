@@ -95,12 +95,10 @@ fn feed_in_two(bytes: &[u8], mut feed: impl FnMut(&[u8])) {
 }
 
 /// `m0;0;0;0` (a zero quaternion written without decimals, whose rounding box of ±0.5
-/// per component contains unit quaternions) passes the text decoder's norm check and is
+/// per component contains unit quaternions) passed the text decoder's norm check and was
 /// normalised by dividing by its zero norm: a NaN orientation (found by the text_decoder
-/// fuzzer). Not fixed yet: `protocol::validate_quaternion` belongs to the protocol work.
+/// fuzzer). `protocol::validate_quaternion` now refuses a norm below one half.
 #[test]
-#[ignore = "text decoder yields a NaN orientation for `m0;0;0;0` (zero norm passes the \
-            rounding-box check in protocol::validate_quaternion); remove once fixed"]
 fn text_decoder_regressions_yield_only_unit_orientations() {
     let files = inputs("text");
     assert!(!files.is_empty(), "no text regression inputs found");

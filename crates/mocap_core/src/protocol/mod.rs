@@ -150,6 +150,12 @@ pub(crate) fn validate_quaternion(
         return Err(DecodeErrorKind::BadNorm);
     }
     let norm = norm.sqrt();
+    // Numbers printed without decimals have a rounding box wide enough to hold a unit
+    // quaternion around `0;0;0;0`; a (near) zero quaternion has no direction to normalise
+    // to, so it is refused here rather than becoming NaN.
+    if norm < 0.5 {
+        return Err(DecodeErrorKind::BadNorm);
+    }
     let [w, x, y, z] = c;
     Ok(Quat::from_xyzw(x / norm, y / norm, z / norm, w / norm))
 }
