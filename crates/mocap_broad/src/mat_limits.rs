@@ -178,9 +178,36 @@ fn check_matrix(endian: Endian, body: &[u8], at: usize) -> Result<(), String> {
         return Err(bad("no array flags"));
     }
     let class = endian.u32(body, 8).ok_or_else(|| bad("no array flags"))? & 0xFF;
-    // Cell, struct, object, char and sparse arrays: matfile skips them or checks their
-    // lengths against what they hold; only numeric classes multiply dimensions.
-    if !(6..=15).contains(&class) {
+    // Cell, struct, object and char arrays: matfile skips their contents.
+    if !(5..=15).contains(&class) {
+        return Ok(());
+    }
+    // Sparse (5) and numeric arrays: matfile parses every sub-element tag and rounds its
+    // size up to 8 in u32 (overflowing for sizes near u32::MAX), so every size must fit in
+    // what the variable holds.
+    let mut at = 16;
+    while body.len() - at >= 8 {
+        let first = endian
+            .u32(body, at)
+            .ok_or_else(|| bad("truncated sub-element"))?;
+        if first & 0xFFFF_0000 != 0 {
+            at += 8; // small format: matfile checks its size (at most 4)
+            continue;
+        }
+        let size = endian
+            .u32(body, at + 4)
+            .ok_or_else(|| bad("truncated sub-element"))?;
+        let size = size as usize;
+        if size > body.len() - at - 8 {
+            return Err(bad(&format!(
+                "sub-element at byte {} claims {size} bytes but only {} follow",
+                at,
+                body.len() - at - 8
+            )));
+        }
+        at += 8 + padded(size).min(body.len() - at - 8);
+    }
+    if class == 5 {
         return Ok(());
     }
     let (Some(kind), Some(size)) = (endian.u32(body, 16), endian.u32(body, 20)) else {
@@ -284,6 +311,16 @@ mod tests {
         assert_eq!(inflate(&z, 4 << 20, 0).unwrap().len(), 4 << 20);
         let e = inflate(&z, 1 << 20, 0).unwrap_err();
         assert!(e.contains("inflate to more than"), "{e}");
+    }
+
+    #[test]
+    fn sub_element_sizes_must_fit_the_variable() {
+        // A data sub-element claiming u32::MAX bytes: matfile's round-up to 8 overflowed.
+        let mut m = matrix(&[1, 1], &[1.0]);
+        let data_tag = m.len() - 16;
+        m[data_tag + 4..data_tag + 8].copy_from_slice(&u32::MAX.to_le_bytes());
+        let e = normalise(&file(&[m])).unwrap_err();
+        assert!(e.contains("claims 4294967295 bytes"), "{e}");
     }
 
     #[test]

@@ -40,6 +40,9 @@ fn crafted_dimensions_are_refused() {
             // loader reserved and indexed 1.4 billion rows.
             "dims_wrap_to_two_values.mat" => "1431655766×3 overflow",
             "negative_dimension.mat" => "negative dimension -1",
+            // Found by the mat_trial fuzzer: a sub-element size near u32::MAX overflowed
+            // matfile's round-up to a multiple of 8 (a panic in debug builds).
+            "subelement_size_overflows_round_up.mat" => "sub-element at byte",
             other => panic!("{other}: no expected outcome stated"),
         };
         assert!(reason.contains(expected), "{name}: {reason}");
