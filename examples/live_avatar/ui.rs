@@ -312,10 +312,24 @@ fn panels(
         .default_size(400.0)
         .show(&mut viewport_ui, |ui| {
             ui.heading("Sensors");
+            // Samples the serial links' plausibility gates rejected (norm, rate of turn,
+            // off path, unconfirmed), per sensor.
+            let rejected: Vec<(u16, mocap_core::sample::SensorId, u64)> = links
+                .serial_stats()
+                .into_iter()
+                .flat_map(|(link, stats)| {
+                    stats
+                        .sensors
+                        .into_iter()
+                        .map(move |s| (link, s.id, s.errors.implausible()))
+                })
+                .collect();
             egui::Grid::new("sensor_table")
                 .striped(true)
                 .show(ui, |ui| {
-                    for h in ["sensor", "bone", "link", "Hz", "drops", "seen", "orient."] {
+                    for h in [
+                        "sensor", "bone", "link", "Hz", "drops", "rejected", "seen", "orient.",
+                    ] {
                         ui.strong(h);
                     }
                     ui.end_row();
@@ -334,6 +348,11 @@ fn panels(
                         ui.colored_label(color, &s.link_name);
                         ui.colored_label(color, format!("{:.0}", s.rate_hz));
                         ui.colored_label(color, format!("{}", s.missed + s.rejected));
+                        let gated = rejected
+                            .iter()
+                            .find(|&&(l, id, _)| l == key.link && id == key.id)
+                            .map_or(0, |&(_, _, n)| n);
+                        ui.colored_label(color, format!("{gated}"));
                         ui.colored_label(
                             color,
                             if s.stale {
