@@ -14,6 +14,9 @@ if [ $# -lt 1 ]; then
 fi
 seconds="$1"
 shift
+# The flags .cargo-env.sh exports for the main workspace (mold linker) are not used here:
+# cargo fuzz adds its own (sanitizer, coverage), and these are the ones measured.
+unset RUSTFLAGS CARGO_TARGET_X86_64_UNKNOWN_LINUX_GNU_LINKER CARGO_TARGET_DIR
 here="$(cd "$(dirname "$0")" && pwd)"
 cd "$here"
 target_dir="${FUZZ_TARGET_DIR:-$HOME/.cache/bevy_mocap-fuzz-target}"
