@@ -8,7 +8,7 @@ use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
 use bevy_time::Time;
-use mocap_core::protocol::StreamDecoder;
+use mocap_core::protocol::{GateSettings, GatedDecoder};
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::sim::{Suit, SuitStream, load_clip};
 use mocap_core::solve::SensorKey;
@@ -21,7 +21,8 @@ use std::time::Instant;
 struct SimulatedLinks {
     stream: SuitStream,
     first_link: u16,
-    decoders: Vec<StreamDecoder>,
+    /// Decoder + plausibility gates per link, as the serial link threads run them.
+    decoders: Vec<GatedDecoder>,
     bytes: Vec<Vec<u8>>,
     /// App time at which the suit started.
     started: Option<f64>,
@@ -153,7 +154,7 @@ fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks
     let stream =
         SuitStream::new(suit, sim.protocol, sim.decimals, sim.faults).map_err(|e| e.to_string())?;
     let decoders = (0..stream.link_count())
-        .map(|_| StreamDecoder::new(sim.protocol))
+        .map(|_| GatedDecoder::new(sim.protocol, GateSettings::default()))
         .collect();
     Ok(SimulatedLinks {
         stream,
@@ -298,7 +299,7 @@ pub(crate) fn drain_sources(
             for (l, bytes) in sim.bytes.iter().enumerate() {
                 let link = sim.first_link + l as u16;
                 let mut decoded = Vec::new();
-                sim.decoders[l].feed(bytes, |r| {
+                sim.decoders[l].feed(bytes, t, |r| {
                     if let Ok(s) = r {
                         decoded.push(s);
                     }

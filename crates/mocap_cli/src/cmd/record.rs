@@ -21,7 +21,7 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
-use mocap_core::protocol::{Protocol, StreamDecoder};
+use mocap_core::protocol::{GateSettings, GatedDecoder, Protocol};
 use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
 use mocap_core::skeleton::{SensorPreset, Skeleton};
 use mocap_core::solve::{BodyMap, CalibrationPhase, CalibrationSettings, SensorKey};
@@ -216,8 +216,9 @@ fn simulate(
     let clip_start = suit.timeline().clip_start();
     let last_frame = clip_start + (frames - 1) as f64 / args.fps;
     let mut stream = SuitStream::new(suit, args.protocol, 4, LinkFaults::default())?;
-    let mut decoders: Vec<StreamDecoder> = (0..stream.link_count())
-        .map(|_| StreamDecoder::new(args.protocol))
+    // Decoder + plausibility gates, exactly as the serial link threads run them.
+    let mut decoders: Vec<GatedDecoder> = (0..stream.link_count())
+        .map(|_| GatedDecoder::new(args.protocol, GateSettings::default()))
         .collect();
     let mut session = TakeSession::new(
         BodyMap::from_preset(preset),
@@ -255,7 +256,7 @@ fn simulate(
         links.iter_mut().for_each(Vec::clear);
         stream.tick(&mut links);
         for (link, bytes) in links.iter().enumerate() {
-            decoders[link].feed(bytes, |r| match r {
+            decoders[link].feed(bytes, t, |r| match r {
                 Ok(s) => {
                     let key = SensorKey {
                         link: link as u16,
