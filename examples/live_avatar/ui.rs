@@ -139,8 +139,12 @@ fn free_take_name(dir: &std::path::Path, name: &str) -> String {
         return name.to_owned();
     }
     let path = std::path::Path::new(name);
-    let stem = path.file_stem().map_or("take".into(), |s| s.to_string_lossy());
-    let ext = path.extension().map_or("bvh".into(), |s| s.to_string_lossy());
+    let stem = path
+        .file_stem()
+        .map_or("take".into(), |s| s.to_string_lossy());
+    let ext = path
+        .extension()
+        .map_or("bvh".into(), |s| s.to_string_lossy());
     (2..)
         .map(|n| format!("{stem}-{n}.{ext}"))
         .find(|n| !taken(n))

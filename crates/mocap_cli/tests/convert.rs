@@ -19,7 +19,11 @@ fn cmu_path() -> Option<PathBuf> {
     ]
     .iter()
     .collect();
-    assert!(path.is_file(), "{} is missing from the repo", path.display());
+    assert!(
+        path.is_file(),
+        "{} is missing from the repo",
+        path.display()
+    );
     Some(path)
 }
 

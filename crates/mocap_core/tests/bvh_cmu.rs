@@ -19,7 +19,8 @@ fn cmu_clip() -> Option<Bvh> {
     ]
     .iter()
     .collect();
-    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{} (in the repo): {e}", path.display()));
+    let bytes =
+        std::fs::read(&path).unwrap_or_else(|e| panic!("{} (in the repo): {e}", path.display()));
     Some(Bvh::parse(bytes).expect("the CMU clip parses"))
 }
 
