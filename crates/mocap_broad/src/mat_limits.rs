@@ -174,7 +174,7 @@ fn inflate(body: &[u8], limit: usize, at: usize) -> Result<Vec<u8>, String> {
 fn check_matrix(endian: Endian, body: &[u8], at: usize) -> Result<(), String> {
     let bad = |what: &str| format!("variable at byte {at}: {what}");
     // Array flags: a UInt32 sub-element of 8 bytes holding flags/class and nzmax.
-    if endian.u32(body, 0) != Some(UINT32) || endian.u32(body, 4) != Some(8) {
+    if body.len() < 16 || endian.u32(body, 0) != Some(UINT32) || endian.u32(body, 4) != Some(8) {
         return Err(bad("no array flags"));
     }
     let class = endian.u32(body, 8).ok_or_else(|| bad("no array flags"))? & 0xFF;
@@ -186,7 +186,7 @@ fn check_matrix(endian: Endian, body: &[u8], at: usize) -> Result<(), String> {
     // size up to 8 in u32 (overflowing for sizes near u32::MAX), so every size must fit in
     // what the variable holds.
     let mut at = 16;
-    while body.len() - at >= 8 {
+    while body.len().saturating_sub(at) >= 8 {
         let first = endian
             .u32(body, at)
             .ok_or_else(|| bad("truncated sub-element"))?;

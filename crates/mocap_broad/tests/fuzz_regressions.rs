@@ -43,6 +43,9 @@ fn crafted_dimensions_are_refused() {
             // Found by the mat_trial fuzzer: a sub-element size near u32::MAX overflowed
             // matfile's round-up to a multiple of 8 (a panic in debug builds).
             "subelement_size_overflows_round_up.mat" => "sub-element at byte",
+            // Found by the mat_trial fuzzer in the checker itself: a matrix body shorter
+            // than its 16-byte array flags underflowed the sub-element walk.
+            "matrix_shorter_than_its_flags.mat" => "no array flags",
             other => panic!("{other}: no expected outcome stated"),
         };
         assert!(reason.contains(expected), "{name}: {reason}");
