@@ -207,7 +207,8 @@ pub use mocap_record::calibration_file::{
     CalibrationFileError, load_calibration, parse_calibration,
 };
 
-/// Saves a calibration as TOML (written to a temporary file, then renamed).
+/// Saves a calibration as TOML, replacing the file at `path` atomically (the user chose
+/// the path to save to).
 pub fn save_calibration(
     calibration: &Calibration,
     path: &Path,
@@ -220,7 +221,8 @@ pub fn save_calibration(
         path: path.display().to_string(),
         message: e.to_string(),
     })?;
-    let tmp = path.with_extension("toml.tmp");
-    std::fs::write(&tmp, text).map_err(io)?;
-    std::fs::rename(&tmp, path).map_err(io)
+    // Atomic (temporary file created exclusively, synced, renamed, directory synced): a
+    // crash leaves the old calibration or the new one, never half of one.
+    mocap_record::files::write_atomically(path, mocap_record::Existing::Replace, text.as_bytes())
+        .map_err(io)
 }
