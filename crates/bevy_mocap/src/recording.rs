@@ -10,7 +10,7 @@ use bevy_log::{info, warn};
 use mocap_core::bvh::{Bvh, EulerOrder, WriteOptions};
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::{Calibration, RigSkeleton, canonical_poses};
-use mocap_record::files::{Existing, Output, check_paths};
+use mocap_record::files::{Existing, Output};
 use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
 use std::path::PathBuf;
 
@@ -285,32 +285,12 @@ pub(crate) fn record(
         settings.existing = existing;
         // The rig take is one more output: it must not be any other file, nor exist.
         if let Some(rig_out) = &start.rig_bvh {
-            let journal = settings.journal_path();
-            let mut outputs = vec![
-                Output {
-                    role: "the BVH",
-                    path: &settings.bvh,
-                    existing: None,
-                },
-                Output {
-                    role: "the journal",
-                    path: &journal,
-                    existing: None,
-                },
-            ];
-            if let Some(raw) = &settings.raw {
-                outputs.push(Output {
-                    role: "the raw take",
-                    path: raw,
-                    existing: None,
-                });
-            }
-            outputs.push(Output {
+            let rig_take = Output {
                 role: "the rig take",
                 path: rig_out,
                 existing: Some(existing),
-            });
-            if let Err(e) = check_paths(&[], &outputs) {
+            };
+            if let Err(e) = settings.check_paths(&[], &[rig_take]) {
                 fail(&mut commands, e.to_string());
                 continue;
             }

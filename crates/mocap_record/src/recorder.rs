@@ -105,11 +105,16 @@ impl RecorderSettings {
         })
     }
 
-    /// Checks the output paths against each other and against `inputs` (role, path):
-    /// no two name one file, no existing output is replaced without
-    /// [`RecorderSettings::existing`]. [`Recorder::start`] does this without inputs; call
-    /// it first to fail before a calibration rather than after.
-    pub fn check_paths(&self, inputs: &[(&str, &std::path::Path)]) -> Result<(), RecordError> {
+    /// Checks the output paths (and `more_outputs`, e.g. a take on another skeleton)
+    /// against each other and against `inputs` (role, path): no two name one file, no
+    /// existing output is replaced without [`RecorderSettings::existing`].
+    /// [`Recorder::start`] does this without the extras; call it first to fail before a
+    /// calibration rather than after.
+    pub fn check_paths(
+        &self,
+        inputs: &[(&str, &std::path::Path)],
+        more_outputs: &[Output<'_>],
+    ) -> Result<(), RecordError> {
         let journal = self.journal_path();
         let mut outputs = vec![
             Output {
@@ -131,6 +136,7 @@ impl RecorderSettings {
                 existing: Some(self.existing),
             });
         }
+        outputs.extend_from_slice(more_outputs);
         check_paths(inputs, &outputs)?;
         Ok(())
     }
@@ -167,7 +173,7 @@ impl RecorderSettings {
         if self.stop_timeout.is_zero() {
             return bad("the stop timeout must be positive".into());
         }
-        self.check_paths(&[])
+        self.check_paths(&[], &[])
     }
 }
 

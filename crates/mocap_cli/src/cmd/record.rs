@@ -121,7 +121,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         .iter()
         .map(|clip| ("clip", clip.as_path()))
         .collect();
-    recorder_settings(&args, Skeleton::humanoid(args.height)?, None).check_paths(&inputs)?;
+    recorder_settings(&args, Skeleton::humanoid(args.height)?, None).check_paths(&inputs, &[])?;
     let filter = FilterKind::from_name(&args.filter).with_context(|| {
         format!(
             "unknown filter `{}` (one of: complementary, kalman, madgwick, mahony, vqf)",
