@@ -129,11 +129,7 @@ fn spawn_rig_conversion(
             .unwrap_or_else(|panic| {
                 Err(format!(
                     "the conversion thread failed: {}",
-                    panic
-                        .downcast_ref::<&str>()
-                        .map(|s| (*s).to_owned())
-                        .or_else(|| panic.downcast_ref::<String>().cloned())
-                        .unwrap_or_else(|| "a panic".into())
+                    mocap_core::panic_message::panic_message(&*panic)
                 ))
             });
             let _ = tx.send(result.map(|n| (out, n)));

@@ -12,8 +12,8 @@ use crate::error::LinkError;
 use crate::stats::LinkAccumulator;
 use crate::{IngestEvent, LinkEvent, LinkId, ReceivedSample};
 use crossbeam_channel::{Sender, TrySendError};
+use mocap_core::panic_message::panic_message;
 use mocap_core::protocol::GatedDecoder;
-use std::any::Any;
 use std::io::{self, Read, Write};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -264,15 +264,6 @@ impl LinkWorker {
             std::thread::sleep(left.min(Duration::from_millis(20)));
         }
     }
-}
-
-/// The message of a caught panic (`panic!` with a string or a format).
-fn panic_message(payload: &(dyn Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| (*s).to_owned())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "panic without a message".to_owned())
 }
 
 #[cfg(test)]

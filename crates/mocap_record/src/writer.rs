@@ -85,13 +85,8 @@ pub(crate) fn spawn(
                 run(&settings, &rx, &spare, &events, &shared)
             }))
             .unwrap_or_else(|panic| {
-                let reason = panic
-                    .downcast_ref::<&str>()
-                    .map(|s| (*s).to_owned())
-                    .or_else(|| panic.downcast_ref::<String>().cloned())
-                    .unwrap_or_else(|| "a panic".to_owned());
                 Err(RecordError::WriterPanicked {
-                    reason,
+                    reason: mocap_core::panic_message::panic_message(&*panic),
                     journal: settings.journal_path(),
                 })
             });
