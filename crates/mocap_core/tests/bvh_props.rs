@@ -233,7 +233,17 @@ fn messy_text(b: &Bvh, style: &[u8]) -> String {
     let _ = write!(out, "Frames: {}", b.frame_count());
     eol(&mut out, &mut pick);
     let _ = write!(out, "Frame Time: {}", num(b.frame_time(), pick(3)));
-    eol(&mut out, &mut pick);
+    // A clip without channels has empty frame lines, each only a line break: there a lone
+    // CR followed by an LF would be one CRLF break, a file with a frame fewer. Plain LF
+    // keeps every empty line a line.
+    let motion_eol = |out: &mut String, pick: &mut dyn FnMut(u8) -> u8| {
+        if b.channel_count() == 0 {
+            out.push('\n');
+        } else {
+            eol(out, pick);
+        }
+    };
+    motion_eol(&mut out, &mut pick);
     for f in 0..b.frame_count() {
         let fields: Vec<String> = b
             .frame(f)
@@ -242,7 +252,7 @@ fn messy_text(b: &Bvh, style: &[u8]) -> String {
             .map(|v| num(*v, pick(3)))
             .collect();
         out.push_str(&fields.join(if pick(2) == 0 { " " } else { "\t " }));
-        eol(&mut out, &mut pick);
+        motion_eol(&mut out, &mut pick);
     }
     out
 }
