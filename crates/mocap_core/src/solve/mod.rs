@@ -24,6 +24,7 @@ pub mod accuracy;
 pub mod body;
 pub mod calibrate;
 mod capture;
+pub mod contact;
 mod map;
 pub mod rig;
 pub mod session;
@@ -35,6 +36,7 @@ pub use calibrate::{
     reset_heading,
 };
 pub use capture::{PoseCapture, RobustPose, mean_rotation, median_rotation};
+pub use contact::{ContactPoint, ContactPoints, lowest_point_height};
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};
