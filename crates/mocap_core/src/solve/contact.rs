@@ -9,10 +9,13 @@
 //! |---|---|---|
 //! | heel | `Foot` | below the ankle on the floor, half the ankle → ball distance behind it |
 //! | ball | `Toes` | the `Toes` joint (the ball of the foot, on the floor) |
-//! | toe tip | `Toes` | the toe bone's tip |
 //! | knee | `LowerLeg` | in front of the knee joint by a twentieth of the shank: the kneecap |
 //! | fingertips | `Hand` | the hand bone's tip |
 //! | seat | `Hips` | below the pelvis, at the height of the hip joints minus a tenth of the thigh (the sitting bones) |
+//!
+//! The toe tips are not contact points: toes bend up where they meet the floor (in a
+//! kneel or on tiptoe the ball and the toe pads carry the weight), while a skeleton's
+//! toe joint is driven stiff, so its tip would poke through the floor.
 //!
 //! Joints a skeleton lacks drop their points (a skeleton without `Toes` has heels only).
 //! Lengths are metres when the skeleton is in metres; positions are in the frame the
@@ -28,14 +31,10 @@ pub enum ContactPoint {
     LeftHeel,
     /// Ball of the left foot.
     LeftBall,
-    /// Tip of the left toes.
-    LeftToeTip,
     /// Back of the right foot.
     RightHeel,
     /// Ball of the right foot.
     RightBall,
-    /// Tip of the right toes.
-    RightToeTip,
     /// Front of the left knee.
     LeftKnee,
     /// Front of the right knee.
@@ -50,13 +49,11 @@ pub enum ContactPoint {
 
 impl ContactPoint {
     /// Every point, feet first.
-    pub const ALL: [ContactPoint; 11] = [
+    pub const ALL: [ContactPoint; 9] = [
         ContactPoint::LeftHeel,
         ContactPoint::LeftBall,
-        ContactPoint::LeftToeTip,
         ContactPoint::RightHeel,
         ContactPoint::RightBall,
-        ContactPoint::RightToeTip,
         ContactPoint::LeftKnee,
         ContactPoint::RightKnee,
         ContactPoint::LeftHand,
@@ -69,9 +66,9 @@ impl ContactPoint {
         use ContactPoint::*;
         match self {
             LeftHeel => Joint::LeftFoot,
-            LeftBall | LeftToeTip => Joint::LeftToes,
+            LeftBall => Joint::LeftToes,
             RightHeel => Joint::RightFoot,
-            RightBall | RightToeTip => Joint::RightToes,
+            RightBall => Joint::RightToes,
             LeftKnee => Joint::LeftLowerLeg,
             RightKnee => Joint::RightLowerLeg,
             LeftHand => Joint::LeftHand,
@@ -92,8 +89,8 @@ impl ContactPoint {
     pub fn foot(self) -> Option<Joint> {
         use ContactPoint::*;
         match self {
-            LeftHeel | LeftBall | LeftToeTip => Some(Joint::LeftFoot),
-            RightHeel | RightBall | RightToeTip => Some(Joint::RightFoot),
+            LeftHeel | LeftBall => Some(Joint::LeftFoot),
+            RightHeel | RightBall => Some(Joint::RightFoot),
             _ => None,
         }
     }
@@ -121,10 +118,9 @@ impl ContactPoints {
                     Vec3::new(0.0, ground - at.y, -back)
                 }
                 ContactPoint::LeftBall | ContactPoint::RightBall => Vec3::ZERO,
-                ContactPoint::LeftToeTip
-                | ContactPoint::RightToeTip
-                | ContactPoint::LeftHand
-                | ContactPoint::RightHand => skeleton.bone(j).map_or(Vec3::ZERO, |b| b.tip),
+                ContactPoint::LeftHand | ContactPoint::RightHand => {
+                    skeleton.bone(j).map_or(Vec3::ZERO, |b| b.tip)
+                }
                 ContactPoint::LeftKnee | ContactPoint::RightKnee => {
                     let shank = skeleton.segment(j).map_or(0.0, Vec3::length);
                     Vec3::new(0.0, 0.0, 0.05 * shank)

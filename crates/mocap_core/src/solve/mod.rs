@@ -27,6 +27,7 @@ mod capture;
 pub mod contact;
 mod map;
 pub mod rig;
+pub mod root;
 pub mod session;
 
 pub use accuracy::AccuracyReport;
@@ -39,6 +40,7 @@ pub use capture::{PoseCapture, RobustPose, mean_rotation, median_rotation};
 pub use contact::{ContactPoint, ContactPoints, lowest_point_height};
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
+pub use root::{RootMotion, RootMotionMode, RootMotionSettings, UnknownRootMotion};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};
 
 use crate::skeleton::Joint;

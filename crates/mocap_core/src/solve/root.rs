@@ -1,0 +1,377 @@
+//! Root motion from body-worn orientation sensors: where the body is in the room.
+//!
+//! IMUs measure how segments are turned, not where the body is. The solver recovers the
+//! root (the `Hips` position) from the one thing a standing, walking or kneeling person
+//! always has: something resting on the floor that does not slide.
+//!
+//! Per frame, on the solved segment rotations (actor space, see [`super`]):
+//!
+//! 1. **Shape.** Forward kinematics with the root at the origin gives every
+//!    [`ContactPoint`] relative to the hips.
+//! 2. **Feet.** A foot without its own sensor follows its lower leg; while one of its
+//!    points is near the floor, it is turned (by its contact weight) so its sole is level
+//!    (see [`RootMotionSettings::level_feet`]): the sole rests on the floor.
+//! 3. **Floor.** The lowest point is on the floor (`y = 0` of actor space): the root
+//!    height is minus its height. Kneeling and crouching lower the pelvis by themselves
+//!    (the knees or the seat become the lowest points).
+//! 4. **Contacts.** Each point within [`RootMotionSettings::contact_band`] of the lowest
+//!    has a weight, 1 at the lowest, falling smoothly to 0 at the band's edge. A point
+//!    that enters contact is *pinned* where it is in the room; the root's horizontal
+//!    position is the weighted mean of what the pins imply (`pin − point`). A pin is held
+//!    firmly at full weight and dragged along with its point at low weight (a landing
+//!    foot still moving does not pull the body back), and released when the point leaves
+//!    the band. Steps move the body because the stance foot stays pinned while the
+//!    body moves over it, and the next foot is pinned where it lands.
+//!
+//! ## Limits
+//! - With orientation-only (fused) sensors the body never leaves the floor: in a jump the
+//!   lowest point stays on it, so the body does not rise (the legs still tuck).
+//! - Position comes from steps, so its error grows with distance walked (each step adds
+//!   the error of the leg shape at that step); nothing here drifts while standing, since
+//!   the pins do not move. [`RootMotion::reset`] puts the body back at a chosen spot.
+//! - The floor is flat and level.
+//!
+//! Deterministic and allocation-free per frame after the first.
+
+use super::body::SolvedBody;
+use super::contact::{ContactPoint, ContactPoints};
+use crate::skeleton::{Joint, Skeleton};
+use core::fmt;
+use core::str::FromStr;
+use glam::{Quat, Vec2, Vec3, Vec3Swizzles};
+
+/// Whether the root moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum RootMotionMode {
+    /// Floor contact: the body stands on `y = 0` and moves with its steps.
+    #[default]
+    Contact,
+    /// The root stays at its rest position (the hips pinned in the air).
+    Off,
+}
+
+impl RootMotionMode {
+    /// The name used on the command line (`contact`, `off`).
+    pub fn name(self) -> &'static str {
+        match self {
+            RootMotionMode::Contact => "contact",
+            RootMotionMode::Off => "off",
+        }
+    }
+}
+
+impl fmt::Display for RootMotionMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An unknown root-motion mode name.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown root motion `{0}` (one of: contact, off)")]
+pub struct UnknownRootMotion(pub String);
+
+impl FromStr for RootMotionMode {
+    type Err = UnknownRootMotion;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "contact" => Ok(RootMotionMode::Contact),
+            "off" => Ok(RootMotionMode::Off),
+            _ => Err(UnknownRootMotion(s.to_owned())),
+        }
+    }
+}
+
+/// Tunables of the solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RootMotionSettings {
+    /// Contact or off.
+    pub mode: RootMotionMode,
+    /// Points within this height above the lowest one are in contact, metres.
+    pub contact_band: f32,
+    /// Level a foot whose points are in contact (its sole on the floor).
+    pub level_feet: bool,
+    /// How far a held contact may disagree with the anchor (the contact bearing the
+    /// weight) before it is slid along, metres.
+    pub slide: f32,
+    /// A point moving faster than this across the floor, relative to the anchor, is not
+    /// in contact (metres per second; its weight falls smoothly to 0 at this speed).
+    pub contact_speed: f32,
+}
+
+impl Default for RootMotionSettings {
+    fn default() -> Self {
+        RootMotionSettings {
+            mode: RootMotionMode::Contact,
+            contact_band: 0.03,
+            level_feet: true,
+            slide: 0.02,
+            contact_speed: 0.5,
+        }
+    }
+}
+
+/// One contact point's state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Pin {
+    /// Where it is held in the room (x, z).
+    at: Vec2,
+    /// How long it has been held, seconds (weighted by its contact weight).
+    held: f32,
+}
+
+/// The root-motion solver of one actor. See the [module docs](self).
+#[derive(Clone, Debug)]
+pub struct RootMotion {
+    skeleton: Skeleton,
+    points: ContactPoints,
+    settings: RootMotionSettings,
+    rest_root: Vec3,
+    root: Vec3,
+    pins: Vec<Option<Pin>>,
+    weights: Vec<f32>,
+    relative: Vec<Vec3>,
+    previous: Vec<Vec3>,
+    started: bool,
+    last_time: Option<f64>,
+}
+
+impl RootMotion {
+    /// A solver for `skeleton`, the body standing with its hips above the origin.
+    pub fn new(skeleton: &Skeleton, settings: RootMotionSettings) -> RootMotion {
+        let points = ContactPoints::new(skeleton);
+        let n = points.len();
+        let rest_root = skeleton.rest_pose().root_position;
+        RootMotion {
+            skeleton: skeleton.clone(),
+            points,
+            settings,
+            rest_root,
+            root: Vec3::new(0.0, rest_root.y, 0.0),
+            pins: vec![None; n],
+            weights: vec![0.0; n],
+            relative: Vec::with_capacity(n),
+            previous: Vec::with_capacity(n),
+            started: false,
+            last_time: None,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &RootMotionSettings {
+        &self.settings
+    }
+
+    /// Changes the settings (takes effect on the next frame).
+    pub fn set_settings(&mut self, settings: RootMotionSettings) {
+        self.settings = settings;
+    }
+
+    /// The root position of the last frame (actor space, metres).
+    pub fn root(&self) -> Vec3 {
+        self.root
+    }
+
+    /// The contact points and their weights in the last frame (0: free, 1: on the floor).
+    pub fn contacts(&self) -> impl Iterator<Item = (ContactPoint, f32)> + '_ {
+        self.points
+            .points()
+            .iter()
+            .zip(&self.weights)
+            .map(|(&(p, _, _), &w)| (p, w))
+    }
+
+    /// Puts the body's hips above `(x, z)` of actor space, keeping its contacts (their
+    /// pins move with it).
+    pub fn reset(&mut self, x: f32, z: f32) {
+        let shift = Vec2::new(x - self.root.x, z - self.root.z);
+        for pin in self.pins.iter_mut().flatten() {
+            pin.at += shift;
+        }
+        self.root.x = x;
+        self.root.z = z;
+    }
+
+    /// Solves one frame: sets `body.pose.root_position`, and with
+    /// [`RootMotionSettings::level_feet`] turns feet in contact level (updating
+    /// `body.world` and `body.pose`). `time` is the frame's time in seconds; frames must
+    /// come in time order.
+    pub fn apply(&mut self, time: f64, body: &mut SolvedBody) {
+        if self.settings.mode == RootMotionMode::Off {
+            body.pose.root_position = self.rest_root;
+            self.root = self.rest_root;
+            self.pins.iter_mut().for_each(|p| *p = None);
+            self.weights.iter_mut().for_each(|w| *w = 0.0);
+            self.started = false;
+            self.last_time = None;
+            return;
+        }
+        let band = self.settings.contact_band.max(1e-4);
+        self.shape(body);
+        if self.settings.level_feet && self.level_feet(body, band) {
+            self.shape(body);
+        }
+        let lowest = self
+            .relative
+            .iter()
+            .map(|p| p.y)
+            .reduce(f32::min)
+            .unwrap_or(-self.rest_root.y);
+        for (w, p) in self.weights.iter_mut().zip(&self.relative) {
+            *w = contact_weight(p.y - lowest, band);
+        }
+        // Horizontal. The anchor is the held pin closest to the floor (the longest held on
+        // a tie): the foot bearing the weight. Other held pins must agree with it within
+        // `slide` (a foot dragged along the floor, or sensor error); one that does not is
+        // slid along so it does.
+        let slide = self.settings.slide;
+        let anchor = self
+            .pins
+            .iter()
+            .zip(&self.weights)
+            .enumerate()
+            .filter_map(|(i, (pin, &w))| pin.filter(|_| w > 0.0).map(|p| (i, w, p.held)))
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)))
+            .map(|(i, _, _)| i);
+        // A point moving across the floor relative to the anchor (a swinging foot passing
+        // low) is not in contact, however low it is.
+        let dt = self.last_time.map_or(0.0, |t| (time - t).clamp(0.0, 1.0)) as f32;
+        if let Some(a) = anchor
+            && dt > 0.0
+            && self.previous.len() == self.relative.len()
+        {
+            let anchor_step = (self.relative[a] - self.previous[a]).xz();
+            let max_speed = self.settings.contact_speed.max(1e-3);
+            for (i, w) in self.weights.iter_mut().enumerate() {
+                if i == a {
+                    continue;
+                }
+                let step = (self.relative[i] - self.previous[i]).xz() - anchor_step;
+                *w *= contact_weight(step.length() / dt, max_speed);
+            }
+        }
+        let horizontal = match anchor {
+            Some(a) if self.started => {
+                let implied = |pin: &Pin, p: &Vec3| pin.at - p.xz();
+                let qa = implied(&self.pins[a].expect("anchor is held"), &self.relative[a]);
+                let mut sum = Vec2::ZERO;
+                let mut total = 0.0;
+                for ((pin, &w), p) in self.pins.iter_mut().zip(&self.weights).zip(&self.relative) {
+                    let Some(pin) = pin.as_mut().filter(|_| w > 0.0) else {
+                        continue;
+                    };
+                    let off = implied(pin, p) - qa;
+                    if off.length() > slide {
+                        pin.at -= off - off.normalize() * slide;
+                    }
+                    sum += w * implied(pin, p);
+                    total += w;
+                }
+                sum / total
+            }
+            _ => self.root.xz(),
+        };
+        self.root = Vec3::new(horizontal.x, -lowest, horizontal.y);
+        // Pins: new contacts are pinned where they are; loose ones are dragged along.
+        self.last_time = Some(time);
+        self.previous.clone_from(&self.relative);
+        for ((pin, &w), p) in self.pins.iter_mut().zip(&self.weights).zip(&self.relative) {
+            let here = horizontal + p.xz();
+            *pin = match *pin {
+                _ if w <= 0.0 => None,
+                None => Some(Pin {
+                    at: here,
+                    held: 0.0,
+                }),
+                Some(Pin { at, held }) => {
+                    let drag = (1.0 - w) * (1.0 - w);
+                    Some(Pin {
+                        at: at + drag * (here - at),
+                        held: held + w * dt,
+                    })
+                }
+            };
+        }
+        self.started = true;
+        body.pose.root_position = self.root;
+    }
+
+    /// Contact points relative to the root, from the pose's rotations.
+    fn shape(&mut self, body: &SolvedBody) {
+        let mut pose = body.pose;
+        pose.root_position = Vec3::ZERO;
+        let world = self.skeleton.forward_kinematics(&pose);
+        self.points.positions(&world, &mut self.relative);
+    }
+
+    /// Levels each foot by how close it is to the floor; whether any foot was turned.
+    fn level_feet(&self, body: &mut SolvedBody, band: f32) -> bool {
+        let lowest = self
+            .relative
+            .iter()
+            .map(|p| p.y)
+            .reduce(f32::min)
+            .unwrap_or(0.0);
+        let mut turned = false;
+        for foot in [Joint::LeftFoot, Joint::RightFoot] {
+            if body.measured[foot.index()] || !self.skeleton.contains(foot) {
+                continue;
+            }
+            let foot_low = self
+                .points
+                .points()
+                .iter()
+                .zip(&self.relative)
+                .filter(|((p, _, _), _)| p.foot() == Some(foot))
+                .map(|(_, r)| r.y)
+                .reduce(f32::min);
+            let Some(foot_low) = foot_low else { continue };
+            let w = contact_weight(foot_low - lowest, 2.0 * band);
+            if w <= 0.0 {
+                continue;
+            }
+            let current = body.world[foot.index()];
+            let level = Quat::from_rotation_arc(current * Vec3::Y, Vec3::Y) * current;
+            let turned_to = current.slerp(level, w).normalize();
+            set_world(&self.skeleton, body, foot, turned_to);
+            turned = true;
+        }
+        turned
+    }
+}
+
+/// 1 at the lowest point, falling smoothly to 0 at `band` above it.
+fn contact_weight(above_lowest: f32, band: f32) -> f32 {
+    let x = (1.0 - above_lowest / band).clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// Sets a joint's world rotation, keeping its children's world rotations as they follow
+/// it (their local rotations unchanged) and updating the local pose.
+fn set_world(skeleton: &Skeleton, body: &mut SolvedBody, joint: Joint, world: Quat) {
+    let parent = skeleton
+        .parent(joint)
+        .map_or(Quat::IDENTITY, |p| body.world[p.index()]);
+    body.world[joint.index()] = world;
+    body.pose.set_rotation(joint, parent.inverse() * world);
+    for bone in skeleton.bones() {
+        let j = bone.joint;
+        if j == joint || !descends_from(skeleton, j, joint) {
+            continue;
+        }
+        let p = skeleton
+            .parent(j)
+            .map_or(Quat::IDENTITY, |p| body.world[p.index()]);
+        body.world[j.index()] = (p * body.pose.rotation(j)).normalize();
+    }
+}
+
+fn descends_from(skeleton: &Skeleton, mut j: Joint, ancestor: Joint) -> bool {
+    while let Some(p) = skeleton.parent(j) {
+        if p == ancestor {
+            return true;
+        }
+        j = p;
+    }
+    false
+}
