@@ -27,7 +27,7 @@ use mocap_core::bvh::EulerOrder;
 use mocap_core::glam::Quat;
 use mocap_core::sample::DecodedSample;
 use mocap_core::skeleton::Skeleton;
-use mocap_core::solve::{Calibration, SensorKey};
+use mocap_core::solve::{Calibration, RootMotionSettings, SensorKey};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -72,6 +72,8 @@ pub struct RecorderSettings {
     /// finish the BVH before they give up ([`RecordError::StopTimedOut`]; the writer goes
     /// on in the background). Default 60 s.
     pub stop_timeout: Duration,
+    /// Root motion: floor contact (default) or the hips held at their rest position.
+    pub root_motion: RootMotionSettings,
 }
 
 impl RecorderSettings {
@@ -93,6 +95,7 @@ impl RecorderSettings {
             flush_interval: Duration::from_millis(250),
             queue_capacity: 4096,
             stop_timeout: Duration::from_secs(60),
+            root_motion: RootMotionSettings::default(),
         }
     }
 

@@ -25,7 +25,8 @@ use mocap_core::glam::Quat;
 use mocap_core::sim::ski_pose;
 use mocap_core::skeleton::Pose;
 use mocap_core::solve::{
-    BodyMap, Calibration, CalibrationSession, CalibrationSettings, SensorBinding,
+    BodyMap, Calibration, CalibrationSession, CalibrationSettings, RootMotionSettings,
+    SensorBinding,
 };
 use std::collections::VecDeque;
 use std::path::Path;
@@ -60,6 +61,8 @@ pub struct ResolveOptions {
     pub existing: Existing,
     /// See [`crate::RecorderSettings::max_latency`].
     pub max_latency: f64,
+    /// Root motion, as when recording ([`crate::RecorderSettings::root_motion`]).
+    pub root_motion: RootMotionSettings,
 }
 
 impl Default for ResolveOptions {
@@ -71,6 +74,7 @@ impl Default for ResolveOptions {
             filter: None,
             max_latency: 0.25,
             existing: Existing::Refuse,
+            root_motion: RootMotionSettings::default(),
         }
     }
 }
@@ -222,7 +226,8 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         layout.take_start,
         options.max_latency,
     )
-    .with_frame_limit(Some(frames));
+    .with_frame_limit(Some(frames))
+    .with_root_motion(options.root_motion);
     let reader = open(raw)?;
     let first = match &fixed {
         Some(c) => Some(c.clone()),

@@ -11,13 +11,18 @@
 //! silent sensor then holds its last orientation), so one dead link cannot stall the take.
 //! Readings older than a sensor's newest are ignored (links deliver in order).
 //!
+//! Each solved frame then goes through the root-motion solver
+//! ([`mocap_core::solve::RootMotion`], [`FrameSampler::with_root_motion`]): frames are made
+//! in time order at exact frame times, so the root moves the same way whatever the
+//! application's frame rate.
+//!
 //! Calibrations take effect at the time given with them: frame `k` is solved with the
 //! newest calibration whose time is at or before the frame's (the first one for frames
 //! before all of them).
 
 use mocap_core::glam::Quat;
 use mocap_core::skeleton::{Pose, Skeleton};
-use mocap_core::solve::{BodySolver, Calibration, SensorKey};
+use mocap_core::solve::{BodySolver, Calibration, RootMotion, RootMotionSettings, SensorKey};
 use std::collections::VecDeque;
 
 /// Most readings kept per sensor while no frame can be emitted (no calibration yet).
@@ -27,6 +32,7 @@ const MAX_HISTORY: usize = 4096;
 #[derive(Clone, Debug)]
 pub struct FrameSampler {
     solver: BodySolver,
+    root: RootMotion,
     fps: f64,
     take_start: f64,
     max_latency: f64,
@@ -42,6 +48,7 @@ impl FrameSampler {
     /// waits at most `max_latency` seconds for a lagging sensor.
     pub fn new(skeleton: Skeleton, fps: f64, take_start: f64, max_latency: f64) -> Self {
         FrameSampler {
+            root: RootMotion::new(&skeleton, RootMotionSettings::default()),
             solver: BodySolver::new(skeleton),
             fps,
             take_start,
@@ -57,6 +64,12 @@ impl FrameSampler {
     /// Stop after `frames` frames.
     pub fn with_frame_limit(mut self, frames: Option<u64>) -> Self {
         self.frame_limit = frames;
+        self
+    }
+
+    /// Root motion of the frames (default: floor contact).
+    pub fn with_root_motion(mut self, settings: RootMotionSettings) -> Self {
+        self.root.set_settings(settings);
         self
     }
 
@@ -158,7 +171,8 @@ impl FrameSampler {
         let Some(cal) = self.calibration_at(t) else {
             return false;
         };
-        let solved = self.solver.solve(cal, |key| self.sample(key, t));
+        let mut solved = self.solver.solve(cal, |key| self.sample(key, t));
+        self.root.apply(t, &mut solved);
         emit(k, &solved.pose);
         self.next_frame += 1;
         self.prune(self.frame_time(self.next_frame));
@@ -266,8 +280,11 @@ mod tests {
             let t = 0.5 + *k as f64 / 240.0;
             let head = pose.rotation(Joint::Head);
             // The head's local rotation sits under Neck ← UpperChest ← ... (all identity
-            // except Neck, halfway to the head): world = neck_world · local.
-            let neck = Quat::IDENTITY.slerp(Quat::from_rotation_x(t as f32), 0.5);
+            // except Neck, part of the way to the head): world = neck_world · local.
+            let neck = Quat::IDENTITY.slerp(
+                Quat::from_rotation_x(t as f32),
+                mocap_core::solve::body::NECK_SHARE,
+            );
             let world = neck * head;
             let err = angle_between(world, Quat::from_rotation_x(t as f32));
             assert!(err < 1e-4, "frame {k}: {err}");

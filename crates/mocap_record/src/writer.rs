@@ -270,7 +270,8 @@ impl<'a> Writer<'a> {
             settings.take_start,
             settings.max_latency,
         )
-        .with_frame_limit(settings.frame_limit);
+        .with_frame_limit(settings.frame_limit)
+        .with_root_motion(settings.root_motion);
         if let Some(c) = &settings.calibration {
             sampler.set_calibration(c.clone(), f64::NEG_INFINITY);
         }

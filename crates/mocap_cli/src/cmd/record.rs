@@ -1,5 +1,5 @@
 //! `mocap record (--port P [--port P]… | --simulate CLIP) --out take.bvh [--fps 100]
-//! [--duration SECS] [--raw take.raw]`: a headless take.
+//! [--duration SECS] [--raw take.raw] [--root-motion contact|off]`: a headless take.
 //!
 //! Both sources run the same [`TakeSession`]: host fusion for raw sensors, the timed
 //! calibration (T-pose, then ski pose, with a countdown on the progress line), then the
@@ -24,7 +24,9 @@ use mocap_core::fusion::FilterKind;
 use mocap_core::protocol::{GateSettings, GatedDecoder, Protocol};
 use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
 use mocap_core::skeleton::{SensorPreset, Skeleton};
-use mocap_core::solve::{BodyMap, CalibrationPhase, CalibrationSettings, SensorKey};
+use mocap_core::solve::{
+    BodyMap, CalibrationPhase, CalibrationSettings, RootMotionMode, RootMotionSettings, SensorKey,
+};
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent};
 use mocap_record::{
     Recorder, RecorderEvent, RecorderSettings, SessionEvent, TakeSession, TakeStart, TakeSummary,
@@ -106,6 +108,10 @@ pub struct RecordArgs {
     /// Simulated suit: run as fast as possible instead of in real time.
     #[arg(long)]
     fast: bool,
+    /// Root motion: `contact` (the body stands on the floor and moves with its steps) or
+    /// `off` (the hips stay at their rest position).
+    #[arg(long, default_value = "contact")]
+    root_motion: RootMotionMode,
     /// Replace the BVH and raw take if they exist (by default an existing file is never
     /// overwritten).
     #[arg(long)]
@@ -168,6 +174,10 @@ fn recorder_settings(
     s.journal = args.journal.clone();
     s.frame_limit = frames;
     s.existing = crate::cmd::existing(args.force);
+    s.root_motion = RootMotionSettings {
+        mode: args.root_motion,
+        ..RootMotionSettings::default()
+    };
     s
 }
 

@@ -1,4 +1,4 @@
-//! `mocap resolve RAW --out take.bvh [--fps N]`: solve a raw take again, with the
+//! `mocap resolve RAW --out take.bvh [--fps N] [--root-motion contact|off]`: solve a raw take again, with the
 //! recorded calibration (default), a fresh calibration from the poses at the start of the
 //! raw stream (`--recalibrate`), or another host filter for raw IMU sensors (`--filter`).
 
@@ -6,7 +6,7 @@ use anyhow::Context;
 use clap::Args;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
-use mocap_core::solve::CalibrationSettings;
+use mocap_core::solve::{CalibrationSettings, RootMotionMode, RootMotionSettings};
 use mocap_record::{CalibrationChoice, ResolveOptions, resolve};
 use std::path::PathBuf;
 
@@ -36,6 +36,10 @@ pub struct ResolveArgs {
     /// With --recalibrate: from the T-pose alone.
     #[arg(long, requires = "recalibrate")]
     t_pose_only: bool,
+    /// Root motion: `contact` (the body stands on the floor and moves with its steps) or
+    /// `off` (the hips stay at their rest position).
+    #[arg(long, default_value = "contact")]
+    root_motion: RootMotionMode,
     /// Replace the output if it exists (by default an existing file is never overwritten).
     #[arg(long)]
     force: bool,
@@ -69,6 +73,10 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         calibration,
         filter,
         existing: crate::cmd::existing(args.force),
+        root_motion: RootMotionSettings {
+            mode: args.root_motion,
+            ..RootMotionSettings::default()
+        },
         ..ResolveOptions::default()
     };
     let r = resolve(&args.raw, &args.out, &options)?;

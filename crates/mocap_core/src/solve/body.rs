@@ -3,10 +3,12 @@
 //! Measured segments come from their sensors (`W · Q · M⁻¹`, see [`super::calibrate`]);
 //! the rest are filled in:
 //!
-//! - **Hips** without a pelvis sensor: upright, facing where the chest (or upper chest,
-//!   or spine) faces (its rotation about the vertical).
+//! - **Hips** without a pelvis sensor: [`estimate_pelvis`] from the torso (chest, or
+//!   upper chest, or spine) and the thighs: the torso's heading pulled towards the
+//!   knees', and half the torso's lean.
 //! - **Spine** between hips and chest: halfway between them (slerp).
-//! - **Neck** between chest and head: halfway between them.
+//! - **Neck** between the upper chest and the head: [`NECK_SHARE`] of the way (the head
+//!   turns more on the top of the neck than the neck on the chest).
 //! - Everything else without a sensor (shoulders, hands, feet, toes, unmeasured limbs)
 //!   follows its parent: its local rotation stays the T-pose's identity, so hands and
 //!   feet continue their lower limb.
@@ -17,7 +19,7 @@
 
 use super::calibrate::{Calibration, vertical_twist};
 use crate::skeleton::{Joint, Pose, Skeleton};
-use glam::Quat;
+use glam::{Quat, Vec3};
 
 /// A solved frame: every joint's world rotation and the local pose.
 #[derive(Clone, Debug, PartialEq)]
@@ -95,15 +97,15 @@ pub fn fill_body(skeleton: &Skeleton, measured_world: [Option<Quat>; Joint::COUN
             .map_or(Quat::IDENTITY, |p| world[p.index()]);
         world[j.index()] = match (m(j), j) {
             (Some(q), _) => q,
-            (None, Joint::Hips) => {
-                torso.map_or(Quat::IDENTITY, |t| Quat::from_rotation_y(vertical_twist(t)))
-            }
+            (None, Joint::Hips) => torso.map_or(Quat::IDENTITY, |t| {
+                estimate_pelvis(t, m(Joint::LeftUpperLeg), m(Joint::RightUpperLeg))
+            }),
             (None, Joint::Spine) => match m(Joint::Chest).or(m(Joint::UpperChest)) {
                 Some(chest) => parent.slerp(chest, 0.5),
                 None => parent,
             },
             (None, Joint::Neck) => match m(Joint::Head) {
-                Some(head) => parent.slerp(head, 0.5),
+                Some(head) => parent.slerp(head, NECK_SHARE),
                 None => parent,
             },
             (None, _) => parent,
@@ -124,4 +126,38 @@ pub fn fill_body(skeleton: &Skeleton, measured_world: [Option<Quat>; Joint::COUN
         measured,
         pose,
     }
+}
+
+/// How much of the turn from the upper chest to the head the neck takes: the head
+/// turns more on the top of the neck (the atlas joints) than the neck does on the chest.
+pub const NECK_SHARE: f32 = 0.4;
+
+/// How much of the torso's lean (its tilt away from upright) the pelvis shares.
+pub const PELVIS_LEAN_SHARE: f32 = 0.5;
+
+/// Weight of each thigh's facing in the pelvis heading (the torso's counts 1).
+pub const THIGH_HEADING_WEIGHT: f32 = 0.25;
+
+/// The pelvis without its own sensor, from the torso (`bone_to_world` of the chest, or
+/// the nearest measured torso segment) and the thighs when they are measured.
+///
+/// - **Heading**: where the torso faces, pulled a little towards where the knees face
+///   (each thigh's front plus its direction, so a thigh lifted forward still counts):
+///   the pelvis turns with the legs when the upper body twists against them.
+/// - **Lean**: half the torso's lean ([`PELVIS_LEAN_SHARE`]): bending forward or
+///   sideways is shared between the hips and the lumbar spine (the lumbopelvic rhythm).
+pub fn estimate_pelvis(torso: Quat, left_thigh: Option<Quat>, right_thigh: Option<Quat>) -> Quat {
+    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+    let mut facing = flat(torso * Vec3::Z).normalize_or_zero();
+    for thigh in [left_thigh, right_thigh].into_iter().flatten() {
+        facing += THIGH_HEADING_WEIGHT * (flat(thigh * Vec3::Z) + flat(thigh * Vec3::NEG_Y));
+    }
+    let torso_heading = Quat::from_rotation_y(vertical_twist(torso));
+    let heading = if facing.length_squared() > 1e-8 {
+        Quat::from_rotation_y(facing.x.atan2(facing.z))
+    } else {
+        torso_heading
+    };
+    let lean = torso_heading.inverse() * torso;
+    (heading * Quat::IDENTITY.slerp(lean, PELVIS_LEAN_SHARE)).normalize()
 }

@@ -200,15 +200,11 @@ mod tests {
                 assert!(pos.y > 0.3, "{p:?} at {pos}");
             }
         }
-        // Heel behind the ankle, toe tip in front of the ball, the foot ~0.15 H long.
-        let heel = at[0];
-        let tip = at[2];
+        // Heel behind the ankle, ball in front of it: three quarters of a foot apart.
+        let (heel, ball) = (at[0], at[1]);
         let ankle = world.position(Joint::LeftFoot).unwrap();
-        assert!(heel.z < ankle.z && tip.z > at[1].z);
-        assert!(((tip.z - heel.z) / 1.75 - 0.152).abs() < 0.01);
-        assert_eq!(
-            lowest_point_height(&s, &world),
-            Some(heel.y.min(tip.y).min(at[1].y))
-        );
+        assert!(heel.z < ankle.z && ball.z > ankle.z);
+        assert!(((ball.z - heel.z) / 1.75 - 0.75 * 0.152).abs() < 0.005);
+        assert_eq!(lowest_point_height(&s, &world), Some(heel.y.min(ball.y)));
     }
 }
