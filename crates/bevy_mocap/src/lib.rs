@@ -246,7 +246,7 @@ impl Plugin for MocapActorPlugin {
                     )
                         .chain()
                         .in_set(MocapSystems::Solve),
-                    solve::write_rigs.in_set(MocapSystems::WritePose),
+                    (solve::write_rigs, rig::write_rig_roots).in_set(MocapSystems::WritePose),
                 ),
             );
     }

@@ -10,6 +10,14 @@
 //! T-pose and whose bone axes are arbitrary (like RiggedFigure) is driven correctly: each
 //! played bone points where its canonical segment points.
 //!
+//! The rig's root bone also moves with the actor's root (`ActorPose`'s
+//! `solved.pose.root_position`: actor space, Y up, floor `y = 0`, metres): its
+//! `Transform.translation` (rig space, rig units) is `t_rest + F · (r − r₀) · s`, with
+//! `r₀` the canonical rest hips position and `s` = [`MocapRig::root_scale`], the rig's leg
+//! length (thigh + shank) over the canonical one (without legs: hips heights), so a rig of
+//! other proportions or units (centimetres) keeps its feet on its floor and steps its own
+//! length. See [`mocap_core::solve::rig`].
+//!
 //! - [`spawn_canonical_rig`] builds joint entities for the canonical skeleton itself
 //!   (`t_pose` and `rest_local` identity, rig space = actor space).
 //! - [`bind_named_rig`] adopts an existing hierarchy (a glTF scene) by joint names, with
@@ -40,9 +48,30 @@ pub struct MocapRig {
     pub bones: Vec<RigBone>,
     /// `F`: actor space → rig space.
     pub actor_to_rig: Quat,
+    /// The root bone's rest translation (its parent's frame, rig units).
+    pub root_rest: Vec3,
+    /// The canonical skeleton's rest hips position (actor space, metres).
+    pub rest_root: Vec3,
+    /// Rig units per canonical metre of root motion (1 for [`spawn_canonical_rig`]).
+    pub root_scale: f32,
 }
 
 impl MocapRig {
+    /// The root bone and its `Transform.translation` for an actor-space root position
+    /// `root` (metres): `root_rest + F · (root − rest_root) · root_scale`. `None` for a
+    /// rig without bones or a non-finite result.
+    pub fn root_translation(&self, root: Vec3) -> Option<(Entity, Vec3)> {
+        let bone = self.bones.first()?;
+        mocap_core::solve::rig::rig_root_translation(
+            self.root_rest,
+            self.actor_to_rig,
+            self.rest_root,
+            self.root_scale,
+            root,
+        )
+        .map(|t| (bone.entity, t))
+    }
+
     /// The world rotations (rig space) of every bone for solved canonical rotations
     /// `segment` (actor space), and each bone's new local rotation.
     pub fn drive(&self, segment: &[Quat; Joint::COUNT], out: &mut Vec<(Entity, Quat)>) {
@@ -57,7 +86,8 @@ impl MocapRig {
     }
 
     /// The rig as a Bevy-free skeleton (for recording takes on it), with each bone's name
-    /// and rest translation looked up by entity.
+    /// and rest translation looked up by entity (the root's is [`MocapRig::root_rest`],
+    /// since its `Transform` moves with the actor).
     pub fn skeleton(
         &self,
         name: impl Fn(Entity) -> String,
@@ -70,12 +100,17 @@ impl MocapRig {
                 .map(|b| mocap_core::solve::RigBoneSpec {
                     name: name(b.entity),
                     parent: b.parent,
-                    rest_translation: rest_translation(b.entity),
+                    rest_translation: match b.parent {
+                        None => self.root_rest,
+                        Some(_) => rest_translation(b.entity),
+                    },
                     rest_local: b.rest_local,
                     plays: b.plays,
                 })
                 .collect(),
             actor_to_rig: self.actor_to_rig,
+            rest_root: self.rest_root,
+            root_scale: self.root_scale,
         }
     }
 }
@@ -127,9 +162,13 @@ pub fn spawn_canonical_rig(
             plays: Some((bone.joint, Quat::IDENTITY)),
         });
     }
+    let rest_root = skeleton.rest_pose().root_position;
     MocapRig {
         bones,
         actor_to_rig: Quat::IDENTITY,
+        root_rest: rest_root,
+        rest_root,
+        root_scale: 1.0,
     }
 }
 
@@ -323,9 +362,24 @@ pub fn bind_named_rig(
             plays: t_pose,
         });
     }
+    // Root motion scale: the rig's leg length over the canonical one (else hips heights
+    // along the actor's up in rig space).
+    let rest_positions: Vec<Vec3> = (root..nodes.len())
+        .filter(|&i| keep[i])
+        .map(|i| world[i].translation)
+        .collect();
+    let rig_leg = mocap_core::solve::rig::leg_length(|j| index_of(j).map(|i| world[i].translation));
     Ok(MocapRig {
         bones,
         actor_to_rig: f,
+        root_rest: nodes[root].rest.translation,
+        rest_root: skeleton.rest_pose().root_position,
+        root_scale: mocap_core::solve::rig::root_scale(
+            rig_leg,
+            &rest_positions,
+            f * Vec3::Y,
+            skeleton,
+        ),
     })
 }
 
@@ -348,4 +402,22 @@ pub fn bind_named_rig_in_actor(
         parent = nodes[i].parent;
     }
     bind_named_rig(nodes, names, skeleton, rig_space)
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::WritePose`]): moves each rig's root bone with its
+/// actor's root ([`MocapRig::root_translation`] of `solved.pose.root_position`). Rigs of
+/// actors without a solved pose stay where they are.
+pub(crate) fn write_rig_roots(
+    actors: Query<(&crate::actor::ActorPose, &MocapRig)>,
+    mut transforms: Query<&mut Transform>,
+) {
+    for (pose, rig) in &actors {
+        let Some(solved) = &pose.solved else { continue };
+        let Some((entity, translation)) = rig.root_translation(solved.pose.root_position) else {
+            continue;
+        };
+        if let Ok(mut t) = transforms.get_mut(entity) {
+            t.translation = translation;
+        }
+    }
 }
