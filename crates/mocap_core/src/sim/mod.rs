@@ -27,6 +27,7 @@ mod links;
 mod rng;
 mod stream;
 mod suit;
+pub mod synthetic;
 mod timeline;
 
 pub use imu_model::{ImuErrors, MagneticField};
