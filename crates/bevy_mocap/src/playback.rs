@@ -1,6 +1,15 @@
 //! Playing a BVH take on an actor's rig (loop, speed, scrub): the demo's playback panel,
 //! and a way to compare takes. While an actor has a [`BvhPlayback`], its rig shows the
 //! clip instead of the live solve.
+//!
+//! The clip's world is actor space (Y up, metres; see [`mocap_core::solve`]): the root
+//! (`solved.pose.root_position`, which moves the rig's root bone) follows the clip's root
+//! horizontally where the clip has it, so a take recorded here plays back where it was
+//! recorded. Vertically the clip is shifted once, when it is prepared, so that its floor
+//! is the actor's floor `y = 0`: a clip's floor is the 2nd percentile over its frames of
+//! the body's lowest contact point ([`mocap_core::solve::lowest_point_height`]), the
+//! definition the truth report uses. Takes recorded here already stand on `y = 0`;
+//! other clips are put on it (the bundled CMU clip's floor is 8.7 cm above it).
 
 use crate::actor::{ActorPose, MocapActor};
 use bevy_ecs::prelude::*;
@@ -8,7 +17,7 @@ use bevy_time::Time;
 use mocap_core::bvh::{Bvh, NamePreset, retarget};
 use mocap_core::glam::Quat;
 use mocap_core::skeleton::{Joint, PoseClip, Skeleton};
-use mocap_core::solve::SolvedBody;
+use mocap_core::solve::{ContactPoints, SolvedBody};
 
 /// Plays a clip on the actor it is on.
 #[derive(Component, Clone, Debug)]
@@ -41,23 +50,62 @@ pub enum PlaybackError {
 }
 
 impl BvhPlayback {
-    /// Loads a BVH file and retargets it onto `skeleton`; playing from 0 at normal speed, looping.
+    /// Loads a BVH file and retargets it onto `skeleton`; playing from 0 at normal speed,
+    /// looping, standing on the floor (see [`BvhPlayback::from_clip`]).
     pub fn load(path: &std::path::Path, skeleton: &Skeleton) -> Result<Self, PlaybackError> {
         let bvh = Bvh::parse(std::fs::read(path)?)?;
         let preset = NamePreset::detect(&bvh).ok_or(PlaybackError::UnknownNames)?;
         let clip = retarget(&bvh, preset.map(&bvh), skeleton)?;
-        Ok(BvhPlayback {
+        Ok(BvhPlayback::from_clip(clip, skeleton))
+    }
+
+    /// Plays `clip` (poses of `skeleton`) with its floor moved onto `y = 0` (see the
+    /// [module docs](self)); from 0 at normal speed, looping.
+    pub fn from_clip(clip: PoseClip, skeleton: &Skeleton) -> Self {
+        let floor = clip_floor(&clip, skeleton);
+        let clip = if floor != 0.0 {
+            let poses = clip
+                .poses()
+                .iter()
+                .map(|p| {
+                    let mut p = *p;
+                    p.root_position.y -= floor;
+                    p
+                })
+                .collect();
+            PoseClip::new(clip.frame_time(), poses).unwrap_or(clip)
+        } else {
+            clip
+        };
+        BvhPlayback {
             clip,
             time: 0.0,
             speed: 1.0,
             looping: true,
-        })
+        }
     }
 
     /// The clip's length, seconds.
     pub fn duration(&self) -> f64 {
         self.clip.duration()
     }
+}
+
+/// The clip's floor height: the 2nd percentile over its frames of the lowest contact
+/// point; 0 for a skeleton without contact points.
+fn clip_floor(clip: &PoseClip, skeleton: &Skeleton) -> f32 {
+    let points = ContactPoints::new(skeleton);
+    let mut lowest: Vec<f32> = clip
+        .poses()
+        .iter()
+        .filter_map(|p| points.lowest(&skeleton.forward_kinematics(p)))
+        .filter(|h| h.is_finite())
+        .collect();
+    if lowest.is_empty() {
+        return 0.0;
+    }
+    lowest.sort_by(f32::total_cmp);
+    lowest[(lowest.len() - 1) * 2 / 100]
 }
 
 /// `PostUpdate` ([`crate::MocapSystems::Solve`], after the live solve): advances playbacks
