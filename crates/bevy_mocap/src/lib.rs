@@ -38,6 +38,7 @@ pub mod playback;
 pub mod readings;
 pub mod recording;
 pub mod rig;
+pub mod root;
 pub mod sensor_map;
 mod solve;
 pub mod sources;
@@ -64,6 +65,7 @@ pub mod prelude {
         StopRecording,
     };
     pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
+    pub use crate::root::{ActorRootMotion, ResetActorPosition};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
 }
@@ -173,6 +175,7 @@ impl Plugin for MocapCorePlugin {
             .add_message::<readings::UnknownSensor>()
             .add_message::<calibration::StartCalibration>()
             .add_message::<calibration::ResetHeading>()
+            .add_message::<root::ResetActorPosition>()
             .add_message::<recording::StartRecording>()
             .add_message::<recording::StopRecording>()
             .configure_sets(PreUpdate, MocapSystems::Ingest)
@@ -230,6 +233,8 @@ impl Plugin for MocapActorPlugin {
     fn build(&self, app: &mut App) {
         app.register_required_components::<actor::MocapActor, actor::ActorPose>()
             .register_required_components::<actor::MocapActor, YawHold>()
+            .register_required_components::<actor::MocapActor, root::ActorRootMotion>()
+            .add_observer(root::fit_root_motion)
             .add_systems(
                 PostUpdate,
                 (
@@ -241,6 +246,7 @@ impl Plugin for MocapActorPlugin {
                         )
                         .in_set(MocapSystems::Calibrate),
                     (
+                        root::reset_actor_positions.run_if(on_message::<root::ResetActorPosition>),
                         solve::solve_actors,
                         playback::play.run_if(any_with_component::<playback::BvhPlayback>),
                     )
