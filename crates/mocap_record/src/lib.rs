@@ -32,6 +32,7 @@
 //! | [`recover`](mod@recover) | journal → BVH |
 //! | [`resolve`](mod@resolve) | raw take → BVH, optionally with another calibration or filter |
 //! | [`session`] | [`TakeSession`]: fusion, timed calibration, then recording, for headless takes |
+//! | [`truth`] | scoring a simulated take against the clip it was recorded from (the truth report) |
 //! | [`host_fusion`] | [`HostFusion`]: one filter per raw IMU sensor |
 //! | [`header`] | the text header both formats start with |
 //! | [`record`] | the checksummed record framing both formats share |
@@ -56,6 +57,7 @@ pub mod resolve;
 pub mod sampler;
 pub mod sensor_map;
 pub mod session;
+pub mod truth;
 mod writer;
 
 pub use error::{FormatError, RecordError};
@@ -70,6 +72,7 @@ pub use recover::{Recovered, recover};
 pub use resolve::{CalibrationChoice, ResolveOptions, Resolved, resolve};
 pub use sampler::FrameSampler;
 pub use session::{SessionEvent, TakeSession, TakeStart};
+pub use truth::{TakeInfo, TruthError, TruthReport, TruthScores, score_take};
 
 /// The default output frame rate, frames per second.
 pub const DEFAULT_FPS: f64 = 100.0;

@@ -13,6 +13,11 @@
 //!   T-pose hold); frame 0 is the clip's first frame. Without `--duration` the take ends
 //!   with the clip; with it the clip loops as needed.
 //!
+//! `--truth-report REPORT` (with `--simulate` only): once the take is written, it is read
+//! back and scored against the clip (`mocap_record::truth`): floor, hips height,
+//! horizontal path, foot skate and segment direction errors, as JSON in REPORT and a
+//! summary on stderr. REPORT is checked with the other outputs before anything starts.
+//!
 //! A progress line (elapsed, frames, per-sensor rate, dropped) is redrawn in place on a
 //! terminal and printed once a second otherwise, on stderr. Ctrl-C ends the take
 //! normally.
@@ -28,8 +33,10 @@ use mocap_core::solve::{
     BodyMap, CalibrationPhase, CalibrationSettings, RootMotionMode, RootMotionSettings, SensorKey,
 };
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent};
+use mocap_record::files::Output;
 use mocap_record::{
-    Recorder, RecorderEvent, RecorderSettings, SessionEvent, TakeSession, TakeStart, TakeSummary,
+    Recorder, RecorderEvent, RecorderSettings, SessionEvent, TakeInfo, TakeSession, TakeStart,
+    TakeSummary, TruthReport,
 };
 use std::collections::{HashMap, VecDeque};
 use std::io::{IsTerminal, Write};
@@ -112,6 +119,10 @@ pub struct RecordArgs {
     /// `off` (the hips stay at their rest position).
     #[arg(long, default_value = "contact")]
     root_motion: RootMotionMode,
+    /// With --simulate: score the take against the clip it performed and write the truth
+    /// report (JSON) here (definitions in docs/RECORDING.md, "Truth report").
+    #[arg(long, value_name = "REPORT")]
+    truth_report: Option<PathBuf>,
     /// Replace the BVH and raw take if they exist (by default an existing file is never
     /// overwritten).
     #[arg(long)]
@@ -127,7 +138,24 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         .iter()
         .map(|clip| ("clip", clip.as_path()))
         .collect();
-    recorder_settings(&args, Skeleton::humanoid(args.height)?, None).check_paths(&inputs, &[])?;
+    if args.truth_report.is_some() && args.simulate.is_none() {
+        return Err(crate::cmd::UsageError(
+            "--truth-report needs --simulate CLIP: only a simulated take has a truth to score against"
+                .into(),
+        )
+        .into());
+    }
+    let report: Vec<Output<'_>> = args
+        .truth_report
+        .iter()
+        .map(|path| Output {
+            role: "the truth report",
+            path,
+            existing: Some(crate::cmd::existing(args.force)),
+        })
+        .collect();
+    recorder_settings(&args, Skeleton::humanoid(args.height)?, None)
+        .check_paths(&inputs, &report)?;
     let filter = FilterKind::from_name(&args.filter).with_context(|| {
         format!(
             "unknown filter `{}` (one of: complementary, kalman, madgwick, mahony, vqf)",
@@ -159,6 +187,65 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             summary.dropped_readings
         );
     }
+    if let (Some(clip), Some(report)) = (&args.simulate, &args.truth_report) {
+        truth_report(&args, clip, report, &summary)?;
+    }
+    Ok(())
+}
+
+/// Scores the written take against the clip the simulated suit performed and writes the
+/// truth report (see `mocap_record::truth`).
+fn truth_report(
+    args: &RecordArgs,
+    clip: &std::path::Path,
+    report: &std::path::Path,
+    summary: &TakeSummary,
+) -> anyhow::Result<()> {
+    let take = std::fs::read(&summary.bvh)
+        .with_context(|| format!("cannot read the take {} back", summary.bvh.display()))?;
+    let clip_bytes =
+        std::fs::read(clip).with_context(|| format!("cannot read clip {}", clip.display()))?;
+    // The suit `simulate` runs: its preset decides the scored segments.
+    let suit = SuitConfig::default();
+    let looping = args.duration.is_some();
+    let scores = mocap_record::score_take(
+        &take,
+        &clip_bytes,
+        args.height,
+        looping,
+        &BodyMap::from_preset(suit.preset),
+    )
+    .with_context(|| {
+        format!(
+            "scoring {} against {}",
+            summary.bvh.display(),
+            clip.display()
+        )
+    })?;
+    eprintln!("{}", scores.summary());
+    let full = TruthReport {
+        take: TakeInfo {
+            clip: clip.display().to_string(),
+            take: summary.bvh.display().to_string(),
+            height_m: args.height,
+            preset: suit.preset.name().to_owned(),
+            sensors: format!("{:?}", args.mode).to_lowercase(),
+            root_motion: args.root_motion.name().to_owned(),
+            looping,
+            seed: args.seed,
+            rate_hz: args.rate,
+        },
+        scores,
+    };
+    let mut json = serde_json::to_string_pretty(&full).context("encoding the truth report")?;
+    json.push('\n');
+    mocap_record::files::write_atomically(
+        report,
+        crate::cmd::existing(args.force),
+        json.as_bytes(),
+    )
+    .with_context(|| format!("cannot write the truth report {}", report.display()))?;
+    eprintln!("wrote the truth report {}", report.display());
     Ok(())
 }
 

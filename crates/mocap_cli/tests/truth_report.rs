@@ -1,0 +1,243 @@
+//! `mocap record --simulate CLIP --truth-report REPORT` as a user runs it: the report is
+//! written as JSON with the documented fields (read back here and by Python's own JSON
+//! parser), an existing report is kept unless `--force`, and the option without
+//! `--simulate` is a usage error.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/clips/cmu_131_01.bvh"
+);
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mocap_cli_truth_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+/// A simulated take of the bundled clip in `dir` (`take.bvh`, `seconds` long) with a truth
+/// report in `report`.
+fn record_to(dir: &Path, seconds: &str, report: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--duration",
+        seconds,
+        "--out",
+        "take.bvh",
+        "--truth-report",
+        report,
+    ];
+    args.extend_from_slice(extra);
+    Command::new(MOCAP)
+        .current_dir(dir)
+        .args(&args)
+        .output()
+        .unwrap()
+}
+
+/// A one-second take with its report in `report.json`.
+fn record(dir: &Path, extra: &[&str]) -> Output {
+    record_to(dir, "1", "report.json", extra)
+}
+
+fn number(v: &serde_json::Value, key: &str) -> f64 {
+    v[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("`{key}` is not a number in {v}"))
+}
+
+#[test]
+fn the_report_is_written_with_every_documented_field() {
+    let dir = temp_dir("fields");
+    let o = record(&dir, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("truth report over 100 frames"),
+        "{}",
+        text(&o)
+    );
+    assert!(
+        text(&o).contains("wrote the truth report report.json"),
+        "{}",
+        text(&o)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(v["frames"], 100);
+    assert_eq!(number(&v, "fps"), 100.0);
+    assert_eq!(v["clip"], CLIP);
+    assert_eq!(v["preset"], "thesis10");
+    assert_eq!(v["sensors"], "fused");
+    assert_eq!(v["root_motion"], "contact");
+    assert_eq!(v["looping"], true);
+    for key in [
+        "floor_mean_m",
+        "hips_height_mean_m",
+        "horizontal_rms_m",
+        "truth_path_m",
+        "take_path_m",
+        "alignment_heading_deg",
+        "truth_contact_fraction",
+        "truth_floor_shift_m",
+        "segment_mean_deg",
+        "segment_p95_deg",
+    ] {
+        assert!(number(&v, key).is_finite(), "{key}");
+    }
+    // A second of this clip: the truth walks less than a metre, errors stay small.
+    assert!(number(&v, "floor_mean_m") < 0.2, "{v}");
+    assert!((0.0..1.0).contains(&number(&v, "truth_path_m")));
+    assert!(v["horizontal_fraction"].is_null() || v["horizontal_fraction"].is_f64());
+    let mean = number(&v, "segment_mean_deg");
+    assert!(mean > 0.0 && mean < 5.0, "{mean}");
+    assert!(number(&v, "segment_p95_deg") >= mean);
+    // The thesis ten sensors plus the torso and neck chords.
+    let names: Vec<&str> = v["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names.len(), 12, "{names:?}");
+    assert!(names.contains(&"left_lower_leg") && names.ends_with(&["torso", "neck"]));
+    assert_eq!(v["feet"].as_array().unwrap().len(), 2);
+    let minutes = v["per_minute"].as_array().unwrap();
+    assert_eq!(minutes.len(), 1);
+    assert_eq!(minutes[0]["frames"], 100);
+    assert!(number(&minutes[0], "limb_mean_deg") < 5.0);
+    // The take itself was written as usual.
+    assert!(dir.join("take.bvh").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn with_the_hips_pinned_the_report_shows_the_missing_root_motion() {
+    let dir = temp_dir("pinned");
+    let o = record_to(&dir, "3", "report.json", &["--root-motion", "off"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(v["root_motion"], "off");
+    // The take stands still while the clip walks: the horizontal error is most of what
+    // the truth travels, and the take has no path at all.
+    assert!(number(&v, "take_path_m") < 1e-6, "{v}");
+    let path = number(&v, "truth_path_m");
+    assert!(path > 0.5, "{path}");
+    assert!(number(&v, "horizontal_rms_m") > 0.2 * path, "{v}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_existing_report_is_kept_unless_force() {
+    let dir = temp_dir("existing");
+    std::fs::write(dir.join("report.json"), b"an earlier report").unwrap();
+    let o = record(&dir, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("the truth report `report.json` already exists"),
+        "{}",
+        text(&o)
+    );
+    // Refused before anything started: no take either.
+    assert!(!dir.join("take.bvh").exists());
+    assert_eq!(
+        std::fs::read(dir.join("report.json")).unwrap(),
+        b"an earlier report"
+    );
+    let o = record(&dir, &["--force"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(v["frames"], 100);
+    // The report and the take cannot be one file.
+    let o = record_to(&dir, "1", "./take.bvh", &["--force"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("same file"), "{}", text(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_truth_report_needs_a_simulated_take() {
+    let dir = temp_dir("needs_sim");
+    let o = Command::new(MOCAP)
+        .current_dir(&dir)
+        .args([
+            "record",
+            "--port",
+            "/dev/null",
+            "--out",
+            "take.bvh",
+            "--truth-report",
+            "report.json",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--truth-report needs --simulate"),
+        "{}",
+        text(&o)
+    );
+    assert!(std::fs::read_dir(&dir).unwrap().next().is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[cfg_attr(
+    not(has_python_bvh),
+    ignore = "needs python3 (the build probe looks for python3 with the bvh package: python3 -m pip install bvh==0.3)"
+)]
+fn python_reads_the_report() {
+    let dir = temp_dir("python");
+    let o = record(&dir, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let script = "import json, math, sys\n\
+        r = json.load(open(sys.argv[1]))\n\
+        assert r['frames'] == 100, r['frames']\n\
+        assert len(r['segments']) == 12\n\
+        assert all(math.isfinite(s['mean_deg']) for s in r['segments'])\n\
+        print(r['floor_mean_m'], r['segment_mean_deg'], r['per_minute'][0]['segment_p95_deg'])\n";
+    let out = Command::new("python3")
+        .arg("-c")
+        .arg(script)
+        .arg(dir.join("report.json"))
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ours: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let theirs: Vec<f64> = String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(theirs.len(), 3);
+    // Equal to the last digit or so (serde_json's default parser may round the last bit).
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1e-300);
+    assert!(same(theirs[0], number(&ours, "floor_mean_m")), "{theirs:?}");
+    assert!(
+        same(theirs[1], number(&ours, "segment_mean_deg")),
+        "{theirs:?}"
+    );
+    let p95 = number(&ours["per_minute"][0], "segment_p95_deg");
+    assert!(same(theirs[2], p95), "{theirs:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

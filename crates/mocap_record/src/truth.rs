@@ -1,0 +1,935 @@
+//! Scoring a take against the motion it was recorded from: the truth report of
+//! `mocap record --simulate CLIP --truth-report report.json`.
+//!
+//! The simulated suit performs a clip, so the truth is known: the clip on the take's own
+//! canonical skeleton ([`mocap_core::sim::load_clip`]). Frame `k` of a simulated take is
+//! clip time `k / fps` (frame 0 is the clip's first frame); a take longer than the clip
+//! loops it the way the suit does, at `(k / fps) mod duration` ([`truth_poses`]). Both
+//! are compared frame by frame, in the take's frame: Bevy-style right-handed, +Y up, the
+//! floor at `y = 0`, metres, seconds; angles in degrees.
+//!
+//! ## Definitions
+//! *Lowest point* is the height of the lowest [`ContactPoint`] of a frame (heels, balls,
+//! kneecaps, fingertips, seat; [`ContactPoints::lowest`]). The truth's floor is not the
+//! take's: the truth is shifted vertically by `truth_floor_shift_m` so that the
+//! [`FLOOR_PERCENTILE`]th percentile over frames of its lowest point is 0 (percentiles
+//! interpolate linearly between sorted values, as numpy's default does). The take is not
+//! shifted: its floor is `y = 0`.
+//!
+//! - `floor_mean_m`: mean over frames of |lowest point (take) − lowest point (shifted
+//!   truth)|.
+//! - `hips_height_mean_m`: mean over frames of |hips height (take) − (shifted truth)|.
+//! - `horizontal_rms_m`: RMS over frames of the horizontal (x, z) hips position error after
+//!   aligning the take to the truth: translated so the first frames' hips coincide, then
+//!   turned about the vertical through that point by the heading that minimises the RMS
+//!   (closed-form 2-D Procrustes: `θ = atan2(Σ a × b, Σ a · b)` over the take's and the
+//!   truth's displacements `a`, `b` from their first frame), reported as
+//!   `alignment_heading_deg` (positive: counter-clockwise seen from above, about +Y).
+//! - `truth_path_m`, `take_path_m`: the horizontal hips path length, the sum of
+//!   frame-to-frame horizontal distances.
+//! - `horizontal_fraction`: `horizontal_rms_m / truth_path_m`; `null` when the truth's
+//!   path is shorter than [`MIN_PATH_M`] (a clip that stays in place has no path to be a
+//!   fraction of).
+//! - A foot (its heel and ball points) is *in contact in the truth* at frame `k ≥ 1` when,
+//!   in the shifted truth, its lowest point is at most [`CONTACT_HEIGHT_M`] (3 cm) above
+//!   the frame's lowest point and at most [`CONTACT_FLOOR_M`] (10 cm) above the floor, and
+//!   its horizontal speed from frame `k − 1` to `k` is below [`CONTACT_SPEED_MPS`]
+//!   (0.2 m/s). A foot's horizontal speed is the mean over its points of their horizontal
+//!   displacement from frame `k − 1` to `k`, in the world, times the frame rate. (Relative
+//!   to the frame's lowest point rather than to the floor alone, because a retargeted clip
+//!   need not keep its soles at one height: `cmu_131_01.bvh` stands with its heels 2.5 to
+//!   4 cm above the floor its crouch defines.)
+//! - `foot_skate_mps`: how fast the take's foot slides while the truth's is planted: the
+//!   mean over the (foot, frame) pairs where the truth has that foot in contact of the
+//!   foot's horizontal speed in the take *relative to the truth*, i.e. the mean over the
+//!   foot's points of `|Δp_take − Δp_truth| · fps` with `Δp` the point's horizontal
+//!   displacement from frame `k − 1` to `k` in the world (`null` if the truth never has a
+//!   foot in contact); per foot in `feet`. A planted truth foot is still to within the
+//!   contact limits, not exactly (a heel rising while the ball stays put moves the
+//!   foot's mean point; mocap jitter), and that motion is not the take's fault, so it is
+//!   subtracted: a take scored against itself skates at 0, and where the truth's foot is
+//!   still this is the take's own foot speed. `truth_contact_fraction`: the share of
+//!   (foot, frame) pairs, frames `1..n`, in contact.
+//! - Segment direction errors: per frame, the angle between the take's and the truth's
+//!   world direction of a chord; for a segment, the bone vector
+//!   [`Skeleton::segment`] turned by its world rotation; `torso` is the Hips → Neck joint
+//!   chord, `neck` the Neck → Head joint chord (positions). The scored set
+//!   ([`scored_chords`]) is every segment with a sensor in the body map plus `torso` and
+//!   `neck`; each gets `mean_deg` and `p95_deg` over frames, and `segment_mean_deg`,
+//!   `segment_p95_deg` pool every (chord, frame) of the set.
+//! - `per_minute`: for each started minute of the take (frames with `k / fps` in
+//!   `[60 m, 60 (m + 1))`), the mean over the eight limb segments ([`LIMBS`]: upper and
+//!   lower arms and legs, whether or not they carry sensors) and the scored set's mean and
+//!   p95.
+
+use mocap_core::bvh::{Bvh, BvhError};
+use mocap_core::glam::Vec3;
+use mocap_core::sim::{ClipLoadError, load_clip};
+use mocap_core::skeleton::{Joint, Pose, PoseClip, Skeleton, WorldPose};
+use mocap_core::solve::{BodyMap, ContactPoints, canonical_poses};
+use serde::Serialize;
+
+/// Percentile of the truth's lowest-point height that is put on the floor.
+pub const FLOOR_PERCENTILE: f64 = 2.0;
+/// A truth foot whose lowest point is at most this far above the frame's lowest point
+/// bears weight, metres.
+pub const CONTACT_HEIGHT_M: f32 = 0.03;
+/// … if it is also at most this high above the (shifted) floor, metres: in flight
+/// nothing bears weight.
+pub const CONTACT_FLOOR_M: f32 = 0.10;
+/// A truth foot slower than this across the floor is planted, m/s.
+pub const CONTACT_SPEED_MPS: f32 = 0.2;
+/// A truth hips path shorter than this has no `horizontal_fraction`, metres.
+pub const MIN_PATH_M: f64 = 0.1;
+/// The eight limb segments of `per_minute`'s limb mean.
+pub const LIMBS: [Joint; 8] = [
+    Joint::LeftUpperArm,
+    Joint::LeftLowerArm,
+    Joint::RightUpperArm,
+    Joint::RightLowerArm,
+    Joint::LeftUpperLeg,
+    Joint::LeftLowerLeg,
+    Joint::RightUpperLeg,
+    Joint::RightLowerLeg,
+];
+
+/// Why a take could not be scored.
+#[derive(Debug, thiserror::Error)]
+pub enum TruthError {
+    /// The take has no frames.
+    #[error("the take has no frames")]
+    EmptyTake,
+    /// Take and truth differ in length.
+    #[error("the take has {take} frames but the truth {truth}")]
+    FrameCount {
+        /// Frames of the take.
+        take: usize,
+        /// Frames of the truth.
+        truth: usize,
+    },
+    /// The frame rate is not a positive number.
+    #[error("the frame rate must be a positive number of frames per second, got {0}")]
+    BadFps(f64),
+    /// The take's BVH did not parse.
+    #[error("the take: {0}")]
+    TakeBvh(#[from] BvhError),
+    /// The take is not on the canonical skeleton.
+    #[error("the take is not a canonical-skeleton BVH (its root is not `Hips`)")]
+    NotCanonical,
+    /// The clip could not be loaded.
+    #[error("the clip: {0}")]
+    Clip(#[from] ClipLoadError),
+    /// The skeleton lacks a joint a chord or a foot needs.
+    #[error("the skeleton has no {0}, which the truth report scores")]
+    MissingJoint(Joint),
+    /// A pose holds NaN or infinite numbers.
+    #[error("frame {frame} of the {which} holds a non-finite rotation or root position")]
+    NonFinite {
+        /// `take` or `truth`.
+        which: &'static str,
+        /// The frame.
+        frame: usize,
+    },
+}
+
+/// What a scored direction is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Chord {
+    /// A bone: [`Skeleton::segment`] turned by the bone's world rotation.
+    Segment(Joint),
+    /// From one joint's position to another's.
+    Between(Joint, Joint),
+}
+
+impl Chord {
+    fn direction(self, skeleton: &Skeleton, world: &WorldPose) -> Option<Vec3> {
+        match self {
+            Chord::Segment(j) => Some(world.rotation(j)? * skeleton.segment(j)?),
+            Chord::Between(a, b) => Some(world.position(b)? - world.position(a)?),
+        }
+    }
+
+    fn joints(self) -> [Joint; 2] {
+        match self {
+            Chord::Segment(j) => [j, j],
+            Chord::Between(a, b) => [a, b],
+        }
+    }
+}
+
+/// A named chord of the scored set.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ScoredChord {
+    /// Its name in the report (the sensor's name, `torso`, `neck`).
+    pub name: String,
+    /// What it is.
+    pub chord: Chord,
+}
+
+/// The scored set for a body map: each mapped segment under its sensor's name, then
+/// `torso` (Hips → Neck joint) and `neck` (Neck → Head joint).
+pub fn scored_chords(map: &BodyMap) -> Vec<ScoredChord> {
+    let mut v: Vec<ScoredChord> = map
+        .bindings
+        .iter()
+        .map(|b| ScoredChord {
+            name: b.name.clone(),
+            chord: Chord::Segment(b.joint),
+        })
+        .collect();
+    v.push(ScoredChord {
+        name: "torso".into(),
+        chord: Chord::Between(Joint::Hips, Joint::Neck),
+    });
+    v.push(ScoredChord {
+        name: "neck".into(),
+        chord: Chord::Between(Joint::Neck, Joint::Head),
+    });
+    v
+}
+
+/// The clip as the simulated suit played it for a take of `frames` at `fps`: frame `k` at
+/// clip time `k / fps`, wrapped into the clip (`rem_euclid(duration)`) when `looping`,
+/// exactly as [`mocap_core::sim::Timeline`] does after its prelude; otherwise held at the
+/// last frame past the end.
+pub fn truth_poses(clip: &PoseClip, frames: usize, fps: f64, looping: bool) -> Vec<Pose> {
+    (0..frames)
+        .map(|k| {
+            let mut t = k as f64 / fps;
+            if looping && clip.duration() > 0.0 {
+                t = t.rem_euclid(clip.duration());
+            }
+            clip.sample(t)
+        })
+        .collect()
+}
+
+/// Per-foot skate.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FootScore {
+    /// `left` or `right`.
+    pub foot: &'static str,
+    /// Mean horizontal speed of the take's foot relative to the truth's while the truth's
+    /// is in contact, m/s.
+    pub skate_mps: Option<f64>,
+    /// Share of frame pairs with the truth's foot in contact.
+    pub truth_contact_fraction: f64,
+}
+
+/// One chord's direction error.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ChordScore {
+    /// The chord's name.
+    pub name: String,
+    /// Mean over frames, degrees.
+    pub mean_deg: f64,
+    /// 95th percentile over frames, degrees.
+    pub p95_deg: f64,
+}
+
+/// Direction errors in one started minute of the take.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MinuteScore {
+    /// Which minute (0: the first).
+    pub minute: usize,
+    /// Frames in it.
+    pub frames: usize,
+    /// Mean over the eight limb segments, degrees.
+    pub limb_mean_deg: f64,
+    /// Mean over the scored set, degrees.
+    pub segment_mean_deg: f64,
+    /// 95th percentile over the scored set, degrees.
+    pub segment_p95_deg: f64,
+}
+
+/// The numbers of a truth report (see the [module docs](self) for each definition).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TruthScores {
+    /// Frames scored.
+    pub frames: usize,
+    /// Frame rate of the take.
+    pub fps: f64,
+    /// Mean |lowest point error|, metres.
+    pub floor_mean_m: f64,
+    /// How far the truth was moved up to put its floor at `y = 0`, metres.
+    pub truth_floor_shift_m: f64,
+    /// Mean |hips height error|, metres.
+    pub hips_height_mean_m: f64,
+    /// RMS horizontal hips error after aligning start and heading, metres.
+    pub horizontal_rms_m: f64,
+    /// That RMS over the truth's path length; `None` for a path under [`MIN_PATH_M`].
+    pub horizontal_fraction: Option<f64>,
+    /// The truth's horizontal hips path, metres.
+    pub truth_path_m: f64,
+    /// The take's horizontal hips path, metres.
+    pub take_path_m: f64,
+    /// The heading the take was turned by to align it, degrees about +Y.
+    pub alignment_heading_deg: f64,
+    /// Mean take foot speed (relative to the truth's) while the truth's foot is in
+    /// contact, m/s.
+    pub foot_skate_mps: Option<f64>,
+    /// Share of (foot, frame) pairs in contact in the truth.
+    pub truth_contact_fraction: f64,
+    /// Skate per foot.
+    pub feet: Vec<FootScore>,
+    /// Mean direction error over the scored set, degrees.
+    pub segment_mean_deg: f64,
+    /// 95th percentile direction error over the scored set, degrees.
+    pub segment_p95_deg: f64,
+    /// Per chord of the scored set.
+    pub segments: Vec<ChordScore>,
+    /// Per started minute.
+    pub per_minute: Vec<MinuteScore>,
+}
+
+/// What was recorded, for the report's reader.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TakeInfo {
+    /// The clip the suit performed.
+    pub clip: String,
+    /// The take's BVH.
+    pub take: String,
+    /// Actor stature, metres.
+    pub height_m: f32,
+    /// The suit's sensor layout.
+    pub preset: String,
+    /// What the sensors sent (`fused`, `raw`).
+    pub sensors: String,
+    /// Root-motion mode of the take (`contact`, `off`).
+    pub root_motion: String,
+    /// Whether the clip looped (a take longer than the clip).
+    pub looping: bool,
+    /// Simulation seed.
+    pub seed: u64,
+    /// Samples per second per sensor.
+    pub rate_hz: f64,
+}
+
+/// A whole truth report: what was recorded and how well.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TruthReport {
+    /// The take.
+    #[serde(flatten)]
+    pub take: TakeInfo,
+    /// The scores.
+    #[serde(flatten)]
+    pub scores: TruthScores,
+}
+
+/// Linear-interpolation percentile (`p` in 0..=100) of `values`; 0 for none.
+fn percentile(values: &mut [f64], p: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let x = (p / 100.0).clamp(0.0, 1.0) * (values.len() - 1) as f64;
+    let i = x.floor() as usize;
+    let j = (i + 1).min(values.len() - 1);
+    values[i] + (values[j] - values[i]) * (x - i as f64)
+}
+
+fn mean(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        0.0
+    } else {
+        values.iter().sum::<f64>() / values.len() as f64
+    }
+}
+
+fn angle_deg(a: Vec3, b: Vec3) -> f64 {
+    let (a, b) = (a.as_dvec3(), b.as_dvec3());
+    let (la, lb) = (a.length(), b.length());
+    if la == 0.0 || lb == 0.0 {
+        return 0.0;
+    }
+    // atan2 of |a × b| and a · b: accurate for tiny angles too.
+    a.cross(b).length().atan2(a.dot(b)).to_degrees()
+}
+
+fn horizontal(v: Vec3) -> [f64; 2] {
+    [f64::from(v.x), f64::from(v.z)]
+}
+
+fn path_length(points: &[[f64; 2]]) -> f64 {
+    points
+        .windows(2)
+        .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
+        .sum()
+}
+
+fn finite(p: &Pose) -> bool {
+    p.root_position.is_finite() && p.rotations().iter().all(|q| q.is_finite())
+}
+
+/// Scores `take` against `truth`, both poses of `skeleton` at `fps`, frame by frame, on
+/// the scored set `chords` (see [`scored_chords`]).
+pub fn score(
+    skeleton: &Skeleton,
+    take: &[Pose],
+    truth: &[Pose],
+    fps: f64,
+    chords: &[ScoredChord],
+) -> Result<TruthScores, TruthError> {
+    if !(fps.is_finite() && fps > 0.0) {
+        return Err(TruthError::BadFps(fps));
+    }
+    if take.is_empty() {
+        return Err(TruthError::EmptyTake);
+    }
+    if take.len() != truth.len() {
+        return Err(TruthError::FrameCount {
+            take: take.len(),
+            truth: truth.len(),
+        });
+    }
+    for (which, poses) in [("take", take), ("truth", truth)] {
+        if let Some(frame) = poses.iter().position(|p| !finite(p)) {
+            return Err(TruthError::NonFinite { which, frame });
+        }
+    }
+    let needed = chords
+        .iter()
+        .flat_map(|c| c.chord.joints())
+        .chain(LIMBS)
+        .chain([Joint::Hips, Joint::LeftFoot, Joint::RightFoot]);
+    for j in needed {
+        if !skeleton.contains(j) {
+            return Err(TruthError::MissingJoint(j));
+        }
+    }
+    let points = ContactPoints::new(skeleton);
+    let n = take.len();
+    let take_w: Vec<WorldPose> = take
+        .iter()
+        .map(|p| skeleton.forward_kinematics(p))
+        .collect();
+    let truth_w: Vec<WorldPose> = truth
+        .iter()
+        .map(|p| skeleton.forward_kinematics(p))
+        .collect();
+    let lowest = |w: &WorldPose| f64::from(points.lowest(w).unwrap_or(0.0));
+    let hips = |w: &WorldPose| w.position(Joint::Hips).unwrap_or(Vec3::ZERO);
+
+    // Floor and hips height.
+    let take_low: Vec<f64> = take_w.iter().map(lowest).collect();
+    let truth_low: Vec<f64> = truth_w.iter().map(lowest).collect();
+    let shift = -percentile(&mut truth_low.clone(), FLOOR_PERCENTILE);
+    let floor: Vec<f64> = take_low
+        .iter()
+        .zip(&truth_low)
+        .map(|(a, b)| (a - (b + shift)).abs())
+        .collect();
+    let hips_height: Vec<f64> = take_w
+        .iter()
+        .zip(&truth_w)
+        .map(|(a, b)| (f64::from(hips(a).y) - (f64::from(hips(b).y) + shift)).abs())
+        .collect();
+
+    // Horizontal path, aligned at the start and by the best heading.
+    let p: Vec<[f64; 2]> = take_w.iter().map(|w| horizontal(hips(w))).collect();
+    let q: Vec<[f64; 2]> = truth_w.iter().map(|w| horizontal(hips(w))).collect();
+    let a: Vec<[f64; 2]> = p.iter().map(|v| [v[0] - p[0][0], v[1] - p[0][1]]).collect();
+    let b: Vec<[f64; 2]> = q.iter().map(|v| [v[0] - q[0][0], v[1] - q[0][1]]).collect();
+    // A turn by θ about +Y maps (x, z) to (x cos θ + z sin θ, −x sin θ + z cos θ);
+    // Σ b · R(θ) a = cos θ Σ a·b + sin θ Σ (b_x a_z − b_z a_x) is largest at:
+    let (dot, cross) = a.iter().zip(&b).fold((0.0, 0.0), |(d, c), (a, b)| {
+        (d + a[0] * b[0] + a[1] * b[1], c + b[0] * a[1] - b[1] * a[0])
+    });
+    let theta = if dot == 0.0 && cross == 0.0 {
+        0.0
+    } else {
+        cross.atan2(dot)
+    };
+    let (s, c) = theta.sin_cos();
+    let sq: f64 = a
+        .iter()
+        .zip(&b)
+        .map(|(a, b)| {
+            let r = [a[0] * c + a[1] * s, -a[0] * s + a[1] * c];
+            (r[0] - b[0]).powi(2) + (r[1] - b[1]).powi(2)
+        })
+        .sum();
+    let horizontal_rms = (sq / n as f64).sqrt();
+    let truth_path = path_length(&q);
+    let take_path = path_length(&p);
+
+    // Foot skate while the truth's foot is planted.
+    let feet_points: Vec<Vec<usize>> = [Joint::LeftFoot, Joint::RightFoot]
+        .iter()
+        .map(|&f| {
+            points
+                .points()
+                .iter()
+                .enumerate()
+                .filter(|(_, (p, _, _))| p.foot() == Some(f))
+                .map(|(i, _)| i)
+                .collect()
+        })
+        .collect();
+    let positions = |worlds: &[WorldPose]| -> Vec<Vec<Vec3>> {
+        let mut out = Vec::new();
+        worlds
+            .iter()
+            .map(|w| {
+                points.positions(w, &mut out);
+                out.clone()
+            })
+            .collect()
+    };
+    let (take_pts, truth_pts) = (positions(&take_w), positions(&truth_w));
+    // Mean over a foot's points of the horizontal length of `step(i)` (a displacement from
+    // frame k − 1 to k), per second.
+    let speed = |foot: &[usize], step: &dyn Fn(usize) -> Vec3| -> f64 {
+        let sum: f64 = foot
+            .iter()
+            .map(|&i| {
+                let d = step(i);
+                f64::from(d.x).hypot(f64::from(d.z))
+            })
+            .sum();
+        sum / foot.len().max(1) as f64 * fps
+    };
+    let mut feet = Vec::new();
+    let (mut all_skate, mut all_pairs) = (Vec::new(), 0usize);
+    for (foot, idx) in ["left", "right"].into_iter().zip(&feet_points) {
+        let mut skate = Vec::new();
+        for k in 1..n {
+            if idx.is_empty() {
+                break;
+            }
+            let low = idx
+                .iter()
+                .map(|&i| f64::from(truth_pts[k][i].y) + shift)
+                .fold(f64::INFINITY, f64::min);
+            let truth_step = |i: usize| truth_pts[k][i] - truth_pts[k - 1][i];
+            let planted = low - (truth_low[k] + shift) <= f64::from(CONTACT_HEIGHT_M)
+                && low <= f64::from(CONTACT_FLOOR_M)
+                && speed(idx, &truth_step) < f64::from(CONTACT_SPEED_MPS);
+            if planted {
+                let slide = |i: usize| (take_pts[k][i] - take_pts[k - 1][i]) - truth_step(i);
+                skate.push(speed(idx, &slide));
+            }
+        }
+        all_pairs += n - 1;
+        feet.push(FootScore {
+            foot,
+            skate_mps: (!skate.is_empty()).then(|| mean(&skate)),
+            truth_contact_fraction: if n > 1 {
+                skate.len() as f64 / (n - 1) as f64
+            } else {
+                0.0
+            },
+        });
+        all_skate.extend(skate);
+    }
+
+    // Direction errors: per chord per frame.
+    let errors = |chord: Chord| -> Vec<f64> {
+        take_w
+            .iter()
+            .zip(&truth_w)
+            .map(
+                |(a, b)| match (chord.direction(skeleton, a), chord.direction(skeleton, b)) {
+                    (Some(x), Some(y)) => angle_deg(x, y),
+                    _ => 0.0,
+                },
+            )
+            .collect()
+    };
+    let scored: Vec<Vec<f64>> = chords.iter().map(|c| errors(c.chord)).collect();
+    let limbs: Vec<Vec<f64>> = LIMBS.iter().map(|&j| errors(Chord::Segment(j))).collect();
+    let segments = chords
+        .iter()
+        .zip(&scored)
+        .map(|(c, e)| ChordScore {
+            name: c.name.clone(),
+            mean_deg: mean(e),
+            p95_deg: percentile(&mut e.clone(), 95.0),
+        })
+        .collect();
+    let pooled = |range: std::ops::Range<usize>, set: &[Vec<f64>]| -> Vec<f64> {
+        set.iter()
+            .flat_map(|e| e[range.clone()].iter().copied())
+            .collect()
+    };
+    let mut all = pooled(0..n, &scored);
+    let per_frames = (60.0 * fps).max(1.0);
+    let minutes = (n as f64 / per_frames).ceil() as usize;
+    let per_minute = (0..minutes)
+        .map(|m| {
+            let start = ((m as f64 * per_frames).ceil() as usize).min(n);
+            let end = ((((m + 1) as f64) * per_frames).ceil() as usize).min(n);
+            let mut set = pooled(start..end, &scored);
+            MinuteScore {
+                minute: m,
+                frames: end - start,
+                limb_mean_deg: mean(&pooled(start..end, &limbs)),
+                segment_mean_deg: mean(&set),
+                segment_p95_deg: percentile(&mut set, 95.0),
+            }
+        })
+        .filter(|m| m.frames > 0)
+        .collect();
+    Ok(TruthScores {
+        frames: n,
+        fps,
+        floor_mean_m: mean(&floor),
+        truth_floor_shift_m: shift,
+        hips_height_mean_m: mean(&hips_height),
+        horizontal_rms_m: horizontal_rms,
+        horizontal_fraction: (truth_path >= MIN_PATH_M).then(|| horizontal_rms / truth_path),
+        truth_path_m: truth_path,
+        take_path_m: take_path,
+        alignment_heading_deg: theta.to_degrees(),
+        foot_skate_mps: (!all_skate.is_empty()).then(|| mean(&all_skate)),
+        truth_contact_fraction: if all_pairs > 0 {
+            all_skate.len() as f64 / all_pairs as f64
+        } else {
+            0.0
+        },
+        feet,
+        segment_mean_deg: mean(&all),
+        segment_p95_deg: percentile(&mut all, 95.0),
+        segments,
+        per_minute,
+    })
+}
+
+/// Scores a simulated take (the BVH the recorder wrote, on the canonical skeleton of
+/// `height`) against the clip the suit performed (its BVH bytes), looping as the suit did,
+/// on the scored set of `map`.
+pub fn score_take(
+    take_bvh: &[u8],
+    clip_bvh: &[u8],
+    height: f32,
+    looping: bool,
+    map: &BodyMap,
+) -> Result<TruthScores, TruthError> {
+    let bvh = Bvh::parse(take_bvh)?;
+    if bvh
+        .joints()
+        .first()
+        .is_none_or(|j| j.name != Joint::Hips.name())
+    {
+        return Err(TruthError::NotCanonical);
+    }
+    let (skeleton, clip) = load_clip(clip_bvh, height)?;
+    let take = canonical_poses(&bvh, &skeleton);
+    let fps = bvh.fps();
+    let truth = truth_poses(&clip, take.len(), fps, looping);
+    score(&skeleton, &take, &truth, fps, &scored_chords(map))
+}
+
+impl TruthScores {
+    /// A few lines for people: the headline numbers and the worst chord.
+    pub fn summary(&self) -> String {
+        let opt = |v: Option<f64>, unit: &str, scale: f64, digits: usize| {
+            v.map_or("n/a".to_owned(), |x| {
+                format!("{:.*}{unit}", digits, x * scale)
+            })
+        };
+        let worst = self
+            .segments
+            .iter()
+            .max_by(|a, b| a.p95_deg.total_cmp(&b.p95_deg))
+            .map(|s| {
+                format!(
+                    " (worst: {} {:.1}° mean, {:.1}° p95)",
+                    s.name, s.mean_deg, s.p95_deg
+                )
+            })
+            .unwrap_or_default();
+        format!(
+            "truth report over {} frames ({:.1} s):\n  floor {:.3} m, hips height {:.3} m\n  horizontal {:.3} m RMS = {} of the {:.2} m path (take {:.2} m, aligned by {:.1}°)\n  foot skate {} with the feet planted {:.0} % of the time\n  segment directions {:.2}° mean, {:.2}° p95{worst}",
+            self.frames,
+            self.frames.saturating_sub(1) as f64 / self.fps,
+            self.floor_mean_m,
+            self.hips_height_mean_m,
+            self.horizontal_rms_m,
+            opt(self.horizontal_fraction, " %", 100.0, 1),
+            self.truth_path_m,
+            self.take_path_m,
+            self.alignment_heading_deg,
+            opt(self.foot_skate_mps, " m/s", 1.0, 3),
+            100.0 * self.truth_contact_fraction,
+            self.segment_mean_deg,
+            self.segment_p95_deg,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mocap_core::glam::Quat;
+    use mocap_core::sim::synthetic;
+    use mocap_core::skeleton::SensorPreset;
+
+    fn body() -> Skeleton {
+        Skeleton::humanoid(1.75).unwrap()
+    }
+
+    fn chords() -> Vec<ScoredChord> {
+        scored_chords(&BodyMap::from_preset(SensorPreset::Thesis10))
+    }
+
+    fn walk() -> Vec<Pose> {
+        synthetic::walk(&body(), 3.0, 0.7, 1.8)
+            .unwrap()
+            .clip
+            .poses()
+            .to_vec()
+    }
+
+    #[test]
+    fn a_take_scored_against_itself_is_all_zeros() {
+        let poses = walk();
+        let r = score(&body(), &poses, &poses, 120.0, &chords()).unwrap();
+        assert_eq!(r.frames, poses.len());
+        assert!(r.floor_mean_m < 1e-5 && r.hips_height_mean_m < 1e-5);
+        assert!(r.horizontal_rms_m < 1e-9 && r.alignment_heading_deg.abs() < 1e-9);
+        assert!(r.horizontal_fraction.unwrap() < 1e-9);
+        assert!((r.truth_path_m - 3.0).abs() < 1e-4 && r.take_path_m == r.truth_path_m);
+        assert_eq!(r.foot_skate_mps, Some(0.0));
+        assert!(
+            r.truth_contact_fraction > 0.4,
+            "{}",
+            r.truth_contact_fraction
+        );
+        assert_eq!(r.segment_mean_deg, 0.0);
+        assert_eq!(r.segment_p95_deg, 0.0);
+        // thesis ten + torso + neck
+        assert_eq!(r.segments.len(), 12);
+        assert!(
+            r.segments
+                .iter()
+                .all(|s| s.mean_deg == 0.0 && s.p95_deg == 0.0)
+        );
+        assert_eq!(r.per_minute.len(), 1);
+        assert_eq!(r.per_minute[0].frames, poses.len());
+        // The synthetic walk stands on y = 0: the truth needs no shift.
+        assert!(r.truth_floor_shift_m.abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_truth_moved_rigidly_in_the_room_has_no_horizontal_error_after_alignment() {
+        let take = walk();
+        let turn = Quat::from_rotation_y(30f32.to_radians());
+        let shift = Vec3::new(2.0, 0.0, -1.0);
+        let truth: Vec<Pose> = take
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                q.root_position = turn * p.root_position + shift;
+                q.set_rotation(Joint::Hips, turn * p.rotation(Joint::Hips));
+                q
+            })
+            .collect();
+        let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
+        assert!(r.horizontal_rms_m < 1e-4, "{}", r.horizontal_rms_m);
+        assert!(
+            (r.alignment_heading_deg - 30.0).abs() < 1e-3,
+            "{}",
+            r.alignment_heading_deg
+        );
+        assert!(r.floor_mean_m < 1e-5 && r.hips_height_mean_m < 1e-5);
+        // Directions are compared in the world, unaligned: a turned body shows there.
+        assert!(r.segment_p95_deg > 10.0, "{}", r.segment_p95_deg);
+    }
+
+    #[test]
+    fn a_take_that_walks_too_far_has_the_known_horizontal_error() {
+        // The take covers 10 % more ground along the same line: the error at each frame
+        // is 10 % of the truth's displacement from the start.
+        let truth = walk();
+        let start = truth[0].root_position;
+        let take: Vec<Pose> = truth
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                q.root_position.z = start.z + 1.1 * (p.root_position.z - start.z);
+                q
+            })
+            .collect();
+        let expected = (truth
+            .iter()
+            .map(|p| (0.1 * f64::from(p.root_position.z - start.z)).powi(2))
+            .sum::<f64>()
+            / truth.len() as f64)
+            .sqrt();
+        let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
+        assert!(r.alignment_heading_deg.abs() < 1e-6);
+        assert!(
+            (r.horizontal_rms_m - expected).abs() < 1e-5,
+            "{} vs {expected}",
+            r.horizontal_rms_m
+        );
+        assert!((r.take_path_m - 3.3).abs() < 1e-3, "{}", r.take_path_m);
+        let fraction = r.horizontal_fraction.unwrap();
+        assert!((fraction - expected / 3.0).abs() < 1e-4, "{fraction}");
+        // Feet planted in the truth slide in the take wherever the take's root moves.
+        assert!(r.foot_skate_mps.unwrap() > 0.01);
+    }
+
+    #[test]
+    fn a_take_lifted_by_five_centimetres_is_five_centimetres_off_the_floor() {
+        let truth = synthetic::kneel(&body()).unwrap().clip.poses().to_vec();
+        let take: Vec<Pose> = truth
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                q.root_position.y += 0.05;
+                q
+            })
+            .collect();
+        let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
+        assert!((r.floor_mean_m - 0.05).abs() < 1e-6, "{}", r.floor_mean_m);
+        assert!(
+            (r.hips_height_mean_m - 0.05).abs() < 1e-6,
+            "{}",
+            r.hips_height_mean_m
+        );
+        assert!(r.horizontal_rms_m < 1e-9);
+        assert!(r.foot_skate_mps.unwrap() < 1e-4);
+        assert!(r.segment_p95_deg < 1e-4, "{}", r.segment_p95_deg);
+        // A body that stays in place has no path to be a fraction of.
+        let still = synthetic::stand(&body(), 0.5)
+            .unwrap()
+            .clip
+            .poses()
+            .to_vec();
+        let r = score(&body(), &still, &still, 120.0, &chords()).unwrap();
+        assert!(r.truth_path_m < MIN_PATH_M);
+        assert_eq!(r.horizontal_fraction, None);
+    }
+
+    #[test]
+    fn a_floor_that_is_lower_in_the_truth_is_shifted_away() {
+        // The truth's floor at y = −0.2 (its whole motion 20 cm lower): shifted back up.
+        let take = synthetic::vertical_jump(&body(), 0.3)
+            .unwrap()
+            .clip
+            .poses()
+            .to_vec();
+        let truth: Vec<Pose> = take
+            .iter()
+            .map(|p| {
+                let mut q = *p;
+                q.root_position.y -= 0.2;
+                q
+            })
+            .collect();
+        let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
+        assert!(
+            (r.truth_floor_shift_m - 0.2).abs() < 1e-5,
+            "{}",
+            r.truth_floor_shift_m
+        );
+        assert!(r.floor_mean_m < 1e-5 && r.hips_height_mean_m < 1e-5);
+    }
+
+    #[test]
+    fn feet_sliding_during_truth_contact_skate_at_their_speed() {
+        // The take drifts forward at 0.1 m/s on top of the walk: wherever the truth has a
+        // foot planted, the take's foot moves at exactly that speed; swinging feet (fast
+        // in the truth) are not counted.
+        let truth = walk();
+        let take: Vec<Pose> = truth
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut q = *p;
+                q.root_position.z += 0.1 * k as f32 / 120.0;
+                q
+            })
+            .collect();
+        let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
+        for f in &r.feet {
+            let v = f.skate_mps.unwrap();
+            assert!((v - 0.1).abs() < 2e-3, "{}: {v}", f.foot);
+            assert!((0.3..0.9).contains(&f.truth_contact_fraction), "{f:?}");
+        }
+        assert!((r.foot_skate_mps.unwrap() - 0.1).abs() < 2e-3);
+        // A foot sliding in the truth itself is not in contact: in a truth that drifts at
+        // 0.3 m/s (above the 0.2 m/s limit) no foot is ever planted.
+        let drifting: Vec<Pose> = truth
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut q = *p;
+                q.root_position.z += 0.3 * k as f32 / 120.0;
+                q
+            })
+            .collect();
+        let r = score(&body(), &truth, &drifting, 120.0, &chords()).unwrap();
+        assert_eq!(r.truth_contact_fraction, 0.0);
+        assert_eq!(r.foot_skate_mps, None);
+    }
+
+    #[test]
+    fn minutes_are_scored_separately() {
+        // Three minutes of standing, the take's head tipped 10° in the second minute only.
+        let s = body();
+        let truth = synthetic::stand(&s, 150.0).unwrap().clip.poses().to_vec();
+        let mut take = truth.clone();
+        for p in &mut take[60 * 120..120 * 120] {
+            let q = p.rotation(Joint::Head);
+            p.set_rotation(Joint::Head, Quat::from_rotation_x(10f32.to_radians()) * q);
+        }
+        let r = score(&s, &take, &truth, 120.0, &chords()).unwrap();
+        assert_eq!(r.per_minute.len(), 3);
+        assert_eq!(r.per_minute[0].frames, 7200);
+        assert_eq!(r.per_minute[2].frames, truth.len() - 14400);
+        assert_eq!(r.per_minute[0].segment_mean_deg, 0.0);
+        assert!(r.per_minute[1].segment_mean_deg > 0.5);
+        assert_eq!(r.per_minute[1].limb_mean_deg, 0.0);
+        assert_eq!(r.per_minute[2].segment_p95_deg, 0.0);
+        let head = r.segments.iter().find(|c| c.name == "head").unwrap();
+        assert!((head.p95_deg - 10.0).abs() < 0.05, "{}", head.p95_deg);
+    }
+
+    #[test]
+    fn the_truth_loops_like_the_suit() {
+        let clip = synthetic::vertical_jump(&body(), 0.2).unwrap().clip;
+        let d = clip.duration();
+        let frames = (2.5 * d * 100.0) as usize;
+        let looped = truth_poses(&clip, frames, 100.0, true);
+        let held = truth_poses(&clip, frames, 100.0, false);
+        let k = (1.5 * d * 100.0) as usize;
+        assert_eq!(looped[k], clip.sample(k as f64 / 100.0 - d));
+        assert_eq!(held[k], *clip.poses().last().unwrap());
+        assert_eq!(looped[3], clip.sample(0.03));
+    }
+
+    #[test]
+    fn bad_input_is_a_clear_error() {
+        let s = body();
+        let poses = walk();
+        let e = score(&s, &poses, &poses[1..], 120.0, &chords()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "the take has {} frames but the truth {}",
+                poses.len(),
+                poses.len() - 1
+            )
+        );
+        assert!(matches!(
+            score(&s, &[], &[], 120.0, &chords()),
+            Err(TruthError::EmptyTake)
+        ));
+        assert!(matches!(
+            score(&s, &poses, &poses, 0.0, &chords()),
+            Err(TruthError::BadFps(_))
+        ));
+        let mut bad = poses.clone();
+        bad[7].root_position.x = f32::NAN;
+        let e = score(&s, &bad, &poses, 120.0, &chords()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "frame 7 of the take holds a non-finite rotation or root position"
+        );
+        let e = score_take(b"not a bvh", b"", 1.75, false, &BodyMap::default()).unwrap_err();
+        assert!(e.to_string().starts_with("the take: "), "{e}");
+    }
+}
