@@ -1,8 +1,14 @@
 //! The avatar: a `MocapActor` at the origin driving either the built-in mannequin (the
 //! canonical rig with a procedural skinned mesh) or a glTF humanoid given with
 //! `--character`, bound by joint names once its scene has spawned.
+//!
+//! The body walks around the room with its root motion (actor space = the room: Y up,
+//! floor `y = 0`, metres, the room's centre at `x = z = 0`). With the simulated suit the
+//! performer starts again at the centre each time its looping clip starts again (the clip
+//! walks about 2.9 m; without this every loop would walk on, out of the room).
 
 use bevy::asset::io::AssetSourceBuilder;
+use bevy::camera::visibility::DynamicSkinnedMeshBounds;
 use bevy::gltf::GltfAssetLabel;
 use bevy::mesh::skinning::SkinnedMeshInverseBindposes;
 use bevy::prelude::*;
@@ -17,15 +23,64 @@ pub struct AvatarPlugin;
 
 impl Plugin for AvatarPlugin {
     fn build(&self, app: &mut App) {
-        app.add_systems(Startup, spawn_avatar);
+        app.add_systems(Startup, spawn_avatar)
+            .add_systems(Update, restart_with_the_clip);
     }
 }
 
-/// The demo's actor and the entity of its head bone (for the first-person camera).
+/// The demo's actor and the entities of its head bone (for the first-person camera) and
+/// hips bone (followed by the third-person camera).
 #[derive(Component, Clone, Copy, Debug)]
 pub struct AvatarRoot {
     pub actor: Entity,
     pub head: Option<Entity>,
+    pub hips: Option<Entity>,
+}
+
+/// Sends the message the "Reset position" button sends: the actor back at the room's
+/// centre.
+pub fn reset_position(commands: &mut Commands, actor: Entity) {
+    commands.write_message(ResetActorPosition {
+        actor,
+        x: 0.0,
+        z: 0.0,
+    });
+}
+
+/// With the simulated suit: each time its looping clip starts again (the performer jumps
+/// back to the clip's first frame), the actor goes back to the room's centre too.
+fn restart_with_the_clip(
+    mut commands: Commands,
+    links: Res<MocapLinks>,
+    avatar: Query<&AvatarRoot>,
+    mut last_loop: Local<Option<i64>>,
+) {
+    let Some(suit) = links.simulated_suit() else {
+        return;
+    };
+    let (start, length) = (
+        suit.timeline().clip_start(),
+        suit.timeline().clip().duration(),
+    );
+    let t = suit.time();
+    if !(suit.config().looping && length > 0.0 && t >= start) {
+        return;
+    }
+    let n = ((t - start) / length).floor() as i64;
+    if last_loop.is_some_and(|last| n > last)
+        && let Ok(root) = avatar.single()
+    {
+        reset_position(&mut commands, root.actor);
+    }
+    *last_loop = Some(n);
+}
+
+/// The bone playing `joint` in a rig.
+fn bone_of(rig: &MocapRig, joint: Joint) -> Option<Entity> {
+    rig.bones
+        .iter()
+        .find(|b| b.plays.is_some_and(|(j, _)| j == joint))
+        .map(|b| b.entity)
 }
 
 /// Registers the `character://` asset source at the character file's folder (must run
@@ -63,11 +118,7 @@ fn spawn_avatar(
     match &args.character {
         None => {
             let rig = spawn_canonical_rig(&mut commands, entity, &skeleton);
-            let head = rig
-                .bones
-                .iter()
-                .find(|b| b.plays.is_some_and(|(j, _)| j == Joint::Head))
-                .map(|b| b.entity);
+            let (head, hips) = (bone_of(&rig, Joint::Head), bone_of(&rig, Joint::Hips));
             let body = spawn_mannequin(
                 &mut commands,
                 &mut meshes,
@@ -81,12 +132,16 @@ fn spawn_avatar(
                 perceptual_roughness: 0.6,
                 ..default()
             });
-            commands.entity(body).insert(MeshMaterial3d(skin));
+            // Culling follows the skinned body as it walks, not its bind pose at the origin.
+            commands
+                .entity(body)
+                .insert((MeshMaterial3d(skin), DynamicSkinnedMeshBounds));
             commands.entity(entity).insert((
                 rig,
                 AvatarRoot {
                     actor: entity,
                     head,
+                    hips,
                 },
             ));
         }
@@ -100,6 +155,7 @@ fn spawn_avatar(
             commands.entity(entity).insert(AvatarRoot {
                 actor: entity,
                 head: None,
+                hips: None,
             });
             commands
                 .spawn((WorldAssetRoot(scene), Transform::default(), ChildOf(entity)))
@@ -158,11 +214,8 @@ fn bind_character(
     let Some(names) = best else { return };
     match bind_named_rig_in_actor(&list, names, &actor.skeleton) {
         Ok(rig) => {
-            avatar.head = rig
-                .bones
-                .iter()
-                .find(|b| b.plays.is_some_and(|(j, _)| j == Joint::Head))
-                .map(|b| b.entity);
+            avatar.head = bone_of(&rig, Joint::Head);
+            avatar.hips = bone_of(&rig, Joint::Hips);
             info!(
                 "live_avatar: character bound with {names:?} names, {} bones",
                 rig.bones.len()

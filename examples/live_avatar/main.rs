@@ -2,10 +2,11 @@
 //!
 //! A VR-style room with a live avatar: the built-in simulated suit plays a bundled CMU clip
 //! (after its calibration prelude, so calibration happens as it would with real sensors),
-//! or real sensors stream over `--port`. A mirror shows the avatar from the front; the
-//! camera toggles between third person (orbit) and first person (at the head joint).
-//! egui panels: sensor status, calibration (countdown, pose silhouette, result, heading
-//! reset), recording, BVH playback, serial ports.
+//! or real sensors stream over `--port`. The avatar stands on the floor and walks around
+//! the room with its root motion. A mirror shows it from the front; the camera toggles
+//! between third person (following the avatar, orbit) and first person (at the head
+//! joint). egui panels: sensor status, calibration (countdown, pose silhouette, result,
+//! heading reset, position reset), recording, BVH playback, serial ports.
 //!
 //! ```sh
 //! cargo run --release --example live_avatar                     # simulated suit

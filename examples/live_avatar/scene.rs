@@ -1,10 +1,12 @@
 //! The room: floor with a grid, walls, lights, a mirror in front of the actor (a camera
 //! rendering into a texture shown on a quad, flipped like a mirror), and the viewer's
-//! camera with two modes: third person (orbit with the right mouse button and the wheel)
-//! and first person (at the avatar's head joint).
+//! camera with two modes: third person (follows the avatar; orbit with the right mouse
+//! button and the wheel) and first person (at the avatar's head joint).
 //!
-//! The actor stands at the origin facing +Z (the canonical facing); the mirror is 2.2 m in
-//! front of it.
+//! World = actor space: Y up, floor `y = 0`, metres; the room is 8 m × 8 m around the
+//! origin. The actor starts at the centre facing +Z (the canonical facing) and walks
+//! around with its root motion; the mirror hangs on the +Z wall, 3.85 m in front of the
+//! centre (the bundled clip walks about 2.9 m toward it), and stays fixed.
 
 use crate::avatar::AvatarRoot;
 use bevy::camera::RenderTarget;
@@ -51,9 +53,18 @@ pub struct ViewerCamera {
     pub yaw: f32,
     pub pitch: f32,
     pub distance: f32,
+    /// The point the third-person camera looks at: the avatar's hips, smoothed
+    /// ([`FOLLOW_SECONDS`]); `None` until the hips have been seen.
+    pub focus: Option<Vec3>,
 }
 
-const MIRROR_Z: f32 = 2.2;
+const MIRROR_Z: f32 = 3.85;
+/// Time constant of the third-person camera following the hips, seconds: it keeps up
+/// with walking without passing on every sway of the pelvis.
+const FOLLOW_SECONDS: f32 = 0.4;
+/// Where the camera looks before the avatar's hips exist: their rest height above the
+/// centre.
+const REST_FOCUS: Vec3 = Vec3::new(0.0, 0.95, 0.0);
 
 fn setup(
     mut commands: Commands,
@@ -120,7 +131,7 @@ fn setup(
     // the quad shows it flipped left-right, as a mirror does.
     let target = images.add(Image::new_target_texture(
         400,
-        450,
+        440,
         TextureFormat::Bgra8UnormSrgb,
         None,
     ));
@@ -135,6 +146,11 @@ fn setup(
         RenderTarget::Image(target.clone().into()),
         Transform::from_xyz(0.0, 1.2, MIRROR_Z - 0.05)
             .looking_at(Vec3::new(0.0, 1.0, 0.0), Vec3::Y),
+        // Narrower than the default 45°: the room's centre is far from the wall.
+        Projection::Perspective(PerspectiveProjection {
+            fov: 36f32.to_radians(),
+            ..default()
+        }),
     ));
     // No culling: the quad's x is mirrored (scale −1), which turns its winding around.
     let glass = materials.add(StandardMaterial {
@@ -148,7 +164,7 @@ fn setup(
         ..default()
     });
     commands.spawn((
-        Mesh3d(meshes.add(Rectangle::new(1.6, 1.8))),
+        Mesh3d(meshes.add(Rectangle::new(2.0, 2.2))),
         MeshMaterial3d(glass),
         // The quad faces -Z (toward the actor); x flipped for the mirror image.
         Transform::from_xyz(0.0, 1.2, MIRROR_Z)
@@ -156,7 +172,7 @@ fn setup(
             .with_scale(Vec3::new(-1.0, 1.0, 1.0)),
     ));
     commands.spawn((
-        Mesh3d(meshes.add(Cuboid::new(1.7, 1.9, 0.04))),
+        Mesh3d(meshes.add(Cuboid::new(2.1, 2.3, 0.04))),
         MeshMaterial3d(frame),
         Transform::from_xyz(0.0, 1.2, MIRROR_Z + 0.03),
     ));
@@ -174,6 +190,7 @@ fn setup(
             yaw: 0.45,
             pitch: 0.3,
             distance: 3.6,
+            focus: None,
         },
         Transform::default(),
     ));
@@ -197,33 +214,50 @@ fn draw_grid(mut gizmos: Gizmos) {
     );
 }
 
-/// Third person: orbit around the avatar (right mouse drag, wheel to zoom), looking
-/// forward toward the mirror.
+/// Third person: follows the avatar's hips smoothly, keeping its offset (right mouse
+/// drag orbits, the wheel zooms), looking at the hips.
+#[allow(clippy::too_many_arguments)] // a Bevy system: each argument is a query or resource
 fn orbit_controls(
     mode: Res<ViewMode>,
+    time: Res<Time>,
     buttons: Res<ButtonInput<MouseButton>>,
     motion: Res<AccumulatedMouseMotion>,
     scroll: Res<AccumulatedMouseScroll>,
+    avatar: Query<&AvatarRoot>,
+    globals: Query<&GlobalTransform>,
     mut cams: Query<(&mut ViewerCamera, &mut Transform)>,
 ) {
-    if *mode != ViewMode::ThirdPerson {
-        return;
-    }
+    let hips = avatar
+        .single()
+        .ok()
+        .and_then(|root| root.hips)
+        .and_then(|h| globals.get(h).ok())
+        .map(GlobalTransform::translation)
+        .filter(|p| p.is_finite());
+    let follow = 1.0 - (-time.delta_secs() / FOLLOW_SECONDS).exp();
     for (mut cam, mut tf) in &mut cams {
+        // Follow in both modes, so coming back to third person finds the avatar.
+        cam.focus = match (cam.focus, hips) {
+            (Some(f), Some(h)) => Some(f.lerp(h, follow)),
+            (None, h) => h,
+            (f, None) => f,
+        };
+        if *mode != ViewMode::ThirdPerson {
+            continue;
+        }
         if buttons.pressed(MouseButton::Right) {
             cam.yaw -= motion.delta.x * 0.005;
             cam.pitch = (cam.pitch + motion.delta.y * 0.005).clamp(-0.2, 1.2);
         }
         cam.distance = (cam.distance - scroll.delta.y * 0.2).clamp(1.0, 7.0);
-        let target = Vec3::new(0.0, 1.0, 0.4);
+        let target = cam.focus.unwrap_or(REST_FOCUS);
         // Behind the actor (−Z side), so the mirror in front (+Z) is in view.
         let offset = Vec3::new(
             cam.yaw.sin() * cam.pitch.cos(),
             cam.pitch.sin(),
             -cam.yaw.cos() * cam.pitch.cos(),
         ) * cam.distance;
-        *tf = Transform::from_translation(target + offset)
-            .looking_at(target + Vec3::Z * 0.8, Vec3::Y);
+        *tf = Transform::from_translation(target + offset).looking_at(target, Vec3::Y);
     }
 }
 

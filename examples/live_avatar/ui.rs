@@ -1,5 +1,6 @@
 //! The egui panels and keyboard shortcuts. Every button sends the same message a script
-//! or the smoke test would (`StartCalibration`, `ResetHeading`, `StartRecording`, ...).
+//! or the smoke test would (`StartCalibration`, `ResetHeading`, `ResetActorPosition`,
+//! `StartRecording`, ...).
 
 use crate::avatar::AvatarRoot;
 use crate::scene::ViewMode;
@@ -181,6 +182,9 @@ fn shortcuts(
     if keys.just_pressed(KeyCode::KeyH) {
         commands.write_message(ResetHeading { actor: root.actor });
     }
+    if keys.just_pressed(KeyCode::KeyP) {
+        crate::avatar::reset_position(&mut commands, root.actor);
+    }
     if keys.just_pressed(KeyCode::KeyR) {
         toggle_recording(
             &mut commands,
@@ -308,7 +312,9 @@ fn panels(
                 ViewMode::FirstPerson => "first person (C: third person)",
             });
             ui.separator();
-            ui.label("keys: K calibrate · H heading reset · R record · C camera");
+            ui.label(
+                "keys: K calibrate · H heading reset · P reset position · R record · C camera",
+            );
         });
     });
 
@@ -442,6 +448,10 @@ fn panels(
                     commands.write_message(ResetHeading { actor: root.actor });
                 }
             });
+            // Back to the room's centre (root motion drifts with the distance walked).
+            if ui.button("Reset position [P]").clicked() {
+                crate::avatar::reset_position(&mut commands, root.actor);
+            }
             ui.separator();
             ui.heading("Recording");
             ui.horizontal(|ui| {

@@ -7,7 +7,13 @@
 //! the jointed look of an artist's mannequin and needs no weight painting. The mesh is in
 //! the T-pose (bind pose); inverse bind matrices are the inverse rest transforms of the
 //! joints (translations only: rest rotations are identity). Sizes scale with stature.
-//! Flat normals; no material (the app chooses one).
+//! Flat normals; no material (the app chooses one). Positions are in metres in the actor
+//! entity's frame (Y up, the body facing +Z, soles on `y = 0`).
+//!
+//! The body walks with the rig (its root bone follows the actor's root, see
+//! [`crate::rig`]), so the mesh carries skinned-mesh bounds: give the mesh entity Bevy's
+//! `DynamicSkinnedMeshBounds` (`bevy_camera`) and frustum culling follows the body
+//! instead of the bind pose at the actor's origin.
 
 use crate::rig::MocapRig;
 use bevy_asset::{Assets, RenderAssetUsages};
@@ -160,6 +166,9 @@ pub fn mannequin_mesh(skeleton: &Skeleton) -> (Mesh, Vec<Mat4>) {
         vec![[1.0f32, 0.0, 0.0, 0.0]; n],
     );
     mesh.compute_flat_normals();
+    if let Err(e) = mesh.generate_skinned_mesh_bounds() {
+        bevy_log::warn!("mocap: mannequin without skinned-mesh bounds: {e}");
+    }
     (mesh, inverse_bind)
 }
 
@@ -207,6 +216,8 @@ mod tests {
             panic!()
         };
         assert!(mesh.attribute(Mesh::ATTRIBUTE_NORMAL).is_some());
+        // Bounds per joint, so culling can follow the body as it walks.
+        assert!(mesh.skinned_mesh_bounds().is_some());
         assert!(p.iter().flatten().all(|v| v.is_finite()));
         let (lo, hi) = p.iter().fold((f32::MAX, f32::MIN), |(lo, hi), v| {
             (lo.min(v[1]), hi.max(v[1]))
