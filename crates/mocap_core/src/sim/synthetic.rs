@@ -49,6 +49,7 @@
 //!
 //! Same arguments, same clip: nothing is random.
 
+use crate::bvh::{EulerOrder, WriteOptions, from_pose_clip};
 use crate::skeleton::{ClipError, Joint, MAX_FRAMES, Pose, PoseClip, Skeleton};
 use crate::solve::{ContactPoint, ContactPoints};
 use glam::{Mat3, Quat, Vec3};
@@ -1128,9 +1129,41 @@ pub fn vertical_jump(skeleton: &Skeleton, height_m: f32) -> Result<SyntheticClip
     })
 }
 
+// ---------------------------------------------------------------------------------------
+// The committed library
+// ---------------------------------------------------------------------------------------
+
+/// Stature of the skeleton the committed clips in `assets/clips/synthetic/` are made on.
+pub const LIBRARY_HEIGHT: f32 = 1.75;
+
+/// Rotation order of the committed clips (the recorder's default).
+pub const LIBRARY_ORDER: EulerOrder = EulerOrder::ZXY;
+
+/// The clips `assets/clips/synthetic/` holds, in this order, each written as
+/// `<name>.bvh` by [`library_bvh`] (the generator is `cargo run -p mocap_core --example
+/// make_clips`): 4 s of standing, a 3 m walk (0.7 m steps at 1.8 steps/s), the kneel, and
+/// a 0.3 m vertical jump, on `Skeleton::humanoid(LIBRARY_HEIGHT)`.
+pub fn library(skeleton: &Skeleton) -> Result<Vec<SyntheticClip>, SyntheticError> {
+    Ok(vec![
+        stand(skeleton, 4.0)?,
+        walk(skeleton, 3.0, 0.7, 1.8)?,
+        kneel(skeleton)?,
+        vertical_jump(skeleton, 0.3)?,
+    ])
+}
+
+/// A synthetic clip as canonical-skeleton BVH text (joints named as [`Joint::name`], rest
+/// offsets in metres, [`LIBRARY_ORDER`], 6 decimals).
+pub fn library_bvh(skeleton: &Skeleton, clip: &SyntheticClip) -> String {
+    let bvh = from_pose_clip(skeleton, &clip.clip, LIBRARY_ORDER);
+    crate::bvh::write::to_string(&bvh, &WriteOptions::default())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bvh::{Bvh, NamePreset, Retargeter};
+    use crate::sim::load_clip;
 
     fn body() -> Skeleton {
         Skeleton::humanoid(1.75).unwrap()
@@ -1356,5 +1389,107 @@ mod tests {
         assert_eq!(landed, 2, "takes off from and lands on both balls");
         assert_eq!(poses[0], poses[poses.len() - 1]);
         assert!(vertical_jump(&s, 2.0).is_err());
+    }
+
+    fn library_dir() -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/clips/synthetic")
+    }
+
+    #[test]
+    fn the_committed_clips_are_what_the_generator_makes() {
+        let s = Skeleton::humanoid(LIBRARY_HEIGHT).unwrap();
+        let stale = "is stale: run `cargo run -p mocap_core --example make_clips` and commit assets/clips/synthetic";
+        for clip in library(&s).unwrap() {
+            let path = library_dir().join(format!("{}.bvh", clip.name));
+            let committed = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}; {stale}", path.display()));
+            let fresh = library_bvh(&s, &clip);
+            if committed == fresh {
+                continue;
+            }
+            // Another libm may round a last digit differently; anything more is a change.
+            let (a, b) = (Bvh::parse(&committed).unwrap(), Bvh::parse(&fresh).unwrap());
+            assert_eq!(a.joints(), b.joints(), "{} {stale}", clip.name);
+            assert_eq!(a.frame_count(), b.frame_count(), "{} {stale}", clip.name);
+            assert_eq!(a.frame_time(), b.frame_time(), "{} {stale}", clip.name);
+            for (i, (x, y)) in a.values().iter().zip(b.values()).enumerate() {
+                assert!(
+                    (x - y).abs() < 1e-5,
+                    "{} value {i}: {x} vs {y}; {stale}",
+                    clip.name
+                );
+            }
+        }
+        let mut names: Vec<String> = std::fs::read_dir(library_dir())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".bvh"))
+            .collect();
+        names.sort();
+        assert_eq!(
+            names,
+            ["kneel.bvh", "stand.bvh", "vertical_jump.bvh", "walk.bvh"],
+            "{stale}"
+        );
+    }
+
+    #[test]
+    fn the_committed_clips_load_back_onto_the_canonical_skeleton_unchanged() {
+        let s = Skeleton::humanoid(LIBRARY_HEIGHT).unwrap();
+        let points = ContactPoints::new(&s);
+        for clip in library(&s).unwrap() {
+            let path = library_dir().join(format!("{}.bvh", clip.name));
+            let bytes = std::fs::read(&path).unwrap();
+            // Canonical joint names are detected (as the VRM / Unity names)...
+            let bvh = Bvh::parse(&bytes).unwrap();
+            assert_eq!(
+                NamePreset::detect(&bvh),
+                Some(NamePreset::Vrm),
+                "{}",
+                clip.name
+            );
+            let map = NamePreset::Vrm.map(&bvh);
+            assert_eq!(map.mapped_count(), Joint::COUNT);
+            // ... and retargeting from them is the identity: no scale, no turn.
+            let r = Retargeter::new(&bvh, map, &s).unwrap();
+            assert!(
+                (r.scale() - 1.0).abs() < 1e-6,
+                "{}: scale {}",
+                clip.name,
+                r.scale()
+            );
+            assert!(r.facing().angle_between(glam::DQuat::IDENTITY) < 1e-9);
+            let (loaded_skeleton, loaded) = load_clip(&bytes, LIBRARY_HEIGHT).unwrap();
+            assert_eq!(loaded_skeleton, s);
+            assert_eq!(loaded.poses().len(), clip.clip.poses().len());
+            assert!((loaded.frame_time() - 1.0 / FPS).abs() < 1e-15);
+            let mut worst = (0.0f32, 0.0f32, 0.0f32);
+            for (a, b) in clip.clip.poses().iter().zip(loaded.poses()) {
+                worst.0 = worst.0.max(a.root_position.distance(b.root_position));
+                for j in Joint::ALL {
+                    worst.1 = worst
+                        .1
+                        .max(crate::frames::angle_between(a.rotation(j), b.rotation(j)));
+                }
+                let (la, lb) = (
+                    points.lowest(&s.forward_kinematics(a)).unwrap(),
+                    points.lowest(&s.forward_kinematics(b)).unwrap(),
+                );
+                worst.2 = worst.2.max((la - lb).abs());
+            }
+            assert!(worst.0 < 2e-6, "{}: root moved {} m", clip.name, worst.0);
+            assert!(
+                worst.1.to_degrees() < 1e-4,
+                "{}: turned {}°",
+                clip.name,
+                worst.1.to_degrees()
+            );
+            assert!(
+                worst.2 < 1e-5,
+                "{}: lowest point moved {} m",
+                clip.name,
+                worst.2
+            );
+        }
     }
 }
