@@ -44,6 +44,7 @@
 //! |---|---|
 //! | [`stand`] | both feet flat and still throughout; the hips sway a centimetre or so |
 //! | [`walk`] | the root travels exactly `distance_m` along +Z (x and heading unchanged), from and to feet together; every footfall still while on the floor |
+//! | [`turn_and_walk`] | a metre straight, an arc turning by a given angle, a metre straight: the root follows the path and ends turned by exactly that angle; footfalls still |
 //! | [`kneel`] | the right knee then the left come down onto the floor (kneecaps and tucked toes resting), hold, and rise back through the same poses in reverse; the pelvis height while kneeling follows from the leg lengths |
 //! | [`vertical_jump`] | crouch, push-off, a ballistic flight of the whole body under [`GRAVITY`] whose apex is `height_m` above take-off, landing on the take-off footprints, recovery |
 //!
@@ -756,11 +757,153 @@ pub fn walk(
         (0.5..=3.0).contains(&cadence_steps_per_s),
         "between 0.5 and 3 steps per second",
     )?;
+    walk_along(
+        skeleton,
+        "walk",
+        WalkPath::Straight { length: distance_m },
+        step_length_m,
+        cadence,
+    )
+}
+
+/// Walking a straight metre along +Z, a circular arc of `radius_m` (0.5 to 20 m) turning
+/// by `turn_deg` (positive: to the left, towards +X; at most 180° either way, not 0),
+/// then a straight metre in the new heading, from standing to standing; steps as in
+/// [`walk`] (`step_length_m`, `cadence_steps_per_s` likewise), each footprint turned to
+/// the path's heading at its place and set half a hip width to its side.
+///
+/// Exact: the root follows the path (its end is where the path ends, the pelvis and head
+/// end turned by exactly `turn_deg`), at the path's arc length `2 + radius · |turn|`;
+/// every resting foot point stays put at `y = 0`.
+pub fn turn_and_walk(
+    skeleton: &Skeleton,
+    turn_deg: f32,
+    radius_m: f32,
+    step_length_m: f32,
+    cadence_steps_per_s: f32,
+) -> Result<SyntheticClip, SyntheticError> {
+    check(
+        "turn_deg",
+        f64::from(turn_deg),
+        turn_deg != 0.0 && (-180.0..=180.0).contains(&turn_deg),
+        "between -180 and 180 degrees, not 0",
+    )?;
+    check(
+        "radius_m",
+        f64::from(radius_m),
+        (0.5..=20.0).contains(&radius_m),
+        "between 0.5 and 20 metres",
+    )?;
+    check(
+        "step_length_m",
+        f64::from(step_length_m),
+        (0.1..=1.2).contains(&step_length_m),
+        "between 0.1 and 1.2 metres",
+    )?;
+    let cadence = f64::from(cadence_steps_per_s);
+    check(
+        "cadence_steps_per_s",
+        cadence,
+        (0.5..=3.0).contains(&cadence_steps_per_s),
+        "between 0.5 and 3 steps per second",
+    )?;
+    walk_along(
+        skeleton,
+        "turn_and_walk",
+        WalkPath::Turn {
+            before: 1.0,
+            radius: radius_m,
+            angle: turn_deg.to_radians(),
+            after: 1.0,
+        },
+        step_length_m,
+        cadence,
+    )
+}
+
+/// The ground path of a walk, relative to where it starts.
+#[derive(Clone, Copy, Debug)]
+enum WalkPath {
+    /// Straight along +Z.
+    Straight { length: f32 },
+    /// Straight along +Z, an arc turning by `angle` (radians, positive to the left), then
+    /// straight again.
+    Turn {
+        before: f32,
+        radius: f32,
+        angle: f32,
+        after: f32,
+    },
+}
+
+impl WalkPath {
+    fn length(&self) -> f32 {
+        match *self {
+            WalkPath::Straight { length } => length,
+            WalkPath::Turn {
+                before,
+                radius,
+                angle,
+                after,
+            } => before + radius * angle.abs() + after,
+        }
+    }
+
+    /// Position (y = 0) and heading (about +Y, 0 facing +Z) after `s` metres.
+    fn at(&self, s: f32) -> (Vec3, f32) {
+        let s = s.clamp(0.0, self.length());
+        match *self {
+            WalkPath::Straight { .. } => (Vec3::new(0.0, 0.0, s), 0.0),
+            WalkPath::Turn {
+                before,
+                radius,
+                angle,
+                ..
+            } => {
+                if s <= before {
+                    return (Vec3::new(0.0, 0.0, s), 0.0);
+                }
+                let sign = angle.signum();
+                let left = |psi: f32| Vec3::new(psi.cos(), 0.0, -psi.sin());
+                let start = Vec3::new(0.0, 0.0, before);
+                let centre = start + left(0.0) * (radius * sign);
+                let arc = radius * angle.abs();
+                let psi = sign * (s - before).min(arc) / radius;
+                let on_arc = centre - left(psi) * (radius * sign);
+                let beyond = (s - before - arc).max(0.0);
+                let forward = Vec3::new(psi.sin(), 0.0, psi.cos());
+                (on_arc + forward * beyond, psi)
+            }
+        }
+    }
+}
+
+/// The walk of [`walk`] and [`turn_and_walk`] along `path`.
+fn walk_along(
+    skeleton: &Skeleton,
+    name: &'static str,
+    path: WalkPath,
+    step_length_m: f32,
+    cadence: f64,
+) -> Result<SyntheticClip, SyntheticError> {
     let rig = Rig::new(skeleton)?;
     let h = rig.height;
+    let distance_m = path.length();
     let steps = (distance_m / step_length_m).round().max(1.0) as usize;
     let s = distance_m / steps as f32;
     let period = 1.0 / cadence;
+    let rest = rig.rest_root();
+    let start = Vec3::new(rest.x, 0.0, rest.z);
+    // The footprint of a leg at arc length `at`: its rest place beside the root, turned
+    // to the path's heading there.
+    let print_at = |leg: usize, at: f32| {
+        let (p, yaw) = path.at(at);
+        let beside = rig.legs[leg].ankle_rest - start;
+        Print {
+            ankle: start + p + Quat::from_rotation_y(yaw) * beside,
+            yaw,
+        }
+    };
     // u: time in steps since the hips start moving; footfall k (1..=steps+1) at u = k.
     let lead = 0.6;
     let u_end = (steps + 1) as f64;
@@ -772,8 +915,7 @@ pub fn walk(
         for k in 1..=steps + 1 {
             let side = if k % 2 == 1 { LEFT } else { RIGHT };
             if side == leg {
-                let z = k.min(steps) as f32 * s;
-                v.push((k as f64, Print::rest(&rig.legs[leg], 0.0, z)));
+                v.push((k as f64, print_at(leg, k.min(steps) as f32 * s)));
             }
         }
         v
@@ -785,7 +927,7 @@ pub fn walk(
         let g = &rig.legs[leg];
         let list = &schedule[leg];
         // The print the foot stands on (or last stood on) and the next landing.
-        let mut current = (f64::NEG_INFINITY, Print::rest(g, 0.0, 0.0));
+        let mut current = (f64::NEG_INFINITY, print_at(leg, 0.0));
         let mut next: Option<(f64, Print)> = None;
         for &(land, p) in list {
             if land <= u {
@@ -841,13 +983,18 @@ pub fn walk(
             steps as f64
         }
     };
-    let rest = rig.rest_root();
-    let upper_at = |u: f64| -> Upper {
+    // Where the hips are over the ground and which way they face.
+    let hips_at = |u: f64| -> (Vec3, f32) {
+        let (p, yaw) = path.at(s * travelled(u) as f32);
+        (start + p, yaw)
+    };
+    let upper_at = |u: f64, heading: f32| -> Upper {
         let v = velocity(u) as f32;
         let c = (PI * u as f32).cos() * v;
         let yaw = 5f32.to_radians() * c;
         Upper {
-            pelvis: Quat::from_rotation_y(yaw),
+            heading,
+            pelvis: Quat::from_rotation_y(heading + yaw),
             twist: -yaw,
             lean: 0.05 * v,
             arm: [0.35 * c, -0.35 * c],
@@ -864,31 +1011,32 @@ pub fn walk(
     for k in 0..count {
         let t = k as f64 / FPS;
         let u = u_of(t);
-        let xz = Vec3::new(rest.x, 0.0, rest.z + s * travelled(u) as f32);
+        let (xz, heading) = hips_at(u);
         let feet = [foot_at(LEFT, u), foot_at(RIGHT, u)];
-        let cap = reach_cap(&rig, xz, upper_at(u).pelvis, &feet).ok_or_else(|| {
+        let cap = reach_cap(&rig, xz, upper_at(u, heading).pelvis, &feet).ok_or(
             SyntheticError::Unreachable {
-                motion: "walk",
+                motion: name,
                 time: t,
                 leg: "trailing",
                 needed: s,
                 length: rig.legs[0].length(),
                 hint: ": take shorter steps",
-            }
-        })?;
+            },
+        )?;
         caps.push(cap.min(rest.y));
     }
     let heights = opening(&caps, (0.12 * FPS) as usize);
     let mut k = 0;
-    sample("walk", duration, |t| {
+    sample(name, duration, |t| {
         let u = u_of(t);
-        let root = Vec3::new(rest.x, heights[k], rest.z + s * travelled(u) as f32);
+        let (xz, heading) = hips_at(u);
+        let root = Vec3::new(xz.x, heights[k], xz.z);
         k += 1;
         let feet = [foot_at(LEFT, u), foot_at(RIGHT, u)];
-        let upper = upper_at(u);
+        let upper = upper_at(u, heading);
         let pose = rig
             .pose(root, &upper, &feet)
-            .map_err(|r| unreachable("walk", t, r, ": take shorter steps"))?;
+            .map_err(|r| unreachable(name, t, r, ": take shorter steps"))?;
         let mut contacts = Vec::new();
         for (leg, f) in feet.iter().enumerate() {
             foot_points(leg, f.rest, &mut contacts);
@@ -897,7 +1045,7 @@ pub fn walk(
     })
 }
 
-/// Kneeling down and getting up again, about 12 s: stand; step back with the right foot
+/// Kneeling down and getting up again, about 9 s: stand; step back with the right foot
 /// onto its ball; lower the right knee to the floor (a genuflection, left foot flat in
 /// front); bring the left knee down beside it (both knees and both feet's tucked toes on
 /// the floor, thighs upright); hold 1.5 s; rise back through exactly the same poses in
@@ -1141,12 +1289,14 @@ pub const LIBRARY_ORDER: EulerOrder = EulerOrder::ZXY;
 
 /// The clips `assets/clips/synthetic/` holds, in this order, each written as
 /// `<name>.bvh` by [`library_bvh`] (the generator is `cargo run -p mocap_core --example
-/// make_clips`): 4 s of standing, a 3 m walk (0.7 m steps at 1.8 steps/s), the kneel, and
-/// a 0.3 m vertical jump, on `Skeleton::humanoid(LIBRARY_HEIGHT)`.
+/// make_clips`): 4 s of standing, a 3 m walk (0.7 m steps at 1.8 steps/s), a walk turning
+/// 90° left on a 1.5 m radius (0.6 m steps), the kneel, and a 0.3 m vertical jump, on
+/// `Skeleton::humanoid(LIBRARY_HEIGHT)`.
 pub fn library(skeleton: &Skeleton) -> Result<Vec<SyntheticClip>, SyntheticError> {
     Ok(vec![
         stand(skeleton, 4.0)?,
         walk(skeleton, 3.0, 0.7, 1.8)?,
+        turn_and_walk(skeleton, 90.0, 1.5, 0.6, 1.8)?,
         kneel(skeleton)?,
         vertical_jump(skeleton, 0.3)?,
     ])
@@ -1391,6 +1541,52 @@ mod tests {
         assert!(vertical_jump(&s, 2.0).is_err());
     }
 
+    #[test]
+    fn turning_follows_the_arc_and_ends_facing_the_new_way() {
+        let s = body();
+        let c = turn_and_walk(&s, 90.0, 1.5, 0.6, 1.8).unwrap();
+        check_contacts(&s, &c);
+        let poses = c.clip.poses();
+        let (first, last) = (poses[0], poses[poses.len() - 1]);
+        // 1 m ahead, a quarter circle of 1.5 m to the left (+X), 1 m along +X.
+        let end = first.root_position + Vec3::new(1.5 + 1.0, 0.0, 1.0 + 1.5);
+        assert!(
+            last.root_position.abs_diff_eq(end, 1e-5),
+            "{} vs {end}",
+            last.root_position
+        );
+        let turned = crate::frames::angle_between(
+            last.rotation(Joint::Hips),
+            Quat::from_rotation_y(PI / 2.0),
+        );
+        assert!(turned < 1e-5, "{turned}");
+        let head = s.forward_kinematics(&last).rotation(Joint::Head).unwrap();
+        assert!(crate::frames::angle_between(head, Quat::from_rotation_y(PI / 2.0)) < 1e-5);
+        // The root's path is the arc length (its polyline a hair shorter).
+        let path: f32 = poses
+            .windows(2)
+            .map(|w| {
+                let d = w[1].root_position - w[0].root_position;
+                (d.x * d.x + d.z * d.z).sqrt()
+            })
+            .sum();
+        let arc = 2.0 + 1.5 * PI / 2.0;
+        assert!(path <= arc + 1e-3 && path > arc - 2e-3, "{path} vs {arc}");
+        assert!(c.contacts.last().unwrap().len() == 4);
+        assert!(matches!(
+            turn_and_walk(&s, 0.0, 1.5, 0.6, 1.8),
+            Err(SyntheticError::BadParameter {
+                name: "turn_deg",
+                ..
+            })
+        ));
+        // To the right, too.
+        let r = turn_and_walk(&s, -45.0, 2.0, 0.7, 1.6).unwrap();
+        check_contacts(&s, &r);
+        let end = r.clip.poses().last().unwrap().root_position;
+        assert!(end.x < -1.0, "{end}");
+    }
+
     fn library_dir() -> std::path::PathBuf {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/clips/synthetic")
     }
@@ -1428,7 +1624,13 @@ mod tests {
         names.sort();
         assert_eq!(
             names,
-            ["kneel.bvh", "stand.bvh", "vertical_jump.bvh", "walk.bvh"],
+            [
+                "kneel.bvh",
+                "stand.bvh",
+                "turn_and_walk.bvh",
+                "vertical_jump.bvh",
+                "walk.bvh"
+            ],
             "{stale}"
         );
     }
