@@ -9,7 +9,7 @@
 //! floor at `y = 0`, metres, seconds; angles in degrees.
 //!
 //! ## Definitions
-//! *Lowest point* is the height of the lowest [`ContactPoint`] of a frame (heels, balls,
+//! *Lowest point* is the height of the lowest [`ContactPoint`](mocap_core::solve::ContactPoint) of a frame (heels, balls,
 //! kneecaps, fingertips, seat; [`ContactPoints::lowest`]). The truth's floor is not the
 //! take's: the truth is shifted vertically by `truth_floor_shift_m` so that the
 //! [`FLOOR_PERCENTILE`]th percentile over frames of its lowest point is 0 (percentiles
