@@ -235,6 +235,7 @@ impl Plugin for MocapActorPlugin {
             .register_required_components::<actor::MocapActor, YawHold>()
             .register_required_components::<actor::MocapActor, root::ActorRootMotion>()
             .add_observer(root::fit_root_motion)
+            .add_observer(root::stand_at_origin_when_calibrated)
             .add_systems(
                 PostUpdate,
                 (

@@ -121,6 +121,24 @@ impl SensorReadings {
         self.sensors.get(&key)
     }
 
+    /// A sensor's orientation at `time` (its clock) within this frame's samples: slerp
+    /// between the two that bracket it, the nearest one outside them, the latest if the
+    /// frame brought none.
+    pub fn at(&self, key: SensorKey, time: f64) -> Option<Quat> {
+        let s = self.sensors.get(&key)?;
+        let frame = &s.this_frame;
+        let after = frame.partition_point(|o| o.time <= time);
+        match (after.checked_sub(1).map(|i| frame[i]), frame.get(after)) {
+            (Some(a), Some(b)) if b.time > a.time => {
+                let u = ((time - a.time) / (b.time - a.time)) as f32;
+                Some(a.orientation.slerp(b.orientation, u).normalize())
+            }
+            (Some(a), _) => Some(a.orientation),
+            (None, Some(b)) => Some(b.orientation),
+            (None, None) => s.latest.map(|l| l.orientation),
+        }
+    }
+
     /// A sensor's latest orientation, `sensor → sensor-world`.
     pub fn latest(&self, key: SensorKey) -> Option<Quat> {
         self.sensors

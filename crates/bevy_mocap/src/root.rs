@@ -102,3 +102,15 @@ pub(crate) fn fit_root_motion(
         }
     }
 }
+
+/// Observer of [`crate::CalibrationFinished`]: the calibration defines where the actor
+/// stands: its hips are put above the origin of actor space (the floor is always
+/// `y = 0`, the lowest point of the body).
+pub(crate) fn stand_at_origin_when_calibrated(
+    finished: On<crate::calibration::CalibrationFinished>,
+    mut actors: Query<&mut ActorRootMotion>,
+) {
+    if let Ok(mut root) = actors.get_mut(finished.entity) {
+        root.0.reset(0.0, 0.0);
+    }
+}

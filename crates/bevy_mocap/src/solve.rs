@@ -44,15 +44,26 @@ fn zup_twist(q: Quat) -> f32 {
     2.0 * q.z.atan2(q.w)
 }
 
-/// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then the body solve.
+/// Interval of the root solver's steps between app frames, seconds (sensor clock).
+const ROOT_STEP: f64 = 0.01;
+/// Longest stretch of samples replayed for the root solver in one app frame, seconds.
+const MAX_CATCH_UP: f64 = 2.0;
+
+/// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, the body solve, then
+/// root motion ([`crate::root::ActorRootMotion`]: where the body stands in the room).
 pub(crate) fn solve_actors(
     mut actors: Query<
-        (&mut MocapActor, &mut ActorPose, &mut YawHold),
+        (
+            &mut MocapActor,
+            &mut ActorPose,
+            &mut YawHold,
+            Option<&mut crate::root::ActorRootMotion>,
+        ),
         Without<crate::playback::BvhPlayback>,
     >,
     readings: Res<SensorReadings>,
 ) {
-    for (mut actor, mut pose, mut hold) in &mut actors {
+    for (mut actor, mut pose, mut hold, root) in &mut actors {
         if actor.yaw_hold {
             apply_yaw_hold(&mut actor, &mut hold, &readings);
         }
@@ -60,10 +71,27 @@ pub(crate) fn solve_actors(
         let Some(calibration) = &actor.calibration else {
             continue;
         };
-        let solved = solve_body(&actor.skeleton, calibration, |k| readings.latest(k));
+        let mut solved = solve_body(&actor.skeleton, calibration, |k| readings.latest(k));
         pose.time = actor
             .clock(&readings)
             .map_or(pose.time, |t| t.max(pose.time));
+        if let Some(mut root) = root {
+            // Steps are found from how the body moves between frames, so the root solver
+            // runs at sensor rate whatever the app's frame rate: this frame's samples are
+            // replayed at ROOT_STEP intervals (at most MAX_CATCH_UP seconds of them),
+            // then the live frame. A frame without a new sample repeats the time, which
+            // gives the same root and feet again.
+            let now = pose.time;
+            if let Some(last) = root.0.time() {
+                let mut t = (last + ROOT_STEP).max(now - MAX_CATCH_UP);
+                while t < now - 1e-9 {
+                    let mut step = solve_body(&actor.skeleton, calibration, |k| readings.at(k, t));
+                    root.0.apply(t, &mut step);
+                    t += ROOT_STEP;
+                }
+            }
+            root.0.apply(now, &mut solved);
+        }
         pose.solved = Some(solved);
     }
 }

@@ -17,10 +17,11 @@
 //! 4. **Contacts.** Each point within [`RootMotionSettings::contact_band`] of the lowest
 //!    has a weight, 1 at the lowest, falling smoothly to 0 at the band's edge. A point
 //!    that enters contact is *pinned* where it is in the room; the root's horizontal
-//!    position is the weighted mean of what the pins imply (`pin − point`). A pin is held
-//!    firmly at full weight and dragged along with its point at low weight (a landing
-//!    foot still moving does not pull the body back), and released when the point leaves
-//!    the band. Steps move the body because the stance foot stays pinned while the
+//!    position is the weighted mean of what the pins imply (`pin − point`). A pin is
+//!    dragged along with its point while it comes down (a landing foot still moving does
+//!    not pull the body back), held firmly once it has carried nearly full weight, and
+//!    released when the point leaves the band. A point moving fast across the floor
+//!    relative to the anchor (see below) has no weight. Steps move the body because the stance foot stays pinned while the
 //!    body moves over it, and the next foot is pinned where it lands.
 //!
 //! ## Limits
@@ -89,8 +90,11 @@ pub struct RootMotionSettings {
     pub mode: RootMotionMode,
     /// Points within this height above the lowest one are in contact, metres.
     pub contact_band: f32,
-    /// Level a foot whose points are in contact (its sole on the floor).
+    /// Level a foot whose heel and ball are both near the floor (its sole on it).
     pub level_feet: bool,
+    /// A foot is levelled fully when its heel and ball are at the lowest point's height,
+    /// not at all once the higher of them is this far above it, metres.
+    pub level_band: f32,
     /// How far a held contact may disagree with the anchor (the contact bearing the
     /// weight) before it is slid along, metres.
     pub slide: f32,
@@ -105,6 +109,7 @@ impl Default for RootMotionSettings {
             mode: RootMotionMode::Contact,
             contact_band: 0.03,
             level_feet: true,
+            level_band: 0.06,
             slide: 0.02,
             contact_speed: 0.5,
         }
@@ -118,6 +123,9 @@ struct Pin {
     at: Vec2,
     /// How long it has been held, seconds (weighted by its contact weight).
     held: f32,
+    /// Whether it has carried (nearly) full weight since it was pinned: from then on it
+    /// is held firmly (only the anchor agreement can slide it).
+    settled: bool,
 }
 
 /// The root-motion solver of one actor. See the [module docs](self).
@@ -132,6 +140,7 @@ pub struct RootMotion {
     weights: Vec<f32>,
     relative: Vec<Vec3>,
     previous: Vec<Vec3>,
+    velocity: Vec<Vec2>,
     started: bool,
     last_time: Option<f64>,
 }
@@ -152,6 +161,7 @@ impl RootMotion {
             weights: vec![0.0; n],
             relative: Vec::with_capacity(n),
             previous: Vec::with_capacity(n),
+            velocity: vec![Vec2::ZERO; n],
             started: false,
             last_time: None,
         }
@@ -165,6 +175,11 @@ impl RootMotion {
     /// Changes the settings (takes effect on the next frame).
     pub fn set_settings(&mut self, settings: RootMotionSettings) {
         self.settings = settings;
+    }
+
+    /// Time of the last frame solved, seconds (`None` before the first).
+    pub fn time(&self) -> Option<f64> {
+        self.last_time
     }
 
     /// The root position of the last frame (actor space, metres).
@@ -195,7 +210,8 @@ impl RootMotion {
     /// Solves one frame: sets `body.pose.root_position`, and with
     /// [`RootMotionSettings::level_feet`] turns feet in contact level (updating
     /// `body.world` and `body.pose`). `time` is the frame's time in seconds; frames must
-    /// come in time order.
+    /// come in time order. A frame at the time of the last one (or earlier) is taken as
+    /// that frame again: same root, no pin moves.
     pub fn apply(&mut self, time: f64, body: &mut SolvedBody) {
         if self.settings.mode == RootMotionMode::Off {
             body.pose.root_position = self.rest_root;
@@ -207,8 +223,18 @@ impl RootMotion {
             return;
         }
         let band = self.settings.contact_band.max(1e-4);
+        if self.started && self.last_time.is_some_and(|t| time <= t) {
+            // The same frame again (an application frame without a new sample): the
+            // same feet and root, without moving any pin.
+            if self.settings.level_feet {
+                self.shape(body);
+                self.level_feet(body);
+            }
+            body.pose.root_position = self.root;
+            return;
+        }
         self.shape(body);
-        if self.settings.level_feet && self.level_feet(body, band) {
+        if self.settings.level_feet && self.level_feet(body) {
             self.shape(body);
         }
         let lowest = self
@@ -234,20 +260,32 @@ impl RootMotion {
             .max_by(|a, b| a.1.total_cmp(&b.1).then(a.2.total_cmp(&b.2)))
             .map(|(i, _, _)| i);
         // A point moving across the floor relative to the anchor (a swinging foot passing
-        // low) is not in contact, however low it is.
+        // low) does not start a contact, however low it is. Velocities are smoothed over
+        // `VELOCITY_SMOOTHING` seconds so sensor noise does not look like motion; a pin
+        // already held firmly is kept (the anchor agreement slides it if it must move).
         let dt = self.last_time.map_or(0.0, |t| (time - t).clamp(0.0, 1.0)) as f32;
+        if dt > 0.0 && self.previous.len() == self.relative.len() {
+            let blend = 1.0 - (-dt / VELOCITY_SMOOTHING).exp();
+            for ((v, p), q) in self
+                .velocity
+                .iter_mut()
+                .zip(&self.relative)
+                .zip(&self.previous)
+            {
+                *v += blend * ((*p - *q).xz() / dt - *v);
+            }
+        }
         if let Some(a) = anchor
             && dt > 0.0
-            && self.previous.len() == self.relative.len()
         {
-            let anchor_step = (self.relative[a] - self.previous[a]).xz();
+            let anchor_velocity = self.velocity[a];
             let max_speed = self.settings.contact_speed.max(1e-3);
             for (i, w) in self.weights.iter_mut().enumerate() {
-                if i == a {
+                if i == a || self.pins[i].is_some_and(|p| p.settled) {
                     continue;
                 }
-                let step = (self.relative[i] - self.previous[i]).xz() - anchor_step;
-                *w *= contact_weight(step.length() / dt, max_speed);
+                let speed = (self.velocity[i] - anchor_velocity).length();
+                *w *= contact_weight(speed, max_speed);
             }
         }
         let horizontal = match anchor {
@@ -282,12 +320,14 @@ impl RootMotion {
                 None => Some(Pin {
                     at: here,
                     held: 0.0,
+                    settled: w >= SETTLED_WEIGHT,
                 }),
-                Some(Pin { at, held }) => {
-                    let drag = (1.0 - w) * (1.0 - w);
+                Some(Pin { at, held, settled }) => {
+                    let drag = if settled { 0.0 } else { (1.0 - w) * (1.0 - w) };
                     Some(Pin {
                         at: at + drag * (here - at),
                         held: held + w * dt,
+                        settled: settled || w >= SETTLED_WEIGHT,
                     })
                 }
             };
@@ -305,7 +345,7 @@ impl RootMotion {
     }
 
     /// Levels each foot by how close it is to the floor; whether any foot was turned.
-    fn level_feet(&self, body: &mut SolvedBody, band: f32) -> bool {
+    fn level_feet(&self, body: &mut SolvedBody) -> bool {
         let lowest = self
             .relative
             .iter()
@@ -317,16 +357,19 @@ impl RootMotion {
             if body.measured[foot.index()] || !self.skeleton.contains(foot) {
                 continue;
             }
-            let foot_low = self
+            // Level only a foot whose heel and ball both come near the floor (a sole
+            // nearly flat on it); a foot rolling on its heel or its ball keeps its pitch,
+            // so the point it rolls on stays where it is.
+            let foot_high = self
                 .points
                 .points()
                 .iter()
                 .zip(&self.relative)
                 .filter(|((p, _, _), _)| p.foot() == Some(foot))
                 .map(|(_, r)| r.y)
-                .reduce(f32::min);
-            let Some(foot_low) = foot_low else { continue };
-            let w = contact_weight(foot_low - lowest, 2.0 * band);
+                .reduce(f32::max);
+            let Some(foot_high) = foot_high else { continue };
+            let w = contact_weight(foot_high - lowest, self.settings.level_band.max(1e-4));
             if w <= 0.0 {
                 continue;
             }
@@ -339,6 +382,12 @@ impl RootMotion {
         turned
     }
 }
+
+/// Time constant of the contact points' smoothed velocities, seconds.
+const VELOCITY_SMOOTHING: f32 = 0.05;
+
+/// Contact weight from which a pin is held firmly.
+const SETTLED_WEIGHT: f32 = 0.9;
 
 /// 1 at the lowest point, falling smoothly to 0 at `band` above it.
 fn contact_weight(above_lowest: f32, band: f32) -> f32 {
