@@ -79,10 +79,7 @@ impl ContactPoint {
 
     /// Whether it is a point of a foot (heel, ball or toe tip).
     pub fn is_foot(self) -> bool {
-        matches!(
-            self.joint(),
-            Joint::LeftFoot | Joint::LeftToes | Joint::RightFoot | Joint::RightToes
-        )
+        self.foot().is_some()
     }
 
     /// The foot it belongs to: `Some(LeftFoot)` / `Some(RightFoot)` for foot points.
