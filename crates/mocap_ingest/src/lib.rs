@@ -40,10 +40,12 @@ pub mod discovery;
 mod error;
 mod link;
 pub mod pty;
+pub mod slimevr;
 mod stats;
 
 pub use config::{DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig};
 pub use error::LinkError;
+pub use slimevr::{SlimeConfig, SlimeEvent, SlimeServer};
 pub use stats::{LinkState, LinkStats, SensorStats};
 
 use crossbeam_channel::{Receiver, Sender};
