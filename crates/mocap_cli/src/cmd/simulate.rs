@@ -8,6 +8,13 @@
 //! sends a start byte, as the firmware does; the actor starts moving (calibration prelude,
 //! then the clip) when the first link is started. Streaming ends at `--duration`, at the
 //! end of the clip (unless `--loop`), or on Ctrl-C.
+//!
+//! `mocap simulate --clip FILE --slimevr HOST:PORT` plays the suit as SlimeVR trackers
+//! instead (fused mode only), one tracker per sensor, each with its own UDP socket and a
+//! MAC address `02:6d:6f:63:00:NN` (NN the sensor's index), doing the handshake like the
+//! firmware (`mocap_ingest::slimevr::emulator`). HOST:PORT is the server (a broadcast
+//! address works, as trackers use it). The actor starts moving when the first tracker is
+//! answered; `tracker N: MAC site` (`--json`: one JSON line) is printed first.
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
@@ -43,6 +50,10 @@ pub struct SimulateArgs {
     /// Stream over pseudo-terminals, one per link.
     #[arg(long)]
     pty: bool,
+    /// Stream as SlimeVR trackers over UDP to this server (HOST:PORT, e.g. 127.0.0.1:6969),
+    /// one tracker per sensor (fused mode only).
+    #[arg(long, value_name = "HOST:PORT", conflicts_with_all = ["pty", "link_dir"])]
+    slimevr: Option<String>,
     /// Print link paths (and the final summary) as JSON lines.
     #[arg(long)]
     json: bool,
@@ -189,15 +200,18 @@ impl SimulateArgs {
 
 /// Runs `mocap simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
-    if !args.pty {
+    if !args.pty && args.slimevr.is_none() {
         bail!(
-            "nothing to stream to: pass --pty (the in-process suit is used by the plugin and tests)"
+            "nothing to stream to: pass --pty or --slimevr HOST:PORT (the in-process suit is used by the plugin and tests)"
         );
     }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {
         bail!("--duration must be a positive number of seconds, got {d}");
+    }
+    if let Some(server) = &args.slimevr {
+        return slimevr::run(&args, server);
     }
     let config = args.config()?;
     let bytes = std::fs::read(&args.clip)
@@ -343,4 +357,170 @@ fn announce(args: &SimulateArgs, stream: &SuitStream, links: &[Link]) -> anyhow:
     use std::io::Write;
     std::io::stdout().flush()?;
     Ok(())
+}
+
+/// `simulate --slimevr`: the suit's sensors as SlimeVR trackers.
+mod slimevr {
+    use super::{ModeArg, SimulateArgs};
+    use crate::cmd::UsageError;
+    use anyhow::{Context, bail};
+    use mocap_core::sample::Payload;
+    use mocap_core::sim::{SimRng, Suit, load_clip};
+    use mocap_ingest::slimevr::Mac;
+    use mocap_ingest::slimevr::emulator::EmulatedTracker;
+    use serde_json::json;
+    use std::net::{SocketAddr, ToSocketAddrs};
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::{Duration, Instant};
+
+    /// The MAC address of the simulated tracker of sensor `index`.
+    pub(super) fn mac_of(index: usize) -> Mac {
+        Mac([0x02, 0x6d, 0x6f, 0x63, (index >> 8) as u8, index as u8])
+    }
+
+    pub(super) fn run(args: &SimulateArgs, server: &str) -> anyhow::Result<()> {
+        if args.mode != ModeArg::Fused {
+            return Err(UsageError(
+                "--slimevr sends fused orientations, as SlimeVR trackers do: use --mode fused"
+                    .into(),
+            )
+            .into());
+        }
+        if args.corrupt > 0.0 || args.burst > 0.0 || args.outage_rate > 0.0 {
+            return Err(UsageError(
+                "--slimevr simulates datagram loss with --drop; --corrupt, --burst and --outage-rate are serial-link faults".into(),
+            )
+            .into());
+        }
+        let target: SocketAddr = server
+            .to_socket_addrs()
+            .with_context(|| format!("--slimevr {server}: not a HOST:PORT"))?
+            .next()
+            .with_context(|| format!("--slimevr {server}: no address"))?;
+        let config = args.config()?;
+        let bytes = std::fs::read(&args.clip)
+            .with_context(|| format!("cannot read clip {}", args.clip.display()))?;
+        let (skeleton, clip) = load_clip(&bytes, config.body_height)
+            .with_context(|| format!("clip {}", args.clip.display()))?;
+        let seed = config.seed;
+        let mut suit = Suit::new(config, skeleton, clip)?;
+        let mut trackers = (0..suit.sensors().len())
+            .map(|i| EmulatedTracker::new(mac_of(i), &[0], target))
+            .collect::<Result<Vec<_>, _>>()
+            .context("cannot open a UDP socket for a simulated tracker")?;
+        announce(args, &suit, &trackers, target)?;
+
+        let interrupted = Arc::new(AtomicBool::new(false));
+        let flag = interrupted.clone();
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
+        let launched = Instant::now();
+        let end = args.duration.map(|d| launched + Duration::from_secs_f64(d));
+        let period = Duration::from_secs_f64(suit.period());
+        let mut rng = SimRng::fork(seed, 0x51_1e);
+        let mut samples = Vec::new();
+        let mut clock: Option<(Instant, u64)> = None;
+        let mut dropped = 0u64;
+        loop {
+            let now = Instant::now();
+            if interrupted.load(Ordering::Relaxed)
+                || end.is_some_and(|e| now >= e)
+                || suit.finished()
+            {
+                break;
+            }
+            for t in &mut trackers {
+                t.poll(now).context("simulated tracker")?;
+            }
+            let Some((t0, ticks)) = &mut clock else {
+                if trackers.iter().any(EmulatedTracker::is_connected) {
+                    clock = Some((Instant::now(), 0));
+                } else {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                continue;
+            };
+            let due = *t0 + period.mul_f64(*ticks as f64);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait.min(Duration::from_millis(20)));
+                continue;
+            }
+            *ticks += 1;
+            samples.clear();
+            suit.step(&mut samples);
+            for s in &samples {
+                let Payload::Orientation(q) = s.sample.payload else {
+                    continue;
+                };
+                if args.drop > 0.0 && rng.chance(args.drop) {
+                    dropped += 1;
+                    continue;
+                }
+                if let Some(t) = trackers.get_mut(s.sensor) {
+                    t.send_rotations(&[(0, [q.x, q.y, q.z, q.w])])
+                        .context("simulated tracker")?;
+                }
+            }
+        }
+        let t = suit.time();
+        if args.json {
+            let list: Vec<_> = trackers
+                .iter()
+                .map(|tr| json!({"mac": tr.mac().to_string(), "sent": tr.sent(), "connects": tr.connects()}))
+                .collect();
+            println!(
+                "{}",
+                json!({"summary": {"sim_time_s": t, "dropped": dropped, "trackers": list}})
+            );
+        } else {
+            eprintln!("simulated {t:.1} s, {dropped} samples dropped");
+            for tr in &trackers {
+                eprintln!(
+                    "tracker {}: {} datagrams of orientations, connected {} time(s)",
+                    tr.mac(),
+                    tr.sent(),
+                    tr.connects()
+                );
+            }
+        }
+        if clock.is_none() {
+            bail!("no SlimeVR server answered at {target}");
+        }
+        Ok(())
+    }
+
+    fn announce(
+        args: &SimulateArgs,
+        suit: &Suit,
+        trackers: &[EmulatedTracker],
+        target: SocketAddr,
+    ) -> anyhow::Result<()> {
+        if args.json {
+            let list: Vec<_> = suit
+                .sensors()
+                .iter()
+                .zip(trackers)
+                .map(|(s, t)| {
+                    json!({"mac": t.mac().to_string(), "sensor": 0, "site": s.site.name, "joint": s.site.joint.name()})
+                })
+                .collect();
+            println!(
+                "{}",
+                json!({
+                    "slimevr": target.to_string(),
+                    "trackers": list,
+                    "rate_hz": suit.config().rate_hz,
+                    "clip_start_s": suit.timeline().clip_start(),
+                    "duration_s": suit.timeline().duration(),
+                })
+            );
+        } else {
+            for (i, (s, t)) in suit.sensors().iter().zip(trackers).enumerate() {
+                println!("tracker {i}: {} {}", t.mac(), s.site.name);
+            }
+        }
+        use std::io::Write;
+        std::io::stdout().flush()?;
+        Ok(())
+    }
 }
