@@ -27,7 +27,7 @@ use mocap_core::bvh::EulerOrder;
 use mocap_core::glam::Quat;
 use mocap_core::sample::DecodedSample;
 use mocap_core::skeleton::Skeleton;
-use mocap_core::solve::{Calibration, RootMotionSettings, SensorKey};
+use mocap_core::solve::{Calibration, HeadingSettings, RootMotionSettings, SensorKey};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -74,6 +74,8 @@ pub struct RecorderSettings {
     pub stop_timeout: Duration,
     /// Root motion: floor contact (default) or the hips held at their rest position.
     pub root_motion: RootMotionSettings,
+    /// Heading correction: from the body's constraints (default) or off.
+    pub heading: HeadingSettings,
 }
 
 impl RecorderSettings {
@@ -96,6 +98,7 @@ impl RecorderSettings {
             queue_capacity: 4096,
             stop_timeout: Duration::from_secs(60),
             root_motion: RootMotionSettings::default(),
+            heading: HeadingSettings::default(),
         }
     }
 

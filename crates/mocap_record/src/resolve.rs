@@ -25,8 +25,8 @@ use mocap_core::glam::Quat;
 use mocap_core::sim::ski_pose;
 use mocap_core::skeleton::Pose;
 use mocap_core::solve::{
-    BodyMap, Calibration, CalibrationSession, CalibrationSettings, RootMotionSettings,
-    SensorBinding,
+    BodyMap, Calibration, CalibrationSession, CalibrationSettings, HeadingSettings,
+    RootMotionSettings, SensorBinding,
 };
 use std::collections::VecDeque;
 use std::path::Path;
@@ -63,6 +63,8 @@ pub struct ResolveOptions {
     pub max_latency: f64,
     /// Root motion, as when recording ([`crate::RecorderSettings::root_motion`]).
     pub root_motion: RootMotionSettings,
+    /// Heading correction, as when recording ([`crate::RecorderSettings::heading`]).
+    pub heading: HeadingSettings,
 }
 
 impl Default for ResolveOptions {
@@ -75,6 +77,7 @@ impl Default for ResolveOptions {
             max_latency: 0.25,
             existing: Existing::Refuse,
             root_motion: RootMotionSettings::default(),
+            heading: HeadingSettings::default(),
         }
     }
 }
@@ -227,7 +230,8 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         options.max_latency,
     )
     .with_frame_limit(Some(frames))
-    .with_root_motion(options.root_motion);
+    .with_root_motion(options.root_motion)
+    .with_heading(options.heading);
     let reader = open(raw)?;
     let first = match &fixed {
         Some(c) => Some(c.clone()),

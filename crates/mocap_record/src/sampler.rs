@@ -11,6 +11,11 @@
 //! silent sensor then holds its last orientation), so one dead link cannot stall the take.
 //! Readings older than a sensor's newest are ignored (links deliver in order).
 //!
+//! Before the body is filled in, each frame's measured segments go through the heading
+//! corrector ([`mocap_core::solve::HeadingCorrector`], [`FrameSampler::with_heading`]),
+//! which keeps every sensor's heading consistent with the body over long takes; it
+//! starts afresh with each calibration.
+//!
 //! Each solved frame then goes through the root-motion solver
 //! ([`mocap_core::solve::RootMotion`], [`FrameSampler::with_root_motion`]): frames are made
 //! in time order at exact frame times, so the root moves the same way whatever the
@@ -22,7 +27,10 @@
 
 use mocap_core::glam::Quat;
 use mocap_core::skeleton::{Pose, Skeleton};
-use mocap_core::solve::{BodySolver, Calibration, RootMotion, RootMotionSettings, SensorKey};
+use mocap_core::solve::{
+    BodySolver, Calibration, HeadingCorrector, HeadingSettings, RootMotion, RootMotionSettings,
+    SensorKey, measure_segments,
+};
 use std::collections::VecDeque;
 
 /// Most readings kept per sensor while no frame can be emitted (no calibration yet).
@@ -33,6 +41,9 @@ const MAX_HISTORY: usize = 4096;
 pub struct FrameSampler {
     solver: BodySolver,
     root: RootMotion,
+    heading: HeadingCorrector,
+    /// `from` time of the calibration the corrector learned with.
+    heading_calibration: Option<f64>,
     fps: f64,
     take_start: f64,
     max_latency: f64,
@@ -49,6 +60,8 @@ impl FrameSampler {
     pub fn new(skeleton: Skeleton, fps: f64, take_start: f64, max_latency: f64) -> Self {
         FrameSampler {
             root: RootMotion::new(&skeleton, RootMotionSettings::default()),
+            heading: HeadingCorrector::new(&skeleton, HeadingSettings::default()),
+            heading_calibration: None,
             solver: BodySolver::new(skeleton),
             fps,
             take_start,
@@ -71,6 +84,17 @@ impl FrameSampler {
     pub fn with_root_motion(mut self, settings: RootMotionSettings) -> Self {
         self.root.set_settings(settings);
         self
+    }
+
+    /// Heading correction of the frames (default: from the body's constraints).
+    pub fn with_heading(mut self, settings: HeadingSettings) -> Self {
+        self.heading.set_settings(settings);
+        self
+    }
+
+    /// The heading corrector (its current per-sensor corrections).
+    pub fn heading(&self) -> &HeadingCorrector {
+        &self.heading
     }
 
     /// How long a frame waits for a lagging sensor, seconds.
@@ -168,10 +192,16 @@ impl FrameSampler {
     fn emit_next(&mut self, emit: &mut impl FnMut(u64, &Pose)) -> bool {
         let k = self.next_frame;
         let t = self.frame_time(k);
-        let Some(cal) = self.calibration_at(t) else {
+        let Some((from, cal)) = self.calibration_entry(t) else {
             return false;
         };
-        let mut solved = self.solver.solve(cal, |key| self.sample(key, t));
+        let mut measured = measure_segments(cal, |key| self.sample(key, t));
+        if self.heading_calibration != Some(from) {
+            self.heading.reset();
+            self.heading_calibration = Some(from);
+        }
+        self.heading.apply(t, &mut measured);
+        let mut solved = self.solver.fill(measured);
         self.root.apply(t, &mut solved);
         emit(k, &solved.pose);
         self.next_frame += 1;
@@ -180,10 +210,14 @@ impl FrameSampler {
     }
 
     fn calibration_at(&self, t: f64) -> Option<&Calibration> {
+        self.calibration_entry(t).map(|(_, c)| c)
+    }
+
+    fn calibration_entry(&self, t: f64) -> Option<(f64, &Calibration)> {
         let after = self.calibrations.partition_point(|(from, _)| *from <= t);
         self.calibrations
             .get(after.saturating_sub(1))
-            .map(|(_, c)| c)
+            .map(|(from, c)| (*from, c))
     }
 
     fn history(&self, key: SensorKey) -> Option<&VecDeque<(f64, Quat)>> {

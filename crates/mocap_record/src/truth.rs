@@ -60,11 +60,19 @@
 //! - `per_minute`: for each started minute of the take (frames with `k / fps` in
 //!   `[60 m, 60 (m + 1))`), the mean over the eight limb segments ([`LIMBS`]: upper and
 //!   lower arms and legs, whether or not they carry sensors) and the scored set's mean and
-//!   p95.
+//!   p95; each scored chord's mean and p95 (`segments`); the whole body's heading error
+//!   `heading_offset_deg`, the mean over the minute's frames of the turn about +Y that
+//!   best aligns the take's scored chords with the truth's in that frame (the same 2-D
+//!   Procrustes as above, on the chords' unit directions, so a chord weighs by its
+//!   horizontal extent); and `limb_aligned_mean_deg`, the limb mean once each frame's
+//!   take is turned by that frame's heading error. Without a magnetometer nothing on the
+//!   body senses its heading in the room, so a heading common to every sensor can drift
+//!   unseen (a heading reset removes it); `limb_aligned_mean_deg` is the part that no
+//!   single turn can fix, the body drifting apart.
 
 use mocap_core::bvh::{Bvh, BvhError};
-use mocap_core::glam::Vec3;
-use mocap_core::sim::{ClipLoadError, load_clip};
+use mocap_core::glam::{Quat, Vec3};
+use mocap_core::sim::{ClipLoadError, load_clip, looped_clip_pose};
 use mocap_core::skeleton::{Joint, Pose, PoseClip, Skeleton, WorldPose};
 use mocap_core::solve::{BodyMap, ContactPoints, canonical_poses};
 use serde::Serialize;
@@ -189,17 +197,18 @@ pub fn scored_chords(map: &BodyMap) -> Vec<ScoredChord> {
 }
 
 /// The clip as the simulated suit played it for a take of `frames` at `fps`: frame `k` at
-/// clip time `k / fps`, wrapped into the clip (`rem_euclid(duration)`) when `looping`,
-/// exactly as [`mocap_core::sim::Timeline`] does after its prelude; otherwise held at the
-/// last frame past the end.
+/// clip time `k / fps`, repeated with [`looped_clip_pose`] when `looping`, exactly as
+/// [`mocap_core::sim::Timeline`] does after its prelude; otherwise held at the last frame
+/// past the end.
 pub fn truth_poses(clip: &PoseClip, frames: usize, fps: f64, looping: bool) -> Vec<Pose> {
     (0..frames)
         .map(|k| {
-            let mut t = k as f64 / fps;
-            if looping && clip.duration() > 0.0 {
-                t = t.rem_euclid(clip.duration());
+            let t = k as f64 / fps;
+            if looping {
+                looped_clip_pose(clip, t)
+            } else {
+                clip.sample(t)
             }
-            clip.sample(t)
         })
         .collect()
 }
@@ -240,6 +249,14 @@ pub struct MinuteScore {
     pub segment_mean_deg: f64,
     /// 95th percentile over the scored set, degrees.
     pub segment_p95_deg: f64,
+    /// Mean over the eight limb segments once each frame's common heading error
+    /// (`heading_offset_deg`) is taken out, degrees: how far the body has drifted apart.
+    pub limb_aligned_mean_deg: f64,
+    /// Mean over the minute of the whole body's heading error, degrees about +Y: the
+    /// turn that best aligns the take's scored chords with the truth's, frame by frame.
+    pub heading_offset_deg: f64,
+    /// Each chord of the scored set over the minute.
+    pub segments: Vec<ChordScore>,
 }
 
 /// The numbers of a truth report (see the [module docs](self) for each definition).
@@ -344,6 +361,22 @@ fn angle_deg(a: Vec3, b: Vec3) -> f64 {
     }
     // atan2 of |a × b| and a · b: accurate for tiny angles too.
     a.cross(b).length().atan2(a.dot(b)).to_degrees()
+}
+
+/// The turn about +Y (radians, counter-clockwise seen from above) that best aligns the
+/// directions `take` with `truth` (pairwise): 2-D Procrustes on their horizontal parts,
+/// so a chord counts by its horizontal length (a vertical chord has no heading).
+fn best_heading(take: &[Vec3], truth: &[Vec3]) -> f64 {
+    let (dot, cross) = take.iter().zip(truth).fold((0.0, 0.0), |(d, c), (a, b)| {
+        let (a, b) = (a.normalize_or_zero(), b.normalize_or_zero());
+        let (a, b) = (horizontal(a), horizontal(b));
+        (d + a[0] * b[0] + a[1] * b[1], c + b[0] * a[1] - b[1] * a[0])
+    });
+    if dot == 0.0 && cross == 0.0 {
+        0.0
+    } else {
+        cross.atan2(dot)
+    }
 }
 
 fn horizontal(v: Vec3) -> [f64; 2] {
@@ -538,6 +571,38 @@ pub fn score(
     };
     let scored: Vec<Vec<f64>> = chords.iter().map(|c| errors(c.chord)).collect();
     let limbs: Vec<Vec<f64>> = LIMBS.iter().map(|&j| errors(Chord::Segment(j))).collect();
+    // The whole body's heading error per frame, and the limb errors without it.
+    let directions = |w: &WorldPose, set: &mut dyn Iterator<Item = Chord>| -> Vec<Vec3> {
+        set.map(|c| c.direction(skeleton, w).unwrap_or(Vec3::ZERO))
+            .collect()
+    };
+    let body_heading: Vec<f64> = take_w
+        .iter()
+        .zip(&truth_w)
+        .map(|(a, b)| {
+            let mut set = chords.iter().map(|c| c.chord);
+            let take_dirs = directions(a, &mut set);
+            let mut set = chords.iter().map(|c| c.chord);
+            best_heading(&take_dirs, &directions(b, &mut set))
+        })
+        .collect();
+    let limbs_aligned: Vec<Vec<f64>> = LIMBS
+        .iter()
+        .map(|&j| {
+            take_w
+                .iter()
+                .zip(&truth_w)
+                .zip(&body_heading)
+                .map(|((a, b), &theta)| {
+                    let chord = Chord::Segment(j);
+                    match (chord.direction(skeleton, a), chord.direction(skeleton, b)) {
+                        (Some(x), Some(y)) => angle_deg(Quat::from_rotation_y(theta as f32) * x, y),
+                        _ => 0.0,
+                    }
+                })
+                .collect()
+        })
+        .collect();
     let segments = chords
         .iter()
         .zip(&scored)
@@ -566,6 +631,17 @@ pub fn score(
                 limb_mean_deg: mean(&pooled(start..end, &limbs)),
                 segment_mean_deg: mean(&set),
                 segment_p95_deg: percentile(&mut set, 95.0),
+                limb_aligned_mean_deg: mean(&pooled(start..end, &limbs_aligned)),
+                heading_offset_deg: mean(&body_heading[start..end]).to_degrees(),
+                segments: chords
+                    .iter()
+                    .zip(&scored)
+                    .map(|(c, e)| ChordScore {
+                        name: c.name.clone(),
+                        mean_deg: mean(&e[start..end]),
+                        p95_deg: percentile(&mut e[start..end].to_vec(), 95.0),
+                    })
+                    .collect(),
             }
         })
         .filter(|m| m.frames > 0)
@@ -896,9 +972,18 @@ mod tests {
         let looped = truth_poses(&clip, frames, 100.0, true);
         let held = truth_poses(&clip, frames, 100.0, false);
         let k = (1.5 * d * 100.0) as usize;
-        assert_eq!(looped[k], clip.sample(k as f64 / 100.0 - d));
+        assert_eq!(looped[k], looped_clip_pose(&clip, k as f64 / 100.0));
+        assert_ne!(looped[k], clip.sample(k as f64 / 100.0 - d));
         assert_eq!(held[k], *clip.poses().last().unwrap());
         assert_eq!(looped[3], clip.sample(0.03));
+        // Exactly what the suit's timeline plays after its prelude.
+        let timeline = mocap_core::sim::Timeline::new(
+            &body(),
+            clip.clone(),
+            mocap_core::sim::Prelude::NONE,
+            true,
+        );
+        assert_eq!(looped[k], timeline.pose_at(k as f64 / 100.0));
     }
 
     #[test]

@@ -271,7 +271,8 @@ impl<'a> Writer<'a> {
             settings.max_latency,
         )
         .with_frame_limit(settings.frame_limit)
-        .with_root_motion(settings.root_motion);
+        .with_root_motion(settings.root_motion)
+        .with_heading(settings.heading);
         if let Some(c) = &settings.calibration {
             sampler.set_calibration(c.clone(), f64::NEG_INFINITY);
         }

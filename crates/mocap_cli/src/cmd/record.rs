@@ -1,5 +1,6 @@
-//! `mocap record (--port P [--port P]… | --simulate CLIP) --out take.bvh [--fps 100]
-//! [--duration SECS] [--raw take.raw] [--root-motion contact|off]`: a headless take.
+//! `mocap record (--port P [--port P]… | --simulate CLIP [--loop]) --out take.bvh
+//! [--fps 100] [--duration SECS] [--raw take.raw] [--root-motion contact|off]
+//! [--heading-correction body|off]`: a headless take.
 //!
 //! Both sources run the same [`TakeSession`]: host fusion for raw sensors, the timed
 //! calibration (T-pose, then ski pose, with a countdown on the progress line), then the
@@ -11,7 +12,9 @@
 //!   the machine goes, for tests). It performs the calibration prelude and the session
 //!   calibrates on it (countdown 1.9 s, so the T-pose capture falls in the prelude's
 //!   T-pose hold); frame 0 is the clip's first frame. Without `--duration` the take ends
-//!   with the clip; with it the clip loops as needed.
+//!   with the clip; with it the clip loops as needed; `--loop` repeats it until
+//!   `--duration` or Ctrl-C (each repeat carries on from where the last ended, blended
+//!   over half a second: `mocap_core::sim::looped_clip_pose`).
 //!
 //! `--truth-report REPORT` (with `--simulate` only): once the take is written, it is read
 //! back and scored against the clip (`mocap_record::truth`): floor, hips height,
@@ -30,7 +33,8 @@ use mocap_core::protocol::{GateSettings, GatedDecoder, Protocol};
 use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
 use mocap_core::skeleton::{SensorPreset, Skeleton};
 use mocap_core::solve::{
-    BodyMap, CalibrationPhase, CalibrationSettings, RootMotionMode, RootMotionSettings, SensorKey,
+    BodyMap, CalibrationPhase, CalibrationSettings, HeadingMode, HeadingSettings, RootMotionMode,
+    RootMotionSettings, SensorKey,
 };
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent};
 use mocap_record::files::Output;
@@ -73,9 +77,15 @@ pub struct RecordArgs {
     /// Output frame rate, frames per second (up to 240).
     #[arg(long, default_value_t = mocap_record::DEFAULT_FPS, value_parser = crate::cmd::values::fps)]
     fps: f64,
-    /// Length of the take, seconds (default: until Ctrl-C; simulated: the clip's length).
+    /// Length of the take, seconds (default: until Ctrl-C; simulated: the clip's length,
+    /// or until Ctrl-C with --loop).
     #[arg(long, value_parser = crate::cmd::values::seconds)]
     duration: Option<f64>,
+    /// With --simulate: the clip repeats after the calibration prelude, each repeat
+    /// carrying on from where the last one ended (a --duration longer than the clip
+    /// loops it too).
+    #[arg(long = "loop", requires = "simulate")]
+    loop_clip: bool,
     /// Also write the raw sensor stream (from the first sample, calibration included).
     #[arg(long)]
     raw: Option<PathBuf>,
@@ -119,6 +129,10 @@ pub struct RecordArgs {
     /// `off` (the hips stay at their rest position).
     #[arg(long, default_value = "contact")]
     root_motion: RootMotionMode,
+    /// Heading correction: `body` (each sensor's heading kept consistent with the body's
+    /// hinges, posture and rest, against 6-axis drift) or `off`.
+    #[arg(long, default_value = "body")]
+    heading_correction: HeadingMode,
     /// With --simulate: score the take against the clip it performed and write the truth
     /// report (JSON) here (definitions in docs/RECORDING.md, "Truth report").
     #[arg(long, value_name = "REPORT")]
@@ -207,7 +221,7 @@ fn truth_report(
         std::fs::read(clip).with_context(|| format!("cannot read clip {}", clip.display()))?;
     // The suit `simulate` runs: its preset decides the scored segments.
     let suit = SuitConfig::default();
-    let looping = args.duration.is_some();
+    let looping = args.looping();
     let scores = mocap_record::score_take(
         &take,
         &clip_bytes,
@@ -265,7 +279,18 @@ fn recorder_settings(
         mode: args.root_motion,
         ..RootMotionSettings::default()
     };
+    s.heading = HeadingSettings {
+        mode: args.heading_correction,
+        ..HeadingSettings::default()
+    };
     s
+}
+
+impl RecordArgs {
+    /// Whether the simulated clip repeats.
+    fn looping(&self) -> bool {
+        self.loop_clip || self.duration.is_some()
+    }
 }
 
 /// Frames of a take of `seconds`: frame times in `[0, seconds)`.
@@ -300,18 +325,19 @@ fn simulate(
         },
         rate_hz: args.rate,
         body_height: args.height,
-        looping: args.duration.is_some(),
+        looping: args.looping(),
         seed: args.seed,
         ..SuitConfig::default()
     };
     let preset = config.preset;
-    let frames = match args.duration {
-        Some(d) => frames_for(d, args.fps),
-        None => (clip.duration() * args.fps + 1e-6).floor() as u64 + 1,
+    let frames = match (args.duration, args.loop_clip) {
+        (Some(d), _) => Some(frames_for(d, args.fps)),
+        (None, true) => None,
+        (None, false) => Some((clip.duration() * args.fps + 1e-6).floor() as u64 + 1),
     };
     let suit = Suit::new(config, skeleton.clone(), clip)?;
     let clip_start = suit.timeline().clip_start();
-    let last_frame = clip_start + (frames - 1) as f64 / args.fps;
+    let last_frame = frames.map_or(f64::INFINITY, |n| clip_start + (n - 1) as f64 / args.fps);
     let mut stream = SuitStream::new(suit, args.protocol, 4, LinkFaults::default())?;
     // Decoder + plausibility gates, exactly as the serial link threads run them.
     let mut decoders: Vec<GatedDecoder> = (0..stream.link_count())
@@ -321,7 +347,7 @@ fn simulate(
         BodyMap::from_preset(preset),
         calibration_settings(args, 1.9),
         filter,
-        recorder_settings(args, skeleton, Some(frames)),
+        recorder_settings(args, skeleton, frames),
         TakeStart::At(clip_start),
         0.0,
     );

@@ -1,4 +1,5 @@
-//! `mocap resolve RAW --out take.bvh [--fps N] [--root-motion contact|off]`: solve a raw take again, with the
+//! `mocap resolve RAW --out take.bvh [--fps N] [--root-motion contact|off]
+//! [--heading-correction body|off]`: solve a raw take again, with the
 //! recorded calibration (default), a fresh calibration from the poses at the start of the
 //! raw stream (`--recalibrate`), or another host filter for raw IMU sensors (`--filter`).
 
@@ -6,7 +7,9 @@ use anyhow::Context;
 use clap::Args;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
-use mocap_core::solve::{CalibrationSettings, RootMotionMode, RootMotionSettings};
+use mocap_core::solve::{
+    CalibrationSettings, HeadingMode, HeadingSettings, RootMotionMode, RootMotionSettings,
+};
 use mocap_record::{CalibrationChoice, ResolveOptions, resolve};
 use std::path::PathBuf;
 
@@ -40,6 +43,10 @@ pub struct ResolveArgs {
     /// `off` (the hips stay at their rest position).
     #[arg(long, default_value = "contact")]
     root_motion: RootMotionMode,
+    /// Heading correction: `body` (each sensor's heading kept consistent with the body's
+    /// hinges, posture and rest, against 6-axis drift) or `off`.
+    #[arg(long, default_value = "body")]
+    heading_correction: HeadingMode,
     /// Replace the output if it exists (by default an existing file is never overwritten).
     #[arg(long)]
     force: bool,
@@ -76,6 +83,10 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         root_motion: RootMotionSettings {
             mode: args.root_motion,
             ..RootMotionSettings::default()
+        },
+        heading: HeadingSettings {
+            mode: args.heading_correction,
+            ..HeadingSettings::default()
         },
         ..ResolveOptions::default()
     };

@@ -37,7 +37,7 @@ pub use stream::SuitStream;
 pub use suit::{
     SensorTruth, SimError, SimSample, Suit, SuitConfig, SuitMode, VirtualSensor, link_of,
 };
-pub use timeline::{Prelude, Timeline, ski_pose};
+pub use timeline::{LOOP_BLEND, Prelude, Timeline, looped_clip_pose, ski_pose};
 
 use crate::bvh::{Bvh, NamePreset, retarget};
 use crate::skeleton::{PoseClip, Skeleton};

@@ -9,7 +9,9 @@
 //!    pelvis tilted 15° and chest 25° forward, head 35° forward, heels raised 10°;
 //! 4. a smooth move into the clip's first frame ([`Prelude::to_clip`], 1.5 s);
 //!
-//! then the clip plays (optionally looping). Between the T-pose and the ski pose every
+//! then the clip plays, optionally looping ([`looped_clip_pose`]: each repeat starts
+//! where the previous one ended, blended over [`LOOP_BLEND`] s, so a looping take has no
+//! jump a raw gyroscope would see as a 10 000 °/s spike). Between the T-pose and the ski pose every
 //! segment a preset instruments turns about a horizontal axis (arms about the facing
 //! axis, everything else about the left–right axis), which is what lets calibration pin
 //! each sensor's mounting yaw. Moves use a quintic ease profile, so velocity and
@@ -148,6 +150,48 @@ fn ease(x: f64) -> f32 {
     (x * x * x * (10.0 + x * (-15.0 + 6.0 * x))) as f32
 }
 
+/// How long each repeat of a looping clip blends out of the previous repeat's end, seconds
+/// (at most a quarter of the clip).
+pub const LOOP_BLEND: f64 = 0.5;
+
+/// The pose at time `c ≥ 0` of `clip` played over and over the way a person repeats a
+/// move: the first play runs to `P = D − B` (clip duration `D`, blend `B` =
+/// [`LOOP_BLEND`], at most `D / 4`); repeat `k ≥ 1` covers `[kP, (k + 1)P)` and during its
+/// first `B` seconds turns (quintic ease, so velocity stays continuous) from the previous
+/// repeat's tail (`clip(P + u)`) into the clip's start (`clip(u)`). Repeat `k` is moved
+/// horizontally by `k · Δ`, `Δ` being the root's horizontal travel from `clip(0)` to
+/// `clip(P)`, so the actor carries on from where it stopped instead of jumping back.
+/// Negative `c` gives the first frame. The simulated suit and the truth report
+/// (`mocap_record::truth`) both play loops through this.
+pub fn looped_clip_pose(clip: &PoseClip, c: f64) -> Pose {
+    let d = clip.duration();
+    if !(d > 0.0 && c.is_finite()) || c <= 0.0 {
+        return clip.sample(c.max(0.0));
+    }
+    let b = LOOP_BLEND.min(d / 4.0);
+    let period = d - b;
+    let repeat = (c / period).floor();
+    let u = (c - repeat * period).clamp(0.0, period);
+    let travel = {
+        let (a, e) = (
+            clip.sample(0.0).root_position,
+            clip.sample(period).root_position,
+        );
+        glam::Vec3::new(e.x - a.x, 0.0, e.z - a.z)
+    };
+    let shifted = |mut p: Pose, k: f64| {
+        p.root_position += travel * k as f32;
+        p
+    };
+    let head = shifted(clip.sample(u), repeat);
+    if repeat >= 1.0 && u < b {
+        let tail = shifted(clip.sample(period + u), repeat - 1.0);
+        tail.interpolate(&head, ease(u / b))
+    } else {
+        head
+    }
+}
+
 /// How far the clip is run backwards in time ahead of its first frame while blending in
 /// (seconds of clip motion at most), see [`Timeline::pose_at`].
 const LEAD_IN: f64 = 0.2;
@@ -253,11 +297,11 @@ impl Timeline {
             self.ski
                 .interpolate(&self.lead_in(t - t4), ease((t - t3) / p.to_clip))
         } else {
-            let mut c = t - t4;
-            if self.looping && self.clip.duration() > 0.0 {
-                c = c.rem_euclid(self.clip.duration());
+            if self.looping {
+                looped_clip_pose(&self.clip, t - t4)
+            } else {
+                self.clip.sample(t - t4)
             }
-            self.clip.sample(c)
         }
     }
 }
@@ -297,6 +341,54 @@ mod tests {
         assert!(dir.normalize().abs_diff_eq(-Vec3::Y, 1e-4), "{dir}");
         let ankle = |w: &crate::skeleton::WorldPose| w.position(Joint::LeftFoot).unwrap().y;
         assert!((ankle(&t) - ankle(&s)).abs() < 1e-4);
+    }
+
+    #[test]
+    fn a_looping_clip_carries_on_without_jumps() {
+        let body = Skeleton::humanoid(1.75).unwrap();
+        // Two seconds of a forearm swinging 90° while the root walks 1 m along +X.
+        let poses: Vec<Pose> = (0..=20)
+            .map(|i| {
+                let mut p = body.rest_pose();
+                p.root_position.x = i as f32 * 0.05;
+                p.set_rotation(
+                    Joint::LeftLowerArm,
+                    Quat::from_rotation_y(i as f32 * 0.0785),
+                );
+                p
+            })
+            .collect();
+        let clip = PoseClip::new(0.1, poses).unwrap();
+        let period = 2.0 - LOOP_BLEND;
+        let (mut t, dt) = (0.0, 0.01);
+        let mut largest = 0f32;
+        while t < 10.0 {
+            let (a, b) = (looped_clip_pose(&clip, t), looped_clip_pose(&clip, t + dt));
+            largest = largest.max(angle_between(
+                a.rotation(Joint::LeftLowerArm),
+                b.rotation(Joint::LeftLowerArm),
+            ));
+            assert!(
+                (b.root_position - a.root_position).length() < 0.02,
+                "root jumps at {t}"
+            );
+            t += dt;
+        }
+        // Without the blend the forearm would jump back 67.5°; closing that gap over
+        // 0.5 s with the quintic ease (peak slope 1.875 / B) turns it ≤ 2.6° per 10 ms.
+        assert!(largest.to_degrees() < 2.7, "{largest}");
+        // Repeat k starts k · 0.75 m further on, exactly at the clip's pose after the blend.
+        let p = looped_clip_pose(&clip, 3.0 * period + LOOP_BLEND);
+        let q = clip.sample(LOOP_BLEND);
+        assert!((p.root_position.x - (q.root_position.x + 3.0 * 0.05 * 15.0)).abs() < 1e-5);
+        assert!(
+            angle_between(
+                p.rotation(Joint::LeftLowerArm),
+                q.rotation(Joint::LeftLowerArm)
+            ) < 1e-5
+        );
+        // The first play is the clip itself.
+        assert_eq!(looped_clip_pose(&clip, 1.2), clip.sample(1.2));
     }
 
     #[test]

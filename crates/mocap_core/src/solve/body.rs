@@ -71,6 +71,16 @@ pub fn solve_body(
     calibration: &Calibration,
     reading: impl Fn(super::SensorKey) -> Option<Quat>,
 ) -> SolvedBody {
+    fill_body(skeleton, measure_segments(calibration, reading))
+}
+
+/// The measured segments of a frame: each calibrated sensor's reading turned into its
+/// segment's `bone_to_world` (`None` for joints without a reading; non-finite readings
+/// count as none). [`fill_body`] makes the rest of the pose from them.
+pub fn measure_segments(
+    calibration: &Calibration,
+    reading: impl Fn(super::SensorKey) -> Option<Quat>,
+) -> [Option<Quat>; Joint::COUNT] {
     let mut measured_world: [Option<Quat>; Joint::COUNT] = [None; Joint::COUNT];
     for s in &calibration.sensors {
         if let Some(q) = reading(s.key).filter(|q| q.is_finite() && q.length_squared() > 0.5) {
@@ -80,7 +90,7 @@ pub fn solve_body(
             }
         }
     }
-    fill_body(skeleton, measured_world)
+    measured_world
 }
 
 /// [`BodySolver::fill`] on a borrowed skeleton.

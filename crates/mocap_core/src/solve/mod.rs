@@ -25,19 +25,23 @@ pub mod body;
 pub mod calibrate;
 mod capture;
 pub mod contact;
+pub mod heading;
 mod map;
 pub mod rig;
 pub mod root;
 pub mod session;
 
 pub use accuracy::AccuracyReport;
-pub use body::{BodySolver, SolvedBody, fill_body, solve_body};
+pub use body::{BodySolver, SolvedBody, fill_body, measure_segments, solve_body};
 pub use calibrate::{
     Calibration, CalibrationMethod, SensorCalibration, calibrate_t_pose_only, calibrate_two_pose,
     reset_heading,
 };
 pub use capture::{PoseCapture, RobustPose, mean_rotation, median_rotation};
 pub use contact::{ContactPoint, ContactPoints, lowest_point_height};
+pub use heading::{
+    HeadingCorrection, HeadingCorrector, HeadingMode, HeadingSettings, UnknownHeadingMode,
+};
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use root::{RootMotion, RootMotionMode, RootMotionSettings, UnknownRootMotion};

@@ -1,0 +1,756 @@
+//! Keeping every sensor's heading true from the body's own constraints.
+//!
+//! A 6-axis sensor (the thesis' MPU-6050 DMP, or raw gyro + accelerometer fused on the
+//! host) senses gravity but not north: its heading reference drifts (DMP: about 1–2 °/min
+//! per sensor; host fusion: whatever part of the gyro bias lies along the vertical).
+//! Each sensor drifts its own way, so the body drifts *apart*: a forearm slowly turns
+//! out of its elbow's bending plane, a thigh twists against the hips. No single heading
+//! reset fixes that. The [`HeadingCorrector`] turns each measured segment about the
+//! vertical by its own correction angle, continuously and smoothly, using what the
+//! skeleton knows and a sensor does not:
+//!
+//! - **Hinges** (knees, elbows). The lower segment's long axis stays in the plane the
+//!   joint bends in, i.e. perpendicular to the joint's flexion axis fixed in the upper
+//!   segment. A heading error between the two turns the lower segment out of that plane
+//!   whenever the plane is not horizontal, so the relative heading is observed directly.
+//!   The axis is learned per joint from the motion itself (the bending plane's normal,
+//!   from the scatter of the lower segment's direction in the upper one's frame, while the
+//!   joint bends), since it depends on how the actor stood in the T-pose.
+//! - **Posture** (hips, shoulders, neck: ball joints with no fixed plane). Their twist
+//!   (rotation of the child about its own long axis against the parent) wanders with
+//!   the motion but does not creep: over minutes it keeps the mean it had at the start.
+//!   A heading error between two segments adds to that twist in proportion to how
+//!   vertical the child is. So the mean twist, learned over the first
+//!   [`HeadingSettings::learn_time`] seconds, is held over the fit's window. This is a
+//!   statistical prior, weaker than a
+//!   hinge: a person who sits cross-legged for minutes after standing teaches it a
+//!   wrong mean (see the limits).
+//! - **Rest.** A segment that is still (apart from a slow turn about the vertical) does
+//!   not turn: its heading is held where it came to rest, which also measures its drift
+//!   rate directly — the only absolute heading information the body has.
+//!
+//! Each sensor's heading error is modelled as `a + b·t` (an offset and a steady drift
+//! rate, `t` seconds since the corrector started). Every frame, each constraint adds a
+//! linear observation of the errors it sees — hinges and posture of a child's error
+//! minus its parent's, rest of a sensor's own rate — weighted by how well it sees them
+//! (a hinge in its bending plane's normal direction, a posture by how vertical the child
+//! is), to a weighted least-squares fit whose old observations fade over
+//! [`HeadingSettings::window`]. The fit is solved ten times a second (Cholesky on its
+//! normal equations); each sensor's applied correction then runs at minus the fitted
+//! rate and eases towards minus the fitted error over [`HeadingSettings::follow_time`],
+//! so it never jumps and keeps running through moments the constraints cannot see.
+//! Relative observations cannot move the body's mean heading, and weak priors keep
+//! whatever nothing observes at zero.
+//!
+//! ## What it cannot do
+//! The heading of the body as a whole in the room is not observable from gravity-only
+//! sensors: if every sensor drifted the same way, nothing on the body would show it. The
+//! mean of the sensors' drifts remains (about `1/√n` of one sensor's when they drift
+//! independently) except while the actor stands still; a heading reset (or a
+//! magnetometer) removes it. The posture prior assumes the actor's habits over minutes
+//! stay the same.
+//!
+//! ## Frames
+//! Segment orientations are `bone_to_world` in the Bevy world (Y up); corrections are
+//! turns about world +Y, applied on the left: `q' = Ry(angle) · q`. Axes of the canonical
+//! skeleton (see [`crate::skeleton`]): a knee bends about its thigh's local X; an elbow
+//! about its upper arm's local Y (palms down in the T-pose), until learned.
+//!
+//! ```
+//! use mocap_core::glam::Quat;
+//! use mocap_core::skeleton::{Joint, Skeleton};
+//! use mocap_core::solve::{HeadingCorrector, HeadingSettings};
+//!
+//! let skeleton = Skeleton::humanoid(1.75).unwrap();
+//! let mut corrector = HeadingCorrector::new(&skeleton, HeadingSettings::default());
+//! // Measured segments of one frame (None: no sensor), corrected in place.
+//! let mut measured = [None; Joint::COUNT];
+//! measured[Joint::Chest.index()] = Some(Quat::IDENTITY);
+//! corrector.apply(0.0, &mut measured);
+//! assert!(corrector.correction(Joint::Chest).is_some());
+//! ```
+
+use crate::skeleton::{Joint, Skeleton};
+use core::fmt;
+use core::str::FromStr;
+use glam::{Quat, Vec3};
+
+/// Whether headings are corrected.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum HeadingMode {
+    /// From the body's constraints (hinges, posture, rest).
+    #[default]
+    Body,
+    /// Not at all: each sensor keeps the heading reference of its calibration.
+    Off,
+}
+
+impl HeadingMode {
+    /// The name used on the command line (`body`, `off`).
+    pub fn name(self) -> &'static str {
+        match self {
+            HeadingMode::Body => "body",
+            HeadingMode::Off => "off",
+        }
+    }
+}
+
+impl fmt::Display for HeadingMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A heading mode name that is not `body` or `off`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown heading correction `{0}` (one of: body, off)")]
+pub struct UnknownHeadingMode(pub String);
+
+impl FromStr for HeadingMode {
+    type Err = UnknownHeadingMode;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "body" => Ok(HeadingMode::Body),
+            "off" => Ok(HeadingMode::Off),
+            other => Err(UnknownHeadingMode(other.to_owned())),
+        }
+    }
+}
+
+/// Tuning of the [`HeadingCorrector`]. Times in seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingSettings {
+    /// On or off.
+    pub mode: HeadingMode,
+    /// How long the fit remembers (observations fade with this time constant): the drift
+    /// model (each sensor's heading error growing at a steady rate) has to hold over it.
+    pub window: f32,
+    /// Time constant with which the applied corrections follow the fit (its rates are
+    /// followed at once), so an update never shows as a jump.
+    pub follow_time: f32,
+    /// Seconds from the first frame over which hinge axes and posture means are learned
+    /// before they are used (hinge axes keep learning slowly afterwards).
+    pub learn_time: f32,
+    /// Largest drift rate believed, degrees per minute: the prior on the fitted rates.
+    pub max_rate_deg_per_min: f32,
+}
+
+impl Default for HeadingSettings {
+    fn default() -> Self {
+        HeadingSettings {
+            mode: HeadingMode::Body,
+            window: 270.0,
+            follow_time: 10.0,
+            learn_time: 30.0,
+            max_rate_deg_per_min: 30.0,
+        }
+    }
+}
+
+/// One sensor's current correction, for display and logs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HeadingCorrection {
+    /// The segment the sensor drives.
+    pub joint: Joint,
+    /// Turn applied about world +Y, radians (counter-clockwise seen from above).
+    pub angle: f32,
+    /// Learned drift rate being cancelled, radians per second.
+    pub rate: f32,
+    /// How much the constraints have seen of this sensor lately, 0 (nothing: the
+    /// correction runs on its learned rate alone) to 1.
+    pub confidence: f32,
+    /// Whether the segment is at rest (its heading is being held).
+    pub at_rest: bool,
+}
+
+/// A hinge's flexion axis, learned from the scatter of the child's direction in the
+/// parent's frame, projected on the plane perpendicular to the child's rest direction.
+#[derive(Clone, Copy, Debug)]
+struct HingeAxis {
+    /// Child rest direction (unit, child frame = parent frame at rest).
+    rest: Vec3,
+    /// Two unit vectors spanning the plane perpendicular to `rest`.
+    u: Vec3,
+    v: Vec3,
+    /// Weighted second moments of the child direction's (u, v) components.
+    suu: f32,
+    suv: f32,
+    svv: f32,
+    /// The axis before anything is learned (parent frame).
+    default: Vec3,
+}
+
+impl HingeAxis {
+    fn new(rest: Vec3, default: Vec3) -> Self {
+        let rest = rest.normalize_or(Vec3::NEG_Y);
+        let u = (default - rest * default.dot(rest)).normalize_or(rest.any_orthonormal_vector());
+        let v = rest.cross(u);
+        HingeAxis {
+            rest,
+            u,
+            v,
+            suu: 0.0,
+            suv: 0.0,
+            svv: 0.0,
+            default: u,
+        }
+    }
+
+    fn learn(&mut self, d_parent: Vec3, weight: f32) {
+        let (a, b) = (d_parent.dot(self.u), d_parent.dot(self.v));
+        // Weight by how far the joint bends: a straight joint says nothing.
+        let w = weight * (a * a + b * b);
+        self.suu += w * a * a;
+        self.suv += w * a * b;
+        self.svv += w * b * b;
+    }
+
+    fn forget(&mut self, keep: f32) {
+        self.suu *= keep;
+        self.suv *= keep;
+        self.svv *= keep;
+    }
+
+    /// The axis (parent frame) and how sure it is (0..1).
+    fn axis(&self) -> (Vec3, f32) {
+        let total = self.suu + self.svv;
+        if total <= 1e-6 {
+            return (self.default, 0.0);
+        }
+        // The bending direction is the scatter's major axis; the flexion axis is
+        // perpendicular to it and to the rest direction.
+        let angle = 0.5 * (2.0 * self.suv).atan2(self.suu - self.svv);
+        let major = self.u * angle.cos() + self.v * angle.sin();
+        let axis = self.rest.cross(major).normalize_or(self.default);
+        // Eigenvalues of the 2×2 scatter: planarity = 1 − minor / major.
+        let mean = 0.5 * total;
+        let spread = (0.25 * (self.suu - self.svv).powi(2) + self.suv * self.suv).sqrt();
+        let (hi, lo) = (mean + spread, (mean - spread).max(0.0));
+        let planar = if hi > 0.0 { 1.0 - lo / hi } else { 0.0 };
+        // Enough bending seen: ~ a few seconds of a 45° bend.
+        let amount = total / (total + 0.5);
+        (axis, planar * amount)
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Kind {
+    Hinge(HingeAxis),
+    Posture {
+        /// Child long axis (child frame).
+        axis: Vec3,
+        /// First twist seen (radians): the mean is learned relative to it.
+        anchor: Option<f32>,
+        /// Learned mean twist relative to `anchor`, radians, and the weight behind it.
+        mean: f32,
+        weight: f32,
+    },
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Constraint {
+    parent: Joint,
+    child: Joint,
+    kind: Kind,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Rest {
+    /// Smoothed uncorrected orientation.
+    smoothed: Quat,
+    /// Where it came to rest.
+    reference: Quat,
+    since: f64,
+    /// Whether the rest has lasted long enough to count.
+    holding: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct SensorState {
+    joint: Joint,
+    /// Correction applied now (radians about +Y).
+    angle: f32,
+    rest: Option<Rest>,
+}
+
+/// Unknowns: per joint, the heading error's offset `a` and rate `b`
+/// (`error(t) = a + b·t`, `t` seconds since the first frame).
+const UNKNOWNS: usize = 2 * Joint::COUNT;
+
+/// Normal equations of the weighted least-squares fit, with exponential forgetting.
+#[derive(Clone, Debug)]
+struct Normal {
+    m: Vec<f64>,
+    v: Vec<f64>,
+    solution: Vec<f64>,
+    scratch: Vec<f64>,
+    /// No step taken yet.
+    fresh: bool,
+}
+
+impl Normal {
+    fn new() -> Self {
+        Normal {
+            m: vec![0.0; UNKNOWNS * UNKNOWNS],
+            v: vec![0.0; UNKNOWNS],
+            solution: vec![0.0; UNKNOWNS],
+            scratch: vec![0.0; UNKNOWNS * UNKNOWNS],
+            fresh: true,
+        }
+    }
+
+    /// One observation `Σ h_k · x_k ≈ y` with weight `w`.
+    fn add(&mut self, row: &[(usize, f64)], y: f64, w: f64) {
+        if !(y.is_finite() && w.is_finite() && w > 0.0) {
+            return;
+        }
+        for &(i, hi) in row {
+            self.v[i] += w * hi * y;
+            for &(j, hj) in row {
+                self.m[i * UNKNOWNS + j] += w * hi * hj;
+            }
+        }
+    }
+
+    fn forget(&mut self, keep: f64) {
+        self.m.iter_mut().for_each(|x| *x *= keep);
+        self.v.iter_mut().for_each(|x| *x *= keep);
+    }
+
+    /// Solves by Cholesky; keeps the previous solution if the system is not positive
+    /// definite.
+    fn solve(&mut self) {
+        let n = UNKNOWNS;
+        let l = &mut self.scratch;
+        l.copy_from_slice(&self.m);
+        for j in 0..n {
+            let mut d = l[j * n + j];
+            for k in 0..j {
+                d -= l[j * n + k] * l[j * n + k];
+            }
+            if !(d > 0.0 && d.is_finite()) {
+                return;
+            }
+            let d = d.sqrt();
+            l[j * n + j] = d;
+            for i in j + 1..n {
+                let mut x = l[i * n + j];
+                for k in 0..j {
+                    x -= l[i * n + k] * l[j * n + k];
+                }
+                l[i * n + j] = x / d;
+            }
+        }
+        let mut y = self.v.clone();
+        for i in 0..n {
+            for k in 0..i {
+                y[i] -= l[i * n + k] * y[k];
+            }
+            y[i] /= l[i * n + i];
+        }
+        for i in (0..n).rev() {
+            for k in i + 1..n {
+                y[i] -= l[k * n + i] * y[k];
+            }
+            y[i] /= l[i * n + i];
+        }
+        if y.iter().all(|x| x.is_finite()) {
+            self.solution = y;
+        }
+    }
+}
+
+/// Keeps each measured segment's heading consistent with the body (see the
+/// [module docs](self)). One per actor; feed it every solved frame in time order.
+#[derive(Clone, Debug)]
+pub struct HeadingCorrector {
+    settings: HeadingSettings,
+    segments: [Option<Vec3>; Joint::COUNT],
+    parents: [Option<Joint>; Joint::COUNT],
+    sensors: Vec<SensorState>,
+    constraints: Vec<Constraint>,
+    normal: Normal,
+    start: Option<f64>,
+    last: Option<f64>,
+    since_solve: f32,
+}
+
+/// Rest: the smoothed orientation stays within this of its reference (ignoring turns
+/// about the vertical), degrees…
+const REST_DEG: f32 = 1.5;
+/// … for this long, seconds.
+const REST_SECONDS: f64 = 1.0;
+/// … and turns about the vertical slower than this, degrees per second (6 °/min: above
+/// any drift, below a person turning on purpose).
+const REST_MAX_TURN_DEG_PER_S: f32 = 0.1;
+/// Time constant of the orientation smoothing of the rest detector, seconds.
+const REST_SMOOTHING: f32 = 0.1;
+/// Largest twist deviation a posture observation counts with, radians (a larger one is
+/// a deliberate twist, not drift).
+const POSTURE_CLAMP: f32 = 0.5;
+/// Longest frame step integrated, seconds (a gap is not extrapolated).
+const MAX_STEP: f64 = 0.1;
+/// Seconds between solves of the fit.
+const SOLVE_INTERVAL: f32 = 0.1;
+/// Information (1/rad²·s) per second of observation: hinge, posture, rest.
+const HINGE_WEIGHT: f64 = 1.0 / (0.035 * 0.035);
+const POSTURE_WEIGHT: f64 = 1.0 / (0.3 * 0.3);
+const REST_WEIGHT: f64 = 1.0 / (0.01 * 0.01);
+/// Prior spread of each sensor's heading offset (rad) and drift rate (rad/s): what the
+/// fit falls back to where nothing is observed.
+const PRIOR_OFFSET: f64 = 0.5;
+/// How well the calibration sets each heading, radians.
+const CALIBRATED_OFFSET: f64 = 0.0;
+
+fn wrap(a: f32) -> f32 {
+    (a + core::f32::consts::PI).rem_euclid(core::f32::consts::TAU) - core::f32::consts::PI
+}
+
+/// Rotation of `q` about `axis` (unit), radians (swing–twist).
+fn twist_about(q: Quat, axis: Vec3) -> f32 {
+    let v = Vec3::new(q.x, q.y, q.z);
+    wrap(2.0 * v.dot(axis).atan2(q.w))
+}
+
+/// Rotation of `q` about world +Y, radians.
+fn yaw_of(q: Quat) -> f32 {
+    twist_about(q, Vec3::Y)
+}
+
+impl HeadingCorrector {
+    /// A corrector for an actor of `skeleton`.
+    pub fn new(skeleton: &Skeleton, settings: HeadingSettings) -> Self {
+        let segments = core::array::from_fn(|i| {
+            skeleton
+                .segment(Joint::ALL[i])
+                .and_then(|s| s.try_normalize())
+        });
+        let parents = core::array::from_fn(|i| skeleton.parent(Joint::ALL[i]));
+        HeadingCorrector {
+            settings,
+            segments,
+            parents,
+            sensors: Vec::new(),
+            constraints: Vec::new(),
+            normal: Normal::new(),
+            start: None,
+            last: None,
+            since_solve: 0.0,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &HeadingSettings {
+        &self.settings
+    }
+
+    /// Changes the settings (the learned state is kept).
+    pub fn set_settings(&mut self, settings: HeadingSettings) {
+        self.settings = settings;
+    }
+
+    /// Forgets everything learned (after a new calibration or a heading reset).
+    pub fn reset(&mut self) {
+        self.sensors.clear();
+        self.constraints.clear();
+        self.normal = Normal::new();
+        self.start = None;
+        self.last = None;
+        self.since_solve = 0.0;
+    }
+
+    /// The current correction of the sensor on `joint`.
+    pub fn correction(&self, joint: Joint) -> Option<HeadingCorrection> {
+        self.sensors
+            .iter()
+            .find(|s| s.joint == joint)
+            .map(|s| self.describe(s))
+    }
+
+    /// Every sensor's current correction.
+    pub fn corrections(&self) -> impl Iterator<Item = HeadingCorrection> + '_ {
+        self.sensors.iter().map(|s| self.describe(s))
+    }
+
+    fn describe(&self, s: &SensorState) -> HeadingCorrection {
+        let i = s.joint.index();
+        let info = self.normal.m[(2 * i) * UNKNOWNS + 2 * i];
+        // Information beyond the prior, as a share.
+        let seen = (info - 1.0 / (PRIOR_OFFSET * PRIOR_OFFSET)).max(0.0);
+        HeadingCorrection {
+            joint: s.joint,
+            angle: s.angle,
+            rate: -self.normal.solution[2 * i + 1] as f32,
+            confidence: (seen / (seen + 100.0)) as f32,
+            at_rest: s.rest.is_some_and(|r| r.holding),
+        }
+    }
+
+    fn hinge_default(parent: Joint, child: Joint) -> Option<Vec3> {
+        use Joint::*;
+        match (parent, child) {
+            (LeftUpperLeg, LeftLowerLeg) | (RightUpperLeg, RightLowerLeg) => Some(Vec3::X),
+            (LeftUpperArm, LeftLowerArm) | (RightUpperArm, RightLowerArm) => Some(Vec3::Y),
+            _ => None,
+        }
+    }
+
+    /// Builds constraints for the measured set: each measured joint against its nearest
+    /// measured ancestor.
+    fn build(&mut self, measured: &[Option<Quat>; Joint::COUNT]) {
+        for j in Joint::ALL {
+            if measured[j.index()].is_none()
+                || self.sensors.iter().any(|s| s.joint == j)
+                || self.segments[j.index()].is_none()
+            {
+                continue;
+            }
+            self.sensors.push(SensorState {
+                joint: j,
+                angle: 0.0,
+                rest: None,
+            });
+        }
+        for j in Joint::ALL {
+            if measured[j.index()].is_none() || self.constraints.iter().any(|c| c.child == j) {
+                continue;
+            }
+            let Some(axis) = self.segments[j.index()] else {
+                continue;
+            };
+            let mut up = self.parents[j.index()];
+            while let Some(p) = up {
+                if measured[p.index()].is_some() {
+                    break;
+                }
+                up = self.parents[p.index()];
+            }
+            // Legs hang from the hips: without a pelvis sensor, the torso stands in.
+            let up = up.or_else(|| {
+                [Joint::Hips, Joint::Spine, Joint::Chest, Joint::UpperChest]
+                    .into_iter()
+                    .filter(|&t| t != j)
+                    .find(|t| measured[t.index()].is_some())
+                    .filter(|_| self.parents[j.index()].is_some())
+            });
+            let Some(parent) = up else { continue };
+            let direct = self.parents[j.index()] == Some(parent);
+            let kind = match Self::hinge_default(parent, j).filter(|_| direct) {
+                Some(default) => Kind::Hinge(HingeAxis::new(axis, default)),
+                None => Kind::Posture {
+                    axis,
+                    anchor: None,
+                    mean: 0.0,
+                    weight: 0.0,
+                },
+            };
+            self.constraints.push(Constraint {
+                parent,
+                child: j,
+                kind,
+            });
+        }
+    }
+
+    /// Corrects one frame's measured segment orientations (`bone_to_world`, `None`
+    /// where no sensor is) at time `t` seconds, in place. Frames must come in time
+    /// order; a repeated (or earlier) time applies the current corrections again.
+    pub fn apply(&mut self, t: f64, measured: &mut [Option<Quat>; Joint::COUNT]) {
+        for m in measured.iter_mut() {
+            if m.is_some_and(|q| !q.is_finite()) {
+                *m = None;
+            }
+        }
+        if self.settings.mode == HeadingMode::Off || !t.is_finite() {
+            return;
+        }
+        self.build(measured);
+        let start = *self.start.get_or_insert(t);
+        let dt = match self.last {
+            Some(last) if t > last => (t - last).min(MAX_STEP),
+            _ => 0.0,
+        };
+        if self.last.is_none_or(|last| t > last) {
+            self.last = Some(t);
+        }
+        if dt > 0.0 {
+            self.step(t, t - start, dt, measured);
+        }
+        for s in &self.sensors {
+            if let Some(q) = measured[s.joint.index()].as_mut() {
+                *q = (Quat::from_rotation_y(s.angle) * *q).normalize();
+            }
+        }
+    }
+
+    /// The correction the fit asks for now on `joint`: minus its heading error.
+    fn target(&self, joint: Joint, age: f64) -> f32 {
+        let i = joint.index();
+        let (a, b) = (self.normal.solution[2 * i], self.normal.solution[2 * i + 1]);
+        wrap(-(a + b * age) as f32)
+    }
+
+    fn step(&mut self, now: f64, age: f64, dt: f64, measured: &[Option<Quat>; Joint::COUNT]) {
+        let st = self.settings;
+        // Old observations fade: the drift model (constant rate) only has to hold over
+        // the window.
+        let window = f64::from(st.window).max(1.0);
+        self.normal.forget((-dt / window).exp());
+        // Priors, topped up so that they stay at their value under forgetting.
+        let max_rate = f64::from(st.max_rate_deg_per_min.to_radians()) / 60.0;
+        for i in 0..Joint::COUNT {
+            let top = dt / window;
+            // At the first frame the calibration has just set every heading: the offset
+            // is known to within a degree then (a prior that fades with the window, so a
+            // drift that is not steady can move it later).
+            if self.normal.fresh && CALIBRATED_OFFSET > 0.0 {
+                self.normal.add(
+                    &[(2 * i, 1.0)],
+                    0.0,
+                    1.0 / (CALIBRATED_OFFSET * CALIBRATED_OFFSET),
+                );
+            }
+            self.normal
+                .add(&[(2 * i, 1.0)], 0.0, top / (PRIOR_OFFSET * PRIOR_OFFSET));
+            // The rate prior is on the error at the window's scale: b · window.
+            self.normal
+                .add(&[(2 * i + 1, 1.0)], 0.0, top / (max_rate * max_rate));
+        }
+        self.normal.fresh = false;
+        let learning = age < f64::from(st.learn_time);
+        let sensors = &self.sensors;
+        let current = |j: Joint| -> Option<(Quat, f32)> {
+            let q = measured[j.index()]?;
+            let a = sensors.iter().find(|s| s.joint == j)?.angle;
+            Some((Quat::from_rotation_y(a) * q, a))
+        };
+        for c in &mut self.constraints {
+            let (Some((p, xp)), Some((q, xc))) = (current(c.parent), current(c.child)) else {
+                continue;
+            };
+            let x_rel = f64::from(wrap(xc - xp));
+            let (ci, pi) = (c.child.index(), c.parent.index());
+            // Observation of the raw relative error `(a_c + b_c t) − (a_p + b_p t)`.
+            let observe = |normal: &mut Normal, value: f64, w: f64| {
+                normal.add(
+                    &[
+                        (2 * ci, 1.0),
+                        (2 * ci + 1, age),
+                        (2 * pi, -1.0),
+                        (2 * pi + 1, -age),
+                    ],
+                    value,
+                    w,
+                );
+            };
+            match &mut c.kind {
+                Kind::Hinge(h) => {
+                    let d = q * h.rest;
+                    let d_parent = p.inverse() * d;
+                    if learning {
+                        h.learn(d_parent, dt as f32);
+                        continue;
+                    }
+                    h.forget(1.0 - dt as f32 / 600.0);
+                    h.learn(d_parent, dt as f32 * 0.05);
+                    let (axis, sure) = h.axis();
+                    let a = p * axis;
+                    let f = d.dot(a);
+                    let g = Vec3::Y.cross(d).dot(a);
+                    if g.abs() < 0.05 || sure <= 0.0 {
+                        continue;
+                    }
+                    // Corrected residual f ≈ g · (raw error + applied correction).
+                    let residual = f64::from((f / g).clamp(-0.3, 0.3));
+                    observe(
+                        &mut self.normal,
+                        residual - x_rel,
+                        HINGE_WEIGHT * f64::from(g * g * sure) * dt,
+                    );
+                }
+                Kind::Posture {
+                    axis,
+                    anchor,
+                    mean,
+                    weight,
+                } => {
+                    let r = p.inverse() * q;
+                    let twist = twist_about(r, *axis);
+                    let up = (q * *axis).y;
+                    let w = up * up;
+                    if learning {
+                        let a = *anchor.get_or_insert(twist);
+                        *weight += w * dt as f32;
+                        if *weight > 0.0 {
+                            *mean += w * dt as f32 * (wrap(twist - a) - *mean) / *weight;
+                        }
+                        continue;
+                    }
+                    if *weight <= 0.0 || w < 0.05 {
+                        continue;
+                    }
+                    let target = anchor.unwrap_or(0.0) + *mean;
+                    let dev = wrap(twist - target).clamp(-POSTURE_CLAMP, POSTURE_CLAMP);
+                    // Corrected twist deviation ≈ up · (raw error + applied correction).
+                    observe(
+                        &mut self.normal,
+                        f64::from(dev / up) - x_rel,
+                        POSTURE_WEIGHT * f64::from(w) * dt,
+                    );
+                }
+            }
+        }
+        // Rest: a still segment's raw heading changes only by its drift.
+        let alpha = (dt as f32 / REST_SMOOTHING).min(1.0);
+        for s in &mut self.sensors {
+            let Some(q) = measured[s.joint.index()] else {
+                s.rest = None;
+                continue;
+            };
+            let rest = s.rest.get_or_insert(Rest {
+                smoothed: q,
+                reference: q,
+                since: now,
+                holding: false,
+            });
+            let sq = if rest.smoothed.dot(q) < 0.0 { -q } else { q };
+            rest.smoothed = rest.smoothed.slerp(sq, alpha).normalize();
+            let turn = yaw_of(rest.smoothed * rest.reference.inverse());
+            let untwisted = Quat::from_rotation_y(-turn) * rest.smoothed;
+            let still = untwisted.angle_between(rest.reference) < REST_DEG.to_radians();
+            let rested = now - rest.since;
+            if !still
+                || turn.abs() > REST_MAX_TURN_DEG_PER_S.to_radians() * (rested as f32).max(1.0)
+            {
+                *rest = Rest {
+                    smoothed: rest.smoothed,
+                    reference: rest.smoothed,
+                    since: now,
+                    holding: false,
+                };
+                continue;
+            }
+            rest.holding = rested >= REST_SECONDS;
+            if rest.holding {
+                let i = s.joint.index();
+                self.normal
+                    .add(&[(2 * i + 1, rested)], f64::from(turn), REST_WEIGHT * dt);
+            }
+        }
+        self.since_solve += dt as f32;
+        if self.since_solve >= SOLVE_INTERVAL {
+            self.since_solve = 0.0;
+            self.normal.solve();
+        }
+        // Follow the fit smoothly: its rate at once, its offset over `follow_time`.
+        let follow = (dt / f64::from(st.follow_time).max(dt)) as f32;
+        for k in 0..self.sensors.len() {
+            let joint = self.sensors[k].joint;
+            let target = self.target(joint, age);
+            let rate = -self.normal.solution[2 * joint.index() + 1] as f32;
+            let s = &mut self.sensors[k];
+            s.angle = wrap(s.angle + rate * dt as f32);
+            s.angle = wrap(s.angle + follow * wrap(target - s.angle));
+        }
+    }
+}
