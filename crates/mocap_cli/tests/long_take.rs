@@ -1,0 +1,78 @@
+//! A long take as a user runs it: `mocap record --simulate CLIP --loop --duration 240`
+//! with the suit's default heading drift (fused sensors, 1–2 °/min each), scored by the
+//! truth report's per-minute figures, with the heading correction on (the default) and
+//! off. Minutes of drift are seconds of machine time (`--fast`).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/clips/cmu_131_01.bvh"
+);
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mocap_cli_long_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Per-minute (limb mean, heading-aligned limb mean) of a looping take.
+fn per_minute(correction: &str) -> Vec<(f64, f64)> {
+    let dir = temp_dir(correction);
+    let out = Command::new(MOCAP)
+        .current_dir(&dir)
+        .args([
+            "record",
+            "--simulate",
+            CLIP,
+            "--fast",
+            "--loop",
+            "--duration",
+            "240",
+            "--out",
+            "take.bvh",
+            "--truth-report",
+            "report.json",
+            "--heading-correction",
+            correction,
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["looping"], true);
+    let minutes = report["per_minute"].as_array().unwrap();
+    assert_eq!(minutes.len(), 4);
+    minutes
+        .iter()
+        .map(|m| {
+            (
+                m["limb_mean_deg"].as_f64().unwrap(),
+                m["limb_aligned_mean_deg"].as_f64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn the_body_keeps_drifting_sensors_together_over_minutes() {
+    let off = per_minute("off");
+    let on = per_minute("body");
+    eprintln!("off {off:?}\non  {on:?}");
+    // Without correction the limbs drift apart steadily (measured 0.6° → 2.8°).
+    assert!(off[3].0 > 2.0 && off[3].0 > 3.0 * off[0].0, "{off:?}");
+    // With it, the fourth minute stays within 2° and below 1.5× the first
+    // (measured 1.3° → 1.6°), and well below no correction.
+    assert!(on[3].0 < 2.0, "{on:?}");
+    assert!(on[3].0 < 1.5 * on[0].0, "{on:?}");
+    assert!(on[3].0 < 0.7 * off[3].0, "{on:?} vs {off:?}");
+    assert!(on[3].1 < 0.7 * off[3].1, "{on:?} vs {off:?}");
+}
