@@ -36,9 +36,10 @@ pub struct MonitorArgs {
     /// Listen for SlimeVR trackers on UDP instead of reading serial ports.
     #[arg(long)]
     slimevr: bool,
-    /// UDP port to listen on with --slimevr (the SlimeVR server's port; trackers look for it).
-    #[arg(long, default_value_t = mocap_ingest::slimevr::wire::DEFAULT_PORT, requires = "slimevr")]
-    udp_port: u16,
+    /// UDP port to listen on with --slimevr [default: 6969, the SlimeVR server's port,
+    /// where trackers look for a server].
+    #[arg(long)]
+    udp_port: Option<u16>,
     /// Baud rate of every port.
     #[arg(long, default_value_t = 115_200, value_parser = crate::cmd::values::baud)]
     baud: u32,
@@ -55,6 +56,12 @@ pub struct MonitorArgs {
 
 /// Runs `mocap monitor`.
 pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
+    if args.udp_port.is_some() && !args.slimevr {
+        return Err(crate::cmd::UsageError(
+            "--udp-port is the port of --slimevr: pass --slimevr too (serial ports take no UDP port)".into(),
+        )
+        .into());
+    }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
     {
@@ -296,8 +303,11 @@ mod slimevr {
     use std::time::{Duration, Instant};
 
     pub(super) fn run(args: &MonitorArgs, interrupted: &AtomicBool) -> anyhow::Result<()> {
-        let server = SlimeServer::start(SlimeConfig::on_port(args.udp_port))
-            .context("cannot start the SlimeVR tracker server")?;
+        let server = SlimeServer::start(SlimeConfig::on_port(
+            args.udp_port
+                .unwrap_or(mocap_ingest::slimevr::wire::DEFAULT_PORT),
+        ))
+        .context("cannot start the SlimeVR tracker server")?;
         eprintln!(
             "listening for SlimeVR trackers on UDP {}",
             server.local_addr()
