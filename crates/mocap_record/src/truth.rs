@@ -60,7 +60,10 @@
 //! - `per_minute`: for each started minute of the take (frames with `k / fps` in
 //!   `[60 m, 60 (m + 1))`), the mean over the eight limb segments ([`LIMBS`]: upper and
 //!   lower arms and legs, whether or not they carry sensors) and the scored set's mean and
-//!   p95; each scored chord's mean and p95 (`segments`); the whole body's heading error
+//!   p95; each scored chord's mean and p95 (`segments`, with `heading_deg` for a
+//!   segment: the mean signed turn about +Y of `take rotation · truth rotation⁻¹`, the
+//!   rotation part about the vertical, so a sensor's heading drift shows even on a
+//!   vertical segment whose direction it does not change); the whole body's heading error
 //!   `heading_offset_deg`, the mean over the minute's frames of the turn about +Y that
 //!   best aligns the take's scored chords with the truth's in that frame (the same 2-D
 //!   Procrustes as above, on the chords' unit directions, so a chord weighs by its
@@ -74,6 +77,7 @@ use mocap_core::bvh::{Bvh, BvhError};
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sim::{ClipLoadError, load_clip, looped_clip_pose};
 use mocap_core::skeleton::{Joint, Pose, PoseClip, Skeleton, WorldPose};
+use mocap_core::solve::calibrate::vertical_twist;
 use mocap_core::solve::{BodyMap, ContactPoints, canonical_poses};
 use serde::Serialize;
 
@@ -234,6 +238,11 @@ pub struct ChordScore {
     pub mean_deg: f64,
     /// 95th percentile over frames, degrees.
     pub p95_deg: f64,
+    /// For a segment: mean signed heading error over frames, degrees about +Y (the turn
+    /// about the vertical in `take rotation · truth rotation⁻¹`); `null` for the joint
+    /// chords. A drifting sensor shows here even where its segment is vertical and
+    /// its direction cannot show it.
+    pub heading_deg: Option<f64>,
 }
 
 /// Direction errors in one started minute of the take.
@@ -570,6 +579,24 @@ pub fn score(
             .collect()
     };
     let scored: Vec<Vec<f64>> = chords.iter().map(|c| errors(c.chord)).collect();
+    let headings: Vec<Option<Vec<f64>>> = chords
+        .iter()
+        .map(|c| match c.chord {
+            Chord::Segment(j) => Some(
+                take_w
+                    .iter()
+                    .zip(&truth_w)
+                    .map(|(a, b)| match (a.rotation(j), b.rotation(j)) {
+                        (Some(x), Some(y)) => {
+                            f64::from(vertical_twist(x * y.inverse())).to_degrees()
+                        }
+                        _ => 0.0,
+                    })
+                    .collect(),
+            ),
+            Chord::Between(..) => None,
+        })
+        .collect();
     let limbs: Vec<Vec<f64>> = LIMBS.iter().map(|&j| errors(Chord::Segment(j))).collect();
     // The whole body's heading error per frame, and the limb errors without it.
     let directions = |w: &WorldPose, set: &mut dyn Iterator<Item = Chord>| -> Vec<Vec3> {
@@ -606,10 +633,12 @@ pub fn score(
     let segments = chords
         .iter()
         .zip(&scored)
-        .map(|(c, e)| ChordScore {
+        .zip(&headings)
+        .map(|((c, e), h)| ChordScore {
             name: c.name.clone(),
             mean_deg: mean(e),
             p95_deg: percentile(&mut e.clone(), 95.0),
+            heading_deg: h.as_ref().map(|h| mean(h)),
         })
         .collect();
     let pooled = |range: std::ops::Range<usize>, set: &[Vec<f64>]| -> Vec<f64> {
@@ -636,10 +665,12 @@ pub fn score(
                 segments: chords
                     .iter()
                     .zip(&scored)
-                    .map(|(c, e)| ChordScore {
+                    .zip(&headings)
+                    .map(|((c, e), h)| ChordScore {
                         name: c.name.clone(),
                         mean_deg: mean(&e[start..end]),
                         p95_deg: percentile(&mut e[start..end].to_vec(), 95.0),
+                        heading_deg: h.as_ref().map(|h| mean(&h[start..end])),
                     })
                     .collect(),
             }

@@ -814,9 +814,10 @@ mod tests {
         let skeleton = body();
         let rest = skeleton.forward_kinematics(&crate::sim::ski_pose(&skeleton));
         let mut c = HeadingCorrector::new(&skeleton, HeadingSettings::default());
-        let mut first = None;
+        let mut first: Option<Vec<f32>> = None;
         let mut last = Vec::new();
         let mut worst = 0f32;
+        let mut sums = vec![glam::Vec2::ZERO; joints.len()];
         for k in 0..60_000 {
             let t = k as f64 * 0.01;
             let mut m = [None; Joint::COUNT];
@@ -826,42 +827,43 @@ mod tests {
                 m[j.index()] = Some(quantised(q));
             }
             c.apply(t, &mut m);
-            // Headings of each segment's most horizontal local axis.
-            let h: Vec<f32> = joints
-                .iter()
-                .map(|j| {
-                    let q = rest.rotation(*j).unwrap();
-                    let axis = [Vec3::X, Vec3::Z]
-                        .into_iter()
-                        .min_by(|a, b| (q * *a).y.abs().total_cmp(&(q * *b).y.abs()))
-                        .unwrap();
-                    heading_of(m[j.index()].unwrap(), axis)
-                })
-                .collect();
-            if k == 200 {
-                first = Some(h.clone());
+            // Headings of each segment's most horizontal local axis, summed as unit
+            // vectors over each second (one reading is as noisy as the sensor: 0.3° and
+            // two decimals).
+            for (n, j) in joints.iter().enumerate() {
+                let q = rest.rotation(*j).unwrap();
+                let axis = [Vec3::X, Vec3::Z]
+                    .into_iter()
+                    .min_by(|a, b| (q * *a).y.abs().total_cmp(&(q * *b).y.abs()))
+                    .unwrap();
+                let v = m[j.index()].unwrap() * axis;
+                sums[n] += glam::Vec2::new(v.x, v.z).normalize_or_zero();
             }
-            last.clone_from(&h);
-            if k > 200 && k % 100 == 0 {
-                let f = first.as_ref().unwrap();
-                for (a, b) in h.iter().zip(f) {
-                    worst = worst.max(wrap(a - b).abs());
+            if k % 100 == 99 {
+                let h: Vec<f32> = sums.iter().map(|s| s.x.atan2(s.y)).collect();
+                sums.iter_mut().for_each(|s| *s = glam::Vec2::ZERO);
+                match &first {
+                    None if k > 200 => first = Some(h),
+                    None => {}
+                    Some(f) => {
+                        for (a, b) in h.iter().zip(f) {
+                            worst = worst.max(wrap(a - b).abs());
+                        }
+                        last = h;
+                    }
                 }
             }
         }
-        // Where each heading ends after ten minutes, against where it was at 2 s.
+        // Where each heading ends after ten minutes (the last second) against where it
+        // was at 3 s; without correction they would have turned 11–19°.
         let f = first.as_ref().unwrap();
         let end: f32 = last
             .iter()
             .zip(f)
             .map(|(a, b)| wrap(a - b).abs())
             .fold(0.0, f32::max);
-        // Without correction they would have turned 11–19°. Measured 1.2° (the issue asks
-        // ≤ 0.5°: not met yet, see docs/DRIFT.md).
-        assert!(end.to_degrees() < 1.5, "crept {}°", end.to_degrees());
-        // While the rest hold settles in the first seconds, headings move by up to this
-        // (measured 2.5°; not yet understood, see docs/DRIFT.md).
-        assert!(worst.to_degrees() < 3.0, "moved {}°", worst.to_degrees());
+        assert!(end.to_degrees() < 0.5, "crept {}°", end.to_degrees());
+        assert!(worst.to_degrees() < 0.5, "moved {}°", worst.to_degrees());
         for corr in c.corrections() {
             assert!(corr.at_rest, "{:?} not at rest", corr.joint);
         }
