@@ -76,12 +76,13 @@ fn stream() -> Vec<(SocketAddr, Vec<u8>)> {
     out
 }
 
-/// A server core that knows the four trackers; its channel is drained by `drain`.
+/// A server core that knows the four trackers; its channel holds a whole round of events
+/// (60 000 samples and 40 000 accelerations).
 fn core() -> (
     ServerCore,
     crossbeam_channel::Receiver<mocap_ingest::SlimeEvent>,
 ) {
-    let (tx, rx) = crossbeam_channel::bounded(1 << 16);
+    let (tx, rx) = crossbeam_channel::bounded(1 << 18);
     let mut core = ServerCore::new(SlimeConfig::default(), addr(99), tx);
     let now = Instant::now();
     let mut replies: Vec<Reply> = Vec::new();
@@ -99,6 +100,29 @@ fn core() -> (
     }
     (core, rx)
 }
+
+/// One pass over the stream as new datagrams: every packet number is moved on by a
+/// round's worth (as a tracker's keep growing), so the window sees fresh numbers, not
+/// duplicates. The renumbering is measured too.
+fn server_round(
+    server: &mut ServerCore,
+    stream: &mut [(SocketAddr, Vec<u8>)],
+    round: u64,
+    replies: &mut Vec<Reply>,
+) {
+    let now = Instant::now();
+    for (from, d) in stream.iter_mut() {
+        let mut n = [0u8; 8];
+        n.copy_from_slice(&d[4..12]);
+        let n = u64::from_be_bytes(n) % ROUND_NUMBERS + round * ROUND_NUMBERS;
+        d[4..12].copy_from_slice(&n.to_be_bytes());
+        server.handle(*from, black_box(d), now, replies);
+    }
+    replies.clear();
+}
+
+/// More packet numbers than one tracker uses in one pass over the stream.
+const ROUND_NUMBERS: u64 = 100_000;
 
 fn main() {
     let stream = stream();
@@ -121,13 +145,12 @@ fn main() {
     });
     let (mut server, rx) = core();
     let mut replies = Vec::new();
+    let mut live = stream.clone();
+    let mut round = 0u64;
     g.bench_function("server", |b| {
         b.iter(|| {
-            let now = Instant::now();
-            for (from, d) in &stream {
-                server.handle(*from, black_box(d), now, &mut replies);
-            }
-            replies.clear();
+            round += 1;
+            server_round(&mut server, &mut live, round, &mut replies);
             rx.try_iter().count()
         })
     });
@@ -146,16 +169,19 @@ fn main() {
     }
     let wire = (rounds * n) as f64 / t.elapsed().as_secs_f64();
     let (mut server, rx) = core();
+    let mut live = stream.clone();
     let t = Instant::now();
-    for _ in 0..rounds {
-        let now = Instant::now();
-        for (from, d) in &stream {
-            server.handle(*from, black_box(d), now, &mut replies);
-        }
-        replies.clear();
-        rx.try_iter().count();
+    let mut samples = 0u64;
+    for round in 1..=rounds {
+        server_round(&mut server, &mut live, round, &mut replies);
+        samples += rx
+            .try_iter()
+            .filter(|e| matches!(e, mocap_ingest::SlimeEvent::Sample(_)))
+            .count() as u64;
     }
     let full = (rounds * n) as f64 / t.elapsed().as_secs_f64();
+    // Four trackers with 1 + 1 + 2 + 2 IMUs, 10 000 ticks: every sample was delivered.
+    assert_eq!(samples, rounds * 60_000, "the server path dropped samples");
     println!(
         "slimevr datagrams per second per core: wire decode {:.0}, full server path {:.0} (goal >= 100000)",
         wire, full
