@@ -674,4 +674,66 @@ mod tests {
         // Heartbeats and pings went out.
         assert!(r.iter().any(|x| x.bytes[3] == 1) && r.iter().any(|x| x.bytes[3] == 10));
     }
+
+    #[test]
+    fn mutated_datagrams_from_a_known_tracker_never_panic_and_stay_bounded() {
+        let (tx, _rx) = crossbeam_channel::bounded(64);
+        let addr = SocketAddr::from(([127, 0, 0, 1], 6969));
+        let config = SlimeConfig {
+            max_sensors_per_tracker: 4,
+            ..SlimeConfig::default()
+        };
+        let mut c = ServerCore::new(config, addr, tx);
+        let from = SocketAddr::from(([127, 0, 0, 1], 40003));
+        let now = Instant::now();
+        handshake(&mut c, from, 3, now);
+        let mut valid = Vec::new();
+        let packets = [
+            TrackerPacket::Rotation {
+                sensor: 0,
+                xyzw: [0.0, 0.0, 0.6, 0.8],
+            },
+            TrackerPacket::Accel {
+                sensor: 0,
+                xyz: [1.0, 2.0, 3.0],
+            },
+            TrackerPacket::SensorInfo {
+                sensor: 1,
+                status: 1,
+                imu_type: 3,
+            },
+            TrackerPacket::Battery {
+                voltage: 4.0,
+                level: 0.5,
+            },
+        ];
+        wire::encode_bundle(7, &packets, &mut valid);
+        let mut r = Vec::new();
+        let mut x = 0x1234_5678u32;
+        let mut rand = || {
+            x ^= x << 13;
+            x ^= x >> 17;
+            x ^= x << 5;
+            x
+        };
+        for i in 0..50_000u32 {
+            let mut d = valid.clone();
+            // Flip a few bits, sometimes cut or extend.
+            for _ in 0..1 + rand() % 4 {
+                let at = rand() as usize % d.len();
+                d[at] ^= 1 << (rand() % 8);
+            }
+            match i % 3 {
+                0 => d.truncate(rand() as usize % (d.len() + 1)),
+                1 => d.extend((0..rand() % 16).map(|_| rand() as u8)),
+                _ => {}
+            }
+            c.handle(from, &d, now, &mut r);
+            r.clear();
+        }
+        let s = c.stats(now);
+        assert_eq!(s.trackers.len(), 1);
+        assert!(s.trackers[0].sensors.len() <= 4);
+        assert!(s.trackers[0].errors.total() > 0);
+    }
 }
