@@ -326,13 +326,18 @@ fn a_flood_of_garbage_is_counted_bounded_and_survived() {
         }
     }
     assert!(sent > 20_000);
-    // And more valid samples than the channel holds, with nobody draining it.
+    // And more valid samples than the channel holds, with nobody draining it (after the
+    // flood has been read, paced so the socket buffer keeps them all).
+    std::thread::sleep(Duration::from_millis(300));
     for k in 0..600 {
         t.send(&Tracker::rotation_datagram(
             500_000 + k,
             0,
             [0.0, 0.0, 0.0, 1.0],
         ));
+        if k % 50 == 0 {
+            std::thread::sleep(Duration::from_millis(2));
+        }
     }
     // Still alive and serving: a valid sample from the known tracker gets through.
     std::thread::sleep(Duration::from_millis(300));
@@ -372,7 +377,7 @@ fn a_flood_of_garbage_is_counted_bounded_and_survived() {
     assert!(sensor_errors(SlimeErrorKind::NonFinite) + sensor_errors(SlimeErrorKind::BadNorm) > 0);
     // Nobody drained the channel: it stayed bounded and the overflow was counted.
     assert!(server.receiver().len() <= 256);
-    assert!(s.queue_dropped > 0);
+    assert!(s.queue_dropped > 0, "{s:#?}");
     if let (Some(a), Some(b)) = (rss_before, rss_kb()) {
         assert!(
             b < a + 64 * 1024,
