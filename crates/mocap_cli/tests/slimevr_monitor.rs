@@ -261,3 +261,51 @@ fn slimevr_options_are_checked() {
         "{err}"
     );
 }
+
+#[test]
+fn the_table_lists_sensors_and_trackers() {
+    let port = free_port();
+    let child = Command::new(MOCAP)
+        .args([
+            "monitor",
+            "--slimevr",
+            "--udp-port",
+            &port.to_string(),
+            "--duration",
+            "4",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start mocap monitor");
+    let server: SocketAddr = ([127, 0, 0, 1], port).into();
+    let mac = [0xDE, 0xAD, 0xBE, 0xEF, 0x00, 0x07];
+    let mut t = Tracker::new(server, mac);
+    assert!(t.connect(Duration::from_secs(20)), "no handshake reply");
+    let mut q = Quats(5);
+    for _ in 0..50 {
+        t.send_rotations(&[(2, q.next_xyzw())]);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let out = child.wait_with_output().expect("monitor output");
+    let table = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("tracker de:ad:be:ef:00:07 connected from 127.0.0.1:"),
+        "{stderr}"
+    );
+    let row = table
+        .lines()
+        .rev()
+        .find(|l| l.starts_with("de:ad:be:ef:00:07/2"))
+        .unwrap_or_else(|| panic!("no sensor row in\n{table}"));
+    assert!(row.contains("slimevr") && row.contains(" 50 "), "{row}");
+    assert!(
+        table
+            .lines()
+            .any(|l| l.starts_with("de:ad:be:ef:00:07 ") && l.contains("127.0.0.1:")),
+        "no tracker row in\n{table}"
+    );
+    assert!(table.contains("50 samples in"), "{table}");
+}

@@ -33,7 +33,8 @@ pub struct SlimeSample {
     /// The tracker's packet number of the datagram that carried it.
     pub packet: u64,
     /// The sample as every other source delivers it: `sensor` is the IMU id,
-    /// `sequence` the packet number's low byte, no device time, payload
+    /// no `sequence` (packet numbers are per tracker, not per sensor: losses are
+    /// counted by the server, see [`super::sequence`]), no device time, payload
     /// `Orientation(sensor → sensor-world, Z up)`, renormalised.
     pub sample: DecodedSample,
     /// The quaternion exactly as sent, `[w, x, y, z]` (bit for bit, not renormalised).
