@@ -241,9 +241,13 @@ enum Kind {
         axis: Vec3,
         /// First twist seen (radians): the mean is learned relative to it.
         anchor: Option<f32>,
-        /// Learned mean twist relative to `anchor`, radians, and the weight behind it.
-        mean: f32,
-        weight: f32,
+        /// Sums over the learning time of `up · dt`, `|up| · dt` and
+        /// `up · (twist − anchor) · dt` (`up`: the vertical component of the child's long
+        /// axis): the mean the fit holds is `Σ up·twist / Σ up`, the one for which the
+        /// observations below balance without drift.
+        up: f32,
+        up_abs: f32,
+        up_twist: f32,
     },
 }
 
@@ -377,7 +381,10 @@ pub struct HeadingCorrector {
 
 /// Rest: the smoothed orientation stays within this of its reference (ignoring turns
 /// about the vertical), degrees…
-const REST_DEG: f32 = 2.0;
+const REST_DEG: f32 = 1.0;
+/// … and every reading within this (sensor noise and two-decimal quantisation stay
+/// under it), degrees…
+const REST_READING_DEG: f32 = 3.0;
 /// … for this long, seconds.
 const REST_SECONDS: f64 = 1.0;
 /// … and turns about the vertical slower than this, degrees per second (6 °/min: above
@@ -387,7 +394,7 @@ const REST_MAX_TURN_DEG_PER_S: f32 = 0.1;
 const REST_SMOOTHING: f32 = 0.5;
 /// Largest twist deviation a posture observation counts with, radians (a larger one is
 /// a deliberate twist, not drift).
-const POSTURE_CLAMP: f32 = 0.5;
+const POSTURE_CLAMP: f32 = 1.0;
 /// Longest frame step integrated, seconds (a gap is not extrapolated).
 const MAX_STEP: f64 = 0.1;
 /// Seconds between solves of the fit.
@@ -400,7 +407,7 @@ const REST_WEIGHT: f64 = 1.0 / (0.01 * 0.01);
 /// fit falls back to where nothing is observed.
 const PRIOR_OFFSET: f64 = 0.5;
 /// How well the calibration sets each heading, radians.
-const CALIBRATED_OFFSET: f64 = 0.0;
+const CALIBRATED_OFFSET: f64 = 0.02;
 
 fn wrap(a: f32) -> f32 {
     (a + core::f32::consts::PI).rem_euclid(core::f32::consts::TAU) - core::f32::consts::PI
@@ -540,8 +547,9 @@ impl HeadingCorrector {
                 None => Kind::Posture {
                     axis,
                     anchor: None,
-                    mean: 0.0,
-                    weight: 0.0,
+                    up: 0.0,
+                    up_abs: 0.0,
+                    up_twist: 0.0,
                 },
             };
             self.constraints.push(Constraint {
@@ -671,8 +679,9 @@ impl HeadingCorrector {
                 Kind::Posture {
                     axis,
                     anchor,
-                    mean,
-                    weight,
+                    up: sum_up,
+                    up_abs,
+                    up_twist,
                 } => {
                     let r = p.inverse() * q;
                     let twist = twist_about(r, *axis);
@@ -680,16 +689,18 @@ impl HeadingCorrector {
                     let w = up * up;
                     if learning {
                         let a = *anchor.get_or_insert(twist);
-                        *weight += w * dt as f32;
-                        if *weight > 0.0 {
-                            *mean += w * dt as f32 * (wrap(twist - a) - *mean) / *weight;
-                        }
+                        let dt = dt as f32;
+                        *sum_up += up * dt;
+                        *up_abs += up.abs() * dt;
+                        *up_twist += up * wrap(twist - a) * dt;
                         continue;
                     }
-                    if *weight <= 0.0 || w < 0.05 {
+                    // A child that pointed up as much as down while learning has no
+                    // twist mean this can hold.
+                    if sum_up.abs() < 0.3 * *up_abs || w < 0.05 {
                         continue;
                     }
-                    let target = anchor.unwrap_or(0.0) + *mean;
+                    let target = anchor.unwrap_or(0.0) + *up_twist / *sum_up;
                     let dev = wrap(twist - target).clamp(-POSTURE_CLAMP, POSTURE_CLAMP);
                     // Corrected twist deviation ≈ up · (raw error + applied correction).
                     observe(
@@ -717,7 +728,12 @@ impl HeadingCorrector {
             rest.smoothed = rest.smoothed.slerp(sq, alpha).normalize();
             let turn = yaw_of(rest.smoothed * rest.reference.inverse());
             let untwisted = Quat::from_rotation_y(-turn) * rest.smoothed;
-            let still = untwisted.angle_between(rest.reference) < REST_DEG.to_radians();
+            // Each reading too must stay near (a moving limb's smoothed orientation can
+            // look still while it swings to and fro).
+            let raw_turn = yaw_of(sq * rest.reference.inverse());
+            let raw_untwisted = Quat::from_rotation_y(-raw_turn) * sq;
+            let still = untwisted.angle_between(rest.reference) < REST_DEG.to_radians()
+                && raw_untwisted.angle_between(rest.reference) < REST_READING_DEG.to_radians();
             let rested = now - rest.since;
             if !still
                 || turn.abs() > REST_MAX_TURN_DEG_PER_S.to_radians() * (rested as f32).max(1.0)
