@@ -309,3 +309,55 @@ fn the_table_lists_sensors_and_trackers() {
     );
     assert!(table.contains("50 samples in"), "{table}");
 }
+
+#[test]
+fn datagrams_lost_by_the_simulated_trackers_are_counted_as_missed() {
+    let port = free_port();
+    let child = monitor(port, 8.0);
+    let sim = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--slimevr",
+            &format!("127.0.0.1:{port}"),
+            "--preset",
+            "sparse6",
+            "--drop",
+            "0.1",
+            "--duration",
+            "4",
+            "--json",
+        ])
+        .output()
+        .expect("run mocap simulate");
+    assert!(
+        sim.status.success(),
+        "{}",
+        String::from_utf8_lossy(&sim.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&sim.stdout);
+    let summary: Value = serde_json::from_str(stdout.lines().nth(1).expect("summary")).unwrap();
+    let dropped = summary["summary"]["dropped"].as_u64().unwrap();
+    let report = finish(child);
+    let list = sensors(&report);
+    assert_eq!(list.len(), 6);
+    let missed: u64 = list.iter().map(|s| s["missed"].as_u64().unwrap()).sum();
+    let lost: u64 = report["trackers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["lost"].as_u64().unwrap())
+        .sum();
+    // ~10 % of 6 × 400 samples.
+    assert!((120..=360).contains(&dropped), "{dropped} dropped");
+    // A loss is seen when a later datagram arrives: only a tracker's last few can escape.
+    assert!(
+        lost <= dropped && lost + 6 * 3 >= dropped,
+        "lost {lost}, dropped {dropped}"
+    );
+    assert!(
+        missed <= lost && missed + 6 * 3 >= dropped,
+        "missed {missed}, dropped {dropped}"
+    );
+}

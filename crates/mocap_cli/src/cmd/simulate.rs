@@ -14,7 +14,8 @@
 //! MAC address `02:6d:6f:63:00:NN` (NN the sensor's index), doing the handshake like the
 //! firmware (`mocap_ingest::slimevr::emulator`). HOST:PORT is the server (a broadcast
 //! address works, as trackers use it). The actor starts moving when the first tracker is
-//! answered; `tracker N: MAC site` (`--json`: one JSON line) is printed first.
+//! answered; `tracker N: MAC site` (`--json`: one JSON line) is printed first. `--drop P`
+//! loses datagrams on the way (their packet numbers are used up, as on Wi-Fi).
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
@@ -453,7 +454,13 @@ mod slimevr {
                     continue;
                 };
                 if args.drop > 0.0 && rng.chance(args.drop) {
-                    dropped += 1;
+                    // Lost on the way: the packet number is used up, as on Wi-Fi.
+                    if let Some(t) = trackers.get_mut(s.sensor)
+                        && t.is_connected()
+                    {
+                        t.lose_rotations(1);
+                        dropped += 1;
+                    }
                     continue;
                 }
                 if let Some(t) = trackers.get_mut(s.sensor) {

@@ -260,6 +260,19 @@ impl EmulatedTracker {
         Ok(())
     }
 
+    /// Loses one tick's orientations of `count` IMUs on the way, as Wi-Fi does: their
+    /// packet numbers are used up but nothing arrives. Nothing happens while not connected.
+    pub fn lose_rotations(&mut self, count: usize) {
+        if self.server.is_none() || count == 0 {
+            return;
+        }
+        self.number += if self.bundles == Some(true) {
+            1
+        } else {
+            count as u64
+        };
+    }
+
     /// Sends one tick's orientations, `(imu id, [x, y, z, w])`: one bundle when the server
     /// reads bundles, else one datagram each. Nothing is sent while not connected.
     pub fn send_rotations(&mut self, rotations: &[(u8, [f32; 4])]) -> io::Result<()> {
