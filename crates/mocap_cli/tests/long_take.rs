@@ -69,10 +69,12 @@ fn the_body_keeps_drifting_sensors_together_over_minutes() {
     eprintln!("off {off:?}\non  {on:?}");
     // Without correction the limbs drift apart steadily (measured 0.6° → 2.8°).
     assert!(off[3].0 > 2.0 && off[3].0 > 3.0 * off[0].0, "{off:?}");
-    // With it, the fourth minute stays within 2° and below 1.5× the first
-    // (measured 1.3° → 1.6°), and well below no correction.
+    // With it, the first minute loses nothing (within 0.1°; the fit only starts after
+    // 30 s), the fourth stays within 2° and 1.5× the first (measured 0.65° → 0.79°), and
+    // well below no correction, in the room and relative to the body.
+    assert!(on[0].0 < off[0].0 + 0.1, "{on:?} vs {off:?}");
     assert!(on[3].0 < 2.0, "{on:?}");
     assert!(on[3].0 < 1.5 * on[0].0, "{on:?}");
-    assert!(on[3].0 < 0.7 * off[3].0, "{on:?} vs {off:?}");
-    assert!(on[3].1 < 0.7 * off[3].1, "{on:?} vs {off:?}");
+    assert!(on[3].0 < 0.5 * off[3].0, "{on:?} vs {off:?}");
+    assert!(on[3].1 < 0.5 * off[3].1, "{on:?} vs {off:?}");
 }

@@ -341,6 +341,13 @@ impl Recorder {
         }
     }
 
+    /// Batches handed over and not yet taken by the writer. A producer that is not bound
+    /// to real time (a simulation run as fast as possible) waits while this is high
+    /// instead of outrunning the writer, which would drop readings.
+    pub fn queued(&self) -> usize {
+        self.tx.len()
+    }
+
     fn send(&mut self, m: Message) {
         // Control messages are rare; if the queue is full, wait for room rather than lose them.
         let _ = self.tx.send_timeout(m, Duration::from_secs(1));

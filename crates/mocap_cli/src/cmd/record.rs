@@ -393,6 +393,16 @@ fn simulate(
         }
         on_session_event(session.update(t)?, &mut display, false)?;
         session.end_frame();
+        // As fast as possible, but never faster than the writer: a full queue would
+        // drop readings and the take would not be what the suit performed.
+        if args.fast {
+            while session
+                .recorder()
+                .is_some_and(|r| r.queued() > FAST_BACKLOG && !r.progress().stopped)
+            {
+                std::thread::sleep(Duration::from_micros(200));
+            }
+        }
         if !announced_frame0 && t >= clip_start && session.recorder().is_some() {
             announced_frame0 = true;
             display.event(&format!(
@@ -420,6 +430,9 @@ fn simulate(
     }
     finish(session, &mut display)
 }
+
+/// Batches `--fast` lets wait for the writer before it pauses the simulation.
+const FAST_BACKLOG: usize = 64;
 
 fn ports(
     args: &RecordArgs,
