@@ -31,6 +31,7 @@
 
 pub mod actor;
 pub mod calibration;
+pub mod heading;
 mod ingest;
 #[cfg(feature = "mannequin")]
 pub mod mannequin;
@@ -58,6 +59,7 @@ pub mod prelude {
         CalibrationFailed, CalibrationFinished, CalibrationInProgress, CalibrationStarted,
         HeadingReset, ResetHeading, StartCalibration,
     };
+    pub use crate::heading::ActorHeading;
     pub use crate::playback::BvhPlayback;
     pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
     pub use crate::recording::{
@@ -234,7 +236,11 @@ impl Plugin for MocapActorPlugin {
         app.register_required_components::<actor::MocapActor, actor::ActorPose>()
             .register_required_components::<actor::MocapActor, YawHold>()
             .register_required_components::<actor::MocapActor, root::ActorRootMotion>()
+            .register_required_components::<actor::MocapActor, heading::ActorHeading>()
             .add_observer(root::fit_root_motion)
+            .add_observer(heading::fit_heading)
+            .add_observer(heading::restart_when_calibrated)
+            .add_observer(heading::restart_when_heading_reset)
             .add_observer(root::stand_at_origin_when_calibrated)
             .add_systems(
                 PostUpdate,

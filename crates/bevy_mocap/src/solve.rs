@@ -9,7 +9,7 @@ use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use mocap_core::frames::angle_between;
 use mocap_core::glam::Quat;
-use mocap_core::solve::{SensorKey, solve_body};
+use mocap_core::solve::{SensorKey, SolvedBody, fill_body, measure_segments};
 
 /// Rest-based heading hold for one sensor. Readings are smoothed (exponential average,
 /// so sample noise does not look like motion); while the smoothed orientation has stayed
@@ -49,8 +49,10 @@ const ROOT_STEP: f64 = 0.01;
 /// Longest stretch of samples replayed for the root solver in one app frame, seconds.
 const MAX_CATCH_UP: f64 = 2.0;
 
-/// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, the body solve, then
-/// root motion ([`crate::root::ActorRootMotion`]: where the body stands in the room).
+/// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then per actor the
+/// measured segments, the heading correction ([`crate::heading::ActorHeading`]), the body
+/// fill, and root motion ([`crate::root::ActorRootMotion`]: where the body stands in the
+/// room).
 pub(crate) fn solve_actors(
     mut actors: Query<
         (
@@ -58,12 +60,13 @@ pub(crate) fn solve_actors(
             &mut ActorPose,
             &mut YawHold,
             Option<&mut crate::root::ActorRootMotion>,
+            Option<&mut crate::heading::ActorHeading>,
         ),
         Without<crate::playback::BvhPlayback>,
     >,
     readings: Res<SensorReadings>,
 ) {
-    for (mut actor, mut pose, mut hold, root) in &mut actors {
+    for (mut actor, mut pose, mut hold, mut root, mut heading) in &mut actors {
         if actor.yaw_hold {
             apply_yaw_hold(&mut actor, &mut hold, &readings);
         }
@@ -71,26 +74,47 @@ pub(crate) fn solve_actors(
         let Some(calibration) = &actor.calibration else {
             continue;
         };
-        let mut solved = solve_body(&actor.skeleton, calibration, |k| readings.latest(k));
+        let previous = pose.time;
         pose.time = actor
             .clock(&readings)
             .map_or(pose.time, |t| t.max(pose.time));
-        if let Some(mut root) = root {
-            // Steps are found from how the body moves between frames, so the root solver
-            // runs at sensor rate whatever the app's frame rate: this frame's samples are
-            // replayed at ROOT_STEP intervals (at most MAX_CATCH_UP seconds of them),
-            // then the live frame. A frame without a new sample repeats the time, which
-            // gives the same root and feet again.
-            let now = pose.time;
-            if let Some(last) = root.0.time() {
-                let mut t = (last + ROOT_STEP).max(now - MAX_CATCH_UP);
-                while t < now - 1e-9 {
-                    let mut step = solve_body(&actor.skeleton, calibration, |k| readings.at(k, t));
-                    root.0.apply(t, &mut step);
-                    t += ROOT_STEP;
-                }
+        let now = pose.time;
+        let solve = |t: Option<f64>,
+                     heading: &mut Option<Mut<crate::heading::ActorHeading>>|
+         -> SolvedBody {
+            let mut measured = match t {
+                Some(t) => measure_segments(calibration, |k| readings.at(k, t)),
+                None => measure_segments(calibration, |k| readings.latest(k)),
+            };
+            if let Some(h) = heading.as_mut() {
+                h.0.apply(t.unwrap_or(now), &mut measured);
             }
-            root.0.apply(now, &mut solved);
+            fill_body(&actor.skeleton, measured)
+        };
+        // Steps are found, and headings corrected, from how the body moves between
+        // frames, so both run at sensor rate whatever the app's frame rate: this frame's
+        // samples are replayed at ROOT_STEP intervals (at most MAX_CATCH_UP seconds of
+        // them), then the live frame. A frame without a new sample repeats the time,
+        // which gives the same root, feet and corrections again.
+        let last = root.as_ref().and_then(|r| r.0.time()).or_else(|| {
+            heading
+                .as_ref()
+                .filter(|_| previous > 0.0)
+                .map(|_| previous)
+        });
+        if let Some(last) = last {
+            let mut t = (last + ROOT_STEP).max(now - MAX_CATCH_UP);
+            while t < now - 1e-9 {
+                let mut step = solve(Some(t), &mut heading);
+                if let Some(r) = root.as_mut() {
+                    r.0.apply(t, &mut step);
+                }
+                t += ROOT_STEP;
+            }
+        }
+        let mut solved = solve(None, &mut heading);
+        if let Some(r) = root.as_mut() {
+            r.0.apply(now, &mut solved);
         }
         pose.solved = Some(solved);
     }

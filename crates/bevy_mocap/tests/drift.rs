@@ -1,5 +1,6 @@
-//! Heading drift of 6-axis fused sensors: the rest-based heading hold keeps a still actor
-//! from drifting, and a heading reset re-aligns a drifted one without a calibration.
+//! Heading drift of 6-axis fused sensors: the heading correction (on by default) and the
+//! rest-based heading hold each keep a still actor from drifting, and a heading reset
+//! re-aligns a drifted one without a calibration.
 
 mod common;
 
@@ -9,7 +10,7 @@ use mocap_core::bvh::{EulerOrder, WriteOptions, from_pose_clip};
 use mocap_core::frames::angle_between;
 use mocap_core::sim::{ImuErrors, SuitConfig};
 use mocap_core::skeleton::{PoseClip, Skeleton};
-use mocap_core::solve::CalibrationSettings;
+use mocap_core::solve::{CalibrationSettings, HeadingMode, HeadingSettings};
 
 /// A BVH of the canonical skeleton standing still in the T-pose for `seconds`.
 fn standing_clip(seconds: f64) -> ClipSource {
@@ -28,7 +29,12 @@ fn standing_clip(seconds: f64) -> ClipSource {
 /// Runs a still actor with drifting sensors; returns the mean segment error (degrees,
 /// over all sensors and frames) in each of the given time windows (suit time), after an optional heading reset at
 /// `reset_at`.
-fn run(yaw_hold: bool, reset_at: Option<f64>, windows: &[(f64, f64)]) -> Vec<f32> {
+fn run(
+    yaw_hold: bool,
+    heading: HeadingMode,
+    reset_at: Option<f64>,
+    windows: &[(f64, f64)],
+) -> Vec<f32> {
     let errors = ImuErrors {
         yaw_drift_deg_per_min: 12.0,
         ..ImuErrors::default()
@@ -54,7 +60,15 @@ fn run(yaw_hold: bool, reset_at: Option<f64>, windows: &[(f64, f64)]) -> Vec<f32
         ..CalibrationSettings::default()
     };
     let map = actor.map.clone();
-    let entity = app.world_mut().spawn((actor, Transform::default())).id();
+    let mut correction = ActorHeading::default();
+    correction.set_settings(HeadingSettings {
+        mode: heading,
+        ..HeadingSettings::default()
+    });
+    let entity = app
+        .world_mut()
+        .spawn((actor, correction, Transform::default()))
+        .id();
     app.update();
     app.world_mut()
         .write_message(StartCalibration { actor: entity });
@@ -106,8 +120,8 @@ fn a_still_actor_does_not_drift_with_the_heading_hold() {
     // (end of the prelude), 46 s more of it is 4.6–9° (3–7° on average) without the hold. The hold cannot
     // undo drift from before the actor came to rest, so compare the error's growth.
     let windows = [(12.0, 13.0), (58.0, 60.0)];
-    let free = run(false, None, &windows);
-    let held = run(true, None, &windows);
+    let free = run(false, HeadingMode::Off, None, &windows);
+    let held = run(true, HeadingMode::Off, None, &windows);
     println!(
         "mean segment error at 12 s / 58 s: without hold {:.2}° / {:.2}°, with hold {:.2}° / {:.2}°",
         free[0], free[1], held[0], held[1]
@@ -128,11 +142,34 @@ fn a_still_actor_does_not_drift_with_the_heading_hold() {
 
 #[test]
 fn a_heading_reset_realigns_drifted_sensors() {
-    let worst = run(false, Some(50.0), &[(48.0, 50.0), (51.0, 53.0)]);
+    let worst = run(
+        false,
+        HeadingMode::Off,
+        Some(50.0),
+        &[(48.0, 50.0), (51.0, 53.0)],
+    );
     println!(
         "mean segment error: before reset {:.2}°, after {:.2}°",
         worst[0], worst[1]
     );
     assert!(worst[0] > 3.0, "drifted before the reset: {:.2}°", worst[0]);
     assert!(worst[1] < 1.0, "re-aligned after it: {:.2}°", worst[1]);
+}
+
+#[test]
+fn a_still_actor_does_not_drift_with_the_heading_correction() {
+    // The same still actor and drift as above, with the default heading correction and
+    // no hold: each sensor's drift rate is learned while it rests and cancelled.
+    let windows = [(12.0, 13.0), (58.0, 60.0)];
+    let free = run(false, HeadingMode::Off, None, &windows);
+    let corrected = run(false, HeadingMode::Body, None, &windows);
+    println!(
+        "mean segment error at 12 s / 58 s: without correction {:.2}° / {:.2}°, with it {:.2}° / {:.2}°",
+        free[0], free[1], corrected[0], corrected[1]
+    );
+    assert!(free[1] - free[0] > 3.0, "the drift is real: {free:?}");
+    assert!(
+        corrected[1] < corrected[0] + 0.3,
+        "the correction stops it: {corrected:?}"
+    );
 }

@@ -389,7 +389,7 @@ const REST_READING_DEG: f32 = 3.0;
 const REST_SECONDS: f64 = 1.0;
 /// … and turns about the vertical slower than this, degrees per second (6 °/min: above
 /// any drift, below a person turning on purpose).
-const REST_MAX_TURN_DEG_PER_S: f32 = 0.1;
+const REST_MAX_TURN_DEG_PER_S: f32 = 0.25;
 /// Time constant of the orientation smoothing of the rest detector, seconds.
 const REST_SMOOTHING: f32 = 0.5;
 /// Largest twist deviation a posture observation counts with, radians (a larger one is

@@ -1,0 +1,89 @@
+//! Heading correction in the plugin: each actor's [`ActorHeading`] keeps every sensor's
+//! heading consistent with the body over long sessions (see
+//! [`mocap_core::solve::heading`] for the method and its limits). Required by
+//! [`MocapActor`], on by default; set its settings' `mode` to
+//! [`HeadingMode::Off`](mocap_core::solve::HeadingMode::Off) to turn it off.
+//!
+//! It runs inside [`crate::MocapSystems::Solve`], on the measured segments of every
+//! solved step (at sensor rate, like root motion), and starts afresh when the actor is
+//! calibrated or its heading is reset ([`crate::CalibrationFinished`],
+//! [`crate::HeadingReset`]). Per-sensor corrections, rates and confidences are read with
+//! [`ActorHeading::corrections`] (the demo's sensor panel shows them).
+
+use crate::actor::MocapActor;
+use bevy_ecs::prelude::*;
+use mocap_core::solve::{HeadingCorrection, HeadingCorrector, HeadingSettings};
+
+/// An actor's heading corrector.
+#[derive(Component, Clone, Debug)]
+pub struct ActorHeading(pub HeadingCorrector);
+
+impl Default for ActorHeading {
+    /// A corrector for the default actor's skeleton with default settings; the plugin
+    /// replaces it with one for the actor's own skeleton.
+    fn default() -> Self {
+        ActorHeading(HeadingCorrector::new(
+            &MocapActor::default().skeleton,
+            HeadingSettings::default(),
+        ))
+    }
+}
+
+impl ActorHeading {
+    /// Every sensor's current correction.
+    pub fn corrections(&self) -> impl Iterator<Item = HeadingCorrection> + '_ {
+        self.0.corrections()
+    }
+
+    /// The settings (mode, window, …).
+    pub fn settings(&self) -> &HeadingSettings {
+        self.0.settings()
+    }
+
+    /// Changes the settings, keeping what was learned.
+    pub fn set_settings(&mut self, settings: HeadingSettings) {
+        self.0.set_settings(settings);
+    }
+}
+
+/// Observer of `Insert<MocapActor>`: builds the corrector for the actor's skeleton,
+/// keeping the settings of the one it had.
+pub(crate) fn fit_heading(
+    insert: On<Insert, MocapActor>,
+    mut actors: Query<(&MocapActor, Option<&mut ActorHeading>)>,
+    mut commands: Commands,
+) {
+    let Ok((actor, existing)) = actors.get_mut(insert.entity) else {
+        return;
+    };
+    let settings = existing
+        .as_ref()
+        .map_or_else(HeadingSettings::default, |h| *h.0.settings());
+    let fitted = HeadingCorrector::new(&actor.skeleton, settings);
+    match existing {
+        Some(mut heading) => heading.0 = fitted,
+        None => {
+            commands.entity(insert.entity).insert(ActorHeading(fitted));
+        }
+    }
+}
+
+/// Observer of [`crate::CalibrationFinished`]: new frame corrections, new start.
+pub(crate) fn restart_when_calibrated(
+    finished: On<crate::calibration::CalibrationFinished>,
+    mut actors: Query<&mut ActorHeading>,
+) {
+    if let Ok(mut heading) = actors.get_mut(finished.entity) {
+        heading.0.reset();
+    }
+}
+
+/// Observer of [`crate::HeadingReset`]: the headings were just set again.
+pub(crate) fn restart_when_heading_reset(
+    reset: On<crate::calibration::HeadingReset>,
+    mut actors: Query<&mut ActorHeading>,
+) {
+    if let Ok(mut heading) = actors.get_mut(reset.entity) {
+        heading.0.reset();
+    }
+}
