@@ -42,11 +42,13 @@ mod link;
 pub mod pty;
 pub mod slimevr;
 mod stats;
+pub mod vmc;
 
 pub use config::{DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig};
 pub use error::LinkError;
 pub use slimevr::{SlimeConfig, SlimeEvent, SlimeServer};
 pub use stats::{LinkState, LinkStats, SensorStats};
+pub use vmc::{VmcReceiver, VmcSender};
 
 use crossbeam_channel::{Receiver, Sender};
 use mocap_core::sample::DecodedSample;
