@@ -1,6 +1,11 @@
-//! `mocap record (--port P [--port P]… | --simulate CLIP [--loop]) --out take.bvh
-//! [--fps 100] [--duration SECS] [--raw take.raw] [--root-motion contact|off]
-//! [--heading-correction body|off]`: a headless take.
+//! `mocap record (--port P [--port P]… | --simulate CLIP [--loop] | --slimevr [--udp-port P]
+//! | --vmc PORT) --out take.bvh [--fps 100] [--duration SECS] [--raw take.raw]
+//! [--root-motion contact|off] [--heading-correction body|off]`: a headless take.
+//!
+//! - `--slimevr`: SlimeVR trackers (the `slimevr` submodule): the same session as serial
+//!   links; sensors (MAC, IMU id) take bones by `--assign` or in discovery order.
+//! - `--vmc PORT`: what a VMC performer sends (the `vmc` submodule): already solved
+//!   bones, no calibration; the take starts with the first data received.
 //!
 //! Both sources run the same [`TakeSession`]: host fusion for raw sensors, the timed
 //! calibration (T-pose, then ski pose, with a countdown on the progress line), then the
@@ -49,6 +54,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+mod slimevr;
+mod vmc;
+
 /// What the simulated sensors send.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum SimMode {
@@ -64,13 +72,29 @@ pub struct RecordArgs {
     /// Serial port of a sensor link (repeat for each link, in the body map's order).
     #[arg(
         long = "port",
-        required_unless_present = "simulate",
-        conflicts_with = "simulate"
+        required_unless_present_any = ["simulate", "slimevr", "vmc"],
+        conflicts_with_all = ["simulate", "slimevr", "vmc"]
     )]
     ports: Vec<String>,
     /// Record the simulated suit performing this BVH clip instead of real sensors.
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["slimevr", "vmc"])]
     simulate: Option<PathBuf>,
+    /// Record SlimeVR trackers (UDP) instead of serial links: calibrated like the suit.
+    #[arg(long, conflicts_with = "vmc")]
+    slimevr: bool,
+    /// UDP port to listen on with --slimevr [default: 6969, where trackers look for a
+    /// server].
+    #[arg(long)]
+    udp_port: Option<u16>,
+    /// With --slimevr: the bone of a sensor, MAC/IMU=BONE (e.g.
+    /// 02:6d:6f:63:00:00/0=Head; repeat per sensor). Default: the thesis layout's bones
+    /// in the order the sensors are discovered.
+    #[arg(long, value_name = "MAC/IMU=BONE")]
+    assign: Vec<String>,
+    /// Record what a VMC performer (OSC over UDP) sends to this port: already solved
+    /// bones, no calibration; the take starts with the first data received.
+    #[arg(long, value_name = "PORT")]
+    vmc: Option<u16>,
     /// The BVH to write.
     #[arg(long)]
     out: PathBuf,
@@ -152,6 +176,19 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         .iter()
         .map(|clip| ("clip", clip.as_path()))
         .collect();
+    if args.udp_port.is_some() && !args.slimevr {
+        return Err(crate::cmd::UsageError(
+            "--udp-port is the port of --slimevr: pass --slimevr too (--vmc takes its port itself)"
+                .into(),
+        )
+        .into());
+    }
+    if !args.assign.is_empty() && !args.slimevr {
+        return Err(crate::cmd::UsageError(
+            "--assign names SlimeVR sensors: pass --slimevr too".into(),
+        )
+        .into());
+    }
     if args.truth_report.is_some() && args.simulate.is_none() {
         return Err(crate::cmd::UsageError(
             "--truth-report needs --simulate CLIP: only a simulated take has a truth to score against"
@@ -179,9 +216,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     let interrupted = Arc::new(AtomicBool::new(false));
     let flag = interrupted.clone();
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    let summary = match &args.simulate {
-        Some(clip) => simulate(&args, clip, filter, &interrupted)?,
-        None => ports(&args, filter, &interrupted)?,
+    let summary = match (&args.simulate, args.vmc) {
+        (Some(clip), _) => simulate(&args, clip, filter, &interrupted)?,
+        (None, Some(port)) => vmc::run(&args, port, &interrupted)?,
+        (None, None) if args.slimevr => slimevr::run(&args, filter, &interrupted)?,
+        (None, None) => ports(&args, filter, &interrupted)?,
     };
     eprintln!(
         "wrote {}: {} frames at {} fps ({:.2} s){}",

@@ -16,6 +16,10 @@
 //! address works, as trackers use it). The actor starts moving when the first tracker is
 //! answered; `tracker N: MAC site` (`--json`: one JSON line) is printed first. `--drop P`
 //! loses datagrams on the way (their packet numbers are used up, as on Wi-Fi).
+//!
+//! `mocap simulate --clip FILE --vmc HOST:PORT [--vmc HOST:PORT …] [--vmc-rate 60]`
+//! calibrates the suit on its prelude, solves it and sends the actor as a VMC performer
+//! (OSC over UDP, Unity's axes; see the `vmc` submodule and docs/PROTOCOL.md).
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
@@ -30,6 +34,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
+
+mod vmc;
 
 /// What the simulated sensors send.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -55,6 +61,13 @@ pub struct SimulateArgs {
     /// one tracker per sensor (fused mode only).
     #[arg(long, value_name = "HOST:PORT", conflicts_with_all = ["pty", "link_dir"])]
     slimevr: Option<String>,
+    /// Calibrate on the prelude, solve, and send the actor as a VMC performer (OSC over
+    /// UDP) to this target: HOST:PORT or HOST (port 39539); repeat for more targets.
+    #[arg(long, value_name = "HOST:PORT", conflicts_with_all = ["pty", "link_dir", "slimevr"])]
+    vmc: Vec<String>,
+    /// With --vmc: frames per second sent (solved at exact times on the sensor clock).
+    #[arg(long, default_value_t = 60.0, value_parser = crate::cmd::values::fps)]
+    vmc_rate: f64,
     /// Print link paths (and the final summary) as JSON lines.
     #[arg(long)]
     json: bool,
@@ -201,9 +214,9 @@ impl SimulateArgs {
 
 /// Runs `mocap simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
-    if !args.pty && args.slimevr.is_none() {
+    if !args.pty && args.slimevr.is_none() && args.vmc.is_empty() {
         bail!(
-            "nothing to stream to: pass --pty or --slimevr HOST:PORT (the in-process suit is used by the plugin and tests)"
+            "nothing to stream to: pass --pty, --slimevr HOST:PORT or --vmc HOST:PORT (the in-process suit is used by the plugin and tests)"
         );
     }
     if let Some(d) = args.duration
@@ -213,6 +226,9 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     }
     if let Some(server) = &args.slimevr {
         return slimevr::run(&args, server);
+    }
+    if !args.vmc.is_empty() {
+        return vmc::run(&args);
     }
     let config = args.config()?;
     let bytes = std::fs::read(&args.clip)
