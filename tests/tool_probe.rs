@@ -3,7 +3,8 @@
 // passing silently. Included by the build scripts of the crates that have such tests:
 // `include!("../../tests/tool_probe.rs");`, then `probe(Tool::…)` for each tool.
 //
-// Each tool sets a cfg (`has_simavr`, `has_xvfb`, `has_python_bvh`, `has_tmpfs_mount`) that
+// Each tool sets a cfg (`has_simavr`, `has_xvfb`, `has_python_bvh`, `has_python_osc`,
+// `has_tmpfs_mount`) that
 // the tests use as `#[cfg_attr(not(has_simavr), ignore = "needs …")]`. Under `CI=true` every
 // cfg is set whatever is installed: there a missing tool makes its tests fail, never skip.
 // The build script reruns when `CI` or `PATH` change or something is installed into
@@ -20,6 +21,8 @@ enum Tool {
     Xvfb,
     /// python3 with the `bvh` package from PyPI (the independent BVH reader).
     PythonBvh,
+    /// python3 with the `python-osc` package from PyPI (the independent VMC/OSC peer).
+    PythonOsc,
     /// Mounting a tmpfs (root): the full-disk recording test.
     TmpfsMount,
 }
@@ -79,6 +82,21 @@ fn probe(tool: Tool) {
                 python_output("import bvh")
                     .is_none()
                     .then_some("python3 with the bvh package (python3 -m pip install bvh==0.3)"),
+            )
+        }
+        Tool::PythonOsc => {
+            for dir in python_output("import site; print('\\n'.join(site.getsitepackages() + [site.getusersitepackages()]))")
+                .unwrap_or_default()
+                .lines()
+                .filter(|d| Path::new(d).is_dir())
+            {
+                println!("cargo::rerun-if-changed={dir}");
+            }
+            (
+                "has_python_osc",
+                python_output("import pythonosc.osc_packet, pythonosc.udp_client")
+                    .is_none()
+                    .then_some("python3 with the python-osc package (python3 -m pip install python-osc==1.10.2)"),
             )
         }
         Tool::TmpfsMount => {

@@ -4,4 +4,5 @@ include!("../../tests/tool_probe.rs");
 fn main() {
     println!("cargo::rerun-if-changed=../../tests/tool_probe.rs");
     probe(Tool::PythonBvh);
+    probe(Tool::PythonOsc);
 }
