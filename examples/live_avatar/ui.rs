@@ -264,6 +264,7 @@ type AvatarQuery<'w, 's> = Query<
         Option<&'static CalibrationInProgress>,
         Option<&'static ActiveRecording>,
         Option<&'static mut BvhPlayback>,
+        Option<&'static ActorHeading>,
     ),
 >;
 
@@ -289,7 +290,8 @@ fn panels(
             .layer_id(egui::LayerId::background())
             .max_rect(ctx.viewport_rect()),
     );
-    let Ok((root, actor, calibrating, recording, mut playback)) = avatar.single_mut() else {
+    let Ok((root, actor, calibrating, recording, mut playback, heading)) = avatar.single_mut()
+    else {
         return Ok(());
     };
     let now = app_time.elapsed_secs_f64();
@@ -338,7 +340,8 @@ fn panels(
                 .striped(true)
                 .show(ui, |ui| {
                     for h in [
-                        "sensor", "bone", "link", "Hz", "drops", "rejected", "seen", "orient.",
+                        "sensor", "bone", "link", "Hz", "drops", "rejected", "seen", "heading",
+                        "orient.",
                     ] {
                         ui.strong(h);
                     }
@@ -371,6 +374,37 @@ fn panels(
                                 format!("{:.0} ms", (now - s.last_seen) * 1000.0)
                             },
                         );
+                        // The heading correction of this sensor's segment: the turn
+                        // applied, the drift rate it cancels, how well the body's
+                        // constraints see it, and whether it is held at rest.
+                        let correction = actor.map.binding(key).and_then(|b| {
+                            heading.and_then(|h| h.corrections().find(|c| c.joint == b.joint))
+                        });
+                        match correction {
+                            Some(c) => ui
+                                .colored_label(
+                                    color,
+                                    format!(
+                                        "{:+.1}°{}",
+                                        c.angle.to_degrees(),
+                                        if c.at_rest { " ·" } else { "" }
+                                    ),
+                                )
+                                .on_hover_text(format!(
+                                    "heading correction {:+.2}°, cancelling {:+.2}°/min of \
+                                     drift; confidence {:.0}% (how well hinges, posture and \
+                                     rest see this sensor){}",
+                                    c.angle.to_degrees(),
+                                    c.rate.to_degrees() * 60.0,
+                                    c.confidence * 100.0,
+                                    if c.at_rest {
+                                        "; at rest: heading held"
+                                    } else {
+                                        ""
+                                    }
+                                )),
+                            None => ui.colored_label(color, "–"),
+                        };
                         orientation_dial(ui, s.latest.map(|l| l.orientation));
                         ui.end_row();
                     }

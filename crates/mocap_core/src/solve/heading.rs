@@ -386,7 +386,7 @@ const REST_DEG: f32 = 1.0;
 /// under it), degrees…
 const REST_READING_DEG: f32 = 3.0;
 /// … for this long, seconds.
-const REST_SECONDS: f64 = 1.0;
+const REST_SECONDS: f64 = 3.0;
 /// … and turns about the vertical slower than this, degrees per second (6 °/min: above
 /// any drift, below a person turning on purpose).
 const REST_MAX_TURN_DEG_PER_S: f32 = 0.25;
