@@ -49,23 +49,25 @@ const ROOT_STEP: f64 = 0.01;
 /// Longest stretch of samples replayed for the root solver in one app frame, seconds.
 const MAX_CATCH_UP: f64 = 2.0;
 
+/// Every live actor (not one playing a BVH) with its solver state.
+type SolvedActors<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static mut MocapActor,
+        &'static mut ActorPose,
+        &'static mut YawHold,
+        Option<&'static mut crate::root::ActorRootMotion>,
+        Option<&'static mut crate::heading::ActorHeading>,
+    ),
+    Without<crate::playback::BvhPlayback>,
+>;
+
 /// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then per actor the
 /// measured segments, the heading correction ([`crate::heading::ActorHeading`]), the body
 /// fill, and root motion ([`crate::root::ActorRootMotion`]: where the body stands in the
 /// room).
-pub(crate) fn solve_actors(
-    mut actors: Query<
-        (
-            &mut MocapActor,
-            &mut ActorPose,
-            &mut YawHold,
-            Option<&mut crate::root::ActorRootMotion>,
-            Option<&mut crate::heading::ActorHeading>,
-        ),
-        Without<crate::playback::BvhPlayback>,
-    >,
-    readings: Res<SensorReadings>,
-) {
+pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReadings>) {
     for (mut actor, mut pose, mut hold, mut root, mut heading) in &mut actors {
         if actor.yaw_hold {
             apply_yaw_hold(&mut actor, &mut hold, &readings);

@@ -72,6 +72,9 @@ pub struct VqfParams {
     pub rest_filter_tau: f64,
     /// Gyroscope deviation allowed at rest, °/s.
     pub rest_gyro_threshold: f64,
+    /// At rest the low-passed gyroscope must also be within three standard deviations of
+    /// the bias estimate, and at least within this, °/s.
+    pub rest_bias_floor: f64,
     /// Accelerometer deviation allowed at rest, m/s².
     pub rest_accel_threshold: f64,
     /// Time constant (s) smoothing the field norm and dip before disturbance checks (≤ 0: off).
@@ -115,6 +118,7 @@ impl Default for VqfParams {
             rest_min_time: 1.5,
             rest_filter_tau: 0.5,
             rest_gyro_threshold: 2.0,
+            rest_bias_floor: 0.2,
             rest_accel_threshold: 0.5,
             mag_current_tau: 0.05,
             mag_ref_tau: 20.0,
@@ -367,6 +371,8 @@ impl Vqf {
 
     /// Rest detection on the raw readings (before bias removal).
     fn detect_rest(&mut self, gyro: DVec3, accel: Option<DVec3>, dt: f64) {
+        let allowed = (3.0 * self.bias_sigma()).max(self.params.rest_bias_floor.to_radians());
+        let bias = self.bias;
         let p = &self.params;
         let rest = &mut self.rest;
         let gyro_lp = DVec3::from_array(rest.gyro_lp.step(gyro.to_array(), dt));
@@ -374,9 +380,15 @@ impl Vqf {
             return;
         }
         let clip = p.bias_clip.to_radians();
+        // A still gyroscope reads its bias: the low-passed reading must also be near the
+        // current estimate, within what the estimate is still unsure of (three standard
+        // deviations, at least `rest_bias_floor`). Without this a slow periodic sway (a
+        // person standing) passes the steadiness test in one phase of every cycle, and its
+        // rate there is taken for bias.
         let mut steady = gyro.distance_squared(gyro_lp)
             < p.rest_gyro_threshold.to_radians().powi(2)
-            && gyro_lp.abs().max_element() <= clip;
+            && gyro_lp.abs().max_element() <= clip
+            && gyro_lp.distance_squared(bias) < allowed * allowed;
         if let Some(a) = accel {
             let accel_lp = DVec3::from_array(rest.accel_lp.step(a.to_array(), dt));
             steady &= a.distance_squared(accel_lp) < p.rest_accel_threshold.powi(2);
@@ -698,6 +710,51 @@ mod tests {
         }
         let drift = ts::total_deg(f.orientation_6d(), before);
         assert!(drift < 0.2, "heading drift {drift}° in 10 s");
+    }
+
+    /// Still for 5 s (the bias is learned at rest), then a slow sway like a person
+    /// standing: about a horizontal axis, 2.5 s leaning at 1.5 °/s, 1 s back at 3.75 °/s.
+    /// The slow phase is steady enough to pass the steadiness test; its rate must not be
+    /// taken for bias.
+    fn sway_bias_error(params: VqfParams) -> f64 {
+        let bias = DVec3::new(0.7, -0.4, 0.3).to_array().map(f64::to_radians);
+        let bias = DVec3::from_array(bias);
+        let mut f = Vqf::with_params(FusionMode::SixAxis, params);
+        let dt = 0.01;
+        let at = |t: f64| {
+            let phase = (t - 5.0).max(0.0) % 3.5;
+            let lean = if phase < 2.5 {
+                1.5 * phase
+            } else {
+                3.75 - 3.75 * (phase - 2.5)
+            };
+            DQuat::from_rotation_x(0.2) * DQuat::from_rotation_y(lean.to_radians())
+        };
+        for i in 0..(65.0 / dt) as usize {
+            let t = i as f64 * dt;
+            let rate = (at(t).inverse() * at(t + dt)).to_scaled_axis() / dt;
+            let (_, a, _) = ts::readings(at(t), rate);
+            f.update(rate + bias, a, None, dt).unwrap();
+        }
+        // The horizontal part in the earth frame (the vertical one cannot be seen).
+        let err = f.orientation_6d() * (f.bias() - bias);
+        err.truncate().length().to_degrees()
+    }
+
+    #[test]
+    fn a_slow_sway_is_not_taken_for_bias() {
+        let err = sway_bias_error(VqfParams::default());
+        // Without the check against the bias estimate (a floor so wide it never
+        // binds) the sway's rate leaks into the estimate.
+        let loose = sway_bias_error(VqfParams {
+            rest_bias_floor: 100.0,
+            ..VqfParams::default()
+        });
+        println!(
+            "horizontal bias error after the sway: {err:.3} °/s (without the check {loose:.3} °/s)"
+        );
+        assert!(err < 0.05, "bias error {err} °/s");
+        assert!(loose > 2.0 * err, "{loose} vs {err}");
     }
 
     #[test]
