@@ -2,6 +2,9 @@
 //! take session as serial links (T-pose, ski pose), sensors assigned by MAC, and the
 //! take's limbs follow what the simulated actor performed. Also the usage errors.
 
+#[path = "../../mocap_ingest/tests/slimevr_emulator/mod.rs"]
+mod slimevr_emulator;
+
 use mocap_core::bvh::Bvh;
 use mocap_core::sim::{Prelude, Timeline, load_clip};
 use mocap_core::skeleton::{Joint, SensorPreset};
@@ -208,4 +211,67 @@ fn slimevr_options_need_slimevr() {
         String::from_utf8_lossy(&o.stderr)
     );
     assert!(String::from_utf8_lossy(&o.stderr).contains("MAC/IMU=BONE"));
+}
+
+/// Without `--assign`, sensors take the thesis layout's bones in the order their first
+/// orientation arrives (trackers emulated from the documented format), IMU by IMU.
+#[test]
+fn sensors_take_bones_in_discovery_order() {
+    let mut record = Command::new(MOCAP)
+        .args(["record", "--slimevr", "--udp-port", "0", "--out"])
+        .arg(temp_dir("discovery").join("never.bvh"))
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (tx, rx) = mpsc::channel();
+    let stderr = record.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    let mut next_line = || {
+        rx.recv_timeout(Duration::from_secs(30))
+            .expect("record --slimevr goes on talking")
+    };
+    let port: u16 = loop {
+        let line = next_line();
+        if let Some(rest) = line.strip_prefix("listening for SlimeVR trackers on UDP ") {
+            let addr = rest.split_whitespace().next().unwrap();
+            break addr.rsplit(':').next().unwrap().parse().unwrap();
+        }
+    };
+    let server = ([127, 0, 0, 1], port).into();
+    let (a, b) = ([0xA0, 0, 0, 0, 0, 0x0a], [0xA0, 0, 0, 0, 0, 0x0b]);
+    let mut ta = slimevr_emulator::Tracker::new(server, a);
+    let mut tb = slimevr_emulator::Tracker::new(server, b);
+    assert!(ta.connect(Duration::from_secs(10)) && tb.connect(Duration::from_secs(10)));
+    let q = [0.0, 0.0, 0.0, 1.0];
+    let expect = |who: String, bone: &str, next_line: &mut dyn FnMut() -> String| loop {
+        let line = next_line();
+        if line.starts_with(&who) && line.contains(" → ") {
+            assert!(line.contains(&format!("→ {bone} ")), "{line}");
+            break;
+        }
+    };
+    tb.send_rotations(&[(0, q)]);
+    expect(
+        format!("{}/0", slimevr_emulator::mac_string(b)),
+        "Head",
+        &mut next_line,
+    );
+    ta.send_rotations(&[(1, q)]);
+    expect(
+        format!("{}/1", slimevr_emulator::mac_string(a)),
+        "Chest",
+        &mut next_line,
+    );
+    ta.send_rotations(&[(0, q), (1, q)]);
+    expect(
+        format!("{}/0", slimevr_emulator::mac_string(a)),
+        "LeftUpperArm",
+        &mut next_line,
+    );
+    let _ = record.kill();
+    let _ = record.wait();
 }
