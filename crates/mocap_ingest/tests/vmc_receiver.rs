@@ -240,3 +240,48 @@ fn a_port_in_use_is_an_error_at_start() {
     let err = again.err().expect("the port is taken");
     assert!(err.to_string().contains("cannot listen for VMC"), "{err}");
 }
+
+/// One sender, two targets: each gets every frame, and the pose comes back.
+#[test]
+fn a_sender_reaches_every_target() {
+    use mocap_ingest::vmc::{VmcSender, VmcStatus};
+    let start = || {
+        VmcReceiver::start(VmcReceiverConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            ..VmcReceiverConfig::default()
+        })
+        .unwrap()
+    };
+    let (a, b) = (start(), start());
+    let mut sender = VmcSender::new(vec![a.local_addr(), b.local_addr()]).unwrap();
+    let body = Skeleton::humanoid(1.6).unwrap();
+    let mut pose = body.rest_pose();
+    pose.root_position = Vec3::new(0.5, 0.9, -0.25);
+    pose.set_rotation(Joint::LeftLowerArm, Quat::from_rotation_y(1.0));
+    for k in 0..10 {
+        sender
+            .send_pose(&body, &pose, k as f64 / 60.0, VmcStatus::CALIBRATED)
+            .unwrap();
+    }
+    assert_eq!(sender.sent(), 20);
+    for r in [&a, &b] {
+        let mut last = None;
+        for _ in 0..10 {
+            last = Some(r.receiver().recv_timeout(Duration::from_secs(10)).unwrap());
+        }
+        let frame = last.unwrap();
+        assert_eq!(frame.sender_time, Some(f64::from((9.0f64 / 60.0) as f32)));
+        let back = frame.pose(&body);
+        assert!(back.root_position.abs_diff_eq(pose.root_position, 1e-6));
+        let (w0, w1) = (
+            body.forward_kinematics(&pose),
+            body.forward_kinematics(&back),
+        );
+        for j in Joint::ALL {
+            let e =
+                mocap_core::frames::angle_between(w0.rotation(j).unwrap(), w1.rotation(j).unwrap());
+            assert!(e < 1e-5, "{j}: {e}");
+        }
+        assert_eq!(r.stats().last_ok, Some((1, Some(3))));
+    }
+}
