@@ -2,7 +2,7 @@
 //! onto the canonical skeleton by `mocap convert`, parsed by the sender's own BVH reader,
 //! converted to Unity's axes there) as a VMC performer in real time; the take's every
 //! joint is within 1° of the clip. Garbage sent before the performer starts is counted
-//! and changes nothing.
+//! and changes nothing. The raw take resolves to the same take.
 
 mod vmc_peer;
 
@@ -58,6 +58,8 @@ fn a_take_of_an_independent_vmc_sender_is_within_a_degree_of_its_clip() {
             "--out",
         ])
         .arg(&take)
+        .arg("--raw")
+        .arg(dir.join("take.raw"))
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
@@ -133,5 +135,28 @@ fn a_take_of_an_independent_vmc_sender_is_within_a_degree_of_its_clip() {
     }
     println!("take of the VMC replay: worst joint rotation error {worst:.3}° ({worst_at})");
     assert!(worst <= 1.0, "{worst}° ({worst_at})");
+
+    // The raw take keeps the bones: resolved again (headings left alone), the same take.
+    let again = dir.join("again.bvh");
+    let o = Command::new(MOCAP)
+        .arg("resolve")
+        .arg(dir.join("take.raw"))
+        .args(["--heading-correction", "off", "--out"])
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again = Bvh::parse(std::fs::read(&again).unwrap()).unwrap();
+    assert_eq!(again.frame_count(), bvh.frame_count());
+    for k in 0..bvh.frame_count() {
+        for (x, y) in bvh
+            .world_transforms(k)
+            .iter()
+            .zip(again.world_transforms(k))
+        {
+            let e = x.rotation.angle_between(y.rotation).to_degrees();
+            assert!(e < 0.01, "frame {k}: {e}°");
+        }
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -14,11 +14,15 @@
 //! Not carried over: the sender's root translation. The recorder makes poses from
 //! orientations, so the hips are placed by root motion from the feet (`contact`) or at
 //! their rest position (`off`).
+//!
+//! `--raw` keeps the pseudo-sensor stream with its identity calibration, so `mocap
+//! resolve RAW --heading-correction off` solves it again (at another rate, say); without
+//! `--heading-correction off` resolve would "correct" the sender's headings.
 
 use super::{Display, RecordArgs, frames_for, recorder_events, recorder_settings};
 use anyhow::Context;
 use mocap_core::glam::Quat;
-use mocap_core::sample::SensorId;
+use mocap_core::sample::{DecodedSample, Payload, SensorId};
 use mocap_core::skeleton::{Joint, Skeleton};
 use mocap_core::solve::{
     Calibration, CalibrationMethod, HeadingMode, HeadingSettings, SensorCalibration, SensorKey,
@@ -53,10 +57,20 @@ fn identity_calibration(skeleton: &Skeleton) -> Calibration {
     }
 }
 
+/// Every joint's world rotation as its pseudo-sensor's reading (also into the raw take,
+/// as an orientation sample, so `resolve` can solve it again).
 fn push(recorder: &mut Recorder, skeleton: &Skeleton, frame: &VmcFrame, time: f64) {
     let world = frame.world_rotations();
     for b in skeleton.bones() {
-        recorder.push(key_of(b.joint), time, world[b.joint.index()]);
+        let key = key_of(b.joint);
+        let q = world[b.joint.index()];
+        let sample = DecodedSample {
+            sensor: key.id,
+            sequence: None,
+            device_time_us: None,
+            payload: Payload::Orientation(q),
+        };
+        recorder.push_sample(key, time, q, &sample);
     }
 }
 
