@@ -68,6 +68,34 @@ impl VmcFrame {
         self.root.position + self.root.rotation * hips
     }
 
+    /// Which way the performer faces: the heading of its hips' forward (+Z in the bone's
+    /// frame) about the vertical, radians, 0 facing +Z and positive towards +X (a turn to
+    /// the actor's left). Undefined (0) when the hips point straight up or down.
+    pub fn heading(&self) -> f32 {
+        let hips = self.world_rotations()[Joint::Hips.index()];
+        let f = hips * Vec3::Z;
+        if f.x.abs() + f.z.abs() < 1e-6 {
+            0.0
+        } else {
+            f.x.atan2(f.z)
+        }
+    }
+
+    /// The same performer turned by `yaw` radians about the vertical through the origin
+    /// (the root transform is turned, so every bone follows). A heading reset is
+    /// `frame.turned(-captured.heading())` with `captured` a frame of the performer
+    /// facing the way that should become +Z.
+    pub fn turned(&self, yaw: f32) -> VmcFrame {
+        let r = Quat::from_rotation_y(yaw);
+        VmcFrame {
+            root: BoneTransform {
+                position: r * self.root.position,
+                rotation: (r * self.root.rotation).normalize(),
+            },
+            ..*self
+        }
+    }
+
     /// A pose of `skeleton`: each of its bones gets the world rotation the performer's
     /// bone has, made local on the skeleton's own parents (`local = world_parent⁻¹ ·
     /// world`), and `Hips` the performer's hips position. Rest offsets stay the
@@ -132,6 +160,36 @@ mod tests {
         let full = Skeleton::humanoid(1.75).unwrap();
         let world = full.forward_kinematics(&f.pose(&full));
         assert!(angle_between(world.rotation(Joint::UpperChest).unwrap(), turn(30.0)) < 1e-5);
+    }
+
+    /// A heading reset: a performer facing 70° to its left, turned back, faces +Z; the
+    /// limbs keep their pose relative to the hips.
+    #[test]
+    fn a_heading_reset_turns_the_whole_performer() {
+        let mut f = frame();
+        let yaw = 70f32.to_radians();
+        f.bones[Joint::Hips.index()] = Some(BoneTransform {
+            position: Vec3::new(1.0, 0.9, 0.0),
+            rotation: Quat::from_rotation_y(yaw) * Quat::from_rotation_x(0.2),
+        });
+        f.bones[Joint::LeftUpperArm.index()] = Some(BoneTransform {
+            position: Vec3::ZERO,
+            rotation: Quat::from_rotation_z(-1.0),
+        });
+        assert!((f.heading() - yaw).abs() < 1e-5);
+        let reset = f.turned(-f.heading());
+        assert!(reset.heading().abs() < 1e-5);
+        let body = Skeleton::humanoid(1.75).unwrap();
+        let (a, b) = (
+            body.forward_kinematics(&f.pose(&body)),
+            body.forward_kinematics(&reset.pose(&body)),
+        );
+        let back = Quat::from_rotation_y(-yaw);
+        for j in Joint::ALL {
+            let e = angle_between(back * a.rotation(j).unwrap(), b.rotation(j).unwrap());
+            assert!(e < 1e-5, "{j}");
+        }
+        assert!((back * f.hips_position()).abs_diff_eq(reset.hips_position(), 1e-5));
     }
 
     /// The root transform applies to the hips: position and rotation.

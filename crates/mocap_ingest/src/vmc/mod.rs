@@ -14,7 +14,8 @@
 //!   and root message turned into our axes and kept as the current state; each datagram
 //!   that changed it is delivered as a [`VmcFrame`] (a snapshot) over a bounded channel.
 //!   [`VmcFrame::pose`] makes a pose of any of our skeletons from it: a bone-level source,
-//!   no sensor calibration needed. Malformed datagrams and messages are counted by kind
+//!   no sensor calibration needed; [`VmcFrame::heading`] and [`VmcFrame::turned`] make
+//!   a heading reset. Malformed datagrams and messages are counted by kind
 //!   ([`VmcErrorKind`]), never panic, and memory stays bounded (fixed-size state, bounded
 //!   channel whose overflow is counted).
 //!
