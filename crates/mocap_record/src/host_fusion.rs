@@ -84,7 +84,7 @@ impl HostFusion {
                     .map_or(self.kind, |&(_, kind)| kind);
                 self.sensors.push(SensorFilter {
                     key,
-                    filter: kind.build(mode),
+                    filter: kind.build_body_worn(mode),
                     last: None,
                     dt: 0.01,
                 });

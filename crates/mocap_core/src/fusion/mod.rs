@@ -253,6 +253,17 @@ impl FilterKind {
     }
 }
 
+impl FilterKind {
+    /// A new filter of this kind tuned for sensors worn on the body (host fusion of a
+    /// suit): VQF with [`vqf::VqfParams::body_worn`], the others as [`FilterKind::build`].
+    pub fn build_body_worn(self, mode: FusionMode) -> Box<dyn OrientationFilter> {
+        match self {
+            FilterKind::Vqf => Box::new(vqf::Vqf::with_params(mode, vqf::VqfParams::body_worn())),
+            other => other.build(mode),
+        }
+    }
+}
+
 impl fmt::Display for FilterKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())

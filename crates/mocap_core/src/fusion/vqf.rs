@@ -72,8 +72,8 @@ pub struct VqfParams {
     pub rest_filter_tau: f64,
     /// Gyroscope deviation allowed at rest, °/s.
     pub rest_gyro_threshold: f64,
-    /// At rest the low-passed gyroscope must also be within three standard deviations of
-    /// the bias estimate, and at least within this, °/s.
+    /// At rest the low-passed gyroscope must also be within three standard deviations (per
+    /// axis) of the bias estimate, and at least within this, °/s.
     pub rest_bias_floor: f64,
     /// Accelerometer deviation allowed at rest, m/s².
     pub rest_accel_threshold: f64,
@@ -130,6 +130,23 @@ impl Default for VqfParams {
             mag_min_undisturbed_time: 0.5,
             mag_max_rejection_time: 60.0,
             mag_rejection_factor: 2.0,
+        }
+    }
+}
+
+impl VqfParams {
+    /// The parameters host fusion uses for a body-worn suit: the defaults, with the
+    /// motion bias estimate trusting the inclination correction less
+    /// (`bias_sigma_motion` 0.2 °/s instead of 0.05). Limbs in sustained dynamic motion
+    /// (a dance) keep accelerations in the low-passed accelerometer that the motion
+    /// update reads as bias: on the simulated suit looping a CMU dance the default
+    /// parameters let the bias estimates wander 0.5–1 °/s within three minutes (heading
+    /// errors of 20–45°), these keep them within 0.06 °/s. On BROAD (hand-held, slow) they
+    /// cost 0.03° of inclination (see docs/FUSION.md).
+    pub fn body_worn() -> Self {
+        VqfParams {
+            bias_sigma_motion: 0.2,
+            ..VqfParams::default()
         }
     }
 }
@@ -371,7 +388,9 @@ impl Vqf {
 
     /// Rest detection on the raw readings (before bias removal).
     fn detect_rest(&mut self, gyro: DVec3, accel: Option<DVec3>, dt: f64) {
-        let allowed = (3.0 * self.bias_sigma()).max(self.params.rest_bias_floor.to_radians());
+        // Three standard deviations per axis, as a vector: 3·√3·σ.
+        let allowed =
+            (3.0 * 3f64.sqrt() * self.bias_sigma()).max(self.params.rest_bias_floor.to_radians());
         let bias = self.bias;
         let p = &self.params;
         let rest = &mut self.rest;
@@ -382,7 +401,7 @@ impl Vqf {
         let clip = p.bias_clip.to_radians();
         // A still gyroscope reads its bias: the low-passed reading must also be near the
         // current estimate, within what the estimate is still unsure of (three standard
-        // deviations, at least `rest_bias_floor`). Without this a slow periodic sway (a
+        // deviations on each axis, at least `rest_bias_floor`). Without this a slow periodic sway (a
         // person standing) passes the steadiness test in one phase of every cycle, and its
         // rate there is taken for bias.
         let mut steady = gyro.distance_squared(gyro_lp)
