@@ -21,7 +21,11 @@ fn temp_dir(name: &str) -> PathBuf {
 
 /// Per-minute (limb mean, heading-aligned limb mean) of a looping take.
 fn per_minute(correction: &str) -> Vec<(f64, f64)> {
-    let dir = temp_dir(correction);
+    per_minute_with(correction, &[])
+}
+
+fn per_minute_with(correction: &str, extra: &[&str]) -> Vec<(f64, f64)> {
+    let dir = temp_dir(&format!("{correction}{}", extra.len()));
     let out = Command::new(MOCAP)
         .current_dir(&dir)
         .args([
@@ -39,6 +43,7 @@ fn per_minute(correction: &str) -> Vec<(f64, f64)> {
             "--heading-correction",
             correction,
         ])
+        .args(extra)
         .output()
         .unwrap();
     assert!(
@@ -77,4 +82,19 @@ fn the_body_keeps_drifting_sensors_together_over_minutes() {
     assert!(on[3].0 < 1.5 * on[0].0, "{on:?}");
     assert!(on[3].0 < 0.5 * off[3].0, "{on:?} vs {off:?}");
     assert!(on[3].1 < 0.5 * off[3].1, "{on:?} vs {off:?}");
+}
+
+#[test]
+fn raw_sensors_stay_together_too() {
+    // Raw gyro + accelerometer fused on the host (default bias ±1 °/s per axis, random
+    // walk): the heading common to the whole body drifts unseen (no magnetometer), so
+    // the body-relative (heading-aligned) error is what the correction can hold.
+    let raw = ["--mode", "raw", "--protocol", "binary"];
+    let off = per_minute_with("off", &raw);
+    let on = per_minute_with("body", &raw);
+    eprintln!("raw off {off:?}\nraw on  {on:?}");
+    // Measured (aligned): off 1.3° → 4.2°, on 1.2° → 1.2°.
+    assert!(on[3].1 < 2.0, "{on:?}");
+    assert!(on[3].1 < 1.5 * on[0].1, "{on:?}");
+    assert!(on[3].1 < 0.6 * off[3].1, "{on:?} vs {off:?}");
 }
