@@ -25,7 +25,8 @@ enum Command {
     Simulate(Box<cmd::simulate::SimulateArgs>),
     /// Accuracy of the orientation filters on the BROAD benchmark trials.
     EvalBroad(cmd::eval_broad::EvalBroadArgs),
-    /// Record a BVH take from sensor links or the simulated suit (calibration included).
+    /// Record a BVH take from serial links, SlimeVR trackers, a VMC sender or the simulated
+    /// suit (calibration included).
     Record(Box<cmd::record::RecordArgs>),
     /// Turn the journal of an interrupted recording into a BVH.
     Recover(cmd::recover::RecoverArgs),
