@@ -6,7 +6,7 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 seeds="$root/fuzz/seeds"
 rm -rf "$seeds"
-mkdir -p "$seeds"/{text_decoder,binary_decoder,bvh,journal,raw_take,take_header,sensor_map,calibration_file,mat_trial}
+mkdir -p "$seeds"/{text_decoder,binary_decoder,bvh,journal,raw_take,take_header,sensor_map,calibration_file,mat_trial,slimevr_server,vmc_decoder}
 
 # BVH: every reader fixture, plus the CMU clip cut to its hierarchy and three frames.
 cp "$root"/crates/mocap_core/tests/fixtures/bvh/*.bvh "$seeds/bvh/"
@@ -101,4 +101,46 @@ open(f"{seeds}/mat_trial/plain.mat", 'wb').write(header + b''.join(variables))
 compressed = b''.join(struct.pack('<II', 15, len(z)) + z for z in (zlib.compress(v) for v in variables))
 open(f"{seeds}/mat_trial/compressed.mat", 'wb').write(header + compressed)
 PY
+# SlimeVR and VMC: datagrams built from the formats in docs/PROTOCOL.md (big-endian), framed
+# the way the targets cut their input (slimevr_server: a byte (length / 4) << 2 | sender,
+# then the datagram padded to whole words; vmc_decoder: a length byte, then the datagram).
+python3 - "$seeds" <<'PY'
+import struct, sys
+root = sys.argv[1]
+def pkt(kind, num, body): return struct.pack('>IQ', kind, num) + body
+hs = pkt(3, 0, struct.pack('>IIIIIII', 1, 2, 3, 0, 0, 0, 22) + bytes([5]) + b'0.5.0'
+         + bytes([0xaa, 0xbb, 0xcc, 0x01, 0x02, 0x03]))
+rot = pkt(17, 1, struct.pack('>BBffffB', 0, 1, 0.0, 0.0, 0.0, 1.0, 3))
+acc = pkt(4, 2, struct.pack('>fffB', 0.1, 0.2, 9.8, 0))
+bat = pkt(12, 3, struct.pack('>ff', 3.9, 0.8))
+info = pkt(15, 4, struct.pack('>BBBHBBBff', 0, 1, 5, 0, 1, 0, 1, 0.0, 0.0))
+def slime(sender, d):
+    d = d + b'\0' * (-len(d) % 4)
+    return bytes([(len(d) // 4) << 2 | sender]) + d
+open(f"{root}/slimevr_server/handshake_rotation", 'wb').write(
+    b''.join(slime(0, d) for d in (hs, rot, acc, bat, info)))
+open(f"{root}/slimevr_server/two_trackers", 'wb').write(
+    slime(1, hs) + slime(2, hs) + slime(1, rot) + slime(2, rot))
+def s(x):
+    b = x.encode() + b'\0'
+    return b + b'\0' * (-len(b) % 4)
+def msg(addr, tags, *args):
+    out = s(addr) + s(',' + tags)
+    for t, a in zip(tags, args):
+        out += s(a) if t == 's' else struct.pack('>f' if t == 'f' else '>i', a)
+    return out
+def bundle(*msgs):
+    return s('#bundle') + struct.pack('>Q', 1) + b''.join(struct.pack('>i', len(m)) + m for m in msgs)
+def vmc(d):
+    assert len(d) < 256
+    return bytes([len(d)]) + d
+bone = lambda name, y, qz, qw: msg('/VMC/Ext/Bone/Pos', 'sfffffff', name, 0.0, y, 0.0, 0.0, 0.0, qz, qw)
+open(f"{root}/vmc_decoder/bundle", 'wb').write(vmc(bundle(
+    msg('/VMC/Ext/Root/Pos', 'sfffffff', 'root', 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+    bone('Hips', 0.9, 0.0, 1.0), bone('LeftUpperArm', 0.0, 0.38, 0.92))))
+open(f"{root}/vmc_decoder/messages", 'wb').write(
+    vmc(msg('/VMC/Ext/OK', 'i', 1)) + vmc(msg('/VMC/Ext/T', 'f', 2.0)) + vmc(bone('Head', 0.1, 0.0, 1.0)))
+PY
+
 echo "seeds in $seeds:"; for d in "$seeds"/*; do echo "  $(basename "$d"): $(ls "$d" | wc -l) files"; done
+
