@@ -383,7 +383,6 @@ mod slimevr {
     use anyhow::{Context, bail};
     use mocap_core::sample::Payload;
     use mocap_core::sim::{SimRng, Suit, load_clip};
-    use mocap_ingest::slimevr::Mac;
     use mocap_ingest::slimevr::emulator::EmulatedTracker;
     use serde_json::json;
     use std::net::{SocketAddr, ToSocketAddrs};
@@ -391,10 +390,9 @@ mod slimevr {
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::time::{Duration, Instant};
 
-    /// The MAC address of the simulated tracker of sensor `index`.
-    pub(super) fn mac_of(index: usize) -> Mac {
-        Mac([0x02, 0x6d, 0x6f, 0x63, (index >> 8) as u8, index as u8])
-    }
+    /// The MAC address of the simulated tracker of sensor `index` (shared with the
+    /// plugin's tests).
+    pub(super) use mocap_ingest::slimevr::emulator::simulated_mac as mac_of;
 
     pub(super) fn run(args: &SimulateArgs, server: &str) -> anyhow::Result<()> {
         if args.mode != ModeArg::Fused {

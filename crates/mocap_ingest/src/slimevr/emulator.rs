@@ -18,6 +18,13 @@ use std::time::{Duration, Instant};
 /// A tracker gives up on a server it has not heard from for this long.
 pub const SERVER_TIMEOUT: Duration = Duration::from_secs(3);
 
+/// The MAC address `mocap simulate --slimevr` (and the plugin's tests) give the
+/// simulated tracker of suit sensor `index`: locally administered `02:6d:6f:63:HI:LO`
+/// ("moc"), one tracker per sensor, IMU id 0.
+pub fn simulated_mac(index: usize) -> Mac {
+    Mac([0x02, 0x6d, 0x6f, 0x63, (index >> 8) as u8, index as u8])
+}
+
 /// One simulated tracker with one or more IMUs.
 pub struct EmulatedTracker {
     socket: UdpSocket,

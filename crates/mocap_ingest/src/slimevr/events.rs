@@ -23,6 +23,27 @@ impl fmt::Display for SlimeSensorId {
     }
 }
 
+impl std::str::FromStr for SlimeSensorId {
+    type Err = super::wire::ParseSensorError;
+
+    /// Reads `aa:bb:cc:dd:ee:ff[/imu]` (the [`fmt::Display`] form; the IMU id defaults
+    /// to 0), as `--assign` and sensor maps write it.
+    fn from_str(s: &str) -> Result<SlimeSensorId, Self::Err> {
+        let (mac, imu) = match s.split_once('/') {
+            Some((m, i)) => (
+                m,
+                i.parse::<u8>()
+                    .map_err(|_| super::wire::ParseSensorError::Imu(i.to_owned()))?,
+            ),
+            None => (s, 0),
+        };
+        Ok(SlimeSensorId {
+            mac: mac.parse()?,
+            imu,
+        })
+    }
+}
+
 /// An orientation from a tracker, stamped with the host's receive time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SlimeSample {

@@ -63,4 +63,4 @@ pub use error::{SlimeError, SlimeErrorCounts, SlimeErrorKind};
 pub use events::{SlimeEvent, SlimeSample, SlimeSensorId, TrackerEvent};
 pub use server::SlimeServer;
 pub use stats::{RATE_SAMPLES, SlimeSensorStats, SlimeStats, TrackerStats};
-pub use wire::Mac;
+pub use wire::{Mac, ParseSensorError};

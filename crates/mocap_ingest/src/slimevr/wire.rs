@@ -105,6 +105,39 @@ impl fmt::Display for Mac {
     }
 }
 
+/// Why a MAC address or a `MAC/IMU` sensor name did not parse.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ParseSensorError {
+    /// Not six hexadecimal bytes separated by colons.
+    #[error("`{0}` is not a MAC address (aa:bb:cc:dd:ee:ff)")]
+    Mac(String),
+    /// The part after `/` is not 0–255.
+    #[error("`{0}` is not an IMU id (0–255)")]
+    Imu(String),
+}
+
+impl std::str::FromStr for Mac {
+    type Err = ParseSensorError;
+
+    /// Reads `aa:bb:cc:dd:ee:ff` (either case).
+    fn from_str(s: &str) -> Result<Mac, ParseSensorError> {
+        let bad = || ParseSensorError::Mac(s.to_owned());
+        let mut out = [0u8; 6];
+        let mut parts = s.split(':');
+        for b in &mut out {
+            let part = parts.next().ok_or_else(bad)?;
+            if part.is_empty() || part.len() > 2 {
+                return Err(bad());
+            }
+            *b = u8::from_str_radix(part, 16).map_err(|_| bad())?;
+        }
+        if parts.next().is_some() {
+            return Err(bad());
+        }
+        Ok(Mac(out))
+    }
+}
+
 /// What a tracker says about itself when it looks for a server.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Handshake {

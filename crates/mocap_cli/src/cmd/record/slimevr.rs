@@ -24,9 +24,7 @@ use mocap_core::fusion::FilterKind;
 use mocap_core::sample::SensorId;
 use mocap_core::skeleton::{Joint, SensorPreset, Skeleton};
 use mocap_core::solve::{BodyMap, SensorBinding, SensorKey};
-use mocap_ingest::slimevr::{
-    Mac, SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, TrackerEvent,
-};
+use mocap_ingest::slimevr::{SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, TrackerEvent};
 use mocap_record::{TakeSession, TakeStart, TakeSummary};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -35,25 +33,9 @@ use std::time::{Duration, Instant};
 /// The SlimeVR server's port, where trackers look for a server.
 const DEFAULT_UDP_PORT: u16 = 6969;
 
-/// Reads `aa:bb:cc:dd:ee:ff[/imu]`.
+/// Reads `aa:bb:cc:dd:ee:ff[/imu]` (the parser sensor maps use too).
 pub(crate) fn parse_sensor(s: &str) -> Result<SlimeSensorId, String> {
-    let (mac, imu) = match s.split_once('/') {
-        Some((m, i)) => (
-            m,
-            i.parse::<u8>()
-                .map_err(|_| format!("`{i}` is not an IMU id (0–255)"))?,
-        ),
-        None => (s, 0),
-    };
-    let bytes: Vec<u8> = mac
-        .split(':')
-        .map(|b| u8::from_str_radix(b, 16))
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("`{mac}` is not a MAC address (aa:bb:cc:dd:ee:ff)"))?;
-    let mac: [u8; 6] = bytes
-        .try_into()
-        .map_err(|_| format!("`{mac}` is not a MAC address (aa:bb:cc:dd:ee:ff)"))?;
-    Ok(SlimeSensorId { mac: Mac(mac), imu })
+    s.parse::<SlimeSensorId>().map_err(|e| e.to_string())
 }
 
 /// One `--assign SENSOR=BONE`.
