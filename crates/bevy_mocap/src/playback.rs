@@ -17,7 +17,7 @@ use bevy_time::Time;
 use mocap_core::bvh::{Bvh, NamePreset, retarget};
 use mocap_core::glam::Quat;
 use mocap_core::skeleton::{Joint, PoseClip, Skeleton};
-use mocap_core::solve::{ContactPoints, SolvedBody};
+use mocap_core::solve::{SolvedBody, motion_floor};
 
 /// Plays a clip on the actor it is on.
 #[derive(Component, Clone, Debug)]
@@ -91,21 +91,11 @@ impl BvhPlayback {
     }
 }
 
-/// The clip's floor height: the 2nd percentile over its frames of the lowest contact
-/// point; 0 for a skeleton without contact points.
+/// The clip's floor height ([`mocap_core::solve::motion_floor`]: the 2nd percentile over
+/// its frames of the lowest contact point); 0 for a skeleton without contact points.
 fn clip_floor(clip: &PoseClip, skeleton: &Skeleton) -> f32 {
-    let points = ContactPoints::new(skeleton);
-    let mut lowest: Vec<f32> = clip
-        .poses()
-        .iter()
-        .filter_map(|p| points.lowest(&skeleton.forward_kinematics(p)))
-        .filter(|h| h.is_finite())
-        .collect();
-    if lowest.is_empty() {
-        return 0.0;
-    }
-    lowest.sort_by(f32::total_cmp);
-    lowest[(lowest.len() - 1) * 2 / 100]
+    let worlds = clip.poses().iter().map(|p| skeleton.forward_kinematics(p));
+    motion_floor(skeleton, worlds).unwrap_or(0.0) as f32
 }
 
 /// `PostUpdate` ([`crate::MocapSystems::Solve`], after the live solve): advances playbacks

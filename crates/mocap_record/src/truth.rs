@@ -78,11 +78,12 @@ use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sim::{ClipLoadError, load_clip, looped_clip_pose};
 use mocap_core::skeleton::{Joint, Pose, PoseClip, Skeleton, WorldPose};
 use mocap_core::solve::calibrate::vertical_twist;
-use mocap_core::solve::{BodyMap, ContactPoints, canonical_poses};
+use mocap_core::solve::{BodyMap, ContactPoints, canonical_poses, motion_floor};
 use serde::Serialize;
 
-/// Percentile of the truth's lowest-point height that is put on the floor.
-pub const FLOOR_PERCENTILE: f64 = 2.0;
+/// Percentile of the truth's lowest-point height that is put on the floor (the one
+/// definition of a motion's floor, [`mocap_core::solve::motion_floor`]).
+pub use mocap_core::solve::FLOOR_PERCENTILE;
 /// A truth foot whose lowest point is at most this far above the frame's lowest point
 /// bears weight, metres.
 pub const CONTACT_HEIGHT_M: f32 = 0.03;
@@ -344,14 +345,7 @@ pub struct TruthReport {
 
 /// Linear-interpolation percentile (`p` in 0..=100) of `values`; 0 for none.
 fn percentile(values: &mut [f64], p: f64) -> f64 {
-    if values.is_empty() {
-        return 0.0;
-    }
-    values.sort_by(f64::total_cmp);
-    let x = (p / 100.0).clamp(0.0, 1.0) * (values.len() - 1) as f64;
-    let i = x.floor() as usize;
-    let j = (i + 1).min(values.len() - 1);
-    values[i] + (values[j] - values[i]) * (x - i as f64)
+    mocap_core::solve::percentile(values, p).unwrap_or(0.0)
 }
 
 fn mean(values: &[f64]) -> f64 {
@@ -455,7 +449,7 @@ pub fn score(
     // Floor and hips height.
     let take_low: Vec<f64> = take_w.iter().map(lowest).collect();
     let truth_low: Vec<f64> = truth_w.iter().map(lowest).collect();
-    let shift = -percentile(&mut truth_low.clone(), FLOOR_PERCENTILE);
+    let shift = -motion_floor(skeleton, truth_w.iter().copied()).unwrap_or(0.0);
     let floor: Vec<f64> = take_low
         .iter()
         .zip(&truth_low)

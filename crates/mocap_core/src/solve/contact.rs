@@ -178,9 +178,64 @@ pub fn lowest_point_height(skeleton: &Skeleton, world: &WorldPose) -> Option<f32
     ContactPoints::new(skeleton).lowest(world)
 }
 
+/// Percentile of a motion's lowest-point heights that is taken as its floor: a clip's
+/// feet rest at slightly different heights from frame to frame and a retargeted clip's
+/// soles need not touch `y = 0`, while its lowest two percent are where it stands (a
+/// stray low frame does not decide it).
+pub const FLOOR_PERCENTILE: f64 = 2.0;
+
+/// Linear-interpolation percentile (`p` in 0..=100) of `values`, which it sorts; the
+/// definition numpy uses by default. `None` for no values.
+pub fn percentile(values: &mut [f64], p: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let x = (p / 100.0).clamp(0.0, 1.0) * (values.len() - 1) as f64;
+    let i = x.floor() as usize;
+    let j = (i + 1).min(values.len() - 1);
+    Some(values[i] + (values[j] - values[i]) * (x - i as f64))
+}
+
+/// The floor of a motion of `skeleton` (its poses' forward kinematics): the
+/// [`FLOOR_PERCENTILE`]th percentile over frames of the lowest contact point's height
+/// (non-finite heights ignored); `None` without contact points or frames. BVH playback
+/// puts a clip's floor at `y = 0` with it and the truth report shifts its truth by it.
+pub fn motion_floor(
+    skeleton: &Skeleton,
+    worlds: impl IntoIterator<Item = WorldPose>,
+) -> Option<f64> {
+    let points = ContactPoints::new(skeleton);
+    let mut lowest: Vec<f64> = worlds
+        .into_iter()
+        .filter_map(|w| points.lowest(&w))
+        .filter(|h| h.is_finite())
+        .map(f64::from)
+        .collect();
+    percentile(&mut lowest, FLOOR_PERCENTILE)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_floor_is_the_second_percentile_interpolated() {
+        assert_eq!(percentile(&mut [], 50.0), None);
+        assert_eq!(percentile(&mut [3.0, 1.0, 2.0], 50.0), Some(2.0));
+        // 101 values 0..=100 shuffled: the 2nd percentile is exactly 2; 51 values 0..=50:
+        // x = 0.02 · 50 = 1.0 → 1.
+        let mut v: Vec<f64> = (0..=100).map(|i| f64::from((i * 37) % 101)).collect();
+        assert_eq!(percentile(&mut v, FLOOR_PERCENTILE), Some(2.0));
+        let mut v: Vec<f64> = (0..=10).map(f64::from).collect();
+        assert!((percentile(&mut v, FLOOR_PERCENTILE).unwrap() - 0.2).abs() < 1e-12);
+        let s = Skeleton::humanoid(1.75).unwrap();
+        let mut lifted = s.rest_pose();
+        lifted.root_position.y += 0.5;
+        let standing = s.forward_kinematics(&s.rest_pose());
+        let floor = motion_floor(&s, [standing, standing, s.forward_kinematics(&lifted)]).unwrap();
+        assert!(floor.abs() < 1e-6, "{floor}");
+    }
 
     #[test]
     fn in_the_rest_pose_the_feet_stand_on_the_floor_and_the_rest_is_above_it() {

@@ -38,7 +38,9 @@ pub use calibrate::{
     reset_heading,
 };
 pub use capture::{PoseCapture, RobustPose, mean_rotation, median_rotation};
-pub use contact::{ContactPoint, ContactPoints, lowest_point_height};
+pub use contact::{
+    ContactPoint, ContactPoints, FLOOR_PERCENTILE, lowest_point_height, motion_floor, percentile,
+};
 pub use heading::{
     HeadingCorrection, HeadingCorrector, HeadingMode, HeadingSettings, UnknownHeadingMode,
 };
