@@ -9,7 +9,19 @@
 //! id = "m"          # the sensor's letter on that link (or a number 0–255)
 //! bone = "Head"     # canonical joint name (VRM style names work too)
 //! name = "head"     # optional, for people
+//!
+//! # a SlimeVR tracker's IMU instead of link + id:
+//! [[sensor]]
+//! slimevr = "aa:bb:cc:dd:ee:ff/0"   # tracker MAC (as `mocap monitor --slimevr` shows it) / IMU id (default 0)
+//! bone = "LeftUpperArm"
 //! ```
+//!
+//! **SlimeVR entries** name a sensor by what identifies it, not by a link index: the
+//! plugin gives each SlimeVR tracker a link index of its own when it is first named or
+//! discovered, so a map with `slimevr` entries is resolved against a running source
+//! ([`parse_sensor_map_entries`], then [`resolve_sensor_map`] with the source's key of
+//! each named sensor; `bevy_mocap::MocapLinks::resolve_sensor_map` does both).
+//! [`parse_sensor_map`] refuses such a map with a message that says so.
 //!
 //! ## Limits
 //! A map file is at most [`MAX_MAP_BYTES`] and holds at most [`MAX_SENSORS`] entries
@@ -39,8 +51,12 @@ struct MapFile {
 
 #[derive(Serialize, Deserialize)]
 struct Entry {
-    link: u16,
-    id: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    link: Option<u16>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    id: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    slimevr: Option<String>,
     bone: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     name: Option<String>,
@@ -77,8 +93,99 @@ pub enum SensorMapError {
     },
 }
 
-/// Parses a sensor map from TOML text (`path` only names it in errors).
+/// A SlimeVR sensor as a map names it: tracker MAC and IMU id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SlimeSensorName {
+    /// The tracker's MAC address.
+    pub mac: [u8; 6],
+    /// The IMU id on the tracker.
+    pub imu: u8,
+}
+
+impl std::fmt::Display for SlimeSensorName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = self.mac;
+        write!(
+            f,
+            "{:02x}:{:02x}:{:02x}:{:02x}:{:02x}:{:02x}/{}",
+            m[0], m[1], m[2], m[3], m[4], m[5], self.imu
+        )
+    }
+}
+
+impl std::str::FromStr for SlimeSensorName {
+    type Err = String;
+
+    /// `aa:bb:cc:dd:ee:ff[/imu]`, the form of `mocap_ingest::slimevr::SlimeSensorId`'s
+    /// `Display` and parser (this crate does not depend on the ingest crate).
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (mac_text, imu) = match s.split_once('/') {
+            Some((m, i)) => (
+                m,
+                i.parse::<u8>()
+                    .map_err(|_| format!("`{i}` is not an IMU id (0–255)"))?,
+            ),
+            None => (s, 0),
+        };
+        let bad = || format!("`{mac_text}` is not a MAC address (aa:bb:cc:dd:ee:ff)");
+        let mut mac = [0u8; 6];
+        let mut parts = mac_text.split(':');
+        for b in &mut mac {
+            let part = parts.next().filter(|p| !p.is_empty() && p.len() <= 2);
+            *b = part
+                .and_then(|p| u8::from_str_radix(p, 16).ok())
+                .ok_or_else(bad)?;
+        }
+        if parts.next().is_some() {
+            return Err(bad());
+        }
+        Ok(SlimeSensorName { mac, imu })
+    }
+}
+
+/// Which sensor a map entry names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MapSensor {
+    /// A sensor on a numbered link (serial, simulated, injected).
+    Key(SensorKey),
+    /// A SlimeVR tracker's IMU, resolved to a key by the running source.
+    SlimeVr(SlimeSensorName),
+}
+
+/// One `[[sensor]]` of a map file, before SlimeVR sensors are resolved to keys.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct MapEntry {
+    /// The sensor.
+    pub sensor: MapSensor,
+    /// Its bone.
+    pub joint: Joint,
+    /// Its name for people.
+    pub name: String,
+}
+
+/// Parses a sensor map from TOML text (`path` only names it in errors). A map that names
+/// SlimeVR sensors is refused (their keys depend on the running source): use
+/// [`parse_sensor_map_entries`] and [`resolve_sensor_map`].
 pub fn parse_sensor_map(text: &str, path: &str) -> Result<BodyMap, SensorMapError> {
+    let entries = parse_sensor_map_entries(text, path)?;
+    if let Some(i) = entries
+        .iter()
+        .position(|e| matches!(e.sensor, MapSensor::SlimeVr(_)))
+    {
+        return Err(SensorMapError::Entry {
+            path: path.to_owned(),
+            index: i + 1,
+            message: "names a SlimeVR sensor, whose link index the running source assigns: \
+                      load this map through the plugin (MocapLinks::resolve_sensor_map)"
+                .into(),
+        });
+    }
+    resolve_sensor_map(entries, path, |_| None)
+}
+
+/// Parses a map file's entries; SlimeVR sensors stay names ([`MapSensor::SlimeVr`]).
+/// Each entry has either `link` and `id`, or `slimevr`.
+pub fn parse_sensor_map_entries(text: &str, path: &str) -> Result<Vec<MapEntry>, SensorMapError> {
     let file: MapFile = toml::from_str(text).map_err(|e| SensorMapError::Syntax {
         path: path.to_owned(),
         message: e.to_string(),
@@ -90,34 +197,87 @@ pub fn parse_sensor_map(text: &str, path: &str) -> Result<BodyMap, SensorMapErro
             message: format!("more than {MAX_SENSORS} sensors"),
         });
     }
-    let mut bindings = Vec::new();
+    let mut entries = Vec::new();
     for (i, e) in file.sensor.into_iter().enumerate() {
         let err = |message: String| SensorMapError::Entry {
             path: path.to_owned(),
             index: i + 1,
             message,
         };
-        let id = match (e.id.len(), e.id.parse::<u8>()) {
-            (_, Ok(n)) => SensorId(n),
-            (1, _) => SensorId::from_char(e.id.chars().next().unwrap_or('?'))
-                .ok_or_else(|| err(format!("id `{}` is not a letter or a number 0–255", e.id)))?,
-            _ => {
-                return Err(err(format!(
-                    "id `{}` is not a letter or a number 0–255",
-                    e.id
-                )));
+        let sensor = match (e.link, e.id, e.slimevr) {
+            (None, None, Some(slime)) => MapSensor::SlimeVr(
+                slime
+                    .parse::<SlimeSensorName>()
+                    .map_err(|m| err(format!("slimevr = \"{slime}\": {m}")))?,
+            ),
+            (Some(_), _, Some(_)) | (_, Some(_), Some(_)) => {
+                return Err(err(
+                    "has both `slimevr` and `link`/`id`: a sensor is one or the other".into(),
+                ));
             }
+            (Some(link), Some(id_text), None) => {
+                let id = match (id_text.len(), id_text.parse::<u8>()) {
+                    (_, Ok(n)) => SensorId(n),
+                    (1, _) => SensorId::from_char(id_text.chars().next().unwrap_or('?'))
+                        .ok_or_else(|| {
+                            err(format!("id `{id_text}` is not a letter or a number 0–255"))
+                        })?,
+                    _ => {
+                        return Err(err(format!(
+                            "id `{id_text}` is not a letter or a number 0–255"
+                        )));
+                    }
+                };
+                MapSensor::Key(SensorKey { link, id })
+            }
+            (None, _, None) => {
+                return Err(err(
+                    "missing `link` (or `slimevr = \"MAC/IMU\"` for a SlimeVR sensor)".into(),
+                ));
+            }
+            (Some(_), None, None) => return Err(err("missing `id`".into())),
         };
         let joint =
             Joint::from_name(&e.bone).ok_or_else(|| err(format!("unknown bone `{}`", e.bone)))?;
-        let name = e.name.unwrap_or_else(|| joint.name().to_owned());
+        let name = match (e.name, sensor) {
+            (Some(n), _) => n,
+            (None, MapSensor::SlimeVr(s)) => format!("{} ({s})", joint.name()),
+            (None, MapSensor::Key(_)) => joint.name().to_owned(),
+        };
         if name.chars().count() > MAX_NAME_CHARS {
             return Err(err(format!("name longer than {MAX_NAME_CHARS} characters")));
         }
-        bindings.push(SensorBinding {
-            key: SensorKey { link: e.link, id },
+        entries.push(MapEntry {
+            sensor,
             joint,
             name,
+        });
+    }
+    Ok(entries)
+}
+
+/// Makes a body map of parsed entries, each SlimeVR sensor given the key `slime_key`
+/// returns for it (`None`: the source cannot take it, an error naming the entry), and
+/// checks it (no bone twice, no sensor twice).
+pub fn resolve_sensor_map(
+    entries: Vec<MapEntry>,
+    path: &str,
+    mut slime_key: impl FnMut(SlimeSensorName) -> Option<SensorKey>,
+) -> Result<BodyMap, SensorMapError> {
+    let mut bindings = Vec::with_capacity(entries.len());
+    for (i, e) in entries.into_iter().enumerate() {
+        let key = match e.sensor {
+            MapSensor::Key(k) => k,
+            MapSensor::SlimeVr(s) => slime_key(s).ok_or_else(|| SensorMapError::Entry {
+                path: path.to_owned(),
+                index: i + 1,
+                message: format!("no SlimeVR source can take {s} (is one configured?)"),
+            })?,
+        };
+        bindings.push(SensorBinding {
+            key,
+            joint: e.joint,
+            name: e.name,
         });
     }
     let map = BodyMap { bindings };
@@ -127,6 +287,17 @@ pub fn parse_sensor_map(text: &str, path: &str) -> Result<BodyMap, SensorMapErro
         message: e.to_string(),
     })?;
     Ok(map)
+}
+
+/// Loads a sensor map file's entries (at most [`MAX_MAP_BYTES`]), SlimeVR sensors
+/// unresolved (see [`parse_sensor_map_entries`]).
+pub fn load_sensor_map_entries(path: &Path) -> Result<Vec<MapEntry>, SensorMapError> {
+    let name = path.display().to_string();
+    let text = read_limited(path, MAX_MAP_BYTES).map_err(|source| SensorMapError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    parse_sensor_map_entries(&text, &name)
 }
 
 /// Loads a sensor map file (at most [`MAX_MAP_BYTES`]).
@@ -161,10 +332,39 @@ pub fn sensor_map_to_toml(map: &BodyMap) -> String {
             .bindings
             .iter()
             .map(|b| Entry {
-                link: b.key.link,
-                id: b.key.id.to_string().trim_start_matches('#').to_owned(),
+                link: Some(b.key.link),
+                id: Some(b.key.id.to_string().trim_start_matches('#').to_owned()),
+                slimevr: None,
                 bone: b.joint.name().to_owned(),
                 name: Some(b.name.clone()),
+            })
+            .collect(),
+    };
+    toml::to_string(&file).unwrap_or_default()
+}
+
+/// The TOML text of map entries, SlimeVR sensors as `slimevr = "MAC/IMU"` (what the
+/// demo's sensor panel saves).
+pub fn sensor_map_entries_to_toml(entries: &[MapEntry]) -> String {
+    let file = MapFile {
+        sensor: entries
+            .iter()
+            .map(|e| {
+                let (link, id, slimevr) = match e.sensor {
+                    MapSensor::Key(k) => (
+                        Some(k.link),
+                        Some(k.id.to_string().trim_start_matches('#').to_owned()),
+                        None,
+                    ),
+                    MapSensor::SlimeVr(s) => (None, None, Some(s.to_string())),
+                };
+                Entry {
+                    link,
+                    id,
+                    slimevr,
+                    bone: e.joint.name().to_owned(),
+                    name: Some(e.name.clone()),
+                }
             })
             .collect(),
     };
@@ -222,5 +422,55 @@ mod tests {
             }
         );
         assert_eq!(ok.bindings[0].joint, Joint::LeftLowerArm);
+    }
+
+    #[test]
+    fn slimevr_entries_parse_resolve_and_round_trip() {
+        let text = "[[sensor]]\nslimevr = \"02:6D:6f:63:00:0a/1\"\nbone = \"Head\"\n\
+                    [[sensor]]\nslimevr = \"02:6d:6f:63:00:0b\"\nbone = \"Chest\"\n\
+                    [[sensor]]\nlink = 3\nid = \"m\"\nbone = \"Hips\"\n";
+        let entries = parse_sensor_map_entries(text, "x").unwrap();
+        let head = SlimeSensorName {
+            mac: [2, 0x6d, 0x6f, 0x63, 0, 0x0a],
+            imu: 1,
+        };
+        assert_eq!(entries[0].sensor, MapSensor::SlimeVr(head));
+        assert_eq!(entries[0].name, "Head (02:6d:6f:63:00:0a/1)");
+        let chest = MapSensor::SlimeVr(SlimeSensorName {
+            mac: [2, 0x6d, 0x6f, 0x63, 0, 0x0b],
+            imu: 0,
+        });
+        assert_eq!(entries[1].sensor, chest);
+        let again = parse_sensor_map_entries(&sensor_map_entries_to_toml(&entries), "y").unwrap();
+        assert_eq!(again, entries);
+        let map = resolve_sensor_map(entries, "x", |s| {
+            Some(SensorKey {
+                link: 10 + u16::from(s.mac[5]),
+                id: SensorId(s.imu),
+            })
+        })
+        .unwrap();
+        assert_eq!(
+            map.bindings[0].key,
+            SensorKey {
+                link: 20,
+                id: SensorId(1)
+            }
+        );
+        let err = parse_sensor_map(text, "x.toml").unwrap_err().to_string();
+        assert!(err.contains("sensor #1: names a SlimeVR sensor"), "{err}");
+        for (bad, want) in [
+            ("slimevr = \"02:6d:6f:63:00\"", "is not a MAC address"),
+            ("slimevr = \"02:6d:6f:63:00:0a/300\"", "is not an IMU id"),
+            ("slimevr = \"02:6d:6f:63:00:0a\"\nlink = 1", "has both"),
+            ("id = \"m\"", "missing `link`"),
+            ("link = 1", "missing `id`"),
+        ] {
+            let text = format!("[[sensor]]\n{bad}\nbone = \"Head\"\n");
+            let err = parse_sensor_map_entries(&text, "x.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(want), "{bad}: {err}");
+        }
     }
 }
