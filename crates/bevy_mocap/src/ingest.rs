@@ -1,6 +1,11 @@
 //! Opens the configured sources at startup and, every frame in `PreUpdate`, drains them
 //! into [`SensorReadings`] and [`SensorSample`] messages. Raw sensors get their own host
 //! filter, fed every sample in timestamp order.
+//!
+//! A source that cannot open (a SlimeVR port in use, an unreadable clip) is logged with
+//! `error!` and listed in [`MocapLinks::source_errors`]; the others run. Serial links that
+//! fail keep retrying (their link events are logged as they happen); SlimeVR trackers'
+//! connections, silences and returns are logged the same way.
 
 use crate::readings::{SensorReadings, SensorSample, TimedOrientation, UnknownSensor};
 use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
@@ -12,8 +17,13 @@ use mocap_core::protocol::{GateSettings, GatedDecoder};
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::sim::{Suit, SuitStream, load_clip};
 use mocap_core::solve::SensorKey;
+use mocap_ingest::slimevr::{
+    Mac, SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, SlimeStats, TrackerEvent,
+};
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent, LinkId};
 use mocap_record::host_fusion::HostFusion;
+use mocap_record::sensor_map::{MapEntry, SensorMapError, SlimeSensorName};
+use std::net::SocketAddr;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -40,6 +50,15 @@ pub struct MocapLinks {
     injected: Vec<(u16, DecodedSample)>,
     /// One host filter per raw sensor (the same code the recorder's re-solve uses).
     fusion: Mutex<HostFusion>,
+    /// The SlimeVR tracker server, if one is configured and listening.
+    slime: Option<SlimeServer>,
+    /// Whether a SlimeVR source is configured (maps may name trackers even if its port
+    /// could not be bound).
+    slime_configured: bool,
+    /// SlimeVR tracker → link index, in the order they were named or discovered.
+    slime_links: Vec<(Mac, u16)>,
+    /// Sources that could not be opened, as messages for people.
+    errors: Vec<String>,
 }
 
 impl MocapLinks {
@@ -136,9 +155,88 @@ impl MocapLinks {
         self.injected.push((link, sample));
     }
 
+    /// Where the SlimeVR tracker server listens (the actual port when 0 was configured),
+    /// if it runs.
+    pub fn slimevr_addr(&self) -> Option<SocketAddr> {
+        self.slime.as_ref().map(SlimeServer::local_addr)
+    }
+
+    /// The SlimeVR server's statistics (trackers, sensors, packet losses, errors).
+    pub fn slimevr_stats(&self) -> Option<SlimeStats> {
+        self.slime.as_ref().map(SlimeServer::stats)
+    }
+
+    /// SlimeVR trackers with their link indices, in link order (named by the source or a
+    /// map, or discovered).
+    pub fn slimevr_trackers(&self) -> &[(Mac, u16)] {
+        &self.slime_links
+    }
+
+    /// The key a SlimeVR sensor has (or will have when it sends): a new tracker gets the
+    /// next link index now. `None` when no SlimeVR source is configured.
+    pub fn slimevr_key(&mut self, sensor: SlimeSensorId) -> Option<SensorKey> {
+        if !self.slime_configured {
+            return None;
+        }
+        Some(SensorKey {
+            link: slime_link(&mut self.slime_links, &mut self.names, sensor.mac),
+            id: mocap_core::sample::SensorId(sensor.imu),
+        })
+    }
+
+    /// The SlimeVR sensor behind `key`, if it is one.
+    pub fn slimevr_sensor(&self, key: SensorKey) -> Option<SlimeSensorId> {
+        self.slime_links
+            .iter()
+            .find(|&&(_, l)| l == key.link)
+            .map(|&(mac, _)| SlimeSensorId { mac, imu: key.id.0 })
+    }
+
+    /// Makes a body map of a map file's entries, SlimeVR sensors (`slimevr = "MAC/IMU"`)
+    /// given their keys ([`MocapLinks::slimevr_key`]: trackers not heard from yet get link
+    /// indices now). Errors name the entry (a SlimeVR entry without a SlimeVR source).
+    pub fn resolve_sensor_map(
+        &mut self,
+        entries: Vec<MapEntry>,
+        path: &str,
+    ) -> Result<mocap_core::solve::BodyMap, SensorMapError> {
+        mocap_record::sensor_map::resolve_sensor_map(entries, path, |s: SlimeSensorName| {
+            self.slimevr_key(SlimeSensorId {
+                mac: Mac(s.mac),
+                imu: s.imu,
+            })
+        })
+    }
+
+    /// Loads a sensor map file that may name SlimeVR sensors (see
+    /// [`MocapLinks::resolve_sensor_map`]).
+    pub fn load_sensor_map(
+        &mut self,
+        path: &std::path::Path,
+    ) -> Result<mocap_core::solve::BodyMap, SensorMapError> {
+        let entries = mocap_record::sensor_map::load_sensor_map_entries(path)?;
+        self.resolve_sensor_map(entries, &path.display().to_string())
+    }
+
+    /// Sources that could not be opened at startup, as messages for people.
+    pub fn source_errors(&self) -> &[String] {
+        &self.errors
+    }
+
     fn host_seconds(&self, t: Instant) -> f64 {
         t.saturating_duration_since(self.epoch).as_secs_f64()
     }
+}
+
+/// The link index of a SlimeVR tracker, adding a link for a new one.
+fn slime_link(links: &mut Vec<(Mac, u16)>, names: &mut Vec<String>, mac: Mac) -> u16 {
+    if let Some(&(_, l)) = links.iter().find(|(m, _)| *m == mac) {
+        return l;
+    }
+    let link = names.len() as u16;
+    names.push(format!("slimevr/{mac}"));
+    links.push((mac, link));
+    link
 }
 
 fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks, String> {
@@ -183,6 +281,10 @@ pub(crate) fn open_sources(
         epoch: Instant::now(),
         injected: Vec::new(),
         fusion: Mutex::new(fusion),
+        slime: None,
+        slime_configured: false,
+        slime_links: Vec::new(),
+        errors: Vec::new(),
     };
     for source in &config.sources {
         match source {
@@ -222,7 +324,40 @@ pub(crate) fn open_sources(
                         );
                         links.sim = Some(s);
                     }
-                    Err(e) => error!("mocap: simulated suit not started: {e}"),
+                    Err(e) => {
+                        error!("mocap: simulated suit not started: {e}");
+                        links
+                            .errors
+                            .push(format!("simulated suit not started: {e}"));
+                    }
+                }
+            }
+            MocapSource::SlimeVr(slime) => {
+                if links.slime_configured {
+                    error!("mocap: only one SlimeVR server is supported; ignoring the second");
+                    links
+                        .errors
+                        .push("only one SlimeVR server is supported; the second is ignored".into());
+                    continue;
+                }
+                links.slime_configured = true;
+                for &mac in &slime.trackers {
+                    slime_link(&mut links.slime_links, &mut links.names, mac);
+                }
+                match SlimeServer::start(SlimeConfig::on_port(slime.port)) {
+                    Ok(server) => {
+                        info!(
+                            "mocap: listening for SlimeVR trackers on UDP {}",
+                            server.local_addr()
+                        );
+                        links.slime = Some(server);
+                    }
+                    Err(e) => {
+                        error!("mocap: SlimeVR trackers cannot connect: {e}");
+                        links
+                            .errors
+                            .push(format!("SlimeVR trackers cannot connect: {e}"));
+                    }
                 }
             }
         }
@@ -247,6 +382,7 @@ pub(crate) fn drain_sources(
     }
     let links = &mut *links;
     let host_now = links.host_seconds(Instant::now());
+    let slime_samples = drain_slimevr(links);
     let mut ctx = Ctx {
         readings: &mut readings,
         samples: &mut samples,
@@ -279,6 +415,9 @@ pub(crate) fn drain_sources(
                 }
             }
         }
+    }
+    for (link, sample, t) in slime_samples {
+        ctx.process(link, sample, t);
     }
     for (link, sample) in std::mem::take(&mut links.injected) {
         ctx.process(link, sample, host_now);
@@ -315,6 +454,42 @@ pub(crate) fn drain_sources(
         s.refresh(now, stale_after);
     }
     report_unknown_sensors(&mut readings, &actors, unknown);
+}
+
+/// The SlimeVR server's queued samples with their links and host times (new trackers get
+/// links), tracker events logged.
+fn drain_slimevr(links: &mut MocapLinks) -> Vec<(u16, DecodedSample, f64)> {
+    let Some(server) = &links.slime else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for event in server.receiver().try_iter() {
+        match event {
+            SlimeEvent::Sample(s) => {
+                let link = slime_link(&mut links.slime_links, &mut links.names, s.sensor.mac);
+                let t = s
+                    .host_time
+                    .saturating_duration_since(links.epoch)
+                    .as_secs_f64();
+                out.push((link, s.sample, t));
+            }
+            SlimeEvent::Tracker(TrackerEvent::Connected { mac, addr, again }) => {
+                let link = slime_link(&mut links.slime_links, &mut links.names, mac);
+                info!(
+                    "mocap: SlimeVR tracker {mac} (link {link}) {} from {addr}",
+                    if again { "reconnected" } else { "connected" }
+                );
+            }
+            SlimeEvent::Tracker(TrackerEvent::Stale { mac }) => {
+                warn!("mocap: SlimeVR tracker {mac} went silent")
+            }
+            SlimeEvent::Tracker(TrackerEvent::Returned { mac }) => {
+                info!("mocap: SlimeVR tracker {mac} is back")
+            }
+            SlimeEvent::Tracker(TrackerEvent::Acceleration { .. }) => {}
+        }
+    }
+    out
 }
 
 struct Ctx<'a, 'w> {

@@ -68,7 +68,7 @@ pub mod prelude {
     };
     pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
     pub use crate::root::{ActorRootMotion, ResetActorPosition};
-    pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
+    pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit, SlimeVrSource};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
 }
 

@@ -1,9 +1,21 @@
 //! Where sensor data comes from: serial links (real sensors, or anything on a pseudo-
-//! terminal) and the built-in simulated suit.
+//! terminal), SlimeVR trackers over UDP, and the built-in simulated suit.
 //!
 //! Each source contributes links, numbered in configuration order: a serial source is one
 //! link, a simulated suit as many links as it has master/slave pairs. A sensor is known by
 //! `SensorKey { link, id }`, which is what actor body maps refer to.
+//!
+//! **SlimeVR trackers** ([`MocapSource::SlimeVr`], see `mocap_ingest::slimevr`) are one
+//! link each: the trackers the source lists ([`SlimeVrSource::trackers`]) get the next
+//! link indices in configuration order, like serial ports; any other tracker gets a new
+//! link index (after every startup source) when it is first named by a sensor map
+//! ([`crate::MocapLinks::resolve_sensor_map`], `slimevr = "MAC/IMU"`) or first heard
+//! from, whichever comes first. A tracker keeps its index while the app runs, through
+//! reconnects and address changes. The sensor id is the IMU id (`SensorId(imu)`: 0 for
+//! the main IMU, shown `#0`). Trackers send fused orientations, `sensor → sensor-world`,
+//! Z up, exactly our readings' frame, so they go into [`crate::readings::SensorReadings`]
+//! unchanged (no host fusion); a tracker that goes quiet turns stale like a serial
+//! sensor, and comes back when it sends again.
 
 use mocap_core::fusion::FilterKind;
 use mocap_core::protocol::Protocol;
@@ -25,6 +37,19 @@ pub enum MocapSource {
     /// The simulated suit, stepped in process with the app's clock (deterministic with
     /// manual time).
     Simulated(SimulatedSuit),
+    /// A SlimeVR tracker server on UDP (see the [module docs](self) for its links).
+    SlimeVr(SlimeVrSource),
+}
+
+/// A SlimeVR tracker server.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SlimeVrSource {
+    /// UDP port to listen on, every IPv4 interface (6969, where trackers look for a
+    /// server; 0 for any free port, see [`crate::MocapLinks::slimevr_addr`]).
+    pub port: u16,
+    /// Trackers given link indices at startup, in this order (sensor maps may then use
+    /// plain `link`/`id` entries for them); others are numbered as they appear.
+    pub trackers: Vec<mocap_ingest::slimevr::Mac>,
 }
 
 impl MocapSource {
@@ -36,7 +61,19 @@ impl MocapSource {
             protocol: Protocol::Text,
         }
     }
+
+    /// A SlimeVR tracker server on UDP `port` (default [`SLIMEVR_PORT`], 6969), trackers
+    /// numbered as they appear.
+    pub fn slimevr(port: u16) -> Self {
+        MocapSource::SlimeVr(SlimeVrSource {
+            port,
+            trackers: Vec::new(),
+        })
+    }
 }
+
+/// The UDP port SlimeVR trackers look for a server on.
+pub const SLIMEVR_PORT: u16 = mocap_ingest::slimevr::wire::DEFAULT_PORT;
 
 /// Configuration of the in-process simulated suit.
 #[derive(Clone, Debug)]
