@@ -321,12 +321,17 @@ impl Normal {
         self.v.iter_mut().for_each(|x| *x *= keep);
     }
 
-    /// Solves by Cholesky; keeps the previous solution if the system is not positive
-    /// definite.
-    fn solve(&mut self) {
-        let n = UNKNOWNS;
-        let l = &mut self.scratch;
-        l.copy_from_slice(&self.m);
+    /// Solves for the unknowns `active` by Cholesky (the others have no observations and
+    /// stay 0: the system is block-diagonal between them); keeps the previous solution if
+    /// the system is not positive definite.
+    fn solve(&mut self, active: &[usize]) {
+        let n = active.len();
+        let l = &mut self.scratch[..n * n];
+        for (r, &i) in active.iter().enumerate() {
+            for (c, &j) in active.iter().enumerate() {
+                l[r * n + c] = self.m[i * UNKNOWNS + j];
+            }
+        }
         for j in 0..n {
             let mut d = l[j * n + j];
             for k in 0..j {
@@ -345,7 +350,7 @@ impl Normal {
                 l[i * n + j] = x / d;
             }
         }
-        let mut y = self.v.clone();
+        let mut y: Vec<f64> = active.iter().map(|&i| self.v[i]).collect();
         for i in 0..n {
             for k in 0..i {
                 y[i] -= l[i * n + k] * y[k];
@@ -359,7 +364,9 @@ impl Normal {
             y[i] /= l[i * n + i];
         }
         if y.iter().all(|x| x.is_finite()) {
-            self.solution = y;
+            for (&i, x) in active.iter().zip(y) {
+                self.solution[i] = x;
+            }
         }
     }
 }
@@ -377,6 +384,8 @@ pub struct HeadingCorrector {
     start: Option<f64>,
     last: Option<f64>,
     since_solve: f32,
+    /// Unknowns being solved (the sensors' joints), reused between solves.
+    active: Vec<usize>,
 }
 
 /// Rest: the smoothed orientation stays within this of its reference (ignoring turns
@@ -443,6 +452,7 @@ impl HeadingCorrector {
             start: None,
             last: None,
             since_solve: 0.0,
+            active: Vec::with_capacity(UNKNOWNS),
         }
     }
 
@@ -603,10 +613,9 @@ impl HeadingCorrector {
         // Old observations fade: the drift model (constant rate) only has to hold over
         // the window.
         let window = f64::from(st.window).max(1.0);
-        self.normal.forget((-dt / window).exp());
         // Priors, topped up so that they stay at their value under forgetting.
         let max_rate = f64::from(st.max_rate_deg_per_min.to_radians()) / 60.0;
-        for i in 0..Joint::COUNT {
+        for i in self.sensors.iter().map(|s| s.joint.index()) {
             let top = dt / window;
             // At the first frame the calibration has just set every heading: the offset
             // is known to within a degree then (a prior that fades with the window, so a
@@ -755,8 +764,19 @@ impl HeadingCorrector {
         }
         self.since_solve += dt as f32;
         if self.since_solve >= SOLVE_INTERVAL {
+            // Old observations fade (all at once per solve: at most 0.1 s of the window
+            // late, which changes nothing measurable and saves a pass over the matrix
+            // every frame).
+            self.normal
+                .forget((-f64::from(self.since_solve) / window).exp());
             self.since_solve = 0.0;
-            self.normal.solve();
+            self.active.clear();
+            self.active.extend(
+                self.sensors
+                    .iter()
+                    .flat_map(|s| [2 * s.joint.index(), 2 * s.joint.index() + 1]),
+            );
+            self.normal.solve(&self.active);
         }
         // Follow the fit smoothly: its rate at once, its offset over `follow_time`.
         let follow = (dt / f64::from(st.follow_time).max(dt)) as f32;
