@@ -43,6 +43,7 @@ pub mod root;
 pub mod sensor_map;
 mod solve;
 pub mod sources;
+pub mod vmc;
 
 pub use ingest::MocapLinks;
 pub use solve::YawHold;
@@ -69,6 +70,7 @@ pub mod prelude {
     pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
     pub use crate::root::{ActorRootMotion, ResetActorPosition};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit, SlimeVrSource};
+    pub use crate::vmc::{ResetVmcHeading, VmcFailed, VmcOut, VmcPerformer};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
 }
 
@@ -157,6 +159,34 @@ impl PluginGroup for MocapPlugin {
             .add(MocapIngestPlugin)
             .add(MocapActorPlugin)
             .add(MocapRecordingPlugin)
+            .add(MocapVmcPlugin)
+    }
+}
+
+/// VMC in and out for actors ([`vmc`]: [`vmc::VmcPerformer`], [`vmc::VmcOut`]).
+pub struct MocapVmcPlugin;
+
+impl Plugin for MocapVmcPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_message::<vmc::ResetVmcHeading>()
+            .add_observer(vmc::start_performer)
+            .add_observer(vmc::stop_performer)
+            .add_observer(vmc::start_output)
+            .add_observer(vmc::stop_output)
+            .add_systems(
+                PostUpdate,
+                (
+                    vmc::drive_performers
+                        .run_if(any_with_component::<vmc::VmcInput>)
+                        .in_set(MocapSystems::Solve)
+                        .after(solve::solve_actors)
+                        .before(playback::play),
+                    vmc::send_outputs
+                        .run_if(any_with_component::<vmc::VmcOutput>)
+                        .after(MocapSystems::Solve)
+                        .before(MocapSystems::Record),
+                ),
+            );
     }
 }
 
