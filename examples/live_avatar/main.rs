@@ -12,7 +12,19 @@
 //! cargo run --release --example live_avatar                     # simulated suit
 //! cargo run --release --example live_avatar -- --port /dev/rfcomm0 --port /dev/rfcomm1
 //! cargo run --release --example live_avatar -- --character assets/characters/RiggedFigure.glb
+//! cargo run --release --example live_avatar -- --slimevr                # SlimeVR trackers, UDP 6969
+//! cargo run --release --example live_avatar -- --vmc-in 39539           # a VMC performer drives it
+//! cargo run --release --example live_avatar -- --vmc-out 127.0.0.1:39540  # send it to a VMC app
 //! ```
+//!
+//! **SlimeVR** (`--slimevr [PORT]`): each tracker that connects is one link; its IMUs are
+//! assigned to the thesis layout's bones in the order they first send (head, chest, upper
+//! arms, …) unless the map file (`--slimevr-map`, default `slimevr_map.toml`) names them.
+//! The Sensors panel has a bone drop-down per SlimeVR sensor; every change is saved to
+//! that file (`slimevr = "MAC/IMU"` entries) and needs a new calibration (K).
+//! **VMC in** (`--vmc-in PORT`): the avatar follows the performer received there (no
+//! sensors, no calibration; H turns it to face forward). **VMC out** (`--vmc-out
+//! HOST:PORT`, repeatable): the avatar is sent as a VMC performer at 60 Hz.
 //!
 //! Automation (the smoke test uses it): `--exit-after SECS`, `--screenshot PATH` (saved
 //! just before exit), `--screenshot-at SECS=PATH` (more screenshots), `--calibrate-at SECS`
@@ -67,6 +79,27 @@ pub struct Args {
     /// Where recordings go (default: ./recordings).
     #[arg(long, default_value = "recordings")]
     recordings: PathBuf,
+    /// Listen for SlimeVR trackers on UDP (default port 6969) instead of running the
+    /// simulated suit.
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "6969")]
+    slimevr: Option<u16>,
+    /// Which SlimeVR sensor is on which bone: read at start if it exists, written on every
+    /// change in the Sensors panel.
+    #[arg(long, default_value = "slimevr_map.toml")]
+    slimevr_map: PathBuf,
+    /// Drive the avatar from a VMC performer received on this UDP port.
+    #[arg(long, value_name = "PORT")]
+    vmc_in: Option<u16>,
+    /// Send the avatar as a VMC performer to HOST:PORT (repeatable).
+    #[arg(long, value_name = "HOST:PORT")]
+    vmc_out: Vec<String>,
+}
+
+impl Args {
+    /// Whether the in-process simulated suit runs (no other source given).
+    pub fn simulated(&self) -> bool {
+        self.port.is_empty() && self.slimevr.is_none() && self.vmc_in.is_none()
+    }
 }
 
 /// The repository's `assets/` (also when started from elsewhere by cargo).
@@ -88,7 +121,7 @@ fn main() {
         recordings_dir: Some(args.recordings.clone()),
         ..MocapSettings::default()
     });
-    if args.port.is_empty() {
+    if args.simulated() {
         let clip = args
             .clip
             .clone()
@@ -97,6 +130,9 @@ fn main() {
             ClipSource::File(clip),
         )));
     } else {
+        if let Some(port) = args.slimevr {
+            mocap = mocap.with_source(MocapSource::slimevr(port));
+        }
         for port in &args.port {
             mocap = mocap.with_source(MocapSource::Serial {
                 port: port.clone(),
@@ -132,6 +168,176 @@ fn main() {
         avatar::AvatarPlugin,
         ui::UiPlugin,
         automation::AutomationPlugin,
+        live_sources::LiveSourcesPlugin,
     ))
     .run();
+}
+
+/// `--slimevr`, `--vmc-in` and `--vmc-out` on the avatar.
+pub mod live_sources {
+    use bevy::prelude::*;
+    use bevy_mocap::prelude::*;
+    use mocap_core::skeleton::{Joint, SensorPreset};
+    use mocap_core::solve::{BodyMap, SensorBinding};
+    use mocap_ingest::slimevr::{Mac, SlimeSensorId};
+    use mocap_record::sensor_map::{
+        MapEntry, MapSensor, SlimeSensorName, load_sensor_map_entries, sensor_map_entries_to_toml,
+    };
+
+    pub struct LiveSourcesPlugin;
+
+    impl Plugin for LiveSourcesPlugin {
+        fn build(&self, app: &mut App) {
+            app.add_observer(attach_vmc)
+                .add_systems(Startup, load_slimevr_map)
+                .add_systems(Update, assign_slimevr_sensors);
+        }
+    }
+
+    /// Which SlimeVR sensor is on which bone (the demo's map, saved to `--slimevr-map`).
+    #[derive(Resource, Default)]
+    pub struct SlimeAssignments {
+        /// Sensor → bone, in assignment order.
+        pub bones: Vec<(SlimeSensorId, Joint)>,
+        /// Every sensor assigned at some point (by the file, discovery or the panel): only
+        /// sensors not in it are assigned automatically.
+        pub known: Vec<SlimeSensorId>,
+        /// Changed since the actor's map was rebuilt.
+        pub changed: bool,
+        /// What happened to the map file, for the panel.
+        pub status: String,
+    }
+
+    impl SlimeAssignments {
+        /// The bone of `sensor`, if assigned.
+        pub fn bone(&self, sensor: SlimeSensorId) -> Option<Joint> {
+            self.bones
+                .iter()
+                .find(|(s, _)| *s == sensor)
+                .map(|&(_, j)| j)
+        }
+
+        /// Puts `sensor` on `joint` (`None`: on no bone); a sensor already on that bone
+        /// leaves it.
+        pub fn assign(&mut self, sensor: SlimeSensorId, joint: Option<Joint>) {
+            self.bones.retain(|&(s, j)| s != sensor && Some(j) != joint);
+            if let Some(j) = joint {
+                self.bones.push((sensor, j));
+            }
+            if !self.known.contains(&sensor) {
+                self.known.push(sensor);
+            }
+            self.changed = true;
+        }
+    }
+
+    fn attach_vmc(add: On<Add, MocapActor>, args: Res<crate::Args>, mut commands: Commands) {
+        let mut e = commands.entity(add.entity);
+        if let Some(port) = args.vmc_in {
+            e.insert(VmcPerformer { port });
+        }
+        if !args.vmc_out.is_empty() {
+            e.insert(VmcOut {
+                targets: args.vmc_out.clone(),
+                rate_hz: 60.0,
+            });
+        }
+    }
+
+    fn load_slimevr_map(args: Res<crate::Args>, mut commands: Commands) {
+        if args.slimevr.is_none() {
+            return;
+        }
+        let mut assignments = SlimeAssignments::default();
+        let path = &args.slimevr_map;
+        if path.exists() {
+            match load_sensor_map_entries(path) {
+                Ok(entries) => {
+                    for e in entries {
+                        if let MapSensor::SlimeVr(s) = e.sensor {
+                            let id = SlimeSensorId {
+                                mac: Mac(s.mac),
+                                imu: s.imu,
+                            };
+                            assignments.assign(id, Some(e.joint));
+                        }
+                    }
+                    assignments.status = format!("read {}", path.display());
+                }
+                Err(e) => {
+                    error!("{e}");
+                    assignments.status = format!("not read: {e}");
+                }
+            }
+        }
+        assignments.changed = true;
+        commands.insert_resource(assignments);
+    }
+
+    /// New SlimeVR sensors take the next free bone of the thesis layout; any change
+    /// rebuilds the avatar's map (keys from `MocapLinks`) and is saved.
+    fn assign_slimevr_sensors(
+        args: Res<crate::Args>,
+        assignments: Option<ResMut<SlimeAssignments>>,
+        readings: Res<SensorReadings>,
+        mut links: ResMut<MocapLinks>,
+        mut actors: Query<&mut MocapActor>,
+    ) {
+        let Some(mut assignments) = assignments else {
+            return;
+        };
+        let layout = BodyMap::from_preset(SensorPreset::Thesis10);
+        let fresh: Vec<SlimeSensorId> = readings
+            .iter()
+            .filter_map(|(k, _)| links.slimevr_sensor(k))
+            .filter(|s| !assignments.known.contains(s))
+            .collect();
+        for sensor in fresh {
+            // Discovery order, like `mocap record --slimevr`; a sensor the user took off
+            // every bone stays off.
+            let free = layout
+                .bindings
+                .iter()
+                .map(|b| b.joint)
+                .find(|j| assignments.bones.iter().all(|(_, k)| k != j));
+            if let Some(j) = free {
+                info!("SlimeVR sensor {sensor} → {j}");
+                assignments.assign(sensor, Some(j));
+            }
+        }
+        if !assignments.changed {
+            return;
+        }
+        assignments.changed = false;
+        let mut map = BodyMap::default();
+        let mut entries = Vec::new();
+        for &(sensor, joint) in &assignments.bones {
+            let Some(key) = links.slimevr_key(sensor) else {
+                continue;
+            };
+            map.bindings.push(SensorBinding {
+                key,
+                joint,
+                name: format!("{joint} ({sensor})"),
+            });
+            entries.push(MapEntry {
+                sensor: MapSensor::SlimeVr(SlimeSensorName {
+                    mac: sensor.mac.0,
+                    imu: sensor.imu,
+                }),
+                joint,
+                name: format!("{joint} ({sensor})"),
+            });
+        }
+        for mut actor in &mut actors {
+            actor.map = map.clone();
+        }
+        if !entries.is_empty() {
+            let path = &args.slimevr_map;
+            assignments.status = match std::fs::write(path, sensor_map_entries_to_toml(&entries)) {
+                Ok(()) => format!("saved {}", path.display()),
+                Err(e) => format!("not saved to {}: {e}", path.display()),
+            };
+        }
+    }
 }

@@ -231,6 +231,31 @@ fn silhouette(ui: &mut egui::Ui, ski: bool) {
 
 /// A small dial of a sensor's orientation: its x axis (red) and z axis (blue) in the
 /// Bevy world, seen from the front.
+/// The bone drop-down of a SlimeVR sensor: "(none)" or any bone of the skeleton.
+fn slime_bone_picker(
+    ui: &mut egui::Ui,
+    key: mocap_core::solve::SensorKey,
+    sensor: mocap_ingest::slimevr::SlimeSensorId,
+    skeleton: &mocap_core::skeleton::Skeleton,
+    slime: &mut crate::live_sources::SlimeAssignments,
+) {
+    let current = slime.bone(sensor);
+    let mut chosen = current;
+    egui::ComboBox::from_id_salt(("slimevr_bone", key.link, key.id.0))
+        .selected_text(current.map_or("(none)".to_owned(), |j| j.to_string()))
+        .show_ui(ui, |ui| {
+            ui.selectable_value(&mut chosen, None, "(none)");
+            for bone in skeleton.bones() {
+                ui.selectable_value(&mut chosen, Some(bone.joint), bone.joint.to_string());
+            }
+        })
+        .response
+        .on_hover_text(format!("SlimeVR sensor {sensor}"));
+    if chosen != current {
+        slime.assign(sensor, chosen);
+    }
+}
+
 fn orientation_dial(ui: &mut egui::Ui, q: Option<Quat>) {
     let (rect, _) = ui.allocate_exact_size(egui::vec2(22.0, 22.0), egui::Sense::hover());
     let p = ui.painter();
@@ -281,6 +306,7 @@ fn panels(
     time: Res<Time<Real>>,
     app_time: Res<Time>,
     mode: Res<ViewMode>,
+    mut slime: Option<ResMut<crate::live_sources::SlimeAssignments>>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let mut viewport_ui = egui::Ui::new(
@@ -357,7 +383,15 @@ fn panels(
                             .binding(key)
                             .map_or("(unmapped)".to_owned(), |b| b.joint.to_string());
                         ui.colored_label(color, key.id.to_string());
-                        ui.colored_label(color, bone);
+                        // A SlimeVR sensor's bone is chosen here (saved to the map file).
+                        match (links.slimevr_sensor(key), slime.as_deref_mut()) {
+                            (Some(sensor), Some(slime)) => {
+                                slime_bone_picker(ui, key, sensor, &actor.skeleton, slime)
+                            }
+                            _ => {
+                                ui.colored_label(color, bone);
+                            }
+                        }
                         ui.colored_label(color, &s.link_name);
                         ui.colored_label(color, format!("{:.0}", s.rate_hz));
                         ui.colored_label(color, format!("{}", s.missed + s.rejected));
@@ -411,6 +445,23 @@ fn panels(
                 });
             if readings.iter().next().is_none() {
                 ui.label("no sensor data yet");
+            }
+            if let Some(slime) = &slime {
+                let listening = links
+                    .slimevr_addr()
+                    .map_or("not listening".to_owned(), |a| format!("UDP {a}"));
+                ui.label(format!(
+                    "SlimeVR: {listening}, {} trackers · map: {} (recalibrate after a change)",
+                    links.slimevr_trackers().len(),
+                    if slime.status.is_empty() {
+                        "not saved yet"
+                    } else {
+                        &slime.status
+                    }
+                ));
+            }
+            for e in links.source_errors() {
+                ui.colored_label(egui::Color32::from_rgb(240, 90, 80), e);
             }
             ui.separator();
             ui.heading("Serial ports");
