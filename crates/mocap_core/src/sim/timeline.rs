@@ -155,15 +155,12 @@ fn ease(x: f64) -> f32 {
 pub const LOOP_BLEND: f64 = 0.5;
 
 /// The pose at time `c ≥ 0` of `clip` played over and over the way a person repeats a
-/// move on the spot: the first play runs to `P = D − B` (clip duration `D`, blend `B` =
-/// [`LOOP_BLEND`], at most `D / 4`); repeat `k ≥ 1` covers `[kP, (k + 1)P)`. Each repeat
-/// starts where the previous one ended, turned half round about the vertical there, so a
-/// clip that travels goes back and forth instead of leaving the room: repeat `k` is the
-/// clip moved so that its start is at `O_k` and turned by `k·180°`, with `O_0` the clip's
-/// start and `O_{k+1} = O_k` + the turned horizontal travel from `clip(0)` to `clip(P)`.
-/// During its first `B` seconds a repeat blends (quintic ease, so velocity stays
-/// continuous) from the previous repeat's tail (`clip(P + u)`) into its own start
-/// (`clip(u)`) while turning the half turn about `O_k`: the actor pivots where it stands.
+/// move: the first play runs to `P = D − B` (clip duration `D`, blend `B` =
+/// [`LOOP_BLEND`], at most `D / 4`); repeat `k ≥ 1` covers `[kP, (k + 1)P)` and during its
+/// first `B` seconds turns (quintic ease, so velocity stays continuous) from the previous
+/// repeat's tail (`clip(P + u)`) into the clip's start (`clip(u)`). Repeat `k` is moved
+/// horizontally by `k · Δ`, `Δ` being the root's horizontal travel from `clip(0)` to
+/// `clip(P)`, so the actor carries on from where it stopped instead of jumping back.
 /// Negative `c` gives the first frame. The simulated suit and the truth report
 /// (`mocap_record::truth`) both play loops through this.
 pub fn looped_clip_pose(clip: &PoseClip, c: f64) -> Pose {
@@ -175,35 +172,23 @@ pub fn looped_clip_pose(clip: &PoseClip, c: f64) -> Pose {
     let period = d - b;
     let repeat = (c / period).floor();
     let u = (c - repeat * period).clamp(0.0, period);
-    let flat = |v: glam::Vec3| glam::Vec3::new(v.x, 0.0, v.z);
-    let start = flat(clip.sample(0.0).root_position);
-    let travel = flat(clip.sample(period).root_position) - start;
-    let odd = |k: f64| (k as u64) % 2 == 1;
-    // Repeat k's start, and its turn (radians about +Y).
-    let origin = |k: f64| if odd(k) { start + travel } else { start };
-    let heading = |k: f64| if odd(k) { core::f32::consts::PI } else { 0.0 };
-    // A clip pose moved into repeat k's place, turned `extra` more about its origin.
-    let place = |mut p: Pose, k: f64, extra: f32| {
-        let turn = Quat::from_rotation_y(heading(k) + extra);
-        let from_start = flat(p.root_position) - start;
-        p.root_position = origin(k) + turn * from_start + glam::Vec3::Y * p.root_position.y;
-        p.set_rotation(Joint::Hips, (turn * p.rotation(Joint::Hips)).normalize());
+    let travel = {
+        let (a, e) = (
+            clip.sample(0.0).root_position,
+            clip.sample(period).root_position,
+        );
+        glam::Vec3::new(e.x - a.x, 0.0, e.z - a.z)
+    };
+    let shifted = |mut p: Pose, k: f64| {
+        p.root_position += travel * k as f32;
         p
     };
+    let head = shifted(clip.sample(u), repeat);
     if repeat >= 1.0 && u < b {
-        let w = ease(u / b);
-        let tail = place(clip.sample(period + u), repeat - 1.0, 0.0);
-        // The new repeat's start as the previous repeat faced, then the pivot.
-        let head = place(clip.sample(u), repeat, -core::f32::consts::PI);
-        let mut mix = tail.interpolate(&head, w);
-        let pivot = Quat::from_rotation_y(core::f32::consts::PI * w);
-        let o = origin(repeat);
-        let y = mix.root_position.y;
-        mix.root_position = o + pivot * flat(mix.root_position - o) + glam::Vec3::Y * y;
-        mix.set_rotation(Joint::Hips, (pivot * mix.rotation(Joint::Hips)).normalize());
-        mix
+        let tail = shifted(clip.sample(period + u), repeat - 1.0);
+        tail.interpolate(&head, ease(u / b))
     } else {
-        place(clip.sample(u), repeat, 0.0)
+        head
     }
 }
 
@@ -392,31 +377,16 @@ mod tests {
         // Without the blend the forearm would jump back 67.5°; closing that gap over
         // 0.5 s with the quintic ease (peak slope 1.875 / B) turns it ≤ 2.6° per 10 ms.
         assert!(largest.to_degrees() < 2.7, "{largest}");
-        // Repeats go back and forth: an even repeat after its blend is the clip itself,
-        // an odd one the clip turned half round about the end of the first play (x 0.75).
-        let p = looped_clip_pose(&clip, 2.0 * period + LOOP_BLEND);
-        let q = clip.sample(LOOP_BLEND);
-        assert!((p.root_position - q.root_position).length() < 1e-5);
-        assert!(angle_between(p.rotation(Joint::Hips), q.rotation(Joint::Hips)) < 1e-5);
+        // Repeat k starts k · 0.75 m further on, exactly at the clip's pose after the blend.
         let p = looped_clip_pose(&clip, 3.0 * period + LOOP_BLEND);
-        assert!(
-            (p.root_position.x - (0.75 - q.root_position.x)).abs() < 1e-5,
-            "{p:?}"
-        );
-        let half = Quat::from_rotation_y(core::f32::consts::PI) * q.rotation(Joint::Hips);
-        assert!(angle_between(p.rotation(Joint::Hips), half) < 1e-4);
+        let q = clip.sample(LOOP_BLEND);
+        assert!((p.root_position.x - (q.root_position.x + 3.0 * 0.05 * 15.0)).abs() < 1e-5);
         assert!(
             angle_between(
                 p.rotation(Joint::LeftLowerArm),
                 q.rotation(Joint::LeftLowerArm)
             ) < 1e-5
         );
-        // However long it loops, the actor stays near the clip's own path (0 to 1 m; a
-        // blend runs the previous repeat's tail 0.25 m past the turning point).
-        for k in 0..2000 {
-            let x = looped_clip_pose(&clip, k as f64 * 0.05).root_position.x;
-            assert!((-0.26..1.01).contains(&x), "{x} at {}", k as f64 * 0.05);
-        }
         // The first play is the clip itself.
         assert_eq!(looped_clip_pose(&clip, 1.2), clip.sample(1.2));
     }
