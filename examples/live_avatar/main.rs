@@ -190,7 +190,7 @@ pub mod live_sources {
         fn build(&self, app: &mut App) {
             app.add_observer(attach_vmc)
                 .add_systems(Startup, load_slimevr_map)
-                .add_systems(Update, assign_slimevr_sensors);
+                .add_systems(Update, (assign_slimevr_sensors, vmc_heading_reset));
         }
     }
 
@@ -241,6 +241,20 @@ pub mod live_sources {
                 targets: args.vmc_out.clone(),
                 rate_hz: 60.0,
             });
+        }
+    }
+
+    /// The heading reset (H, the panel's button) of an actor driven over VMC turns the
+    /// performer to face forward.
+    fn vmc_heading_reset(
+        mut resets: MessageReader<ResetHeading>,
+        performers: Query<(), With<VmcPerformer>>,
+        mut vmc: MessageWriter<ResetVmcHeading>,
+    ) {
+        for r in resets.read() {
+            if performers.contains(r.actor) {
+                vmc.write(ResetVmcHeading { actor: r.actor });
+            }
         }
     }
 

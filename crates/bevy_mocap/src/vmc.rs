@@ -17,7 +17,7 @@
 //! receiver started, on the host's clock (arrival time of the frame).
 //!
 //! The port is bound when the component is added (0: any free port, see
-//! [`VmcInput::local_addr`]); a port in use is logged with `error!` and triggers
+//! [`VmcInput::local_addr`]; replacing the component in place keeps the receiver); a port in use is logged with `error!` and triggers
 //! [`VmcFailed`] on the entity, never a panic. Received frames are not sensor samples,
 //! so the sensor recorder ([`crate::recording`]) does not record such an actor.
 //!
@@ -140,9 +140,11 @@ pub struct ResetVmcHeading {
     pub actor: Entity,
 }
 
-/// Observer: binds the port of a new (or replaced) [`VmcPerformer`].
+/// Observer: binds the port of a new [`VmcPerformer`]. (Only when added: replacing the
+/// component in place keeps the running receiver; to listen elsewhere remove the
+/// component, let the frame end, and add it again, so the old socket is closed first.)
 pub(crate) fn start_performer(
-    insert: On<Insert, VmcPerformer>,
+    insert: On<Add, VmcPerformer>,
     performers: Query<&VmcPerformer>,
     mut commands: Commands,
 ) {
