@@ -267,6 +267,9 @@ struct Rest {
     since: f64,
     /// Whether the rest has lasted long enough to count.
     holding: bool,
+    /// The turn about the vertical at the last whole second of the rest (time, radians):
+    /// each second may add no more than drift can.
+    checkpoint: (f64, f32),
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -401,6 +404,8 @@ const REST_SECONDS: f64 = 3.0;
 const REST_MAX_TURN_DEG_PER_S: f32 = 0.25;
 /// Time constant of the orientation smoothing of the rest detector, seconds.
 const REST_SMOOTHING: f32 = 0.5;
+/// How much the smoothed heading may wander by noise within a second at rest, radians.
+const REST_TURN_NOISE: f32 = 0.003;
 /// Largest twist deviation a posture observation counts with, radians (a larger one is
 /// a deliberate twist, not drift).
 const POSTURE_CLAMP: f32 = 1.0;
@@ -732,6 +737,7 @@ impl HeadingCorrector {
                 reference: q,
                 since: now,
                 holding: false,
+                checkpoint: (now, 0.0),
             });
             let sq = if rest.smoothed.dot(q) < 0.0 { -q } else { q };
             rest.smoothed = rest.smoothed.slerp(sq, alpha).normalize();
@@ -744,16 +750,28 @@ impl HeadingCorrector {
             let still = untwisted.angle_between(rest.reference) < REST_DEG.to_radians()
                 && raw_untwisted.angle_between(rest.reference) < REST_READING_DEG.to_radians();
             let rested = now - rest.since;
+            // Within the last second as well as since the rest began: a turn that starts
+            // after a long rest (a pivot) is not drift, however little it has turned yet.
+            let (t0, turn0) = rest.checkpoint;
+            let recent = (turn - turn0).abs();
+            let recent_allowed = REST_MAX_TURN_DEG_PER_S.to_radians()
+                * ((now - t0) as f32).max(1.0)
+                + REST_TURN_NOISE;
             if !still
                 || turn.abs() > REST_MAX_TURN_DEG_PER_S.to_radians() * (rested as f32).max(1.0)
+                || recent > recent_allowed
             {
                 *rest = Rest {
                     smoothed: rest.smoothed,
                     reference: rest.smoothed,
                     since: now,
                     holding: false,
+                    checkpoint: (now, 0.0),
                 };
                 continue;
+            }
+            if now - t0 >= 1.0 {
+                rest.checkpoint = (now, turn);
             }
             rest.holding = rested >= REST_SECONDS;
             if rest.holding {
