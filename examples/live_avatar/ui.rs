@@ -362,6 +362,28 @@ fn panels(
                         .map(move |s| (link, s.id, s.errors.implausible()))
                 })
                 .collect();
+            // SlimeVR sensors carry no per-sample sequence: their losses are counted by
+            // the server from packet numbers, per (tracker, IMU).
+            let slime_missed: Vec<(mocap_core::solve::SensorKey, u64)> = links
+                .slimevr_stats()
+                .map(|stats| {
+                    stats
+                        .trackers
+                        .iter()
+                        .flat_map(|t| &t.sensors)
+                        .filter_map(|s| {
+                            links
+                                .slimevr_trackers()
+                                .iter()
+                                .find(|(mac, _)| *mac == s.id.mac)
+                                .map(|&(_, link)| {
+                                    let id = mocap_core::sample::SensorId(s.id.imu);
+                                    (mocap_core::solve::SensorKey { link, id }, s.missed)
+                                })
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
             egui::Grid::new("sensor_table")
                 .striped(true)
                 .show(ui, |ui| {
@@ -394,7 +416,11 @@ fn panels(
                         }
                         ui.colored_label(color, &s.link_name);
                         ui.colored_label(color, format!("{:.0}", s.rate_hz));
-                        ui.colored_label(color, format!("{}", s.missed + s.rejected));
+                        let slime_drops = slime_missed
+                            .iter()
+                            .find(|(k, _)| *k == key)
+                            .map_or(0, |&(_, n)| n);
+                        ui.colored_label(color, format!("{}", s.missed + s.rejected + slime_drops));
                         let gated = rejected
                             .iter()
                             .find(|&&(l, id, _)| l == key.link && id == key.id)
