@@ -89,7 +89,17 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
                 None => measure_segments(calibration, |k| readings.latest(k)),
             };
             if let Some(h) = heading.as_mut() {
-                h.0.apply(t.unwrap_or(now), &mut measured);
+                // The corrector learns every ROOT_STEP of sensor time; a live frame sooner
+                // than that after the last step only has the corrections applied.
+                let at = t.unwrap_or(now);
+                let due =
+                    h.0.last_time()
+                        .is_none_or(|last| at - last >= ROOT_STEP - 1e-9);
+                if due {
+                    h.0.apply(at, &mut measured);
+                } else {
+                    h.0.correct(at, &mut measured);
+                }
             }
             fill_body(&actor.skeleton, measured)
         };

@@ -575,6 +575,36 @@ impl HeadingCorrector {
         }
     }
 
+    /// Time of the newest frame [`HeadingCorrector::apply`] learned from, seconds.
+    pub fn last_time(&self) -> Option<f64> {
+        self.last
+    }
+
+    /// Applies the current corrections, carried on to `t` with the learned rates, without
+    /// learning from this frame: for frames in between the steps [`HeadingCorrector::apply`]
+    /// is given at a steady rate (the plugin learns every 10 ms of sensor time and only
+    /// corrects the frames between). Non-finite readings are dropped as in `apply`.
+    pub fn correct(&self, t: f64, measured: &mut [Option<Quat>; Joint::COUNT]) {
+        for m in measured.iter_mut() {
+            if m.is_some_and(|q| !q.is_finite()) {
+                *m = None;
+            }
+        }
+        if self.settings.mode == HeadingMode::Off {
+            return;
+        }
+        let ahead = match self.last {
+            Some(last) if t.is_finite() && t > last => (t - last).min(MAX_STEP) as f32,
+            _ => 0.0,
+        };
+        for s in &self.sensors {
+            if let Some(q) = measured[s.joint.index()].as_mut() {
+                let rate = -self.normal.solution[2 * s.joint.index() + 1] as f32;
+                *q = (Quat::from_rotation_y(s.angle + rate * ahead) * *q).normalize();
+            }
+        }
+    }
+
     /// Corrects one frame's measured segment orientations (`bone_to_world`, `None`
     /// where no sensor is) at time `t` seconds, in place. Frames must come in time
     /// order; a repeated (or earlier) time applies the current corrections again.
@@ -986,6 +1016,28 @@ mod tests {
         let rel_rate = (thigh.rate - shank.rate).to_degrees() * 60.0;
         assert!((rel_rate - 3.0).abs() < 0.2, "{rel_rate} °/min");
         assert!(shank.confidence > 0.5, "{}", shank.confidence);
+    }
+
+    #[test]
+    fn correcting_without_learning_matches_apply_at_the_same_time() {
+        let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        let mut m = [None; Joint::COUNT];
+        for k in 0..4000 {
+            let mut f = m;
+            f[Joint::Chest.index()] = Some(Quat::from_rotation_y(0.0005 * k as f32));
+            c.apply(k as f64 * 0.01, &mut f);
+        }
+        m[Joint::Chest.index()] = Some(Quat::from_rotation_y(2.0));
+        let (mut a, mut b) = (m, m);
+        let before = c.clone();
+        c.correct(39.99, &mut a);
+        c.apply(39.99, &mut b);
+        assert_eq!(a, b);
+        // Carried on with the learned rate, without changing what was learned.
+        let mut later = m;
+        c.correct(40.04, &mut later);
+        assert_eq!(c.last_time(), before.last_time());
+        assert!(later[Joint::Chest.index()].is_some());
     }
 
     #[test]
