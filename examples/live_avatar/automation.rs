@@ -65,11 +65,11 @@ fn run_script(
         return;
     };
     // With the simulated suit, calibrate during its prelude (T-pose hold 0–3 s) unless
-    // the user chose a time; real sensors wait for the user.
-    let calibrate_at = args.calibrate_at.or(args.port.is_empty().then_some(0.3));
+    // the user chose a time; real sensors (serial, SlimeVR, a VMC sender) wait for the user.
+    let calibrate_at = args.calibrate_at.or(args.simulated().then_some(0.3));
     if !script.calibrated && calibrate_at.is_some_and(|c| t >= c) {
         script.calibrated = true;
-        if args.port.is_empty() {
+        if args.simulated() {
             actor.calibration_settings.countdown = 1.0;
         }
         commands.write_message(StartCalibration { actor: root.actor });
