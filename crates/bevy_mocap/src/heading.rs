@@ -6,8 +6,8 @@
 //!
 //! It runs inside [`crate::MocapSystems::Solve`], on the measured segments of every
 //! solved step (at sensor rate, like root motion), and starts afresh when the actor is
-//! calibrated or its heading is reset ([`crate::CalibrationFinished`],
-//! [`crate::HeadingReset`]). Per-sensor corrections, rates and confidences are read with
+//! calibrated or its heading is reset ([`CalibrationFinished`](crate::calibration::CalibrationFinished),
+//! [`HeadingReset`](crate::calibration::HeadingReset)). Per-sensor corrections, rates and confidences are read with
 //! [`ActorHeading::corrections`] (the demo's sensor panel shows them).
 
 use crate::actor::MocapActor;
@@ -68,7 +68,7 @@ pub(crate) fn fit_heading(
     }
 }
 
-/// Observer of [`crate::CalibrationFinished`]: new frame corrections, new start.
+/// Observer of [`CalibrationFinished`](crate::calibration::CalibrationFinished): new frame corrections, new start.
 pub(crate) fn restart_when_calibrated(
     finished: On<crate::calibration::CalibrationFinished>,
     mut actors: Query<&mut ActorHeading>,
@@ -78,7 +78,7 @@ pub(crate) fn restart_when_calibrated(
     }
 }
 
-/// Observer of [`crate::HeadingReset`]: the headings were just set again.
+/// Observer of [`HeadingReset`](crate::calibration::HeadingReset): the headings were just set again.
 pub(crate) fn restart_when_heading_reset(
     reset: On<crate::calibration::HeadingReset>,
     mut actors: Query<&mut ActorHeading>,
