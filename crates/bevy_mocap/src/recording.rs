@@ -2,14 +2,19 @@
 //! recorder of `mocap_record` behind them (sensor-timed frames, crash-safe journal, no
 //! disk I/O on the app's thread), and observer events for the outcome. Journals left by a
 //! crash are listed at startup ([`RecoverableTakes`]) so an app can offer recovery.
+//!
+//! An actor driven by a [`crate::vmc::VmcPerformer`] is recorded from the frames it
+//! receives instead of sensor samples (no calibration needed): see [`crate::vmc`].
 
 use crate::actor::MocapActor;
 use crate::readings::{SensorReadings, SensorSample};
+use crate::vmc::VmcInput;
 use bevy_ecs::prelude::*;
 use bevy_log::{info, warn};
 use mocap_core::bvh::{Bvh, EulerOrder, WriteOptions};
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::{Calibration, RigSkeleton, canonical_poses};
+use mocap_ingest::vmc::{VmcFrame, stand_in_calibration, stand_in_heading, stand_in_readings};
 use mocap_record::files::{Existing, Output};
 use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
 use std::path::PathBuf;
@@ -17,7 +22,7 @@ use std::path::PathBuf;
 /// Starts recording an actor to a BVH file.
 #[derive(Message, Clone, Debug, PartialEq)]
 pub struct StartRecording {
-    /// The actor (must be calibrated).
+    /// The actor (must be calibrated, unless a VMC performer drives it).
     pub actor: Entity,
     /// The BVH to write; its journal is this path plus `.journal`.
     pub path: PathBuf,
@@ -152,6 +157,9 @@ pub struct ActiveRecording {
     take_start: f64,
     rig: Option<(RigSkeleton, Skeleton, PathBuf)>,
     existing: Existing,
+    /// For an actor driven by a [`crate::vmc::VmcPerformer`]: the time of the newest
+    /// frame pushed (its stand-in sensors are recorded instead of sensor samples).
+    vmc_last: Option<f64>,
 }
 
 impl ActiveRecording {
@@ -228,6 +236,15 @@ pub(crate) fn poll_rig_conversions(
     }
 }
 
+/// What [`record`] reads of an actor: a VMC performer's receiver too, if it has one.
+type RecordedActor = (
+    Entity,
+    &'static MocapActor,
+    Option<&'static mut ActiveRecording>,
+    Option<&'static crate::rig::MocapRig>,
+    Option<&'static VmcInput>,
+);
+
 /// `PostUpdate` ([`crate::MocapSystems::Record`]): starts and stops recorders, feeds them
 /// this frame's samples, reports their events.
 pub(crate) fn record(
@@ -235,12 +252,7 @@ pub(crate) fn record(
     mut starts: MessageReader<StartRecording>,
     mut stops: MessageReader<StopRecording>,
     mut samples: MessageReader<SensorSample>,
-    mut actors: Query<(
-        Entity,
-        &MocapActor,
-        Option<&mut ActiveRecording>,
-        Option<&crate::rig::MocapRig>,
-    )>,
+    mut actors: Query<RecordedActor>,
     readings: Res<SensorReadings>,
     nodes: Query<(
         Option<&bevy_ecs::name::Name>,
@@ -248,7 +260,7 @@ pub(crate) fn record(
     )>,
 ) {
     for start in starts.read() {
-        let Ok((entity, actor, active, rig)) = actors.get(start.actor) else {
+        let Ok((entity, actor, active, rig, vmc)) = actors.get(start.actor) else {
             continue;
         };
         let fail = |commands: &mut Commands, reason: String| {
@@ -258,16 +270,31 @@ pub(crate) fn record(
             fail(&mut commands, "already recording".into());
             continue;
         }
-        let Some(calibration) = actor.calibration.clone() else {
-            fail(&mut commands, "calibrate the actor before recording".into());
-            continue;
-        };
-        let Some(clock) = actor.clock(&readings) else {
-            fail(
-                &mut commands,
-                "no sensor of this actor has sent data".into(),
-            );
-            continue;
+        // A VMC performer's take: its joints as stand-in sensors, from its newest frame.
+        let vmc_start = vmc.map(|input| input.newest().copied());
+        let (calibration, clock) = match vmc_start {
+            Some(None) => {
+                fail(
+                    &mut commands,
+                    "no VMC frame has arrived for this actor".into(),
+                );
+                continue;
+            }
+            Some(Some((t, _))) => (stand_in_calibration(&actor.skeleton), t),
+            None => {
+                let Some(calibration) = actor.calibration.clone() else {
+                    fail(&mut commands, "calibrate the actor before recording".into());
+                    continue;
+                };
+                let Some(clock) = actor.clock(&readings) else {
+                    fail(
+                        &mut commands,
+                        "no sensor of this actor has sent data".into(),
+                    );
+                    continue;
+                };
+                (calibration, clock)
+            }
         };
         let existing = if start.overwrite {
             Existing::Replace
@@ -279,6 +306,9 @@ pub(crate) fn record(
         settings.raw = start.raw.clone();
         settings.calibration = Some(calibration.clone());
         settings.existing = existing;
+        if vmc_start.is_some() {
+            settings.heading = stand_in_heading();
+        }
         // The rig take is one more output: it must not be any other file, nor exist.
         if let Some(rig_out) = &start.rig_bvh {
             let rig_take = Output {
@@ -292,7 +322,11 @@ pub(crate) fn record(
             }
         }
         match Recorder::start(settings) {
-            Ok(recorder) => {
+            Ok(mut recorder) => {
+                let vmc_last = vmc_start.flatten().map(|(t, frame)| {
+                    push_stand_ins(&mut recorder, &actor.skeleton, &frame, t);
+                    t
+                });
                 info!(
                     "mocap: recording {} at {} fps",
                     start.path.display(),
@@ -321,6 +355,7 @@ pub(crate) fn record(
                         (skeleton, actor.skeleton.clone(), out)
                     }),
                     existing,
+                    vmc_last,
                 });
             }
             Err(e) => fail(&mut commands, e.to_string()),
@@ -328,21 +363,30 @@ pub(crate) fn record(
     }
     let stop_requests: Vec<Entity> = stops.read().map(|s| s.actor).collect();
     let frame: Vec<SensorSample> = samples.read().copied().collect();
-    for (entity, actor, active, _) in &mut actors {
+    for (entity, actor, active, _, vmc) in &mut actors {
         let Some(mut active) = active else { continue };
         let active = &mut *active;
         if !active.stopping {
-            if actor.calibration != active.calibration
-                && let Some(cal) = actor.calibration.clone()
-            {
-                let from = frame.last().map_or(0.0, |s| s.sample.time);
-                active.recorder.set_calibration(cal.clone(), from);
-                active.calibration = Some(cal);
-            }
-            for s in frame.iter().filter(|s| actor.map.binding(s.key).is_some()) {
-                active
-                    .recorder
-                    .push(s.key, s.sample.time, s.sample.orientation);
+            if let Some(last) = &mut active.vmc_last {
+                for (t, f) in vmc.map_or(&[][..], |input| input.received()) {
+                    if *t > *last {
+                        push_stand_ins(&mut active.recorder, &actor.skeleton, f, *t);
+                        *last = *t;
+                    }
+                }
+            } else {
+                if actor.calibration != active.calibration
+                    && let Some(cal) = actor.calibration.clone()
+                {
+                    let from = frame.last().map_or(0.0, |s| s.sample.time);
+                    active.recorder.set_calibration(cal.clone(), from);
+                    active.calibration = Some(cal);
+                }
+                for s in frame.iter().filter(|s| actor.map.binding(s.key).is_some()) {
+                    active
+                        .recorder
+                        .push(s.key, s.sample.time, s.sample.orientation);
+                }
             }
             active.recorder.end_frame();
             if stop_requests.contains(&entity) {
@@ -387,6 +431,13 @@ pub(crate) fn record(
                 }
             }
         }
+    }
+}
+
+/// A VMC frame's stand-in readings (also kept for a raw take).
+fn push_stand_ins(recorder: &mut Recorder, skeleton: &Skeleton, frame: &VmcFrame, time: f64) {
+    for r in stand_in_readings(skeleton, frame) {
+        recorder.push_sample(r.key, time, r.orientation, &r.sample);
     }
 }
 

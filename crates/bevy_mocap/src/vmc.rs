@@ -17,9 +17,18 @@
 //! receiver started, on the host's clock (arrival time of the frame).
 //!
 //! The port is bound when the component is added (0: any free port, see
-//! [`VmcInput::local_addr`]; replacing the component in place keeps the receiver); a port in use is logged with `error!` and triggers
-//! [`VmcFailed`] on the entity, never a panic. Received frames are not sensor samples,
-//! so the sensor recorder ([`crate::recording`]) does not record such an actor.
+//! [`VmcInput::local_addr`]; replacing the component in place keeps the receiver); a port
+//! in use is logged with `error!` and triggers [`VmcFailed`] on the entity, never a panic.
+//!
+//! **Recording**: [`crate::recording::StartRecording`] records such an actor like any
+//! other. Its take is what the sender sent (with the heading reset, if any, as the actor
+//! shows it): each joint is a stand-in sensor reading its world rotation with an identity
+//! calibration and heading correction off (`mocap_ingest::vmc::stand_in_readings`, the
+//! same mapping as `mocap record --vmc`), every received frame pushed at its time on the
+//! sender's clock (`/VMC/Ext/T`, or arrival when it sends none:
+//! `mocap_ingest::vmc::Timeline`), frame 0 at the newest frame when recording starts. The
+//! hips' position is not taken from the sender: the recorder makes poses from
+//! orientations and places the hips by its root motion (from the feet).
 //!
 //! **Out: [`VmcOut`]**: put it on an actor and its solved pose ([`ActorPose::solved`],
 //! whatever drives it: sensors, playback, VMC in) is sent as a VMC performer to every
@@ -38,7 +47,8 @@ use mocap_core::glam::Quat;
 use mocap_core::skeleton::Joint;
 use mocap_core::solve::SolvedBody;
 use mocap_ingest::vmc::{
-    VmcFrame, VmcReceiver, VmcReceiverConfig, VmcSender, VmcStats, VmcStatus, parse_target,
+    Timeline, VmcFrame, VmcReceiver, VmcReceiverConfig, VmcSender, VmcStats, VmcStatus,
+    parse_target,
 };
 use std::net::SocketAddr;
 use std::time::Instant;
@@ -66,6 +76,14 @@ pub struct VmcInput {
     started: Instant,
     latest: Option<VmcFrame>,
     yaw: f32,
+    /// Frames on one monotonic clock (the sender's `/VMC/Ext/T`, else arrival), seconds
+    /// since `started`: the clock of recordings of this actor.
+    timeline: Timeline,
+    /// This app frame's frames, timed and with the heading reset applied (for the
+    /// recorder; late datagrams left out).
+    received: Vec<(f64, VmcFrame)>,
+    /// The newest of them so far.
+    newest: Option<(f64, VmcFrame)>,
 }
 
 impl VmcInput {
@@ -82,6 +100,17 @@ impl VmcInput {
     /// The newest frame received, in our axes, before the heading reset.
     pub fn latest(&self) -> Option<&VmcFrame> {
         self.latest.as_ref()
+    }
+
+    /// The frames received this app frame, on the recording clock, as the actor shows
+    /// them (heading reset applied), oldest first.
+    pub(crate) fn received(&self) -> &[(f64, VmcFrame)] {
+        &self.received
+    }
+
+    /// The newest frame on the recording clock (what a take starts with).
+    pub(crate) fn newest(&self) -> Option<&(f64, VmcFrame)> {
+        self.newest.as_ref()
     }
 }
 
@@ -158,11 +187,15 @@ pub(crate) fn start_performer(
                 "mocap: actor {entity} follows the VMC performer sent to UDP {}",
                 receiver.local_addr()
             );
+            let started = Instant::now();
             commands.entity(entity).insert(VmcInput {
                 receiver,
-                started: Instant::now(),
+                started,
                 latest: None,
                 yaw: 0.0,
+                timeline: Timeline::new(started),
+                received: Vec::new(),
+                newest: None,
             });
         }
         Err(e) => {
@@ -238,9 +271,19 @@ pub(crate) fn drive_performers(
     for (entity, actor, mut pose, mut input) in &mut actors {
         let input = &mut *input;
         let mut fresh = false;
+        input.received.clear();
         for frame in input.receiver.receiver().try_iter() {
             input.latest = Some(frame);
             fresh = true;
+            if let Some(t) = input.timeline.time(frame.host_time, frame.sender_time) {
+                let shown = if input.yaw != 0.0 {
+                    frame.turned(input.yaw)
+                } else {
+                    frame
+                };
+                input.received.push((t, shown));
+                input.newest = Some((t, shown));
+            }
         }
         let Some(frame) = input.latest else { continue };
         if resets.contains(&entity) {

@@ -272,6 +272,167 @@ fn vmc_in_drives_an_actor_within_one_degree() {
     assert!(heading.abs() < 0.01, "heading after reset {heading}°");
 }
 
+/// Sends frame `k` of the clip (30 Hz, sender time `k / 30`) and updates the app until
+/// the performer's receiver has it.
+fn send_clip_frame(
+    app: &mut bevy_app::App,
+    entity: Entity,
+    socket: &UdpSocket,
+    skeleton: &Skeleton,
+    clip: &mocap_core::skeleton::PoseClip,
+    root: (Vec3, Quat),
+    k: u64,
+) {
+    let port = app
+        .world()
+        .get::<VmcInput>(entity)
+        .unwrap()
+        .local_addr()
+        .port();
+    let t = k as f64 / 30.0;
+    let before = app
+        .world()
+        .get::<VmcInput>(entity)
+        .unwrap()
+        .stats()
+        .datagrams;
+    socket
+        .send_to(
+            &performer(skeleton, &clip.sample(t), root, t as f32),
+            ("127.0.0.1", port),
+        )
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while app
+        .world()
+        .get::<VmcInput>(entity)
+        .unwrap()
+        .stats()
+        .datagrams
+        <= before
+    {
+        assert!(Instant::now() < deadline, "datagram {k} not received");
+        std::thread::sleep(Duration::from_micros(300));
+    }
+    let deadline = Instant::now() + Duration::from_secs(5);
+    loop {
+        app.update();
+        let got = app
+            .world()
+            .get::<VmcInput>(entity)
+            .unwrap()
+            .latest()
+            .copied();
+        if got.is_some_and(|f| f.sender_time == Some(t as f32 as f64)) {
+            break;
+        }
+        assert!(Instant::now() < deadline, "frame {k} not delivered");
+        std::thread::sleep(Duration::from_micros(300));
+    }
+}
+
+/// `StartRecording` on a `VmcPerformer` actor (no calibration): the take read back with
+/// `Bvh::parse` is what the sender sent, root turn included (heading correction off):
+/// every bone's direction within 0.1° of the sent clip's, frame by frame.
+#[test]
+fn a_vmc_performer_is_recorded_as_sent() {
+    #[derive(Resource, Default)]
+    struct Log(Vec<String>);
+    let mut app = common::app(MocapPlugin::new(), 60.0);
+    app.init_resource::<Log>();
+    app.add_observer(|e: On<RecordingFinished>, mut log: ResMut<Log>| {
+        log.0.push(format!("finished {}", e.frames))
+    });
+    app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
+        log.0.push(format!("failed {}", e.reason))
+    });
+    app.update();
+    let (entity, skeleton) = spawn_actor(&mut app, VmcPerformer { port: 0 });
+    let dir = std::env::temp_dir().join(format!("bevy-mocap-vmc-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("vmc.bvh");
+    let start = StartRecording {
+        actor: entity,
+        path: path.clone(),
+        fps: 30.0,
+        raw: None,
+        rig_bvh: None,
+        overwrite: true,
+    };
+    // Before any frame: refused with a reason.
+    app.world_mut().write_message(start.clone());
+    app.update();
+    assert_eq!(
+        app.world().resource::<Log>().0,
+        ["failed no VMC frame has arrived for this actor"]
+    );
+    app.world_mut().resource_mut::<Log>().0.clear();
+
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let clip = clip_on(&skeleton).clip;
+    let (first, last) = (9u64, 99u64);
+    assert!(clip.duration() > last as f64 / 30.0);
+    let root = (Vec3::ZERO, Quat::from_rotation_y(30f32.to_radians()));
+    for k in 0..=first {
+        send_clip_frame(&mut app, entity, &socket, &skeleton, &clip, root, k);
+    }
+    // Frame 0 of the take is the newest frame: clip frame `first`.
+    app.world_mut().write_message(start);
+    app.update();
+    for k in first + 1..=last {
+        send_clip_frame(&mut app, entity, &socket, &skeleton, &clip, root, k);
+    }
+    app.world_mut()
+        .write_message(StopRecording { actor: entity });
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !app
+        .world()
+        .resource::<Log>()
+        .0
+        .iter()
+        .any(|l| l.starts_with("finished") || l.starts_with("failed"))
+    {
+        assert!(Instant::now() < deadline, "the take was not finished");
+        std::thread::sleep(Duration::from_millis(10));
+        app.update();
+    }
+    let log = app.world().resource::<Log>().0.clone();
+    assert!(log[0].starts_with("finished"), "{log:?}");
+
+    let bvh = mocap_core::bvh::Bvh::parse(std::fs::read(&path).unwrap()).unwrap();
+    assert!((bvh.frame_time() - 1.0 / 30.0).abs() < 1e-9);
+    let poses = mocap_core::solve::canonical_poses(&bvh, &skeleton);
+    let expected = (last - first + 1) as usize;
+    assert!(
+        poses.len() + 1 >= expected && poses.len() <= expected,
+        "{} frames for {expected} sent",
+        poses.len()
+    );
+    let mut worst = 0f64;
+    for (i, pose) in poses.iter().enumerate() {
+        let taken = skeleton.forward_kinematics(pose);
+        let sent = skeleton.forward_kinematics(&clip.sample((first + i as u64) as f64 / 30.0));
+        for bone in skeleton.bones() {
+            let Some(parent) = skeleton.parent(bone.joint) else {
+                continue;
+            };
+            let dir = |w: &mocap_core::skeleton::WorldPose| {
+                (w.position(bone.joint).unwrap() - w.position(parent).unwrap()).as_dvec3()
+            };
+            let want = (root.1
+                * (sent.position(bone.joint).unwrap() - sent.position(parent).unwrap()))
+            .as_dvec3();
+            worst = worst.max(vmc_peer::angle_deg(dir(&taken), want));
+        }
+    }
+    println!(
+        "VMC take: {} frames at 30 fps, worst bone direction {worst:.4}°",
+        poses.len()
+    );
+    assert!(worst < 0.1, "worst bone direction {worst}°");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A port in use: the failure is reported on the entity, nothing panics, no receiver.
 #[test]
 fn vmc_in_on_a_busy_port_reports_it() {

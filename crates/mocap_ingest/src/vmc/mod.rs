@@ -18,6 +18,9 @@
 //!   a heading reset. Malformed datagrams and messages are counted by kind
 //!   ([`VmcErrorKind`]), never panic, and memory stays bounded (fixed-size state, bounded
 //!   channel whose overflow is counted).
+//! - **Recording a performer** ([`stand_in_readings`], [`stand_in_calibration`]): each
+//!   joint as a stand-in sensor reading its world rotation, so the sensor recorder takes
+//!   it as it is (used by `mocap record --vmc` and the Bevy plugin).
 //!
 //! ## Messages
 //!
@@ -86,6 +89,7 @@ mod frame;
 mod message;
 mod receiver;
 mod sender;
+mod stand_in;
 mod timeline;
 
 pub use error::{VmcError, VmcErrorCounts, VmcErrorKind};
@@ -95,6 +99,10 @@ pub use message::{
 };
 pub use receiver::{VmcDecoder, VmcReceiver, VmcReceiverConfig, VmcStats};
 pub use sender::{VmcSender, parse_target};
+pub use stand_in::{
+    STAND_IN_LINK, StandInReading, stand_in_calibration, stand_in_heading, stand_in_joint,
+    stand_in_key, stand_in_readings,
+};
 pub use timeline::Timeline;
 
 /// The port VMC marionettes (receivers) listen on by default.

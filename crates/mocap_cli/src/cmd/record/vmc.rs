@@ -1,9 +1,10 @@
 //! `record --vmc PORT`: a take of what a VMC performer sends.
 //!
 //! A VMC sender delivers an already solved skeleton (`mocap_ingest::vmc`), so there is no
-//! calibration: each of our joints becomes a pseudo-sensor whose reading is the joint's
+//! calibration: each of our joints becomes a stand-in sensor whose reading is the joint's
 //! world rotation (`bone_to_world`, our axes, composed over the sender's hierarchy), and
-//! the recorder solves with an identity calibration (`segment = reading`). Everything
+//! the recorder solves with an identity calibration (`segment = reading`); the mapping is
+//! `mocap_ingest::vmc`'s stand-ins, shared with the Bevy plugin. Everything
 //! else is the recorder's: frames at exact times from the first data received
 //! (`--fps`), slerp between the frames around each, root motion (`--root-motion`), the
 //! journal, `--raw`, `--duration`, `--force`. Heading correction is off: the sender's
@@ -15,62 +16,26 @@
 //! orientations, so the hips are placed by root motion from the feet (`contact`) or at
 //! their rest position (`off`).
 //!
-//! `--raw` keeps the pseudo-sensor stream with its identity calibration, so `mocap
+//! `--raw` keeps the stand-in sensor stream with its identity calibration, so `mocap
 //! resolve RAW --heading-correction off` solves it again (at another rate, say); without
 //! `--heading-correction off` resolve would "correct" the sender's headings.
 
 use super::{Display, RecordArgs, frames_for, recorder_events, recorder_settings};
 use anyhow::Context;
-use mocap_core::glam::Quat;
-use mocap_core::sample::{DecodedSample, Payload, SensorId};
 use mocap_core::skeleton::{Joint, Skeleton};
-use mocap_core::solve::{
-    Calibration, CalibrationMethod, HeadingMode, HeadingSettings, SensorCalibration, SensorKey,
+use mocap_ingest::vmc::{
+    Timeline, VmcFrame, VmcReceiver, VmcReceiverConfig, VmcStats, stand_in_calibration,
+    stand_in_heading, stand_in_readings,
 };
-use mocap_ingest::vmc::{Timeline, VmcFrame, VmcReceiver, VmcReceiverConfig, VmcStats};
 use mocap_record::{Recorder, TakeSummary};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-/// The pseudo-sensor of a joint.
-fn key_of(joint: Joint) -> SensorKey {
-    SensorKey {
-        link: 0,
-        id: SensorId(b'a' + joint.index() as u8),
-    }
-}
-
-/// Every joint of `skeleton` driven by its pseudo-sensor, unchanged.
-fn identity_calibration(skeleton: &Skeleton) -> Calibration {
-    Calibration {
-        method: CalibrationMethod::TPoseOnly,
-        sensors: skeleton
-            .bones()
-            .iter()
-            .map(|b| SensorCalibration {
-                key: key_of(b.joint),
-                joint: b.joint,
-                world_from_sensor_world: Quat::IDENTITY,
-                sensor_to_bone: Quat::IDENTITY,
-            })
-            .collect(),
-    }
-}
-
-/// Every joint's world rotation as its pseudo-sensor's reading (also into the raw take,
-/// as an orientation sample, so `resolve` can solve it again).
+/// Every joint's world rotation as its stand-in's reading (also into the raw take, as an
+/// orientation sample, so `resolve` can solve it again).
 fn push(recorder: &mut Recorder, skeleton: &Skeleton, frame: &VmcFrame, time: f64) {
-    let world = frame.world_rotations();
-    for b in skeleton.bones() {
-        let key = key_of(b.joint);
-        let q = world[b.joint.index()];
-        let sample = DecodedSample {
-            sensor: key.id,
-            sequence: None,
-            device_time_us: None,
-            payload: Payload::Orientation(q),
-        };
-        recorder.push_sample(key, time, q, &sample);
+    for r in stand_in_readings(skeleton, frame) {
+        recorder.push_sample(r.key, time, r.orientation, &r.sample);
     }
 }
 
@@ -113,11 +78,8 @@ pub(super) fn run(
     let frames = args.duration.map(|d| frames_for(d, args.fps));
     let mut settings = recorder_settings(args, skeleton.clone(), frames);
     settings.take_start = t0;
-    settings.calibration = Some(identity_calibration(&skeleton));
-    settings.heading = HeadingSettings {
-        mode: HeadingMode::Off,
-        ..HeadingSettings::default()
-    };
+    settings.calibration = Some(stand_in_calibration(&skeleton));
+    settings.heading = stand_in_heading();
     let mut recorder = Recorder::start(settings).context("cannot start the recorder")?;
     display.event(&format!(
         "recording: frame 0 is the first VMC frame from {} ({} of our bones sent)",
