@@ -106,7 +106,8 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
         // Steps are found, and headings corrected, from how the body moves between
         // frames, so both run at sensor rate whatever the app's frame rate: this frame's
         // samples are replayed at ROOT_STEP intervals (at most MAX_CATCH_UP seconds of
-        // them), then the live frame. A frame without a new sample repeats the time,
+        // them) up to one step before the live frame, then the live frame (steps are at
+        // most two ROOT_STEPs apart). A frame without a new sample repeats the time,
         // which gives the same root, feet and corrections again.
         let last = root.as_ref().and_then(|r| r.0.time()).or_else(|| {
             heading
@@ -116,7 +117,9 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
         });
         if let Some(last) = last {
             let mut t = (last + ROOT_STEP).max(now - MAX_CATCH_UP);
-            while t < now - 1e-9 {
+            // Up to a step before the live frame: at an app rate near the sensor rate
+            // the live frames alone are the steps.
+            while t < now - ROOT_STEP + 1e-9 {
                 let mut step = solve(Some(t), &mut heading);
                 if let Some(r) = root.as_mut() {
                     r.0.apply(t, &mut step);
