@@ -70,6 +70,7 @@
 //! assert!(corrector.correction(Joint::Chest).is_some());
 //! ```
 
+use super::calibrate::vertical_twist;
 use crate::skeleton::{Joint, Skeleton};
 use core::fmt;
 use core::str::FromStr;
@@ -433,10 +434,6 @@ fn twist_about(q: Quat, axis: Vec3) -> f32 {
     wrap(2.0 * v.dot(axis).atan2(q.w))
 }
 
-/// Rotation of `q` about world +Y, radians.
-fn yaw_of(q: Quat) -> f32 {
-    twist_about(q, Vec3::Y)
-}
 
 impl HeadingCorrector {
     /// A corrector for an actor of `skeleton`.
@@ -771,11 +768,11 @@ impl HeadingCorrector {
             });
             let sq = if rest.smoothed.dot(q) < 0.0 { -q } else { q };
             rest.smoothed = rest.smoothed.slerp(sq, alpha).normalize();
-            let turn = yaw_of(rest.smoothed * rest.reference.inverse());
+            let turn = vertical_twist(rest.smoothed * rest.reference.inverse());
             let untwisted = Quat::from_rotation_y(-turn) * rest.smoothed;
             // Each reading too must stay near (a moving limb's smoothed orientation can
             // look still while it swings to and fro).
-            let raw_turn = yaw_of(sq * rest.reference.inverse());
+            let raw_turn = vertical_twist(sq * rest.reference.inverse());
             let raw_untwisted = Quat::from_rotation_y(-raw_turn) * sq;
             let still = untwisted.angle_between(rest.reference) < REST_DEG.to_radians()
                 && raw_untwisted.angle_between(rest.reference) < REST_READING_DEG.to_radians();
