@@ -42,6 +42,7 @@ mod link;
 pub mod pty;
 pub mod slimevr;
 mod stats;
+mod udp;
 pub mod vmc;
 
 pub use config::{DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig};

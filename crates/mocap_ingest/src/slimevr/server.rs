@@ -11,13 +11,13 @@ use super::core::{Reply, ServerCore};
 use super::error::SlimeError;
 use super::events::SlimeEvent;
 use super::stats::SlimeStats;
+use crate::udp::{self, BindFailure, Worker};
 use crossbeam_channel::Receiver;
 use std::io;
 use std::net::{SocketAddr, UdpSocket};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Receive buffer: larger than [`super::wire::MAX_DATAGRAM`], so an oversized datagram is
@@ -30,9 +30,8 @@ const TICK: Duration = Duration::from_millis(20);
 pub struct SlimeServer {
     core: Arc<Mutex<ServerCore>>,
     rx: Receiver<SlimeEvent>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
     local_addr: SocketAddr,
+    _worker: Worker,
 }
 
 fn lock(core: &Mutex<ServerCore>) -> MutexGuard<'_, ServerCore> {
@@ -43,31 +42,29 @@ impl SlimeServer {
     /// Binds `config.bind` and starts the thread.
     pub fn start(config: SlimeConfig) -> Result<SlimeServer, SlimeError> {
         let addr = config.bind;
-        let socket = UdpSocket::bind(addr).map_err(|source| SlimeError::Bind { addr, source })?;
         let start = |source| SlimeError::Start { addr, source };
-        let local_addr = socket.local_addr().map_err(start)?;
-        socket
-            .set_read_timeout(Some(config.read_timeout.max(Duration::from_millis(1))))
-            .map_err(start)?;
+        let (socket, local_addr) = udp::bind(addr, config.read_timeout).map_err(|e| match e {
+            BindFailure::Bind(source) => SlimeError::Bind { addr, source },
+            BindFailure::Setup(source) => start(source),
+        })?;
         // Trackers find a server by broadcasting; answering needs nothing special, but
         // some systems refuse sends to broadcast sources without it.
         let _ = socket.set_broadcast(true);
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity.max(1));
         let core = Arc::new(Mutex::new(ServerCore::new(config, local_addr, tx)));
-        let stop = Arc::new(AtomicBool::new(false));
-        let thread = {
-            let (core, stop) = (core.clone(), stop.clone());
-            std::thread::Builder::new()
-                .name("mocap-slimevr".into())
-                .spawn(move || run(&socket, &core, &stop))
-                .map_err(start)?
+        let worker = {
+            let core = core.clone();
+            Worker::spawn(
+                std::thread::Builder::new().name("mocap-slimevr".into()),
+                move |stop| run(&socket, &core, stop),
+            )
+            .map_err(start)?
         };
         Ok(SlimeServer {
             core,
             rx,
-            stop,
-            thread: Some(thread),
             local_addr,
+            _worker: worker,
         })
     }
 
@@ -84,15 +81,6 @@ impl SlimeServer {
     /// A snapshot of every tracker's and sensor's statistics.
     pub fn stats(&self) -> SlimeStats {
         lock(&self.core).stats(Instant::now())
-    }
-}
-
-impl Drop for SlimeServer {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
     }
 }
 

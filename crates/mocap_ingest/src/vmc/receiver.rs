@@ -13,6 +13,7 @@
 use super::error::{VmcError, VmcErrorCounts, VmcErrorKind};
 use super::frame::{BoneTransform, VmcFrame};
 use super::message::{ParsedMessage, parse_message};
+use crate::udp::{self, BindFailure, Worker};
 use crossbeam_channel::{Receiver, Sender, TrySendError};
 use mocap_core::skeleton::Joint;
 use rosc::OscPacket;
@@ -20,7 +21,6 @@ use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// The largest UDP payload (IPv4): every datagram fits the receive buffer.
@@ -174,9 +174,8 @@ impl VmcDecoder {
 pub struct VmcReceiver {
     decoder: Arc<Mutex<VmcDecoder>>,
     rx: Receiver<VmcFrame>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<()>>,
     local_addr: SocketAddr,
+    _worker: Worker,
 }
 
 fn lock(d: &Mutex<VmcDecoder>) -> MutexGuard<'_, VmcDecoder> {
@@ -187,29 +186,28 @@ impl VmcReceiver {
     /// Binds `config.bind` and starts the thread.
     pub fn start(config: VmcReceiverConfig) -> Result<VmcReceiver, VmcError> {
         let addr = config.bind;
-        let socket = UdpSocket::bind(addr).map_err(|source| VmcError::Bind { addr, source })?;
         let start = |source| VmcError::Start { addr, source };
-        let local_addr = socket.local_addr().map_err(start)?;
-        socket
-            .set_read_timeout(Some(config.read_timeout.max(Duration::from_millis(1))))
-            .map_err(start)?;
+        let (socket, local_addr) = udp::bind(addr, config.read_timeout).map_err(|e| match e {
+            BindFailure::Bind(source) => VmcError::Bind { addr, source },
+            BindFailure::Setup(source) => start(source),
+        })?;
         let (tx, rx) = crossbeam_channel::bounded(config.queue_capacity.max(1));
         let decoder = Arc::new(Mutex::new(VmcDecoder::new()));
-        let stop = Arc::new(AtomicBool::new(false));
-        let thread = {
-            let (decoder, stop) = (decoder.clone(), stop.clone());
-            std::thread::Builder::new()
-                .name("mocap-vmc-in".into())
-                .stack_size(THREAD_STACK)
-                .spawn(move || run(socket, decoder, tx, stop))
-                .map_err(start)?
+        let worker = {
+            let decoder = decoder.clone();
+            Worker::spawn(
+                std::thread::Builder::new()
+                    .name("mocap-vmc-in".into())
+                    .stack_size(THREAD_STACK),
+                move |stop| run(socket, decoder, tx, stop),
+            )
+            .map_err(start)?
         };
         Ok(VmcReceiver {
             decoder,
             rx,
-            stop,
-            thread: Some(thread),
             local_addr,
+            _worker: worker,
         })
     }
 
@@ -233,7 +231,7 @@ fn run(
     socket: UdpSocket,
     decoder: Arc<Mutex<VmcDecoder>>,
     tx: Sender<VmcFrame>,
-    stop: Arc<AtomicBool>,
+    stop: &AtomicBool,
 ) {
     let mut buf = vec![0u8; RECV_BUFFER];
     while !stop.load(Ordering::Relaxed) {
@@ -256,15 +254,6 @@ fn run(
                 }
                 Err(TrySendError::Disconnected(_)) => break,
             }
-        }
-    }
-}
-
-impl Drop for VmcReceiver {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
         }
     }
 }
