@@ -41,3 +41,18 @@ pub fn is_usage_error(err: &anyhow::Error) -> bool {
             Some(mocap_record::RecordError::Paths(_) | mocap_record::RecordError::Settings(_))
         )
 }
+
+/// Reads the BVH clip at `path` and retargets it onto the canonical skeleton of `height`
+/// metres (what the simulated suit performs), with errors that name the file.
+pub fn read_clip(
+    path: &std::path::Path,
+    height: f32,
+) -> anyhow::Result<(
+    mocap_core::skeleton::Skeleton,
+    mocap_core::skeleton::PoseClip,
+)> {
+    use anyhow::Context;
+    let bytes =
+        std::fs::read(path).with_context(|| format!("cannot read clip {}", path.display()))?;
+    mocap_core::sim::load_clip(&bytes, height).with_context(|| format!("clip {}", path.display()))
+}

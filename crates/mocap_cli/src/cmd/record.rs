@@ -35,7 +35,7 @@ use clap::{Args, ValueEnum};
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
 use mocap_core::protocol::{GateSettings, GatedDecoder, Protocol};
-use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
+use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream};
 use mocap_core::skeleton::{SensorPreset, Skeleton};
 use mocap_core::solve::{
     BodyMap, CalibrationPhase, CalibrationSettings, HeadingMode, HeadingSettings, RootMotionMode,
@@ -347,14 +347,11 @@ fn calibration_settings(args: &RecordArgs, default_countdown: f64) -> Calibratio
 
 fn simulate(
     args: &RecordArgs,
-    clip_path: &PathBuf,
+    clip_path: &std::path::Path,
     filter: FilterKind,
     interrupted: &AtomicBool,
 ) -> anyhow::Result<TakeSummary> {
-    let bytes = std::fs::read(clip_path)
-        .with_context(|| format!("cannot read clip {}", clip_path.display()))?;
-    let (skeleton, clip) =
-        load_clip(&bytes, args.height).with_context(|| format!("clip {}", clip_path.display()))?;
+    let (skeleton, clip) = crate::cmd::read_clip(clip_path, args.height)?;
     let config = SuitConfig {
         mode: match args.mode {
             SimMode::Fused => SuitMode::Fused,

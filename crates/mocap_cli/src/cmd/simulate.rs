@@ -24,9 +24,7 @@
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use mocap_core::protocol::Protocol;
-use mocap_core::sim::{
-    ImuErrors, LinkFaults, Prelude, Suit, SuitConfig, SuitMode, SuitStream, load_clip,
-};
+use mocap_core::sim::{ImuErrors, LinkFaults, Prelude, Suit, SuitConfig, SuitMode, SuitStream};
 use mocap_core::skeleton::SensorPreset;
 use mocap_ingest::pty::PtyLink;
 use serde_json::json;
@@ -231,10 +229,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         return vmc::run(&args);
     }
     let config = args.config()?;
-    let bytes = std::fs::read(&args.clip)
-        .with_context(|| format!("cannot read clip {}", args.clip.display()))?;
-    let (skeleton, clip) = load_clip(&bytes, config.body_height)
-        .with_context(|| format!("clip {}", args.clip.display()))?;
+    let (skeleton, clip) = crate::cmd::read_clip(&args.clip, config.body_height)?;
     let suit = Suit::new(config, skeleton, clip)?;
     let mut stream = SuitStream::new(suit, args.protocol, args.decimals, args.faults())?;
 
@@ -256,9 +251,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
 
     let launched = Instant::now();
     let end = args.duration.map(|d| launched + Duration::from_secs_f64(d));
-    let period = Duration::from_secs_f64(stream.suit().period());
+    let mut pacer = Pacer::new(stream.suit().period());
     let mut bytes: Vec<Vec<u8>> = Vec::new();
-    let mut clock: Option<(Instant, u64)> = None;
     let mut written = vec![0u64; links.len()];
     loop {
         if interrupted.load(Ordering::Relaxed)
@@ -270,20 +264,9 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         for link in &mut links {
             link.poll_start();
         }
-        let Some((t0, ticks)) = &mut clock else {
-            if links.iter().any(|l| l.streaming) {
-                clock = Some((Instant::now(), 0));
-            } else {
-                std::thread::sleep(Duration::from_millis(5));
-            }
-            continue;
-        };
-        let due = *t0 + period.mul_f64(*ticks as f64);
-        if let Some(wait) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait.min(Duration::from_millis(20)));
+        if !pacer.due(links.iter().any(|l| l.streaming)) {
             continue;
         }
-        *ticks += 1;
         bytes.iter_mut().for_each(Vec::clear);
         stream.tick(&mut bytes);
         for (i, link) in links.iter_mut().enumerate() {
@@ -382,7 +365,7 @@ mod slimevr {
     use crate::cmd::UsageError;
     use anyhow::{Context, bail};
     use mocap_core::sample::Payload;
-    use mocap_core::sim::{SimRng, Suit, load_clip};
+    use mocap_core::sim::{SimRng, Suit};
     use mocap_ingest::slimevr::emulator::EmulatedTracker;
     use serde_json::json;
     use std::net::{SocketAddr, ToSocketAddrs};
@@ -414,10 +397,7 @@ mod slimevr {
             .next()
             .with_context(|| format!("--slimevr {server}: no address"))?;
         let config = args.config()?;
-        let bytes = std::fs::read(&args.clip)
-            .with_context(|| format!("cannot read clip {}", args.clip.display()))?;
-        let (skeleton, clip) = load_clip(&bytes, config.body_height)
-            .with_context(|| format!("clip {}", args.clip.display()))?;
+        let (skeleton, clip) = crate::cmd::read_clip(&args.clip, config.body_height)?;
         let seed = config.seed;
         let mut suit = Suit::new(config, skeleton, clip)?;
         let mut trackers = (0..suit.sensors().len())
@@ -431,10 +411,9 @@ mod slimevr {
         let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
         let launched = Instant::now();
         let end = args.duration.map(|d| launched + Duration::from_secs_f64(d));
-        let period = Duration::from_secs_f64(suit.period());
+        let mut pacer = super::Pacer::new(suit.period());
         let mut rng = SimRng::fork(seed, 0x51_1e);
         let mut samples = Vec::new();
-        let mut clock: Option<(Instant, u64)> = None;
         let mut dropped = 0u64;
         loop {
             let now = Instant::now();
@@ -447,20 +426,9 @@ mod slimevr {
             for t in &mut trackers {
                 t.poll(now).context("simulated tracker")?;
             }
-            let Some((t0, ticks)) = &mut clock else {
-                if trackers.iter().any(EmulatedTracker::is_connected) {
-                    clock = Some((Instant::now(), 0));
-                } else {
-                    std::thread::sleep(Duration::from_millis(5));
-                }
-                continue;
-            };
-            let due = *t0 + period.mul_f64(*ticks as f64);
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait.min(Duration::from_millis(20)));
+            if !pacer.due(trackers.iter().any(EmulatedTracker::is_connected)) {
                 continue;
             }
-            *ticks += 1;
             samples.clear();
             suit.step(&mut samples);
             for s in &samples {
@@ -504,7 +472,7 @@ mod slimevr {
                 );
             }
         }
-        if clock.is_none() {
+        if !pacer.started() {
             bail!("no SlimeVR server answered at {target}");
         }
         Ok(())
@@ -543,5 +511,48 @@ mod slimevr {
         use std::io::Write;
         std::io::stdout().flush()?;
         Ok(())
+    }
+}
+
+/// Real-time pacing of the simulated suit: its clock starts once something listens, then
+/// ticks follow the wall clock at the suit's rate.
+struct Pacer {
+    period: Duration,
+    /// When the clock started and the ticks made since.
+    clock: Option<(Instant, u64)>,
+}
+
+impl Pacer {
+    fn new(period_seconds: f64) -> Self {
+        Pacer {
+            period: Duration::from_secs_f64(period_seconds),
+            clock: None,
+        }
+    }
+
+    /// Whether the clock has started (something listened).
+    fn started(&self) -> bool {
+        self.clock.is_some()
+    }
+
+    /// Whether a tick is due now (and counts it). When none is, it waits a little: 5 ms
+    /// while nothing `listening` yet (the clock starts with the first call that is), at
+    /// most 20 ms towards the next tick otherwise.
+    fn due(&mut self, listening: bool) -> bool {
+        let Some((t0, ticks)) = &mut self.clock else {
+            if listening {
+                self.clock = Some((Instant::now(), 0));
+            } else {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            return false;
+        };
+        let due = *t0 + self.period.mul_f64(*ticks as f64);
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait.min(Duration::from_millis(20)));
+            return false;
+        }
+        *ticks += 1;
+        true
     }
 }

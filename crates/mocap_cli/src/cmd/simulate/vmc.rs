@@ -17,7 +17,7 @@ use super::SimulateArgs;
 use anyhow::{Context, bail};
 use mocap_core::fusion::FilterKind;
 use mocap_core::protocol::{GateSettings, GatedDecoder};
-use mocap_core::sim::{Suit, SuitStream, load_clip, ski_pose};
+use mocap_core::sim::{Suit, SuitStream, ski_pose};
 use mocap_core::solve::{BodyMap, CalibrationSession, CalibrationSettings, SensorKey};
 use mocap_ingest::vmc::{VmcSender, VmcStatus, parse_target};
 use mocap_record::{FrameSampler, HostFusion};
@@ -38,10 +38,7 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         .map_err(|e| crate::cmd::UsageError(format!("--vmc: {e}")))?;
     let rate = args.vmc_rate;
     let config = args.config()?;
-    let bytes = std::fs::read(&args.clip)
-        .with_context(|| format!("cannot read clip {}", args.clip.display()))?;
-    let (skeleton, clip) = load_clip(&bytes, config.body_height)
-        .with_context(|| format!("clip {}", args.clip.display()))?;
+    let (skeleton, clip) = crate::cmd::read_clip(&args.clip, config.body_height)?;
     let preset = config.preset;
     let t_pose_hold = config.prelude.t_pose_hold;
     let suit = Suit::new(config, skeleton.clone(), clip)?;
