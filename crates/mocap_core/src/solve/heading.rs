@@ -434,7 +434,6 @@ fn twist_about(q: Quat, axis: Vec3) -> f32 {
     wrap(2.0 * v.dot(axis).atan2(q.w))
 }
 
-
 impl HeadingCorrector {
     /// A corrector for an actor of `skeleton`.
     pub fn new(skeleton: &Skeleton, settings: HeadingSettings) -> Self {
