@@ -57,6 +57,7 @@ pub mod resolve;
 pub mod sampler;
 pub mod sensor_map;
 pub mod session;
+mod settings;
 pub mod truth;
 mod writer;
 

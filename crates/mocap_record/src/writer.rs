@@ -10,8 +10,8 @@ use crate::files::{AtomicFile, Existing, sync_dir};
 use crate::header::TakeLayout;
 use crate::journal::{self, FrameRecords};
 use crate::raw::{self, RawSample};
-use crate::recorder::{Reading, RecorderEvent, RecorderSettings, TakeSummary};
 use crate::sampler::FrameSampler;
+use crate::settings::{Progress, Reading, RecorderEvent, RecorderSettings, TakeSummary};
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
 use mocap_core::sample::Payload;
 use mocap_core::solve::Calibration;
@@ -60,8 +60,8 @@ impl Shared {
         self.stop.lock().ok().and_then(|s| *s)
     }
 
-    pub fn progress(&self) -> crate::Progress {
-        crate::Progress {
+    pub fn progress(&self) -> Progress {
+        Progress {
             frames: self.frames.load(Ordering::Relaxed),
             frames_safe: self.frames_safe.load(Ordering::Relaxed),
             readings: self.readings.load(Ordering::Relaxed),

@@ -1,0 +1,220 @@
+//! What a take is made of and what it reports: [`RecorderSettings`] going in, the
+//! readings the caller queues, [`RecorderEvent`]s, [`TakeSummary`] and [`Progress`]
+//! coming out. Both sides of a recording use these types: the caller's
+//! [`Recorder`](crate::Recorder) and the writer thread; keeping them here makes the
+//! dependency one-way (recorder → writer → settings) instead of the two modules using
+//! each other.
+
+use crate::error::RecordError;
+use crate::files::{Existing, Output, check_paths};
+use crate::{DEFAULT_FPS, MAX_FPS, MIN_FPS};
+use mocap_core::bvh::EulerOrder;
+use mocap_core::glam::Quat;
+use mocap_core::sample::DecodedSample;
+use mocap_core::skeleton::Skeleton;
+use mocap_core::solve::{Calibration, HeadingSettings, RootMotionSettings, SensorKey};
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// How a take is recorded.
+#[derive(Clone, Debug)]
+pub struct RecorderSettings {
+    /// The BVH to write (atomically, when the take ends).
+    pub bvh: PathBuf,
+    /// Whether an existing BVH (and raw take) may be replaced. Default: refuse, checked
+    /// before the take starts and again when the BVH is written.
+    pub existing: Existing,
+    /// The journal; default: the BVH path with `.journal` appended. Must not exist yet
+    /// (an existing one belongs to a take that was never finished: recover it first).
+    pub journal: Option<PathBuf>,
+    /// Also write the raw take here.
+    pub raw: Option<PathBuf>,
+    /// Output frame rate, frames per second, in [1, 240]. Default 100.
+    pub fps: f64,
+    /// Rotation channel order of every joint. Default ZXY.
+    pub order: EulerOrder,
+    /// The skeleton to record (the canonical humanoid scaled to the actor).
+    pub skeleton: Skeleton,
+    /// Time of frame 0 on the readings' clock, seconds.
+    pub take_start: f64,
+    /// The calibration to solve with; can also be given later with
+    /// [`Recorder::set_calibration`](crate::Recorder::set_calibration) (frames wait for it).
+    pub calibration: Option<Calibration>,
+    /// End the take by itself after this many frames.
+    pub frame_limit: Option<u64>,
+    /// How long a frame waits for a lagging sensor before it holds its last value,
+    /// seconds. Default 0.25.
+    pub max_latency: f64,
+    /// How often the journal is handed to the OS, at most 1 s. Default 250 ms.
+    pub flush_interval: Duration,
+    /// Batches ([`Recorder::end_frame`](crate::Recorder::end_frame) calls) that may wait for the writer before new
+    /// ones are dropped (and counted). Default 4096 (45 s at 90 frames per second).
+    pub queue_capacity: usize,
+    /// How long [`Recorder::finish`](crate::Recorder::finish) and dropping the recorder wait for the writer to
+    /// finish the BVH before they give up ([`RecordError::StopTimedOut`]; the writer goes
+    /// on in the background). Default 60 s.
+    pub stop_timeout: Duration,
+    /// Root motion: floor contact (default) or the hips held at their rest position.
+    pub root_motion: RootMotionSettings,
+    /// Heading correction: from the body's constraints (default) or off.
+    pub heading: HeadingSettings,
+}
+
+impl RecorderSettings {
+    /// Defaults (100 fps, ZXY, journal beside the BVH, no raw take) for a take written to
+    /// `bvh` on `skeleton`, frame 0 at `take_start` seconds.
+    pub fn new(bvh: impl Into<PathBuf>, skeleton: Skeleton, take_start: f64) -> Self {
+        RecorderSettings {
+            bvh: bvh.into(),
+            existing: Existing::Refuse,
+            journal: None,
+            raw: None,
+            fps: DEFAULT_FPS,
+            order: EulerOrder::ZXY,
+            skeleton,
+            take_start,
+            calibration: None,
+            frame_limit: None,
+            max_latency: 0.25,
+            flush_interval: Duration::from_millis(250),
+            queue_capacity: 4096,
+            stop_timeout: Duration::from_secs(60),
+            root_motion: RootMotionSettings::default(),
+            heading: HeadingSettings::default(),
+        }
+    }
+
+    /// The journal path in use.
+    pub fn journal_path(&self) -> PathBuf {
+        self.journal.clone().unwrap_or_else(|| {
+            let mut p = self.bvh.clone().into_os_string();
+            p.push(".journal");
+            PathBuf::from(p)
+        })
+    }
+
+    /// Checks the output paths (and `more_outputs`, e.g. a take on another skeleton)
+    /// against each other and against `inputs` (role, path): no two name one file, no
+    /// existing output is replaced without [`RecorderSettings::existing`].
+    /// [`Recorder::start`](crate::Recorder::start) does this without the extras; call it first to fail before a
+    /// calibration rather than after.
+    pub fn check_paths(
+        &self,
+        inputs: &[(&str, &std::path::Path)],
+        more_outputs: &[Output<'_>],
+    ) -> Result<(), RecordError> {
+        let journal = self.journal_path();
+        let mut outputs = vec![
+            Output {
+                role: "the BVH",
+                path: &self.bvh,
+                existing: Some(self.existing),
+            },
+            // An existing journal is an unfinished take: the writer refuses it with advice.
+            Output {
+                role: "the journal",
+                path: &journal,
+                existing: None,
+            },
+        ];
+        if let Some(raw) = &self.raw {
+            outputs.push(Output {
+                role: "the raw take",
+                path: raw,
+                existing: Some(self.existing),
+            });
+        }
+        outputs.extend_from_slice(more_outputs);
+        check_paths(inputs, &outputs)?;
+        Ok(())
+    }
+
+    pub(crate) fn check(&self) -> Result<(), RecordError> {
+        let bad = |m: String| Err(RecordError::Settings(m));
+        if !(self.fps.is_finite() && (MIN_FPS..=MAX_FPS).contains(&self.fps)) {
+            return bad(format!(
+                "the frame rate must be between {MIN_FPS} and {MAX_FPS} fps, got {}",
+                self.fps
+            ));
+        }
+        if !self.take_start.is_finite() {
+            return bad(format!(
+                "take_start must be finite, got {}",
+                self.take_start
+            ));
+        }
+        if !(self.max_latency.is_finite() && self.max_latency >= 0.0) {
+            return bad(format!(
+                "max_latency must be non-negative seconds, got {}",
+                self.max_latency
+            ));
+        }
+        if self.flush_interval.is_zero() || self.flush_interval > Duration::from_secs(1) {
+            return bad("the flush interval must be between 0 and 1 s".into());
+        }
+        if self.bvh.as_os_str().is_empty() || self.bvh.file_name().is_none() {
+            return bad(format!("`{}` is not a file path", self.bvh.display()));
+        }
+        if self.frame_limit == Some(0) {
+            return bad("a frame limit of 0 records nothing".into());
+        }
+        if self.stop_timeout.is_zero() {
+            return bad("the stop timeout must be positive".into());
+        }
+        self.check_paths(&[], &[])
+    }
+}
+
+/// One timestamped reading, as queued for the writer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Reading {
+    pub key: SensorKey,
+    pub time: f64,
+    pub orientation: Quat,
+    pub sample: Option<DecodedSample>,
+}
+
+/// What the writer reports.
+#[derive(Clone, Debug)]
+pub enum RecorderEvent {
+    /// The journal (and raw take) exist and recording runs.
+    Started {
+        /// The journal.
+        journal: PathBuf,
+    },
+    /// Recording stopped with an error; what was recorded is in the journal (the error
+    /// says where and how to recover it).
+    Failed(RecordError),
+    /// The BVH is written and the journal removed.
+    Finished(TakeSummary),
+}
+
+/// A finished take.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TakeSummary {
+    /// The BVH written.
+    pub bvh: PathBuf,
+    /// The raw take written, if any.
+    pub raw: Option<PathBuf>,
+    /// Frames in the BVH.
+    pub frames: u64,
+    /// Its frame rate.
+    pub fps: f64,
+    /// Readings dropped because the writer fell behind.
+    pub dropped_readings: u64,
+}
+
+/// Counters, readable at any time without blocking.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Progress {
+    /// Frames solved and appended to the journal.
+    pub frames: u64,
+    /// Frames handed to the OS (survive a crash of the application).
+    pub frames_safe: u64,
+    /// Readings the writer received.
+    pub readings: u64,
+    /// Readings dropped because the writer fell behind (its queue was full).
+    pub dropped_readings: u64,
+    /// Whether the writer has stopped (finished or failed).
+    pub stopped: bool,
+}
