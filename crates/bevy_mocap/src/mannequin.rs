@@ -1,14 +1,12 @@
 //! The built-in avatar: a procedural, skinned mannequin generated from the canonical
 //! skeleton, so the plugin can show a body with no asset at all.
 //!
-//! Every bone gets a tapered prism (ten sides) from its joint to the next joint along the
-//! limb, an elliptical cross-section on the torso, a sphere for the head and small spheres
-//! at elbows and knees; each part is skinned rigidly to its bone (weight 1), which gives
-//! the jointed look of an artist's mannequin and needs no weight painting. The mesh is in
-//! the T-pose (bind pose); inverse bind matrices are the inverse rest transforms of the
-//! joints (translations only: rest rotations are identity). Sizes scale with stature.
-//! Flat normals; no material (the app chooses one). Positions are in metres in the actor
-//! entity's frame (Y up, the body facing +Z, soles on `y = 0`).
+//! The geometry (tapered prisms per bone, a sphere for the head, spheres at elbows and
+//! knees, each part skinned rigidly to its bone, flat normals, T-pose bind pose) is
+//! Bevy-free in [`mocap_core::mannequin`], shared with the glTF export of
+//! `mocap_record`; this module turns it into a Bevy [`Mesh`] and spawns it. No material
+//! (the app chooses one). Positions are in metres in the actor entity's frame (Y up, the
+//! body facing +Z, soles on `y = 0`).
 //!
 //! The body walks with the rig (its root bone follows the actor's root, see
 //! [`crate::rig`]), so the mesh carries skinned-mesh bounds: give the mesh entity Bevy's
@@ -19,157 +17,33 @@ use crate::rig::MocapRig;
 use bevy_asset::{Assets, RenderAssetUsages};
 use bevy_ecs::prelude::*;
 use bevy_mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
-use bevy_mesh::{Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
+use bevy_mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 use bevy_transform::components::Transform;
-use mocap_core::glam::{Mat4, Vec3};
-use mocap_core::skeleton::{Joint, Skeleton};
-
-const SIDES: usize = 10;
-
-/// Triangles with their bone.
-#[derive(Default)]
-struct Builder {
-    positions: Vec<[f32; 3]>,
-    joints: Vec<[u16; 4]>,
-}
-
-impl Builder {
-    fn tri(&mut self, bone: u16, a: Vec3, b: Vec3, c: Vec3) {
-        for p in [a, b, c] {
-            self.positions.push(p.to_array());
-            self.joints.push([bone, 0, 0, 0]);
-        }
-    }
-
-    /// A tapered prism from `p0` (radius `r0`) to `p1` (radius `r1`); `width` stretches
-    /// the cross-section along `side` (1 = round).
-    fn prism(
-        &mut self,
-        bone: u16,
-        (p0, p1): (Vec3, Vec3),
-        (r0, r1): (f32, f32),
-        side: Vec3,
-        width: f32,
-    ) {
-        let axis = (p1 - p0).normalize_or(Vec3::Y);
-        let u = (side - axis * side.dot(axis))
-            .try_normalize()
-            .unwrap_or_else(|| axis.any_orthonormal_vector());
-        let v = axis.cross(u);
-        let ring = |c: Vec3, r: f32, k: usize| {
-            let a = k as f32 / SIDES as f32 * core::f32::consts::TAU;
-            c + (u * a.cos() * width + v * a.sin()) * r
-        };
-        for k in 0..SIDES {
-            let (a0, a1) = (ring(p0, r0, k), ring(p0, r0, k + 1));
-            let (b0, b1) = (ring(p1, r1, k), ring(p1, r1, k + 1));
-            self.tri(bone, a0, b0, b1);
-            self.tri(bone, a0, b1, a1);
-            self.tri(bone, p0, a1, a0);
-            self.tri(bone, p1, b0, b1);
-        }
-    }
-
-    fn sphere(&mut self, bone: u16, c: Vec3, r: f32) {
-        let (stacks, slices) = (8, 12);
-        let point = |i: usize, j: usize| {
-            let theta = i as f32 / stacks as f32 * core::f32::consts::PI;
-            let phi = j as f32 / slices as f32 * core::f32::consts::TAU;
-            c + Vec3::new(
-                theta.sin() * phi.cos(),
-                theta.cos(),
-                theta.sin() * phi.sin(),
-            ) * r
-        };
-        for i in 0..stacks {
-            for j in 0..slices {
-                let (a, b, cc, d) = (
-                    point(i, j),
-                    point(i + 1, j),
-                    point(i + 1, j + 1),
-                    point(i, j + 1),
-                );
-                self.tri(bone, a, cc, b);
-                self.tri(bone, a, d, cc);
-            }
-        }
-    }
-}
-
-/// Radii (start, end) and cross-section width of a bone's part, as fractions of stature.
-fn part(joint: Joint) -> (f32, f32, f32) {
-    use Joint::*;
-    match joint {
-        Hips => (0.068, 0.064, 1.5),
-        Spine => (0.064, 0.068, 1.45),
-        Chest | UpperChest => (0.072, 0.062, 1.45),
-        Neck => (0.025, 0.024, 1.0),
-        Head => (0.0, 0.0, 1.0),
-        LeftShoulder | RightShoulder => (0.026, 0.028, 1.0),
-        LeftUpperArm | RightUpperArm => (0.028, 0.022, 1.0),
-        LeftLowerArm | RightLowerArm => (0.022, 0.017, 1.0),
-        LeftHand | RightHand => (0.017, 0.012, 1.8),
-        LeftUpperLeg | RightUpperLeg => (0.042, 0.030, 1.0),
-        LeftLowerLeg | RightLowerLeg => (0.029, 0.020, 1.0),
-        LeftFoot | RightFoot => (0.022, 0.018, 1.5),
-        LeftToes | RightToes => (0.017, 0.012, 1.6),
-    }
-}
+use mocap_core::glam::Mat4;
+use mocap_core::mannequin::mannequin;
+use mocap_core::skeleton::Skeleton;
 
 /// The mannequin's mesh (T-pose) and inverse bind matrices, joints in
-/// `skeleton.bones()` order.
+/// `skeleton.bones()` order: [`mocap_core::mannequin::mannequin`]'s geometry as a Bevy
+/// [`Mesh`], with skinned-mesh bounds.
 pub fn mannequin_mesh(skeleton: &Skeleton) -> (Mesh, Vec<Mat4>) {
-    let h = skeleton.height();
-    let mut b = Builder::default();
-    let mut inverse_bind = Vec::new();
-    for (i, bone) in skeleton.bones().iter().enumerate() {
-        let j = bone.joint;
-        let p0 = skeleton.rest_position(j).unwrap_or(Vec3::ZERO);
-        inverse_bind.push(Mat4::from_translation(-p0));
-        let seg = skeleton.segment(j).unwrap_or(Vec3::Y * 0.05);
-        let p1 = p0 + seg;
-        let (r0, r1, width) = part(j);
-        let i = i as u16;
-        match j {
-            Joint::Head => b.sphere(i, p0 + seg * 0.45, 0.062 * h),
-            _ => {
-                // Torso parts are wide left–right; feet and hands wide across the sole/palm.
-                let side = match j {
-                    Joint::LeftFoot | Joint::RightFoot | Joint::LeftToes | Joint::RightToes => {
-                        Vec3::X
-                    }
-                    Joint::LeftHand | Joint::RightHand => Vec3::Z,
-                    _ => Vec3::X,
-                };
-                b.prism(i, (p0, p1), (r0 * h, r1 * h), side, width);
-            }
-        }
-        if matches!(
-            j,
-            Joint::LeftLowerArm | Joint::RightLowerArm | Joint::LeftLowerLeg | Joint::RightLowerLeg
-        ) {
-            b.sphere(i, p0, r0 * h * 1.1);
-        }
-    }
-    let n = b.positions.len();
+    let m = mannequin(skeleton);
     let mut mesh = Mesh::new(
         PrimitiveTopology::TriangleList,
         RenderAssetUsages::default(),
     )
-    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, b.positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, m.positions)
+    .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, m.normals)
     .with_inserted_attribute(
         Mesh::ATTRIBUTE_JOINT_INDEX,
-        VertexAttributeValues::Uint16x4(b.joints),
+        VertexAttributeValues::Uint16x4(m.joints),
     )
-    .with_inserted_attribute(
-        Mesh::ATTRIBUTE_JOINT_WEIGHT,
-        vec![[1.0f32, 0.0, 0.0, 0.0]; n],
-    );
-    mesh.compute_flat_normals();
+    .with_inserted_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, m.weights)
+    .with_inserted_indices(Indices::U32(m.indices));
     if let Err(e) = mesh.generate_skinned_mesh_bounds() {
         bevy_log::warn!("mocap: mannequin without skinned-mesh bounds: {e}");
     }
-    (mesh, inverse_bind)
+    (mesh, m.inverse_bind)
 }
 
 /// Spawns the mannequin for an actor whose rig came from

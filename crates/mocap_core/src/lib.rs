@@ -15,6 +15,7 @@
 //! | [`sim`] | the simulated sensor suit: calibration prelude, virtual sensors with MPU-6050 errors, link faults, ground truth |
 //! | [`solve`] | sensor → bone mapping, pose capture, two-pose and T-pose calibration, heading reset, filling unmeasured bones |
 //! | [`fusion`] | orientation filters turning raw gyro/accel/mag samples into sensor → earth quaternions |
+//! | [`mannequin`] | the procedural mannequin's geometry (positions, normals, skin) for a canonical skeleton |
 //! | [`panic_message`](mod@panic_message) | the text of a caught panic, for worker threads that report one |
 //!
 //! ## Frames and units, in one sentence
@@ -26,6 +27,7 @@
 
 pub mod frames;
 pub mod fusion;
+pub mod mannequin;
 pub mod panic_message;
 pub mod protocol;
 
