@@ -1,31 +1,257 @@
-//! The plugin's cost per app frame, measured as the difference between an app with the
-//! plugin (actors calibrated, sensors streaming) and the same app without it, in the same
-//! run. The goal compares with a baseline whose rigs are animated by a trivial system
-//! (any animated character pays Bevy's transform propagation); the difference to still
-//! rigs, which includes that propagation, is printed too. Scenarios from the plugin issue: 1 actor × 10 sensors at 200 Hz, and 12 actors ×
-//! 17 sensors at 200 Hz; frames at 90 Hz (11.1 ms). Goal: ≤ 30 µs and ≤ 110 µs.
+//! The plugin's cost per app frame, two ways.
+//!
+//! 1. **The plugin's own systems** (the goal figure, criterion): the `PreUpdate` and
+//!    `PostUpdate` schedules of an app that holds nothing but the plugin (no transform
+//!    propagation, no time plugin: the bench advances `Time` itself), run on the
+//!    single-threaded executor, timed around those two schedules only. The bench checks
+//!    that every system in them is one of the plugin's. Feeding the sensors and the
+//!    message update in `First` happen outside the timed part.
+//! 2. **Whole app frames**: `App::update` of a headless app (task pools, time on
+//!    `TimeUpdateStrategy::ManualDuration`, transforms, the multi-threaded executor) with
+//!    the plugin, against the same app whose rigs a trivial system animates instead, in
+//!    the same run. Its difference is the plugin's cost as an app sees it, but it is the
+//!    difference of two ~0.5 ms frames and moves by more than the goal between runs.
+//!
+//! Sensors: one deterministic simulated suit per actor (`mocap_core::sim`, fused mode,
+//! 200 Hz, its own seed, the CMU clip looping, no calibration prelude), stepped on the
+//! sensors' clock in step with the app's manual clock (90 Hz frames, 11.1 ms), its samples
+//! injected with their sensor time (`MocapLinks::inject_at`). Actors are calibrated from
+//! the suit's truth (mounting and heading offset of each sensor), so the solver, the
+//! heading correction and root motion see a real performance; both are on, as on the
+//! default actor. Scenarios from the plugin issue: 1 actor × 10 sensors (goal ≤ 30 µs)
+//! and 12 actors × 17 sensors (goal ≤ 110 µs).
 
-use bevy_app::{App, TaskPoolPlugin};
+use bevy_app::{App, First, PostUpdate, PreUpdate, TaskPoolPlugin};
+use bevy_ecs::schedule::{InternedScheduleLabel, ScheduleLabel, SingleThreadedExecutor};
 use bevy_mocap::prelude::*;
-use bevy_time::{TimePlugin, TimeUpdateStrategy};
+use bevy_time::{Time, TimePlugin, TimeUpdateStrategy};
 use bevy_transform::TransformPlugin;
 use bevy_transform::components::Transform;
 use criterion::Criterion;
 use mocap_core::frames::ZUP_TO_YUP;
 use mocap_core::glam::Quat;
-use mocap_core::sample::{DecodedSample, Payload, SensorId};
-use mocap_core::skeleton::SensorPreset;
+use mocap_core::sim::{Prelude, SimSample, Suit, SuitConfig, load_clip};
+use mocap_core::skeleton::{PoseClip, SensorPreset, Skeleton};
 use mocap_core::solve::{BodyMap, Calibration, CalibrationMethod, SensorCalibration};
+use std::cell::RefCell;
 use std::time::{Duration, Instant};
 
 const FRAME_HZ: f64 = 90.0;
 const SENSOR_HZ: f64 = 200.0;
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/clips/cmu_131_01.bvh"
+);
+/// Frames run before anything is timed (heading corrector and root motion settle).
+const WARM_UP_FRAMES: u64 = 200;
 
 struct Scenario {
     name: &'static str,
     actors: usize,
     preset: SensorPreset,
     goal_us: f64,
+}
+
+/// One simulated suit per actor, its links starting at `first_link`.
+struct Performers {
+    suits: Vec<(Suit, u16)>,
+    scratch: Vec<SimSample>,
+    /// Frames fed so far (the app's manual clock is `frames / FRAME_HZ`).
+    frames: u64,
+}
+
+impl Performers {
+    /// `actors` suits of `preset` playing the clip, each with its own seed.
+    fn new(s: &Scenario, skeleton: &Skeleton, clip: &PoseClip) -> Performers {
+        let mut first = 0u16;
+        let suits = (0..s.actors)
+            .map(|i| {
+                let config = SuitConfig {
+                    preset: s.preset,
+                    rate_hz: SENSOR_HZ,
+                    prelude: Prelude::NONE,
+                    looping: true,
+                    seed: 1 + i as u64,
+                    ..SuitConfig::default()
+                };
+                let suit = Suit::new(config, skeleton.clone(), clip.clone())
+                    .unwrap_or_else(|e| panic!("simulated suit: {e}"));
+                let links = suit.link_count() as u16;
+                first += links;
+                (suit, first - links)
+            })
+            .collect();
+        Performers {
+            suits,
+            scratch: Vec::new(),
+            frames: 0,
+        }
+    }
+
+    /// Injects every sample each suit takes up to the next frame's time on the sensors'
+    /// clock (which is the app's clock: both start at 0).
+    fn feed(&mut self, links: &mut MocapLinks) {
+        self.frames += 1;
+        let until = self.frames as f64 / FRAME_HZ;
+        for (suit, first) in &mut self.suits {
+            while suit.time() <= until + 1e-9 {
+                self.scratch.clear();
+                suit.step(&mut self.scratch);
+                for s in &self.scratch {
+                    let link = *first + suit.sensors()[s.sensor].link as u16;
+                    links.inject_at(link, s.time, s.sample);
+                }
+            }
+        }
+    }
+}
+
+/// The actor a suit's wearer is: its sensors on the suit's links, calibrated from the
+/// suit's truth (`W = ZUP_TO_YUP · Rz(−heading offset)`, `M` = the mounting).
+fn actor_for(s: &Scenario, suit: &Suit, first_link: u16) -> MocapActor {
+    let template = BodyMap::from_preset(s.preset);
+    let map = BodyMap {
+        bindings: template
+            .bindings
+            .into_iter()
+            .map(|mut b| {
+                b.key.link += first_link;
+                b
+            })
+            .collect(),
+    };
+    let sensors = suit
+        .sensors()
+        .iter()
+        .map(|v| SensorCalibration {
+            key: mocap_core::solve::SensorKey {
+                link: first_link + v.link as u16,
+                id: v.id,
+            },
+            joint: v.site.joint,
+            world_from_sensor_world: ZUP_TO_YUP * Quat::from_rotation_z(-v.heading_offset),
+            sensor_to_bone: v.sensor_to_bone,
+        })
+        .collect();
+    let mut actor = MocapActor::with_preset(s.preset, 1.75).with_map(map);
+    actor.calibration = Some(Calibration {
+        method: CalibrationMethod::TwoPose,
+        sensors,
+    });
+    actor
+}
+
+/// Spawns one actor per suit, each with its canonical rig.
+fn spawn_actors(app: &mut App, s: &Scenario, performers: &Performers) {
+    let first = app.world().resource::<MocapLinks>().link_count() as u16;
+    assert_eq!(first, 0, "the bench app has no other sources");
+    for (suit, first_link) in &performers.suits {
+        {
+            let mut links = app.world_mut().resource_mut::<MocapLinks>();
+            for l in 0..suit.link_count() {
+                links.add_injected_link(format!("bench{}", first_link + l as u16));
+            }
+        }
+        let actor = actor_for(s, suit, *first_link);
+        let skeleton = actor.skeleton.clone();
+        let world = app.world_mut();
+        let entity = world.spawn((actor, Transform::default())).id();
+        // The lead's per-joint animation layering component goes here once it lands:
+        // insert it on `entity` (with the layers a typical app would run, e.g. an
+        // animation clip under the upper body) so both figures include its cost.
+        let mut commands = world.commands();
+        let rig = spawn_canonical_rig(&mut commands, entity, &skeleton);
+        commands.entity(entity).insert(rig);
+        world.flush();
+    }
+}
+
+/// The plugin alone: its systems in `PreUpdate` and `PostUpdate` on the single-threaded
+/// executor, `Time` advanced by [`plugin_frame`].
+fn plugin_only_app(s: &Scenario, performers: &Performers) -> App {
+    let mut app = App::new();
+    app.add_plugins(MocapPlugin::new());
+    app.init_resource::<Time>();
+    for label in [PreUpdate.intern(), PostUpdate.intern()] {
+        app.edit_schedule(label, |schedule| {
+            schedule.set_executor(SingleThreadedExecutor::new());
+        });
+    }
+    app.update();
+    spawn_actors(&mut app, s, performers);
+    check_only_plugin_systems(&mut app, &[PreUpdate.intern(), PostUpdate.intern()]);
+    app
+}
+
+/// How many systems each of `labels` holds in `app` (initialising the schedules).
+fn system_counts(app: &mut App, labels: &[InternedScheduleLabel]) -> Vec<usize> {
+    labels
+        .iter()
+        .map(|&label| {
+            let world = app.world_mut();
+            if !world
+                .resource::<bevy_ecs::schedule::Schedules>()
+                .contains(label)
+            {
+                return 0;
+            }
+            world.schedule_scope(label, |world, schedule| {
+                schedule
+                    .initialize(world)
+                    .unwrap_or_else(|e| panic!("{label:?}: {e}"));
+                schedule.systems_len()
+            })
+        })
+        .collect()
+}
+
+/// Panics (a bench set-up error) unless the timed schedules hold the plugin's systems
+/// only: the same app without the plugin has none in them. Prints how many are timed.
+fn check_only_plugin_systems(app: &mut App, labels: &[InternedScheduleLabel]) {
+    let mut bare = App::new();
+    bare.init_resource::<Time>();
+    bare.update();
+    let foreign = system_counts(&mut bare, labels);
+    assert!(
+        foreign.iter().all(|&n| n == 0),
+        "the timed schedules {labels:?} hold {foreign:?} systems without the plugin"
+    );
+    let counts = system_counts(app, labels);
+    println!("timed: {labels:?} with {counts:?} systems, all the plugin's");
+}
+
+/// Panics (a bench set-up error) unless every sensor streams and every actor is solved,
+/// so what is timed is the plugin at work.
+fn check_solving(app: &mut App, s: &Scenario) {
+    let sensors = s.preset.sites().len() * s.actors;
+    let streaming = app
+        .world()
+        .resource::<SensorReadings>()
+        .iter()
+        .filter(|(_, state)| state.latest.is_some() && !state.stale)
+        .count();
+    assert_eq!(streaming, sensors, "sensors streaming");
+    let world = app.world_mut();
+    let mut poses = world.query::<&ActorPose>();
+    let solved = poses.iter(world).filter(|p| p.solved.is_some()).count();
+    assert_eq!(solved, s.actors, "actors solved");
+}
+
+/// One frame of the plugin-only app: feed, advance the clock, update messages (untimed),
+/// then the plugin's `PreUpdate` and `PostUpdate` (timed).
+fn plugin_frame(app: &mut App, performers: &mut Performers) -> Duration {
+    performers.feed(&mut app.world_mut().resource_mut::<MocapLinks>());
+    let world = app.world_mut();
+    world
+        .resource_mut::<Time>()
+        .advance_by(Duration::from_secs_f64(1.0 / FRAME_HZ));
+    world.run_schedule(First);
+    let start = Instant::now();
+    world.run_schedule(PreUpdate);
+    world.run_schedule(PostUpdate);
+    let spent = start.elapsed();
+    world.clear_trackers();
+    spent
 }
 
 /// Marks the baseline's joints, which a trivial system animates.
@@ -35,7 +261,7 @@ struct Animated;
 /// A stand-in for any animation system: writes every joint's rotation each frame, so
 /// the baseline pays the same transform propagation as the plugin's rigs.
 fn animate(
-    time: bevy_ecs::system::Res<bevy_time::Time>,
+    time: bevy_ecs::system::Res<Time>,
     mut joints: bevy_ecs::system::Query<&mut Transform, bevy_ecs::query::With<Animated>>,
 ) {
     let a = time.elapsed_secs();
@@ -44,135 +270,84 @@ fn animate(
     }
 }
 
-/// What the plugin is compared with.
-#[derive(Clone, Copy, PartialEq)]
-enum Baseline {
-    /// The same rigs, never moving.
-    Static,
-    /// The same rigs, moved every frame by a trivial system.
-    Animated,
-}
-
-/// An app with `actors` calibrated actors on canonical rigs, each on its own injected
-/// links, or (`baseline = Some(..)`) the same app without the plugin.
-fn build(s: &Scenario, baseline: Option<Baseline>) -> (App, Vec<(u16, u8)>) {
+/// A headless app (task pools, manual time, transforms); with the plugin and the actors,
+/// or (`plugin == false`) the same rigs animated by [`animate`].
+fn whole_app(s: &Scenario, performers: &Performers, plugin: bool) -> App {
     let mut app = App::new();
     app.add_plugins((TaskPoolPlugin::default(), TimePlugin, TransformPlugin));
     app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
         1.0 / FRAME_HZ,
     )));
-    let mut sensors = Vec::new();
-    if let Some(kind) = baseline {
-        // The same rigs exist in the baseline (any animated app has its skeletons); only
-        // the plugin's work differs.
+    if plugin {
+        app.add_plugins(MocapPlugin::new());
         app.update();
-        for _ in 0..s.actors {
-            let actor = MocapActor::with_preset(s.preset, 1.75);
-            let entity = app.world_mut().spawn(Transform::default()).id();
-            let mut commands = app.world_mut().commands();
-            let rig = spawn_canonical_rig(&mut commands, entity, &actor.skeleton);
-            app.world_mut().flush();
-            if kind == Baseline::Animated {
-                for b in &rig.bones {
-                    app.world_mut().entity_mut(b.entity).insert(Animated);
-                }
-            }
-        }
-        if kind == Baseline::Animated {
-            app.add_systems(bevy_app::Update, animate);
-        }
-        return (app, sensors);
+        spawn_actors(&mut app, s, performers);
+        return app;
     }
-    app.add_plugins(MocapPlugin::new());
     app.update();
     for _ in 0..s.actors {
-        let template = BodyMap::from_preset(s.preset);
-        let links_needed = template
-            .bindings
-            .iter()
-            .map(|b| b.key.link + 1)
-            .max()
-            .unwrap_or(0);
-        let first = app.world().resource::<MocapLinks>().link_count() as u16;
-        let mut world = app.world_mut();
-        let mut links = world.resource_mut::<MocapLinks>();
-        for l in 0..links_needed {
-            links.add_injected_link(format!("bench{}", first + l));
-        }
-        let map = BodyMap {
-            bindings: template
-                .bindings
-                .into_iter()
-                .map(|mut b| {
-                    b.key.link += first;
-                    b
-                })
-                .collect(),
-        };
-        let mut actor = MocapActor::with_preset(s.preset, 1.75).with_map(map.clone());
-        actor.calibration = Some(Calibration {
-            method: CalibrationMethod::TwoPose,
-            sensors: map
-                .bindings
-                .iter()
-                .map(|b| SensorCalibration {
-                    key: b.key,
-                    joint: b.joint,
-                    world_from_sensor_world: ZUP_TO_YUP,
-                    sensor_to_bone: Quat::from_rotation_x(0.2),
-                })
-                .collect(),
-        });
-        sensors.extend(map.bindings.iter().map(|b| (b.key.link, b.key.id.0)));
-        let skeleton = actor.skeleton.clone();
-        world = app.world_mut();
-        let entity = world.spawn((actor, Transform::default())).id();
-        let mut commands = world.commands();
-        let rig = spawn_canonical_rig(&mut commands, entity, &skeleton);
-        commands.entity(entity).insert(rig);
-        world.flush();
-    }
-    (app, sensors)
-}
-
-/// One frame: inject the samples that arrived since the last frame, then update.
-fn frame(app: &mut App, sensors: &[(u16, u8)], k: u64) {
-    let per_frame = SENSOR_HZ / FRAME_HZ;
-    let n = ((k + 1) as f64 * per_frame) as u64 - (k as f64 * per_frame) as u64;
-    if !sensors.is_empty() {
-        let mut links = app.world_mut().resource_mut::<MocapLinks>();
-        for i in 0..n {
-            let angle = (k * 3 + i) as f32 * 0.01;
-            for &(link, id) in sensors {
-                let q = Quat::from_rotation_y(angle + f32::from(id) * 0.1)
-                    * Quat::from_rotation_x(0.3 * angle.sin());
-                links.inject(
-                    link,
-                    DecodedSample {
-                        sensor: SensorId(id),
-                        sequence: None,
-                        device_time_us: None,
-                        payload: Payload::Orientation(q),
-                    },
-                );
-            }
+        let actor = MocapActor::with_preset(s.preset, 1.75);
+        let entity = app.world_mut().spawn(Transform::default()).id();
+        let mut commands = app.world_mut().commands();
+        let rig = spawn_canonical_rig(&mut commands, entity, &actor.skeleton);
+        app.world_mut().flush();
+        for b in &rig.bones {
+            app.world_mut().entity_mut(b.entity).insert(Animated);
         }
     }
-    app.update();
+    app.add_systems(bevy_app::Update, animate);
+    app
 }
 
-fn mean_frame_us(app: &mut App, sensors: &[(u16, u8)], frames: u64) -> f64 {
-    for k in 0..200 {
-        frame(app, sensors, k);
+/// Mean `App::update` time over `frames` frames, µs (feeding untimed).
+fn mean_update_us(app: &mut App, performers: Option<&mut Performers>, frames: u64) -> f64 {
+    let mut spent = Duration::ZERO;
+    let mut performers = performers;
+    for _ in 0..frames {
+        if let Some(p) = performers.as_deref_mut() {
+            p.feed(&mut app.world_mut().resource_mut::<MocapLinks>());
+        }
+        let start = Instant::now();
+        app.update();
+        spent += start.elapsed();
     }
-    let start = Instant::now();
-    for k in 0..frames {
-        frame(app, sensors, 200 + k);
+    spent.as_secs_f64() * 1e6 / frames as f64
+}
+
+/// Per-frame times of one scenario. The median is what a frame costs; the mean also
+/// carries the frames another process preempted, which a busy machine makes many of.
+struct Summary {
+    frames: usize,
+    median_us: f64,
+    mean_us: f64,
+    slow_share: f64,
+}
+
+impl Summary {
+    fn of(mut frames: Vec<Duration>) -> Summary {
+        frames.sort_unstable();
+        let us = |d: Duration| d.as_secs_f64() * 1e6;
+        let n = frames.len().max(1);
+        let median = frames.get(frames.len() / 2).copied().map_or(0.0, us);
+        let slow = frames.iter().filter(|&&d| us(d) > 3.0 * median).count();
+        Summary {
+            frames: frames.len(),
+            median_us: median,
+            mean_us: frames.iter().copied().map(us).sum::<f64>() / n as f64,
+            slow_share: slow as f64 / n as f64,
+        }
     }
-    start.elapsed().as_secs_f64() * 1e6 / frames as f64
+}
+
+fn load_uptime() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|e| format!("unknown ({e})"))
 }
 
 fn main() {
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP}: {e}"));
+    let (skeleton, clip) = load_clip(&bytes, 1.75).unwrap_or_else(|e| panic!("{CLIP}: {e}"));
     let scenarios = [
         Scenario {
             name: "1 actor x 10 sensors",
@@ -190,42 +365,76 @@ fn main() {
     let mut c = Criterion::default()
         .configure_from_args()
         .measurement_time(Duration::from_secs(3));
+    let mut summaries = Vec::new();
     for s in &scenarios {
-        let (mut app, sensors) = build(s, None);
-        let mut k = 0;
-        c.bench_function(&format!("plugin frame: {}", s.name), |b| {
-            b.iter(|| {
-                frame(&mut app, &sensors, k);
-                k += 1;
+        let mut performers = Performers::new(s, &skeleton, &clip);
+        let mut app = plugin_only_app(s, &performers);
+        for _ in 0..WARM_UP_FRAMES {
+            plugin_frame(&mut app, &mut performers);
+        }
+        check_solving(&mut app, s);
+        // Every timed frame, criterion's warm-up included, for the summary below.
+        let frames = RefCell::new(Vec::new());
+        c.bench_function(&format!("plugin systems per frame: {}", s.name), |b| {
+            b.iter_custom(|iters| {
+                let mut spent = Duration::ZERO;
+                let mut frames = frames.borrow_mut();
+                for _ in 0..iters {
+                    let frame = plugin_frame(&mut app, &mut performers);
+                    frames.push(frame);
+                    spent += frame;
+                }
+                spent
             })
         });
+        summaries.push(Summary::of(frames.into_inner()));
     }
     c.final_summary();
     println!(
-        "\nadded cost per frame, same run (goal: against the animated baseline, which pays the same transform propagation):"
+        "\nthe plugin's systems per frame (load average {}):",
+        load_uptime()
     );
-    for s in &scenarios {
-        let (mut still, none) = build(s, Some(Baseline::Static));
-        let (mut moving, _) = build(s, Some(Baseline::Animated));
-        let (mut app, sensors) = build(s, None);
-        let frames = 3000;
-        // Interleave to share the machine's state fairly.
-        let (mut with, mut base_still, mut base_moving) = (0.0, 0.0, 0.0);
-        for _ in 0..3 {
-            base_still += mean_frame_us(&mut still, &none, frames) / 3.0;
-            base_moving += mean_frame_us(&mut moving, &none, frames) / 3.0;
-            with += mean_frame_us(&mut app, &sensors, frames) / 3.0;
-        }
-        let added = with - base_moving;
+    for (s, f) in scenarios.iter().zip(&summaries) {
         println!(
-            "  {:<24} {:>7.1} µs with the plugin; added {:>6.1} µs vs animated rigs ({:.2}% of an 11.1 ms frame, goal <= {} µs: {}), {:>6.1} µs vs still rigs",
+            "  {:<24} median {:>6.1} µs, mean {:>6.1} µs over {} frames, {:.2}% of them over \
+             3x the median (preempted) (goal <= {} µs: {})",
             s.name,
-            with,
-            added,
-            added / 11_111.0 * 100.0,
+            f.median_us,
+            f.mean_us,
+            f.frames,
+            f.slow_share * 100.0,
             s.goal_us,
-            if added <= s.goal_us { "met" } else { "NOT met" },
-            with - base_still,
+            if f.mean_us <= s.goal_us {
+                "met"
+            } else {
+                "NOT met"
+            },
         );
     }
+    println!(
+        "\nwhole app frames, same run (multi-threaded executor, transform propagation; \
+         the difference of two frames, noisy):"
+    );
+    for s in &scenarios {
+        let mut performers = Performers::new(s, &skeleton, &clip);
+        let mut with = whole_app(s, &performers, true);
+        let mut animated = whole_app(s, &performers, false);
+        let frames = 3000;
+        let (mut with_us, mut base_us) = (0.0, 0.0);
+        mean_update_us(&mut with, Some(&mut performers), WARM_UP_FRAMES);
+        mean_update_us(&mut animated, None, WARM_UP_FRAMES);
+        // Interleaved, to share the machine's state fairly.
+        for _ in 0..3 {
+            base_us += mean_update_us(&mut animated, None, frames) / 3.0;
+            with_us += mean_update_us(&mut with, Some(&mut performers), frames) / 3.0;
+        }
+        println!(
+            "  {:<24} {:>7.1} µs with the plugin, {:>7.1} µs with animated rigs: added {:>6.1} µs",
+            s.name,
+            with_us,
+            base_us,
+            with_us - base_us,
+        );
+    }
+    println!("(load average {})", load_uptime());
 }

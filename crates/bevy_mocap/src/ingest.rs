@@ -47,7 +47,8 @@ pub struct MocapLinks {
     sim: Option<SimulatedLinks>,
     names: Vec<String>,
     epoch: Instant,
-    injected: Vec<(u16, DecodedSample)>,
+    /// Injected samples with their source time (`None`: the host time of the drain).
+    injected: Vec<(u16, DecodedSample, Option<f64>)>,
     /// One host filter per raw sensor (the same code the recorder's re-solve uses).
     fusion: Mutex<HostFusion>,
     /// The SlimeVR tracker server, if one is configured and listening.
@@ -152,7 +153,15 @@ impl MocapLinks {
     /// Queues a decoded sample as if it had just arrived on `link`; it is processed in the
     /// next `PreUpdate`, stamped with the host time of that moment.
     pub fn inject(&mut self, link: u16, sample: DecodedSample) {
-        self.injected.push((link, sample));
+        self.injected.push((link, sample, None));
+    }
+
+    /// Queues a decoded sample of `link` taken at `time` seconds on its source's clock
+    /// (like the simulated suit's samples, which carry sensor time); it is processed in
+    /// the next `PreUpdate`. For sources stepped by the app, e.g. several simulated
+    /// performers in a benchmark or a test.
+    pub fn inject_at(&mut self, link: u16, time: f64, sample: DecodedSample) {
+        self.injected.push((link, sample, Some(time)));
     }
 
     /// Where the SlimeVR tracker server listens (the actual port when 0 was configured),
@@ -419,8 +428,8 @@ pub(crate) fn drain_sources(
     for (link, sample, t) in slime_samples {
         ctx.process(link, sample, t);
     }
-    for (link, sample) in std::mem::take(&mut links.injected) {
-        ctx.process(link, sample, host_now);
+    for (link, sample, time) in std::mem::take(&mut links.injected) {
+        ctx.process(link, sample, time.unwrap_or(host_now));
     }
     if let Some(sim) = &mut links.sim {
         let started = *sim.started.get_or_insert(now);
