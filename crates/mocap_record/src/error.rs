@@ -86,20 +86,30 @@ pub enum RecordError {
         /// The journal holding them.
         journal: PathBuf,
     },
-    /// Writing the final BVH failed; the journal is kept.
+    /// Writing the final BVH (or `.glb`) failed; the journal is kept.
     #[error(
-        "cannot write the BVH {}: {error}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
+        "cannot write {} {}: {error}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
+        crate::recover::take_role(path),
         path.display(),
         journal.display(),
         journal.display()
     )]
     Finalise {
-        /// The BVH.
+        /// The BVH or `.glb`.
         path: PathBuf,
         /// The OS error.
         error: Arc<io::Error>,
         /// The journal that still holds the take.
         journal: PathBuf,
+    },
+    /// The take cannot be written as a glTF binary (a number too large for it, or more
+    /// than 4 GiB).
+    #[error("cannot write the glTF file {}: {error}", path.display())]
+    Glb {
+        /// The `.glb`.
+        path: PathBuf,
+        /// Why.
+        error: crate::gltf_out::GlbError,
     },
     /// A journal or raw take could not be read.
     #[error("{}: {error}", path.display())]

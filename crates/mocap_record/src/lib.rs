@@ -29,8 +29,10 @@
 //! | [`sampler`] | [`FrameSampler`]: readings → poses at exact frame times |
 //! | [`journal`] | the journal format, [`JournalReader`] |
 //! | [`raw`] | the raw-take format, [`RawReader`] |
-//! | [`recover`](mod@recover) | journal → BVH |
+//! | [`gltf_out`] | takes as glTF 2.0 binary (`.glb`): skeleton nodes, skin, animation, the mannequin |
+//! | [`recover`](mod@recover) | journal → BVH (or `.glb`) |
 //! | [`resolve`](mod@resolve) | raw take → BVH, optionally with another calibration or filter |
+//! | [`rig_take`] | a finished take written again on a driven rig's own skeleton, on its own thread |
 //! | [`session`] | [`TakeSession`]: fusion, timed calibration, then recording, for headless takes |
 //! | [`truth`] | scoring a simulated take against the clip it was recorded from (the truth report) |
 //! | [`host_fusion`] | [`HostFusion`]: one filter per raw IMU sensor |
@@ -46,6 +48,7 @@ pub mod calibration_file;
 mod crc32;
 mod error;
 pub mod files;
+pub mod gltf_out;
 pub mod header;
 pub mod host_fusion;
 pub mod journal;
@@ -54,6 +57,7 @@ pub mod record;
 pub mod recorder;
 pub mod recover;
 pub mod resolve;
+pub mod rig_take;
 pub mod sampler;
 pub mod sensor_map;
 pub mod session;
@@ -63,6 +67,7 @@ mod writer;
 
 pub use error::{FormatError, RecordError};
 pub use files::{Existing, PathError};
+pub use gltf_out::{GlbError, GlbOptions};
 pub use header::TakeLayout;
 pub use host_fusion::HostFusion;
 pub use journal::JournalReader;

@@ -1,13 +1,18 @@
-//! Turning a journal into a BVH: after a crash (`mocap recover`), and at every normal
-//! stop (the recorder writes its BVH this way too, so both paths are the same code).
+//! Turning a journal into a BVH or a glTF binary: after a crash (`mocap recover`), and at
+//! every normal stop (the recorder writes its take this way too, so both paths are the
+//! same code). The output's extension chooses the format: `.glb` (any case) is glTF
+//! ([`crate::gltf_out`], with the mannequin), anything else BVH.
 //!
 //! Two passes over the journal: the first counts the intact frames (stopping quietly at a
 //! cut or damaged last record), the second streams them into the BVH, which is written
-//! atomically. Memory use does not grow with the take's length.
+//! atomically. Memory use does not grow with the take's length. A `.glb` holds each
+//! channel's keys together, so its second pass gathers the poses in memory (about 370
+//! bytes a frame, 130 MB for an hour at 100 fps) before the file is written atomically.
 
 use crate::bvh_out::{self, AtomicWriteError};
 use crate::error::{FormatError, RecordError};
 use crate::files::{Existing, Output, check_paths};
+use crate::gltf_out::{GlbOptions, is_glb_path, poses_to_glb};
 use crate::journal::JournalReader;
 use crate::record::Tail;
 use std::path::Path;
@@ -25,28 +30,39 @@ pub struct Recovered {
     pub tail: Option<Tail>,
 }
 
-/// Writes the BVH of the take in `journal` to `out` (atomically). The journal is left as
-/// it is. `out` must not be the journal, and an existing `out` is replaced only with
+/// Writes the take in `journal` to `out` (atomically): a glTF binary with the mannequin
+/// when `out` ends in `.glb` (any case), else a BVH. The journal is left as it is. `out`
+/// must not be the journal, and an existing `out` is replaced only with
 /// [`Existing::Replace`].
 pub fn recover(journal: &Path, out: &Path, existing: Existing) -> Result<Recovered, RecordError> {
     check_paths(
         &[("journal", journal)],
         &[Output {
-            role: "the BVH",
+            role: take_role(out),
             path: out,
             existing: Some(existing),
         }],
     )?;
-    journal_to_bvh(journal, out, existing, None)
+    journal_to_take(journal, out, existing, None, &GlbOptions::default())
+}
+
+/// How messages name a take file: "the BVH", or "the glTF file" for a `.glb`.
+pub(crate) fn take_role(out: &Path) -> &'static str {
+    if is_glb_path(out) {
+        "the glTF file"
+    } else {
+        "the BVH"
+    }
 }
 
 /// [`recover`] without the path check, optionally checking that the journal holds
-/// `expected` frames.
-pub(crate) fn journal_to_bvh(
+/// `expected` frames; `glb` applies when `out` is a `.glb`.
+pub(crate) fn journal_to_take(
     journal: &Path,
     out: &Path,
     existing: Existing,
     expected: Option<u64>,
+    glb: &GlbOptions,
 ) -> Result<Recovered, RecordError> {
     let read_err = |e: FormatError| RecordError::read(journal, e);
     let mut counter = JournalReader::open(journal).map_err(read_err)?;
@@ -68,6 +84,12 @@ pub(crate) fn journal_to_bvh(
         }));
     }
     let mut reader = JournalReader::open(journal).map_err(read_err)?;
+    let recovered = Recovered {
+        frames,
+        fps: layout.fps,
+        take_start: layout.take_start,
+        tail,
+    };
     let poses = (0..frames).map(|i| match reader.next_frame() {
         Ok(Some(p)) => Ok(p),
         Ok(None) => Err(FormatError::BadRecord {
@@ -76,6 +98,18 @@ pub(crate) fn journal_to_bvh(
         }),
         Err(e) => Err(e),
     });
+    if is_glb_path(out) {
+        let poses = poses.collect::<Result<Vec<_>, _>>().map_err(read_err)?;
+        let bytes = poses_to_glb(&layout.skeleton, layout.fps, &poses, glb).map_err(|e| {
+            RecordError::Glb {
+                path: out.to_owned(),
+                error: e,
+            }
+        })?;
+        crate::files::write_atomically(out, existing, &bytes)
+            .map_err(|e| RecordError::create(out, e))?;
+        return Ok(recovered);
+    }
     bvh_out::write_atomically(
         out,
         existing,
@@ -89,10 +123,5 @@ pub(crate) fn journal_to_bvh(
         AtomicWriteError::Io(io) => RecordError::create(out, io),
         AtomicWriteError::Source(f) => read_err(f),
     })?;
-    Ok(Recovered {
-        frames,
-        fps: layout.fps,
-        take_start: layout.take_start,
-        tail,
-    })
+    Ok(recovered)
 }

@@ -7,6 +7,7 @@
 
 use crate::error::RecordError;
 use crate::files::{Existing, Output, check_paths};
+use crate::gltf_out::GlbOptions;
 use crate::{DEFAULT_FPS, MAX_FPS, MIN_FPS};
 use mocap_core::bvh::EulerOrder;
 use mocap_core::glam::Quat;
@@ -19,8 +20,12 @@ use std::time::Duration;
 /// How a take is recorded.
 #[derive(Clone, Debug)]
 pub struct RecorderSettings {
-    /// The BVH to write (atomically, when the take ends).
+    /// The take to write (atomically, when the take ends): a BVH, or a glTF binary
+    /// ([`crate::gltf_out`]) when the path ends in `.glb` (any case).
     pub bvh: PathBuf,
+    /// How a `.glb` take is written (units, mannequin or not); unused for a BVH.
+    /// Default: metres, with the mannequin.
+    pub glb: GlbOptions,
     /// Whether an existing BVH (and raw take) may be replaced. Default: refuse, checked
     /// before the take starts and again when the BVH is written.
     pub existing: Existing,
@@ -66,6 +71,7 @@ impl RecorderSettings {
     pub fn new(bvh: impl Into<PathBuf>, skeleton: Skeleton, take_start: f64) -> Self {
         RecorderSettings {
             bvh: bvh.into(),
+            glb: GlbOptions::default(),
             existing: Existing::Refuse,
             journal: None,
             raw: None,
@@ -106,7 +112,7 @@ impl RecorderSettings {
         let journal = self.journal_path();
         let mut outputs = vec![
             Output {
-                role: "the BVH",
+                role: crate::recover::take_role(&self.bvh),
                 path: &self.bvh,
                 existing: Some(self.existing),
             },

@@ -1,7 +1,8 @@
 //! The writer thread: receives readings, resamples and solves frames
 //! ([`FrameSampler`]), appends them to the journal (and samples to the raw take), hands
 //! both to the OS every flush interval and syncs them to disk about once a second. On a
-//! normal stop it writes the BVH from the journal atomically and removes the journal. On
+//! normal stop it writes the take from the journal atomically (BVH, or glTF binary for a
+//! `.glb` path) and removes the journal. On
 //! a write error it stops, keeps the journal and reports how many frames are safe. A panic
 //! (a bug) is caught and reported as [`RecordError::WriterPanicked`], never a silent end.
 
@@ -468,16 +469,22 @@ impl<'a> Writer<'a> {
                 take_start: self.settings.take_start,
             });
         }
-        crate::recover::journal_to_bvh(
+        crate::recover::journal_to_take(
             &self.journal_path,
             &self.settings.bvh,
             self.settings.existing,
             Some(frames),
+            &self.settings.glb,
         )
         .map_err(|e| match e {
             RecordError::Create { error, .. } => RecordError::Finalise {
                 path: self.settings.bvh.clone(),
                 error,
+                journal: self.journal_path.clone(),
+            },
+            RecordError::Glb { error, .. } => RecordError::Finalise {
+                path: self.settings.bvh.clone(),
+                error: Arc::new(io::Error::other(error.to_string())),
                 journal: self.journal_path.clone(),
             },
             other => other,
