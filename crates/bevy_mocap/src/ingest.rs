@@ -13,6 +13,7 @@ use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
 use bevy_time::Time;
+use mocap_core::glam::Quat;
 use mocap_core::protocol::{GateSettings, GatedDecoder};
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::sim::{Suit, SuitStream, load_clip};
@@ -38,6 +39,16 @@ struct SimulatedLinks {
     started: Option<f64>,
 }
 
+/// One sample of this frame as it was decoded, with the orientation the plugin solved
+/// with (`IDENTITY` for status reports, which carry none): what a raw take stores.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct DecodedReading {
+    pub key: SensorKey,
+    pub time: f64,
+    pub orientation: Quat,
+    pub sample: DecodedSample,
+}
+
 /// Every open source. Created at `Startup` from [`MocapConfig`].
 #[derive(Resource)]
 pub struct MocapLinks {
@@ -49,6 +60,10 @@ pub struct MocapLinks {
     epoch: Instant,
     /// Injected samples with their source time (`None`: the host time of the drain).
     injected: Vec<(u16, DecodedSample, Option<f64>)>,
+    /// This frame's accepted samples as decoded, kept only while `keep_decoded` (a raw
+    /// take is being recorded).
+    decoded: Vec<DecodedReading>,
+    keep_decoded: bool,
     /// One host filter per raw sensor (the same code the recorder's re-solve uses).
     fusion: Mutex<HostFusion>,
     /// The SlimeVR tracker server, if one is configured and listening.
@@ -162,6 +177,25 @@ impl MocapLinks {
     /// performers in a benchmark or a test.
     pub fn inject_at(&mut self, link: u16, time: f64, sample: DecodedSample) {
         self.injected.push((link, sample, Some(time)));
+    }
+
+    /// Whether the drain keeps this frame's decoded samples ([`MocapLinks::decoded`]).
+    pub(crate) fn keeps_decoded(&self) -> bool {
+        self.keep_decoded
+    }
+
+    /// Keeps (or stops keeping) the decoded samples, from the next drain on.
+    pub(crate) fn keep_decoded(&mut self, keep: bool) {
+        self.keep_decoded = keep;
+        if !keep {
+            self.decoded = Vec::new();
+        }
+    }
+
+    /// This frame's accepted samples (and status reports) as decoded, in the order of the
+    /// [`SensorSample`] messages; empty unless kept.
+    pub(crate) fn decoded(&self) -> &[DecodedReading] {
+        &self.decoded
     }
 
     /// Where the SlimeVR tracker server listens (the actual port when 0 was configured),
@@ -289,6 +323,8 @@ pub(crate) fn open_sources(
         names: Vec::new(),
         epoch: Instant::now(),
         injected: Vec::new(),
+        decoded: Vec::new(),
+        keep_decoded: false,
         fusion: Mutex::new(fusion),
         slime: None,
         slime_configured: false,
@@ -392,7 +428,9 @@ pub(crate) fn drain_sources(
     let links = &mut *links;
     let host_now = links.host_seconds(Instant::now());
     let slime_samples = drain_slimevr(links);
+    links.decoded.clear();
     let mut ctx = Ctx {
+        decoded: links.keep_decoded.then_some(&mut links.decoded),
         readings: &mut readings,
         samples: &mut samples,
         names: &links.names,
@@ -507,6 +545,8 @@ struct Ctx<'a, 'w> {
     names: &'a [String],
     fusion: &'a mut HostFusion,
     now: f64,
+    /// Where decoded samples are kept, if they are.
+    decoded: Option<&'a mut Vec<DecodedReading>>,
 }
 
 impl Ctx<'_, '_> {
@@ -529,7 +569,17 @@ impl Ctx<'_, '_> {
                 state.raw = true;
                 self.fusion.orientation(key, t, &sample)
             }
-            Payload::Status(_) => return,
+            Payload::Status(_) => {
+                if let Some(d) = self.decoded.as_mut() {
+                    d.push(DecodedReading {
+                        key,
+                        time: t,
+                        orientation: Quat::IDENTITY,
+                        sample,
+                    });
+                }
+                return;
+            }
         };
         match orientation.filter(|q| q.is_finite() && (q.length() - 1.0).abs() < 0.05) {
             Some(q) => {
@@ -538,6 +588,14 @@ impl Ctx<'_, '_> {
                     orientation: q.normalize(),
                 };
                 state.accept(sample_t, sample.sequence, self.now);
+                if let Some(d) = self.decoded.as_mut() {
+                    d.push(DecodedReading {
+                        key,
+                        time: t,
+                        orientation: sample_t.orientation,
+                        sample,
+                    });
+                }
                 self.samples.write(SensorSample {
                     key,
                     sample: sample_t,

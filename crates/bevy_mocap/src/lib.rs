@@ -246,10 +246,17 @@ impl Plugin for MocapRecordingPlugin {
             .add_systems(
                 PostUpdate,
                 (
-                    recording::record.run_if(
-                        on_message::<recording::StartRecording>
-                            .or_eager(any_with_component::<recording::ActiveRecording>),
-                    ),
+                    // No sync point between them: a recorder started this frame is fed
+                    // from the next one, and a start sees the recordings as they were
+                    // when the frame began.
+                    (
+                        recording::feed_recordings
+                            .run_if(any_with_component::<recording::ActiveRecording>),
+                        recording::report_recordings
+                            .run_if(any_with_component::<recording::ActiveRecording>),
+                        recording::start_recordings.run_if(on_message::<recording::StartRecording>),
+                    )
+                        .chain_ignore_deferred(),
                     recording::poll_rig_conversions
                         .run_if(any_with_component::<recording::RigConversion>),
                 )

@@ -7,16 +7,17 @@
 //! receives instead of sensor samples (no calibration needed): see [`crate::vmc`].
 
 use crate::actor::MocapActor;
+use crate::ingest::MocapLinks;
 use crate::readings::{SensorReadings, SensorSample};
 use crate::vmc::VmcInput;
 use bevy_ecs::prelude::*;
 use bevy_log::{info, warn};
-use mocap_core::bvh::{Bvh, EulerOrder, WriteOptions};
 use mocap_core::skeleton::Skeleton;
-use mocap_core::solve::{Calibration, RigSkeleton, canonical_poses};
+use mocap_core::solve::{Calibration, RigSkeleton};
 use mocap_ingest::vmc::{VmcFrame, stand_in_calibration, stand_in_heading, stand_in_readings};
 use mocap_record::files::{Existing, Output};
 use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
+use mocap_record::rig_take::{RigTake, RigTakeJob};
 use std::path::PathBuf;
 
 /// Starts recording an actor to a BVH file.
@@ -88,64 +89,11 @@ pub struct RigTakeWritten {
 }
 
 /// A conversion of a finished canonical take to the rig's skeleton, running on its own
-/// thread (no disk I/O on the app's thread). A thread that panics is reported as a
-/// [`RecordingFailed`], like one that returns an error.
+/// thread (`mocap_record::rig_take`: no disk I/O on the app's thread, written atomically).
+/// A thread that panics or vanishes is reported as a [`RecordingFailed`], like one that
+/// returns an error.
 #[derive(Component)]
-pub struct RigConversion(crossbeam_channel::Receiver<Result<(PathBuf, u64), String>>);
-
-/// Converts the canonical take at `canonical` to `rig`'s skeleton, written to `out`
-/// atomically (`mocap_record::files`); an existing `out` is replaced only with
-/// [`Existing::Replace`].
-pub fn write_rig_take(
-    canonical: &std::path::Path,
-    skeleton: &Skeleton,
-    rig: &RigSkeleton,
-    out: &std::path::Path,
-    existing: Existing,
-) -> Result<u64, String> {
-    let text = std::fs::read(canonical).map_err(|e| format!("{}: {e}", canonical.display()))?;
-    let bvh = Bvh::parse(text).map_err(|e| format!("{}: {e}", canonical.display()))?;
-    let poses = canonical_poses(&bvh, skeleton);
-    let rig_bvh = rig.bvh_from_poses(skeleton, &poses, bvh.frame_time(), EulerOrder::ZXY);
-    mocap_record::files::write_atomically(
-        out,
-        existing,
-        rig_bvh.to_bvh_string(&WriteOptions::default()).as_bytes(),
-    )
-    .map_err(|e| format!("{}: {e}", out.display()))?;
-    Ok(poses.len() as u64)
-}
-
-/// Runs [`write_rig_take`] on its own thread; a panic there arrives as an error.
-fn spawn_rig_conversion(
-    canonical: PathBuf,
-    skeleton: Skeleton,
-    rig: RigSkeleton,
-    out: PathBuf,
-    existing: Existing,
-) -> RigConversion {
-    let (tx, rx) = crossbeam_channel::bounded(1);
-    let spawned = std::thread::Builder::new()
-        .name("mocap-rig-take".into())
-        .spawn(move || {
-            let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                write_rig_take(&canonical, &skeleton, &rig, &out, existing)
-            }))
-            .unwrap_or_else(|panic| {
-                Err(format!(
-                    "the conversion thread failed: {}",
-                    mocap_core::panic_message::panic_message(&*panic)
-                ))
-            });
-            let _ = tx.send(result.map(|n| (out, n)));
-        });
-    if let Err(e) = spawned {
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        let _ = tx.send(Err(format!("cannot start the conversion thread: {e}")));
-        return RigConversion(rx);
-    }
-    RigConversion(rx)
-}
+pub struct RigConversion(RigTakeJob);
 
 /// On an actor while it records.
 #[derive(Component)]
@@ -157,6 +105,9 @@ pub struct ActiveRecording {
     take_start: f64,
     rig: Option<(RigSkeleton, Skeleton, PathBuf)>,
     existing: Existing,
+    /// Whether a raw take is written (the decoded samples are pushed, not only the
+    /// orientations).
+    raw: bool,
     /// For an actor driven by a [`crate::vmc::VmcPerformer`]: the time of the newest
     /// frame pushed (its stand-in sensors are recorded instead of sensor samples).
     vmc_last: Option<f64>,
@@ -214,59 +165,57 @@ pub(crate) fn poll_rig_conversions(
     conversions: Query<(Entity, &RigConversion)>,
 ) {
     for (entity, conversion) in &conversions {
-        let result = match conversion.0.try_recv() {
-            Ok(result) => result,
-            Err(crossbeam_channel::TryRecvError::Empty) => continue,
-            Err(crossbeam_channel::TryRecvError::Disconnected) => {
-                Err("the conversion thread ended without a result".into())
-            }
+        let Some(result) = conversion.0.poll() else {
+            continue;
         };
         commands.entity(entity).remove::<RigConversion>();
         match result {
-            Ok((path, frames)) => commands.trigger(RigTakeWritten {
+            Ok(RigTake { path, frames }) => commands.trigger(RigTakeWritten {
                 entity,
                 path,
                 frames,
             }),
-            Err(reason) => commands.trigger(RecordingFailed {
+            Err(e) => commands.trigger(RecordingFailed {
                 entity,
-                reason: format!("the take on the rig's skeleton: {reason}"),
+                reason: format!("the take on the rig's skeleton: {e}"),
             }),
         }
     }
 }
 
-/// What [`record`] reads of an actor: a VMC performer's receiver too, if it has one.
-type RecordedActor = (
+/// What [`start_recordings`] reads of an actor: a VMC performer's receiver too, if it has
+/// one.
+type StartingActor = (
     Entity,
     &'static MocapActor,
-    Option<&'static mut ActiveRecording>,
+    Has<ActiveRecording>,
     Option<&'static crate::rig::MocapRig>,
     Option<&'static VmcInput>,
 );
 
-/// `PostUpdate` ([`crate::MocapSystems::Record`]): starts and stops recorders, feeds them
-/// this frame's samples, reports their events.
-pub(crate) fn record(
+/// `PostUpdate` ([`crate::MocapSystems::Record`], on [`StartRecording`]): starts
+/// recorders. Runs after the recorders of this frame were fed, and its commands are
+/// applied after the schedule's, so a new recorder gets the samples of the next frame
+/// on.
+pub(crate) fn start_recordings(
     mut commands: Commands,
     mut starts: MessageReader<StartRecording>,
-    mut stops: MessageReader<StopRecording>,
-    mut samples: MessageReader<SensorSample>,
-    mut actors: Query<RecordedActor>,
+    actors: Query<StartingActor>,
     readings: Res<SensorReadings>,
+    mut links: Option<ResMut<MocapLinks>>,
     nodes: Query<(
         Option<&bevy_ecs::name::Name>,
         &bevy_transform::components::Transform,
     )>,
 ) {
     for start in starts.read() {
-        let Ok((entity, actor, active, rig, vmc)) = actors.get(start.actor) else {
+        let Ok((entity, actor, recording, rig, vmc)) = actors.get(start.actor) else {
             continue;
         };
         let fail = |commands: &mut Commands, reason: String| {
             commands.trigger(RecordingFailed { entity, reason })
         };
-        if active.is_some() {
+        if recording {
             fail(&mut commands, "already recording".into());
             continue;
         }
@@ -321,79 +270,137 @@ pub(crate) fn record(
                 continue;
             }
         }
-        match Recorder::start(settings) {
-            Ok(mut recorder) => {
-                let vmc_last = vmc_start.flatten().map(|(t, frame)| {
-                    push_stand_ins(&mut recorder, &actor.skeleton, &frame, t);
-                    t
-                });
-                info!(
-                    "mocap: recording {} at {} fps",
-                    start.path.display(),
-                    start.fps
-                );
-                commands.entity(entity).insert(ActiveRecording {
-                    recorder,
-                    path: start.path.clone(),
-                    calibration: Some(calibration),
-                    stopping: false,
-                    take_start: clock,
-                    rig: start.rig_bvh.clone().zip(rig).map(|(out, rig)| {
-                        let skeleton = rig.skeleton(
-                            |e| {
-                                nodes.get(e).ok().and_then(|(n, _)| n).map_or_else(
-                                    || format!("bone{}", e.index()),
-                                    |n| n.as_str().to_owned(),
-                                )
-                            },
-                            |e| {
-                                nodes
-                                    .get(e)
-                                    .map_or(mocap_core::glam::Vec3::ZERO, |(_, t)| t.translation)
-                            },
-                        );
-                        (skeleton, actor.skeleton.clone(), out)
-                    }),
-                    existing,
-                    vmc_last,
-                });
+        let mut recorder = match Recorder::start(settings) {
+            Ok(recorder) => recorder,
+            Err(e) => {
+                fail(&mut commands, e.to_string());
+                continue;
             }
-            Err(e) => fail(&mut commands, e.to_string()),
+        };
+        let vmc_last = vmc_start.flatten().map(|(t, frame)| {
+            push_stand_ins(&mut recorder, &actor.skeleton, &frame, t);
+            t
+        });
+        // A sensor take's raw stream needs the samples as decoded, which the drain keeps
+        // only while a raw take is written.
+        let raw = start.raw.is_some() && vmc_last.is_none();
+        if raw && let Some(links) = links.as_mut() {
+            links.keep_decoded(true);
         }
+        info!(
+            "mocap: recording {} at {} fps",
+            start.path.display(),
+            start.fps
+        );
+        let rig = start.rig_bvh.clone().zip(rig).map(|(out, rig)| {
+            let skeleton = rig.skeleton(
+                |e| {
+                    nodes
+                        .get(e)
+                        .ok()
+                        .and_then(|(n, _)| n)
+                        .map_or_else(|| format!("bone{}", e.index()), |n| n.as_str().to_owned())
+                },
+                |e| {
+                    nodes
+                        .get(e)
+                        .map_or(mocap_core::glam::Vec3::ZERO, |(_, t)| t.translation)
+                },
+            );
+            (skeleton, actor.skeleton.clone(), out)
+        });
+        commands.entity(entity).insert(ActiveRecording {
+            recorder,
+            path: start.path.clone(),
+            calibration: Some(calibration),
+            stopping: false,
+            take_start: clock,
+            rig,
+            existing,
+            raw,
+            vmc_last,
+        });
     }
+}
+
+/// What [`feed_recordings`] reads of a recording actor.
+type FedActor = (
+    Entity,
+    &'static MocapActor,
+    &'static mut ActiveRecording,
+    Option<&'static VmcInput>,
+);
+
+/// `PostUpdate` ([`crate::MocapSystems::Record`], while recording): hands each recorder
+/// this frame's samples of its actor's sensors (as decoded, for a raw take) or its VMC
+/// performer's new frames, a new calibration if the actor got one, and stops the
+/// recorders [`StopRecording`] asks to.
+pub(crate) fn feed_recordings(
+    mut stops: MessageReader<StopRecording>,
+    mut samples: MessageReader<SensorSample>,
+    mut actors: Query<FedActor>,
+    links: Option<Res<MocapLinks>>,
+) {
     let stop_requests: Vec<Entity> = stops.read().map(|s| s.actor).collect();
     let frame: Vec<SensorSample> = samples.read().copied().collect();
-    for (entity, actor, active, _, vmc) in &mut actors {
-        let Some(mut active) = active else { continue };
+    let decoded = links.as_ref().map_or(&[][..], |l| l.decoded());
+    for (entity, actor, mut active, vmc) in &mut actors {
         let active = &mut *active;
-        if !active.stopping {
-            if let Some(last) = &mut active.vmc_last {
-                for (t, f) in vmc.map_or(&[][..], |input| input.received()) {
-                    if *t > *last {
-                        push_stand_ins(&mut active.recorder, &actor.skeleton, f, *t);
-                        *last = *t;
-                    }
+        if active.stopping {
+            continue;
+        }
+        if let Some(last) = &mut active.vmc_last {
+            for (t, f) in vmc.map_or(&[][..], |input| input.received()) {
+                if *t > *last {
+                    push_stand_ins(&mut active.recorder, &actor.skeleton, f, *t);
+                    *last = *t;
+                }
+            }
+        } else {
+            if actor.calibration != active.calibration
+                && let Some(cal) = actor.calibration.clone()
+            {
+                let from = frame.last().map_or(0.0, |s| s.sample.time);
+                active.recorder.set_calibration(cal.clone(), from);
+                active.calibration = Some(cal);
+            }
+            let mapped = |key| actor.map.binding(key).is_some();
+            if active.raw {
+                for d in decoded.iter().filter(|d| mapped(d.key)) {
+                    active
+                        .recorder
+                        .push_sample(d.key, d.time, d.orientation, &d.sample);
                 }
             } else {
-                if actor.calibration != active.calibration
-                    && let Some(cal) = actor.calibration.clone()
-                {
-                    let from = frame.last().map_or(0.0, |s| s.sample.time);
-                    active.recorder.set_calibration(cal.clone(), from);
-                    active.calibration = Some(cal);
-                }
-                for s in frame.iter().filter(|s| actor.map.binding(s.key).is_some()) {
+                for s in frame.iter().filter(|s| mapped(s.key)) {
                     active
                         .recorder
                         .push(s.key, s.sample.time, s.sample.orientation);
                 }
             }
-            active.recorder.end_frame();
-            if stop_requests.contains(&entity) {
-                active.recorder.stop(None);
-                active.stopping = true;
-            }
         }
+        active.recorder.end_frame();
+        if stop_requests.contains(&entity) {
+            active.recorder.stop(None);
+            active.stopping = true;
+        }
+    }
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::Record`], while recording, after
+/// [`feed_recordings`]): turns recorder events into [`RecordingStarted`],
+/// [`RecordingFinished`] and [`RecordingFailed`], starts the take on the rig's skeleton
+/// once the canonical one is written, and stops keeping decoded samples when no raw take
+/// needs them any more.
+pub(crate) fn report_recordings(
+    mut commands: Commands,
+    mut actors: Query<(Entity, &mut ActiveRecording)>,
+    links: Option<ResMut<MocapLinks>>,
+) {
+    let mut raw_needed = false;
+    for (entity, mut active) in &mut actors {
+        let active = &mut *active;
+        let mut ended = false;
         while let Some(event) = active.recorder.poll_event() {
             match event {
                 RecorderEvent::Started { journal } => {
@@ -406,6 +413,7 @@ pub(crate) fn record(
                         reason: e.to_string(),
                     });
                     commands.entity(entity).remove::<ActiveRecording>();
+                    ended = true;
                 }
                 RecorderEvent::Finished(summary) => {
                     info!(
@@ -414,13 +422,15 @@ pub(crate) fn record(
                         summary.frames
                     );
                     if let Some((rig, skeleton, out)) = active.rig.take() {
-                        commands.entity(entity).insert(spawn_rig_conversion(
-                            summary.bvh.clone(),
-                            skeleton,
-                            rig,
-                            out,
-                            active.existing,
-                        ));
+                        commands
+                            .entity(entity)
+                            .insert(RigConversion(RigTakeJob::spawn(
+                                summary.bvh.clone(),
+                                skeleton,
+                                rig,
+                                out,
+                                active.existing,
+                            )));
                     }
                     commands.trigger(RecordingFinished {
                         entity,
@@ -428,9 +438,16 @@ pub(crate) fn record(
                         frames: summary.frames,
                     });
                     commands.entity(entity).remove::<ActiveRecording>();
+                    ended = true;
                 }
             }
         }
+        raw_needed |= active.raw && !active.stopping && !ended;
+    }
+    if let Some(mut links) = links
+        && links.keeps_decoded() != raw_needed
+    {
+        links.keep_decoded(raw_needed);
     }
 }
 
@@ -449,23 +466,40 @@ mod tests {
     #[derive(Resource, Default)]
     struct Failures(Vec<String>);
 
-    /// A conversion thread that ended without sending (it panicked before the fix, or
-    /// was killed) must not leave the actor waiting forever.
+    /// A conversion that fails (here: its canonical take is gone) must be reported as
+    /// a recording failure naming what went wrong, and leave the actor.
     #[test]
-    fn a_conversion_thread_that_vanishes_is_a_recording_failure() {
+    fn a_failed_conversion_is_a_recording_failure() {
         let mut world = World::new();
         world.init_resource::<Failures>();
         world.add_observer(|e: On<RecordingFailed>, mut f: ResMut<Failures>| {
             f.0.push(e.reason.clone())
         });
-        let (tx, rx) = crossbeam_channel::bounded(1);
-        drop(tx);
-        let actor = world.spawn(RigConversion(rx)).id();
-        world.run_system_once(poll_rig_conversions).unwrap();
-        world.flush();
+        let dir = std::env::temp_dir().join(format!("bevy-mocap-conv-{}", std::process::id()));
+        let skeleton = Skeleton::humanoid(1.75).unwrap();
+        let rig = RigSkeleton {
+            bones: Vec::new(),
+            actor_to_rig: mocap_core::glam::Quat::IDENTITY,
+            rest_root: mocap_core::glam::Vec3::ZERO,
+            root_scale: 1.0,
+        };
+        let job = RigTakeJob::spawn(
+            dir.join("gone.bvh"),
+            skeleton,
+            rig,
+            dir.join("rig.bvh"),
+            Existing::Refuse,
+        );
+        let actor = world.spawn(RigConversion(job)).id();
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+        while world.get::<RigConversion>(actor).is_some() && std::time::Instant::now() < deadline {
+            world.run_system_once(poll_rig_conversions).unwrap();
+            world.flush();
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
         let failures = &world.resource::<Failures>().0;
         assert_eq!(failures.len(), 1, "{failures:?}");
-        assert!(failures[0].contains("without a result"), "{failures:?}");
+        assert!(failures[0].contains("gone.bvh"), "{failures:?}");
         assert!(world.get::<RigConversion>(actor).is_none());
     }
 }
