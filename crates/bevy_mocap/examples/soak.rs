@@ -61,7 +61,7 @@ fn main() {
         o.0.push(format!("failed {}", e.reason))
     });
     app.update();
-    let mut actor = MocapActor::thesis(1.75);
+    let mut actor = MocapActor::ten_sensor_suit(1.75);
     actor.calibration_settings = CalibrationSettings {
         countdown: 1.9,
         ..CalibrationSettings::default()

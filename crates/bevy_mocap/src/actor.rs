@@ -26,10 +26,29 @@ pub struct MocapActor {
 }
 
 impl MocapActor {
-    /// The thesis' ten sensors on a canonical skeleton of `height` metres (1.75 if the
-    /// height is out of range).
-    pub fn thesis(height: f32) -> Self {
-        Self::with_preset(SensorPreset::Thesis10, height)
+    /// A person `height_m` metres tall (1.75 if out of range) wearing ten sensors: head,
+    /// chest, both upper and lower arms, both thighs and shanks (the original suit of the
+    /// thesis this project starts from). Sensor ids are `m`/`s` on links 0–4 in that
+    /// order (`assets/mocap/thesis10.toml`).
+    pub fn ten_sensor_suit(height_m: f32) -> Self {
+        Self::with_preset(SensorPreset::Thesis10, height_m)
+    }
+
+    /// The same as [`MocapActor::ten_sensor_suit`] (the name it had before).
+    #[doc(hidden)]
+    pub fn thesis(height_m: f32) -> Self {
+        Self::ten_sensor_suit(height_m)
+    }
+
+    /// Seventeen sensors, one on every major segment including pelvis, shoulders, hands
+    /// and feet (`assets/mocap/full17.toml`).
+    pub fn full_body_suit(height_m: f32) -> Self {
+        Self::with_preset(SensorPreset::Full17, height_m)
+    }
+
+    /// Six sensors: head, pelvis, both wrists and ankles (`assets/mocap/sparse6.toml`).
+    pub fn six_sensor_suit(height_m: f32) -> Self {
+        Self::with_preset(SensorPreset::Sparse6, height_m)
     }
 
     /// A preset layout (sensor `i` on link `i / 2`, id `m`/`s`) on a skeleton of `height`.
@@ -75,7 +94,7 @@ impl MocapActor {
 
 impl Default for MocapActor {
     fn default() -> Self {
-        MocapActor::thesis(1.75)
+        MocapActor::ten_sensor_suit(1.75)
     }
 }
 

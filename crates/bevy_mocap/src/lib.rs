@@ -33,6 +33,7 @@ pub mod actor;
 pub mod calibration;
 pub mod heading;
 mod ingest;
+pub mod layer;
 #[cfg(feature = "mannequin")]
 pub mod mannequin;
 pub mod playback;
@@ -43,12 +44,16 @@ pub mod root;
 pub mod sensor_map;
 mod solve;
 pub mod sources;
+#[cfg(feature = "animation")]
+pub mod take_clip;
 pub mod vmc;
 
 pub use ingest::MocapLinks;
 pub use solve::YawHold;
 
-use bevy_app::{App, Plugin, PluginGroup, PluginGroupBuilder, PostUpdate, PreUpdate, Startup};
+use bevy_app::{
+    AnimationSystems, App, Plugin, PluginGroup, PluginGroupBuilder, PostUpdate, PreUpdate, Startup,
+};
 use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::common_conditions::{any_with_component, on_message};
 use bevy_transform::TransformSystems;
@@ -61,13 +66,17 @@ pub mod prelude {
         HeadingReset, ResetHeading, StartCalibration,
     };
     pub use crate::heading::ActorHeading;
+    pub use crate::layer::{JointMask, JointWeights, MocapLayer};
     pub use crate::playback::BvhPlayback;
     pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
     pub use crate::recording::{
         RecordingFailed, RecordingFinished, RecordingStarted, RigTakeWritten, StartRecording,
         StopRecording,
     };
-    pub use crate::rig::{MocapJoint, MocapRig, RigNames, spawn_canonical_rig};
+    pub use crate::rig::{
+        BindSceneRig, CanonicalRig, MocapJoint, MocapRig, NamePreset, RigBindFailed, RigBound,
+        RigNaming, SceneRig, spawn_canonical_rig,
+    };
     pub use crate::root::{ActorRootMotion, ResetActorPosition};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit, SlimeVrSource};
     pub use crate::vmc::{ResetVmcHeading, VmcFailed, VmcOut, VmcPerformer};
@@ -85,7 +94,8 @@ pub enum MocapSystems {
     Calibrate,
     /// `PostUpdate`: solve actors ([`ActorPose`]).
     Solve,
-    /// `PostUpdate`: write rig joint transforms.
+    /// `PostUpdate`, after Bevy's `AnimationSystems`: write rig joint transforms (over
+    /// or blended with the animation's, see [`layer`]).
     WritePose,
     /// `PostUpdate`: feed recorders (see [`recording`]).
     Record,
@@ -151,7 +161,7 @@ impl MocapPlugin {
 
 impl PluginGroup for MocapPlugin {
     fn build(self) -> PluginGroupBuilder {
-        PluginGroupBuilder::start::<Self>()
+        let group = PluginGroupBuilder::start::<Self>()
             .add(MocapCorePlugin {
                 config: self.config,
                 settings: self.settings,
@@ -159,7 +169,35 @@ impl PluginGroup for MocapPlugin {
             .add(MocapIngestPlugin)
             .add(MocapActorPlugin)
             .add(MocapRecordingPlugin)
-            .add(MocapVmcPlugin)
+            .add(MocapVmcPlugin);
+        #[cfg(feature = "animation")]
+        let group = group.add(MocapClipPlugin);
+        group
+    }
+}
+
+/// Takes recorded into Bevy `AnimationClip`s ([`take_clip`]; feature `animation`).
+#[cfg(feature = "animation")]
+pub struct MocapClipPlugin;
+
+#[cfg(feature = "animation")]
+impl Plugin for MocapClipPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_message::<take_clip::StartClipRecording>()
+            .add_message::<take_clip::StopClipRecording>()
+            .add_systems(
+                PostUpdate,
+                (
+                    take_clip::start_clip_recordings
+                        .run_if(on_message::<take_clip::StartClipRecording>),
+                    take_clip::record_clip_frames
+                        .run_if(any_with_component::<take_clip::ClipRecording>),
+                    take_clip::stop_clip_recordings
+                        .run_if(on_message::<take_clip::StopClipRecording>),
+                )
+                    .chain()
+                    .in_set(MocapSystems::Record),
+            );
     }
 }
 
@@ -221,7 +259,9 @@ impl Plugin for MocapCorePlugin {
                 )
                     .chain()
                     .before(TransformSystems::Propagate),
-            );
+            )
+            // Mocap writes win over (or blend with, see `layer`) Bevy's animation.
+            .configure_sets(PostUpdate, MocapSystems::WritePose.after(AnimationSystems));
     }
 }
 
@@ -296,8 +336,18 @@ impl Plugin for MocapActorPlugin {
                     )
                         .chain()
                         .in_set(MocapSystems::Solve),
-                    (solve::write_rigs, rig::write_rig_roots).in_set(MocapSystems::WritePose),
+                    (
+                        layer::capture_animated.run_if(any_with_component::<layer::MocapLayer>),
+                        (solve::write_rigs, rig::write_rig_roots),
+                        layer::blend_layers.run_if(any_with_component::<layer::MocapLayer>),
+                    )
+                        .chain()
+                        .in_set(MocapSystems::WritePose),
                 ),
             );
+        app.add_observer(rig::constructor::bind_scene_rig)
+            .add_observer(rig::constructor::build_canonical_rig);
+        #[cfg(feature = "scene")]
+        app.add_observer(rig::constructor::scene_ready);
     }
 }

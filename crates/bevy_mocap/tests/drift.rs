@@ -53,7 +53,7 @@ fn run(
         30.0,
     );
     app.update();
-    let mut actor = MocapActor::thesis(1.75);
+    let mut actor = MocapActor::ten_sensor_suit(1.75);
     actor.yaw_hold = yaw_hold;
     actor.calibration_settings = CalibrationSettings {
         countdown: 1.0,

@@ -21,7 +21,7 @@ fn the_rig_follows_the_clip_at_the_playback_time() {
     }
     let mut app = common::app(MocapPlugin::new(), 50.0);
     app.update();
-    let actor = MocapActor::thesis(1.75);
+    let actor = MocapActor::ten_sensor_suit(1.75);
     let skeleton = actor.skeleton.clone();
     let mut playback = BvhPlayback::load(std::path::Path::new(common::CLIP), &skeleton).unwrap();
     playback.speed = 2.0;
@@ -71,7 +71,7 @@ fn p2(mut v: Vec<f32>) -> f32 {
 fn the_body_walks_where_the_clip_walks_and_stands_on_the_floor() {
     let mut app = common::app(MocapPlugin::new(), 50.0);
     app.update();
-    let actor = MocapActor::thesis(1.75);
+    let actor = MocapActor::ten_sensor_suit(1.75);
     let skeleton = actor.skeleton.clone();
     let mut playback = BvhPlayback::load(std::path::Path::new(common::CLIP), &skeleton).unwrap();
     playback.looping = false;
@@ -158,7 +158,7 @@ fn a_truncated_bvh_is_a_clear_error() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("cut.bvh");
     std::fs::write(&path, "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0 0\n").unwrap();
-    let skeleton = MocapActor::thesis(1.75).skeleton;
+    let skeleton = MocapActor::ten_sensor_suit(1.75).skeleton;
     let err = BvhPlayback::load(&path, &skeleton).unwrap_err().to_string();
     assert!(err.contains("line"), "{err}");
     assert!(BvhPlayback::load(&dir.join("missing.bvh"), &skeleton).is_err());

@@ -26,7 +26,7 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<Accura
         60.0,
     );
     app.update();
-    let mut actor = MocapActor::thesis(1.75);
+    let mut actor = MocapActor::ten_sensor_suit(1.75);
     actor.calibration_settings = CalibrationSettings {
         countdown: 1.9,
         second_pose,

@@ -27,7 +27,7 @@ fn one_sensor_actor(app: &mut bevy_app::App) -> (Entity, u16, SensorKey) {
         link,
         id: SensorId(b'm'),
     };
-    let mut actor = MocapActor::thesis(1.75).with_map(BodyMap {
+    let mut actor = MocapActor::ten_sensor_suit(1.75).with_map(BodyMap {
         bindings: vec![SensorBinding {
             key,
             joint: Joint::LeftLowerArm,

@@ -20,11 +20,11 @@ fn each_actor_stands_on_its_own_legs_and_a_reset_puts_it_where_asked() {
     app.update();
     let tall = app
         .world_mut()
-        .spawn((MocapActor::thesis(1.95), Transform::default()))
+        .spawn((MocapActor::ten_sensor_suit(1.95), Transform::default()))
         .id();
     let short = app
         .world_mut()
-        .spawn((MocapActor::thesis(1.55), Transform::default()))
+        .spawn((MocapActor::ten_sensor_suit(1.55), Transform::default()))
         .id();
     app.update();
     // Built for each skeleton: the hips stand at their own rest height above the centre.
@@ -54,7 +54,7 @@ fn each_actor_stands_on_its_own_legs_and_a_reset_puts_it_where_asked() {
     // Requests that make no sense are ignored: a non-finite spot, an entity that is not
     // an actor, a despawned one.
     let stranger = app.world_mut().spawn(Transform::default()).id();
-    let gone = app.world_mut().spawn(MocapActor::thesis(1.7)).id();
+    let gone = app.world_mut().spawn(MocapActor::ten_sensor_suit(1.7)).id();
     app.world_mut().despawn(gone);
     for (actor, x, z) in [
         (tall, f32::NAN, 0.0),
@@ -83,7 +83,7 @@ fn each_actor_stands_on_its_own_legs_and_a_reset_puts_it_where_asked() {
         .set_settings(off);
     app.world_mut()
         .entity_mut(tall)
-        .insert(MocapActor::thesis(1.65));
+        .insert(MocapActor::ten_sensor_suit(1.65));
     app.update();
     let rebuilt = app.world().get::<ActorRootMotion>(tall).unwrap();
     let hips = Skeleton::humanoid(1.65).unwrap().rest_pose().root_position;

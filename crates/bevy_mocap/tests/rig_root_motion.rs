@@ -11,7 +11,7 @@ mod common;
 use bevy_app::App;
 use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
-use bevy_mocap::rig::{RigNode, bind_named_rig_in_actor};
+use bevy_mocap::rig::RigNode;
 use bevy_transform::components::{GlobalTransform, Transform};
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::skeleton::{Joint, Pose, Skeleton};
@@ -44,12 +44,12 @@ impl Scene {
         let mut app = common::app(MocapPlugin::new(), 60.0);
         app.update();
         // Never calibrated: the plugin's live solve leaves the poses set here alone.
-        let actor = MocapActor::thesis(1.75);
+        let actor = MocapActor::ten_sensor_suit(1.75);
         let skeleton = actor.skeleton.clone();
         let canonical = app.world_mut().spawn((actor, Transform::default())).id();
         let figure = app
             .world_mut()
-            .spawn((MocapActor::thesis(1.75), Transform::default()))
+            .spawn((MocapActor::ten_sensor_suit(1.75), Transform::default()))
             .id();
         let mut commands = app.world_mut().commands();
         let rig = spawn_canonical_rig(&mut commands, canonical, &skeleton);
@@ -57,8 +57,7 @@ impl Scene {
         app.world_mut().flush();
         let nodes =
             common::spawn_gltf_nodes(app.world_mut(), figure, &common::rigged_figure_gltf());
-        let rig = bind_named_rig_in_actor(&nodes, RigNames::RiggedFigure, &skeleton).unwrap();
-        app.world_mut().entity_mut(figure).insert(rig);
+        common::bind_rigged_figure(app.world_mut(), figure);
         app.update();
         Scene {
             app,

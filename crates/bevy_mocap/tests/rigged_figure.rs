@@ -9,7 +9,6 @@ mod common;
 
 use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
-use bevy_mocap::rig::bind_named_rig_in_actor;
 use bevy_transform::components::{GlobalTransform, Transform};
 use mocap_core::sim::{ImuErrors, SuitConfig};
 use mocap_core::skeleton::Joint;
@@ -38,7 +37,7 @@ fn rigged_figure_bones_point_where_the_canonical_bones_point() {
         ..CalibrationSettings::default()
     };
     let make_actor = || {
-        let mut a = MocapActor::thesis(1.75);
+        let mut a = MocapActor::ten_sensor_suit(1.75);
         a.calibration_settings = settings;
         a
     };
@@ -57,9 +56,8 @@ fn rigged_figure_bones_point_where_the_canonical_bones_point() {
     commands.entity(canonical).insert(rig);
     app.world_mut().flush();
     let nodes = common::spawn_gltf_nodes(app.world_mut(), figure, &gltf);
-    let rig = bind_named_rig_in_actor(&nodes, RigNames::RiggedFigure, &skeleton).unwrap();
+    let rig = common::bind_rigged_figure(app.world_mut(), figure);
     assert_eq!(rig.bones.iter().filter(|b| b.plays.is_some()).count(), 19);
-    app.world_mut().entity_mut(figure).insert(rig);
     app.update();
     app.world_mut()
         .write_message(StartCalibration { actor: canonical });

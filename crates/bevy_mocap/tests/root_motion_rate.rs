@@ -27,7 +27,7 @@ fn travel(app_fps: f64) -> Option<(Vec3, Vec3)> {
         app_fps,
     );
     app.update();
-    let mut actor = MocapActor::thesis(1.75);
+    let mut actor = MocapActor::ten_sensor_suit(1.75);
     actor.calibration_settings = CalibrationSettings {
         countdown: 1.9,
         ..CalibrationSettings::default()

@@ -66,7 +66,7 @@ fn simulated_suit_as_slimevr_trackers_reaches_serial_accuracy() {
     let server = SocketAddr::from((Ipv4Addr::LOCALHOST, port));
 
     // The thesis map, each sensor's key replaced by its tracker's: (link i, IMU 0).
-    let mut actor = MocapActor::thesis(1.75);
+    let mut actor = MocapActor::ten_sensor_suit(1.75);
     let mut map = BodyMap::default();
     for b in &actor.map.bindings {
         let i = suit

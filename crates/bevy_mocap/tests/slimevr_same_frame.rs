@@ -62,7 +62,7 @@ fn a_slimevr_datagram_before_pre_update_is_in_transform_and_global_transform_tha
         .slimevr_key(sensor)
         .expect("the SlimeVR source is running");
     // One sensor on the left lower arm, mounted aligned, with a known heading.
-    let mut actor = MocapActor::thesis(1.75).with_map(BodyMap {
+    let mut actor = MocapActor::ten_sensor_suit(1.75).with_map(BodyMap {
         bindings: vec![SensorBinding {
             key,
             joint: Joint::LeftLowerArm,

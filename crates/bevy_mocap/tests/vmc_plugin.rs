@@ -155,7 +155,7 @@ fn clip_on(skeleton: &Skeleton) -> BvhPlayback {
 
 /// An actor with a canonical rig.
 fn spawn_actor(app: &mut bevy_app::App, extra: impl Bundle) -> (Entity, Skeleton) {
-    let actor = MocapActor::thesis(1.75);
+    let actor = MocapActor::ten_sensor_suit(1.75);
     let skeleton = actor.skeleton.clone();
     let entity = app
         .world_mut()

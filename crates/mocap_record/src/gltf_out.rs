@@ -98,6 +98,22 @@ pub fn is_glb_path(path: &Path) -> bool {
         .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("glb"))
 }
 
+/// Whether a BVH's hierarchy is a canonical skeleton, so its `.glb` gets the mannequin
+/// (see the module docs).
+pub fn is_canonical_hierarchy(bvh: &Bvh) -> bool {
+    let joints = bvh.joints();
+    let rig = Rig {
+        names: joints.iter().map(|j| j.name.clone()).collect(),
+        parents: joints.iter().map(|j| j.parent).collect(),
+        rest: joints.iter().map(|j| j.offset.as_vec3()).collect(),
+        end_sites: joints
+            .iter()
+            .map(|j| j.end_site.map(|e| e.as_vec3()))
+            .collect(),
+    };
+    canonical_skeleton(&rig).is_some()
+}
+
 /// The `.glb` of a BVH clip of any hierarchy and channel order (see the module docs).
 pub fn bvh_to_glb(bvh: &Bvh, options: &GlbOptions) -> Result<Vec<u8>, GlbError> {
     let scale = checked_scale(options.metres_per_unit)?;

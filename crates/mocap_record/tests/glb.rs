@@ -11,7 +11,7 @@ use mocap_core::frames::ZUP_TO_YUP;
 use mocap_core::glam::{DMat4, DQuat, DVec3, EulerRot, Quat, Vec3};
 use mocap_core::skeleton::{Joint, Pose, PoseClip, SensorPreset, Skeleton};
 use mocap_core::solve::{BodyMap, Calibration, CalibrationMethod, SensorCalibration};
-use mocap_record::gltf_out::{GlbOptions, bvh_to_glb, poses_to_glb};
+use mocap_record::gltf_out::{GlbOptions, bvh_to_glb, is_canonical_hierarchy, poses_to_glb};
 use mocap_record::{Existing, Recorder, RecorderSettings, recover};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -304,6 +304,7 @@ fn the_cmu_clip_as_glb_reproduces_every_bone_direction() {
     let glb = bvh_to_glb(&clip, &options).unwrap();
     let loaded = load(&glb);
     // Not the canonical hierarchy: skeleton only.
+    assert!(!is_canonical_hierarchy(&clip));
     assert!(loaded.skin.as_ref().unwrap().mesh.is_none());
     assert_eq!(loaded.translations.len(), 1, "only the root moves");
     let (dir, rot, root) = compare(&clip, CMU_UNIT, &loaded);
@@ -497,6 +498,7 @@ fn a_canonical_take_carries_the_mannequin_skinned_to_its_joints() {
     let poses = wild_poses(90);
     let clip = PoseClip::new(1.0 / 60.0, poses.clone()).unwrap();
     let as_bvh = bvh::from_pose_clip(&body, &clip, EulerOrder::YZX);
+    assert!(is_canonical_hierarchy(&as_bvh));
     for (label, glb) in [
         (
             "poses",

@@ -20,13 +20,26 @@
 //!
 //! - [`spawn_canonical_rig`] builds joint entities for the canonical skeleton itself
 //!   (`t_pose` and `rest_local` identity, rig space = actor space).
-//! - [`bind_named_rig`] adopts an existing hierarchy (a glTF scene) by joint names, with
-//!   name presets ([`RigNames`]) for Mixamo, VRM, the canonical names and RiggedFigure.
+//! - [`bind_rig`] adopts an existing hierarchy (a glTF scene) by joint names: a name
+//!   preset ([`NamePreset`]: Mixamo with any `prefix:`, VRM/Unity and our canonical
+//!   names, CMU, Blender `.L/.R`, the `_l/_r` game style, RiggedFigure), detected or
+//!   given, or an explicit map ([`RigNaming`]); its [`BindReport`] lists what it mapped,
+//!   which canonical joints have no node and which had more than one candidate.
+//! - Declared instead of called ([`constructor`]): [`SceneRig`] on a glTF scene root binds
+//!   the actor once the scene instance is ready, [`CanonicalRig`] spawns the canonical
+//!   joints; both trigger [`RigBound`] (or [`RigBindFailed`]) on the actor.
 
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::skeleton::{Joint, Skeleton};
+
+mod bind;
+pub mod constructor;
+
+pub use bind::{BindReport, RigBinding, RigError, RigNaming, RigNode, bind_rig};
+pub use constructor::{BindSceneRig, CanonicalRig, RigBindFailed, RigBound, SceneRig};
+pub use mocap_core::bvh::NamePreset;
 
 /// One bone of a rig.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,6 +83,14 @@ impl MocapRig {
             root,
         )
         .map(|t| (bone.entity, t))
+    }
+
+    /// The entity of the bone playing `joint`, if the rig has one.
+    pub fn bone(&self, joint: Joint) -> Option<Entity> {
+        self.bones
+            .iter()
+            .find(|b| b.plays.is_some_and(|(j, _)| j == joint))
+            .map(|b| b.entity)
     }
 
     /// The world rotations (rig space) of every bone for solved canonical rotations
@@ -170,238 +191,6 @@ pub fn spawn_canonical_rig(
         rest_root,
         root_scale: 1.0,
     }
-}
-
-/// Joint-name presets for existing humanoid rigs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum RigNames {
-    /// The canonical names (`Hips`, `LeftUpperArm`, ...), as exported by [`spawn_canonical_rig`].
-    Canonical,
-    /// VRM humanoid bone names (`hips`, `leftUpperArm`, ...).
-    Vrm,
-    /// Mixamo (`mixamorig:Hips`, `mixamorig:LeftArm`, ...; the prefix is optional).
-    Mixamo,
-    /// Cesium's RiggedFigure (`torso_joint_1`, `arm_joint_L_1`, ...).
-    RiggedFigure,
-}
-
-impl RigNames {
-    /// The node name playing `joint`, if the preset has one.
-    pub fn name(self, joint: Joint) -> Option<String> {
-        use Joint::*;
-        match self {
-            RigNames::Canonical => Some(joint.name().to_owned()),
-            RigNames::Vrm => Some(joint.vrm_name()),
-            RigNames::Mixamo => Some(
-                match joint {
-                    Hips => "Hips",
-                    Spine => "Spine",
-                    Chest => "Spine1",
-                    UpperChest => "Spine2",
-                    Neck => "Neck",
-                    Head => "Head",
-                    LeftShoulder => "LeftShoulder",
-                    LeftUpperArm => "LeftArm",
-                    LeftLowerArm => "LeftForeArm",
-                    LeftHand => "LeftHand",
-                    RightShoulder => "RightShoulder",
-                    RightUpperArm => "RightArm",
-                    RightLowerArm => "RightForeArm",
-                    RightHand => "RightHand",
-                    LeftUpperLeg => "LeftUpLeg",
-                    LeftLowerLeg => "LeftLeg",
-                    LeftFoot => "LeftFoot",
-                    LeftToes => "LeftToeBase",
-                    RightUpperLeg => "RightUpLeg",
-                    RightLowerLeg => "RightLeg",
-                    RightFoot => "RightFoot",
-                    RightToes => "RightToeBase",
-                }
-                .to_owned(),
-            ),
-            RigNames::RiggedFigure => match joint {
-                Hips => Some("torso_joint_1"),
-                Spine => Some("torso_joint_2"),
-                Chest => Some("torso_joint_3"),
-                Neck => Some("neck_joint_1"),
-                Head => Some("neck_joint_2"),
-                LeftUpperArm => Some("arm_joint_L_1"),
-                LeftLowerArm => Some("arm_joint_L_2"),
-                LeftHand => Some("arm_joint_L_3"),
-                RightUpperArm => Some("arm_joint_R_1"),
-                RightLowerArm => Some("arm_joint_R_2"),
-                RightHand => Some("arm_joint_R_3"),
-                LeftUpperLeg => Some("leg_joint_L_1"),
-                LeftLowerLeg => Some("leg_joint_L_2"),
-                LeftFoot => Some("leg_joint_L_3"),
-                LeftToes => Some("leg_joint_L_5"),
-                RightUpperLeg => Some("leg_joint_R_1"),
-                RightLowerLeg => Some("leg_joint_R_2"),
-                RightFoot => Some("leg_joint_R_3"),
-                RightToes => Some("leg_joint_R_5"),
-                _ => None,
-            }
-            .map(str::to_owned),
-        }
-    }
-
-    /// Whether a node name means `joint` in this preset (Mixamo prefixes such as
-    /// `mixamorig:` are ignored; VRM names compare case-insensitively).
-    pub fn matches(self, joint: Joint, node: &str) -> bool {
-        let Some(want) = self.name(joint) else {
-            return false;
-        };
-        let node = node.rsplit(':').next().unwrap_or(node);
-        match self {
-            RigNames::Vrm => node.eq_ignore_ascii_case(&want),
-            _ => node == want,
-        }
-    }
-}
-
-/// Why a hierarchy could not be bound as a rig.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-pub enum RigError {
-    /// No node plays `Hips`.
-    #[error("no node named for Hips ({0:?} names); is this the right name preset?")]
-    NoHips(RigNames),
-}
-
-/// A node of an existing hierarchy, as [`bind_named_rig`] needs it.
-#[derive(Clone, Debug)]
-pub struct RigNode {
-    /// The entity.
-    pub entity: Entity,
-    /// Its name.
-    pub name: String,
-    /// Parent index in the list (`None` for the top node given).
-    pub parent: Option<usize>,
-    /// Its rest local transform.
-    pub rest: Transform,
-}
-
-/// Builds a rig from an existing hierarchy (parent-first `nodes`, all at rest), whose
-/// top node's parent frame is `rig_space_in_actor` as seen from the actor (the rotation
-/// of the top node's parent relative to the actor entity). Each played bone's T-pose is
-/// its rest rotation turned (shortest arc) so that the bone points along the canonical
-/// T-pose direction of its joint; the bone direction runs from the joint to the node
-/// playing the next joint along the limb (or its first child).
-pub fn bind_named_rig(
-    nodes: &[RigNode],
-    names: RigNames,
-    skeleton: &Skeleton,
-    rig_space_in_actor: Quat,
-) -> Result<MocapRig, RigError> {
-    let plays: Vec<Option<Joint>> = nodes
-        .iter()
-        .map(|n| Joint::ALL.into_iter().find(|&j| names.matches(j, &n.name)))
-        .collect();
-    let Some(root) = plays.iter().position(|p| *p == Some(Joint::Hips)) else {
-        return Err(RigError::NoHips(names));
-    };
-    // Keep the hips' subtree only, parent-first.
-    let mut keep = vec![false; nodes.len()];
-    keep[root] = true;
-    for i in root + 1..nodes.len() {
-        keep[i] = nodes[i].parent.is_some_and(|p| keep[p]);
-    }
-    // Rest world transforms in rig space (the frame of the hips' parent).
-    let mut world: Vec<Transform> = vec![Transform::IDENTITY; nodes.len()];
-    for i in root..nodes.len() {
-        if keep[i] {
-            let parent = if i == root {
-                Transform::IDENTITY
-            } else {
-                nodes[i].parent.map_or(Transform::IDENTITY, |p| world[p])
-            };
-            world[i] = parent.mul_transform(nodes[i].rest);
-        }
-    }
-    let f = rig_space_in_actor.inverse();
-    let index_of = |j: Joint| (0..nodes.len()).find(|&i| keep[i] && plays[i] == Some(j));
-    let mut bones = Vec::new();
-    let mut new_index = vec![usize::MAX; nodes.len()];
-    for i in (root..nodes.len()).filter(|&i| keep[i]) {
-        let parent = if i == root {
-            None
-        } else {
-            nodes[i].parent.map(|p| new_index[p])
-        };
-        let t_pose = plays[i].map(|joint| {
-            let mut child = joint.primary_child();
-            let mut tip = None;
-            while let Some(c) = child {
-                if let Some(ci) = index_of(c) {
-                    tip = Some(world[ci].translation);
-                    break;
-                }
-                child = c.primary_child();
-            }
-            let tip = tip.or_else(|| {
-                (i + 1..nodes.len())
-                    .find(|&c| nodes[c].parent == Some(i))
-                    .map(|c| world[c].translation)
-            });
-            let rest_rot = world[i].rotation;
-            let swing = match (
-                tip.map(|t| (t - world[i].translation).normalize_or_zero()),
-                skeleton.segment(joint),
-            ) {
-                (Some(d_rig), Some(seg)) if d_rig != Vec3::ZERO => {
-                    Quat::from_rotation_arc(d_rig, (f * seg.normalize()).normalize())
-                }
-                _ => Quat::IDENTITY,
-            };
-            (joint, (swing * rest_rot).normalize())
-        });
-        new_index[i] = bones.len();
-        bones.push(RigBone {
-            entity: nodes[i].entity,
-            parent,
-            rest_local: nodes[i].rest.rotation,
-            plays: t_pose,
-        });
-    }
-    // Root motion scale: the rig's leg length over the canonical one (else hips heights
-    // along the actor's up in rig space).
-    let rest_positions: Vec<Vec3> = (root..nodes.len())
-        .filter(|&i| keep[i])
-        .map(|i| world[i].translation)
-        .collect();
-    let rig_leg = mocap_core::solve::rig::leg_length(|j| index_of(j).map(|i| world[i].translation));
-    Ok(MocapRig {
-        bones,
-        actor_to_rig: f,
-        root_rest: nodes[root].rest.translation,
-        rest_root: skeleton.rest_pose().root_position,
-        root_scale: mocap_core::solve::rig::root_scale(
-            rig_leg,
-            &rest_positions,
-            f * Vec3::Y,
-            skeleton,
-        ),
-    })
-}
-
-/// [`bind_named_rig`] for a hierarchy whose top node is a child of the actor entity (a
-/// glTF scene spawned under it): the rig space is then the product of the rest rotations
-/// of the hips' ancestors in `nodes`.
-pub fn bind_named_rig_in_actor(
-    nodes: &[RigNode],
-    names: RigNames,
-    skeleton: &Skeleton,
-) -> Result<MocapRig, RigError> {
-    let hips = nodes
-        .iter()
-        .position(|n| names.matches(Joint::Hips, &n.name))
-        .ok_or(RigError::NoHips(names))?;
-    let mut rig_space = Quat::IDENTITY;
-    let mut parent = nodes[hips].parent;
-    while let Some(i) = parent {
-        rig_space = nodes[i].rest.rotation * rig_space;
-        parent = nodes[i].parent;
-    }
-    bind_named_rig(nodes, names, skeleton, rig_space)
 }
 
 /// `PostUpdate` ([`crate::MocapSystems::WritePose`]): moves each rig's root bone with its

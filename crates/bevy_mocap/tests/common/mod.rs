@@ -128,3 +128,18 @@ pub fn spawn_gltf_nodes(
     }
     out
 }
+
+/// Binds the glTF nodes spawned under `actor` (by [`spawn_gltf_nodes`]) the declarative
+/// way: a [`SceneRig`] with the RiggedFigure preset on the actor, then [`BindSceneRig`]
+/// (what a scene's `WorldInstanceReady` triggers). Returns the rig it inserted.
+pub fn bind_rigged_figure(world: &mut World, actor: Entity) -> MocapRig {
+    world
+        .entity_mut(actor)
+        .insert(SceneRig::preset(NamePreset::RiggedFigure));
+    world.trigger(BindSceneRig { entity: actor });
+    world.flush();
+    world
+        .get::<MocapRig>(actor)
+        .expect("the RiggedFigure binds")
+        .clone()
+}

@@ -9,6 +9,12 @@
 //!   writes the canonical skeleton (`--height` metres tall, rotations in `--order`, ZXY by
 //!   default).
 //! - `--fps N` resamples by slerp between neighbouring frames.
+//! - An output ending in `.glb` (any case) is written as glTF binary
+//!   (`mocap_record::gltf_out`) after the options above: nodes named as the joints,
+//!   rest offsets times `--metres-per-unit`, one animation; with the mannequin mesh when
+//!   the hierarchy is canonical (`--skeleton canonical`), unless `--no-mesh`. `--order`
+//!   is refused for a `.glb` (it stores quaternions, not Euler angles) and `--decimals`
+//!   does not apply.
 
 use std::path::PathBuf;
 
@@ -16,6 +22,7 @@ use anyhow::{Context, anyhow};
 use clap::{Args, ValueEnum};
 use mocap_core::bvh::{self, Bvh, EulerOrder, NamePreset, WriteOptions};
 use mocap_core::skeleton::{Joint, Skeleton};
+use mocap_record::gltf_out::{self, GlbOptions};
 
 /// Which hierarchy the output has.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -31,13 +38,14 @@ pub enum SkeletonChoice {
 pub struct ConvertArgs {
     /// BVH file to read.
     input: PathBuf,
-    /// BVH file to write.
+    /// File to write: BVH, or glTF binary when it ends in `.glb`.
     output: PathBuf,
     /// Output hierarchy: the input's own (`source`) or the canonical humanoid.
     #[arg(long, value_enum, default_value_t = SkeletonChoice::Source)]
     skeleton: SkeletonChoice,
     /// Rotation order written for every joint: XYZ, XZY, YXZ, YZX, ZXY or ZYX [default:
-    /// each joint's own for `source`, ZXY for `canonical`].
+    /// each joint's own for `source`, ZXY for `canonical`]. BVH output only (refused
+    /// for a `.glb`, which stores quaternions).
     #[arg(long)]
     order: Option<EulerOrder>,
     /// Resample to this many frames per second (slerp between neighbouring frames).
@@ -50,17 +58,39 @@ pub struct ConvertArgs {
     /// Stature of the canonical skeleton, metres.
     #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
     height: f32,
-    /// Digits after the decimal point in the output.
+    /// Digits after the decimal point in the output (BVH only).
     #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u8).range(0..=15))]
     decimals: u8,
     /// Replace the output if it exists (by default an existing file is never overwritten).
     #[arg(long)]
     force: bool,
+    /// For a `.glb`: metres per length unit of the written hierarchy (1 for bevy_mocap's
+    /// BVH files and `--skeleton canonical`; about 0.0564 for CMU files with `source`).
+    #[arg(long, default_value_t = 1.0, value_parser = metres_per_unit)]
+    metres_per_unit: f64,
+    /// For a `.glb`: leave the mannequin mesh out (skeleton and animation only).
+    #[arg(long)]
+    no_mesh: bool,
+}
+
+fn metres_per_unit(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number of metres")),
+    }
 }
 
 /// Runs `mocap convert`.
 pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     let existing = crate::cmd::existing(args.force);
+    let glb = mocap_record::gltf_out::is_glb_path(&args.output);
+    if glb && args.order.is_some() {
+        return Err(crate::cmd::UsageError(
+            "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"
+                .into(),
+        )
+        .into());
+    }
     mocap_record::files::check_paths(
         &[("BVH", &args.input)],
         &[mocap_record::files::Output {
@@ -89,11 +119,28 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
         }
         SkeletonChoice::Canonical => (canonical(&args, &source)?, None),
     };
-    let text = clip.to_bvh_string(&WriteOptions { order, decimals });
-    mocap_record::files::write_atomically(&args.output, existing, text.as_bytes())
+    let (bytes, note) = if glb {
+        let options = GlbOptions {
+            metres_per_unit: args.metres_per_unit,
+            mesh: !args.no_mesh,
+        };
+        let bytes = gltf_out::bvh_to_glb(&clip, &options)
+            .with_context(|| format!("cannot write {}", args.output.display()))?;
+        let mesh = options.mesh && gltf_out::is_canonical_hierarchy(&clip);
+        let note = if mesh {
+            " (glTF binary, with the mannequin mesh)"
+        } else {
+            " (glTF binary, skeleton only)"
+        };
+        (bytes, note)
+    } else {
+        let text = clip.to_bvh_string(&WriteOptions { order, decimals });
+        (text.into_bytes(), "")
+    };
+    mocap_record::files::write_atomically(&args.output, existing, &bytes)
         .with_context(|| format!("cannot write {}", args.output.display()))?;
     println!(
-        "wrote {}: {} joints, {} frames at {:.3} fps",
+        "wrote {}: {} joints, {} frames at {:.3} fps{note}",
         args.output.display(),
         clip.joints().len(),
         clip.frame_count(),

@@ -10,6 +10,9 @@
 //! Both sources run the same [`TakeSession`]: host fusion for raw sensors, the timed
 //! calibration (T-pose, then ski pose, with a countdown on the progress line), then the
 //! recorder with its crash-safe journal (`OUT.journal` until the take is finished).
+//! `--out TAKE.glb` (any case) writes the take as glTF binary instead of BVH
+//! (`mocap_record::gltf_out`: skeleton, animation, the mannequin unless `--no-mesh`;
+//! `--order` does not apply, `--truth-report` needs a BVH).
 //!
 //! - `--port`: real links through `mocap_ingest`, one per port, in order (thesis layout:
 //!   link N carries sensors `m` and `s` of pair N). Frame 0 is when the calibration ends.
@@ -95,9 +98,13 @@ pub struct RecordArgs {
     /// bones, no calibration; the take starts with the first data received.
     #[arg(long, value_name = "PORT")]
     vmc: Option<u16>,
-    /// The BVH to write.
+    /// The take to write: BVH, or glTF binary (skeleton, animation and the mannequin
+    /// mesh) when it ends in `.glb`.
     #[arg(long)]
     out: PathBuf,
+    /// For a `.glb` take: leave the mannequin mesh out (skeleton and animation only).
+    #[arg(long)]
+    no_mesh: bool,
     /// Output frame rate, frames per second (up to 240).
     #[arg(long, default_value_t = mocap_record::DEFAULT_FPS, value_parser = crate::cmd::values::fps)]
     fps: f64,
@@ -113,7 +120,7 @@ pub struct RecordArgs {
     /// Also write the raw sensor stream (from the first sample, calibration included).
     #[arg(long)]
     raw: Option<PathBuf>,
-    /// Rotation channel order of every joint.
+    /// Rotation channel order of every joint (BVH only: a `.glb` stores quaternions).
     #[arg(long, default_value = "ZXY")]
     order: EulerOrder,
     /// Journal path (default: OUT.journal).
@@ -192,6 +199,13 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     if args.truth_report.is_some() && args.simulate.is_none() {
         return Err(crate::cmd::UsageError(
             "--truth-report needs --simulate CLIP: only a simulated take has a truth to score against"
+                .into(),
+        )
+        .into());
+    }
+    if args.truth_report.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
+        return Err(crate::cmd::UsageError(
+            "--truth-report scores a BVH take: record with --out TAKE.bvh (convert it to .glb afterwards with `mocap convert`)"
                 .into(),
         )
         .into());
@@ -310,6 +324,7 @@ fn recorder_settings(
     let mut s = RecorderSettings::new(&args.out, skeleton, 0.0);
     s.fps = args.fps;
     s.order = args.order;
+    s.glb.mesh = !args.no_mesh;
     s.raw = args.raw.clone();
     s.journal = args.journal.clone();
     s.frame_limit = frames;

@@ -1,0 +1,273 @@
+//! Rigs declared, not coded: components that build an actor's [`MocapRig`] when what it
+//! needs exists, in the manner of avian's `ColliderConstructorHierarchy`.
+//!
+//! - [`SceneRig`] on a glTF scene's root entity (the one holding the scene handle, the
+//!   actor itself or any entity below it): when Bevy reports the scene instance ready
+//!   (`WorldInstanceReady`, with the `scene` feature), the hierarchy below it is bound by
+//!   joint names ([`super::bind_rig`], the preset detected unless the component names
+//!   one or gives a map) and the rig is inserted on the actor, the nearest ancestor with a
+//!   [`MocapActor`] (or the root itself). For a hierarchy that is not a scene, trigger
+//!   [`BindSceneRig`] on its root once it is spawned.
+//! - [`CanonicalRig`] on the actor: the canonical skeleton's joints are spawned under it
+//!   at once; with the `mannequin` feature, [`crate::mannequin::Mannequin`] adds the
+//!   skinned body too.
+//!
+//! Either way the actor then gets [`RigBound`] (the bones, the preset and the
+//! [`BindReport`]) or [`RigBindFailed`] (a typed [`RigError`]); the constructor component
+//! is removed once it has acted.
+//!
+//! ```
+//! use bevy_app::App;
+//! use bevy_ecs::prelude::*;
+//! use bevy_mocap::prelude::*;
+//!
+//! let mut app = App::new();
+//! app.add_plugins(MocapPlugin::new());
+//! app.add_observer(|bound: On<RigBound>| {
+//!     assert_eq!(bound.bones, 22);
+//! });
+//! let actor = app
+//!     .world_mut()
+//!     .spawn((MocapActor::ten_sensor_suit(1.75), CanonicalRig))
+//!     .id();
+//! app.world_mut().flush();
+//! assert!(app.world().get::<MocapRig>(actor).is_some());
+//! ```
+
+use super::{BindReport, MocapRig, RigError, RigNaming, RigNode, bind_rig, spawn_canonical_rig};
+use crate::actor::MocapActor;
+use bevy_ecs::prelude::*;
+use bevy_log::{info, warn};
+use bevy_transform::components::Transform;
+use mocap_core::bvh::NamePreset;
+use mocap_core::glam::Quat;
+use mocap_core::skeleton::Joint;
+
+/// Binds the actor to the hierarchy below this entity when it is ready (see the
+/// [module docs](self)).
+#[derive(Component, Clone, Debug, Default, PartialEq, Eq)]
+pub struct SceneRig {
+    /// How node names map onto canonical joints.
+    pub naming: RigNaming,
+}
+
+impl SceneRig {
+    /// Detects the joint-name preset.
+    pub fn detect() -> Self {
+        SceneRig::default()
+    }
+
+    /// Uses this preset.
+    pub fn preset(preset: NamePreset) -> Self {
+        SceneRig {
+            naming: RigNaming::Preset(preset),
+        }
+    }
+
+    /// Uses these node names (joints not listed are not played).
+    pub fn map(map: impl IntoIterator<Item = (Joint, String)>) -> Self {
+        SceneRig {
+            naming: RigNaming::Map(map.into_iter().collect()),
+        }
+    }
+}
+
+/// Spawns the canonical skeleton's joints under the actor and binds them.
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CanonicalRig;
+
+/// Trigger on an entity holding a [`SceneRig`] once the hierarchy below it exists (done
+/// for you when a glTF scene is ready).
+#[derive(EntityEvent, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BindSceneRig {
+    /// The hierarchy's root.
+    pub entity: Entity,
+}
+
+/// Triggered on the actor when its rig is bound.
+#[derive(EntityEvent, Clone, Debug)]
+pub struct RigBound {
+    /// The actor.
+    pub entity: Entity,
+    /// How many bones the rig drives.
+    pub bones: usize,
+    /// Names mapped, missing and ambiguous (for a [`CanonicalRig`], every joint mapped
+    /// under its own name).
+    pub report: BindReport,
+}
+
+/// Triggered on the actor (or on the hierarchy's root when no actor is above it) when a
+/// rig could not be bound.
+#[derive(EntityEvent, Clone, Debug)]
+pub struct RigBindFailed {
+    /// The actor, or the root.
+    pub entity: Entity,
+    /// Why.
+    pub error: RigBindError,
+}
+
+/// Why a declared rig was not bound.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum RigBindError {
+    /// The names did not make a rig.
+    #[error(transparent)]
+    Names(#[from] RigError),
+    /// No entity with a [`MocapActor`] is at or above the hierarchy's root.
+    #[error("no MocapActor at or above the rig's root {0}")]
+    NoActor(Entity),
+}
+
+/// With the `scene` feature: a ready scene instance with a [`SceneRig`] is bound.
+#[cfg(feature = "scene")]
+pub(crate) fn scene_ready(
+    ready: On<bevy_world_serialization::WorldInstanceReady>,
+    rigs: Query<(), With<SceneRig>>,
+    mut commands: Commands,
+) {
+    if rigs.contains(ready.entity) {
+        commands.trigger(BindSceneRig {
+            entity: ready.entity,
+        });
+    }
+}
+
+/// Binds the hierarchy below a [`SceneRig`].
+pub(crate) fn bind_scene_rig(
+    bind: On<BindSceneRig>,
+    mut commands: Commands,
+    rigs: Query<&SceneRig>,
+    children: Query<&Children>,
+    nodes: Query<(Option<&bevy_ecs::name::Name>, &Transform)>,
+    parents: Query<&ChildOf>,
+    actors: Query<&MocapActor>,
+) {
+    let root = bind.entity;
+    let Ok(scene_rig) = rigs.get(root) else {
+        return;
+    };
+    // The actor: the root or its nearest ancestor with a MocapActor; `above` turns the
+    // root's parent frame into the actor's.
+    let mut actor = None;
+    let mut above = Quat::IDENTITY;
+    let mut at = root;
+    loop {
+        if actors.contains(at) {
+            actor = Some(at);
+            break;
+        }
+        let Ok(&ChildOf(parent)) = parents.get(at) else {
+            break;
+        };
+        if at != root {
+            above = nodes.get(at).map_or(Quat::IDENTITY, |(_, t)| t.rotation) * above;
+        }
+        at = parent;
+    }
+    commands.entity(root).remove::<SceneRig>();
+    let Some(actor_entity) = actor else {
+        warn!("bevy_mocap: SceneRig on {root}: no MocapActor at or above it");
+        commands.trigger(RigBindFailed {
+            entity: root,
+            error: RigBindError::NoActor(root),
+        });
+        return;
+    };
+    let Ok(actor) = actors.get(actor_entity) else {
+        return;
+    };
+    // The root's own transform is the top node when the actor is above it; when the root
+    // is the actor, its transform places the actor in the world and is not part of the rig.
+    let mut list: Vec<RigNode> = Vec::new();
+    let mut stack: Vec<(Entity, Option<usize>)> = if root == actor_entity {
+        children
+            .get(root)
+            .map(|c| c.iter().rev().map(|e| (e, None)).collect())
+            .unwrap_or_default()
+    } else {
+        vec![(root, None)]
+    };
+    while let Some((e, parent)) = stack.pop() {
+        let Ok((name, rest)) = nodes.get(e) else {
+            continue;
+        };
+        list.push(RigNode {
+            entity: e,
+            name: name.map(|n| n.as_str().to_owned()).unwrap_or_default(),
+            parent,
+            rest: *rest,
+        });
+        let me = list.len() - 1;
+        if let Ok(c) = children.get(e) {
+            stack.extend(c.iter().rev().map(|child| (child, Some(me))));
+        }
+    }
+    match bind_rig(&list, &scene_rig.naming, &actor.skeleton, above) {
+        Ok(binding) => {
+            let report = binding.report;
+            if !report.ambiguous.is_empty() {
+                warn!(
+                    "bevy_mocap: rig of {actor_entity}: more than one node could play {:?}; took the first of each",
+                    report.ambiguous.iter().map(|(j, _)| *j).collect::<Vec<_>>()
+                );
+            }
+            info!(
+                "bevy_mocap: rig of {actor_entity} bound with {}: {} bones, {} joints mapped, unmapped {:?}",
+                report
+                    .preset
+                    .map_or("an explicit map".to_owned(), |p| format!("{p} names")),
+                binding.rig.bones.len(),
+                report.mapped.len(),
+                report.unmapped
+            );
+            let bones = binding.rig.bones.len();
+            commands.entity(actor_entity).insert(binding.rig);
+            commands.trigger(RigBound {
+                entity: actor_entity,
+                bones,
+                report,
+            });
+        }
+        Err(e) => {
+            warn!("bevy_mocap: rig of {actor_entity} not bound: {e}");
+            commands.trigger(RigBindFailed {
+                entity: actor_entity,
+                error: e.into(),
+            });
+        }
+    }
+}
+
+/// Spawns and binds a [`CanonicalRig`].
+pub(crate) fn build_canonical_rig(
+    add: On<Add, CanonicalRig>,
+    mut commands: Commands,
+    actors: Query<&MocapActor>,
+) {
+    let entity = add.entity;
+    commands.entity(entity).remove::<CanonicalRig>();
+    let Ok(actor) = actors.get(entity) else {
+        commands.trigger(RigBindFailed {
+            entity,
+            error: RigBindError::NoActor(entity),
+        });
+        return;
+    };
+    let rig: MocapRig = spawn_canonical_rig(&mut commands, entity, &actor.skeleton);
+    let report = BindReport {
+        preset: Some(NamePreset::Vrm),
+        mapped: actor
+            .skeleton
+            .bones()
+            .iter()
+            .map(|b| (b.joint, b.joint.name().to_owned()))
+            .collect(),
+        ..BindReport::default()
+    };
+    let bones = rig.bones.len();
+    commands.entity(entity).insert(rig);
+    commands.trigger(RigBound {
+        entity,
+        bones,
+        report,
+    });
+}
