@@ -13,6 +13,7 @@ use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
 use bevy_time::Time;
+use mocap_core::fusion::HostFusion;
 use mocap_core::glam::Quat;
 use mocap_core::protocol::{GateSettings, GatedDecoder};
 use mocap_core::sample::{DecodedSample, Payload};
@@ -22,7 +23,6 @@ use mocap_ingest::slimevr::{
     Mac, SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, SlimeStats, TrackerEvent,
 };
 use mocap_ingest::{Ingest, IngestConfig, IngestEvent, LinkConfig, LinkEvent, LinkId};
-use mocap_record::host_fusion::HostFusion;
 use mocap_record::sensor_map::{MapEntry, SensorMapError, SlimeSensorName};
 use std::net::SocketAddr;
 use std::sync::Mutex;

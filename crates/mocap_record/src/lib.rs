@@ -35,7 +35,6 @@
 //! | [`rig_take`] | a finished take written again on a driven rig's own skeleton, on its own thread |
 //! | [`session`] | [`TakeSession`]: fusion, timed calibration, then recording, for headless takes |
 //! | [`truth`] | scoring a simulated take against the clip it was recorded from (the truth report) |
-//! | [`host_fusion`] | [`HostFusion`]: one filter per raw IMU sensor |
 //! | [`header`] | the text header both formats start with |
 //! | [`record`] | the checksummed record framing both formats share |
 //! | [`files`] | paths compared as files, refusing to replace what was not asked for, atomic writes |
@@ -50,7 +49,6 @@ mod error;
 pub mod files;
 pub mod gltf_out;
 pub mod header;
-pub mod host_fusion;
 pub mod journal;
 pub mod raw;
 pub mod record;
@@ -69,7 +67,6 @@ pub use error::{FormatError, RecordError};
 pub use files::{Existing, PathError};
 pub use gltf_out::{GlbError, GlbOptions};
 pub use header::TakeLayout;
-pub use host_fusion::HostFusion;
 pub use journal::JournalReader;
 pub use raw::{RawEvent, RawReader, RawSample};
 pub use record::Tail;

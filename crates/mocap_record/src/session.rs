@@ -9,9 +9,8 @@
 //! frame) or when the calibration is done ([`TakeStart::AfterCalibration`]).
 
 use crate::error::RecordError;
-use crate::host_fusion::HostFusion;
 use crate::recorder::{Recorder, RecorderSettings};
-use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::sim::ski_pose;
 use mocap_core::skeleton::Skeleton;

@@ -31,11 +31,13 @@
 //! | `mahony` | [`mahony::Mahony`] | nonlinear complementary filter with PI feedback on the gyro (Mahony 2008) |
 //! | `vqf` | [`vqf::Vqf`] | our implementation of the VQF method (Laidig & Seel 2023): quasi-inertial low-pass inclination correction, rest and motion bias estimation, magnetic disturbance rejection |
 //!
-//! [`FilterKind`] names them for configuration (`--filter NAME` in the CLI).
+//! [`FilterKind`] names them for configuration (`--filter NAME` in the CLI). [`HostFusion`]
+//! ([`host`]) keeps one filter per raw sensor of a body and passes fused sensors through.
 
 pub mod complementary;
 mod euler;
 mod fastmath;
+pub mod host;
 mod init;
 pub mod kalman;
 mod lowpass;
@@ -46,6 +48,7 @@ pub mod vqf;
 use core::fmt;
 use glam::{DQuat, DVec3, Quat, Vec3};
 
+pub use host::HostFusion;
 pub use init::{orientation_from_accel, orientation_from_accel_mag};
 
 /// Whether a filter uses the magnetometer.

@@ -15,12 +15,12 @@
 
 use super::SimulateArgs;
 use anyhow::{Context, bail};
-use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::protocol::{GateSettings, GatedDecoder};
 use mocap_core::sim::{Suit, SuitStream, ski_pose};
 use mocap_core::solve::{BodyMap, CalibrationSession, CalibrationSettings, SensorKey};
 use mocap_ingest::vmc::{VmcSender, VmcStatus, parse_target};
-use mocap_record::{FrameSampler, HostFusion};
+use mocap_record::FrameSampler;
 use serde_json::json;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -1,0 +1,193 @@
+//! Orientation for every sample of a body's sensors: fused sensors report it, raw IMU
+//! sensors get a host filter each ([`HostFusion`]). The plugin's live ingest, the CLI's
+//! headless takes and `mocap_record`'s re-solve of raw takes share it, so a re-solve with
+//! the same filter reproduces the live result.
+//!
+//! The time step of a raw sample is the difference of device timestamps (µs, wrapping)
+//! when the wire carries them, else of the sample timestamps; a step that is not in
+//! (0, 0.5] s (first sample, clock jump, long outage) is replaced by the sensor's previous
+//! step (0.01 s at first). A sensor with a magnetometer in its first sample gets a 9-axis
+//! filter, otherwise a 6-axis one.
+
+use super::{FilterKind, FusionMode, OrientationFilter};
+use crate::sample::{DecodedSample, Payload};
+use crate::solve::SensorKey;
+use glam::Quat;
+
+struct SensorFilter {
+    key: SensorKey,
+    filter: Box<dyn OrientationFilter>,
+    last: Option<(f64, Option<u32>)>,
+    dt: f64,
+}
+
+/// One filter per raw sensor.
+pub struct HostFusion {
+    kind: FilterKind,
+    overrides: Vec<(SensorKey, FilterKind)>,
+    sensors: Vec<SensorFilter>,
+    rejected: u64,
+}
+
+impl HostFusion {
+    /// Filters of `kind` for raw sensors.
+    pub fn new(kind: FilterKind) -> Self {
+        HostFusion {
+            kind,
+            overrides: Vec::new(),
+            sensors: Vec::new(),
+            rejected: 0,
+        }
+    }
+
+    /// The filter kind (for sensors without an override).
+    pub fn kind(&self) -> FilterKind {
+        self.kind
+    }
+
+    /// Uses `kind` for `key` instead (takes effect when the sensor's filter is made, at its
+    /// first raw sample).
+    pub fn set_kind_for(&mut self, key: SensorKey, kind: FilterKind) {
+        self.overrides.retain(|(k, _)| *k != key);
+        self.overrides.push((key, kind));
+    }
+
+    /// Raw samples a filter rejected (non-finite values).
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// The orientation (`sensor → sensor-world`) after `sample` from `key` at `time`
+    /// seconds; `None` for status reports and rejected samples.
+    pub fn orientation(
+        &mut self,
+        key: SensorKey,
+        time: f64,
+        sample: &DecodedSample,
+    ) -> Option<Quat> {
+        let raw = match sample.payload {
+            Payload::Orientation(q) => return Some(q),
+            Payload::Status(_) => return None,
+            Payload::Raw(raw) => raw,
+        };
+        let i = match self.sensors.iter().position(|s| s.key == key) {
+            Some(i) => i,
+            None => {
+                let mode = if raw.mag.is_some() {
+                    FusionMode::NineAxis
+                } else {
+                    FusionMode::SixAxis
+                };
+                let kind = self
+                    .overrides
+                    .iter()
+                    .find(|(k, _)| *k == key)
+                    .map_or(self.kind, |&(_, kind)| kind);
+                self.sensors.push(SensorFilter {
+                    key,
+                    filter: kind.build_body_worn(mode),
+                    last: None,
+                    dt: 0.01,
+                });
+                self.sensors.len() - 1
+            }
+        };
+        let s = &mut self.sensors[i];
+        let step = s
+            .last
+            .map(|(t, device)| match (device, sample.device_time_us) {
+                (Some(a), Some(b)) => f64::from(b.wrapping_sub(a)) * 1e-6,
+                _ => time - t,
+            });
+        if let Some(dt) = step
+            && dt > 0.0
+            && dt <= 0.5
+        {
+            s.dt = dt;
+        }
+        s.last = Some((time, sample.device_time_us));
+        match s
+            .filter
+            .update_f32(raw.gyro, raw.accel, raw.mag, s.dt as f32)
+        {
+            Ok(()) => Some(s.filter.orientation()),
+            Err(_) => {
+                self.rejected += 1;
+                None
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sample::{RawImu, SensorId, Status};
+    use glam::Vec3;
+
+    fn key(id: u8) -> SensorKey {
+        SensorKey {
+            link: 0,
+            id: SensorId(id),
+        }
+    }
+
+    fn sample(payload: Payload, device_time_us: Option<u32>) -> DecodedSample {
+        DecodedSample {
+            sensor: SensorId(b'm'),
+            sequence: None,
+            device_time_us,
+            payload,
+        }
+    }
+
+    #[test]
+    fn fused_samples_pass_through_and_status_reports_have_none() {
+        let mut f = HostFusion::new(FilterKind::Vqf);
+        let q = Quat::from_rotation_z(0.4);
+        assert_eq!(
+            f.orientation(key(b'm'), 0.0, &sample(Payload::Orientation(q), None)),
+            Some(q)
+        );
+        let status = Payload::Status(Status::default());
+        assert_eq!(f.orientation(key(b'm'), 0.0, &sample(status, None)), None);
+    }
+
+    /// A sensor lying still, tilted 30° about x: its filter finds the tilt from gravity,
+    /// and a non-finite sample is counted as rejected without disturbing it.
+    #[test]
+    fn a_raw_sensor_gets_its_own_filter_which_finds_the_tilt() {
+        let tilt = Quat::from_rotation_x(30f32.to_radians());
+        // Specific force at rest reads +g up, in the sensor frame.
+        let accel = tilt.inverse() * Vec3::new(0.0, 0.0, 9.81);
+        let raw = |accel: Vec3| {
+            Payload::Raw(RawImu {
+                gyro: Vec3::ZERO,
+                accel,
+                mag: None,
+                gyro_range: Default::default(),
+                accel_range: Default::default(),
+            })
+        };
+        let mut f = HostFusion::new(FilterKind::Vqf);
+        let mut last = None;
+        for k in 0..400u32 {
+            let t = f64::from(k) * 0.005;
+            last = f.orientation(key(b'm'), t, &sample(raw(accel), Some(k * 5000)));
+        }
+        let q = last.expect("a raw sample gets an orientation");
+        let up_in_sensor = q.inverse() * Vec3::Z;
+        let expected = tilt.inverse() * Vec3::Z;
+        assert!(
+            up_in_sensor.angle_between(expected) < 1f32.to_radians(),
+            "{up_in_sensor} vs {expected}"
+        );
+        assert_eq!(f.rejected(), 0);
+        let bad = f.orientation(key(b'm'), 2.0, &sample(raw(Vec3::NAN), Some(2_000_000)));
+        assert_eq!(bad, None);
+        assert_eq!(f.rejected(), 1);
+        let again = f.orientation(key(b'm'), 2.005, &sample(raw(accel), Some(2_005_000)));
+        let up = again.unwrap().inverse() * Vec3::Z;
+        assert!(up.angle_between(expected) < 1f32.to_radians());
+    }
+}
