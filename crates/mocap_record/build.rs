@@ -5,4 +5,22 @@ fn main() {
     println!("cargo::rerun-if-changed=../../tests/tool_probe.rs");
     probe(Tool::PythonBvh);
     probe(Tool::TmpfsMount);
+    probe_python_gltf();
+}
+
+/// `has_python_gltf`: python3 with `pygltflib` (tests/read_glb.py, the independent .glb
+/// check), decided exactly as `probe` decides the shared tools (set under CI=true).
+fn probe_python_gltf() {
+    let missing = python_output("import pygltflib")
+        .is_none()
+        .then_some("python3 with the pygltflib package (python3 -m pip install pygltflib==1.16.5)");
+    println!("cargo::rustc-check-cfg=cfg(has_python_gltf)");
+    println!("cargo::rerun-if-changed=tests/read_glb.py");
+    match missing {
+        None => println!("cargo::rustc-cfg=has_python_gltf"),
+        Some(_) if in_ci() => println!("cargo::rustc-cfg=has_python_gltf"),
+        Some(what) => {
+            println!("cargo::warning=tests that need {what} are marked ignored on this machine")
+        }
+    }
 }

@@ -704,3 +704,66 @@ fn the_recorder_writes_glb_for_a_glb_path_and_recover_does_too() {
     assert!(e.to_string().contains("take.GLB"), "{e}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+#[cfg_attr(
+    not(has_python_gltf),
+    ignore = "needs python3 with the pygltflib package (python3 -m pip install pygltflib==1.16.5)"
+)]
+fn pygltflib_reads_the_same_skeleton_and_motion() {
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
+    let clip = Bvh::parse(&bytes).unwrap();
+    let d = dir("pygltflib");
+    let path = d.join("cmu.glb");
+    let options = GlbOptions {
+        metres_per_unit: CMU_UNIT,
+        mesh: true,
+    };
+    std::fs::write(&path, bvh_to_glb(&clip, &options).unwrap()).unwrap();
+    let frames = [0usize, 1, 250, 600, clip.frame_count() - 1];
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/read_glb.py");
+    let out = std::process::Command::new("python3")
+        .arg(script)
+        .arg(&path)
+        .args(frames.iter().map(|f| f.to_string()))
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut got: HashMap<(usize, String), DVec3> = HashMap::new();
+    for line in String::from_utf8(out.stdout).unwrap().lines() {
+        let f: Vec<&str> = line.split(' ').collect();
+        assert_eq!(f.len(), 5, "{line}");
+        let v = |k: usize| f[k].parse::<f64>().unwrap();
+        got.insert(
+            (f[0].parse().unwrap(), f[1].to_owned()),
+            DVec3::new(v(2), v(3), v(4)),
+        );
+    }
+    let (mut worst_dir, mut worst_root) = (0.0f64, 0.0f64);
+    for &k in &frames {
+        let want = clip.world_transforms(k);
+        let at = |name: &str| got[&(k, name.to_owned())];
+        worst_root =
+            worst_root.max((want[0].position * CMU_UNIT - at(&clip.joints()[0].name)).length());
+        for (c, joint) in clip.joints().iter().enumerate() {
+            let Some(p) = joint.parent else { continue };
+            if joint.offset.length() < 1e-6 {
+                continue;
+            }
+            let a = want[c].position - want[p].position;
+            let b = at(&joint.name) - at(&clip.joints()[p].name);
+            worst_dir = worst_dir.max(angle_deg(a, b));
+        }
+    }
+    eprintln!(
+        "pygltflib: worst bone direction {worst_dir:.2e}°, root {:.3} mm",
+        worst_root * 1e3
+    );
+    assert!(worst_dir < 0.1, "{worst_dir}°");
+    assert!(worst_root < 1e-3, "{worst_root} m");
+    std::fs::remove_dir_all(&d).unwrap();
+}
