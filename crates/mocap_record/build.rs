@@ -6,6 +6,7 @@ fn main() {
     probe(Tool::PythonBvh);
     probe(Tool::TmpfsMount);
     probe_python_gltf();
+    probe_blender();
 }
 
 /// `has_python_gltf`: python3 with `pygltflib` (tests/read_glb.py, the independent .glb
@@ -19,6 +20,32 @@ fn probe_python_gltf() {
     match missing {
         None => println!("cargo::rustc-cfg=has_python_gltf"),
         Some(_) if in_ci() => println!("cargo::rustc-cfg=has_python_gltf"),
+        Some(what) => {
+            println!("cargo::warning=tests that need {what} are marked ignored on this machine")
+        }
+    }
+}
+
+/// `has_blender`: Blender with its glTF importer and numpy, headless
+/// (tests/blender_glb.py), decided as `probe` decides the shared tools.
+fn probe_blender() {
+    let works = succeeds(
+        "blender",
+        &[
+            "-b",
+            "--factory-startup",
+            "--python-exit-code",
+            "1",
+            "--python-expr",
+            "import numpy, io_scene_gltf2",
+        ],
+    );
+    let missing = (!works).then_some("Blender (apt-get install blender python3-numpy)");
+    println!("cargo::rustc-check-cfg=cfg(has_blender)");
+    println!("cargo::rerun-if-changed=tests/blender_glb.py");
+    match missing {
+        None => println!("cargo::rustc-cfg=has_blender"),
+        Some(_) if in_ci() => println!("cargo::rustc-cfg=has_blender"),
         Some(what) => {
             println!("cargo::warning=tests that need {what} are marked ignored on this machine")
         }

@@ -705,29 +705,20 @@ fn the_recorder_writes_glb_for_a_glb_path_and_recover_does_too() {
     std::fs::remove_dir_all(&d).unwrap();
 }
 
-#[test]
-#[cfg_attr(
-    not(has_python_gltf),
-    ignore = "needs python3 with the pygltflib package (python3 -m pip install pygltflib==1.16.5)"
-)]
-fn pygltflib_reads_the_same_skeleton_and_motion() {
-    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
-    let clip = Bvh::parse(&bytes).unwrap();
-    let d = dir("pygltflib");
-    let path = d.join("cmu.glb");
-    let options = GlbOptions {
-        metres_per_unit: CMU_UNIT,
-        mesh: true,
-    };
-    std::fs::write(&path, bvh_to_glb(&clip, &options).unwrap()).unwrap();
-    let frames = [0usize, 1, 250, 600, clip.frame_count() - 1];
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/read_glb.py");
-    let out = std::process::Command::new("python3")
-        .arg(script)
-        .arg(&path)
+/// Runs an external reader (`command` plus the file and frame numbers as arguments),
+/// which prints `frame name x y z` per joint (world position, metres, glTF frame), and
+/// returns the worst bone direction (degrees) and root position (metres) against `clip`
+/// at `frames`.
+fn external_check(
+    clip: &Bvh,
+    scale: f64,
+    mut command: std::process::Command,
+    frames: &[usize],
+) -> (f64, f64) {
+    let out = command
         .args(frames.iter().map(|f| f.to_string()))
         .output()
-        .expect("python3 runs");
+        .expect("the reader runs");
     assert!(
         out.status.success(),
         "{}",
@@ -736,19 +727,22 @@ fn pygltflib_reads_the_same_skeleton_and_motion() {
     let mut got: HashMap<(usize, String), DVec3> = HashMap::new();
     for line in String::from_utf8(out.stdout).unwrap().lines() {
         let f: Vec<&str> = line.split(' ').collect();
+        let Some(frame) = f.first().and_then(|k| k.parse::<usize>().ok()) else {
+            continue; // the reader's own chatter (Blender prints some)
+        };
         assert_eq!(f.len(), 5, "{line}");
         let v = |k: usize| f[k].parse::<f64>().unwrap();
-        got.insert(
-            (f[0].parse().unwrap(), f[1].to_owned()),
-            DVec3::new(v(2), v(3), v(4)),
-        );
+        got.insert((frame, f[1].to_owned()), DVec3::new(v(2), v(3), v(4)));
     }
     let (mut worst_dir, mut worst_root) = (0.0f64, 0.0f64);
-    for &k in &frames {
+    for &k in frames {
         let want = clip.world_transforms(k);
-        let at = |name: &str| got[&(k, name.to_owned())];
+        let at = |name: &str| {
+            *got.get(&(k, name.to_owned()))
+                .unwrap_or_else(|| panic!("the reader has no joint {name} in frame {k}"))
+        };
         worst_root =
-            worst_root.max((want[0].position * CMU_UNIT - at(&clip.joints()[0].name)).length());
+            worst_root.max((want[0].position * scale - at(&clip.joints()[0].name)).length());
         for (c, joint) in clip.joints().iter().enumerate() {
             let Some(p) = joint.parent else { continue };
             if joint.offset.length() < 1e-6 {
@@ -759,11 +753,73 @@ fn pygltflib_reads_the_same_skeleton_and_motion() {
             worst_dir = worst_dir.max(angle_deg(a, b));
         }
     }
+    (worst_dir, worst_root)
+}
+
+/// The CMU clip as `.glb` in a fresh directory.
+fn cmu_glb(name: &str) -> (Bvh, PathBuf) {
+    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
+    let clip = Bvh::parse(&bytes).unwrap();
+    let path = dir(name).join("cmu.glb");
+    let options = GlbOptions {
+        metres_per_unit: CMU_UNIT,
+        mesh: true,
+    };
+    std::fs::write(&path, bvh_to_glb(&clip, &options).unwrap()).unwrap();
+    (clip, path)
+}
+
+#[test]
+#[cfg_attr(
+    not(has_python_gltf),
+    ignore = "needs python3 with the pygltflib package (python3 -m pip install pygltflib==1.16.5)"
+)]
+fn pygltflib_reads_the_same_skeleton_and_motion() {
+    let (clip, path) = cmu_glb("pygltflib");
+    let mut command = std::process::Command::new("python3");
+    command
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/read_glb.py"))
+        .arg(&path);
+    let frames = [0, 1, 250, 600, clip.frame_count() - 1];
+    let (dir_err, root) = external_check(&clip, CMU_UNIT, command, &frames);
     eprintln!(
-        "pygltflib: worst bone direction {worst_dir:.2e}°, root {:.3} mm",
-        worst_root * 1e3
+        "pygltflib: worst bone direction {dir_err:.2e}°, root {:.3} mm",
+        root * 1e3
     );
-    assert!(worst_dir < 0.1, "{worst_dir}°");
-    assert!(worst_root < 1e-3, "{worst_root} m");
-    std::fs::remove_dir_all(&d).unwrap();
+    assert!(dir_err < 0.1, "{dir_err}°");
+    assert!(root < 1e-3, "{root} m");
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
+}
+
+#[test]
+#[cfg_attr(
+    not(has_blender),
+    ignore = "needs Blender with numpy (apt-get install blender python3-numpy)"
+)]
+fn blender_imports_the_same_skeleton_and_motion() {
+    let (clip, path) = cmu_glb("blender");
+    let mut command = std::process::Command::new("blender");
+    command
+        .args([
+            "-b",
+            "--factory-startup",
+            "--python-exit-code",
+            "1",
+            "--python",
+        ])
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/blender_glb.py"))
+        .arg("--")
+        .arg(&path)
+        .arg(format!("{}", clip.fps().round()));
+    // The clip is at 120 fps: key k is Blender frame k.
+    assert_eq!(clip.fps().round(), 120.0);
+    let frames = [0, 1, 250, 600, 992];
+    let (dir_err, root) = external_check(&clip, CMU_UNIT, command, &frames);
+    eprintln!(
+        "Blender: worst bone direction {dir_err:.2e}°, root {:.3} mm",
+        root * 1e3
+    );
+    assert!(dir_err < 0.1, "{dir_err}°");
+    assert!(root < 1e-3, "{root} m");
+    std::fs::remove_dir_all(path.parent().unwrap()).unwrap();
 }
