@@ -7,42 +7,13 @@ use crate::readings::SensorReadings;
 use crate::rig::MocapRig;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
-use mocap_core::frames::angle_between;
 use mocap_core::glam::Quat;
-use mocap_core::solve::{SensorKey, SolvedBody, fill_body, measure_segments};
+use mocap_core::solve::{SolvedBody, fill_body, measure_segments};
 
-/// Rest-based heading hold for one sensor. Readings are smoothed (exponential average,
-/// so sample noise does not look like motion); while the smoothed orientation has stayed
-/// within [`REST_DEG`] of a reference — ignoring turns about the vertical — for
-/// [`REST_SECONDS`], any slow turn about the vertical is drift and is cancelled in the
-/// sensor's calibration.
-#[derive(Clone, Copy, Debug)]
-struct RestTracker {
-    smoothed: Quat,
-    last_time: f64,
-    reference: Quat,
-    since: f64,
-    held_twist: f32,
-}
-
-const REST_DEG: f32 = 1.0;
-const REST_SECONDS: f64 = 1.0;
-/// Smoothing weight of a new reading.
-const SMOOTHING: f32 = 0.1;
-/// Turns about the vertical faster than this (deg/s) are never treated as drift (DMP
-/// drift is well under 0.1 °/s; a person turning on purpose is far above this).
-const MAX_DRIFT_DEG_PER_S: f32 = 0.5;
-
-/// Per-actor state of the heading hold.
+/// Per-actor state of the rest-based heading hold ([`MocapActor::yaw_hold`]; the math is
+/// `mocap_core::solve::yaw_hold`).
 #[derive(Component, Default, Debug)]
-pub struct YawHold {
-    sensors: Vec<(SensorKey, RestTracker)>,
-}
-
-fn zup_twist(q: Quat) -> f32 {
-    let q = if q.w < 0.0 { -q } else { q };
-    2.0 * q.z.atan2(q.w)
-}
+pub struct YawHold(mocap_core::solve::YawHold);
 
 /// Interval of the root solver's steps between app frames, seconds (sensor clock).
 const ROOT_STEP: f64 = 0.01;
@@ -143,54 +114,9 @@ fn apply_yaw_hold(actor: &mut MocapActor, hold: &mut YawHold, readings: &SensorR
         return;
     };
     for b in &map.bindings {
-        let Some(state) = readings.get(b.key) else {
-            continue;
-        };
-        let Some(latest) = state.latest else { continue };
-        let (q, t) = (latest.orientation, latest.time);
-        let tracker = match hold.sensors.iter_mut().find(|(k, _)| *k == b.key) {
-            Some((_, tr)) => tr,
-            None => {
-                hold.sensors.push((
-                    b.key,
-                    RestTracker {
-                        smoothed: q,
-                        last_time: t,
-                        reference: q,
-                        since: t,
-                        held_twist: 0.0,
-                    },
-                ));
-                continue;
-            }
-        };
-        if t <= tracker.last_time {
-            continue;
-        }
-        tracker.last_time = t;
-        tracker.smoothed = tracker.smoothed.slerp(q, SMOOTHING).normalize();
-        let q = tracker.smoothed;
-        // Compare without the vertical part: drift is exactly a turn about it.
-        let twist = zup_twist(q * tracker.reference.inverse());
-        let untwisted = Quat::from_rotation_z(-twist) * q;
-        if angle_between(untwisted, tracker.reference) > REST_DEG.to_radians() {
-            *tracker = RestTracker {
-                reference: q,
-                since: t,
-                held_twist: 0.0,
-                ..*tracker
-            };
-            continue;
-        }
-        let rested = t - tracker.since;
-        if rested < REST_SECONDS || twist.abs().to_degrees() > MAX_DRIFT_DEG_PER_S * rested as f32 {
-            continue;
-        }
-        let delta = twist - tracker.held_twist;
-        tracker.held_twist = twist;
-        if let Some(s) = calibration.sensors.iter_mut().find(|s| s.key == b.key) {
-            s.world_from_sensor_world =
-                (s.world_from_sensor_world * Quat::from_rotation_z(-delta)).normalize();
+        if let Some(latest) = readings.get(b.key).and_then(|state| state.latest) {
+            hold.0
+                .update(calibration, b.key, latest.orientation, latest.time);
         }
     }
 }

@@ -18,7 +18,7 @@
 //!    Exact angles do not matter: only the direction each segment turned.
 //!
 //! See [`calibrate`] for the method, [`session`] for the timed procedure and [`body`]
-//! for how missing bones are filled.
+//! for how missing bones are filled; [`yaw_hold`] holds resting sensors' headings.
 
 pub mod accuracy;
 pub mod body;
@@ -30,6 +30,7 @@ mod map;
 pub mod rig;
 pub mod root;
 pub mod session;
+pub mod yaw_hold;
 
 pub use accuracy::AccuracyReport;
 pub use body::{BodySolver, SolvedBody, fill_body, measure_segments, solve_body};
@@ -48,6 +49,7 @@ pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use root::{RootMotion, RootMotionMode, RootMotionSettings, UnknownRootMotion};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};
+pub use yaw_hold::YawHold;
 
 use crate::skeleton::Joint;
 
