@@ -1,29 +1,27 @@
 //! The avatar: a `MocapActor` at the origin driving either the built-in mannequin (the
 //! canonical rig with a procedural skinned mesh) or a glTF humanoid given with
-//! `--character`, bound by joint names once its scene has spawned.
+//! `--character`, bound by joint names once its scene has spawned (both declared:
+//! `Mannequin` and `SceneRig`, no rig code here).
 //!
 //! The body walks around the room with its root motion (actor space = the room: Y up,
 //! floor `y = 0`, metres, the room's centre at `x = z = 0`). With the simulated suit the
 //! performer starts again at the centre each time its looping clip starts again (the clip
 //! walks about 2.9 m; without this every loop would walk on, out of the room).
 
-use bevy::asset::io::AssetSourceBuilder;
 use bevy::camera::visibility::DynamicSkinnedMeshBounds;
 use bevy::gltf::GltfAssetLabel;
-use bevy::mesh::skinning::SkinnedMeshInverseBindposes;
 use bevy::prelude::*;
-use bevy::world_serialization::{WorldAssetRoot, WorldInstanceReady};
-use bevy_mocap::mannequin::spawn_mannequin;
+use bevy::world_serialization::WorldAssetRoot;
 use bevy_mocap::prelude::*;
-use bevy_mocap::rig::{RigNode, bind_named_rig_in_actor};
 use mocap_core::skeleton::Joint;
-use std::path::Path;
 
 pub struct AvatarPlugin;
 
 impl Plugin for AvatarPlugin {
     fn build(&self, app: &mut App) {
         app.add_systems(Startup, spawn_avatar)
+            .add_observer(dress_mannequin)
+            .add_observer(follow_bound_rig)
             .add_systems(Update, restart_with_the_clip);
     }
 }
@@ -75,76 +73,26 @@ fn restart_with_the_clip(
     *last_loop = Some(n);
 }
 
-/// The bone playing `joint` in a rig.
-fn bone_of(rig: &MocapRig, joint: Joint) -> Option<Entity> {
-    rig.bones
-        .iter()
-        .find(|b| b.plays.is_some_and(|(j, _)| j == joint))
-        .map(|b| b.entity)
-}
-
-/// Registers the `character://` asset source at the character file's folder (must run
-/// before the asset plugin is added).
-pub fn register_character_source(app: &mut App, character: &Path) {
-    let dir = character
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
-    app.register_asset_source(
-        "character",
-        AssetSourceBuilder::platform_default(&dir.to_string_lossy(), None),
-    );
-}
-
-fn spawn_avatar(
-    mut commands: Commands,
-    args: Res<crate::Args>,
-    assets: Res<AssetServer>,
-    mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
-    mut bindposes: ResMut<Assets<SkinnedMeshInverseBindposes>>,
-) {
-    let actor = MocapActor::thesis(1.75);
-    let skeleton = actor.skeleton.clone();
+fn spawn_avatar(mut commands: Commands, args: Res<crate::Args>, assets: Res<AssetServer>) {
     let entity = commands
         .spawn((
-            actor,
+            MocapActor::ten_sensor_suit(1.75),
             Transform::default(),
             Visibility::default(),
             Name::new("actor"),
         ))
         .id();
+    commands.entity(entity).insert(AvatarRoot {
+        actor: entity,
+        head: None,
+        hips: None,
+    });
     match &args.character {
+        // The built-in mannequin on the canonical rig.
         None => {
-            let rig = spawn_canonical_rig(&mut commands, entity, &skeleton);
-            let (head, hips) = (bone_of(&rig, Joint::Head), bone_of(&rig, Joint::Hips));
-            let body = spawn_mannequin(
-                &mut commands,
-                &mut meshes,
-                &mut bindposes,
-                entity,
-                &skeleton,
-                &rig,
-            );
-            let skin = materials.add(StandardMaterial {
-                base_color: Color::srgb(0.86, 0.62, 0.36),
-                perceptual_roughness: 0.6,
-                ..default()
-            });
-            // Culling follows the skinned body as it walks, not its bind pose at the origin.
-            commands
-                .entity(body)
-                .insert((MeshMaterial3d(skin), DynamicSkinnedMeshBounds));
-            commands.entity(entity).insert((
-                rig,
-                AvatarRoot {
-                    actor: entity,
-                    head,
-                    hips,
-                },
-            ));
+            commands.entity(entity).insert(Mannequin);
         }
+        // A glTF humanoid, bound by its joint names once its scene is ready.
         Some(path) => {
             let file = path
                 .file_name()
@@ -152,76 +100,45 @@ fn spawn_avatar(
                 .unwrap_or_default();
             let scene =
                 assets.load(GltfAssetLabel::Scene(0).from_asset(format!("character://{file}")));
-            commands.entity(entity).insert(AvatarRoot {
-                actor: entity,
-                head: None,
-                hips: None,
-            });
-            commands
-                .spawn((WorldAssetRoot(scene), Transform::default(), ChildOf(entity)))
-                .observe(bind_character);
+            commands.spawn((
+                WorldAssetRoot(scene),
+                SceneRig::detect(),
+                Transform::default(),
+                ChildOf(entity),
+            ));
         }
     }
 }
 
-/// Once the glTF scene exists: collect its nodes, pick the joint-name preset that matches
-/// the most nodes, and bind it as the actor's rig.
-fn bind_character(
-    ready: On<WorldInstanceReady>,
+/// The mannequin's skin colour, and culling that follows the skinned body as it walks
+/// (not its bind pose at the origin).
+fn dress_mannequin(
+    add: On<Add, MannequinBody>,
     mut commands: Commands,
-    children: Query<&Children>,
-    nodes: Query<(Option<&Name>, &Transform)>,
-    parents: Query<&ChildOf>,
-    mut avatars: Query<(&MocapActor, &mut AvatarRoot)>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
-    let root = ready.entity;
-    let Ok(&ChildOf(actor_entity)) = parents.get(root) else {
-        return;
-    };
-    let Ok((actor, mut avatar)) = avatars.get_mut(actor_entity) else {
-        return;
-    };
-    let mut list: Vec<RigNode> = Vec::new();
-    let mut queue = vec![(root, None)];
-    while let Some((e, parent)) = queue.pop() {
-        let Ok((name, tf)) = nodes.get(e) else {
-            continue;
-        };
-        list.push(RigNode {
-            entity: e,
-            name: name.map(|n| n.as_str().to_owned()).unwrap_or_default(),
-            parent,
-            rest: *tf,
-        });
-        let me = list.len() - 1;
-        if let Ok(c) = children.get(e) {
-            for child in c.iter().rev() {
-                queue.push((child, Some(me)));
-            }
-        }
-    }
-    let presets = [
-        RigNames::RiggedFigure,
-        RigNames::Mixamo,
-        RigNames::Vrm,
-        RigNames::Canonical,
-    ];
-    let best = presets.into_iter().max_by_key(|p| {
-        list.iter()
-            .filter(|n| Joint::ALL.iter().any(|&j| p.matches(j, &n.name)))
-            .count()
+    let skin = materials.add(StandardMaterial {
+        base_color: Color::srgb(0.86, 0.62, 0.36),
+        perceptual_roughness: 0.6,
+        ..default()
     });
-    let Some(names) = best else { return };
-    match bind_named_rig_in_actor(&list, names, &actor.skeleton) {
-        Ok(rig) => {
-            avatar.head = bone_of(&rig, Joint::Head);
-            avatar.hips = bone_of(&rig, Joint::Hips);
-            info!(
-                "live_avatar: character bound with {names:?} names, {} bones",
-                rig.bones.len()
-            );
-            commands.entity(actor_entity).insert(rig);
-        }
-        Err(e) => error!("live_avatar: {e}"),
+    commands
+        .entity(add.entity)
+        .insert((MeshMaterial3d(skin), DynamicSkinnedMeshBounds));
+}
+
+/// The cameras follow the bound rig's head and hips.
+fn follow_bound_rig(
+    bound: On<RigBound>,
+    rigs: Query<&MocapRig>,
+    mut avatars: Query<&mut AvatarRoot>,
+) {
+    if let (Ok(rig), Ok(mut avatar)) = (rigs.get(bound.entity), avatars.get_mut(bound.entity)) {
+        avatar.head = rig.bone(Joint::Head);
+        avatar.hips = rig.bone(Joint::Hips);
+        info!(
+            "live_avatar: rig bound ({} bones, unmapped {:?})",
+            bound.bones, bound.report.unmapped
+        );
     }
 }

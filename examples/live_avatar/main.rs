@@ -30,6 +30,9 @@
 //! just before exit), `--screenshot-at SECS=PATH` (more screenshots), `--calibrate-at SECS`
 //! (starts calibration with the same message the UI sends).
 
+#[path = "../shared/assets.rs"]
+mod assets;
+#[path = "../shared/automation.rs"]
 mod automation;
 mod avatar;
 mod scene;
@@ -63,19 +66,8 @@ pub struct Args {
     /// BVH clip the simulated suit performs (default: the bundled CMU clip).
     #[arg(long)]
     clip: Option<PathBuf>,
-    /// Quit after this many seconds.
-    #[arg(long)]
-    exit_after: Option<f64>,
-    /// Save a screenshot here just before exiting (needs --exit-after).
-    #[arg(long)]
-    screenshot: Option<PathBuf>,
-    /// Save another screenshot at a time: SECS=PATH (repeatable).
-    #[arg(long, value_parser = automation::parse_timed_path)]
-    screenshot_at: Vec<(f64, PathBuf)>,
-    /// Start calibration at this time, as the UI button does (default with the simulated
-    /// suit: at start, so its prelude calibrates it).
-    #[arg(long)]
-    calibrate_at: Option<f64>,
+    #[command(flatten)]
+    automation: automation::AutomationArgs,
     /// Where recordings go (default: ./recordings).
     #[arg(long, default_value = "recordings")]
     recordings: PathBuf,
@@ -102,18 +94,7 @@ impl Args {
     }
 }
 
-/// The repository's `assets/` (also when started from elsewhere by cargo).
-pub fn assets_dir() -> PathBuf {
-    if let Ok(root) = std::env::var("BEVY_ASSET_ROOT") {
-        return PathBuf::from(root).join("assets");
-    }
-    let here = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets");
-    if here.is_dir() {
-        here
-    } else {
-        PathBuf::from("assets")
-    }
-}
+pub use assets::assets_dir;
 
 fn main() {
     let args = Args::parse();
@@ -143,7 +124,7 @@ fn main() {
     }
     let mut app = App::new();
     if let Some(character) = &args.character {
-        avatar::register_character_source(&mut app, character);
+        assets::character_source(&mut app, character);
     }
     app.add_plugins(
         DefaultPlugins
@@ -162,12 +143,16 @@ fn main() {
     )
     .add_plugins(mocap)
     .add_plugins(EguiPlugin::default())
-    .insert_resource(args)
+    .insert_resource(args.clone())
     .add_plugins((
         scene::ScenePlugin,
         avatar::AvatarPlugin,
         ui::UiPlugin,
-        automation::AutomationPlugin,
+        automation::AutomationPlugin {
+            args: args.automation.clone(),
+            simulated: args.simulated(),
+            name: "live_avatar",
+        },
         live_sources::LiveSourcesPlugin,
     ))
     .run();

@@ -1,8 +1,9 @@
-//! Smoke test of the live avatar demo as a person sees it: the example runs under Xvfb
-//! with Mesa's software Vulkan on the simulated suit, calibrates through the same message
-//! the UI sends (`--calibrate-at`), saves two screenshots a second apart, and the test
-//! checks that the avatar is in view (its skin-coloured pixels in the 3D view's middle)
-//! and that its pose changed between the two.
+//! Smoke tests of the examples as a person sees them: each runs under Xvfb with Mesa's
+//! software Vulkan on the simulated suit, calibrates through the same message the UI
+//! sends (`--calibrate-at`), saves two screenshots a second apart, and the test checks
+//! that the character is in view (its pixels in the view's middle) and that its pose
+//! changed between the two: the live avatar demo (the skin-coloured mannequin), and
+//! `drive_character` and `layered` (the grey RiggedFigure, bound by `SceneRig`).
 //!
 //! Marked ignored by the build script where `xvfb-run` is missing; under `CI=true` it runs
 //! (and fails without it).
@@ -11,13 +12,14 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
-/// The example binary cargo built next to this test (`target/<profile>/examples/`).
-fn demo_binary() -> PathBuf {
+/// An example binary cargo built next to this test (`target/<profile>/examples/`).
+fn example_binary(name: &str) -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     exe.parent()
         .and_then(Path::parent)
         .unwrap()
-        .join("examples/live_avatar")
+        .join("examples")
+        .join(name)
 }
 
 fn have(cmd: &str) -> bool {
@@ -72,7 +74,7 @@ fn the_demo_shows_a_moving_calibrated_avatar() {
         have("xvfb-run"),
         "xvfb-run is required for the demo smoke test (apt-get install xvfb xauth mesa-vulkan-drivers)"
     );
-    let bin = demo_binary();
+    let bin = example_binary("live_avatar");
     assert!(
         bin.exists(),
         "{} was not built (cargo test builds examples)",
@@ -151,4 +153,117 @@ fn the_demo_shows_a_moving_calibrated_avatar() {
         changed > 2000,
         "the pose did not change between the screenshots ({changed} pixels)\n{context}"
     );
+}
+
+/// The RiggedFigure's pixels: light grey (its untextured material under the light) on the
+/// examples' dark background.
+fn is_figure(p: [u8; 3]) -> bool {
+    let [r, g, b] = p.map(i32::from);
+    r > 110 && (r - g).abs() < 25 && (g - b).abs() < 25
+}
+
+/// Runs an example under Xvfb with the automation flags (calibrate at 0.3 s, a screenshot
+/// at `secs - 1` and one at exit) and checks that it bound its rig, calibrated, and shows
+/// a figure that moves.
+fn run_example(name: &str, extra: &[&str], secs: u32) {
+    assert!(
+        have("xvfb-run"),
+        "xvfb-run is required for the smoke tests (apt-get install xvfb xauth mesa-vulkan-drivers)"
+    );
+    let bin = example_binary(name);
+    assert!(
+        bin.exists(),
+        "{} was not built (cargo test builds examples)",
+        bin.display()
+    );
+    let dir = std::env::temp_dir().join(format!("{name}-smoke-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("first.png"), dir.join("second.png"));
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = Command::new("timeout")
+        .args(["300", "xvfb-run", "-a", "-s", "-screen 0 1280x720x24"])
+        .arg(&bin)
+        .args(extra)
+        .args(["--calibrate-at", "0.3", "--exit-after"])
+        .arg(secs.to_string())
+        .arg("--screenshot-at")
+        .arg(format!("{}={}", secs - 1, a.display()))
+        .arg("--screenshot")
+        .arg(&b)
+        .env("BEVY_ASSET_ROOT", &repo)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let context = format!(
+        "{name}: screenshots in {}\nstdout:\n{stdout}\nstderr (tail):\n{}",
+        dir.display(),
+        stderr
+            .lines()
+            .rev()
+            .take(30)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    assert!(
+        out.status.success(),
+        "{name} failed ({:?})\n{context}",
+        out.status
+    );
+    let log = format!("{stdout}{stderr}");
+    assert!(
+        log.contains("bound with"),
+        "{name}: the rig was not bound\n{context}"
+    );
+    assert!(
+        log.contains("calibration finished"),
+        "{name} did not calibrate\n{context}"
+    );
+    let (w, h, first) = load_rgb(&a);
+    let (_, _, second) = load_rgb(&b);
+    let mask = |px: &[[u8; 3]]| -> Vec<bool> {
+        (0..w * h)
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                x > w * 3 / 10 && x < w * 7 / 10 && y > h / 10 && is_figure(px[i])
+            })
+            .collect()
+    };
+    let (ma, mb) = (mask(&first), mask(&second));
+    let (na, nb) = (
+        ma.iter().filter(|&&m| m).count(),
+        mb.iter().filter(|&&m| m).count(),
+    );
+    let changed = ma.iter().zip(&mb).filter(|(x, y)| x != y).count();
+    println!("{name}: figure pixels {na} / {nb}, changed {changed}");
+    assert!(
+        na > 3000 && nb > 3000,
+        "{name}: the figure is not in view ({na} / {nb})\n{context}"
+    );
+    assert!(
+        changed > 300,
+        "{name}: the pose did not change ({changed} pixels)\n{context}"
+    );
+}
+
+#[test]
+#[cfg_attr(
+    not(has_xvfb),
+    ignore = "needs xvfb-run and Mesa (apt-get install xvfb xauth mesa-vulkan-drivers libxkbcommon-x11-0)"
+)]
+fn drive_character_binds_and_drives_the_bundled_figure() {
+    run_example("drive_character", &[], 12);
+}
+
+#[test]
+#[cfg_attr(
+    not(has_xvfb),
+    ignore = "needs xvfb-run and Mesa (apt-get install xvfb xauth mesa-vulkan-drivers libxkbcommon-x11-0)"
+)]
+fn layered_drives_the_upper_body_over_the_figures_clip() {
+    run_example("layered", &["--weight", "1"], 12);
 }

@@ -77,6 +77,8 @@ pub mod prelude {
         BindSceneRig, CanonicalRig, MocapJoint, MocapRig, NamePreset, RigBindFailed, RigBound,
         RigNaming, SceneRig, spawn_canonical_rig,
     };
+    #[cfg(feature = "mannequin")]
+    pub use crate::rig::{Mannequin, MannequinBody};
     pub use crate::root::{ActorRootMotion, ResetActorPosition};
     pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit, SlimeVrSource};
     pub use crate::vmc::{ResetVmcHeading, VmcFailed, VmcOut, VmcPerformer};
@@ -349,5 +351,7 @@ impl Plugin for MocapActorPlugin {
             .add_observer(rig::constructor::build_canonical_rig);
         #[cfg(feature = "scene")]
         app.add_observer(rig::constructor::scene_ready);
+        #[cfg(feature = "mannequin")]
+        app.add_observer(rig::constructor::dress_mannequin);
     }
 }

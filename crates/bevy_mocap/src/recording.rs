@@ -39,6 +39,21 @@ pub struct StartRecording {
     pub overwrite: bool,
 }
 
+impl StartRecording {
+    /// Records `actor` to `path` (a `.bvh`, or a `.glb` for glTF) at 100 frames per
+    /// second, without a raw take or a rig take, refusing to replace an existing file.
+    pub fn new(actor: Entity, path: impl Into<PathBuf>) -> Self {
+        StartRecording {
+            actor,
+            path: path.into(),
+            fps: mocap_record::DEFAULT_FPS,
+            raw: None,
+            rig_bvh: None,
+            overwrite: false,
+        }
+    }
+}
+
 /// Stops an actor's recording; [`RecordingFinished`] follows once the BVH is written.
 #[derive(Message, Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StopRecording {

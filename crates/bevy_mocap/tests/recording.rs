@@ -213,12 +213,9 @@ fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical
         countdown: 1.9,
         ..CalibrationSettings::default()
     };
-    let skeleton = actor.skeleton.clone();
     let entity = app.world_mut().spawn((actor, Transform::default())).id();
-    let nodes = common::spawn_gltf_nodes(app.world_mut(), entity, &gltf);
-    let rig = bevy_mocap::rig::bind_named_rig_in_actor(&nodes, RigNames::RiggedFigure, &skeleton)
-        .unwrap();
-    app.world_mut().entity_mut(entity).insert(rig);
+    common::spawn_gltf_nodes(app.world_mut(), entity, &gltf);
+    common::bind_rigged_figure(app.world_mut(), entity);
     app.update();
     app.world_mut()
         .write_message(StartCalibration { actor: entity });

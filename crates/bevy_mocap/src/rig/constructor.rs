@@ -271,3 +271,53 @@ pub(crate) fn build_canonical_rig(
         report,
     });
 }
+
+/// The built-in skinned mannequin for the actor: requires a [`CanonicalRig`], whose
+/// joints it is skinned to once they are bound (feature `mannequin`). The mesh entity, a
+/// child of the actor, gets [`MannequinBody`]; give it a material (the plugin does not
+/// depend on a renderer).
+#[cfg(feature = "mannequin")]
+#[derive(Component, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[require(CanonicalRig)]
+pub struct Mannequin;
+
+/// Marks the mannequin's mesh entity (see [`Mannequin`]).
+#[cfg(feature = "mannequin")]
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MannequinBody {
+    /// The actor it belongs to.
+    pub actor: Entity,
+}
+
+/// Spawns the mannequin of an actor whose canonical rig was just bound.
+#[cfg(feature = "mannequin")]
+pub(crate) fn dress_mannequin(
+    bound: On<RigBound>,
+    mut commands: Commands,
+    actors: Query<(&MocapActor, &MocapRig), With<Mannequin>>,
+    meshes: Option<ResMut<bevy_asset::Assets<bevy_mesh::Mesh>>>,
+    bindposes: Option<ResMut<bevy_asset::Assets<bevy_mesh::skinning::SkinnedMeshInverseBindposes>>>,
+) {
+    let entity = bound.entity;
+    let Ok((actor, rig)) = actors.get(entity) else {
+        return;
+    };
+    let (Some(mut meshes), Some(mut bindposes)) = (meshes, bindposes) else {
+        warn!(
+            "bevy_mocap: Mannequin on {entity}: the app has no mesh assets (add Bevy's MeshPlugin)"
+        );
+        return;
+    };
+    let body = crate::mannequin::spawn_mannequin(
+        &mut commands,
+        &mut meshes,
+        &mut bindposes,
+        entity,
+        &actor.skeleton,
+        rig,
+    );
+    commands
+        .entity(body)
+        .insert(MannequinBody { actor: entity });
+    commands.entity(entity).remove::<Mannequin>();
+}

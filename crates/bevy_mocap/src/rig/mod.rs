@@ -38,7 +38,11 @@ mod bind;
 pub mod constructor;
 
 pub use bind::{BindReport, RigBinding, RigError, RigNaming, RigNode, bind_rig};
-pub use constructor::{BindSceneRig, CanonicalRig, RigBindFailed, RigBound, SceneRig};
+pub use constructor::{
+    BindSceneRig, CanonicalRig, RigBindError, RigBindFailed, RigBound, SceneRig,
+};
+#[cfg(feature = "mannequin")]
+pub use constructor::{Mannequin, MannequinBody};
 pub use mocap_core::bvh::NamePreset;
 
 /// One bone of a rig.
