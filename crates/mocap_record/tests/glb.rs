@@ -64,6 +64,19 @@ fn load(bytes: &[u8]) -> Loaded {
         bytes.len()
     );
     assert!(bytes.len().is_multiple_of(4));
+    // The two chunks: JSON padded with spaces, BIN padded with zeros, both 4-aligned.
+    let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap()) as usize;
+    let json_len = word(12);
+    assert_eq!(&bytes[16..20], b"JSON");
+    assert!(json_len.is_multiple_of(4));
+    let json = std::str::from_utf8(&bytes[20..20 + json_len]).unwrap();
+    assert!(
+        json.trim_end_matches(' ').ends_with('}'),
+        "JSON padded with spaces"
+    );
+    let bin = 20 + json_len;
+    assert_eq!(&bytes[bin + 4..bin + 8], b"BIN\0");
+    assert_eq!(bin + 8 + word(bin), bytes.len());
     let gltf = gltf::Gltf::from_slice(bytes).expect("a valid glTF binary");
     let blob = gltf.blob.clone().expect("a BIN chunk");
     let get = |b: gltf::Buffer| (b.index() == 0).then_some(blob.as_slice());
@@ -95,6 +108,12 @@ fn load(bytes: &[u8]) -> Loaded {
             );
             let r = ch.reader(get);
             let times: Vec<f32> = r.read_inputs().unwrap().collect();
+            // The input accessor's min/max (required) are its first and last times.
+            let input = ch.sampler().input();
+            let bound =
+                |v: Option<gltf::json::Value>| v.expect("input min/max")[0].as_f64().unwrap();
+            assert_eq!(bound(input.min()), f64::from(times[0]));
+            assert_eq!(bound(input.max()), f64::from(times[times.len() - 1]));
             let node = ch.target().node().index();
             match r.read_outputs().unwrap() {
                 gltf::animation::util::ReadOutputs::Rotations(q) => {
