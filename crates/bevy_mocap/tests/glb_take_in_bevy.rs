@@ -1,0 +1,173 @@
+//! A take written as `.glb` (what `mocap convert IN.bvh OUT.glb` and `mocap record --out
+//! take.glb` write, `mocap_record::gltf_out`) loaded by Bevy's own glTF loader and played
+//! by `AnimationPlayer`: every bone of the spawned scene points where the BVH's bone
+//! points, frame by frame, within 0.1°, and the root is where the BVH puts it.
+
+use bevy_animation::AnimationPlugin;
+use bevy_animation::prelude::*;
+use bevy_app::{App, TaskPoolPlugin};
+use bevy_asset::{AssetPlugin, AssetServer, Assets};
+use bevy_ecs::name::Name;
+use bevy_ecs::prelude::*;
+use bevy_gltf::{GltfAssetLabel, GltfPlugin};
+use bevy_mesh::MeshPlugin;
+use bevy_time::{TimePlugin, TimeUpdateStrategy};
+use bevy_transform::TransformPlugin;
+use bevy_transform::components::{GlobalTransform, Transform};
+use bevy_world_serialization::{WorldAssetRoot, WorldSerializationPlugin};
+use mocap_core::bvh::Bvh;
+use mocap_core::glam::DVec3;
+use mocap_record::gltf_out::{GlbOptions, bvh_to_glb};
+use std::collections::HashMap;
+use std::time::Duration;
+
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/clips/cmu_131_01.bvh"
+);
+/// The CMU files' unit in metres (inches × 1 / 0.45).
+const CMU_UNIT: f64 = 0.056444;
+
+#[test]
+fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
+    let bvh = Bvh::parse(std::fs::read(CLIP).expect("the clip is in the repo")).unwrap();
+    let glb = bvh_to_glb(
+        &bvh,
+        &GlbOptions {
+            metres_per_unit: CMU_UNIT,
+            mesh: false,
+        },
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("bevy-mocap-glb-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("take.glb"), glb).unwrap();
+
+    let frame_time = bvh.frame_time();
+    let mut app = App::new();
+    app.add_plugins((
+        TaskPoolPlugin::default(),
+        TimePlugin,
+        TransformPlugin,
+        AssetPlugin {
+            file_path: dir.to_string_lossy().into_owned(),
+            ..Default::default()
+        },
+        MeshPlugin,
+        WorldSerializationPlugin,
+        AnimationPlugin,
+        GltfPlugin::default(),
+    ))
+    .insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
+        frame_time,
+    )));
+    app.finish();
+    app.cleanup();
+    let server = app.world().resource::<AssetServer>().clone();
+    app.world_mut().spawn((
+        WorldAssetRoot(server.load(GltfAssetLabel::Scene(0).from_asset("take.glb"))),
+        Transform::default(),
+    ));
+    // The joints by name, once the scene exists.
+    let mut joints: HashMap<String, Entity> = HashMap::new();
+    let mut player = None;
+    for _ in 0..500 {
+        app.update();
+        let mut q = app.world_mut().query::<(Entity, &Name)>();
+        joints = q
+            .iter(app.world())
+            .map(|(e, n)| (n.as_str().to_owned(), e))
+            .collect();
+        let mut players = app
+            .world_mut()
+            .query_filtered::<Entity, With<AnimationPlayer>>();
+        player = players.iter(app.world()).next();
+        if player.is_some() && joints.contains_key("Hips") {
+            break;
+        }
+    }
+    let player = player.expect("the loader gives the animated scene a player");
+    let (graph, node) =
+        AnimationGraph::from_clip(server.load(GltfAssetLabel::Animation(0).from_asset("take.glb")));
+    let graph = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationGraph>>()
+        .add(graph);
+    app.world_mut()
+        .entity_mut(player)
+        .insert(AnimationGraphHandle(graph));
+    for _ in 0..500 {
+        app.update();
+        if server
+            .get_load_state(
+                &server.load::<AnimationClip>(GltfAssetLabel::Animation(0).from_asset("take.glb")),
+            )
+            .is_some_and(|s| s.is_loaded())
+        {
+            break;
+        }
+    }
+    app.update();
+    app.world_mut()
+        .get_mut::<AnimationPlayer>(player)
+        .unwrap()
+        .play(node);
+
+    // Bones: every joint with a parent joint, compared as directions.
+    let names: Vec<String> = bvh.joints().iter().map(|j| j.name.clone()).collect();
+    let bones: Vec<(usize, usize)> = bvh
+        .joints()
+        .iter()
+        .enumerate()
+        .filter_map(|(i, j)| j.parent.map(|p| (p, i)))
+        .filter(|&(p, i)| {
+            let rest = bvh.rest_positions();
+            rest[i].distance(rest[p]) > 1e-6
+        })
+        .collect();
+    let mut compared = 0;
+    let mut worst = 0f64;
+    for _ in 0..400 {
+        app.update();
+        let Some(seek) = app
+            .world()
+            .get::<AnimationPlayer>(player)
+            .unwrap()
+            .playing_animations()
+            .next()
+            .map(|(_, a)| a.seek_time() as f64)
+        else {
+            continue;
+        };
+        let k = (seek / frame_time).round() as usize;
+        if (seek - k as f64 * frame_time).abs() > 1e-4 || k >= bvh.frame_count() {
+            continue;
+        }
+        compared += 1;
+        let truth = bvh.world_transforms(k);
+        let at = |name: &str| -> DVec3 {
+            let g = app.world().get::<GlobalTransform>(joints[name]).unwrap();
+            g.translation().as_dvec3()
+        };
+        for &(p, i) in &bones {
+            let want = (truth[i].position - truth[p].position).normalize();
+            let got = (at(&names[i]) - at(&names[p])).normalize();
+            let angle = want.angle_between(got).to_degrees();
+            worst = worst.max(angle);
+            assert!(
+                angle <= 0.1,
+                "{}: {angle:.3}° off the BVH at frame {k}",
+                names[i]
+            );
+        }
+        let root = truth[0].position * CMU_UNIT;
+        assert!(
+            at(&names[0]).distance(root) < 1e-3,
+            "root {} vs the BVH's {root}",
+            at(&names[0])
+        );
+    }
+    assert!(compared > 300, "compared {compared} frames");
+    println!("glb in Bevy: {compared} frames, worst bone {worst:.4}°");
+    let _ = std::fs::remove_dir_all(&dir);
+}
