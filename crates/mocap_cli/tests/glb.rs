@@ -197,6 +197,21 @@ fn convert_refuses_an_existing_glb_like_an_existing_bvh_and_refuses_order() {
 fn record_writes_a_glb_take() {
     let dir = temp_dir("record");
     let out = dir.join("take.glb");
+    // Two paths naming one file: refused before anything starts, as for BVH.
+    let same = dir.join(".").join("take.glb");
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--out",
+        out.to_str().unwrap(),
+        "--raw",
+        same.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("same file"), "{}", text(&o));
+    assert!(!out.exists());
     let o = mocap(&[
         "record",
         "--simulate",
