@@ -27,7 +27,7 @@ impl Plugin for UiPlugin {
                 ui.calibration = format!("calibrated ({:?})", e.method)
             })
             .add_observer(|e: On<CalibrationFailed>, mut ui: ResMut<UiState>| {
-                ui.calibration = format!("failed: {}", e.reason)
+                ui.calibration = format!("failed: {}", e.error)
             })
             .add_observer(|e: On<HeadingReset>, mut ui: ResMut<UiState>| {
                 ui.calibration = format!("heading reset on {} sensors", e.sensors)

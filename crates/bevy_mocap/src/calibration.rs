@@ -4,7 +4,9 @@
 //! Send [`StartCalibration`] (what the demo's UI and keyboard shortcut do); the actor gets
 //! a [`CalibrationInProgress`] component showing the current phase (countdown, hold the
 //! T-pose, move into the ski pose, hold it) and, at the end, [`CalibrationFinished`] or
-//! [`CalibrationFailed`] (with the reason to show) is triggered on it. The procedure and
+//! [`CalibrationFailed`] (with a typed [`CalibrationFailure`] whose message says what to
+//! do) is triggered on it. Every outcome is both an entity event on the actor (for
+//! observers) and a message of the same type (for systems reading a stream). The procedure and
 //! its math are in [`mocap_core::solve`]. Calibration files are read by
 //! [`mocap_record::calibration_file`] (re-exported here, with its limits).
 
@@ -33,14 +35,14 @@ pub struct ResetHeading {
 }
 
 /// Triggered on an actor when its calibration starts.
-#[derive(EntityEvent, Clone, Copy, Debug)]
+#[derive(EntityEvent, Message, Clone, Copy, Debug)]
 pub struct CalibrationStarted {
     /// The actor.
     pub entity: Entity,
 }
 
 /// Triggered on an actor when its calibration succeeded.
-#[derive(EntityEvent, Clone, Copy, Debug)]
+#[derive(EntityEvent, Message, Clone, Copy, Debug)]
 pub struct CalibrationFinished {
     /// The actor.
     pub entity: Entity,
@@ -49,16 +51,30 @@ pub struct CalibrationFinished {
 }
 
 /// Triggered on an actor when its calibration failed; the previous calibration is kept.
-#[derive(EntityEvent, Clone, Debug)]
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct CalibrationFailed {
     /// The actor.
     pub entity: Entity,
-    /// What went wrong and what to do, for people.
-    pub reason: String,
+    /// What went wrong; its message says what to do.
+    pub error: CalibrationFailure,
+}
+
+/// Why a calibration or heading reset failed.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum CalibrationFailure {
+    /// None of the actor's sensors has reported.
+    #[error("no sensor of this actor has sent data yet: check the connections")]
+    NoData,
+    /// A heading reset was asked of an actor without a calibration.
+    #[error("heading reset needs a calibration first")]
+    NotCalibrated,
+    /// The procedure's captures did not make a calibration.
+    #[error(transparent)]
+    Procedure(#[from] mocap_core::solve::CalibrationError),
 }
 
 /// Triggered on an actor after a heading reset.
-#[derive(EntityEvent, Clone, Copy, Debug)]
+#[derive(EntityEvent, Message, Clone, Copy, Debug)]
 pub struct HeadingReset {
     /// The actor.
     pub entity: Entity,
@@ -123,10 +139,13 @@ fn handle_requests(
             continue;
         };
         let Some(clock) = actor.clock(readings) else {
-            commands.trigger(CalibrationFailed {
-                entity,
-                reason: "no sensor of this actor has sent data yet: check the connections".into(),
-            });
+            crate::announce(
+                commands,
+                CalibrationFailed {
+                    entity,
+                    error: CalibrationFailure::NoData,
+                },
+            );
             continue;
         };
         let (t, ski) = actor.model_poses();
@@ -135,7 +154,7 @@ fn handle_requests(
         commands
             .entity(entity)
             .insert(CalibrationInProgress { session, clock });
-        commands.trigger(CalibrationStarted { entity });
+        crate::announce(commands, CalibrationStarted { entity });
         info!("mocap: calibration started for {entity}: stand in a T-pose");
     }
     for ResetHeading { actor: entity } in resets.read().copied() {
@@ -149,14 +168,17 @@ fn handle_requests(
             .filter_map(|b| readings.latest(b.key).map(|q| (b.key, q)))
             .collect();
         let Some(cal) = actor.calibration.as_mut() else {
-            commands.trigger(CalibrationFailed {
-                entity,
-                reason: "heading reset needs a calibration first".into(),
-            });
+            crate::announce(
+                commands,
+                CalibrationFailed {
+                    entity,
+                    error: CalibrationFailure::NotCalibrated,
+                },
+            );
             continue;
         };
         let sensors = reset_heading(cal, &current);
-        commands.trigger(HeadingReset { entity, sensors });
+        crate::announce(commands, HeadingReset { entity, sensors });
     }
 }
 
@@ -190,14 +212,17 @@ fn run_calibrations(
                 let method = calibration.method;
                 actor.calibration = Some(calibration);
                 info!("mocap: calibration finished for {entity}");
-                commands.trigger(CalibrationFinished { entity, method });
+                crate::announce(commands, CalibrationFinished { entity, method });
             }
             Err(e) => {
                 warn!("mocap: calibration failed for {entity}: {e}");
-                commands.trigger(CalibrationFailed {
-                    entity,
-                    reason: e.to_string(),
-                });
+                crate::announce(
+                    commands,
+                    CalibrationFailed {
+                        entity,
+                        error: e.into(),
+                    },
+                );
             }
         }
     }

@@ -58,12 +58,22 @@ use bevy_ecs::prelude::*;
 use bevy_ecs::schedule::common_conditions::{any_with_component, on_message};
 use bevy_transform::TransformSystems;
 
+/// Sends an outcome both ways: triggered on its entity (observers) and written as a
+/// message of the same type (systems reading a stream with `MessageReader`).
+pub(crate) fn announce<'a, E>(commands: &mut Commands, event: E)
+where
+    E: Message + Clone + bevy_ecs::event::Event<Trigger<'a>: Default>,
+{
+    commands.write_message(event.clone());
+    commands.trigger(event);
+}
+
 /// Everything most apps need.
 pub mod prelude {
     pub use crate::actor::{ActorPose, MocapActor};
     pub use crate::calibration::{
-        CalibrationFailed, CalibrationFinished, CalibrationInProgress, CalibrationStarted,
-        HeadingReset, ResetHeading, StartCalibration,
+        CalibrationFailed, CalibrationFailure, CalibrationFinished, CalibrationInProgress,
+        CalibrationStarted, HeadingReset, ResetHeading, StartCalibration,
     };
     pub use crate::heading::ActorHeading;
     pub use crate::layer::{JointMask, JointWeights, MocapLayer};
@@ -247,6 +257,12 @@ impl Plugin for MocapCorePlugin {
             .add_message::<readings::UnknownSensor>()
             .add_message::<calibration::StartCalibration>()
             .add_message::<calibration::ResetHeading>()
+            .add_message::<calibration::CalibrationStarted>()
+            .add_message::<calibration::CalibrationFinished>()
+            .add_message::<calibration::CalibrationFailed>()
+            .add_message::<calibration::HeadingReset>()
+            .add_message::<rig::RigBound>()
+            .add_message::<rig::RigBindFailed>()
             .add_message::<root::ResetActorPosition>()
             .add_message::<recording::StartRecording>()
             .add_message::<recording::StopRecording>()

@@ -267,7 +267,7 @@ fn mocap_layers_over_the_figures_own_animation_and_records_a_clip_it_plays_back(
         .collect();
     play(&mut app, &players, wave);
     app.add_observer(|failed: On<CalibrationFailed>| {
-        panic!("calibration of {} failed: {}", failed.entity, failed.reason)
+        panic!("calibration of {} failed: {}", failed.entity, failed.error)
     });
     for &a in &actors {
         app.world_mut().write_message(StartCalibration { actor: a });

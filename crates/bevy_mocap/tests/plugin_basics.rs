@@ -226,7 +226,7 @@ fn calibration_without_data_fails_with_a_reason_and_calibrations_round_trip_thro
     let mut app = common::app(MocapPlugin::new(), 60.0);
     app.init_resource::<Outcomes>();
     app.add_observer(|e: On<CalibrationFailed>, mut o: ResMut<Outcomes>| {
-        o.0.push(format!("failed: {}", e.reason))
+        o.0.push(format!("failed: {}", e.error))
     });
     app.add_observer(|_: On<CalibrationStarted>, mut o: ResMut<Outcomes>| {
         o.0.push("started".into())

@@ -84,8 +84,8 @@ pub struct BindSceneRig {
     pub entity: Entity,
 }
 
-/// Triggered on the actor when its rig is bound.
-#[derive(EntityEvent, Clone, Debug)]
+/// Triggered on the actor when its rig is bound (and written as a message).
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct RigBound {
     /// The actor.
     pub entity: Entity,
@@ -97,8 +97,8 @@ pub struct RigBound {
 }
 
 /// Triggered on the actor (or on the hierarchy's root when no actor is above it) when a
-/// rig could not be bound.
-#[derive(EntityEvent, Clone, Debug)]
+/// rig could not be bound (and written as a message).
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct RigBindFailed {
     /// The actor, or the root.
     pub entity: Entity,
@@ -166,10 +166,13 @@ pub(crate) fn bind_scene_rig(
     commands.entity(root).remove::<SceneRig>();
     let Some(actor_entity) = actor else {
         warn!("bevy_mocap: SceneRig on {root}: no MocapActor at or above it");
-        commands.trigger(RigBindFailed {
-            entity: root,
-            error: RigBindError::NoActor(root),
-        });
+        crate::announce(
+            &mut commands,
+            RigBindFailed {
+                entity: root,
+                error: RigBindError::NoActor(root),
+            },
+        );
         return;
     };
     let Ok(actor) = actors.get(actor_entity) else {
@@ -221,18 +224,24 @@ pub(crate) fn bind_scene_rig(
             );
             let bones = binding.rig.bones.len();
             commands.entity(actor_entity).insert(binding.rig);
-            commands.trigger(RigBound {
-                entity: actor_entity,
-                bones,
-                report,
-            });
+            crate::announce(
+                &mut commands,
+                RigBound {
+                    entity: actor_entity,
+                    bones,
+                    report,
+                },
+            );
         }
         Err(e) => {
             warn!("bevy_mocap: rig of {actor_entity} not bound: {e}");
-            commands.trigger(RigBindFailed {
-                entity: actor_entity,
-                error: e.into(),
-            });
+            crate::announce(
+                &mut commands,
+                RigBindFailed {
+                    entity: actor_entity,
+                    error: e.into(),
+                },
+            );
         }
     }
 }
@@ -246,10 +255,13 @@ pub(crate) fn build_canonical_rig(
     let entity = add.entity;
     commands.entity(entity).remove::<CanonicalRig>();
     let Ok(actor) = actors.get(entity) else {
-        commands.trigger(RigBindFailed {
-            entity,
-            error: RigBindError::NoActor(entity),
-        });
+        crate::announce(
+            &mut commands,
+            RigBindFailed {
+                entity,
+                error: RigBindError::NoActor(entity),
+            },
+        );
         return;
     };
     let rig: MocapRig = spawn_canonical_rig(&mut commands, entity, &actor.skeleton);
@@ -265,11 +277,14 @@ pub(crate) fn build_canonical_rig(
     };
     let bones = rig.bones.len();
     commands.entity(entity).insert(rig);
-    commands.trigger(RigBound {
-        entity,
-        bones,
-        report,
-    });
+    crate::announce(
+        &mut commands,
+        RigBound {
+            entity,
+            bones,
+            report,
+        },
+    );
 }
 
 /// The built-in skinned mannequin for the actor: requires a [`CanonicalRig`], whose
