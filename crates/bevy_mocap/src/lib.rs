@@ -3,12 +3,102 @@
 //! Real-time IMU motion capture for Bevy: body-worn sensors (or the built-in simulated
 //! suit) drive a skeleton live.
 //!
-//! ```no_run
-//! use bevy_app::App;
+//! ## Quick reference
+//!
+//! **Add the plugin** with a source: serial links (`MocapSource::serial("/dev/rfcomm0")`),
+//! SlimeVR trackers (`MocapSource::slimevr(6969)`) or the simulated suit playing a BVH
+//! clip. This runs headless (no window, no renderer):
+//!
+//! ```
+//! use bevy_app::{App, TaskPoolPlugin};
 //! use bevy_mocap::prelude::*;
-//! App::new()
-//!     .add_plugins(MocapPlugin::new().with_source(MocapSource::serial("/dev/rfcomm0")))
-//!     .run();
+//! # let clip = concat!(env!("CARGO_MANIFEST_DIR"), "/../../assets/clips/cmu_131_01.bvh");
+//! let suit = SimulatedSuit::new(ClipSource::File(clip.into()));
+//! let mut app = App::new();
+//! app.add_plugins((
+//!     TaskPoolPlugin::default(),
+//!     bevy_time::TimePlugin,
+//!     bevy_transform::TransformPlugin,
+//!     MocapPlugin::new().with_source(MocapSource::Simulated(suit)),
+//! ));
+//! app.update();
+//! assert_eq!(app.world().resource::<MocapLinks>().link_count(), 5); // the suit's five links
+//! ```
+//!
+//! **Spawn an actor with a glTF rig**: a [`MocapActor`](actor::MocapActor) (which sensor is
+//! on which bone) and, below it, the character's scene with a [`SceneRig`](rig::SceneRig);
+//! once the scene is ready the rig binds itself by joint names and [`RigBound`](rig::RigBound)
+//! fires. The built-in body instead: `(MocapActor::ten_sensor_suit(1.75), Mannequin)`.
+//!
+//! ```
+//! # use bevy_ecs::prelude::*;
+//! # use bevy_asset::AssetServer;
+//! # use bevy_transform::components::Transform;
+//! use bevy_mocap::prelude::*;
+//! use bevy_world_serialization::WorldAssetRoot;
+//!
+//! fn spawn_character(mut commands: Commands, assets: Res<AssetServer>) {
+//!     commands
+//!         .spawn((MocapActor::ten_sensor_suit(1.75), Transform::default()))
+//!         .with_child((
+//!             WorldAssetRoot(assets.load("character.glb#Scene0")),
+//!             SceneRig::detect(),
+//!         ));
+//! }
+//!
+//! fn on_bound(bound: On<RigBound>) {
+//!     println!("{} bones; no node for {:?}", bound.bones, bound.report.unmapped);
+//! }
+//! # let _ = (bevy_ecs::system::IntoSystem::into_system(spawn_character), on_bound);
+//! ```
+//!
+//! **Calibrate** (the person holds a T-pose, then the ski pose, as
+//! [`CalibrationInProgress`](calibration::CalibrationInProgress) says), **record** a take
+//! (BVH, or glTF for a `.glb` path) and **record a clip** for `AnimationPlayer`:
+//!
+//! ```
+//! # use bevy_ecs::prelude::*;
+//! use bevy_mocap::prelude::*;
+//! use bevy_mocap::take_clip::StartClipRecording;
+//!
+//! fn calibrate(actor: Single<Entity, With<MocapActor>>, mut commands: Commands) {
+//!     commands.write_message(StartCalibration { actor: *actor });
+//! }
+//!
+//! fn record(bound: On<CalibrationFinished>, mut commands: Commands) {
+//!     commands.write_message(StartRecording::new(bound.entity, "take.glb"));
+//!     commands.write_message(StartClipRecording { actor: bound.entity });
+//! }
+//!
+//! fn failed(failed: On<CalibrationFailed>) {
+//!     eprintln!("calibration failed: {}", failed.error);
+//! }
+//! # let _ = (bevy_ecs::system::IntoSystem::into_system(calibrate), record, failed);
+//! ```
+//!
+//! **Layer over animation**: mocap writes run after Bevy's `AnimationSystems`; a
+//! [`MocapLayer`](layer::MocapLayer) blends it over whatever the character's
+//! `AnimationPlayer` plays, per joint, and fades with its weight:
+//!
+//! ```
+//! # use bevy_ecs::prelude::*;
+//! use bevy_mocap::prelude::*;
+//!
+//! fn arms_from_mocap(actor: Single<Entity, With<MocapActor>>, mut commands: Commands) {
+//!     commands
+//!         .entity(*actor)
+//!         .insert(MocapLayer::masked(1.0, JointMask::ARMS | JointMask::HEAD));
+//! }
+//!
+//! fn fade_out(mut layers: Query<&mut MocapLayer>, time: Res<bevy_time::Time>) {
+//!     for mut layer in &mut layers {
+//!         layer.weight = (layer.weight - time.delta_secs()).max(0.0);
+//!     }
+//! }
+//! # let _ = (
+//! #     bevy_ecs::system::IntoSystem::into_system(arms_from_mocap),
+//! #     bevy_ecs::system::IntoSystem::into_system(fade_out),
+//! # );
 //! ```
 //!
 //! ## Data flow and schedule
