@@ -169,6 +169,7 @@ pub mod live_sources {
         MapEntry, MapSensor, SlimeSensorName, load_sensor_map_entries, sensor_map_entries_to_toml,
     };
 
+    /// Attaches VMC in/out to the avatar and keeps the SlimeVR sensor map.
     pub struct LiveSourcesPlugin;
 
     impl Plugin for LiveSourcesPlugin {

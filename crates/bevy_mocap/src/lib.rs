@@ -117,7 +117,6 @@
 //! `bone_to_world` in actor space (Bevy convention: right-handed, Y up), with the actor
 //! facing +Z at calibration; rigs map that into their own space ([`rig`]). See
 //! `mocap_core::frames` and `mocap_core::solve`.
-#![warn(missing_docs)]
 
 pub mod actor;
 pub mod calibration;

@@ -1,5 +1,4 @@
 //! `mocap`: the command-line face of bevy_mocap. One module per subcommand in [`cmd`].
-#![warn(missing_docs)]
 
 mod cmd;
 

@@ -232,6 +232,10 @@ fn a_write_error_mid_take_stops_clearly_and_keeps_what_was_recorded() {
         "--out",
         out.to_str().unwrap(),
     ]);
+    // SAFETY: the closure runs in the forked child before exec and only calls
+    // async-signal-safe functions (signal, setrlimit) on values it owns; it allocates
+    // nothing and touches no lock.
+    #[allow(unsafe_code, reason = "a file-size limit for the child needs pre_exec")]
     unsafe {
         cmd.pre_exec(|| {
             libc::signal(libc::SIGXFSZ, libc::SIG_IGN);

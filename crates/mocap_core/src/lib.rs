@@ -23,7 +23,6 @@
 //! to that sensor's own *sensor-world* frame (gravity along its −Z for the MPU-6050 DMP, an
 //! arbitrary yaw); angular rates are rad/s, accelerations m/s², magnetic field µT, device
 //! time µs. The Bevy world is right-handed, Y up, −Z forward. See [`frames`].
-#![warn(missing_docs)]
 
 pub mod frames;
 pub mod fusion;

@@ -33,7 +33,6 @@
 //! ([`LinkConfig::gate`]): samples whose norm, rate of turn or path no human segment can
 //! have are counted per sensor under their own kind in [`SensorStats::errors`] and never
 //! reach the channel; a new sensor id's first two samples are withheld until confirmed.
-#![warn(missing_docs)]
 
 mod config;
 pub mod discovery;

@@ -40,7 +40,6 @@
 //! | [`files`] | paths compared as files, refusing to replace what was not asked for, atomic writes |
 //! | [`sensor_map`] | sensor → bone maps in TOML files |
 //! | [`calibration_file`] | calibrations in TOML files |
-#![warn(missing_docs)]
 
 mod bvh_out;
 pub mod calibration_file;
