@@ -84,11 +84,7 @@ impl MocapActor {
 
     /// The model's segment orientations in the T-pose and the second (ski) pose.
     pub fn model_poses(&self) -> (WorldPose, WorldPose) {
-        let t = self.skeleton.forward_kinematics(&self.skeleton.rest_pose());
-        let ski = self
-            .skeleton
-            .forward_kinematics(&mocap_core::sim::ski_pose(&self.skeleton));
-        (t, ski)
+        mocap_core::solve::model_poses(&self.skeleton)
     }
 }
 

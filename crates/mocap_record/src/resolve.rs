@@ -21,7 +21,6 @@ use crate::sampler::FrameSampler;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::glam::Quat;
-use mocap_core::sim::ski_pose;
 use mocap_core::skeleton::Pose;
 use mocap_core::solve::{
     BodyMap, Calibration, CalibrationSession, CalibrationSettings, HeadingSettings,
@@ -158,15 +157,13 @@ fn recalibrate(
             .collect(),
     };
     let skeleton = &scan.layout.skeleton;
-    let t_world = skeleton.forward_kinematics(&skeleton.rest_pose());
-    let ski_world = skeleton.forward_kinematics(&ski_pose(skeleton));
     let mut r = open(raw)?;
     let mut fusion = filter.map(HostFusion::new);
     let mut session = None;
     while let Some(e) = r.next_event().map_err(|e| RecordError::read(raw, e))? {
         let RawEvent::Sample(s) = e else { continue };
         let session = session.get_or_insert_with(|| {
-            CalibrationSession::new(map.clone(), settings, t_world, ski_world, s.time)
+            CalibrationSession::for_skeleton(map.clone(), settings, skeleton, s.time)
         });
         if let Some(q) = orientation(&mut fusion, &s) {
             session.push(s.key, q, s.time);

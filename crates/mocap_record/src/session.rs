@@ -12,7 +12,6 @@ use crate::error::RecordError;
 use crate::recorder::{Recorder, RecorderSettings};
 use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::sample::{DecodedSample, Payload};
-use mocap_core::sim::ski_pose;
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::{
     BodyMap, Calibration, CalibrationError, CalibrationPhase, CalibrationSession,
@@ -98,9 +97,7 @@ impl TakeSession {
         skeleton: &Skeleton,
         now: f64,
     ) -> CalibrationSession {
-        let t_world = skeleton.forward_kinematics(&skeleton.rest_pose());
-        let ski_world = skeleton.forward_kinematics(&ski_pose(skeleton));
-        CalibrationSession::new(map.clone(), settings, t_world, ski_world, now)
+        CalibrationSession::for_skeleton(map.clone(), settings, skeleton, now)
     }
 
     /// Feeds one decoded sample from `key` taken at `time` seconds.

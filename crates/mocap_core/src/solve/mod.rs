@@ -48,7 +48,7 @@ pub use heading::{
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use root::{RootMotion, RootMotionMode, RootMotionSettings, UnknownRootMotion};
-pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings};
+pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings, model_poses};
 pub use yaw_hold::YawHold;
 
 use crate::skeleton::Joint;

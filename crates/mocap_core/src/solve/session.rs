@@ -23,7 +23,7 @@ use super::calibrate::{Calibration, calibrate_t_pose_only, calibrate_two_pose};
 use super::capture::{PoseCapture, RobustPose, median_rotation};
 use super::map::{BodyMap, SensorKey};
 use crate::frames::angle_between;
-use crate::skeleton::WorldPose;
+use crate::skeleton::{Skeleton, WorldPose};
 use glam::Quat;
 use std::collections::VecDeque;
 
@@ -121,7 +121,29 @@ pub struct CalibrationSession {
     latest_time: f64,
 }
 
+/// The model's segment orientations in the two calibration poses of `skeleton`: the
+/// T-pose (its rest pose) and the ski pose ([`crate::sim::ski_pose`]), world frame. The one
+/// place these are built: the plugin, the CLI sessions and re-solving all start from here.
+pub fn model_poses(skeleton: &Skeleton) -> (WorldPose, WorldPose) {
+    (
+        skeleton.forward_kinematics(&skeleton.rest_pose()),
+        skeleton.forward_kinematics(&crate::sim::ski_pose(skeleton)),
+    )
+}
+
 impl CalibrationSession {
+    /// Starts at time `now` for an actor with `skeleton`, with the model poses of
+    /// [`model_poses`].
+    pub fn for_skeleton(
+        map: BodyMap,
+        settings: CalibrationSettings,
+        skeleton: &Skeleton,
+        now: f64,
+    ) -> CalibrationSession {
+        let (t_world, second_world) = model_poses(skeleton);
+        CalibrationSession::new(map, settings, t_world, second_world, now)
+    }
+
     /// Starts at time `now` (seconds, the same clock as the samples). `t_world` and
     /// `second_world` are the model's segment orientations in the two poses.
     pub fn new(

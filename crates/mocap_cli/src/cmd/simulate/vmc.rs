@@ -17,7 +17,7 @@ use super::SimulateArgs;
 use anyhow::{Context, bail};
 use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::protocol::{GateSettings, GatedDecoder};
-use mocap_core::sim::{Suit, SuitStream, ski_pose};
+use mocap_core::sim::{Suit, SuitStream};
 use mocap_core::solve::{BodyMap, CalibrationSession, CalibrationSettings, SensorKey};
 use mocap_ingest::vmc::{VmcSender, VmcStatus, parse_target};
 use mocap_record::FrameSampler;
@@ -54,13 +54,7 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         countdown: (t_pose_hold - 1.1).max(0.0),
         ..CalibrationSettings::default()
     };
-    let mut calibration = CalibrationSession::new(
-        map,
-        settings,
-        skeleton.forward_kinematics(&skeleton.rest_pose()),
-        skeleton.forward_kinematics(&ski_pose(&skeleton)),
-        0.0,
-    );
+    let mut calibration = CalibrationSession::for_skeleton(map, settings, &skeleton, 0.0);
     let mut sender = VmcSender::new(targets).context("cannot open the VMC socket")?;
 
     if args.json {
