@@ -42,7 +42,24 @@ fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
     let dir = std::env::temp_dir().join(format!("bevy-mocap-glb-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("take.glb"), glb).unwrap();
+    let (compared, worst) = play_against_bvh(&dir, "take.glb", &bvh, CMU_UNIT, 400);
+    assert!(compared > 300, "compared {compared} frames");
+    println!("glb in Bevy: {compared} frames, worst bone {worst:.4}°");
+    let _ = std::fs::remove_dir_all(&dir);
+}
 
+/// Loads `dir/file` with Bevy's glTF loader, plays its animation with `AnimationPlayer`
+/// for `updates` frames of the BVH's frame time, and checks every frame that falls on a
+/// key: each bone's direction (world positions of the joint nodes) within 0.1° of the
+/// BVH's, the root within 1 mm (`unit`: metres per BVH unit). Returns the frames
+/// compared and the worst bone.
+fn play_against_bvh(
+    dir: &std::path::Path,
+    file: &str,
+    bvh: &Bvh,
+    unit: f64,
+    updates: usize,
+) -> (usize, f64) {
     let frame_time = bvh.frame_time();
     let mut app = App::new();
     app.add_plugins((
@@ -65,7 +82,7 @@ fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
     app.cleanup();
     let server = app.world().resource::<AssetServer>().clone();
     app.world_mut().spawn((
-        WorldAssetRoot(server.load(GltfAssetLabel::Scene(0).from_asset("take.glb"))),
+        WorldAssetRoot(server.load(GltfAssetLabel::Scene(0).from_asset(file.to_owned()))),
         Transform::default(),
     ));
     // The joints by name, once the scene exists.
@@ -87,8 +104,9 @@ fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
         }
     }
     let player = player.expect("the loader gives the animated scene a player");
-    let (graph, node) =
-        AnimationGraph::from_clip(server.load(GltfAssetLabel::Animation(0).from_asset("take.glb")));
+    let (graph, node) = AnimationGraph::from_clip(
+        server.load(GltfAssetLabel::Animation(0).from_asset(file.to_owned())),
+    );
     let graph = app
         .world_mut()
         .resource_mut::<Assets<AnimationGraph>>()
@@ -100,7 +118,9 @@ fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
         app.update();
         if server
             .get_load_state(
-                &server.load::<AnimationClip>(GltfAssetLabel::Animation(0).from_asset("take.glb")),
+                &server.load::<AnimationClip>(
+                    GltfAssetLabel::Animation(0).from_asset(file.to_owned()),
+                ),
             )
             .is_some_and(|s| s.is_loaded())
         {
@@ -127,7 +147,7 @@ fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
         .collect();
     let mut compared = 0;
     let mut worst = 0f64;
-    for _ in 0..400 {
+    for _ in 0..updates {
         app.update();
         let Some(seek) = app
             .world()
@@ -160,14 +180,117 @@ fn bevys_gltf_loader_plays_a_glb_take_as_the_bvh_poses_it() {
                 names[i]
             );
         }
-        let root = truth[0].position * CMU_UNIT;
+        let root = truth[0].position * unit;
         assert!(
             at(&names[0]).distance(root) < 1e-3,
             "root {} vs the BVH's {root}",
             at(&names[0])
         );
     }
-    assert!(compared > 300, "compared {compared} frames");
-    println!("glb in Bevy: {compared} frames, worst bone {worst:.4}°");
+    (compared, worst)
+}
+
+#[path = "common/mod.rs"]
+mod common;
+
+#[derive(Resource, Default)]
+struct Finished(Vec<std::path::PathBuf>);
+
+/// The plugin's `StartRecording::new(actor, "….glb")`: two actors on one simulated suit,
+/// calibrated together, one recording a BVH and the other a glTF binary over the same
+/// frames; Bevy's loader then plays the glb as the BVH poses it.
+#[test]
+fn a_take_recorded_by_the_plugin_to_glb_plays_as_its_bvh_twin() {
+    use bevy_mocap::prelude::*;
+    use mocap_core::sim::{ImuErrors, SuitConfig};
+    use mocap_core::solve::CalibrationSettings;
+    let sim = SimulatedSuit {
+        suit: SuitConfig {
+            errors: ImuErrors::default().without_drift(),
+            seed: 77,
+            looping: false,
+            ..SuitConfig::default()
+        },
+        ..SimulatedSuit::new(common::clip().unwrap())
+    };
+    let mut app = common::app(
+        MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
+        60.0,
+    );
+    app.init_resource::<Finished>();
+    app.add_observer(|e: On<RecordingFinished>, mut f: ResMut<Finished>| f.0.push(e.path.clone()));
+    app.add_observer(|e: On<RecordingFailed>| panic!("recording failed: {}", e.reason));
+    app.update();
+    let actor = || {
+        let mut a = MocapActor::ten_sensor_suit(1.75);
+        a.calibration_settings = CalibrationSettings {
+            countdown: 1.9,
+            ..CalibrationSettings::default()
+        };
+        (a, Transform::default())
+    };
+    let actors = [
+        app.world_mut().spawn(actor()).id(),
+        app.world_mut().spawn(actor()).id(),
+    ];
+    app.update();
+    for a in actors {
+        app.world_mut().write_message(StartCalibration { actor: a });
+    }
+    let dir = std::env::temp_dir().join(format!("bevy-mocap-glbrec-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (bvh_path, glb_path) = (dir.join("twin.bvh"), dir.join("take.glb"));
+    let mut started = false;
+    for frame in 0..(60 * 20) {
+        app.update();
+        let solved = actors
+            .iter()
+            .all(|&a| app.world().get::<ActorPose>(a).unwrap().solved.is_some());
+        if solved && !started {
+            app.world_mut()
+                .write_message(StartRecording::new(actors[0], &bvh_path));
+            app.world_mut()
+                .write_message(StartRecording::new(actors[1], &glb_path));
+            started = true;
+            println!("recording from frame {frame}");
+        }
+        if started && frame % 60 == 0 && app.world().resource::<Finished>().0.is_empty() {
+            // Stop after about four seconds of take.
+            let active = app
+                .world()
+                .get::<bevy_mocap::recording::ActiveRecording>(actors[0])
+                .is_some_and(|r| {
+                    app.world().get::<ActorPose>(actors[0]).unwrap().time - r.take_start() > 4.0
+                });
+            if active {
+                for a in actors {
+                    app.world_mut().write_message(StopRecording { actor: a });
+                }
+            }
+        }
+        if app.world().resource::<Finished>().0.len() == 2 {
+            break;
+        }
+        if app.world().resource::<Finished>().0.is_empty() {
+            continue;
+        }
+        // The recorders write on their own threads.
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let finished = &app.world().resource::<Finished>().0;
+    assert_eq!(finished.len(), 2, "both takes finished: {finished:?}");
+    assert!(finished.contains(&glb_path));
+    let glb = std::fs::read(&glb_path).unwrap();
+    assert_eq!(&glb[..4], b"glTF", "a glTF binary");
+    let bvh = Bvh::parse(std::fs::read(&bvh_path).unwrap()).unwrap();
+    assert!(bvh.frame_count() > 300, "{} frames", bvh.frame_count());
+    let updates = bvh.frame_count().min(420);
+    let (compared, worst) = play_against_bvh(&dir, "take.glb", &bvh, 1.0, updates);
+    assert!(
+        compared + 20 > updates,
+        "compared {compared} of {updates} frames"
+    );
+    println!("plugin glb take: {compared} frames as its BVH twin, worst bone {worst:.4}°");
     let _ = std::fs::remove_dir_all(&dir);
 }
