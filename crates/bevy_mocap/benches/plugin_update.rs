@@ -314,12 +314,17 @@ fn mean_update_us(app: &mut App, performers: Option<&mut Performers>, frames: u6
     spent.as_secs_f64() * 1e6 / frames as f64
 }
 
-/// Per-frame times of one scenario. The median is what a frame costs; the mean also
-/// carries the frames another process preempted, which a busy machine makes many of.
+/// Per-frame times of one scenario. Frames differ in work (two or three samples per
+/// sensor, one or two root-motion steps), so the cost is a mean; but a frame another
+/// process preempted (more than three times the median: the plugin never has that much
+/// more to do in one frame) carries that process's time, and a busy machine (the others'
+/// builds) makes many of them. The goal is checked against the mean without those
+/// (`kept_mean_us`); the plain mean and the median are shown too.
 struct Summary {
     frames: usize,
     median_us: f64,
     mean_us: f64,
+    kept_mean_us: f64,
     slow_share: f64,
 }
 
@@ -329,11 +334,18 @@ impl Summary {
         let us = |d: Duration| d.as_secs_f64() * 1e6;
         let n = frames.len().max(1);
         let median = frames.get(frames.len() / 2).copied().map_or(0.0, us);
-        let slow = frames.iter().filter(|&&d| us(d) > 3.0 * median).count();
+        let kept: Vec<f64> = frames
+            .iter()
+            .copied()
+            .map(us)
+            .filter(|&t| t <= 3.0 * median)
+            .collect();
+        let slow = frames.len() - kept.len();
         Summary {
             frames: frames.len(),
             median_us: median,
             mean_us: frames.iter().copied().map(us).sum::<f64>() / n as f64,
+            kept_mean_us: kept.iter().sum::<f64>() / kept.len().max(1) as f64,
             slow_share: slow as f64 / n as f64,
         }
     }
@@ -396,19 +408,20 @@ fn main() {
     );
     for (s, f) in scenarios.iter().zip(&summaries) {
         println!(
-            "  {:<24} median {:>6.1} µs, mean {:>6.1} µs over {} frames, {:.2}% of them over \
-             3x the median (preempted) (goal <= {} µs: {})",
+            "  {:<24} {:>6.1} µs (goal <= {} µs: {}); median {:.1} µs, mean of all {:.1} µs; \
+             {} frames, {:.2}% of them over 3x the median (preempted, left out)",
             s.name,
-            f.median_us,
-            f.mean_us,
-            f.frames,
-            f.slow_share * 100.0,
+            f.kept_mean_us,
             s.goal_us,
-            if f.mean_us <= s.goal_us {
+            if f.kept_mean_us <= s.goal_us {
                 "met"
             } else {
                 "NOT met"
             },
+            f.median_us,
+            f.mean_us,
+            f.frames,
+            f.slow_share * 100.0,
         );
     }
     println!(
