@@ -39,7 +39,7 @@ impl Plugin for UiPlugin {
                 ui.recording = format!("wrote {} ({} frames)", e.path.display(), e.frames)
             })
             .add_observer(|e: On<RecordingFailed>, mut ui: ResMut<UiState>| {
-                ui.recording = format!("failed: {}", e.reason)
+                ui.recording = format!("failed: {}", e.error)
             })
             .add_observer(|e: On<RigTakeWritten>, mut ui: ResMut<UiState>| {
                 ui.recording = format!(

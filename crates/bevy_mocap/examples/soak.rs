@@ -58,7 +58,7 @@ fn main() {
         o.0.push(format!("finished {}", e.frames))
     });
     app.add_observer(|e: On<RecordingFailed>, mut o: ResMut<Outcome>| {
-        o.0.push(format!("failed {}", e.reason))
+        o.0.push(format!("failed {}", e.error))
     });
     app.update();
     let mut actor = MocapActor::ten_sensor_suit(1.75);

@@ -169,8 +169,8 @@ pub mod prelude {
     pub use crate::playback::BvhPlayback;
     pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
     pub use crate::recording::{
-        RecordingFailed, RecordingFinished, RecordingStarted, RigTakeWritten, StartRecording,
-        StopRecording,
+        RecordingError, RecordingFailed, RecordingFinished, RecordingStarted, RigTakeWritten,
+        StartRecording, StopRecording,
     };
     pub use crate::rig::{
         BindSceneRig, CanonicalRig, MocapJoint, MocapRig, NamePreset, RigBindFailed, RigBound,
@@ -308,6 +308,7 @@ pub struct MocapVmcPlugin;
 impl Plugin for MocapVmcPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<vmc::ResetVmcHeading>()
+            .add_message::<vmc::VmcFailed>()
             .add_observer(vmc::start_performer)
             .add_observer(vmc::stop_performer)
             .add_observer(vmc::start_output)
@@ -350,6 +351,10 @@ impl Plugin for MocapCorePlugin {
             .add_message::<calibration::CalibrationFinished>()
             .add_message::<calibration::CalibrationFailed>()
             .add_message::<calibration::HeadingReset>()
+            .add_message::<recording::RecordingStarted>()
+            .add_message::<recording::RecordingFinished>()
+            .add_message::<recording::RecordingFailed>()
+            .add_message::<recording::RigTakeWritten>()
             .add_message::<rig::RigBound>()
             .add_message::<rig::RigBindFailed>()
             .add_message::<root::ResetActorPosition>()

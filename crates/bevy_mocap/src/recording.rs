@@ -32,7 +32,9 @@ pub struct StartRecording {
     /// Also keep the raw sensor stream here (for `mocap resolve`).
     pub raw: Option<PathBuf>,
     /// Also write the take on the skeleton of the actor's driven rig (e.g. a glTF
-    /// character) to this BVH, once the canonical take is finished.
+    /// character) to this file, once the canonical take is finished: BVH, or glTF for a
+    /// `.glb` path (the character's own skeleton in its own units, no mesh). Needs the
+    /// take itself (`path`) to be a BVH.
     pub rig_bvh: Option<PathBuf>,
     /// Replace existing files at these paths. `false` (the safe choice): an existing file
     /// makes the start fail with [`RecordingFailed`] and stays as it is.
@@ -62,7 +64,7 @@ pub struct StopRecording {
 }
 
 /// Triggered on the actor when the journal exists and recording runs.
-#[derive(EntityEvent, Clone, Debug)]
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct RecordingStarted {
     /// The actor.
     pub entity: Entity,
@@ -71,7 +73,7 @@ pub struct RecordingStarted {
 }
 
 /// Triggered on the actor when the take's BVH has been written.
-#[derive(EntityEvent, Clone, Debug)]
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct RecordingFinished {
     /// The actor.
     pub entity: Entity,
@@ -81,19 +83,45 @@ pub struct RecordingFinished {
     pub frames: u64,
 }
 
-/// Triggered on the actor when recording could not start or stopped with an error;
-/// what was already recorded stays in the journal the reason names.
-#[derive(EntityEvent, Clone, Debug)]
+/// Triggered on the actor (and written as a message) when recording could not start or
+/// stopped with an error; what was already recorded stays in the journal the error names.
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct RecordingFailed {
     /// The actor.
     pub entity: Entity,
-    /// For people.
-    pub reason: String,
+    /// Why; its message says what to do.
+    pub error: RecordingError,
+}
+
+/// Why a recording failed.
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The actor is recording already.
+    #[error("already recording")]
+    AlreadyRecording,
+    /// A VMC performer's actor has no frame yet.
+    #[error("no VMC frame has arrived for this actor")]
+    NoVmcFrame,
+    /// The actor has no calibration.
+    #[error("calibrate the actor before recording")]
+    NotCalibrated,
+    /// None of the actor's sensors has reported.
+    #[error("no sensor of this actor has sent data")]
+    NoData,
+    /// A take on the rig's skeleton is made from the canonical BVH take.
+    #[error("a take on the rig's skeleton needs the take itself as BVH, not glTF ({})", .0.display())]
+    RigTakeNeedsBvh(PathBuf),
+    /// The recorder refused or failed (paths, disk, the journal).
+    #[error(transparent)]
+    Record(std::sync::Arc<mocap_record::RecordError>),
+    /// The take on the rig's skeleton was not written.
+    #[error("the take on the rig's skeleton: {0}")]
+    RigTake(std::sync::Arc<mocap_record::rig_take::RigTakeError>),
 }
 
 /// Triggered on the actor when the take on its rig's skeleton has been written
 /// (requested with [`StartRecording::rig_bvh`]).
-#[derive(EntityEvent, Clone, Debug)]
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct RigTakeWritten {
     /// The actor.
     pub entity: Entity,
@@ -185,15 +213,21 @@ pub(crate) fn poll_rig_conversions(
         };
         commands.entity(entity).remove::<RigConversion>();
         match result {
-            Ok(RigTake { path, frames }) => commands.trigger(RigTakeWritten {
-                entity,
-                path,
-                frames,
-            }),
-            Err(e) => commands.trigger(RecordingFailed {
-                entity,
-                reason: format!("the take on the rig's skeleton: {e}"),
-            }),
+            Ok(RigTake { path, frames }) => crate::announce(
+                &mut commands,
+                RigTakeWritten {
+                    entity,
+                    path,
+                    frames,
+                },
+            ),
+            Err(e) => crate::announce(
+                &mut commands,
+                RecordingFailed {
+                    entity,
+                    error: RecordingError::RigTake(e.into()),
+                },
+            ),
         }
     }
 }
@@ -227,34 +261,28 @@ pub(crate) fn start_recordings(
         let Ok((entity, actor, recording, rig, vmc)) = actors.get(start.actor) else {
             continue;
         };
-        let fail = |commands: &mut Commands, reason: String| {
-            commands.trigger(RecordingFailed { entity, reason })
+        let fail = |commands: &mut Commands, error: RecordingError| {
+            crate::announce(commands, RecordingFailed { entity, error })
         };
         if recording {
-            fail(&mut commands, "already recording".into());
+            fail(&mut commands, RecordingError::AlreadyRecording);
             continue;
         }
         // A VMC performer's take: its joints as stand-in sensors, from its newest frame.
         let vmc_start = vmc.map(|input| input.newest().copied());
         let (calibration, clock) = match vmc_start {
             Some(None) => {
-                fail(
-                    &mut commands,
-                    "no VMC frame has arrived for this actor".into(),
-                );
+                fail(&mut commands, RecordingError::NoVmcFrame);
                 continue;
             }
             Some(Some((t, _))) => (stand_in_calibration(&actor.skeleton), t),
             None => {
                 let Some(calibration) = actor.calibration.clone() else {
-                    fail(&mut commands, "calibrate the actor before recording".into());
+                    fail(&mut commands, RecordingError::NotCalibrated);
                     continue;
                 };
                 let Some(clock) = actor.clock(&readings) else {
-                    fail(
-                        &mut commands,
-                        "no sensor of this actor has sent data".into(),
-                    );
+                    fail(&mut commands, RecordingError::NoData);
                     continue;
                 };
                 (calibration, clock)
@@ -275,20 +303,27 @@ pub(crate) fn start_recordings(
         }
         // The rig take is one more output: it must not be any other file, nor exist.
         if let Some(rig_out) = &start.rig_bvh {
+            if mocap_record::gltf_out::is_glb_path(&start.path) {
+                fail(
+                    &mut commands,
+                    RecordingError::RigTakeNeedsBvh(start.path.clone()),
+                );
+                continue;
+            }
             let rig_take = Output {
                 role: "the rig take",
                 path: rig_out,
                 existing: Some(existing),
             };
             if let Err(e) = settings.check_paths(&[], &[rig_take]) {
-                fail(&mut commands, e.to_string());
+                fail(&mut commands, RecordingError::Record(e.into()));
                 continue;
             }
         }
         let mut recorder = match Recorder::start(settings) {
             Ok(recorder) => recorder,
             Err(e) => {
-                fail(&mut commands, e.to_string());
+                fail(&mut commands, RecordingError::Record(e.into()));
                 continue;
             }
         };
@@ -419,14 +454,17 @@ pub(crate) fn report_recordings(
         while let Some(event) = active.recorder.poll_event() {
             match event {
                 RecorderEvent::Started { journal } => {
-                    commands.trigger(RecordingStarted { entity, journal })
+                    crate::announce(&mut commands, RecordingStarted { entity, journal })
                 }
                 RecorderEvent::Failed(e) => {
                     warn!("mocap: recording failed: {e}");
-                    commands.trigger(RecordingFailed {
-                        entity,
-                        reason: e.to_string(),
-                    });
+                    crate::announce(
+                        &mut commands,
+                        RecordingFailed {
+                            entity,
+                            error: RecordingError::Record(e.into()),
+                        },
+                    );
                     commands.entity(entity).remove::<ActiveRecording>();
                     ended = true;
                 }
@@ -447,11 +485,14 @@ pub(crate) fn report_recordings(
                                 active.existing,
                             )));
                     }
-                    commands.trigger(RecordingFinished {
-                        entity,
-                        path: summary.bvh,
-                        frames: summary.frames,
-                    });
+                    crate::announce(
+                        &mut commands,
+                        RecordingFinished {
+                            entity,
+                            path: summary.bvh,
+                            frames: summary.frames,
+                        },
+                    );
                     commands.entity(entity).remove::<ActiveRecording>();
                     ended = true;
                 }
@@ -488,7 +529,7 @@ mod tests {
         let mut world = World::new();
         world.init_resource::<Failures>();
         world.add_observer(|e: On<RecordingFailed>, mut f: ResMut<Failures>| {
-            f.0.push(e.reason.clone())
+            f.0.push(e.error.to_string())
         });
         let dir = std::env::temp_dir().join(format!("bevy-mocap-conv-{}", std::process::id()));
         let skeleton = Skeleton::humanoid(1.75).unwrap();

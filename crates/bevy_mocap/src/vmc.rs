@@ -152,13 +152,33 @@ impl VmcOutput {
     }
 }
 
-/// Triggered on an entity whose [`VmcPerformer`] or [`VmcOut`] could not start.
-#[derive(EntityEvent, Clone, Debug)]
+/// Triggered on an entity (and written as a message) whose [`VmcPerformer`] or
+/// [`VmcOut`] could not start.
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct VmcFailed {
     /// The entity.
     pub entity: Entity,
-    /// What went wrong, for people.
-    pub reason: String,
+    /// What went wrong.
+    pub error: VmcStartError,
+}
+
+/// Why VMC in or out did not start.
+#[derive(Clone, Debug, thiserror::Error)]
+pub enum VmcStartError {
+    /// The receiving port could not be bound.
+    #[error("VMC in on port {port}: {error}")]
+    In {
+        /// The UDP port asked for.
+        port: u16,
+        /// What the socket said.
+        error: std::sync::Arc<mocap_ingest::vmc::VmcError>,
+    },
+    /// A target is not `HOST:PORT` or the sending socket could not be opened.
+    #[error("VMC out not started: {0}")]
+    Out(std::sync::Arc<mocap_ingest::vmc::VmcError>),
+    /// The send rate is not a positive number of frames per second.
+    #[error("VMC out not started: rate {0} Hz")]
+    Rate(f64),
 }
 
 /// Makes a [`VmcPerformer`] actor face +Z from now on: the performer's current heading
@@ -199,10 +219,13 @@ pub(crate) fn start_performer(
             });
         }
         Err(e) => {
-            let reason = format!("VMC in on port {}: {e}", performer.port);
-            error!("mocap: {reason}");
+            let error = VmcStartError::In {
+                port: performer.port,
+                error: e.into(),
+            };
+            error!("mocap: {error}");
             commands.entity(entity).remove::<VmcInput>();
-            commands.trigger(VmcFailed { entity, reason });
+            crate::announce(&mut commands, VmcFailed { entity, error });
         }
     }
 }
@@ -242,16 +265,15 @@ pub(crate) fn start_output(
                 .entity(entity)
                 .insert(VmcOutput { sender, next: 0.0 });
         }
-        Ok(_) => fail_output(&mut commands, entity, format!("rate {} Hz", out.rate_hz)),
-        Err(e) => fail_output(&mut commands, entity, e.to_string()),
+        Ok(_) => fail_output(&mut commands, entity, VmcStartError::Rate(out.rate_hz)),
+        Err(e) => fail_output(&mut commands, entity, VmcStartError::Out(e.into())),
     }
 }
 
-fn fail_output(commands: &mut Commands, entity: Entity, why: String) {
-    let reason = format!("VMC out not started: {why}");
-    error!("mocap: {reason}");
+fn fail_output(commands: &mut Commands, entity: Entity, error: VmcStartError) {
+    error!("mocap: {error}");
     commands.entity(entity).remove::<VmcOutput>();
-    commands.trigger(VmcFailed { entity, reason });
+    crate::announce(commands, VmcFailed { entity, error });
 }
 
 /// Observer: closes the sender when the component goes.

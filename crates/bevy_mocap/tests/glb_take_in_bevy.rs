@@ -196,6 +196,9 @@ mod common;
 #[derive(Resource, Default)]
 struct Finished(Vec<std::path::PathBuf>);
 
+#[derive(Resource, Default)]
+struct Failed(Vec<String>);
+
 /// The plugin's `StartRecording::new(actor, "….glb")`: two actors on one simulated suit,
 /// calibrated together, one recording a BVH and the other a glTF binary over the same
 /// frames; Bevy's loader then plays the glb as the BVH poses it.
@@ -219,7 +222,15 @@ fn a_take_recorded_by_the_plugin_to_glb_plays_as_its_bvh_twin() {
     );
     app.init_resource::<Finished>();
     app.add_observer(|e: On<RecordingFinished>, mut f: ResMut<Finished>| f.0.push(e.path.clone()));
-    app.add_observer(|e: On<RecordingFailed>| panic!("recording failed: {}", e.reason));
+    app.init_resource::<Failed>();
+    app.add_observer(|e: On<RecordingFailed>, mut f: ResMut<Failed>| {
+        assert!(
+            matches!(e.error, RecordingError::RigTakeNeedsBvh(_)),
+            "recording failed: {}",
+            e.error
+        );
+        f.0.push(e.error.to_string())
+    });
     app.update();
     let actor = || {
         let mut a = MocapActor::ten_sensor_suit(1.75);
@@ -248,6 +259,14 @@ fn a_take_recorded_by_the_plugin_to_glb_plays_as_its_bvh_twin() {
             .iter()
             .all(|&a| app.world().get::<ActorPose>(a).unwrap().solved.is_some());
         if solved && !started {
+            // A take on the rig's skeleton is made from a BVH take: refused for a .glb.
+            app.world_mut().write_message(StartRecording {
+                rig_bvh: Some(dir.join("rig.glb")),
+                ..StartRecording::new(actors[1], &glb_path)
+            });
+            app.update();
+            assert_eq!(app.world().resource::<Failed>().0.len(), 1);
+            assert!(!glb_path.exists());
             app.world_mut()
                 .write_message(StartRecording::new(actors[0], &bvh_path));
             app.world_mut()

@@ -51,7 +51,7 @@ fn a_raw_take_from_the_plugin_holds_the_samples_and_resolves_to_the_live_take() 
         log.0.push(format!("finished {}", e.frames))
     });
     app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
-        log.0.push(format!("failed {}", e.reason))
+        log.0.push(format!("failed {}", e.error))
     });
     app.update();
     let mut actor = MocapActor::thesis(1.75);

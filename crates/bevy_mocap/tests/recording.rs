@@ -39,7 +39,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         log.0.push(format!("finished {}", e.frames))
     });
     app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
-        log.0.push(format!("failed {}", e.reason))
+        log.0.push(format!("failed {}", e.error))
     });
     app.update();
     let mut actor = MocapActor::thesis(1.75);
@@ -205,7 +205,7 @@ fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical
         log.0.push((e.path.display().to_string(), e.frames))
     });
     app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<RigLog>| {
-        log.0.push((format!("failed {}", e.reason), 0))
+        log.0.push((format!("failed {}", e.error), 0))
     });
     app.update();
     let mut actor = MocapActor::thesis(1.75);

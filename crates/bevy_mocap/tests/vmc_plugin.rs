@@ -344,7 +344,7 @@ fn a_vmc_performer_is_recorded_as_sent() {
         log.0.push(format!("finished {}", e.frames))
     });
     app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
-        log.0.push(format!("failed {}", e.reason))
+        log.0.push(format!("failed {}", e.error))
     });
     app.update();
     let (entity, skeleton) = spawn_actor(&mut app, VmcPerformer { port: 0 });
@@ -444,7 +444,7 @@ fn vmc_in_on_a_busy_port_reports_it() {
     struct Failures(Vec<String>);
     app.init_resource::<Failures>();
     app.add_observer(|f: On<VmcFailed>, mut failures: ResMut<Failures>| {
-        failures.0.push(f.reason.clone())
+        failures.0.push(f.error.to_string())
     });
     let (entity, _) = spawn_actor(&mut app, VmcPerformer { port });
     app.update();

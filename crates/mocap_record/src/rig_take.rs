@@ -2,7 +2,8 @@
 //! character's own bones), so the character's take can be used without our skeleton.
 //!
 //! [`write_rig_take`] reads the canonical BVH, turns every frame into the rig's joint
-//! rotations ([`RigSkeleton::bvh_from_poses`]) and writes the result through an
+//! rotations ([`RigSkeleton::bvh_from_poses`]) and writes the result (BVH, or glTF for a
+//! `.glb` output: the rig's own skeleton in its own units, no mesh) through an
 //! [`AtomicFile`]: nothing appears at the output until it is complete, and an existing
 //! file there is replaced only with [`Existing::Replace`]. [`RigTakeJob`] does the same on
 //! its own thread, so an application's frame never waits for the disk; a thread that
@@ -18,6 +19,14 @@ use std::path::{Path, PathBuf};
 /// Why a take on the rig's skeleton was not written.
 #[derive(Debug, thiserror::Error)]
 pub enum RigTakeError {
+    /// The take could not be made into a glTF binary.
+    #[error("{}: {error}", path.display())]
+    Glb {
+        /// The output.
+        path: PathBuf,
+        /// Why.
+        error: crate::gltf_out::GlbError,
+    },
     /// The canonical take could not be read.
     #[error("{}: {source}", path.display())]
     Read {
@@ -82,9 +91,26 @@ pub fn write_rig_take(
     })?;
     let poses = canonical_poses(&bvh, skeleton);
     let rig_bvh = rig.bvh_from_poses(skeleton, &poses, bvh.frame_time(), EulerOrder::ZXY);
+    // A `.glb` output is the character's own skeleton as glTF (in the rig's units, no
+    // mesh: the character has its own); anything else is BVH.
+    let bytes = if crate::gltf_out::is_glb_path(out) {
+        crate::gltf_out::bvh_to_glb(
+            &rig_bvh,
+            &crate::gltf_out::GlbOptions {
+                metres_per_unit: 1.0,
+                mesh: false,
+            },
+        )
+        .map_err(|error| RigTakeError::Glb {
+            path: out.to_owned(),
+            error,
+        })?
+    } else {
+        rig_bvh.to_bvh_string(&WriteOptions::default()).into_bytes()
+    };
     let write = |path: &Path| -> std::io::Result<()> {
         let mut file = AtomicFile::create(path, existing)?;
-        file.write_all(rig_bvh.to_bvh_string(&WriteOptions::default()).as_bytes())?;
+        file.write_all(&bytes)?;
         file.commit()
     };
     write(out).map_err(|source| RigTakeError::Write {
@@ -254,5 +280,38 @@ mod tests {
             5
         );
         assert_eq!(std::fs::read(&out).unwrap(), before);
+    }
+
+    #[test]
+    fn a_glb_output_is_the_rigs_own_skeleton_as_gltf() {
+        let d = dir("glb");
+        let skeleton = Skeleton::humanoid(1.75).unwrap();
+        let canonical = d.join("take.bvh");
+        let clip = PoseClip::new(0.01, vec![skeleton.rest_pose(); 5]).unwrap();
+        let bvh = mocap_core::bvh::from_pose_clip(&skeleton, &clip, EulerOrder::ZXY);
+        std::fs::write(&canonical, bvh.to_bvh_string(&WriteOptions::default())).unwrap();
+        let out = d.join("rig.GLB");
+        let rig = rig_of(&skeleton);
+        assert_eq!(
+            write_rig_take(&canonical, &skeleton, &rig, &out, Existing::Refuse).unwrap(),
+            5
+        );
+        let gltf = gltf::Gltf::from_slice(&std::fs::read(&out).unwrap()).expect("a glTF binary");
+        let names: Vec<String> = gltf
+            .nodes()
+            .filter_map(|n| n.name().map(str::to_owned))
+            .collect();
+        for b in skeleton.bones() {
+            let name = format!("rig_{}", b.joint.name());
+            assert!(names.contains(&name), "{name} in {names:?}");
+        }
+        assert_eq!(gltf.meshes().count(), 0, "the character has its own mesh");
+        let animation = gltf.animations().next().expect("an animation");
+        let rotations = animation
+            .channels()
+            .filter(|c| c.target().property() == gltf::animation::Property::Rotation)
+            .count();
+        assert_eq!(rotations, skeleton.bones().len());
+        assert!(animation.samplers().all(|s| s.input().count() == 5));
     }
 }
