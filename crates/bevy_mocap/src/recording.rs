@@ -528,6 +528,9 @@ mod tests {
     fn a_failed_conversion_is_a_recording_failure() {
         let mut world = World::new();
         world.init_resource::<Failures>();
+        // Outcomes are triggered and written as messages too.
+        world.init_resource::<Messages<RecordingFailed>>();
+        world.init_resource::<Messages<RigTakeWritten>>();
         world.add_observer(|e: On<RecordingFailed>, mut f: ResMut<Failures>| {
             f.0.push(e.error.to_string())
         });
