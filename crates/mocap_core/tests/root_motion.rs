@@ -207,3 +207,165 @@ fn with_root_motion_off_the_hips_stay_at_rest() {
     assert_eq!("off".parse::<RootMotionMode>(), Ok(RootMotionMode::Off));
     assert!("walk".parse::<RootMotionMode>().is_err());
 }
+
+/// Poses the solver gives for `clip` with `settings`, each measured segment turned by
+/// `noise_deg` (RMS angle) of white noise per frame.
+fn solve_poses(
+    skeleton: &Skeleton,
+    clip: &SyntheticClip,
+    settings: RootMotionSettings,
+    noise_deg: f32,
+    seed: u64,
+) -> Vec<mocap_core::skeleton::Pose> {
+    let mut rng = SimRng::new(seed);
+    let mut root = RootMotion::new(skeleton, settings);
+    let ft = clip.clip.frame_time();
+    clip.clip
+        .poses()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let world = skeleton.forward_kinematics(p);
+            let mut m = [None; Joint::COUNT];
+            for site in SensorPreset::Thesis10.sites() {
+                let q = world.rotation(site.joint).unwrap();
+                let e = rng.normal_vec3(noise_deg.to_radians() / 3f32.sqrt());
+                m[site.joint.index()] = Some((Quat::from_scaled_axis(e) * q).normalize());
+            }
+            let mut solved = fill_body(skeleton, m);
+            root.apply(k as f64 * ft, &mut solved);
+            solved.pose
+        })
+        .collect()
+}
+
+/// Mean horizontal speed (m/s) of the foot points over the frames where the clip's truth
+/// has them resting on the floor (`SyntheticClip::in_contact` at frames k − 1 and k).
+fn planted_foot_speed(
+    skeleton: &Skeleton,
+    clip: &SyntheticClip,
+    poses: &[mocap_core::skeleton::Pose],
+) -> f32 {
+    use mocap_core::solve::{ContactPoint, ContactPoints};
+    let points = ContactPoints::new(skeleton);
+    let (mut at, mut before) = (Vec::new(), Vec::new());
+    let (mut sum, mut count) = (0.0f32, 0usize);
+    for k in 1..poses.len() {
+        points.positions(&skeleton.forward_kinematics(&poses[k]), &mut at);
+        points.positions(&skeleton.forward_kinematics(&poses[k - 1]), &mut before);
+        for (i, &(p, _, _)) in points.points().iter().enumerate() {
+            let foot = matches!(
+                p,
+                ContactPoint::LeftHeel
+                    | ContactPoint::LeftBall
+                    | ContactPoint::RightHeel
+                    | ContactPoint::RightBall
+            );
+            if foot && clip.in_contact(k, p) && clip.in_contact(k - 1, p) {
+                sum += horizontal(at[i] - before[i]).length();
+                count += 1;
+            }
+        }
+    }
+    assert!(count > 0, "the clip plants its feet");
+    sum / count as f32 / clip.clip.frame_time() as f32
+}
+
+#[test]
+fn planted_feet_stay_put_under_sensor_noise_and_steps_still_move_the_body() {
+    // 0.3° of white noise per sensor per frame (the simulated DMP's) shakes the leg shape
+    // by L·θ ≈ 0.9 m · 0.3° ≈ 5 mm per frame. Unheld, two planted feet split that
+    // disagreement (the root is their mean) and slide at a few tenths of a m/s. Held,
+    // each foot's contact points are turned back onto their pins; what is left is of
+    // second order in the noise: the rigid turn about the hip puts the foot's weighted
+    // centre exactly on its pins, and moves its heel and ball about that centre by the
+    // turn ε ≈ 5 mm / 0.9 m times their ≈ 6 cm from it, ≈ 0.3 mm per frame, mostly
+    // vertical. Standing, that is far below 0.05 m/s (0.4 mm per frame at 120 fps).
+    let s = body();
+    let off = RootMotionSettings {
+        hold_feet: false,
+        ..RootMotionSettings::default()
+    };
+    let stand = synthetic::stand(&s, 10.0).unwrap();
+    let held = solve_poses(&s, &stand, RootMotionSettings::default(), 0.3, 3);
+    let free = solve_poses(&s, &stand, off, 0.3, 3);
+    let (v_held, v_free) = (
+        planted_foot_speed(&s, &stand, &held),
+        planted_foot_speed(&s, &stand, &free),
+    );
+    println!(
+        "stand 10 s, 0.3° noise: planted feet slide at {v_held:.4} m/s held, {v_free:.4} m/s unheld"
+    );
+    assert!(v_free > 0.2, "the noise shakes unheld feet ({v_free} m/s)");
+    assert!(v_held < 0.05, "held feet slide at {v_held} m/s");
+
+    // Walking, the solver slides a planted point even on exact readings (a foot without
+    // a sensor follows its shank, so a heel lifting off a still ball, or coming down
+    // behind it, moves the point it rolls on): that is the floor. Held, the noise adds
+    // at most its second-order remainder, 0.3 mm per frame (0.036 m/s at 120 fps), to it.
+    let walk = synthetic::walk(&s, 5.0, 0.6, 1.8).unwrap();
+    let exact = solve_poses(&s, &walk, RootMotionSettings::default(), 0.0, 3);
+    let held = solve_poses(&s, &walk, RootMotionSettings::default(), 0.3, 3);
+    let free = solve_poses(&s, &walk, off, 0.3, 3);
+    let (v_exact, v_held, v_free) = (
+        planted_foot_speed(&s, &walk, &exact),
+        planted_foot_speed(&s, &walk, &held),
+        planted_foot_speed(&s, &walk, &free),
+    );
+    println!(
+        "walk 5 m: planted feet slide at {v_exact:.4} m/s on exact readings; with 0.3° noise \
+         {v_held:.4} m/s held, {v_free:.4} m/s unheld"
+    );
+    assert!(
+        v_free > v_exact + 0.1,
+        "the noise shakes unheld feet ({v_free} m/s)"
+    );
+    assert!(v_held < v_exact + 0.036, "held feet slide at {v_held} m/s");
+
+    // Real steps still move the body: the noisy walk travels its length (within the 5 %
+    // of the exact walks) and stays on its line.
+    let truth = walk.clip.poses();
+    let travelled = horizontal(held.last().unwrap().root_position - held[0].root_position);
+    let want = horizontal(truth.last().unwrap().root_position - truth[0].root_position);
+    let error = (travelled - want).length() / want.length();
+    println!(
+        "walk 5 m, 0.3° noise, feet held: travelled {:.3} m, error {:.1} %",
+        travelled.length(),
+        error * 100.0
+    );
+    assert!(error <= 0.05, "{:.1} % off", error * 100.0);
+    assert!(travelled.x.abs() < 0.25, "veered {} m", travelled.x);
+}
+
+#[test]
+fn a_repeated_frame_gives_the_same_pose_with_its_feet_held() {
+    let s = body();
+    let clip = synthetic::walk(&s, 2.0, 0.6, 1.8).unwrap();
+    let mut rng = SimRng::new(5);
+    let mut root = RootMotion::new(&s, RootMotionSettings::default());
+    for (k, p) in clip.clip.poses().iter().enumerate() {
+        let world = s.forward_kinematics(p);
+        let mut m = [None; Joint::COUNT];
+        for site in SensorPreset::Thesis10.sites() {
+            let e = rng.normal_vec3(0.3f32.to_radians() / 3f32.sqrt());
+            m[site.joint.index()] =
+                Some(Quat::from_scaled_axis(e) * world.rotation(site.joint).unwrap());
+        }
+        let t = k as f64 * clip.clip.frame_time();
+        let mut first = fill_body(&s, m);
+        root.apply(t, &mut first);
+        let mut again = fill_body(&s, m);
+        root.apply(t, &mut again);
+        assert_eq!(
+            again.pose.root_position, first.pose.root_position,
+            "frame {k}"
+        );
+        for j in Joint::ALL {
+            let (a, b) = (first.pose.rotation(j), again.pose.rotation(j));
+            assert!(
+                a.abs_diff_eq(b, 1e-6) || a.abs_diff_eq(-b, 1e-6),
+                "frame {k} {j:?}: {a} vs {b}"
+            );
+        }
+    }
+}

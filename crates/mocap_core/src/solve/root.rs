@@ -23,6 +23,30 @@
 //!    released when the point leaves the band. A point moving fast across the floor
 //!    relative to the anchor (see below) has no weight. Steps move the body because the stance foot stays pinned while the
 //!    body moves over it, and the next foot is pinned where it lands.
+//! 5. **Held feet** ([`RootMotionSettings::hold_feet`]). Sensor noise shakes the leg
+//!    shape: 0.3° of white noise per segment and frame (a DMP's) moves a foot by
+//!    ≈ 0.9 m · 0.3° ≈ 5 mm relative to the hips, every frame, independently per leg.
+//!    The root alone cannot absorb that for two planted feet (it is their mean; each
+//!    still slides by half their disagreement), so the feet are held where they were
+//!    planted:
+//!    - before the root is placed, a foot whose heel *and* ball rested on settled pins
+//!      in the last frame (a flat planted foot) keeps the heading (about +Y) it had when
+//!      both settled: it is turned about its ankle's vertical by the lower of the two
+//!      contact weights times the difference, at most
+//!      [`RootMotionSettings::hold_heading_deg`] (3°); a foot turning farther turns its
+//!      held heading along with it;
+//!    - after the root is placed, a leg whose foot rests on settled pins is turned
+//!      rigidly about its hip (the smallest turn) so the foot's contact-weighted centre
+//!      comes back onto the same weighting of its pins: by the foot's largest contact
+//!      weight, and by at most [`RootMotionSettings::hold_reach`] (2 cm, the anchor
+//!      agreement `slide`). The leg turn does not change where the body goes: pins are
+//!      made and dragged from the shape before it.
+//!
+//!    The noise then moves the hips a few millimetres instead of sliding the planted
+//!    feet; what remains at a held foot is of second order (the turn ε ≈ 5 mm / 0.9 m
+//!    moves its heel and ball about the held centre by ε times their ≈ 6 cm from it).
+//!    It costs no lag: nothing is filtered, every frame is held on its own readings.
+//!    Measured segments of the legs change by the hold (about the noise's size).
 //!
 //! ## Limits
 //! - With orientation-only (fused) sensors the body never leaves the floor: in a jump the
@@ -31,12 +55,16 @@
 //!   the error of the leg shape at that step); nothing here drifts while standing, since
 //!   the pins do not move. [`RootMotion::reset`] puts the body back at a chosen spot.
 //! - The floor is flat and level.
+//! - Only settled pins are held: a foot landing (its pins still dragged) or a foot the
+//!   sensors show off the floor while the body it belongs to rests on it (a foot without
+//!   a sensor follows its shank, so at heel strike and toe-off the foot is not where a
+//!   real foot would be) still moves with the noise and with the leg.
 //!
 //! Deterministic and allocation-free per frame after the first.
 
 use super::body::SolvedBody;
 use super::contact::{ContactPoint, ContactPoints};
-use crate::skeleton::{Joint, Skeleton};
+use crate::skeleton::{Joint, Skeleton, WorldPose};
 use core::fmt;
 use core::str::FromStr;
 use glam::{Quat, Vec2, Vec3, Vec3Swizzles};
@@ -101,6 +129,17 @@ pub struct RootMotionSettings {
     /// A point moving faster than this across the floor, relative to the anchor, is not
     /// in contact (metres per second; its weight falls smoothly to 0 at this speed).
     pub contact_speed: f32,
+    /// Hold planted feet where they were planted: a foot resting on settled pins has its
+    /// leg turned (rigidly about the hip, by at most [`RootMotionSettings::hold_reach`])
+    /// so its points stay on their pins, and a flat planted foot keeps its heading (within
+    /// [`RootMotionSettings::hold_heading_deg`]). See the module docs, step 5.
+    pub hold_feet: bool,
+    /// Farthest a held foot is moved horizontally to stay on its pins, metres; a foot
+    /// farther off is moved this far (the rest is real disagreement, not noise).
+    pub hold_reach: f32,
+    /// How far, degrees about the vertical, a flat planted foot's heading may differ from
+    /// the heading it was planted with before the held heading is turned along with it.
+    pub hold_heading_deg: f32,
 }
 
 impl Default for RootMotionSettings {
@@ -112,6 +151,9 @@ impl Default for RootMotionSettings {
             level_band: 0.06,
             slide: 0.02,
             contact_speed: 0.5,
+            hold_feet: true,
+            hold_reach: 0.02,
+            hold_heading_deg: 3.0,
         }
     }
 }
@@ -138,12 +180,32 @@ pub struct RootMotion {
     root: Vec3,
     pins: Vec<Option<Pin>>,
     weights: Vec<f32>,
+    /// The last shape: forward kinematics with the root at the origin.
+    frame: WorldPose,
     relative: Vec<Vec3>,
     previous: Vec<Vec3>,
     velocity: Vec<Vec2>,
     started: bool,
     last_time: Option<f64>,
+    /// Per foot (left, right): the heading it is held at while flat and planted (radians
+    /// about +Y, of its +Z axis), and the turns the last frame gave it (about the ankle's
+    /// vertical, radians) and its leg (about the hip), re-applied to a repeated frame.
+    feet: [FootHold; 2],
 }
+
+/// What the hold keeps for one foot.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+struct FootHold {
+    heading: Option<f32>,
+    foot_turn: f32,
+    leg_turn: Option<Quat>,
+}
+
+/// The feet and the joint at the top of their legs, left then right.
+const FEET: [(Joint, Joint); 2] = [
+    (Joint::LeftFoot, Joint::LeftUpperLeg),
+    (Joint::RightFoot, Joint::RightUpperLeg),
+];
 
 impl RootMotion {
     /// A solver for `skeleton`, the body standing with its hips above the origin.
@@ -159,11 +221,13 @@ impl RootMotion {
             root: Vec3::new(0.0, rest_root.y, 0.0),
             pins: vec![None; n],
             weights: vec![0.0; n],
+            frame: skeleton.forward_kinematics(&skeleton.rest_pose()),
             relative: Vec::with_capacity(n),
             previous: Vec::with_capacity(n),
             velocity: vec![Vec2::ZERO; n],
             started: false,
             last_time: None,
+            feet: [FootHold::default(); 2],
         }
     }
 
@@ -220,6 +284,7 @@ impl RootMotion {
             self.weights.iter_mut().for_each(|w| *w = 0.0);
             self.started = false;
             self.last_time = None;
+            self.feet = [FootHold::default(); 2];
             return;
         }
         let band = self.settings.contact_band.max(1e-4);
@@ -230,11 +295,23 @@ impl RootMotion {
                 self.shape(body);
                 self.level_feet(body);
             }
+            for (hold, &(foot, hip)) in self.feet.iter().zip(&FEET) {
+                if hold.foot_turn != 0.0 {
+                    let turned = Quat::from_rotation_y(hold.foot_turn) * body.world[foot.index()];
+                    set_world(&self.skeleton, body, foot, turned.normalize());
+                }
+                if let Some(turn) = hold.leg_turn {
+                    let turned = turn * body.world[hip.index()];
+                    set_world(&self.skeleton, body, hip, turned.normalize());
+                }
+            }
             body.pose.root_position = self.root;
             return;
         }
         self.shape(body);
-        if self.settings.level_feet && self.level_feet(body) {
+        let levelled = self.settings.level_feet && self.level_feet(body);
+        let turned = self.hold_headings(body);
+        if levelled || turned {
             self.shape(body);
         }
         let lowest = self
@@ -309,11 +386,23 @@ impl RootMotion {
             }
             _ => self.root.xz(),
         };
-        self.root = Vec3::new(horizontal.x, -lowest, horizontal.y);
-        // Pins: new contacts are pinned where they are; loose ones are dragged along.
-        self.last_time = Some(time);
+        // Velocities are of the shape the sensors give (before the feet are held).
         self.previous.clone_from(&self.relative);
-        for ((pin, &w), p) in self.pins.iter_mut().zip(&self.weights).zip(&self.relative) {
+        let lowest = if self.hold_legs(horizontal, body) {
+            self.shape(body);
+            self.relative
+                .iter()
+                .map(|p| p.y)
+                .reduce(f32::min)
+                .unwrap_or(lowest)
+        } else {
+            lowest
+        };
+        self.root = Vec3::new(horizontal.x, -lowest, horizontal.y);
+        // Pins: new contacts are pinned where the sensors put them (before the feet are
+        // held, so holding never moves where the body goes); loose ones are dragged along.
+        self.last_time = Some(time);
+        for ((pin, &w), p) in self.pins.iter_mut().zip(&self.weights).zip(&self.previous) {
             let here = horizontal + p.xz();
             *pin = match *pin {
                 _ if w <= 0.0 => None,
@@ -340,8 +429,107 @@ impl RootMotion {
     fn shape(&mut self, body: &SolvedBody) {
         let mut pose = body.pose;
         pose.root_position = Vec3::ZERO;
-        let world = self.skeleton.forward_kinematics(&pose);
-        self.points.positions(&world, &mut self.relative);
+        self.frame = self.skeleton.forward_kinematics(&pose);
+        self.points.positions(&self.frame, &mut self.relative);
+    }
+
+    /// Keeps the heading of each flat planted foot (heel and ball both on settled pins in
+    /// the last frame) at the heading it was planted with, turning it about the ankle's
+    /// vertical by at most [`RootMotionSettings::hold_heading_deg`] (scaled by the lower
+    /// of the two contact weights); beyond that the held heading turns with the foot.
+    /// Whether any foot was turned.
+    fn hold_headings(&mut self, body: &mut SolvedBody) -> bool {
+        let band = self.settings.hold_heading_deg.to_radians().max(0.0);
+        let mut turned = false;
+        for (f, &(foot, _)) in FEET.iter().enumerate() {
+            let hold = &mut self.feet[f];
+            hold.foot_turn = 0.0;
+            if !self.settings.hold_feet
+                || body.measured[foot.index()]
+                || !self.skeleton.contains(foot)
+            {
+                hold.heading = None;
+                continue;
+            }
+            let mut weight: f32 = 1.0;
+            let mut count = 0;
+            for (i, (p, _, _)) in self.points.points().iter().enumerate() {
+                if p.foot() != Some(foot) {
+                    continue;
+                }
+                count += 1;
+                weight = match self.pins[i] {
+                    Some(pin) if pin.settled => weight.min(self.weights[i]),
+                    _ => 0.0,
+                };
+            }
+            let forward = body.world[foot.index()] * Vec3::Z;
+            if count < 2 || weight <= 0.0 || forward.xz().length() < MIN_FORWARD {
+                hold.heading = None;
+                continue;
+            }
+            let now = forward.x.atan2(forward.z);
+            let held = *hold.heading.get_or_insert(now);
+            let off = wrap_angle(held - now);
+            let kept = off.clamp(-band, band);
+            hold.heading = Some(wrap_angle(now + kept));
+            let turn = weight * kept;
+            if turn != 0.0 {
+                let world = Quat::from_rotation_y(turn) * body.world[foot.index()];
+                set_world(&self.skeleton, body, foot, world.normalize());
+                hold.foot_turn = turn;
+                turned = true;
+            }
+        }
+        turned
+    }
+
+    /// Turns each leg whose foot rests on settled pins rigidly about its hip so that the
+    /// foot's points (weighted by contact) come back onto their pins for the root at
+    /// `horizontal`: by at most [`RootMotionSettings::hold_reach`], scaled by the foot's
+    /// largest contact weight. Whether any leg was turned.
+    fn hold_legs(&mut self, horizontal: Vec2, body: &mut SolvedBody) -> bool {
+        let reach = self.settings.hold_reach.max(0.0);
+        let mut turned = false;
+        for (f, &(foot, hip)) in FEET.iter().enumerate() {
+            self.feet[f].leg_turn = None;
+            if !self.settings.hold_feet || !self.skeleton.contains(hip) {
+                continue;
+            }
+            let (mut off, mut centre, mut total, mut most) = (Vec2::ZERO, Vec3::ZERO, 0.0, 0.0f32);
+            for (i, (p, _, _)) in self.points.points().iter().enumerate() {
+                let w = self.weights[i];
+                let Some(pin) = self.pins[i].filter(|pin| pin.settled && w > 0.0) else {
+                    continue;
+                };
+                if p.foot() != Some(foot) {
+                    continue;
+                }
+                let r = self.relative[i];
+                off += w * (pin.at - (horizontal + r.xz()));
+                centre += w * r;
+                total += w;
+                most = most.max(w);
+            }
+            if total <= 0.0 {
+                continue;
+            }
+            let off = (off / total).clamp_length_max(reach) * most;
+            let Some(at_hip) = self.frame.position(hip) else {
+                continue;
+            };
+            let from = centre / total - at_hip;
+            let to = from + Vec3::new(off.x, 0.0, off.y);
+            if off.length_squared() < 1e-12 || from.length() < MIN_LEG {
+                continue;
+            }
+            let turn = Quat::from_rotation_arc(from.normalize(), to.normalize());
+            let world = turn * body.world[hip.index()];
+            set_world(&self.skeleton, body, hip, world.normalize());
+            self.feet[f].leg_turn = Some(turn);
+            turned = true;
+        }
+        turned
     }
 
     /// Levels each foot by how close it is to the floor; whether any foot was turned.
@@ -385,6 +573,19 @@ impl RootMotion {
 
 /// Time constant of the contact points' smoothed velocities, seconds.
 const VELOCITY_SMOOTHING: f32 = 0.05;
+
+/// Shortest horizontal extent of a foot's forward axis for it to have a heading.
+const MIN_FORWARD: f32 = 0.3;
+
+/// Shortest hip → foot distance for a leg to be held, metres (any real leg is longer;
+/// below it the turn's direction is ill-defined).
+const MIN_LEG: f32 = 0.1;
+
+/// An angle in radians brought into `-π..=π`.
+fn wrap_angle(a: f32) -> f32 {
+    let t = core::f32::consts::TAU;
+    a - t * (a / t).round()
+}
 
 /// Contact weight from which a pin is held firmly.
 const SETTLED_WEIGHT: f32 = 0.9;
