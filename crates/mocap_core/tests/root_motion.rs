@@ -276,11 +276,11 @@ fn planted_feet_stay_put_under_sensor_noise_and_steps_still_move_the_body() {
     // 0.3° of white noise per sensor per frame (the simulated DMP's) shakes the leg shape
     // by L·θ ≈ 0.9 m · 0.3° ≈ 5 mm per frame. Unheld, two planted feet split that
     // disagreement (the root is their mean) and slide at a few tenths of a m/s. Held,
-    // each foot's contact points are turned back onto their pins; what is left is of
-    // second order in the noise: the rigid turn about the hip puts the foot's weighted
-    // centre exactly on its pins, and moves its heel and ball about that centre by the
-    // turn ε ≈ 5 mm / 0.9 m times their ≈ 6 cm from it, ≈ 0.3 mm per frame, mostly
-    // vertical. Standing, that is far below 0.05 m/s (0.4 mm per frame at 120 fps).
+    // each leg is turned about its hip so its foot, carried without tilting and with
+    // its heading held, is back on its pins; what is left is of second order in the
+    // noise (the ankle moves on a sphere about the hip, |Δ|² / 2L ≈ 0.01 mm for
+    // Δ = 5 mm) plus heel and ball disagreeing with their pins by the heading noise the
+    // hold lets through: far below 0.05 m/s (0.4 mm per frame at 120 fps).
     let s = body();
     let off = RootMotionSettings {
         hold_feet: false,
@@ -302,7 +302,8 @@ fn planted_feet_stay_put_under_sensor_noise_and_steps_still_move_the_body() {
     // Walking, the solver slides a planted point even on exact readings (a foot without
     // a sensor follows its shank, so a heel lifting off a still ball, or coming down
     // behind it, moves the point it rolls on): that is the floor. Held, the noise adds
-    // at most its second-order remainder, 0.3 mm per frame (0.036 m/s at 120 fps), to it.
+    // little to it: at most 0.3 mm per frame (0.036 m/s at 120 fps), a sixteenth of the
+    // 5 mm it shakes a leg by (landing and lifting feet, on unsettled pins, are not held).
     let walk = synthetic::walk(&s, 5.0, 0.6, 1.8).unwrap();
     let exact = solve_poses(&s, &walk, RootMotionSettings::default(), 0.0, 3);
     let held = solve_poses(&s, &walk, RootMotionSettings::default(), 0.3, 3);

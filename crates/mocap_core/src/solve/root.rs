@@ -36,17 +36,20 @@
 //!      [`RootMotionSettings::hold_heading_deg`] (3°); a foot turning farther turns its
 //!      held heading along with it;
 //!    - after the root is placed, a leg whose foot rests on settled pins is turned
-//!      rigidly about its hip (the smallest turn) so the foot's contact-weighted centre
-//!      comes back onto the same weighting of its pins: by the foot's largest contact
-//!      weight, and by at most [`RootMotionSettings::hold_reach`] (2 cm, the anchor
-//!      agreement `slide`). The leg turn does not change where the body goes: pins are
-//!      made and dragged from the shape before it.
+//!      about its hip (the smallest turn taking the ankle where it must go), its foot
+//!      keeping its world rotation, so the foot's points move back onto their pins (the
+//!      mean offset, weighted by contact): by the foot's largest contact weight, and by
+//!      at most [`RootMotionSettings::hold_reach`] (2 cm, the anchor agreement `slide`).
+//!      The leg turn does not change where the body goes: pins are made and dragged from
+//!      the shape before it.
 //!
 //!    The noise then moves the hips a few millimetres instead of sliding the planted
-//!    feet; what remains at a held foot is of second order (the turn ε ≈ 5 mm / 0.9 m
-//!    moves its heel and ball about the held centre by ε times their ≈ 6 cm from it).
-//!    It costs no lag: nothing is filtered, every frame is held on its own readings.
-//!    Measured segments of the legs change by the hold (about the noise's size).
+//!    feet. The carried foot does not tilt, so its heel and ball move exactly with the
+//!    ankle; what remains at a held foot is of second order in the noise (the ankle
+//!    moves on a sphere about the hip: |Δ|² / 2L ≈ 0.01 mm vertically for Δ = 5 mm),
+//!    plus the part of the offset the weights spread between heel and ball. It costs no
+//!    lag: nothing is filtered, every frame is held on its own readings. The measured
+//!    leg segments are turned by the hold (by about the noise: Δ / L ≈ 0.3°).
 //!
 //! ## Limits
 //! - With orientation-only (fused) sensors the body never leaves the floor: in a jump the
@@ -130,8 +133,8 @@ pub struct RootMotionSettings {
     /// in contact (metres per second; its weight falls smoothly to 0 at this speed).
     pub contact_speed: f32,
     /// Hold planted feet where they were planted: a foot resting on settled pins has its
-    /// leg turned (rigidly about the hip, by at most [`RootMotionSettings::hold_reach`])
-    /// so its points stay on their pins, and a flat planted foot keeps its heading (within
+    /// leg turned about the hip (the foot carried along without tilting, by at most
+    /// [`RootMotionSettings::hold_reach`]) so its points stay on their pins, and a flat planted foot keeps its heading (within
     /// [`RootMotionSettings::hold_heading_deg`]). See the module docs, step 5.
     pub hold_feet: bool,
     /// Farthest a held foot is moved horizontally to stay on its pins, metres; a foot
@@ -301,8 +304,7 @@ impl RootMotion {
                     set_world(&self.skeleton, body, foot, turned.normalize());
                 }
                 if let Some(turn) = hold.leg_turn {
-                    let turned = turn * body.world[hip.index()];
-                    set_world(&self.skeleton, body, hip, turned.normalize());
+                    turn_leg(&self.skeleton, body, hip, foot, turn);
                 }
             }
             body.pose.root_position = self.root;
@@ -484,10 +486,11 @@ impl RootMotion {
         turned
     }
 
-    /// Turns each leg whose foot rests on settled pins rigidly about its hip so that the
-    /// foot's points (weighted by contact) come back onto their pins for the root at
-    /// `horizontal`: by at most [`RootMotionSettings::hold_reach`], scaled by the foot's
-    /// largest contact weight. Whether any leg was turned.
+    /// Turns each leg whose foot rests on settled pins about its hip, its foot keeping its
+    /// world rotation, so that the foot's points come back onto their pins (the mean
+    /// offset weighted by contact) for the root at `horizontal`: by at most
+    /// [`RootMotionSettings::hold_reach`], scaled by the foot's largest contact weight.
+    /// Whether any leg was turned.
     fn hold_legs(&mut self, horizontal: Vec2, body: &mut SolvedBody) -> bool {
         let reach = self.settings.hold_reach.max(0.0);
         let mut turned = false;
@@ -496,7 +499,7 @@ impl RootMotion {
             if !self.settings.hold_feet || !self.skeleton.contains(hip) {
                 continue;
             }
-            let (mut off, mut centre, mut total, mut most) = (Vec2::ZERO, Vec3::ZERO, 0.0, 0.0f32);
+            let (mut off, mut total, mut most) = (Vec2::ZERO, 0.0, 0.0f32);
             for (i, (p, _, _)) in self.points.points().iter().enumerate() {
                 let w = self.weights[i];
                 let Some(pin) = self.pins[i].filter(|pin| pin.settled && w > 0.0) else {
@@ -507,7 +510,6 @@ impl RootMotion {
                 }
                 let r = self.relative[i];
                 off += w * (pin.at - (horizontal + r.xz()));
-                centre += w * r;
                 total += w;
                 most = most.max(w);
             }
@@ -515,17 +517,17 @@ impl RootMotion {
                 continue;
             }
             let off = (off / total).clamp_length_max(reach) * most;
-            let Some(at_hip) = self.frame.position(hip) else {
+            let (Some(at_hip), Some(ankle)) = (self.frame.position(hip), self.frame.position(foot))
+            else {
                 continue;
             };
-            let from = centre / total - at_hip;
+            let from = ankle - at_hip;
             let to = from + Vec3::new(off.x, 0.0, off.y);
             if off.length_squared() < 1e-12 || from.length() < MIN_LEG {
                 continue;
             }
             let turn = Quat::from_rotation_arc(from.normalize(), to.normalize());
-            let world = turn * body.world[hip.index()];
-            set_world(&self.skeleton, body, hip, world.normalize());
+            turn_leg(&self.skeleton, body, hip, foot, turn);
             self.feet[f].leg_turn = Some(turn);
             turned = true;
         }
@@ -594,6 +596,18 @@ const SETTLED_WEIGHT: f32 = 0.9;
 fn contact_weight(above_lowest: f32, band: f32) -> f32 {
     let x = (1.0 - above_lowest / band).clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
+}
+
+/// Turns the leg from `hip` down by `turn` (world frame, about the hip joint) while its
+/// foot keeps its world rotation (level, held heading, or measured): the ankle moves
+/// with the leg and the whole foot is carried along without tilting.
+fn turn_leg(skeleton: &Skeleton, body: &mut SolvedBody, hip: Joint, foot: Joint, turn: Quat) {
+    let kept = body.world[foot.index()];
+    let world = turn * body.world[hip.index()];
+    set_world(skeleton, body, hip, world.normalize());
+    if skeleton.contains(foot) {
+        set_world(skeleton, body, foot, kept);
+    }
 }
 
 /// Sets a joint's world rotation, keeping its children's world rotations as they follow
