@@ -88,8 +88,12 @@ fn play_against_bvh(
     // The joints by name, once the scene exists.
     let mut joints: HashMap<String, Entity> = HashMap::new();
     let mut player = None;
-    for _ in 0..500 {
+    // Loading runs on other threads: wait in wall-clock time (a loaded machine needs more
+    // frames), at most a minute.
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    while std::time::Instant::now() < deadline {
         app.update();
+        std::thread::sleep(Duration::from_millis(2));
         let mut q = app.world_mut().query::<(Entity, &Name)>();
         joints = q
             .iter(app.world())
@@ -114,8 +118,9 @@ fn play_against_bvh(
     app.world_mut()
         .entity_mut(player)
         .insert(AnimationGraphHandle(graph));
-    for _ in 0..500 {
+    while std::time::Instant::now() < deadline {
         app.update();
+        std::thread::sleep(Duration::from_millis(2));
         if server
             .get_load_state(
                 &server.load::<AnimationClip>(

@@ -25,12 +25,14 @@ use bevy_gltf::{GltfAssetLabel, GltfPlugin};
 use bevy_mesh::MeshPlugin;
 use bevy_mocap::prelude::*;
 use bevy_mocap::take_clip::{ClipRecorded, StartClipRecording, StopClipRecording};
+use bevy_time::TimeUpdateStrategy;
 use bevy_transform::components::Transform;
 use bevy_world_serialization::{WorldAssetRoot, WorldSerializationPlugin};
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sim::{ImuErrors, SuitConfig};
 use mocap_core::solve::CalibrationSettings;
 use std::collections::HashMap;
+use std::time::Duration;
 
 const FIGURE: &str = "characters/RiggedFigure.glb";
 
@@ -198,15 +200,26 @@ fn angle(a: Quat, b: Quat) -> f32 {
     (2.0 * d.xyz().length().atan2(d.w.abs())).to_degrees()
 }
 
-/// Runs until `ready` holds (at most 300 frames).
+/// Runs until `ready` holds, with the app's clock stopped (the simulated suit waits, so
+/// its calibration prelude is still ahead however long loading takes on a busy machine),
+/// at most a minute of wall-clock time; then the clock runs at 60 frames per second again.
 fn update_until(app: &mut App, mut ready: impl FnMut(&mut App) -> bool) {
-    for _ in 0..300 {
+    app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::ZERO));
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    loop {
         app.update();
         if ready(app) {
-            return;
+            break;
         }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "not ready after a minute"
+        );
+        std::thread::sleep(Duration::from_millis(2));
     }
-    panic!("not ready after 300 frames");
+    app.insert_resource(TimeUpdateStrategy::ManualDuration(Duration::from_secs_f64(
+        1.0 / 60.0,
+    )));
 }
 
 const BONES: [&str; 19] = [
