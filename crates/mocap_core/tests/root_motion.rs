@@ -303,7 +303,7 @@ fn planted_feet_stay_put_under_sensor_noise_and_steps_still_move_the_body() {
     // a sensor follows its shank, so a heel lifting off a still ball, or coming down
     // behind it, moves the point it rolls on): that is the floor. Held, the noise adds
     // little to it: at most 0.3 mm per frame (0.036 m/s at 120 fps), a sixteenth of the
-    // 5 mm it shakes a leg by (landing and lifting feet, on unsettled pins, are not held).
+    // 5 mm it shakes a leg by (a foot the readings lift off the floor is not held).
     let walk = synthetic::walk(&s, 5.0, 0.6, 1.8).unwrap();
     let exact = solve_poses(&s, &walk, RootMotionSettings::default(), 0.0, 3);
     let held = solve_poses(&s, &walk, RootMotionSettings::default(), 0.3, 3);

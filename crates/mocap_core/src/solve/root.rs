@@ -35,8 +35,8 @@
 //!      contact weights times the difference, at most
 //!      [`RootMotionSettings::hold_heading_deg`] (3°); a foot turning farther turns its
 //!      held heading along with it;
-//!    - after the root is placed, a leg whose foot rests on settled pins is turned
-//!      about its hip (the smallest turn taking the ankle where it must go), its foot
+//!    - after the root is placed, a leg whose foot rests on pins (settled, or still
+//!      dragged along while it comes down) is turned about its hip (the smallest turn taking the ankle where it must go), its foot
 //!      keeping its world rotation, so the foot's points move back onto their pins (the
 //!      mean offset, weighted by contact): by the foot's largest contact weight, and by
 //!      at most [`RootMotionSettings::hold_reach`] (2 cm, the anchor agreement `slide`).
@@ -58,10 +58,12 @@
 //!   the error of the leg shape at that step); nothing here drifts while standing, since
 //!   the pins do not move. [`RootMotion::reset`] puts the body back at a chosen spot.
 //! - The floor is flat and level.
-//! - Only settled pins are held: a foot landing (its pins still dragged) or a foot the
-//!   sensors show off the floor while the body it belongs to rests on it (a foot without
-//!   a sensor follows its shank, so at heel strike and toe-off the foot is not where a
-//!   real foot would be) still moves with the noise and with the leg.
+//! - Only feet in contact are held: a foot the sensors show off the floor (more than
+//!   [`RootMotionSettings::contact_band`] above the lowest point) still moves with the
+//!   noise and with its leg. A foot without a sensor follows its shank, so at heel
+//!   strike, at toe-off and under a kneeling body it is not where a real foot would be,
+//!   and often not in contact when a real foot would be. A landing foot is held to pins
+//!   that are still being dragged with it, so it is held only partly.
 //!
 //! Deterministic and allocation-free per frame after the first.
 
@@ -132,7 +134,7 @@ pub struct RootMotionSettings {
     /// A point moving faster than this across the floor, relative to the anchor, is not
     /// in contact (metres per second; its weight falls smoothly to 0 at this speed).
     pub contact_speed: f32,
-    /// Hold planted feet where they were planted: a foot resting on settled pins has its
+    /// Hold planted feet where they were planted: a foot resting on pins has its
     /// leg turned about the hip (the foot carried along without tilting, by at most
     /// [`RootMotionSettings::hold_reach`]) so its points stay on their pins, and a flat planted foot keeps its heading (within
     /// [`RootMotionSettings::hold_heading_deg`]). See the module docs, step 5.
@@ -486,7 +488,7 @@ impl RootMotion {
         turned
     }
 
-    /// Turns each leg whose foot rests on settled pins about its hip, its foot keeping its
+    /// Turns each leg whose foot rests on pins about its hip, its foot keeping its
     /// world rotation, so that the foot's points come back onto their pins (the mean
     /// offset weighted by contact) for the root at `horizontal`: by at most
     /// [`RootMotionSettings::hold_reach`], scaled by the foot's largest contact weight.
@@ -502,7 +504,7 @@ impl RootMotion {
             let (mut off, mut total, mut most) = (Vec2::ZERO, 0.0, 0.0f32);
             for (i, (p, _, _)) in self.points.points().iter().enumerate() {
                 let w = self.weights[i];
-                let Some(pin) = self.pins[i].filter(|pin| pin.settled && w > 0.0) else {
+                let Some(pin) = self.pins[i].filter(|_| w > 0.0) else {
                     continue;
                 };
                 if p.foot() != Some(foot) {
