@@ -98,10 +98,7 @@ pub use assets::assets_dir;
 
 fn main() {
     let args = Args::parse();
-    let mut mocap = MocapPlugin::new().with_settings(MocapSettings {
-        recordings_dir: Some(args.recordings.clone()),
-        ..MocapSettings::default()
-    });
+    let mut mocap = MocapPlugin::new().with_recordings_dir(&args.recordings);
     if args.simulated() {
         let clip = args
             .clip
@@ -115,11 +112,11 @@ fn main() {
             mocap = mocap.with_source(MocapSource::slimevr(port));
         }
         for port in &args.port {
-            mocap = mocap.with_source(MocapSource::Serial {
-                port: port.clone(),
-                baud: args.baud,
-                protocol: args.protocol,
-            });
+            mocap = mocap.with_source(
+                SerialSource::new(port)
+                    .with_baud(args.baud)
+                    .with_protocol(args.protocol),
+            );
         }
     }
     let mut app = App::new();

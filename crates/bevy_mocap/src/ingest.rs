@@ -8,7 +8,7 @@
 //! connections, silences and returns are logged the same way.
 
 use crate::readings::{SensorReadings, SensorSample, TimedOrientation, UnknownSensor};
-use crate::sources::{ClipSource, MocapSource, SimulatedSuit};
+use crate::sources::{ClipSource, MocapSource, SerialSource, SimulatedSuit};
 use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
@@ -307,13 +307,9 @@ fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks
 }
 
 /// `Startup`: opens every configured source.
-pub(crate) fn open_sources(
-    mut commands: Commands,
-    config: Res<MocapConfig>,
-    settings: Res<MocapSettings>,
-) {
-    let mut fusion = HostFusion::new(settings.fusion.default);
-    for &(key, kind) in &settings.fusion.per_sensor {
+pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
+    let mut fusion = HostFusion::new(config.fusion.default);
+    for &(key, kind) in &config.fusion.per_sensor {
         fusion.set_kind_for(key, kind);
     }
     let mut links = MocapLinks {
@@ -333,11 +329,11 @@ pub(crate) fn open_sources(
     };
     for source in &config.sources {
         match source {
-            MocapSource::Serial {
+            MocapSource::Serial(SerialSource {
                 port,
                 baud,
                 protocol,
-            } => {
+            }) => {
                 let index = links.names.len() as u16;
                 let ingest = links
                     .ingest

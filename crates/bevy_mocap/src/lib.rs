@@ -179,7 +179,7 @@ pub mod prelude {
     #[cfg(feature = "mannequin")]
     pub use crate::rig::{Mannequin, MannequinBody};
     pub use crate::root::{ActorRootMotion, ResetActorPosition};
-    pub use crate::sources::{ClipSource, MocapSource, SimulatedSuit, SlimeVrSource};
+    pub use crate::sources::{ClipSource, MocapSource, SerialSource, SimulatedSuit, SlimeVrSource};
     pub use crate::vmc::{ResetVmcHeading, VmcFailed, VmcOut, VmcPerformer};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
 }
@@ -202,32 +202,30 @@ pub enum MocapSystems {
     Record,
 }
 
-/// Where data comes from; read at `Startup`.
+/// What the plugin sets up at `Startup` (sources, host fusion, the recordings folder):
+/// chosen on [`MocapPlugin`]'s builder, read once. Changing it later has no effect; the
+/// tunables of a running app are in [`MocapSettings`].
 #[derive(Resource, Clone, Debug, Default)]
 pub struct MocapConfig {
     /// Sources in link order.
     pub sources: Vec<sources::MocapSource>,
-}
-
-/// Tunables of the running plugin.
-#[derive(Resource, Clone, Debug)]
-pub struct MocapSettings {
-    /// A sensor is stale after this many seconds without a sample.
-    pub stale_after: f64,
-    /// Host fusion for raw sensors.
+    /// Host fusion for raw sensors (the filters are made when the sources open).
     pub fusion: sources::FusionSettings,
     /// Where takes are recorded; unfinished journals found here at startup are listed in
     /// [`recording::RecoverableTakes`].
     pub recordings_dir: Option<std::path::PathBuf>,
 }
 
+/// Tunables of the running plugin (read every frame; change them at any time).
+#[derive(Resource, Clone, Debug)]
+pub struct MocapSettings {
+    /// A sensor is stale after this many seconds without a sample.
+    pub stale_after: f64,
+}
+
 impl Default for MocapSettings {
     fn default() -> Self {
-        MocapSettings {
-            stale_after: 0.5,
-            fusion: sources::FusionSettings::default(),
-            recordings_dir: None,
-        }
+        MocapSettings { stale_after: 0.5 }
     }
 }
 
@@ -247,13 +245,28 @@ impl MocapPlugin {
         MocapPlugin::default()
     }
 
-    /// Adds a source (links are numbered in the order sources are added).
-    pub fn with_source(mut self, source: sources::MocapSource) -> Self {
-        self.config.sources.push(source);
+    /// Adds a source (links are numbered in the order sources are added): a
+    /// [`sources::SerialSource`], a [`sources::SimulatedSuit`], a
+    /// [`sources::SlimeVrSource`] or a [`sources::MocapSource`].
+    pub fn with_source(mut self, source: impl Into<sources::MocapSource>) -> Self {
+        self.config.sources.push(source.into());
         self
     }
 
-    /// Replaces the settings.
+    /// Host fusion for raw sensors (default: the VQF-class filter for every sensor).
+    pub fn with_fusion(mut self, fusion: sources::FusionSettings) -> Self {
+        self.config.fusion = fusion;
+        self
+    }
+
+    /// Where takes go: unfinished journals found there at startup are listed in
+    /// [`recording::RecoverableTakes`].
+    pub fn with_recordings_dir(mut self, dir: impl Into<std::path::PathBuf>) -> Self {
+        self.config.recordings_dir = Some(dir.into());
+        self
+    }
+
+    /// The running plugin's initial tunables ([`MocapSettings`]).
     pub fn with_settings(mut self, settings: MocapSettings) -> Self {
         self.settings = settings;
         self

@@ -175,15 +175,15 @@ impl ActiveRecording {
 }
 
 /// Journals of takes that were never finished (found at startup in
-/// [`crate::MocapSettings::recordings_dir`]); `mocap_record::recover::recover` turns one
+/// [`crate::MocapConfig::recordings_dir`]); `mocap_record::recover::recover` turns one
 /// into its BVH.
 #[derive(Resource, Default, Debug, Clone)]
 pub struct RecoverableTakes(pub Vec<PathBuf>);
 
 /// `Startup`: lists unfinished journals.
-pub(crate) fn find_recoverable(mut commands: Commands, settings: Res<crate::MocapSettings>) {
+pub(crate) fn find_recoverable(mut commands: Commands, config: Res<crate::MocapConfig>) {
     let mut found = Vec::new();
-    if let Some(dir) = &settings.recordings_dir
+    if let Some(dir) = &config.recordings_dir
         && let Ok(entries) = std::fs::read_dir(dir)
     {
         for e in entries.flatten() {

@@ -26,19 +26,66 @@ use std::path::PathBuf;
 #[derive(Clone, Debug)]
 pub enum MocapSource {
     /// A serial port (HC-05 rfcomm device, USB adapter, pseudo-terminal).
-    Serial {
-        /// Device path.
-        port: String,
-        /// Baud rate.
-        baud: u32,
-        /// Wire protocol.
-        protocol: Protocol,
-    },
+    Serial(SerialSource),
     /// The simulated suit, stepped in process with the app's clock (deterministic with
     /// manual time).
     Simulated(SimulatedSuit),
     /// A SlimeVR tracker server on UDP (see the [module docs](self) for its links).
     SlimeVr(SlimeVrSource),
+}
+
+/// A serial port: `SerialSource::new("/dev/rfcomm0")` (the thesis' 115200 baud, text
+/// protocol), changed with [`SerialSource::with_baud`] and
+/// [`SerialSource::with_protocol`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SerialSource {
+    /// Device path.
+    pub port: String,
+    /// Baud rate.
+    pub baud: u32,
+    /// Wire protocol.
+    pub protocol: Protocol,
+}
+
+impl SerialSource {
+    /// `port` at 115200 baud, text protocol.
+    pub fn new(port: impl Into<String>) -> Self {
+        SerialSource {
+            port: port.into(),
+            baud: 115_200,
+            protocol: Protocol::Text,
+        }
+    }
+
+    /// At another baud rate.
+    pub fn with_baud(mut self, baud: u32) -> Self {
+        self.baud = baud;
+        self
+    }
+
+    /// With another wire protocol.
+    pub fn with_protocol(mut self, protocol: Protocol) -> Self {
+        self.protocol = protocol;
+        self
+    }
+}
+
+impl From<SerialSource> for MocapSource {
+    fn from(source: SerialSource) -> Self {
+        MocapSource::Serial(source)
+    }
+}
+
+impl From<SimulatedSuit> for MocapSource {
+    fn from(suit: SimulatedSuit) -> Self {
+        MocapSource::Simulated(suit)
+    }
+}
+
+impl From<SlimeVrSource> for MocapSource {
+    fn from(source: SlimeVrSource) -> Self {
+        MocapSource::SlimeVr(source)
+    }
 }
 
 /// A SlimeVR tracker server.
@@ -53,13 +100,10 @@ pub struct SlimeVrSource {
 }
 
 impl MocapSource {
-    /// A serial port at the thesis' 115200 baud, text protocol.
+    /// A serial port at the thesis' 115200 baud, text protocol: the same as
+    /// `SerialSource::new(port).into()`.
     pub fn serial(port: impl Into<String>) -> Self {
-        MocapSource::Serial {
-            port: port.into(),
-            baud: 115_200,
-            protocol: Protocol::Text,
-        }
+        SerialSource::new(port).into()
     }
 
     /// A SlimeVR tracker server on UDP `port` (default [`SLIMEVR_PORT`], 6969), trackers
