@@ -39,7 +39,10 @@
 //!      dragged along while it comes down) is turned about its hip (the smallest turn taking the ankle where it must go), its foot
 //!      keeping its world rotation, so the foot's points move back onto their pins (the
 //!      mean offset, weighted by contact): by the foot's largest contact weight, and by
-//!      at most [`RootMotionSettings::hold_reach`] (2 cm, the anchor agreement `slide`).
+//!      at most [`RootMotionSettings::hold_reach`] (1 cm: about three times the ≈ 3 mm
+//!      a foot is off its pins per frame under 0.3° noise; farther is a leg shape that
+//!      really disagrees with the pins, and bending the leg for it would cost segment
+//!      accuracy).
 //!      The leg turn does not change where the body goes: pins are made and dragged from
 //!      the shape before it.
 //!
@@ -157,7 +160,7 @@ impl Default for RootMotionSettings {
             slide: 0.02,
             contact_speed: 0.5,
             hold_feet: true,
-            hold_reach: 0.02,
+            hold_reach: 0.01,
             hold_heading_deg: 3.0,
         }
     }
