@@ -15,9 +15,9 @@ use bevy_log::{error, info, warn};
 use bevy_time::Time;
 use mocap_core::fusion::HostFusion;
 use mocap_core::glam::Quat;
-use mocap_core::protocol::{GateSettings, GatedDecoder};
+use mocap_core::protocol::GateSettings;
 use mocap_core::sample::{DecodedSample, Payload};
-use mocap_core::sim::{Suit, SuitStream, load_clip};
+use mocap_core::sim::{ReceivedSuit, Suit, load_clip};
 use mocap_core::solve::SensorKey;
 use mocap_ingest::slimevr::{
     Mac, SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, SlimeStats, TrackerEvent,
@@ -28,13 +28,11 @@ use std::net::SocketAddr;
 use std::sync::Mutex;
 use std::time::Instant;
 
-/// The in-process simulated suit and its decoders.
+/// The in-process simulated suit, received through a decoder and plausibility gates per
+/// link as the serial link threads run them.
 struct SimulatedLinks {
-    stream: SuitStream,
+    stream: ReceivedSuit,
     first_link: u16,
-    /// Decoder + plausibility gates per link, as the serial link threads run them.
-    decoders: Vec<GatedDecoder>,
-    bytes: Vec<Vec<u8>>,
     /// App time at which the suit started.
     started: Option<f64>,
 }
@@ -292,16 +290,17 @@ fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks
     let (skeleton, clip) =
         load_clip(&bytes, sim.suit.body_height).map_err(|e| format!("clip: {e}"))?;
     let suit = Suit::new(sim.suit.clone(), skeleton, clip).map_err(|e| e.to_string())?;
-    let stream =
-        SuitStream::new(suit, sim.protocol, sim.decimals, sim.faults).map_err(|e| e.to_string())?;
-    let decoders = (0..stream.link_count())
-        .map(|_| GatedDecoder::new(sim.protocol, GateSettings::default()))
-        .collect();
+    let stream = ReceivedSuit::new(
+        suit,
+        sim.protocol,
+        sim.decimals,
+        sim.faults,
+        GateSettings::default(),
+    )
+    .map_err(|e| e.to_string())?;
     Ok(SimulatedLinks {
         stream,
         first_link,
-        decoders,
-        bytes: Vec::new(),
         started: None,
     })
 }
@@ -355,13 +354,13 @@ pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
                 let first = links.names.len() as u16;
                 match load_simulated(sim, first) {
                     Ok(s) => {
-                        for l in 0..s.stream.link_count() {
+                        for l in 0..s.stream.stream().link_count() {
                             links.names.push(format!("sim/link{l}"));
                         }
                         info!(
                             "mocap: simulated suit with {} sensors on {} links",
                             s.stream.suit().sensors().len(),
-                            s.stream.link_count()
+                            s.stream.stream().link_count()
                         );
                         links.sim = Some(s);
                     }
@@ -475,20 +474,14 @@ pub(crate) fn drain_sources(
             && !sim.stream.suit().finished()
         {
             budget -= 1;
-            let t = sim.stream.suit().time();
-            sim.bytes.iter_mut().for_each(Vec::clear);
-            sim.stream.tick(&mut sim.bytes);
-            for (l, bytes) in sim.bytes.iter().enumerate() {
-                let link = sim.first_link + l as u16;
-                let mut decoded = Vec::new();
-                sim.decoders[l].feed(bytes, t, |r| {
-                    if let Ok(s) = r {
-                        decoded.push(s);
-                    }
-                });
-                for s in decoded {
-                    ctx.process(link, s, t);
+            let mut decoded = Vec::new();
+            let t = sim.stream.tick(|l, r| {
+                if let Ok(s) = r {
+                    decoded.push((l, s));
                 }
+            });
+            for (l, s) in decoded {
+                ctx.process(sim.first_link + l, s, t);
             }
         }
     }

@@ -37,8 +37,8 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
-use mocap_core::protocol::{GateSettings, GatedDecoder, Protocol};
-use mocap_core::sim::{LinkFaults, Suit, SuitConfig, SuitMode, SuitStream};
+use mocap_core::protocol::{GateSettings, Protocol};
+use mocap_core::sim::{LinkFaults, ReceivedSuit, Suit, SuitConfig, SuitMode};
 use mocap_core::skeleton::{SensorPreset, Skeleton};
 use mocap_core::solve::{
     BodyMap, CalibrationPhase, CalibrationSettings, HeadingMode, HeadingSettings, RootMotionMode,
@@ -389,11 +389,14 @@ fn simulate(
     let suit = Suit::new(config, skeleton.clone(), clip)?;
     let clip_start = suit.timeline().clip_start();
     let last_frame = frames.map_or(f64::INFINITY, |n| clip_start + (n - 1) as f64 / args.fps);
-    let mut stream = SuitStream::new(suit, args.protocol, 4, LinkFaults::default())?;
     // Decoder + plausibility gates, exactly as the serial link threads run them.
-    let mut decoders: Vec<GatedDecoder> = (0..stream.link_count())
-        .map(|_| GatedDecoder::new(args.protocol, GateSettings::default()))
-        .collect();
+    let mut stream = ReceivedSuit::new(
+        suit,
+        args.protocol,
+        4,
+        LinkFaults::default(),
+        GateSettings::default(),
+    )?;
     let mut session = TakeSession::new(
         BodyMap::from_preset(preset),
         calibration_settings(args, 1.9),
@@ -405,13 +408,12 @@ fn simulate(
     eprintln!(
         "simulated suit: {} sensors on {} links at {} Hz; the clip starts at {clip_start:.1} s",
         stream.suit().sensors().len(),
-        stream.link_count(),
+        stream.stream().link_count(),
         args.rate
     );
     let mut display = Display::new();
     let mut rates = Rates::default();
     let mut decode_errors = 0u64;
-    let mut links: Vec<Vec<u8>> = Vec::new();
     let started = Instant::now();
     let period = stream.suit().period();
     let mut announced_frame0 = false;
@@ -427,21 +429,14 @@ fn simulate(
                 continue;
             }
         }
-        links.iter_mut().for_each(Vec::clear);
-        stream.tick(&mut links);
-        for (link, bytes) in links.iter().enumerate() {
-            decoders[link].feed(bytes, t, |r| match r {
-                Ok(s) => {
-                    let key = SensorKey {
-                        link: link as u16,
-                        id: s.sensor,
-                    };
-                    rates.add(key, t);
-                    session.push(key, t, &s);
-                }
-                Err(_) => decode_errors += 1,
-            });
-        }
+        stream.tick(|link, r| match r {
+            Ok(s) => {
+                let key = SensorKey { link, id: s.sensor };
+                rates.add(key, t);
+                session.push(key, t, &s);
+            }
+            Err(_) => decode_errors += 1,
+        });
         on_session_event(session.update(t)?, &mut display, false)?;
         session.end_frame();
         // As fast as possible, but never faster than the writer: a full queue would

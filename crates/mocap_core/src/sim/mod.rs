@@ -24,6 +24,7 @@
 
 mod imu_model;
 mod links;
+mod received;
 mod rng;
 mod stream;
 mod suit;
@@ -32,6 +33,7 @@ mod timeline;
 
 pub use imu_model::{ImuErrors, MagneticField};
 pub use links::{FaultCounts, LinkEncoder, LinkFaults};
+pub use received::ReceivedSuit;
 pub use rng::SimRng;
 pub use stream::SuitStream;
 pub use suit::{

@@ -16,8 +16,8 @@
 use super::SimulateArgs;
 use anyhow::{Context, bail};
 use mocap_core::fusion::{FilterKind, HostFusion};
-use mocap_core::protocol::{GateSettings, GatedDecoder};
-use mocap_core::sim::{Suit, SuitStream};
+use mocap_core::protocol::GateSettings;
+use mocap_core::sim::{ReceivedSuit, Suit};
 use mocap_core::solve::{BodyMap, CalibrationSession, CalibrationSettings, SensorKey};
 use mocap_ingest::vmc::{VmcSender, VmcStatus, parse_target};
 use mocap_record::FrameSampler;
@@ -43,10 +43,13 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let t_pose_hold = config.prelude.t_pose_hold;
     let suit = Suit::new(config, skeleton.clone(), clip)?;
     let clip_start = suit.timeline().clip_start();
-    let mut stream = SuitStream::new(suit, args.protocol, args.decimals, args.faults())?;
-    let mut decoders: Vec<GatedDecoder> = (0..stream.link_count())
-        .map(|_| GatedDecoder::new(args.protocol, GateSettings::default()))
-        .collect();
+    let mut stream = ReceivedSuit::new(
+        suit,
+        args.protocol,
+        args.decimals,
+        args.faults(),
+        GateSettings::default(),
+    )?;
     let mut fusion = HostFusion::new(FilterKind::Vqf);
     let map = BodyMap::from_preset(preset);
     let settings = CalibrationSettings {
@@ -84,7 +87,6 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     let launched = Instant::now();
     let end = args.duration.map(|d| launched + Duration::from_secs_f64(d));
     let period = stream.suit().period();
-    let mut links: Vec<Vec<u8>> = Vec::new();
     let mut sampler: Option<FrameSampler> = None;
     let mut calibrated_at = None;
     let mut first_frame = None;
@@ -105,23 +107,16 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         }
         ticks += 1;
         let t = stream.suit().time();
-        links.iter_mut().for_each(Vec::clear);
-        stream.tick(&mut links);
-        for (link, bytes) in links.iter().enumerate() {
-            decoders[link].feed(bytes, t, |r| {
-                let Ok(s) = r else { return };
-                let key = SensorKey {
-                    link: link as u16,
-                    id: s.sensor,
-                };
-                if let Some(q) = fusion.orientation(key, t, &s) {
-                    match &mut sampler {
-                        Some(sm) => sm.push(key, t, q),
-                        None => calibration.push(key, q, t),
-                    }
+        stream.tick(|link, r| {
+            let Ok(s) = r else { return };
+            let key = SensorKey { link, id: s.sensor };
+            if let Some(q) = fusion.orientation(key, t, &s) {
+                match &mut sampler {
+                    Some(sm) => sm.push(key, t, q),
+                    None => calibration.push(key, q, t),
                 }
-            });
-        }
+            }
+        });
         match &mut sampler {
             None => {
                 match calibration.update(t) {
