@@ -27,26 +27,25 @@
 //!    shape: 0.3° of white noise per segment and frame (a DMP's) moves a foot by
 //!    ≈ 0.9 m · 0.3° ≈ 5 mm relative to the hips, every frame, independently per leg.
 //!    The root alone cannot absorb that for two planted feet (it is their mean; each
-//!    still slides by half their disagreement), so the feet are held where they were
-//!    planted:
-//!    - before the root is placed, a foot whose heel *and* ball rested on settled pins
-//!      in the last frame (a flat planted foot) keeps the heading (about +Y) it had when
-//!      both settled: it is turned about its ankle's vertical by the lower of the two
-//!      contact weights times the difference, at most
-//!      [`RootMotionSettings::hold_heading_deg`] (3°); a foot turning farther turns its
-//!      held heading along with it;
-//!    - after the root is placed, a leg whose foot rests on pins (settled, or still
-//!      dragged along while it comes down) is turned about its hip (the smallest turn taking the ankle where it must go), its foot
-//!      keeping its world rotation, so the foot's points move back onto their pins (the
-//!      mean offset, weighted by contact): by the foot's largest contact weight, and by
-//!      at most [`RootMotionSettings::hold_reach`] (1 cm: about three times the ≈ 3 mm
-//!      a foot is off its pins per frame under 0.3° noise; farther is a leg shape that
-//!      really disagrees with the pins, and bending the leg for it would cost segment
-//!      accuracy).
-//!      The leg turn does not change where the body goes: pins are made and dragged from
-//!      the shape before it.
+//!    still slides by half their disagreement), so after the root is placed the feet are
+//!    held where they were planted:
+//!    - a foot with a point on a settled pin in the last frame keeps the heading (about
+//!      +Y) it had when it settled: it is turned about its ankle's vertical by its
+//!      largest contact weight times the difference, at most
+//!      [`RootMotionSettings::hold_heading_deg`] (1°, about three times the heading
+//!      noise a shank passes on to its foot); a foot turning farther turns its held
+//!      heading along with it;
+//!    - then a leg whose foot rests on pins (settled, or still dragged along while it
+//!      comes down) is turned about its hip (the smallest turn taking the ankle where it
+//!      must go), its foot keeping its world rotation, so the foot's points move back
+//!      onto their pins (the mean offset, weighted by contact): by the foot's largest
+//!      contact weight, and by at most [`RootMotionSettings::hold_reach`] (1 cm: about
+//!      three times the ≈ 3 mm a foot is off its pins per frame under 0.3° noise;
+//!      farther is a leg shape that really disagrees with the pins, and bending the leg
+//!      for it would cost segment accuracy).
 //!
-//!    The noise then moves the hips a few millimetres instead of sliding the planted
+//!    Holding does not change where the body goes: the root is placed, and pins are made
+//!    and dragged, from the shape before the feet are held. The noise then moves the hips a few millimetres instead of sliding the planted
 //!    feet. The carried foot does not tilt, so its heel and ball move exactly with the
 //!    ankle; what remains at a held foot is of second order in the noise (the ankle
 //!    moves on a sphere about the hip: |Δ|² / 2L ≈ 0.01 mm vertically for Δ = 5 mm),
@@ -137,16 +136,17 @@ pub struct RootMotionSettings {
     /// A point moving faster than this across the floor, relative to the anchor, is not
     /// in contact (metres per second; its weight falls smoothly to 0 at this speed).
     pub contact_speed: f32,
-    /// Hold planted feet where they were planted: a foot resting on pins has its
-    /// leg turned about the hip (the foot carried along without tilting, by at most
-    /// [`RootMotionSettings::hold_reach`]) so its points stay on their pins, and a flat planted foot keeps its heading (within
-    /// [`RootMotionSettings::hold_heading_deg`]). See the module docs, step 5.
+    /// Hold planted feet where they were planted: a planted foot keeps its heading
+    /// (within [`RootMotionSettings::hold_heading_deg`]) and its leg is turned about the
+    /// hip (the foot carried along without tilting, by at most
+    /// [`RootMotionSettings::hold_reach`]) so its points stay on their pins. See the
+    /// module docs, step 5.
     pub hold_feet: bool,
     /// Farthest a held foot is moved horizontally to stay on its pins, metres; a foot
     /// farther off is moved this far (the rest is real disagreement, not noise).
     pub hold_reach: f32,
-    /// How far, degrees about the vertical, a flat planted foot's heading may differ from
-    /// the heading it was planted with before the held heading is turned along with it.
+    /// How far, degrees about the vertical, a planted foot's heading may differ from the
+    /// heading it was planted with before the held heading is turned along with it.
     pub hold_heading_deg: f32,
 }
 
@@ -161,7 +161,7 @@ impl Default for RootMotionSettings {
             contact_speed: 0.5,
             hold_feet: true,
             hold_reach: 0.01,
-            hold_heading_deg: 3.0,
+            hold_heading_deg: 1.0,
         }
     }
 }
@@ -316,9 +316,7 @@ impl RootMotion {
             return;
         }
         self.shape(body);
-        let levelled = self.settings.level_feet && self.level_feet(body);
-        let turned = self.hold_headings(body);
-        if levelled || turned {
+        if self.settings.level_feet && self.level_feet(body) {
             self.shape(body);
         }
         let lowest = self
@@ -393,8 +391,11 @@ impl RootMotion {
             }
             _ => self.root.xz(),
         };
-        // Velocities are of the shape the sensors give (before the feet are held).
+        // Velocities and pins are of the shape the sensors give (before the feet are held).
         self.previous.clone_from(&self.relative);
+        if self.hold_headings(body) {
+            self.shape(body);
+        }
         let lowest = if self.hold_legs(horizontal, body) {
             self.shape(body);
             self.relative
@@ -440,11 +441,11 @@ impl RootMotion {
         self.points.positions(&self.frame, &mut self.relative);
     }
 
-    /// Keeps the heading of each flat planted foot (heel and ball both on settled pins in
-    /// the last frame) at the heading it was planted with, turning it about the ankle's
-    /// vertical by at most [`RootMotionSettings::hold_heading_deg`] (scaled by the lower
-    /// of the two contact weights); beyond that the held heading turns with the foot.
-    /// Whether any foot was turned.
+    /// Keeps the heading of each planted foot (a point on a settled pin in the last
+    /// frame) at the heading it settled with, turning it about the ankle's vertical by at
+    /// most [`RootMotionSettings::hold_heading_deg`] (scaled by its largest contact
+    /// weight); beyond that the held heading turns with the foot. Whether any foot was
+    /// turned.
     fn hold_headings(&mut self, body: &mut SolvedBody) -> bool {
         let band = self.settings.hold_heading_deg.to_radians().max(0.0);
         let mut turned = false;
@@ -458,20 +459,14 @@ impl RootMotion {
                 hold.heading = None;
                 continue;
             }
-            let mut weight: f32 = 1.0;
-            let mut count = 0;
+            let mut weight: f32 = 0.0;
             for (i, (p, _, _)) in self.points.points().iter().enumerate() {
-                if p.foot() != Some(foot) {
-                    continue;
+                if p.foot() == Some(foot) && self.pins[i].is_some_and(|pin| pin.settled) {
+                    weight = weight.max(self.weights[i]);
                 }
-                count += 1;
-                weight = match self.pins[i] {
-                    Some(pin) if pin.settled => weight.min(self.weights[i]),
-                    _ => 0.0,
-                };
             }
             let forward = body.world[foot.index()] * Vec3::Z;
-            if count < 2 || weight <= 0.0 || forward.xz().length() < MIN_FORWARD {
+            if weight <= 0.0 || forward.xz().length() < MIN_FORWARD {
                 hold.heading = None;
                 continue;
             }
