@@ -14,7 +14,9 @@ use bevy_ecs::prelude::*;
 use bevy_log::{info, warn};
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::{Calibration, RigSkeleton};
-use mocap_ingest::vmc::{VmcFrame, stand_in_calibration, stand_in_heading, stand_in_readings};
+use mocap_ingest::vmc::{
+    VmcFrame, stand_in_calibration, stand_in_heading, stand_in_readings, stand_in_root_motion,
+};
 use mocap_record::files::{Existing, Output};
 use mocap_record::recorder::{Recorder, RecorderEvent, RecorderSettings};
 use mocap_record::rig_take::{RigTake, RigTakeJob};
@@ -300,6 +302,7 @@ pub(crate) fn start_recordings(
         settings.existing = existing;
         if vmc_start.is_some() {
             settings.heading = stand_in_heading();
+            settings.root_motion = stand_in_root_motion(settings.root_motion);
         }
         // The rig take is one more output: it must not be any other file, nor exist.
         if let Some(rig_out) = &start.rig_bvh {

@@ -101,7 +101,7 @@ pub use receiver::{VmcDecoder, VmcReceiver, VmcReceiverConfig, VmcStats};
 pub use sender::{VmcSender, parse_target};
 pub use stand_in::{
     STAND_IN_LINK, StandInReading, stand_in_calibration, stand_in_heading, stand_in_joint,
-    stand_in_key, stand_in_readings,
+    stand_in_key, stand_in_readings, stand_in_root_motion,
 };
 pub use timeline::Timeline;
 

@@ -11,7 +11,10 @@
 //!
 //! What the recorder cannot take from the frames: the hips' position. It makes poses
 //! from orientations, so the hips are placed by its root motion (from the feet, or at
-//! their rest position), not where the sender put them.
+//! their rest position), not where the sender put them. The bones stay as sent: root
+//! motion places the body but must not turn a leg onto its planted foot
+//! ([`stand_in_root_motion`]), which it does for measured segments whose noise shakes
+//! the legs.
 //!
 //! One mapping, used by `mocap record --vmc` and by the Bevy plugin's recording of a
 //! `VmcPerformer` actor.
@@ -21,7 +24,8 @@ use mocap_core::glam::Quat;
 use mocap_core::sample::{DecodedSample, Payload, SensorId};
 use mocap_core::skeleton::{Joint, Skeleton};
 use mocap_core::solve::{
-    Calibration, CalibrationMethod, HeadingMode, HeadingSettings, SensorCalibration, SensorKey,
+    Calibration, CalibrationMethod, HeadingMode, HeadingSettings, RootMotionSettings,
+    SensorCalibration, SensorKey,
 };
 
 /// The link of every stand-in sensor.
@@ -68,6 +72,15 @@ pub fn stand_in_heading() -> HeadingSettings {
     HeadingSettings {
         mode: HeadingMode::Off,
         ..HeadingSettings::default()
+    }
+}
+
+/// Root motion for a take of stand-ins: `chosen` (contact or off, its thresholds), but
+/// held feet do not turn the legs, so every bone is recorded as the sender sent it.
+pub fn stand_in_root_motion(chosen: RootMotionSettings) -> RootMotionSettings {
+    RootMotionSettings {
+        hold_feet: false,
+        ..chosen
     }
 }
 

@@ -25,7 +25,7 @@ use anyhow::Context;
 use mocap_core::skeleton::{Joint, Skeleton};
 use mocap_ingest::vmc::{
     Timeline, VmcFrame, VmcReceiver, VmcReceiverConfig, VmcStats, stand_in_calibration,
-    stand_in_heading, stand_in_readings,
+    stand_in_heading, stand_in_readings, stand_in_root_motion,
 };
 use mocap_record::{Recorder, TakeSummary};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -80,6 +80,7 @@ pub(super) fn run(
     settings.take_start = t0;
     settings.calibration = Some(stand_in_calibration(&skeleton));
     settings.heading = stand_in_heading();
+    settings.root_motion = stand_in_root_motion(settings.root_motion);
     let mut recorder = Recorder::start(settings).context("cannot start the recorder")?;
     display.event(&format!(
         "recording: frame 0 is the first VMC frame from {} ({} of our bones sent)",
