@@ -136,12 +136,20 @@ fn a_take_of_an_independent_vmc_sender_is_within_a_degree_of_its_clip() {
     println!("take of the VMC replay: worst joint rotation error {worst:.3}° ({worst_at})");
     assert!(worst <= 1.0, "{worst}° ({worst_at})");
 
-    // The raw take keeps the bones: resolved again (headings left alone), the same take.
+    // The raw take keeps the bones: resolved again with headings left alone and root
+    // motion off (resolve cannot tell a take of VMC stand-ins from one of sensors, and
+    // would turn its legs onto held feet), the same bones.
     let again = dir.join("again.bvh");
     let o = Command::new(MOCAP)
         .arg("resolve")
         .arg(dir.join("take.raw"))
-        .args(["--heading-correction", "off", "--out"])
+        .args([
+            "--heading-correction",
+            "off",
+            "--root-motion",
+            "off",
+            "--out",
+        ])
         .arg(&again)
         .output()
         .unwrap();
