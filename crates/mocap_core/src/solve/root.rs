@@ -215,6 +215,9 @@ const FEET: [(Joint, Joint); 2] = [
     (Joint::RightFoot, Joint::RightUpperLeg),
 ];
 
+/// The lower legs, left then right (the knee points turn with the leg).
+const SHANKS: [Joint; 2] = [Joint::LeftLowerLeg, Joint::RightLowerLeg];
+
 impl RootMotion {
     /// A solver for `skeleton`, the body standing with its hips above the origin.
     pub fn new(skeleton: &Skeleton, settings: RootMotionSettings) -> RootMotion {
@@ -393,11 +396,8 @@ impl RootMotion {
         };
         // Velocities and pins are of the shape the sensors give (before the feet are held).
         self.previous.clone_from(&self.relative);
-        if self.hold_headings(body) {
-            self.shape(body);
-        }
+        self.hold_headings(body);
         let lowest = if self.hold_legs(horizontal, body) {
-            self.shape(body);
             self.relative
                 .iter()
                 .map(|p| p.y)
@@ -477,10 +477,18 @@ impl RootMotion {
             hold.heading = Some(wrap_angle(now + kept));
             let turn = weight * kept;
             if turn != 0.0 {
-                let world = Quat::from_rotation_y(turn) * body.world[foot.index()];
+                let spin = Quat::from_rotation_y(turn);
+                let world = spin * body.world[foot.index()];
                 set_world(&self.skeleton, body, foot, world.normalize());
                 hold.foot_turn = turn;
                 turned = true;
+                // The foot's points turn with it about the ankle (no new forward pass).
+                let ankle = self.frame.position(foot).unwrap_or(Vec3::ZERO);
+                for ((p, _, _), r) in self.points.points().iter().zip(&mut self.relative) {
+                    if p.foot() == Some(foot) {
+                        *r = ankle + spin * (*r - ankle);
+                    }
+                }
             }
         }
         turned
@@ -530,6 +538,16 @@ impl RootMotion {
             turn_leg(&self.skeleton, body, hip, foot, turn);
             self.feet[f].leg_turn = Some(turn);
             turned = true;
+            // The foot is carried with its ankle, the knee turns about the hip (no new
+            // forward pass).
+            let carried = turn * from - from;
+            for ((p, j, _), r) in self.points.points().iter().zip(&mut self.relative) {
+                if p.foot() == Some(foot) {
+                    *r += carried;
+                } else if *j == SHANKS[f] {
+                    *r = at_hip + turn * (*r - at_hip);
+                }
+            }
         }
         turned
     }
