@@ -45,9 +45,9 @@
 //!      for it would cost segment accuracy).
 //!
 //!    Holding does not change where the body goes: the root is placed, and pins are made
-//!    and dragged, from the shape before the feet are held. The noise then moves the hips a few millimetres instead of sliding the planted
-//!    feet. The carried foot does not tilt, so its heel and ball move exactly with the
-//!    ankle; what remains at a held foot is of second order in the noise (the ankle
+//!    and dragged, from the shape before the feet are held. The noise then moves the
+//!    hips a few millimetres instead of sliding the planted feet. The carried foot does
+//!    not tilt, so its heel and ball move exactly with the ankle; what remains at a held foot is of second order in the noise (the ankle
 //!    moves on a sphere about the hip: |Δ|² / 2L ≈ 0.01 mm vertically for Δ = 5 mm),
 //!    plus the part of the offset the weights spread between heel and ball. It costs no
 //!    lag: nothing is filtered, every frame is held on its own readings. The measured
@@ -195,8 +195,8 @@ pub struct RootMotion {
     velocity: Vec<Vec2>,
     started: bool,
     last_time: Option<f64>,
-    /// Per foot (left, right): the heading it is held at while flat and planted (radians
-    /// about +Y, of its +Z axis), and the turns the last frame gave it (about the ankle's
+    /// Per foot (left, right): the heading it is held at while planted (radians about
+    /// +Y, of its +Z axis), and the turns the last frame gave it (about the ankle's
     /// vertical, radians) and its leg (about the hip), re-applied to a repeated frame.
     feet: [FootHold; 2],
 }
