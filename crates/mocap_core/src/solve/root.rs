@@ -47,11 +47,12 @@
 //!    Holding does not change where the body goes: the root is placed, and pins are made
 //!    and dragged, from the shape before the feet are held. The noise then moves the
 //!    hips a few millimetres instead of sliding the planted feet. The carried foot does
-//!    not tilt, so its heel and ball move exactly with the ankle; what remains at a held foot is of second order in the noise (the ankle
-//!    moves on a sphere about the hip: |Δ|² / 2L ≈ 0.01 mm vertically for Δ = 5 mm),
-//!    plus the part of the offset the weights spread between heel and ball. It costs no
-//!    lag: nothing is filtered, every frame is held on its own readings. The measured
-//!    leg segments are turned by the hold (by about the noise: Δ / L ≈ 0.3°).
+//!    not tilt, so its heel and ball move exactly with the ankle; what remains at a held
+//!    foot is of second order in the noise (the ankle moves on a sphere about the hip:
+//!    |Δ|² / 2L ≈ 0.01 mm vertically for Δ = 5 mm), plus the part of the offset the
+//!    weights spread between heel and ball. It costs no lag: nothing is filtered, every
+//!    frame is held on its own readings. The measured leg segments are turned by the
+//!    hold (by about the noise: Δ / L ≈ 0.3°).
 //!
 //! ## Limits
 //! - With orientation-only (fused) sensors the body never leaves the floor: in a jump the
