@@ -5,9 +5,17 @@ use bevy_ecs::prelude::*;
 use mocap_core::skeleton::{SensorPreset, Skeleton, WorldPose};
 use mocap_core::solve::{BodyMap, Calibration, CalibrationSettings, SolvedBody};
 
-/// A person wearing sensors. Add it to an entity (with [`crate::rig`] joints below it) and
-/// the plugin solves and drives its rig every frame once it is calibrated.
+/// A person wearing sensors. Add it to an entity (with a rig declared on it or below it,
+/// see [`crate::rig`]) and the plugin solves and drives its rig every frame once it is
+/// calibrated. It brings what it needs: its latest pose, the rest hold, root motion and
+/// heading correction.
 #[derive(Component, Clone, Debug)]
+#[require(
+    ActorPose,
+    crate::YawHold,
+    crate::root::ActorRootMotion,
+    crate::heading::ActorHeading
+)]
 pub struct MocapActor {
     /// Which sensor is on which bone.
     pub map: BodyMap,

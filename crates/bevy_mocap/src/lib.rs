@@ -435,11 +435,7 @@ pub struct MocapActorPlugin;
 
 impl Plugin for MocapActorPlugin {
     fn build(&self, app: &mut App) {
-        app.register_required_components::<actor::MocapActor, actor::ActorPose>()
-            .register_required_components::<actor::MocapActor, YawHold>()
-            .register_required_components::<actor::MocapActor, root::ActorRootMotion>()
-            .register_required_components::<actor::MocapActor, heading::ActorHeading>()
-            .add_observer(root::fit_root_motion)
+        app.add_observer(root::fit_root_motion)
             .add_observer(heading::fit_heading)
             .add_observer(heading::restart_when_calibrated)
             .add_observer(heading::restart_when_heading_reset)
