@@ -119,8 +119,15 @@ fn suit_through_vmc_out_and_in_matches_the_suits_own_take() {
     assert_eq!(a.frame_count(), 1150, "{log}");
     let frames = b.frame_count().min(a.frame_count() - offset);
     assert!(frames > 800, "{frames}");
+    // A planted foot keeps the heading it settled with, within `hold_heading_deg`; the
+    // sender's solve has held its feet since its own calibration, the suit's own take
+    // since its first frame, so until a foot lifts the two may differ by up to that much
+    // on the feet (a difference of history, not of the VMC path). Feet are measured
+    // against 1° plus that; every other joint against 1°.
+    let hold = f64::from(mocap_core::solve::RootMotionSettings::default().hold_heading_deg);
     let (mut worst, mut sum, mut n) = (0f64, 0f64, 0usize);
     let mut worst_at = String::new();
+    let mut worst_foot = 0f64;
     for k in 0..frames {
         let wa = a.world_transforms(k + offset);
         let wb = b.world_transforms(k);
@@ -131,14 +138,22 @@ fn suit_through_vmc_out_and_in_matches_the_suits_own_take() {
                 .to_degrees();
             sum += e;
             n += 1;
+            if j.name.ends_with("Foot") || j.name.ends_with("Toes") {
+                worst_foot = worst_foot.max(e);
+                continue;
+            }
             if e > worst {
                 worst = e;
                 worst_at = format!("{} at clip frame {k}", j.name);
             }
         }
     }
+    assert!(
+        worst_foot <= 1.0 + hold,
+        "feet: {worst_foot}° (hold {hold}°)"
+    );
     println!(
-        "suit → VMC → take vs the suit's own take: {:.3}° mean, worst {worst:.3}° ({worst_at}) over {frames} frames",
+        "suit → VMC → take vs the suit's own take: {:.3}° mean, worst {worst:.3}° ({worst_at}), feet {worst_foot:.3}°, over {frames} frames",
         sum / n as f64
     );
     assert!(worst <= 1.0, "{worst}° ({worst_at})");
