@@ -387,6 +387,13 @@ fn main() {
             goal_us: 30.0,
             layer: Some(MocapLayer::masked(1.0, JointMask::UPPER_BODY)),
         },
+        Scenario {
+            name: "12 actors x 17, upper-body layer",
+            actors: 12,
+            preset: SensorPreset::Full17,
+            goal_us: 110.0,
+            layer: Some(MocapLayer::masked(1.0, JointMask::UPPER_BODY)),
+        },
     ];
     let mut c = Criterion::default()
         .configure_from_args()
@@ -421,6 +428,11 @@ fn main() {
         load_uptime()
     );
     for (s, f) in scenarios.iter().zip(&summaries) {
+        // A scenario left out by a name filter on the command line timed nothing.
+        if f.frames == 0 {
+            println!("  {:<30} not run", s.name);
+            continue;
+        }
         println!(
             "  {:<30} {:>6.1} µs (goal <= {} µs: {}); median {:.1} µs, mean of all {:.1} µs; \
              {} frames, {:.2}% of them over 3x the median (preempted, left out)",
