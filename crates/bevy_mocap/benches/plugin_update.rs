@@ -19,8 +19,14 @@
 //! the suit's truth (mounting and heading offset of each sensor), so the solver, the
 //! heading correction and root motion see a real performance; both are on, as on the
 //! default actor. Scenarios from the plugin issue: 1 actor × 10 sensors (goal ≤ 30 µs)
-//! and 12 actors × 17 sensors (goal ≤ 110 µs); and the first again with a `MocapLayer`
+//! and 12 actors × 17 sensors (goal ≤ 110 µs); and both again with a `MocapLayer`
 //! blending mocap over the upper body (per-joint layering over the rig's animation).
+//!
+//! **Baseline, same run.** This shared machine's speed changes between sessions by more
+//! than the code does (the same commit measured 82 µs and 123 µs for 12 × 17 on one day),
+//! so the run also times a fixed piece of work that does not depend on the project's code
+//! (a chain of quaternion products and normalisations, [`baseline_work`]) the same way,
+//! and prints every figure also as a multiple of it: those ratios are what compares runs.
 
 use bevy_app::{App, First, PostUpdate, PreUpdate, TaskPoolPlugin};
 use bevy_ecs::schedule::{InternedScheduleLabel, ScheduleLabel, SingleThreadedExecutor};
@@ -356,6 +362,17 @@ impl Summary {
     }
 }
 
+/// A fixed amount of work that no change to the project alters: 20 000 quaternion
+/// products with normalisation, the kind of arithmetic the solver does.
+fn baseline_work(seed: f32) -> Quat {
+    let step = Quat::from_euler(mocap_core::glam::EulerRot::YXZ, 0.011 + seed, 0.007, 0.003);
+    let mut q = Quat::IDENTITY;
+    for _ in 0..20_000 {
+        q = (q * step).normalize();
+    }
+    q
+}
+
 fn load_uptime() -> String {
     std::fs::read_to_string("/proc/loadavg")
         .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
@@ -398,6 +415,25 @@ fn main() {
     let mut c = Criterion::default()
         .configure_from_args()
         .measurement_time(Duration::from_secs(3));
+    // The machine's speed in this run (see the module docs).
+    let baseline = {
+        let times = RefCell::new(Vec::new());
+        c.bench_function("baseline: 20000 quaternion products", |b| {
+            b.iter_custom(|iters| {
+                let mut spent = Duration::ZERO;
+                let mut times = times.borrow_mut();
+                for i in 0..iters {
+                    let start = Instant::now();
+                    std::hint::black_box(baseline_work(std::hint::black_box(i as f32 * 1e-9)));
+                    let t = start.elapsed();
+                    times.push(t);
+                    spent += t;
+                }
+                spent
+            })
+        });
+        Summary::of(times.into_inner())
+    };
     let mut summaries = Vec::new();
     for s in &scenarios {
         let mut performers = Performers::new(s, &skeleton, &clip);
@@ -424,8 +460,10 @@ fn main() {
     }
     c.final_summary();
     println!(
-        "\nthe plugin's systems per frame (load average {}):",
-        load_uptime()
+        "\nthe plugin's systems per frame (load average {}; baseline {:.1} µs, figures in \
+         brackets are multiples of it):",
+        load_uptime(),
+        baseline.kept_mean_us
     );
     for (s, f) in scenarios.iter().zip(&summaries) {
         // A scenario left out by a name filter on the command line timed nothing.
@@ -434,10 +472,11 @@ fn main() {
             continue;
         }
         println!(
-            "  {:<30} {:>6.1} µs (goal <= {} µs: {}); median {:.1} µs, mean of all {:.1} µs; \
+            "  {:<30} {:>6.1} µs [x{:.3}] (goal <= {} µs: {}); median {:.1} µs, mean of all {:.1} µs; \
              {} frames, {:.2}% of them over 3x the median (preempted, left out)",
             s.name,
             f.kept_mean_us,
+            f.kept_mean_us / baseline.kept_mean_us.max(1e-9),
             s.goal_us,
             if f.kept_mean_us <= s.goal_us {
                 "met"
