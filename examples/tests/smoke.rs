@@ -64,108 +64,37 @@ fn skin_mask(w: usize, h: usize, px: &[[u8; 3]]) -> Vec<bool> {
         .collect()
 }
 
-#[test]
-#[cfg_attr(
-    not(has_xvfb),
-    ignore = "needs xvfb-run and Mesa (apt-get install xvfb xauth mesa-vulkan-drivers libxkbcommon-x11-0)"
-)]
-fn the_demo_shows_a_moving_calibrated_avatar() {
-    assert!(
-        have("xvfb-run"),
-        "xvfb-run is required for the demo smoke test (apt-get install xvfb xauth mesa-vulkan-drivers)"
-    );
-    let bin = example_binary("live_avatar");
-    assert!(
-        bin.exists(),
-        "{} was not built (cargo test builds examples)",
-        bin.display()
-    );
-    let dir = std::env::temp_dir().join(format!("live-avatar-smoke-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (a, b) = (dir.join("first.png"), dir.join("second.png"));
-    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
-    let started = Instant::now();
-    let out = Command::new("timeout")
-        .args(["300", "xvfb-run", "-a", "-s", "-screen 0 1280x720x24"])
-        .arg(&bin)
-        .args([
-            "--calibrate-at",
-            "0.3",
-            "--exit-after",
-            "16",
-            "--screenshot-at",
-        ])
-        .arg(format!("15={}", a.display()))
-        .arg("--screenshot")
-        .arg(&b)
-        .arg("--recordings")
-        .arg(dir.join("recordings"))
-        .env("BEVY_ASSET_ROOT", &repo)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    let context = format!(
-        "screenshots in {}\nstdout:\n{stdout}\nstderr (tail):\n{}",
-        dir.display(),
-        stderr
-            .lines()
-            .rev()
-            .take(40)
-            .collect::<Vec<_>>()
-            .into_iter()
-            .rev()
-            .collect::<Vec<_>>()
-            .join("\n")
-    );
-    assert!(
-        out.status.success(),
-        "the demo failed ({:?} after {:?})\n{context}",
-        out.status,
-        started.elapsed()
-    );
-    assert!(
-        stdout.contains("calibration finished") || stderr.contains("calibration finished"),
-        "the demo did not calibrate\n{context}"
-    );
-    assert!(a.exists() && b.exists(), "screenshots missing\n{context}");
-    let (w, h, first) = load_rgb(&a);
-    let (w2, h2, second) = load_rgb(&b);
-    assert_eq!((w, h), (w2, h2), "{context}");
-    let (ma, mb) = (skin_mask(w, h, &first), skin_mask(w, h, &second));
-    let (na, nb) = (
-        ma.iter().filter(|&&m| m).count(),
-        mb.iter().filter(|&&m| m).count(),
-    );
-    let changed = ma.iter().zip(&mb).filter(|(x, y)| x != y).count();
-    println!(
-        "avatar pixels {na} / {nb}, changed {changed}; frame stats: {}",
-        stdout
-            .lines()
-            .find(|l| l.contains("frame time"))
-            .unwrap_or("?")
-    );
-    assert!(
-        na > 1500 && nb > 1500,
-        "the avatar is not in view ({na} / {nb} skin pixels)\n{context}"
-    );
-    assert!(
-        changed > 2000,
-        "the pose did not change between the screenshots ({changed} pixels)\n{context}"
-    );
+/// What an example run under Xvfb left: its two screenshots (decoded, same size) and its
+/// output, with the context every failure message carries.
+struct Run {
+    width: usize,
+    height: usize,
+    first: Vec<[u8; 3]>,
+    second: Vec<[u8; 3]>,
+    log: String,
+    context: String,
 }
 
-/// The RiggedFigure's pixels: light grey (its untextured material under the light) on the
-/// examples' dark background.
-fn is_figure(p: [u8; 3]) -> bool {
-    let [r, g, b] = p.map(i32::from);
-    r > 110 && (r - g).abs() < 25 && (g - b).abs() < 25
+impl Run {
+    /// How many pixels each screenshot has in `mask`, and how many changed between them.
+    fn counts(
+        &self,
+        mask: impl Fn(usize, usize, &[[u8; 3]]) -> Vec<bool>,
+    ) -> (usize, usize, usize) {
+        let (ma, mb) = (
+            mask(self.width, self.height, &self.first),
+            mask(self.width, self.height, &self.second),
+        );
+        let count = |m: &[bool]| m.iter().filter(|&&x| x).count();
+        let changed = ma.iter().zip(&mb).filter(|(x, y)| x != y).count();
+        (count(&ma), count(&mb), changed)
+    }
 }
 
-/// Runs an example under Xvfb with the automation flags (calibrate at 0.3 s, a screenshot
-/// at `secs - 1` and one at exit) and checks that it bound its rig, calibrated, and shows
-/// a figure that moves.
-fn run_example(name: &str, extra: &[&str], secs: u32) {
+/// Runs an example under Xvfb, in a fresh folder of its own, with the automation flags
+/// (calibrate at 0.3 s, a screenshot at `secs - 1` and one at exit, `extra` before them);
+/// checks that it exited cleanly, calibrated and left both screenshots.
+fn run_under_xvfb(name: &str, extra: &[&str], secs: u32) -> Run {
     assert!(
         have("xvfb-run"),
         "xvfb-run is required for the smoke tests (apt-get install xvfb xauth mesa-vulkan-drivers)"
@@ -180,6 +109,7 @@ fn run_example(name: &str, extra: &[&str], secs: u32) {
     std::fs::create_dir_all(&dir).unwrap();
     let (a, b) = (dir.join("first.png"), dir.join("second.png"));
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let started = Instant::now();
     let out = Command::new("timeout")
         .args(["300", "xvfb-run", "-a", "-s", "-screen 0 1280x720x24"])
         .arg(&bin)
@@ -202,7 +132,7 @@ fn run_example(name: &str, extra: &[&str], secs: u32) {
         stderr
             .lines()
             .rev()
-            .take(30)
+            .take(40)
             .collect::<Vec<_>>()
             .into_iter()
             .rev()
@@ -211,34 +141,82 @@ fn run_example(name: &str, extra: &[&str], secs: u32) {
     );
     assert!(
         out.status.success(),
-        "{name} failed ({:?})\n{context}",
-        out.status
+        "{name} failed ({:?} after {:?})\n{context}",
+        out.status,
+        started.elapsed()
     );
     let log = format!("{stdout}{stderr}");
-    assert!(
-        log.contains("bound with"),
-        "{name}: the rig was not bound\n{context}"
-    );
     assert!(
         log.contains("calibration finished"),
         "{name} did not calibrate\n{context}"
     );
-    let (w, h, first) = load_rgb(&a);
-    let (_, _, second) = load_rgb(&b);
-    let mask = |px: &[[u8; 3]]| -> Vec<bool> {
-        (0..w * h)
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                x > w * 3 / 10 && x < w * 7 / 10 && y > h / 10 && is_figure(px[i])
-            })
-            .collect()
-    };
-    let (ma, mb) = (mask(&first), mask(&second));
-    let (na, nb) = (
-        ma.iter().filter(|&&m| m).count(),
-        mb.iter().filter(|&&m| m).count(),
+    assert!(a.exists() && b.exists(), "screenshots missing\n{context}");
+    let (width, height, first) = load_rgb(&a);
+    let (w2, h2, second) = load_rgb(&b);
+    assert_eq!((width, height), (w2, h2), "{context}");
+    Run {
+        width,
+        height,
+        first,
+        second,
+        log,
+        context,
+    }
+}
+
+#[test]
+#[cfg_attr(
+    not(has_xvfb),
+    ignore = "needs xvfb-run and Mesa (apt-get install xvfb xauth mesa-vulkan-drivers libxkbcommon-x11-0)"
+)]
+fn the_demo_shows_a_moving_calibrated_avatar() {
+    let run = run_under_xvfb("live_avatar", &["--recordings", "recordings"], 16);
+    let context = &run.context;
+    let (na, nb, changed) = run.counts(skin_mask);
+    println!(
+        "avatar pixels {na} / {nb}, changed {changed}; frame stats: {}",
+        run.log
+            .lines()
+            .find(|l| l.contains("frame time"))
+            .unwrap_or("?")
     );
-    let changed = ma.iter().zip(&mb).filter(|(x, y)| x != y).count();
+    assert!(
+        na > 1500 && nb > 1500,
+        "the avatar is not in view ({na} / {nb} skin pixels)\n{context}"
+    );
+    assert!(
+        changed > 2000,
+        "the pose did not change between the screenshots ({changed} pixels)\n{context}"
+    );
+}
+
+/// The RiggedFigure's pixels: light grey (its untextured material under the light) on the
+/// examples' dark background.
+fn is_figure(p: [u8; 3]) -> bool {
+    let [r, g, b] = p.map(i32::from);
+    r > 110 && (r - g).abs() < 25 && (g - b).abs() < 25
+}
+
+/// The figure's pixels in the middle of the view.
+fn figure_mask(w: usize, h: usize, px: &[[u8; 3]]) -> Vec<bool> {
+    (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            x > w * 3 / 10 && x < w * 7 / 10 && y > h / 10 && is_figure(px[i])
+        })
+        .collect()
+}
+
+/// Runs an example showing the RiggedFigure and checks that it bound its rig, calibrated,
+/// and shows a figure that moves.
+fn run_example(name: &str, extra: &[&str], secs: u32) {
+    let run = run_under_xvfb(name, extra, secs);
+    let context = &run.context;
+    assert!(
+        run.log.contains("bound with"),
+        "{name}: the rig was not bound\n{context}"
+    );
+    let (na, nb, changed) = run.counts(figure_mask);
     println!("{name}: figure pixels {na} / {nb}, changed {changed}");
     assert!(
         na > 3000 && nb > 3000,

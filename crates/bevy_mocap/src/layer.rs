@@ -182,6 +182,8 @@ impl MocapLayer {
 pub struct LayerBase {
     bones: Vec<(Entity, BoneBase)>,
     root: Option<(Vec3, Option<Vec3>)>,
+    /// Each bone's weight this frame (kept to reuse its allocation).
+    weights: Vec<f32>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -198,13 +200,7 @@ pub(crate) fn capture_animated(
     transforms: Query<&Transform>,
 ) {
     for (rig, mut base) in &mut actors {
-        let same_rig = base.bones.len() == rig.bones.len()
-            && base
-                .bones
-                .iter()
-                .zip(&rig.bones)
-                .all(|((e, _), b)| *e == b.entity);
-        if !same_rig {
+        if !rig.has_bones(base.bones.iter().map(|(e, _)| e)) {
             base.bones = rig
                 .bones
                 .iter()
@@ -259,7 +255,9 @@ pub(crate) fn blend_layers(
         if pose.solved.is_none() || base.bones.len() != rig.bones.len() {
             continue;
         }
-        let mut weights: Vec<f32> = Vec::with_capacity(rig.bones.len());
+        let base = &mut *base;
+        let weights = &mut base.weights;
+        weights.clear();
         for b in &rig.bones {
             let w = match (b.plays, b.parent) {
                 (Some((joint, _)), _) => layer.bone_weight(joint),

@@ -186,10 +186,7 @@ pub(crate) fn stop_clip_recordings(
             continue;
         };
         commands.entity(entity).remove::<ClipRecording>();
-        let same_rig = rig.is_some_and(|r| {
-            r.bones.len() == rec.bones.len()
-                && r.bones.iter().zip(&rec.bones).all(|(b, e)| b.entity == *e)
-        });
+        let same_rig = rig.is_some_and(|r| r.has_bones(rec.bones.iter()));
         let error = if clips.is_none() {
             Some(ClipRecordError::NoAnimationAssets)
         } else if !same_rig {

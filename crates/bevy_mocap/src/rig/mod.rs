@@ -89,6 +89,13 @@ impl MocapRig {
         .map(|t| (bone.entity, t))
     }
 
+    /// Whether the rig's bones are exactly `entities`, in order (it was not bound again
+    /// since they were taken).
+    pub fn has_bones<'a>(&self, entities: impl ExactSizeIterator<Item = &'a Entity>) -> bool {
+        self.bones.len() == entities.len()
+            && self.bones.iter().zip(entities).all(|(b, e)| b.entity == *e)
+    }
+
     /// The entity of the bone playing `joint`, if the rig has one.
     pub fn bone(&self, joint: Joint) -> Option<Entity> {
         self.bones
