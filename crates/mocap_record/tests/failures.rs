@@ -5,11 +5,12 @@
 #[path = "../../../tests/independent_reader.rs"]
 mod independent_reader;
 
+mod common;
+
 use mocap_core::bvh::Bvh;
-use mocap_core::frames::ZUP_TO_YUP;
 use mocap_core::glam::Quat;
-use mocap_core::skeleton::{SensorPreset, Skeleton};
-use mocap_core::solve::{BodyMap, Calibration, CalibrationMethod, SensorCalibration};
+use mocap_core::skeleton::Skeleton;
+use mocap_core::solve::Calibration;
 use mocap_record::{RecordError, Recorder, RecorderEvent, RecorderSettings, recover};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -23,19 +24,7 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn calibration() -> Calibration {
-    Calibration {
-        method: CalibrationMethod::TwoPose,
-        sensors: BodyMap::from_preset(SensorPreset::Thesis10)
-            .bindings
-            .iter()
-            .map(|b| SensorCalibration {
-                key: b.key,
-                joint: b.joint,
-                world_from_sensor_world: ZUP_TO_YUP,
-                sensor_to_bone: Quat::IDENTITY,
-            })
-            .collect(),
-    }
+    common::thesis_calibration(0.0)
 }
 
 fn settings(bvh: &Path) -> RecorderSettings {

@@ -6,11 +6,13 @@
 //! clip with scrambled channel orders, a canonical take with the mannequin (skin joints,
 //! weights, inverse bind matrices), and takes from the recorder and from `recover`.
 
+mod common;
+
 use mocap_core::bvh::{self, Bvh, EulerOrder};
 use mocap_core::frames::ZUP_TO_YUP;
 use mocap_core::glam::{DMat4, DQuat, DVec3, EulerRot, Quat, Vec3};
-use mocap_core::skeleton::{Joint, Pose, PoseClip, SensorPreset, Skeleton};
-use mocap_core::solve::{BodyMap, Calibration, CalibrationMethod, SensorCalibration};
+use mocap_core::skeleton::{Joint, Pose, PoseClip, Skeleton};
+use mocap_core::solve::Calibration;
 use mocap_record::gltf_out::{GlbOptions, bvh_to_glb, is_canonical_hierarchy, poses_to_glb};
 use mocap_record::{Existing, Recorder, RecorderSettings, recover};
 use std::collections::HashMap;
@@ -622,19 +624,7 @@ fn a_canonical_take_carries_the_mannequin_skinned_to_its_joints() {
 }
 
 fn calibration() -> Calibration {
-    Calibration {
-        method: CalibrationMethod::TwoPose,
-        sensors: BodyMap::from_preset(SensorPreset::Thesis10)
-            .bindings
-            .iter()
-            .map(|b| SensorCalibration {
-                key: b.key,
-                joint: b.joint,
-                world_from_sensor_world: ZUP_TO_YUP,
-                sensor_to_bone: Quat::IDENTITY,
-            })
-            .collect(),
-    }
+    common::thesis_calibration(0.0)
 }
 
 #[test]

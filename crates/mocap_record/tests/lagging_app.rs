@@ -3,11 +3,13 @@
 //! sensors, give the same BVH, whose frames match the motion at their exact times.
 //! A calibration given during the take applies from its time on.
 
+mod common;
+
 use mocap_core::bvh::Bvh;
 use mocap_core::frames::{ZUP_TO_YUP, angle_between};
 use mocap_core::glam::{DQuat, Quat};
 use mocap_core::skeleton::{Joint, SensorPreset, Skeleton};
-use mocap_core::solve::{BodyMap, Calibration, CalibrationMethod, SensorCalibration};
+use mocap_core::solve::{BodyMap, Calibration};
 use mocap_record::{Recorder, RecorderSettings};
 use std::path::PathBuf;
 
@@ -19,19 +21,7 @@ fn dir(name: &str) -> PathBuf {
 }
 
 fn calibration(heading: f32) -> Calibration {
-    Calibration {
-        method: CalibrationMethod::TwoPose,
-        sensors: BodyMap::from_preset(SensorPreset::Thesis10)
-            .bindings
-            .iter()
-            .map(|b| SensorCalibration {
-                key: b.key,
-                joint: b.joint,
-                world_from_sensor_world: Quat::from_rotation_y(heading) * ZUP_TO_YUP,
-                sensor_to_bone: Quat::IDENTITY,
-            })
-            .collect(),
-    }
+    common::thesis_calibration(heading)
 }
 
 /// Segment orientation of sensor `i` at time `t`: a different smooth motion per sensor.
