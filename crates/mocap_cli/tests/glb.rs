@@ -3,12 +3,13 @@
 //! validates, with the BVH's joints and motion; existing outputs are refused without
 //! `--force` exactly as for BVH; `--order` is refused for a `.glb`.
 
+mod cli_run;
+
+use cli_run::{mocap, text};
 use mocap_core::bvh::Bvh;
 use mocap_core::glam::{DVec3, Quat};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../assets/clips/cmu_131_01.bvh"
@@ -16,22 +17,7 @@ const CLIP: &str = concat!(
 
 fn temp_dir(name: &str) -> PathBuf {
     assert!(Path::new(CLIP).exists(), "{CLIP} is missing from the repo");
-    let d = std::env::temp_dir().join(format!("mocap_cli_glb_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn mocap(args: &[&str]) -> Output {
-    Command::new(MOCAP).args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    cli_run::temp_dir("glb", name)
 }
 
 /// A `.glb` as the `gltf` crate reads it: node names, per node the rotation keys (x, y,

@@ -4,18 +4,20 @@
 //! unwritable output paths. Every BVH is read back by our strict reader and by an
 //! independent one.
 
+mod cli_run;
 #[path = "../../../tests/independent_reader.rs"]
 mod independent_reader;
+
+use cli_run::{MOCAP, mocap, text};
 
 use mocap_core::bvh::Bvh;
 use mocap_core::sim::load_clip;
 use mocap_core::skeleton::SensorPreset;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../assets/clips/cmu_131_01.bvh"
@@ -26,22 +28,7 @@ fn assert_clip_present() {
 }
 
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("mocap_cli_record_{name}_{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn mocap(args: &[&str]) -> Output {
-    Command::new(MOCAP).args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
+    cli_run::temp_dir("record", name)
 }
 
 /// Parses with our strict reader and checks with the independent one.
