@@ -278,6 +278,8 @@ struct SensorState {
     joint: Joint,
     /// Correction applied now (radians about +Y).
     angle: f32,
+    /// `Ry(angle)`, kept with it (every constraint the sensor is in uses it).
+    turn: Quat,
     rest: Option<Rest>,
 }
 
@@ -390,6 +392,13 @@ pub struct HeadingCorrector {
     since_solve: f32,
     /// Unknowns being solved (the sensors' joints), reused between solves.
     active: Vec<usize>,
+    /// Each joint's index in `sensors`.
+    slots: [Option<u8>; Joint::COUNT],
+    /// Joints `build` has seen measured (a bit per joint index): it has nothing to add
+    /// while the measured set stays within them.
+    built: u32,
+    /// Cosines of half the rest thresholds ([`REST_DEG`], [`REST_READING_DEG`]).
+    rest_cos: (f32, f32),
 }
 
 /// Rest: the smoothed orientation stays within this of its reference (ignoring turns
@@ -425,7 +434,29 @@ const PRIOR_OFFSET: f64 = 0.5;
 const CALIBRATED_OFFSET: f64 = 0.02;
 
 fn wrap(a: f32) -> f32 {
-    (a + core::f32::consts::PI).rem_euclid(core::f32::consts::TAU) - core::f32::consts::PI
+    use core::f32::consts::PI;
+    // Most angles are already in range: skip the division then.
+    if (-PI..PI).contains(&a) {
+        return a;
+    }
+    (a + PI).rem_euclid(core::f32::consts::TAU) - PI
+}
+
+/// `q` without its turn about world +Y (`Ry(-vertical_twist(q)) · q`), without trig.
+fn untwisted(q: Quat) -> Quat {
+    let (y, w) = if q.w < 0.0 { (-q.y, -q.w) } else { (q.y, q.w) };
+    let n = (y * y + w * w).sqrt();
+    if n <= 1e-9 {
+        // Turned upside down about a horizontal axis: no turn to take off.
+        return q;
+    }
+    Quat::from_xyzw(0.0, -y / n, 0.0, w / n) * q
+}
+
+/// Whether the rotation between two unit quaternions is smaller than `angle` radians
+/// (`a.angle_between(b) < angle` for `cos_half = cos(angle / 2)`, without the arc cosine).
+fn within(a: Quat, b: Quat, cos_half: f32) -> bool {
+    a.dot(b).abs() > cos_half
 }
 
 /// Rotation of `q` about `axis` (unit), radians (swing–twist).
@@ -454,6 +485,12 @@ impl HeadingCorrector {
             last: None,
             since_solve: 0.0,
             active: Vec::with_capacity(UNKNOWNS),
+            slots: [None; Joint::COUNT],
+            built: 0,
+            rest_cos: (
+                (0.5 * REST_DEG.to_radians()).cos(),
+                (0.5 * REST_READING_DEG.to_radians()).cos(),
+            ),
         }
     }
 
@@ -475,14 +512,13 @@ impl HeadingCorrector {
         self.start = None;
         self.last = None;
         self.since_solve = 0.0;
+        self.slots = [None; Joint::COUNT];
+        self.built = 0;
     }
 
     /// The current correction of the sensor on `joint`.
     pub fn correction(&self, joint: Joint) -> Option<HeadingCorrection> {
-        self.sensors
-            .iter()
-            .find(|s| s.joint == joint)
-            .map(|s| self.describe(s))
+        self.sensor(joint).map(|s| self.describe(s))
     }
 
     /// Every sensor's current correction.
@@ -515,17 +551,33 @@ impl HeadingCorrector {
 
     /// Builds constraints for the measured set: each measured joint against its nearest
     /// measured ancestor.
+    fn sensor(&self, joint: Joint) -> Option<&SensorState> {
+        self.slots[joint.index()].map(|k| &self.sensors[usize::from(k)])
+    }
+
     fn build(&mut self, measured: &[Option<Quat>; Joint::COUNT]) {
+        const _: () = assert!(Joint::COUNT <= 32);
+        let seen = measured
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.is_some())
+            .fold(0u32, |bits, (i, _)| bits | 1 << i);
+        if seen & !self.built == 0 {
+            return;
+        }
+        self.built |= seen;
         for j in Joint::ALL {
             if measured[j.index()].is_none()
-                || self.sensors.iter().any(|s| s.joint == j)
+                || self.slots[j.index()].is_some()
                 || self.segments[j.index()].is_none()
             {
                 continue;
             }
+            self.slots[j.index()] = Some(self.sensors.len() as u8);
             self.sensors.push(SensorState {
                 joint: j,
                 angle: 0.0,
+                turn: Quat::IDENTITY,
                 rest: None,
             });
         }
@@ -627,7 +679,7 @@ impl HeadingCorrector {
         }
         for s in &self.sensors {
             if let Some(q) = measured[s.joint.index()].as_mut() {
-                *q = (Quat::from_rotation_y(s.angle) * *q).normalize();
+                *q = (s.turn * *q).normalize();
             }
         }
     }
@@ -666,11 +718,11 @@ impl HeadingCorrector {
         }
         self.normal.fresh = false;
         let learning = age < f64::from(st.learn_time);
-        let sensors = &self.sensors;
+        let (sensors, slots) = (&self.sensors, &self.slots);
         let current = |j: Joint| -> Option<(Quat, f32)> {
             let q = measured[j.index()]?;
-            let a = sensors.iter().find(|s| s.joint == j)?.angle;
-            Some((Quat::from_rotation_y(a) * q, a))
+            let s = &sensors[usize::from(slots[j.index()]?)];
+            Some((s.turn * q, s.angle))
         };
         for c in &mut self.constraints {
             let (Some((p, xp)), Some((q, xc))) = (current(c.parent), current(c.child)) else {
@@ -766,15 +818,23 @@ impl HeadingCorrector {
                 checkpoint: (now, 0.0),
             });
             let sq = if rest.smoothed.dot(q) < 0.0 { -q } else { q };
-            rest.smoothed = rest.smoothed.slerp(sq, alpha).normalize();
-            let turn = vertical_twist(rest.smoothed * rest.reference.inverse());
-            let untwisted = Quat::from_rotation_y(-turn) * rest.smoothed;
-            // Each reading too must stay near (a moving limb's smoothed orientation can
-            // look still while it swings to and fro).
-            let raw_turn = vertical_twist(sq * rest.reference.inverse());
-            let raw_untwisted = Quat::from_rotation_y(-raw_turn) * sq;
-            let still = untwisted.angle_between(rest.reference) < REST_DEG.to_radians()
-                && raw_untwisted.angle_between(rest.reference) < REST_READING_DEG.to_radians();
+            // A first-order low-pass; a normalised lerp (its steps are small).
+            rest.smoothed = rest.smoothed.lerp(sq, alpha).normalize();
+            let from_reference = rest.smoothed * rest.reference.inverse();
+            let turn = vertical_twist(from_reference);
+            // The smoothed orientation without that turn must stay near the reference,
+            // and each reading without its own too (a moving limb's smoothed
+            // orientation can look still while it swings to and fro).
+            let (rest_cos, reading_cos) = self.rest_cos;
+            let still = within(
+                untwisted(from_reference) * rest.reference,
+                rest.reference,
+                rest_cos,
+            ) && within(
+                untwisted(sq * rest.reference.inverse()) * rest.reference,
+                rest.reference,
+                reading_cos,
+            );
             let rested = now - rest.since;
             // Within the last second as well as since the rest began: a turn that starts
             // after a long rest (a pivot) is not drift, however little it has turned yet.
@@ -831,6 +891,7 @@ impl HeadingCorrector {
             let s = &mut self.sensors[k];
             s.angle = wrap(s.angle + rate * dt as f32);
             s.angle = wrap(s.angle + follow * wrap(target - s.angle));
+            s.turn = Quat::from_rotation_y(s.angle);
         }
     }
 }
