@@ -172,6 +172,72 @@ fn an_existing_report_is_kept_unless_force() {
 }
 
 #[test]
+fn the_full_suit_scores_its_seventeen_segments() {
+    // `--preset full17`: the suit wears a pelvis, shoulder, hand and foot sensor too, and the
+    // report scores each of them.
+    let dir = temp_dir("full17");
+    let o = record(&dir, &["--preset", "full17"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("17 sensors"), "{}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(v["preset"], "full17");
+    let names: Vec<&str> = v["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names.len(), 19, "{names:?}");
+    for name in [
+        "hips",
+        "left_foot",
+        "right_hand",
+        "left_shoulder",
+        "torso",
+        "neck",
+    ] {
+        assert!(names.contains(&name), "{name} in {names:?}");
+    }
+    let mean = number(&v, "segment_mean_deg");
+    assert!(mean > 0.0 && mean < 5.0, "{mean}");
+    // Not a preset: a usage error naming the choices, nothing written.
+    let bad = temp_dir("bad_preset");
+    let o = record(&bad, &["--preset", "full18"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("full17"), "{}", text(&o));
+    assert!(std::fs::read_dir(&bad).unwrap().next().is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+    std::fs::remove_dir_all(&bad).unwrap();
+}
+
+#[test]
+fn a_preset_needs_a_simulated_suit() {
+    let dir = temp_dir("preset_needs_sim");
+    let o = Command::new(MOCAP)
+        .current_dir(&dir)
+        .args([
+            "record",
+            "--port",
+            "/dev/null",
+            "--out",
+            "take.bvh",
+            "--preset",
+            "full17",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--preset needs --simulate"),
+        "{}",
+        text(&o)
+    );
+    assert!(std::fs::read_dir(&dir).unwrap().next().is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn a_truth_report_needs_a_simulated_take() {
     let dir = temp_dir("needs_sim");
     let o = Command::new(MOCAP)

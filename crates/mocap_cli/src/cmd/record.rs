@@ -153,6 +153,10 @@ pub struct RecordArgs {
     /// Simulated suit: random seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Simulated suit: sensor layout, thesis10 (head, chest, upper/lower arms and legs;
+    /// the default), sparse6 or full17 (adds the pelvis, both shoulders, hands and feet).
+    #[arg(long)]
+    preset: Option<SensorPreset>,
     /// Simulated suit: run as fast as possible instead of in real time.
     #[arg(long)]
     fast: bool,
@@ -193,6 +197,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     if !args.assign.is_empty() && !args.slimevr {
         return Err(crate::cmd::UsageError(
             "--assign names SlimeVR sensors: pass --slimevr too".into(),
+        )
+        .into());
+    }
+    if args.preset.is_some() && args.simulate.is_none() {
+        return Err(crate::cmd::UsageError(
+            "--preset needs --simulate CLIP: it chooses the simulated suit's sensors (real links \
+             follow the thesis ten-sensor map)"
+                .into(),
         )
         .into());
     }
@@ -272,15 +284,15 @@ fn truth_report(
         .with_context(|| format!("cannot read the take {} back", summary.bvh.display()))?;
     let clip_bytes =
         std::fs::read(clip).with_context(|| format!("cannot read clip {}", clip.display()))?;
-    // The suit `simulate` runs: its preset decides the scored segments.
-    let suit = SuitConfig::default();
+    // The simulated suit's preset decides the scored segments.
+    let preset = args.sensor_preset();
     let looping = args.looping();
     let scores = mocap_record::score_take(
         &take,
         &clip_bytes,
         args.height,
         looping,
-        &BodyMap::from_preset(suit.preset),
+        &BodyMap::from_preset(preset),
     )
     .with_context(|| {
         format!(
@@ -295,7 +307,7 @@ fn truth_report(
             clip: clip.display().to_string(),
             take: summary.bvh.display().to_string(),
             height_m: args.height,
-            preset: suit.preset.name().to_owned(),
+            preset: preset.name().to_owned(),
             sensors: format!("{:?}", args.mode).to_lowercase(),
             root_motion: args.root_motion.name().to_owned(),
             looping,
@@ -345,6 +357,11 @@ impl RecordArgs {
     fn looping(&self) -> bool {
         self.loop_clip || self.duration.is_some()
     }
+
+    /// The simulated suit's sensors (`--preset`, by default the thesis ten).
+    fn sensor_preset(&self) -> SensorPreset {
+        self.preset.unwrap_or(SensorPreset::Thesis10)
+    }
 }
 
 /// Frames of a take of `seconds`: frame times in `[0, seconds)`.
@@ -378,6 +395,7 @@ fn simulate(
         body_height: args.height,
         looping: args.looping(),
         seed: args.seed,
+        preset: args.sensor_preset(),
         ..SuitConfig::default()
     };
     let preset = config.preset;
