@@ -55,6 +55,37 @@ fn record(dir: &Path, extra: &[&str]) -> Output {
     record_to(dir, "1", "report.json", extra)
 }
 
+/// The report `record` wrote to `report.json` in `dir`.
+fn read_report(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap()
+}
+
+/// The names of the report's scored segments, in its order.
+fn segment_names(v: &serde_json::Value) -> Vec<&str> {
+    v["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect()
+}
+
+/// `mocap record` on a serial link with `option`, which needs `--simulate`: a usage error
+/// saying `message`, and nothing written.
+fn refused_without_simulate(name: &str, option: &[&str], message: &str) {
+    let dir = temp_dir(name);
+    let o = Command::new(MOCAP)
+        .current_dir(&dir)
+        .args(["record", "--port", "/dev/null", "--out", "take.bvh"])
+        .args(option)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains(message), "{}", text(&o));
+    assert!(std::fs::read_dir(&dir).unwrap().next().is_none());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 fn number(v: &serde_json::Value, key: &str) -> f64 {
     v[key]
         .as_f64()
@@ -76,8 +107,7 @@ fn the_report_is_written_with_every_documented_field() {
         "{}",
         text(&o)
     );
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let v = read_report(&dir);
     assert_eq!(v["frames"], 100);
     assert_eq!(number(&v, "fps"), 100.0);
     assert_eq!(v["clip"], CLIP);
@@ -107,12 +137,7 @@ fn the_report_is_written_with_every_documented_field() {
     assert!(mean > 0.0 && mean < 5.0, "{mean}");
     assert!(number(&v, "segment_p95_deg") >= mean);
     // The thesis ten sensors plus the torso and neck chords.
-    let names: Vec<&str> = v["segments"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s["name"].as_str().unwrap())
-        .collect();
+    let names = segment_names(&v);
     assert_eq!(names.len(), 12, "{names:?}");
     assert!(names.contains(&"left_lower_leg") && names.ends_with(&["torso", "neck"]));
     assert_eq!(v["feet"].as_array().unwrap().len(), 2);
@@ -130,8 +155,7 @@ fn with_the_hips_pinned_the_report_shows_the_missing_root_motion() {
     let dir = temp_dir("pinned");
     let o = record_to(&dir, "3", "report.json", &["--root-motion", "off"]);
     assert!(o.status.success(), "{}", text(&o));
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let v = read_report(&dir);
     assert_eq!(v["root_motion"], "off");
     // The take stands still while the clip walks: the horizontal error is most of what
     // the truth travels, and the take has no path at all.
@@ -161,8 +185,7 @@ fn an_existing_report_is_kept_unless_force() {
     );
     let o = record(&dir, &["--force"]);
     assert!(o.status.success(), "{}", text(&o));
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let v = read_report(&dir);
     assert_eq!(v["frames"], 100);
     // The report and the take cannot be one file.
     let o = record_to(&dir, "1", "./take.bvh", &["--force"]);
@@ -179,15 +202,9 @@ fn the_full_suit_scores_its_seventeen_segments() {
     let o = record(&dir, &["--preset", "full17"]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("17 sensors"), "{}", text(&o));
-    let v: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let v = read_report(&dir);
     assert_eq!(v["preset"], "full17");
-    let names: Vec<&str> = v["segments"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s["name"].as_str().unwrap())
-        .collect();
+    let names = segment_names(&v);
     assert_eq!(names.len(), 19, "{names:?}");
     for name in [
         "hips",
@@ -213,54 +230,20 @@ fn the_full_suit_scores_its_seventeen_segments() {
 
 #[test]
 fn a_preset_needs_a_simulated_suit() {
-    let dir = temp_dir("preset_needs_sim");
-    let o = Command::new(MOCAP)
-        .current_dir(&dir)
-        .args([
-            "record",
-            "--port",
-            "/dev/null",
-            "--out",
-            "take.bvh",
-            "--preset",
-            "full17",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        text(&o).contains("--preset needs --simulate"),
-        "{}",
-        text(&o)
+    refused_without_simulate(
+        "preset_needs_sim",
+        &["--preset", "full17"],
+        "--preset needs --simulate",
     );
-    assert!(std::fs::read_dir(&dir).unwrap().next().is_none());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
 fn a_truth_report_needs_a_simulated_take() {
-    let dir = temp_dir("needs_sim");
-    let o = Command::new(MOCAP)
-        .current_dir(&dir)
-        .args([
-            "record",
-            "--port",
-            "/dev/null",
-            "--out",
-            "take.bvh",
-            "--truth-report",
-            "report.json",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
-    assert!(
-        text(&o).contains("--truth-report needs --simulate"),
-        "{}",
-        text(&o)
+    refused_without_simulate(
+        "needs_sim",
+        &["--truth-report", "report.json"],
+        "--truth-report needs --simulate",
     );
-    assert!(std::fs::read_dir(&dir).unwrap().next().is_none());
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -289,8 +272,7 @@ fn python_reads_the_report() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let ours: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(dir.join("report.json")).unwrap()).unwrap();
+    let ours = read_report(&dir);
     let theirs: Vec<f64> = String::from_utf8_lossy(&out.stdout)
         .split_whitespace()
         .map(|x| x.parse().unwrap())
