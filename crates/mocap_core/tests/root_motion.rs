@@ -13,28 +13,12 @@ fn body() -> Skeleton {
     Skeleton::humanoid(1.75).unwrap()
 }
 
-/// Root positions the solver gives for `clip` at its frame rate, each measured segment
-/// turned by `noise_deg` of random error per frame (0 for none).
+/// Root positions the solver gives for `clip` at its frame rate (default settings), each
+/// measured segment turned by `noise_deg` of random error per frame (0 for none).
 fn solve(skeleton: &Skeleton, clip: &SyntheticClip, noise_deg: f32, seed: u64) -> Vec<Vec3> {
-    let mut rng = SimRng::new(seed);
-    let mut root = RootMotion::new(skeleton, RootMotionSettings::default());
-    let ft = clip.clip.frame_time();
-    clip.clip
-        .poses()
+    solve_poses(skeleton, clip, RootMotionSettings::default(), noise_deg, seed)
         .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let world = skeleton.forward_kinematics(p);
-            let mut m = [None; Joint::COUNT];
-            for site in SensorPreset::Thesis10.sites() {
-                let q = world.rotation(site.joint).unwrap();
-                let e = rng.normal_vec3(noise_deg.to_radians() / 3f32.sqrt());
-                m[site.joint.index()] = Some((Quat::from_scaled_axis(e) * q).normalize());
-            }
-            let mut solved = fill_body(skeleton, m);
-            root.apply(k as f64 * ft, &mut solved);
-            solved.pose.root_position
-        })
+        .map(|p| p.root_position)
         .collect()
 }
 
