@@ -5,7 +5,6 @@
 mod common;
 
 use bevy_app::App;
-use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
 use bevy_transform::components::Transform;
 use mocap_core::bvh::Bvh;
@@ -17,9 +16,6 @@ use mocap_core::skeleton::Joint;
 use mocap_core::solve::{CalibrationSettings, canonical_poses};
 use mocap_record::{RawEvent, RawReader, ResolveOptions, resolve};
 use std::time::{Duration, Instant};
-
-#[derive(Resource, Default)]
-struct Log(Vec<String>);
 
 const FPS: f64 = 60.0;
 const SECONDS: f64 = 4.0;
@@ -46,13 +42,7 @@ fn a_raw_take_from_the_plugin_holds_the_samples_and_resolves_to_the_live_take() 
         MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
         FPS,
     );
-    app.init_resource::<Log>();
-    app.add_observer(|e: On<RecordingFinished>, mut log: ResMut<Log>| {
-        log.0.push(format!("finished {}", e.frames))
-    });
-    app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
-        log.0.push(format!("failed {}", e.error))
-    });
+    common::log_recording_outcomes(&mut app);
     app.update();
     let mut actor = MocapActor::thesis(1.75);
     actor.calibration_settings = CalibrationSettings {
@@ -85,7 +75,7 @@ fn a_raw_take_from_the_plugin_holds_the_samples_and_resolves_to_the_live_take() 
     }
     let finished = |app: &App| {
         app.world()
-            .resource::<Log>()
+            .resource::<common::RecordingLog>()
             .0
             .iter()
             .any(|l| l.starts_with("finished") || l.starts_with("failed"))
@@ -124,7 +114,7 @@ fn a_raw_take_from_the_plugin_holds_the_samples_and_resolves_to_the_live_take() 
         std::thread::sleep(Duration::from_millis(10));
         app.update();
     }
-    let log = app.world().resource::<Log>().0.clone();
+    let log = app.world().resource::<common::RecordingLog>().0.clone();
     assert!(stopped, "the actor was calibrated and recorded: {log:?}");
     assert!(
         log.iter().any(|l| l.starts_with("finished")),

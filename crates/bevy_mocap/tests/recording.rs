@@ -14,9 +14,6 @@ use mocap_core::sim::{ImuErrors, SuitConfig};
 use mocap_core::skeleton::Joint;
 use mocap_core::solve::CalibrationSettings;
 
-#[derive(Resource, Default)]
-struct Log(Vec<String>);
-
 #[test]
 fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
     let Some(clip) = common::clip() else { return };
@@ -34,13 +31,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
         60.0,
     );
-    app.init_resource::<Log>();
-    app.add_observer(|e: On<RecordingFinished>, mut log: ResMut<Log>| {
-        log.0.push(format!("finished {}", e.frames))
-    });
-    app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
-        log.0.push(format!("failed {}", e.error))
-    });
+    common::log_recording_outcomes(&mut app);
     app.update();
     let mut actor = MocapActor::thesis(1.75);
     actor.calibration_settings = CalibrationSettings {
@@ -66,7 +57,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
     app.update();
     assert!(
         app.world()
-            .resource::<Log>()
+            .resource::<common::RecordingLog>()
             .0
             .iter()
             .any(|l| l.contains("calibrate the actor before recording"))
@@ -109,7 +100,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         }
         if app
             .world()
-            .resource::<Log>()
+            .resource::<common::RecordingLog>()
             .0
             .iter()
             .any(|l| l.starts_with("finished"))
@@ -121,7 +112,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
     while !app
         .world()
-        .resource::<Log>()
+        .resource::<common::RecordingLog>()
         .0
         .iter()
         .any(|l| l.starts_with("finished"))
@@ -130,7 +121,7 @@ fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
         std::thread::sleep(std::time::Duration::from_millis(10));
         app.update();
     }
-    let log = app.world().resource::<Log>().0.clone();
+    let log = app.world().resource::<common::RecordingLog>().0.clone();
     let finished: Vec<&String> = log.iter().filter(|l| l.starts_with("finished")).collect();
     assert_eq!(finished.len(), 1, "{log:?}");
     let bvh = Bvh::parse(std::fs::read(&path).unwrap()).unwrap();

@@ -336,16 +336,8 @@ fn send_clip_frame(
 /// every bone's direction within 0.1° of the sent clip's, frame by frame.
 #[test]
 fn a_vmc_performer_is_recorded_as_sent() {
-    #[derive(Resource, Default)]
-    struct Log(Vec<String>);
     let mut app = common::app(MocapPlugin::new(), 60.0);
-    app.init_resource::<Log>();
-    app.add_observer(|e: On<RecordingFinished>, mut log: ResMut<Log>| {
-        log.0.push(format!("finished {}", e.frames))
-    });
-    app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<Log>| {
-        log.0.push(format!("failed {}", e.error))
-    });
+    common::log_recording_outcomes(&mut app);
     app.update();
     let (entity, skeleton) = spawn_actor(&mut app, VmcPerformer { port: 0 });
     let dir = std::env::temp_dir().join(format!("bevy-mocap-vmc-rec-{}", std::process::id()));
@@ -363,10 +355,13 @@ fn a_vmc_performer_is_recorded_as_sent() {
     app.world_mut().write_message(start.clone());
     app.update();
     assert_eq!(
-        app.world().resource::<Log>().0,
+        app.world().resource::<common::RecordingLog>().0,
         ["failed no VMC frame has arrived for this actor"]
     );
-    app.world_mut().resource_mut::<Log>().0.clear();
+    app.world_mut()
+        .resource_mut::<common::RecordingLog>()
+        .0
+        .clear();
 
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let clip = clip_on(&skeleton).clip;
@@ -387,7 +382,7 @@ fn a_vmc_performer_is_recorded_as_sent() {
     let deadline = Instant::now() + Duration::from_secs(30);
     while !app
         .world()
-        .resource::<Log>()
+        .resource::<common::RecordingLog>()
         .0
         .iter()
         .any(|l| l.starts_with("finished") || l.starts_with("failed"))
@@ -396,7 +391,7 @@ fn a_vmc_performer_is_recorded_as_sent() {
         std::thread::sleep(Duration::from_millis(10));
         app.update();
     }
-    let log = app.world().resource::<Log>().0.clone();
+    let log = app.world().resource::<common::RecordingLog>().0.clone();
     assert!(log[0].starts_with("finished"), "{log:?}");
 
     let bvh = mocap_core::bvh::Bvh::parse(std::fs::read(&path).unwrap()).unwrap();

@@ -33,6 +33,22 @@ pub fn app(plugin: MocapPlugin, fps: f64) -> App {
     app
 }
 
+/// Every recording outcome of the app, in order: `finished FRAMES` or `failed ERROR`.
+#[derive(Resource, Default)]
+pub struct RecordingLog(pub Vec<String>);
+
+/// Adds a [`RecordingLog`] and the observers of `RecordingFinished` / `RecordingFailed`
+/// that fill it.
+pub fn log_recording_outcomes(app: &mut App) {
+    app.init_resource::<RecordingLog>();
+    app.add_observer(|e: On<RecordingFinished>, mut log: ResMut<RecordingLog>| {
+        log.0.push(format!("finished {}", e.frames))
+    });
+    app.add_observer(|e: On<RecordingFailed>, mut log: ResMut<RecordingLog>| {
+        log.0.push(format!("failed {}", e.error))
+    });
+}
+
 /// The shared CMU clip, or `None` (with a message) when it is absent.
 pub fn clip() -> Option<ClipSource> {
     let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
