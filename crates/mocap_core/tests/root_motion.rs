@@ -16,10 +16,16 @@ fn body() -> Skeleton {
 /// Root positions the solver gives for `clip` at its frame rate (default settings), each
 /// measured segment turned by `noise_deg` of random error per frame (0 for none).
 fn solve(skeleton: &Skeleton, clip: &SyntheticClip, noise_deg: f32, seed: u64) -> Vec<Vec3> {
-    solve_poses(skeleton, clip, RootMotionSettings::default(), noise_deg, seed)
-        .iter()
-        .map(|p| p.root_position)
-        .collect()
+    solve_poses(
+        skeleton,
+        clip,
+        RootMotionSettings::default(),
+        noise_deg,
+        seed,
+    )
+    .iter()
+    .map(|p| p.root_position)
+    .collect()
 }
 
 fn horizontal(v: Vec3) -> Vec3 {
