@@ -216,6 +216,15 @@ mod tests {
         assert!(!d.join("out.bvh").exists());
     }
 
+    /// A canonical take of five rest-pose frames, `take.bvh` in `d`.
+    fn rest_take(d: &Path, skeleton: &Skeleton) -> PathBuf {
+        let canonical = d.join("take.bvh");
+        let clip = PoseClip::new(0.01, vec![skeleton.rest_pose(); 5]).unwrap();
+        let bvh = mocap_core::bvh::from_pose_clip(skeleton, &clip, EulerOrder::ZXY);
+        std::fs::write(&canonical, bvh.to_bvh_string(&WriteOptions::default())).unwrap();
+        canonical
+    }
+
     /// The canonical skeleton itself as a rig: every joint one bone, same space.
     fn rig_of(skeleton: &Skeleton) -> RigSkeleton {
         let bones = skeleton.bones();
@@ -246,10 +255,7 @@ mod tests {
     fn a_take_is_written_and_an_existing_output_is_kept_unless_replacing() {
         let d = dir("write");
         let skeleton = Skeleton::humanoid(1.75).unwrap();
-        let canonical = d.join("take.bvh");
-        let clip = PoseClip::new(0.01, vec![skeleton.rest_pose(); 5]).unwrap();
-        let bvh = mocap_core::bvh::from_pose_clip(&skeleton, &clip, EulerOrder::ZXY);
-        std::fs::write(&canonical, bvh.to_bvh_string(&WriteOptions::default())).unwrap();
+        let canonical = rest_take(&d, &skeleton);
         let out = d.join("rig.bvh");
         let rig = rig_of(&skeleton);
         let job = RigTakeJob::spawn(
@@ -286,10 +292,7 @@ mod tests {
     fn a_glb_output_is_the_rigs_own_skeleton_as_gltf() {
         let d = dir("glb");
         let skeleton = Skeleton::humanoid(1.75).unwrap();
-        let canonical = d.join("take.bvh");
-        let clip = PoseClip::new(0.01, vec![skeleton.rest_pose(); 5]).unwrap();
-        let bvh = mocap_core::bvh::from_pose_clip(&skeleton, &clip, EulerOrder::ZXY);
-        std::fs::write(&canonical, bvh.to_bvh_string(&WriteOptions::default())).unwrap();
+        let canonical = rest_take(&d, &skeleton);
         let out = d.join("rig.GLB");
         let rig = rig_of(&skeleton);
         assert_eq!(
