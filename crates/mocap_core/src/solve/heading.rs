@@ -549,12 +549,13 @@ impl HeadingCorrector {
         }
     }
 
-    /// Builds constraints for the measured set: each measured joint against its nearest
-    /// measured ancestor.
+    /// The state of the sensor on `joint`, if it has one.
     fn sensor(&self, joint: Joint) -> Option<&SensorState> {
         self.slots[joint.index()].map(|k| &self.sensors[usize::from(k)])
     }
 
+    /// Builds constraints for the measured set: each measured joint against its nearest
+    /// measured ancestor.
     fn build(&mut self, measured: &[Option<Quat>; Joint::COUNT]) {
         const _: () = assert!(Joint::COUNT <= 32);
         let seen = measured
