@@ -39,7 +39,7 @@ fn rss_bytes() -> u64 {
 fn main() {
     const HOUR: f64 = 3600.0;
     const APP_FPS: f64 = 60.0;
-    let clip = common::clip().expect("the shipped clip");
+    let clip = common::clip();
     let sim = SimulatedSuit {
         suit: SuitConfig {
             rate_hz: 200.0,

@@ -219,7 +219,7 @@ fn a_take_recorded_by_the_plugin_to_glb_plays_as_its_bvh_twin() {
             looping: false,
             ..SuitConfig::default()
         },
-        ..SimulatedSuit::new(common::clip().unwrap())
+        ..SimulatedSuit::new(common::clip())
     };
     let mut app = common::app(
         MocapPlugin::new().with_source(MocapSource::Simulated(sim)),

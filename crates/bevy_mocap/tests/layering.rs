@@ -37,7 +37,7 @@ use std::time::Duration;
 const FIGURE: &str = "characters/RiggedFigure.glb";
 
 fn app() -> App {
-    let clip = common::clip().expect("the clip is in the repo");
+    let clip = common::clip();
     let sim = SimulatedSuit {
         suit: SuitConfig {
             errors: ImuErrors::default().without_drift(),

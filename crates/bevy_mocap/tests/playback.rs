@@ -16,9 +16,6 @@ use mocap_core::solve::ContactPoints;
 
 #[test]
 fn the_rig_follows_the_clip_at_the_playback_time() {
-    if common::clip().is_none() {
-        return;
-    }
     let mut app = common::app(MocapPlugin::new(), 50.0);
     app.update();
     let actor = MocapActor::ten_sensor_suit(1.75);

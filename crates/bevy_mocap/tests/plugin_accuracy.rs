@@ -11,8 +11,8 @@ use mocap_core::protocol::Protocol;
 use mocap_core::sim::{ImuErrors, SuitConfig, SuitMode};
 use mocap_core::solve::{AccuracyReport, CalibrationSettings};
 
-fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<AccuracyReport> {
-    let clip = common::clip()?;
+fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> AccuracyReport {
+    let clip = common::clip();
     let sim = SimulatedSuit {
         suit: SuitConfig {
             looping: false,
@@ -84,7 +84,7 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> Option<Accura
             j.joint
         );
     }
-    Some(report)
+    report
 }
 
 fn check(label: &str, report: &AccuracyReport, segment_limit: f32, relative_limit: f32) {
@@ -106,9 +106,7 @@ fn fused_suit_random_mountings_and_headings_two_pose_calibration() {
         seed: 21,
         ..SuitConfig::default()
     };
-    let Some(r) = run(suit, Protocol::Text, true) else {
-        return;
-    };
+    let r = run(suit, Protocol::Text, true);
     check(
         "plugin: fused, ±30° mountings, random headings, two-pose",
         &r,
@@ -125,9 +123,7 @@ fn thesis_style_nearly_aligned_t_pose_only() {
         seed: 22,
         ..SuitConfig::default()
     };
-    let Some(r) = run(suit, Protocol::Text, false) else {
-        return;
-    };
+    let r = run(suit, Protocol::Text, false);
     check("plugin: fused, ±1° mountings, T-pose only", &r, 2.0, 3.0);
 }
 
@@ -146,9 +142,7 @@ fn raw_suit_with_gyro_bias_fused_per_sample_on_the_host() {
         seed: 23,
         ..SuitConfig::default()
     };
-    let Some(r) = run(suit, Protocol::Binary, true) else {
-        return;
-    };
+    let r = run(suit, Protocol::Binary, true);
     check(
         "plugin: raw 200 Hz with gyro bias, VQF per sensor",
         &r,

@@ -261,7 +261,7 @@ fn calibration_without_data_fails_with_a_reason_and_calibrations_round_trip_thro
 
 #[test]
 fn sensor_rates_are_the_sensors_own_even_at_a_low_frame_rate() {
-    let Some(clip) = common::clip() else { return };
+    let clip = common::clip();
     let sim = SimulatedSuit::new(clip);
     // 2.3 frames per second (the demo on software rendering): each frame delivers
     // 0.43 s of samples.

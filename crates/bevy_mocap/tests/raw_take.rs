@@ -22,7 +22,7 @@ const SECONDS: f64 = 4.0;
 
 #[test]
 fn a_raw_take_from_the_plugin_holds_the_samples_and_resolves_to_the_live_take() {
-    let Some(clip) = common::clip() else { return };
+    let clip = common::clip();
     let suit = SuitConfig {
         mode: SuitMode::Raw {
             magnetometer: false,

@@ -16,7 +16,7 @@ use mocap_core::solve::CalibrationSettings;
 
 #[test]
 fn a_take_recorded_in_the_app_matches_the_truth_and_reads_back() {
-    let Some(clip) = common::clip() else { return };
+    let clip = common::clip();
     let suit = SuitConfig {
         errors: ImuErrors::default().without_drift(),
         seed: 51,
@@ -176,7 +176,7 @@ struct RigLog(Vec<(String, u64)>);
 
 #[test]
 fn a_take_on_the_rigged_figures_own_skeleton_points_its_bones_like_the_canonical_take() {
-    let Some(clip) = common::clip() else { return };
+    let clip = common::clip();
     let gltf = common::rigged_figure_gltf();
     let suit = SuitConfig {
         errors: ImuErrors::default().without_drift(),

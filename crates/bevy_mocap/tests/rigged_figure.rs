@@ -16,7 +16,7 @@ use mocap_core::solve::CalibrationSettings;
 
 #[test]
 fn rigged_figure_bones_point_where_the_canonical_bones_point() {
-    let Some(clip) = common::clip() else { return };
+    let clip = common::clip();
     let gltf = common::rigged_figure_gltf();
     let suit = SuitConfig {
         errors: ImuErrors::default().without_drift(),

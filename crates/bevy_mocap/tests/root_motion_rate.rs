@@ -14,7 +14,7 @@ use mocap_core::solve::CalibrationSettings;
 
 /// (actor's horizontal travel, the clip's) from the clip's first frame to its last.
 fn travel(app_fps: f64) -> Option<(Vec3, Vec3)> {
-    let clip = common::clip()?;
+    let clip = common::clip();
     let sim = SimulatedSuit {
         suit: SuitConfig {
             looping: false,

@@ -49,10 +49,10 @@ pub fn log_recording_outcomes(app: &mut App) {
     });
 }
 
-/// The shared CMU clip, or `None` (with a message) when it is absent.
-pub fn clip() -> Option<ClipSource> {
+/// The bundled CMU clip (in the repo: a test that cannot read it fails).
+pub fn clip() -> ClipSource {
     let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
-    Some(ClipSource::Bytes(bytes.into()))
+    ClipSource::Bytes(bytes.into())
 }
 
 /// The character shipped in the repo (glTF binary).
