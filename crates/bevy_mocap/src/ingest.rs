@@ -308,6 +308,7 @@ fn load_simulated(sim: &SimulatedSuit, first_link: u16) -> Result<SimulatedLinks
 /// `Startup`: opens every configured source.
 pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
     let mut fusion = HostFusion::new(config.fusion.default);
+    fusion.set_smoothing(config.fusion.smoothing);
     for &(key, kind) in &config.fusion.per_sensor {
         fusion.set_kind_for(key, kind);
     }
@@ -553,7 +554,8 @@ impl Ctx<'_, '_> {
                 .unwrap_or_else(|| format!("link{link}"))
         });
         let orientation = match sample.payload {
-            Payload::Orientation(q) => Some(q),
+            // Fused readings through their smoother, raw ones through their host filter.
+            Payload::Orientation(_) => self.fusion.orientation(key, t, &sample),
             Payload::Raw(_) => {
                 state.raw = true;
                 self.fusion.orientation(key, t, &sample)

@@ -209,7 +209,8 @@ pub enum MocapSystems {
 pub struct MocapConfig {
     /// Sources in link order.
     pub sources: Vec<sources::MocapSource>,
-    /// Host fusion for raw sensors (the filters are made when the sources open).
+    /// Host fusion for raw sensors and smoothing of fused ones (made when the sources
+    /// open).
     pub fusion: sources::FusionSettings,
     /// Where takes are recorded; unfinished journals found here at startup are listed in
     /// [`recording::RecoverableTakes`].
@@ -253,7 +254,8 @@ impl MocapPlugin {
         self
     }
 
-    /// Host fusion for raw sensors (default: the VQF-class filter for every sensor).
+    /// Host fusion for raw sensors (default: the VQF-class filter for every sensor) and
+    /// smoothing of fused ones (default: adaptive).
     pub fn with_fusion(mut self, fusion: sources::FusionSettings) -> Self {
         self.config.fusion = fusion;
         self

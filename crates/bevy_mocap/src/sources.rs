@@ -18,6 +18,7 @@
 //! sensor, and comes back when it sends again.
 
 use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::smoothing::SmoothingSettings;
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{LinkFaults, SuitConfig};
 use std::path::PathBuf;
@@ -161,14 +162,18 @@ pub enum ClipSource {
     Bytes(std::sync::Arc<[u8]>),
 }
 
-/// Which host filter estimates the orientation of sensors that send raw samples (read
-/// when the sources open, at `Startup`).
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// Which host filter estimates the orientation of sensors that send raw samples, and how
+/// fused sensors' orientations are smoothed (read when the sources open, at `Startup`).
+#[derive(Clone, Debug, PartialEq)]
 pub struct FusionSettings {
     /// Filter for every raw sensor not listed in `per_sensor`.
     pub default: FilterKind,
     /// Overrides per sensor.
     pub per_sensor: Vec<(mocap_core::solve::SensorKey, FilterKind)>,
+    /// Smoothing of fused sensors' orientations (a DMP's quaternions): adaptive by
+    /// default, [`SmoothingSettings::OFF`] to take them as they come. See
+    /// [`mocap_core::fusion::smoothing`].
+    pub smoothing: SmoothingSettings,
 }
 
 impl Default for FusionSettings {
@@ -176,6 +181,7 @@ impl Default for FusionSettings {
         FusionSettings {
             default: FilterKind::Vqf,
             per_sensor: Vec::new(),
+            smoothing: SmoothingSettings::default(),
         }
     }
 }

@@ -10,8 +10,10 @@ mod common;
 
 use bevy_ecs::prelude::*;
 use bevy_mocap::prelude::*;
+use bevy_mocap::sources::FusionSettings;
 use bevy_transform::components::{GlobalTransform, Transform};
 use mocap_core::frames::{ZUP_TO_YUP, angle_between};
+use mocap_core::fusion::smoothing::SmoothingSettings;
 use mocap_core::glam::Quat;
 use mocap_core::skeleton::Joint;
 use mocap_core::solve::{
@@ -47,8 +49,15 @@ fn joint_entity(app: &mut bevy_app::App, joint: Joint) -> Entity {
 
 #[test]
 fn a_slimevr_datagram_before_pre_update_is_in_transform_and_global_transform_that_frame() {
+    // The datagram's orientation itself, unsmoothed: this test is about when it arrives.
+    let fusion = FusionSettings {
+        smoothing: SmoothingSettings::OFF,
+        ..FusionSettings::default()
+    };
     let mut app = common::app(
-        MocapPlugin::new().with_source(MocapSource::slimevr(0)),
+        MocapPlugin::new()
+            .with_source(MocapSource::slimevr(0))
+            .with_fusion(fusion),
         60.0,
     );
     app.update(); // Startup starts the server.

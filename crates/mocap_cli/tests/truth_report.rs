@@ -114,6 +114,7 @@ fn the_report_is_written_with_every_documented_field() {
     assert_eq!(v["preset"], "thesis10");
     assert_eq!(v["sensors"], "fused");
     assert_eq!(v["root_motion"], "contact");
+    assert_eq!(v["smoothing"], "adaptive");
     assert_eq!(v["looping"], true);
     for key in [
         "floor_mean_m",
@@ -226,6 +227,41 @@ fn the_full_suit_scores_its_seventeen_segments() {
     assert!(std::fs::read_dir(&bad).unwrap().next().is_none());
     std::fs::remove_dir_all(&dir).unwrap();
     std::fs::remove_dir_all(&bad).unwrap();
+}
+
+#[test]
+fn smoothing_steadies_the_fused_readings_and_can_be_turned_off() {
+    // The fused suit's 0.3° of white noise per reading: smoothed (the default), the
+    // segments are nearer the clip and planted feet slide less than with `--smoothing off`.
+    let on = temp_dir("smoothing_on");
+    let off = temp_dir("smoothing_off");
+    assert!(record_to(&on, "8", "report.json", &[]).status.success());
+    let o = record_to(&off, "8", "report.json", &["--smoothing", "off"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let (a, b) = (read_report(&on), read_report(&off));
+    assert_eq!(b["smoothing"], "off");
+    let (seg_on, seg_off) = (
+        number(&a, "segment_mean_deg"),
+        number(&b, "segment_mean_deg"),
+    );
+    let (skate_on, skate_off) = (number(&a, "foot_skate_mps"), number(&b, "foot_skate_mps"));
+    println!(
+        "8 s of the CMU clip: segments {seg_on:.3}° smoothed, {seg_off:.3}° off; foot skate {skate_on:.3} against {skate_off:.3} m/s"
+    );
+    assert!(seg_on < seg_off, "{seg_on} against {seg_off}");
+    assert!(
+        skate_on < 0.85 * skate_off,
+        "{skate_on} against {skate_off}"
+    );
+    // Not a mode: a usage error naming the choices, nothing written.
+    let bad = temp_dir("bad_smoothing");
+    let o = record(&bad, &["--smoothing", "heavy"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("adaptive"), "{}", text(&o));
+    assert!(std::fs::read_dir(&bad).unwrap().next().is_none());
+    for d in [on, off, bad] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
 }
 
 #[test]

@@ -8,8 +8,9 @@
 //! [records](crate::record):
 //!
 //! - `S` — one sample: sensor key, time (f64 seconds), sequence number and device time
-//!   when the wire carried them, and the payload (orientation; raw gyro/accel/mag with
-//!   ranges and the orientation the application fused from it; or a status report);
+//!   when the wire carried them, and the payload (orientation, with the smoothed one the
+//!   application used when they differ; raw gyro/accel/mag with ranges and the
+//!   orientation the application fused from it; or a status report);
 //! - `C` — a calibration taking effect at a time (calibration during the take, a heading
 //!   reset);
 //! - `E` — the normal end of the take: its end time and frame count (absent after a crash).
@@ -48,8 +49,9 @@ pub struct RawSample {
     pub time: f64,
     /// The sample as decoded from the wire.
     pub sample: DecodedSample,
-    /// `sensor → sensor-world` the application solved with: the payload itself for fused
-    /// sensors, the host filter's output for raw ones; `None` for status reports.
+    /// `sensor → sensor-world` the application solved with: the payload itself or its
+    /// smoothed orientation for fused sensors, the host filter's output for raw ones;
+    /// `None` for status reports.
     pub orientation: Option<Quat>,
 }
 
@@ -111,10 +113,19 @@ pub(crate) fn encode_sample(s: &RawSample, body: &mut Vec<u8>, out: &mut Vec<u8>
     body.push(d.sequence.unwrap_or(0));
     body.extend_from_slice(&d.device_time_us.unwrap_or(0).to_le_bytes());
     match d.payload {
-        Payload::Orientation(q) => {
-            body.push(0);
-            put_quat(q, body);
-        }
+        Payload::Orientation(q) => match s.orientation.filter(|&used| used != q) {
+            // The reading as the application used it (unsmoothed).
+            None => {
+                body.push(0);
+                put_quat(q, body);
+            }
+            // Smoothed: the reading, then the orientation the application used.
+            Some(used) => {
+                body.push(3);
+                put_quat(q, body);
+                put_quat(used, body);
+            }
+        },
         Payload::Raw(r) => {
             body.push(1);
             put_vec3(r.gyro, body);
@@ -192,6 +203,14 @@ fn decode_sample(body: &[u8]) -> Option<RawSample> {
                 return None;
             }
             (Payload::Orientation(q), Some(q))
+        }
+        3 => {
+            let q = quat(&mut f)?;
+            let used = quat(&mut f)?;
+            if !(usable_rotation(q) && usable_rotation(used)) {
+                return None;
+            }
+            (Payload::Orientation(q), Some(used))
         }
         1 => {
             let gyro = vec3(&mut f)?;
@@ -455,9 +474,15 @@ mod tests {
             orientation: None,
             ..fused
         };
+        // A fused reading the application smoothed keeps both.
+        let smoothed = RawSample {
+            time: 0.27,
+            orientation: Some(Quat::from_rotation_z(0.45)),
+            ..fused
+        };
         let mut bytes = header_bytes(&layout, Some(&cal));
         let mut body = Vec::new();
-        for s in [&fused, &raw, &status] {
+        for s in [&fused, &raw, &status, &smoothed] {
             encode_sample(s, &mut body, &mut bytes);
         }
         encode_calibration(7.5, &cal, &mut bytes);
@@ -479,6 +504,7 @@ mod tests {
                 RawEvent::Sample(fused),
                 RawEvent::Sample(raw),
                 RawEvent::Sample(status),
+                RawEvent::Sample(smoothed),
                 RawEvent::Calibration {
                     from: 7.5,
                     calibration: cal

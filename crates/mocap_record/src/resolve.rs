@@ -1,6 +1,7 @@
 //! Solving a raw take again: `raw take → BVH`, with the recorded calibration, another
 //! one, or a fresh calibration from the poses at the start of the raw stream, and the
-//! recorded orientations or a host filter re-run on the raw IMU samples.
+//! recorded orientations or a host filter re-run on the raw IMU samples (and fused
+//! sensors' readings smoothed again, or not at all).
 //!
 //! The same [`FrameSampler`] as the live recorder makes the frames, so resolving with
 //! the recorded calibration and orientations reproduces the take. The take keeps its
@@ -19,8 +20,10 @@ use crate::header::TakeLayout;
 use crate::raw::{RawEvent, RawReader, RawSample};
 use crate::sampler::FrameSampler;
 use mocap_core::bvh::EulerOrder;
+use mocap_core::fusion::smoothing::SmoothingSettings;
 use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::glam::Quat;
+use mocap_core::sample::Payload;
 use mocap_core::skeleton::Pose;
 use mocap_core::solve::{
     BodyMap, Calibration, CalibrationSession, CalibrationSettings, HeadingSettings,
@@ -55,6 +58,10 @@ pub struct ResolveOptions {
     /// Re-run this filter on raw IMU samples; `None` uses the orientations the
     /// application fused live. Fused sensors are not affected.
     pub filter: Option<FilterKind>,
+    /// Smooth fused sensors' orientations again from their readings with these settings
+    /// (e.g. [`SmoothingSettings::OFF`]); `None` uses the orientations the application
+    /// smoothed live. Raw sensors are not affected.
+    pub smoothing: Option<SmoothingSettings>,
     /// Whether an existing BVH at the output path may be replaced. Default: refuse.
     pub existing: Existing,
     /// See [`crate::RecorderSettings::max_latency`].
@@ -72,6 +79,7 @@ impl Default for ResolveOptions {
             order: None,
             calibration: CalibrationChoice::Recorded,
             filter: None,
+            smoothing: None,
             max_latency: 0.25,
             existing: Existing::Refuse,
             root_motion: RootMotionSettings::default(),
@@ -127,11 +135,37 @@ fn scan(raw: &Path) -> Result<Scan, RecordError> {
     Ok(s)
 }
 
-/// The orientation a sample contributes, recorded or re-fused.
-fn orientation(fusion: &mut Option<HostFusion>, s: &RawSample) -> Option<Quat> {
-    match fusion {
-        Some(f) => f.orientation(s.key, s.time, &s.sample),
-        None => s.orientation,
+/// Where a resolve takes each sample's orientation from: recorded, or derived again (raw
+/// samples through a re-run filter, fused ones through other smoothing).
+struct Orientations {
+    /// Re-runs the filter on raw samples.
+    raw: Option<HostFusion>,
+    /// Smooths fused samples again.
+    fused: Option<HostFusion>,
+}
+
+impl Orientations {
+    fn new(filter: Option<FilterKind>, smoothing: Option<SmoothingSettings>) -> Self {
+        Orientations {
+            raw: filter.map(HostFusion::new),
+            fused: smoothing.map(|s| {
+                let mut f = HostFusion::new(FilterKind::default());
+                f.set_smoothing(s);
+                f
+            }),
+        }
+    }
+
+    /// The orientation a sample contributes, recorded or derived again.
+    fn of(&mut self, s: &RawSample) -> Option<Quat> {
+        let again = match s.sample.payload {
+            Payload::Orientation(_) => self.fused.as_mut(),
+            Payload::Raw(_) | Payload::Status(_) => self.raw.as_mut(),
+        };
+        match again {
+            Some(f) => f.orientation(s.key, s.time, &s.sample),
+            None => s.orientation,
+        }
     }
 }
 
@@ -140,6 +174,7 @@ fn recalibrate(
     scan: &Scan,
     settings: CalibrationSettings,
     filter: Option<FilterKind>,
+    smoothing: Option<SmoothingSettings>,
 ) -> Result<Calibration, RecordError> {
     let sensors = scan
         .first_calibration
@@ -158,14 +193,14 @@ fn recalibrate(
     };
     let skeleton = &scan.layout.skeleton;
     let mut r = open(raw)?;
-    let mut fusion = filter.map(HostFusion::new);
+    let mut orientations = Orientations::new(filter, smoothing);
     let mut session = None;
     while let Some(e) = r.next_event().map_err(|e| RecordError::read(raw, e))? {
         let RawEvent::Sample(s) = e else { continue };
         let session = session.get_or_insert_with(|| {
             CalibrationSession::for_skeleton(map.clone(), settings, skeleton, s.time)
         });
-        if let Some(q) = orientation(&mut fusion, &s) {
+        if let Some(q) = orientations.of(&s) {
             session.push(s.key, q, s.time);
         }
         if let Some(result) = session.update(s.time) {
@@ -215,9 +250,13 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     let fixed = match &options.calibration {
         CalibrationChoice::Recorded => None,
         CalibrationChoice::Use(c) => Some(c.clone()),
-        CalibrationChoice::Recalibrate(settings) => {
-            Some(recalibrate(raw, &scan, *settings, options.filter)?)
-        }
+        CalibrationChoice::Recalibrate(settings) => Some(recalibrate(
+            raw,
+            &scan,
+            *settings,
+            options.filter,
+            options.smoothing,
+        )?),
     };
     let mut sampler = FrameSampler::new(
         layout.skeleton.clone(),
@@ -242,7 +281,7 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     let mut stream = FrameStream {
         reader,
         sampler,
-        fusion: options.filter.map(HostFusion::new),
+        orientations: Orientations::new(options.filter, options.smoothing),
         recorded_calibrations: fixed.is_none(),
         queue: VecDeque::new(),
         at_end: false,
@@ -272,7 +311,7 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
 struct FrameStream {
     reader: RawReader,
     sampler: FrameSampler,
-    fusion: Option<HostFusion>,
+    orientations: Orientations,
     recorded_calibrations: bool,
     queue: VecDeque<Pose>,
     at_end: bool,
@@ -302,7 +341,7 @@ impl FrameStream {
             match self.reader.next_event()? {
                 None => self.at_end = true,
                 Some(RawEvent::Sample(s)) => {
-                    if let Some(q) = orientation(&mut self.fusion, &s) {
+                    if let Some(q) = self.orientations.of(&s) {
                         self.sampler.push(s.key, s.time, q);
                     }
                 }

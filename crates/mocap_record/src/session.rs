@@ -10,6 +10,7 @@
 
 use crate::error::RecordError;
 use crate::recorder::{Recorder, RecorderSettings};
+use mocap_core::fusion::smoothing::SmoothingSettings;
 use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::skeleton::Skeleton;
@@ -89,6 +90,13 @@ impl TakeSession {
             start,
             recorder: None,
         }
+    }
+
+    /// Smoothing of fused sensors' orientations (default: adaptive, see
+    /// [`mocap_core::fusion::smoothing`]).
+    pub fn with_smoothing(mut self, smoothing: SmoothingSettings) -> Self {
+        self.fusion.set_smoothing(smoothing);
+        self
     }
 
     fn procedure(

@@ -324,6 +324,8 @@ pub struct TakeInfo {
     pub sensors: String,
     /// Root-motion mode of the take (`contact`, `off`).
     pub root_motion: String,
+    /// Smoothing of fused sensors' orientations (`adaptive`, `off`).
+    pub smoothing: String,
     /// Whether the clip looped (a take longer than the clip).
     pub looping: bool,
     /// Simulation seed.

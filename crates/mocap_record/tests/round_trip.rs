@@ -9,6 +9,7 @@ mod independent_reader;
 
 use mocap_core::bvh::{Bvh, EulerOrder};
 use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::smoothing::SmoothingSettings;
 use mocap_core::glam::DQuat;
 use mocap_core::protocol::{Protocol, StreamDecoder};
 use mocap_core::sim::{ImuErrors, LinkFaults, Suit, SuitConfig, SuitMode, SuitStream, load_clip};
@@ -276,6 +277,29 @@ fn recorded_take_matches_the_clip_at_the_default_rate() {
             assert!(e < 1e-3, "frame {k} joint {j}: {e}°");
         }
     }
+    // Smoothing the fused readings again with the live settings reproduces it too; with
+    // smoothing off the take is solved from the readings as they came (it differs, by
+    // about the readings' noise, and stays accurate).
+    let resmoothed = dir.join("resmoothed.bvh");
+    let options = ResolveOptions {
+        smoothing: Some(SmoothingSettings::default()),
+        ..ResolveOptions::default()
+    };
+    resolve(&take.raw, &resmoothed, &options).unwrap();
+    assert!(max_difference_deg(&take.bvh, &resmoothed) < 1e-3);
+    let unsmoothed = dir.join("unsmoothed.bvh");
+    let options = ResolveOptions {
+        smoothing: Some(SmoothingSettings::OFF),
+        ..ResolveOptions::default()
+    };
+    resolve(&take.raw, &unsmoothed, &options).unwrap();
+    let d = max_difference_deg(&take.bvh, &unsmoothed);
+    println!("smoothing off against the live (adaptive) take: up to {d:.2}° apart");
+    assert!(d > 0.1, "{d}°");
+    check_take("re-solved unsmoothed", &take, &unsmoothed, 100.0);
+    std::fs::remove_file(&resmoothed).unwrap();
+    std::fs::remove_file(&unsmoothed).unwrap();
+
     // Calibrating again from the poses in the raw stream also gives an accurate take,
     // and a different frame rate keeps the span.
     let recal = dir.join("recal.bvh");

@@ -37,6 +37,7 @@ use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::smoothing::{SmoothingMode, SmoothingSettings};
 use mocap_core::protocol::{GateSettings, Protocol};
 use mocap_core::sim::{LinkFaults, ReceivedSuit, Suit, SuitConfig, SuitMode};
 use mocap_core::skeleton::{SensorPreset, Skeleton};
@@ -168,6 +169,10 @@ pub struct RecordArgs {
     /// hinges, posture and rest, against 6-axis drift) or `off`.
     #[arg(long, default_value = "body")]
     heading_correction: HeadingMode,
+    /// Smoothing of fused sensors' orientations: `adaptive` (steadies their noise, no lag
+    /// in fast motion) or `off`.
+    #[arg(long, default_value = "adaptive")]
+    smoothing: SmoothingMode,
     /// With --simulate: score the take against the clip it performed and write the truth
     /// report (JSON) here (definitions in docs/RECORDING.md, "Truth report").
     #[arg(long, value_name = "REPORT")]
@@ -310,6 +315,7 @@ fn truth_report(
             preset: preset.name().to_owned(),
             sensors: format!("{:?}", args.mode).to_lowercase(),
             root_motion: args.root_motion.name().to_owned(),
+            smoothing: args.smoothing.name().to_owned(),
             looping,
             seed: args.seed,
             rate_hz: args.rate,
@@ -353,6 +359,14 @@ fn recorder_settings(
 }
 
 impl RecordArgs {
+    /// Smoothing of fused sensors' orientations (`--smoothing`).
+    pub(crate) fn smoothing(&self) -> SmoothingSettings {
+        SmoothingSettings {
+            mode: self.smoothing,
+            ..SmoothingSettings::default()
+        }
+    }
+
     /// Whether the simulated clip repeats.
     fn looping(&self) -> bool {
         self.loop_clip || self.duration.is_some()
@@ -422,7 +436,8 @@ fn simulate(
         recorder_settings(args, skeleton, frames),
         TakeStart::At(clip_start),
         0.0,
-    );
+    )
+    .with_smoothing(args.smoothing());
     eprintln!(
         "simulated suit: {} sensors on {} links at {} Hz; the clip starts at {clip_start:.1} s",
         stream.suit().sensors().len(),
@@ -521,7 +536,8 @@ fn ports(
         recorder_settings(args, skeleton, frames),
         TakeStart::AfterCalibration,
         0.0,
-    );
+    )
+    .with_smoothing(args.smoothing());
     eprintln!(
         "{} links; stand in a T-pose (arms out to the sides, palms down, feet together) and hold still",
         args.ports.len()

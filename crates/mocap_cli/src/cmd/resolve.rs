@@ -1,12 +1,14 @@
 //! `mocap resolve RAW --out take.bvh [--fps N] [--root-motion contact|off]
-//! [--heading-correction body|off]`: solve a raw take again, with the
-//! recorded calibration (default), a fresh calibration from the poses at the start of the
-//! raw stream (`--recalibrate`), or another host filter for raw IMU sensors (`--filter`).
+//! [--heading-correction body|off] [--smoothing adaptive|off]`: solve a raw take again,
+//! with the recorded calibration (default), a fresh calibration from the poses at the
+//! start of the raw stream (`--recalibrate`), another host filter for raw IMU sensors
+//! (`--filter`), or other smoothing of fused sensors' readings (`--smoothing`).
 
 use anyhow::Context;
 use clap::Args;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::smoothing::{SmoothingMode, SmoothingSettings};
 use mocap_core::solve::{
     CalibrationSettings, HeadingMode, HeadingSettings, RootMotionMode, RootMotionSettings,
 };
@@ -30,6 +32,10 @@ pub struct ResolveArgs {
     /// Re-run this host filter on raw IMU samples (fused sensors are not affected).
     #[arg(long)]
     filter: Option<String>,
+    /// Smooth fused sensors' readings again: `adaptive` or `off` (default: the
+    /// orientations as they were smoothed live; raw sensors are not affected).
+    #[arg(long)]
+    smoothing: Option<SmoothingMode>,
     /// Calibrate again from the T-pose / ski pose at the start of the raw stream.
     #[arg(long)]
     recalibrate: bool,
@@ -79,6 +85,10 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         order: args.order,
         calibration,
         filter,
+        smoothing: args.smoothing.map(|mode| SmoothingSettings {
+            mode,
+            ..SmoothingSettings::default()
+        }),
         existing: crate::cmd::existing(args.force),
         root_motion: RootMotionSettings {
             mode: args.root_motion,

@@ -8,7 +8,13 @@
 //! (0, 0.5] s (first sample, clock jump, long outage) is replaced by the sensor's previous
 //! step (0.01 s at first). A sensor with a magnetometer in its first sample gets a 9-axis
 //! filter, otherwise a 6-axis one.
+//!
+//! Fused sensors' orientations (a DMP's quaternions) go through an
+//! [`OrientationSmoother`] each ([`HostFusion::set_smoothing`], adaptive by default): it
+//! steadies their sample-to-sample noise without making fast motion lag. Host-fused
+//! orientations are not smoothed again: the filter already is one.
 
+use super::smoothing::{OrientationSmoother, SmoothingSettings};
 use super::{FilterKind, FusionMode, OrientationFilter};
 use crate::sample::{DecodedSample, Payload};
 use crate::solve::SensorKey;
@@ -26,6 +32,8 @@ pub struct HostFusion {
     kind: FilterKind,
     overrides: Vec<(SensorKey, FilterKind)>,
     sensors: Vec<SensorFilter>,
+    smoothing: SmoothingSettings,
+    smoothers: Vec<(SensorKey, OrientationSmoother)>,
     rejected: u64,
 }
 
@@ -36,8 +44,22 @@ impl HostFusion {
             kind,
             overrides: Vec::new(),
             sensors: Vec::new(),
+            smoothing: SmoothingSettings::default(),
+            smoothers: Vec::new(),
             rejected: 0,
         }
+    }
+
+    /// Smoothing of fused sensors' orientations (default: adaptive); sensors start
+    /// afresh with the new settings.
+    pub fn set_smoothing(&mut self, settings: SmoothingSettings) {
+        self.smoothing = settings;
+        self.smoothers.clear();
+    }
+
+    /// The smoothing of fused sensors' orientations.
+    pub fn smoothing(&self) -> &SmoothingSettings {
+        &self.smoothing
     }
 
     /// The filter kind (for sensors without an override).
@@ -50,6 +72,22 @@ impl HostFusion {
     pub fn set_kind_for(&mut self, key: SensorKey, kind: FilterKind) {
         self.overrides.retain(|(k, _)| *k != key);
         self.overrides.push((key, kind));
+    }
+
+    /// A fused sensor's orientation through its smoother.
+    fn smooth(&mut self, key: SensorKey, time: f64, q: Quat) -> Quat {
+        if self.smoothing.mode == super::smoothing::SmoothingMode::Off {
+            return q;
+        }
+        let i = match self.smoothers.iter().position(|(k, _)| *k == key) {
+            Some(i) => i,
+            None => {
+                self.smoothers
+                    .push((key, OrientationSmoother::new(self.smoothing)));
+                self.smoothers.len() - 1
+            }
+        };
+        self.smoothers[i].1.smooth(time, q)
     }
 
     /// Raw samples a filter rejected (non-finite values).
@@ -66,7 +104,7 @@ impl HostFusion {
         sample: &DecodedSample,
     ) -> Option<Quat> {
         let raw = match sample.payload {
-            Payload::Orientation(q) => return Some(q),
+            Payload::Orientation(q) => return Some(self.smooth(key, time, q)),
             Payload::Status(_) => return None,
             Payload::Raw(raw) => raw,
         };
@@ -142,13 +180,21 @@ mod tests {
     }
 
     #[test]
-    fn fused_samples_pass_through_and_status_reports_have_none() {
+    fn fused_samples_are_smoothed_per_sensor_and_status_reports_have_none() {
         let mut f = HostFusion::new(FilterKind::Vqf);
         let q = Quat::from_rotation_z(0.4);
-        assert_eq!(
-            f.orientation(key(b'm'), 0.0, &sample(Payload::Orientation(q), None)),
-            Some(q)
-        );
+        let fused = |q| sample(Payload::Orientation(q), None);
+        // A sensor's first reading passes as it is; a small step of a still sensor is
+        // followed only partly (the smoother), another sensor starts on its own.
+        assert_eq!(f.orientation(key(b'm'), 0.0, &fused(q)), Some(q));
+        let step = Quat::from_rotation_z(0.5);
+        let out = f.orientation(key(b'm'), 0.01, &fused(step)).unwrap();
+        assert!(out.angle_between(q) > 0.01 && out.angle_between(step) > 0.01);
+        assert_eq!(f.orientation(key(b's'), 0.01, &fused(step)), Some(step));
+        // Off: every reading passes unchanged.
+        f.set_smoothing(SmoothingSettings::OFF);
+        assert_eq!(f.orientation(key(b'm'), 0.02, &fused(q)), Some(q));
+        assert_eq!(f.orientation(key(b'm'), 0.03, &fused(step)), Some(step));
         let status = Payload::Status(Status::default());
         assert_eq!(f.orientation(key(b'm'), 0.0, &sample(status, None)), None);
     }

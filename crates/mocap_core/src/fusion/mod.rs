@@ -43,6 +43,7 @@ pub mod kalman;
 mod lowpass;
 pub mod madgwick;
 pub mod mahony;
+pub mod smoothing;
 pub mod vqf;
 
 use core::fmt;

@@ -174,7 +174,8 @@ pub(super) fn run(
                                 settings,
                                 TakeStart::AfterCalibration,
                                 0.0,
-                            ),
+                            )
+                            .with_smoothing(args.smoothing()),
                             s.host_time,
                         ));
                     }

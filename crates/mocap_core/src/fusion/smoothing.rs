@@ -1,0 +1,381 @@
+//! Adaptive smoothing of a fused sensor's orientation stream: steady where the sensor is
+//! still or slow, no lag where it moves fast.
+//!
+//! A fused sensor (the MPU-6050's DMP) reports orientations with sample-to-sample noise
+//! (the simulated suit's 0.3° per axis, white). Through the chain of a leg that noise
+//! shakes a foot by millimetres every sample: a planted foot jitters on the floor and a
+//! hanging one trembles. A fixed low-pass would steady it and make every fast movement
+//! lag. [`OrientationSmoother`] does what the "1 € filter" of Casiez, Roussel and Vogel
+//! (CHI 2012) does for positions, on the rotation group: its cutoff frequency rises with
+//! how fast the sensor turns, so slow motion is smoothed hard and fast motion passes:
+//!
+//! 1. the sensor's turning rate `r` (rad/s) is how fast a lightly low-passed copy of the
+//!    stream ([`SmoothingSettings::motion_cutoff_hz`], 5 Hz) turns, itself low-passed at
+//!    [`SmoothingSettings::rate_cutoff_hz`]: measured on the readings themselves, the
+//!    noise alone would read as 0.8 rad/s (0.3° white noise at 100 Hz) and keep the
+//!    cutoff high; on the copy it reads as about a sixth of that;
+//! 2. the cutoff is `f = min_cutoff_hz + speed_gain · max(0, r − rate_floor)`: below
+//!    [`SmoothingSettings::rate_floor`] (0.2 rad/s, above what the noise shows) it stays
+//!    at its minimum (1 Hz), and it rises by 120 Hz per rad/s above it;
+//! 3. the output moves from the last output towards the reading by the first-order
+//!    low-pass gain `α = 1 / (1 + 1 / (2π f Δt))` (a slerp).
+//!
+//! Frames: the stream's own (`sensor → sensor-world`). A slerp between two orientations
+//! commutes with turning both by the same rotation on either side, so smoothing the
+//! sensor's orientation smooths its segment's world rotation (actor space) the same way,
+//! whatever the mounting and calibration.
+//!
+//! A gap in the stream (a time step that is not in (0, [`MAX_STEP_S`]] s) or a reading
+//! that is not a finite unit quaternion starts afresh from the next valid reading;
+//! non-finite readings are passed on unchanged (whoever consumes them refuses them) and
+//! leave the state untouched.
+//!
+//! ```
+//! use mocap_core::fusion::smoothing::{OrientationSmoother, SmoothingSettings};
+//! use mocap_core::glam::Quat;
+//!
+//! let mut s = OrientationSmoother::new(SmoothingSettings::default());
+//! // The first reading passes as it is.
+//! assert_eq!(s.smooth(0.0, Quat::IDENTITY), Quat::IDENTITY);
+//! // A 1° jump of a still sensor is followed only partly in one 10 ms step...
+//! let jump = Quat::from_rotation_x(1f32.to_radians());
+//! let out = s.smooth(0.01, jump);
+//! assert!(out.angle_between(Quat::IDENTITY) < 0.2f32.to_radians());
+//! // ...and fully after a second of holding still there.
+//! let mut out = out;
+//! for k in 2..=100 {
+//!     out = s.smooth(k as f64 * 0.01, jump);
+//! }
+//! assert!(out.angle_between(jump) < 0.01f32.to_radians());
+//! ```
+
+use core::f32::consts::TAU;
+use core::fmt;
+use core::str::FromStr;
+use glam::Quat;
+
+/// Longest time step between two readings that is still smoothed across, seconds; a
+/// longer gap (an outage) starts afresh.
+pub const MAX_STEP_S: f64 = 0.5;
+
+/// Whether fused orientations are smoothed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SmoothingMode {
+    /// The adaptive low-pass of the [module docs](self).
+    #[default]
+    Adaptive,
+    /// Readings pass unchanged.
+    Off,
+}
+
+impl SmoothingMode {
+    /// The name used on the command line (`adaptive`, `off`).
+    pub fn name(self) -> &'static str {
+        match self {
+            SmoothingMode::Adaptive => "adaptive",
+            SmoothingMode::Off => "off",
+        }
+    }
+}
+
+impl fmt::Display for SmoothingMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A smoothing mode name that is not `adaptive` or `off`.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown smoothing `{0}` (one of: adaptive, off)")]
+pub struct UnknownSmoothingMode(pub String);
+
+impl FromStr for SmoothingMode {
+    type Err = UnknownSmoothingMode;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "adaptive" => Ok(SmoothingMode::Adaptive),
+            "off" => Ok(SmoothingMode::Off),
+            other => Err(UnknownSmoothingMode(other.to_owned())),
+        }
+    }
+}
+
+/// Tuning of the [`OrientationSmoother`]. The defaults suit a DMP's fused quaternions at
+/// 100 Hz (0.3° white noise per axis); see docs/FUSION.md for what they were measured on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SmoothingSettings {
+    /// Adaptive or off.
+    pub mode: SmoothingMode,
+    /// Cutoff while the sensor is still or slow, Hz.
+    pub min_cutoff_hz: f32,
+    /// How much the cutoff rises with the turning rate above the floor, Hz per rad/s.
+    pub speed_gain: f32,
+    /// Turning rate the noise alone shows, rad/s: below it the cutoff stays at its
+    /// minimum.
+    pub rate_floor: f32,
+    /// Cutoff of the low-passed copy of the stream whose turning is the rate, Hz.
+    pub motion_cutoff_hz: f32,
+    /// Cutoff of the turning-rate estimate, Hz.
+    pub rate_cutoff_hz: f32,
+}
+
+impl Default for SmoothingSettings {
+    fn default() -> Self {
+        SmoothingSettings {
+            mode: SmoothingMode::Adaptive,
+            min_cutoff_hz: 1.0,
+            speed_gain: 120.0,
+            rate_floor: 0.2,
+            motion_cutoff_hz: 5.0,
+            rate_cutoff_hz: 5.0,
+        }
+    }
+}
+
+impl SmoothingSettings {
+    /// Readings pass unchanged.
+    pub const OFF: SmoothingSettings = SmoothingSettings {
+        mode: SmoothingMode::Off,
+        min_cutoff_hz: 1.0,
+        speed_gain: 120.0,
+        rate_floor: 0.2,
+        motion_cutoff_hz: 5.0,
+        rate_cutoff_hz: 5.0,
+    };
+}
+
+/// The adaptive smoother of one sensor's orientation stream. See the [module docs](self).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrientationSmoother {
+    settings: SmoothingSettings,
+    /// Time of the last valid reading, seconds, and the last output.
+    last: Option<(f64, Quat)>,
+    /// Low-passed turning rate, rad/s.
+    rate: f32,
+    /// Running mean of the intervals between readings, seconds.
+    period: Option<f64>,
+    /// The lightly low-passed stream the turning rate is measured on.
+    motion: Option<Quat>,
+}
+
+/// First-order low-pass gain for cutoff `hz` over a step of `dt` seconds.
+fn gain(hz: f32, dt: f32) -> f32 {
+    let x = TAU * hz.max(0.0) * dt;
+    x / (1.0 + x)
+}
+
+impl OrientationSmoother {
+    /// A smoother that has seen nothing yet.
+    pub fn new(settings: SmoothingSettings) -> OrientationSmoother {
+        OrientationSmoother {
+            settings,
+            last: None,
+            rate: 0.0,
+            period: None,
+            motion: None,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &SmoothingSettings {
+        &self.settings
+    }
+
+    /// The low-passed turning rate the cutoff follows, rad/s.
+    pub fn rate(&self) -> f32 {
+        self.rate
+    }
+
+    /// Forgets the stream: the next reading passes as it is.
+    pub fn reset(&mut self) {
+        self.last = None;
+        self.rate = 0.0;
+        self.period = None;
+        self.motion = None;
+    }
+
+    /// The smoothed orientation for `reading` taken at `time` seconds (the stream's own
+    /// clock; readings in time order). Every call is one new reading: readings that
+    /// arrive together (the same time, a link's burst) each count as one sample period.
+    pub fn smooth(&mut self, time: f64, reading: Quat) -> Quat {
+        if self.settings.mode == SmoothingMode::Off {
+            return reading;
+        }
+        if !(time.is_finite()
+            && reading.is_finite()
+            && (reading.length_squared() - 1.0).abs() < 0.1)
+        {
+            return reading;
+        }
+        let reading = reading.normalize();
+        let Some((t, previous)) = self
+            .last
+            .filter(|&(t, _)| (0.0..=MAX_STEP_S).contains(&(time - t)))
+        else {
+            // The first reading, or one after a gap or a clock jump back: start here.
+            self.last = Some((time, reading));
+            self.rate = 0.0;
+            self.motion = None;
+            return reading;
+        };
+        // The sample period: the running mean of the intervals, zeros of a burst included,
+        // so a burst's readings are spread over the time their sensor took them in.
+        let interval = time - t;
+        self.period = match self.period {
+            None if interval > 0.0 => Some(interval),
+            None => None,
+            Some(p) => Some(p + PERIOD_SMOOTHING * (interval - p)),
+        };
+        let dt = self.period.unwrap_or(DEFAULT_PERIOD_S).max(1e-4) as f32;
+        let s = &self.settings;
+        let reading = if previous.dot(reading) < 0.0 {
+            -reading
+        } else {
+            reading
+        };
+        // The turning rate, from a lightly low-passed copy of the stream (the noise
+        // moves it a sixth as much per step as it moves the readings).
+        let motion = self.motion.unwrap_or(previous);
+        let motion = if motion.dot(reading) < 0.0 {
+            -motion
+        } else {
+            motion
+        };
+        let moved = motion
+            .slerp(reading, gain(s.motion_cutoff_hz, dt))
+            .normalize();
+        self.motion = Some(moved);
+        let step_rate = motion.angle_between(moved) / dt;
+        self.rate += gain(s.rate_cutoff_hz, dt) * (step_rate - self.rate);
+        let cutoff = s.min_cutoff_hz + s.speed_gain.max(0.0) * (self.rate - s.rate_floor).max(0.0);
+        let out = previous.slerp(reading, gain(cutoff, dt)).normalize();
+        self.last = Some((time, out));
+        out
+    }
+}
+
+/// Weight of each new interval in the running mean sample period.
+const PERIOD_SMOOTHING: f64 = 0.05;
+
+/// Sample period assumed until two readings at different times were seen, seconds.
+const DEFAULT_PERIOD_S: f64 = 0.01;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::SimRng;
+    use glam::Vec3;
+
+    const DT: f64 = 0.01;
+
+    /// Mean angle (degrees) between `f(k)` and what the smoother makes of it with
+    /// `noise_deg` of white noise per axis added, over `n` readings after the first
+    /// second (the smoother and the noise settled).
+    fn mean_error(
+        settings: SmoothingSettings,
+        noise_deg: f32,
+        n: usize,
+        f: impl Fn(f64) -> Quat,
+    ) -> f32 {
+        let mut s = OrientationSmoother::new(settings);
+        let mut rng = SimRng::new(5);
+        let mut sum = 0.0;
+        let mut count = 0;
+        for k in 0..n {
+            let t = k as f64 * DT;
+            let truth = f(t);
+            let noise = Quat::from_scaled_axis(rng.normal_vec3(noise_deg.to_radians()));
+            let out = s.smooth(t, truth * noise);
+            if t >= 1.0 {
+                sum += out.angle_between(truth).to_degrees();
+                count += 1;
+            }
+        }
+        sum / count as f32
+    }
+
+    #[test]
+    fn a_still_sensor_is_steadied_and_a_fast_one_does_not_lag() {
+        let still = |_: f64| Quat::from_rotation_y(0.3);
+        // 0.3° of white noise per axis: a reading is 0.48° off on average. Smoothed, a
+        // still sensor is about a third of that (0.17°).
+        let raw = mean_error(SmoothingSettings::OFF, 0.3, 1000, still);
+        let smoothed = mean_error(SmoothingSettings::default(), 0.3, 1000, still);
+        assert!((0.4..0.55).contains(&raw), "{raw}");
+        assert!(smoothed < 0.4 * raw, "still: {smoothed}° against {raw}°");
+        // An arm swinging at 1 Hz through ±60° (peak 6.6 rad/s), exact readings: the cutoff
+        // rises with the rate, so the lag stays a fraction of a degree...
+        let swing = |t: f64| Quat::from_rotation_x(60f32.to_radians() * (TAU * t as f32).sin());
+        let lag = mean_error(SmoothingSettings::default(), 0.0, 500, swing);
+        assert!(lag < 1.0, "swing: {lag}° of lag");
+        // ...where a fixed 1 Hz low-pass (the minimum cutoff alone) trails by tens of degrees.
+        let fixed = SmoothingSettings {
+            speed_gain: 0.0,
+            ..SmoothingSettings::default()
+        };
+        let fixed_lag = mean_error(fixed, 0.0, 500, swing);
+        assert!(
+            fixed_lag > 20.0 * lag,
+            "fixed low-pass: {fixed_lag}°, adaptive {lag}°"
+        );
+        // With noise, the swinging sensor is no worse off than unsmoothed.
+        let raw = mean_error(SmoothingSettings::OFF, 0.3, 500, swing);
+        let smoothed = mean_error(SmoothingSettings::default(), 0.3, 500, swing);
+        assert!(
+            smoothed < raw + 0.3,
+            "swing with noise: {smoothed}° against {raw}°"
+        );
+    }
+
+    #[test]
+    fn off_passes_readings_and_gaps_and_bad_readings_start_afresh() {
+        let mut off = OrientationSmoother::new(SmoothingSettings::OFF);
+        let q = Quat::from_rotation_z(1.0);
+        assert_eq!(off.smooth(0.0, Quat::IDENTITY), Quat::IDENTITY);
+        assert_eq!(off.smooth(0.01, q), q);
+
+        let mut s = OrientationSmoother::new(SmoothingSettings::default());
+        s.smooth(0.0, Quat::IDENTITY);
+        // A 1 rad jump is fast motion: followed most of the way at once, not all of it.
+        let partly = s.smooth(0.01, q);
+        assert!(partly.angle_between(q) > 0.01 && partly.angle_between(q) < 0.2);
+        // Readings that arrive together each count as one sample period: a burst of
+        // the same reading moves the output as far as readings 10 ms apart would.
+        let mut burst = OrientationSmoother::new(SmoothingSettings::default());
+        let mut spaced = burst;
+        for k in 0..10 {
+            spaced.smooth(k as f64 * 0.01, Quat::IDENTITY);
+            burst.smooth(k as f64 * 0.01, Quat::IDENTITY);
+        }
+        let (a, b) = (spaced.smooth(0.10, q), burst.smooth(0.09, q));
+        let (a2, b2) = (spaced.smooth(0.11, q), burst.smooth(0.09, q));
+        assert!(
+            a.angle_between(b) < 0.05 && a2.angle_between(b2) < 0.05,
+            "{a2} {b2}"
+        );
+        assert!(b2.angle_between(q) < b.angle_between(q));
+        // A NaN reading passes through for the consumer to refuse and changes nothing.
+        let nan = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
+        assert!(s.smooth(0.02, nan).is_nan());
+        let next = s.smooth(0.02, q);
+        assert!(next.angle_between(q) < partly.angle_between(q));
+        // After a gap longer than MAX_STEP_S the reading is taken as it is.
+        assert_eq!(s.smooth(0.02 + MAX_STEP_S + 0.01, q), q);
+        s.reset();
+        assert_eq!(s.smooth(1.0, Quat::IDENTITY), Quat::IDENTITY);
+        // Earlier than the last reading (a clock jump back): also afresh.
+        let r = Quat::from_axis_angle(Vec3::X, 0.5);
+        assert_eq!(s.smooth(0.5, r), r);
+        // The sign of a reading does not matter (q and −q are one orientation).
+        let mut a = OrientationSmoother::new(SmoothingSettings::default());
+        let mut b = a;
+        a.smooth(0.0, Quat::IDENTITY);
+        b.smooth(0.0, Quat::IDENTITY);
+        let x = a.smooth(0.01, q);
+        let y = b.smooth(0.01, -q);
+        assert!(x.angle_between(y) < 1e-6);
+        assert_eq!("adaptive".parse(), Ok(SmoothingMode::Adaptive));
+        assert_eq!("off".parse(), Ok(SmoothingMode::Off));
+        assert!("lowpass".parse::<SmoothingMode>().is_err());
+    }
+}
