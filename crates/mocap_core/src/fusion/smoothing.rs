@@ -18,17 +18,19 @@
 //!    [`SmoothingSettings::rate_floor`] (0.2 rad/s, above what the noise shows) it stays
 //!    at its minimum (1 Hz), and it rises by 120 Hz per rad/s above it;
 //! 3. the output moves from the last output towards the reading by the first-order
-//!    low-pass gain `α = 1 / (1 + 1 / (2π f Δt))` (a slerp).
+//!    low-pass gain `α = 1 / (1 + 1 / (2π f Δt))` (a normalised lerp, which for these
+//!    steps is a slerp without its trigonometry).
 //!
-//! Frames: the stream's own (`sensor → sensor-world`). A slerp between two orientations
+//! Frames: the stream's own (`sensor → sensor-world`). Blending two orientations
 //! commutes with turning both by the same rotation on either side, so smoothing the
 //! sensor's orientation smooths its segment's world rotation (actor space) the same way,
 //! whatever the mounting and calibration.
 //!
-//! A gap in the stream (a time step that is not in (0, [`MAX_STEP_S`]] s) or a reading
-//! that is not a finite unit quaternion starts afresh from the next valid reading;
-//! non-finite readings are passed on unchanged (whoever consumes them refuses them) and
-//! leave the state untouched.
+//! A gap in the stream (more than [`MAX_STEP_S`] since the last reading, or a clock that
+//! went back) starts afresh from the next reading; readings that arrive together (a
+//! link's burst, the same time) each count as one sample period; readings that are not
+//! finite unit quaternions are passed on unchanged (whoever consumes them refuses them)
+//! and leave the state untouched.
 //!
 //! ```
 //! use mocap_core::fusion::smoothing::{OrientationSmoother, SmoothingSettings};
@@ -228,30 +230,37 @@ impl OrientationSmoother {
         };
         let dt = self.period.unwrap_or(DEFAULT_PERIOD_S).max(1e-4) as f32;
         let s = &self.settings;
-        let reading = if previous.dot(reading) < 0.0 {
-            -reading
-        } else {
-            reading
-        };
+        let reading = same_hemisphere(reading, previous);
         // The turning rate, from a lightly low-passed copy of the stream (the noise
         // moves it a sixth as much per step as it moves the readings).
-        let motion = self.motion.unwrap_or(previous);
-        let motion = if motion.dot(reading) < 0.0 {
-            -motion
-        } else {
-            motion
-        };
-        let moved = motion
-            .slerp(reading, gain(s.motion_cutoff_hz, dt))
-            .normalize();
+        let motion = same_hemisphere(self.motion.unwrap_or(previous), reading);
+        let moved = blend(motion, reading, gain(s.motion_cutoff_hz, dt));
         self.motion = Some(moved);
-        let step_rate = motion.angle_between(moved) / dt;
+        let step_rate = turn(motion, moved) / dt;
         self.rate += gain(s.rate_cutoff_hz, dt) * (step_rate - self.rate);
         let cutoff = s.min_cutoff_hz + s.speed_gain.max(0.0) * (self.rate - s.rate_floor).max(0.0);
-        let out = previous.slerp(reading, gain(cutoff, dt)).normalize();
+        let out = blend(previous, reading, gain(cutoff, dt));
         self.last = Some((time, out));
         out
     }
+}
+
+/// `q` or `−q` (the same orientation), whichever is nearer `to`.
+fn same_hemisphere(q: Quat, to: Quat) -> Quat {
+    if q.dot(to) < 0.0 { -q } else { q }
+}
+
+/// From `a` towards `b` (same hemisphere) by `t`: a normalised lerp. The steps are small
+/// (a fraction of one sample's turn), where it is a slerp to within a part in a thousand
+/// of the angle, without its trigonometry.
+fn blend(a: Quat, b: Quat, t: f32) -> Quat {
+    (a * (1.0 - t) + b * t).normalize()
+}
+
+/// The angle from `a` to `b` (same hemisphere) as its chord `2·sin(θ/2)`, radians: within
+/// 1 % of the angle below 0.5 rad, which is more than the copy turns in one step.
+fn turn(a: Quat, b: Quat) -> f32 {
+    2.0 * (a.conjugate() * b).xyz().length()
 }
 
 /// Weight of each new interval in the running mean sample period.

@@ -1,0 +1,88 @@
+//! Cost of smoothing a body's fused readings per frame, next to the body solve they feed.
+//!
+//! The bundled CMU clip for 60 s at 100 frames per second, measured as the thesis' ten
+//! fused sensors would (each segment turned by the simulated DMP's 0.3° of white noise
+//! per axis). The bench runs over those frames the body fill alone (the baseline,
+//! measured in the same run) and the ten sensors' [`OrientationSmoother`]s followed by the
+//! body fill, and prints the smoothing's own cost per frame and its ratio to the body
+//! fill. Goal: ≤ 1 µs per actor per frame for ten sensors (a fifth of what the heading
+//! corrector may cost).
+
+use criterion::Criterion;
+use mocap_core::fusion::smoothing::{OrientationSmoother, SmoothingSettings};
+use mocap_core::glam::Quat;
+use mocap_core::sim::{SimRng, load_clip, looped_clip_pose};
+use mocap_core::skeleton::{Joint, SensorPreset};
+use mocap_core::solve::fill_body;
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+const CLIP: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../../assets/clips/cmu_131_01.bvh"
+);
+const FPS: f64 = 100.0;
+
+fn main() {
+    let bytes = std::fs::read(CLIP).expect("the bundled clip is in the repo");
+    let (skeleton, clip) = load_clip(&bytes, 1.75).expect("the bundled clip loads");
+    let mut rng = SimRng::new(1);
+    let measured: Vec<[Option<Quat>; Joint::COUNT]> = (0..(60.0 * FPS) as usize)
+        .map(|k| {
+            let world = skeleton.forward_kinematics(&looped_clip_pose(&clip, k as f64 / FPS));
+            let mut m = [None; Joint::COUNT];
+            for site in SensorPreset::Thesis10.sites() {
+                let noise = Quat::from_scaled_axis(rng.normal_vec3(0.3f32.to_radians()));
+                m[site.joint.index()] = world.rotation(site.joint).map(|q| q * noise);
+            }
+            m
+        })
+        .collect();
+    let fill_all = || {
+        for m in &measured {
+            black_box(fill_body(&skeleton, *black_box(m)));
+        }
+    };
+    let with_smoothing = || {
+        let mut smoothers = [OrientationSmoother::new(SmoothingSettings::default()); Joint::COUNT];
+        for (k, m) in measured.iter().enumerate() {
+            let mut m = *black_box(m);
+            for (q, s) in m.iter_mut().zip(&mut smoothers) {
+                if let Some(q) = q {
+                    *q = s.smooth(k as f64 / FPS, *q);
+                }
+            }
+            black_box(fill_body(&skeleton, m));
+        }
+    };
+    let mut c = Criterion::default()
+        .configure_from_args()
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(5));
+    let mut group = c.benchmark_group("smoothing");
+    group.bench_function("body fill (baseline)", |b| b.iter(fill_all));
+    group.bench_function("smoothing + body fill", |b| b.iter(with_smoothing));
+    group.finish();
+    c.final_summary();
+
+    // The same two loops, timed side by side for the summary.
+    let per_frame = |f: &dyn Fn()| {
+        let start = Instant::now();
+        let mut rounds = 0u32;
+        while start.elapsed() < Duration::from_secs(3) {
+            f();
+            rounds += 1;
+        }
+        start.elapsed().as_secs_f64() * 1e6 / (f64::from(rounds) * measured.len() as f64)
+    };
+    let base = per_frame(&fill_all);
+    let both = per_frame(&with_smoothing);
+    let own = both - base;
+    println!(
+        "\nper actor per frame ({} frames, ten sensors): body fill {base:.2} µs, with smoothing \
+         {both:.2} µs; smoothing {own:.2} µs = {:.2}x the body fill (goal <= 1 µs: {})",
+        measured.len(),
+        own / base,
+        if own <= 1.0 { "met" } else { "NOT met" }
+    );
+}
