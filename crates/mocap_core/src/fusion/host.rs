@@ -160,6 +160,7 @@ impl HostFusion {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fusion::smoothing::OrientationSmoother;
     use crate::sample::{RawImu, SensorId, Status};
     use glam::Vec3;
 
@@ -182,19 +183,33 @@ mod tests {
     #[test]
     fn fused_samples_are_smoothed_per_sensor_and_status_reports_have_none() {
         let mut f = HostFusion::new(FilterKind::Vqf);
-        let q = Quat::from_rotation_z(0.4);
         let fused = |q| sample(Payload::Orientation(q), None);
-        // A sensor's first reading passes as it is; a small step of a still sensor is
-        // followed only partly (the smoother), another sensor starts on its own.
-        assert_eq!(f.orientation(key(b'm'), 0.0, &fused(q)), Some(q));
-        let step = Quat::from_rotation_z(0.5);
-        let out = f.orientation(key(b'm'), 0.01, &fused(step)).unwrap();
-        assert!(out.angle_between(q) > 0.01 && out.angle_between(step) > 0.01);
-        assert_eq!(f.orientation(key(b's'), 0.01, &fused(step)), Some(step));
+        // A fused sensor's readings go through a smoother of its own: the same outputs as
+        // a standalone one, a jittering still sensor steadied; another sensor starts on
+        // its own (its first reading passes as it is).
+        let mut alone = OrientationSmoother::new(SmoothingSettings::default());
+        let jitter = |k: u32| {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            Quat::from_rotation_x(0.4f32.to_radians() * sign)
+        };
+        let mut out = Quat::IDENTITY;
+        for k in 0..200u32 {
+            let t = f64::from(k) * 0.01;
+            out = f.orientation(key(b'm'), t, &fused(jitter(k))).unwrap();
+            assert_eq!(out, alone.smooth(t, jitter(k)));
+        }
+        assert!(out.angle_between(Quat::IDENTITY) < 0.05f32.to_radians());
+        let q = Quat::from_rotation_z(0.4);
+        assert_eq!(f.orientation(key(b's'), 2.0, &fused(q)), Some(q));
         // Off: every reading passes unchanged.
         f.set_smoothing(SmoothingSettings::OFF);
-        assert_eq!(f.orientation(key(b'm'), 0.02, &fused(q)), Some(q));
-        assert_eq!(f.orientation(key(b'm'), 0.03, &fused(step)), Some(step));
+        for k in 200..210u32 {
+            let t = f64::from(k) * 0.01;
+            assert_eq!(
+                f.orientation(key(b'm'), t, &fused(jitter(k))),
+                Some(jitter(k))
+            );
+        }
         let status = Payload::Status(Status::default());
         assert_eq!(f.orientation(key(b'm'), 0.0, &sample(status, None)), None);
     }

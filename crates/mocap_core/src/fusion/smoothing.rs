@@ -7,17 +7,29 @@
 //! hanging one trembles. A fixed low-pass would steady it and make every fast movement
 //! lag. [`OrientationSmoother`] does what the "1 € filter" of Casiez, Roussel and Vogel
 //! (CHI 2012) does for positions, on the rotation group: its cutoff frequency rises with
-//! how fast the sensor turns, so slow motion is smoothed hard and fast motion passes:
+//! how fast the sensor turns, so slow motion is smoothed hard and fast motion passes.
+//! And it smooths only as hard as the sensor is noisy:
 //!
-//! 1. the sensor's turning rate `r` (rad/s) is how fast a lightly low-passed copy of the
-//!    stream ([`SmoothingSettings::motion_cutoff_hz`], 5 Hz) turns, itself low-passed at
-//!    [`SmoothingSettings::rate_cutoff_hz`]: measured on the readings themselves, the
-//!    noise alone would read as 0.8 rad/s (0.3° white noise at 100 Hz) and keep the
-//!    cutoff high; on the copy it reads as about a sixth of that;
-//! 2. the cutoff is `f = min_cutoff_hz + speed_gain · max(0, r − rate_floor)`: below
-//!    [`SmoothingSettings::rate_floor`] (0.2 rad/s, above what the noise shows) it stays
-//!    at its minimum (1 Hz), and it rises by 120 Hz per rad/s above it;
-//! 3. the output moves from the last output towards the reading by the first-order
+//! 1. **Noise.** White noise of σ per axis changes the turn from one reading to the next
+//!    by `3√2·σ` (RMS) every step, smooth motion only by its angular acceleration times
+//!    Δt²; the running mean square of that change
+//!    ([`SmoothingSettings::noise_cutoff_hz`], about half a second) measures σ
+//!    ([`OrientationSmoother::noise_deg`]). It starts at 0: the first readings pass as
+//!    they are.
+//! 2. **Rate.** The sensor's turning rate `r` (rad/s) is how fast a lightly low-passed
+//!    copy of the stream ([`SmoothingSettings::motion_cutoff_hz`], 5 Hz) turns, itself
+//!    low-passed at [`SmoothingSettings::rate_cutoff_hz`]: measured on the readings
+//!    themselves, 0.3° of noise alone would read as 0.8 rad/s and keep the cutoff high;
+//!    on the copy it reads as about a sixth of that.
+//! 3. **Cutoff** `f = f_min + speed_gain · max(0, r − floor)`, rising by 120 Hz per
+//!    rad/s. For noise at [`SmoothingSettings::reference_noise_deg`] (0.3°) the minimum
+//!    `f_min` is [`SmoothingSettings::min_cutoff_hz`] (1 Hz) and the floor
+//!    [`SmoothingSettings::rate_floor`] (0.2 rad/s, above what that noise shows); for a
+//!    quieter sensor, `n` times the reference (`n < 1`), the minimum is divided and the
+//!    floor multiplied by `n`, so a quiet sensor is barely smoothed and a noiseless one
+//!    not at all. A noisier measure leaves them as they are: jerky motion and glitches
+//!    raise it too, and smoothing them harder would make them lag.
+//! 4. **Output.** It moves from the last output towards the reading by the first-order
 //!    low-pass gain `α = 1 / (1 + 1 / (2π f Δt))` (a normalised lerp, which for these
 //!    steps is a slerp without its trigonometry).
 //!
@@ -36,19 +48,24 @@
 //! use mocap_core::fusion::smoothing::{OrientationSmoother, SmoothingSettings};
 //! use mocap_core::glam::Quat;
 //!
+//! // A still sensor whose readings jitter by ±0.4° about x, 100 times a second.
 //! let mut s = OrientationSmoother::new(SmoothingSettings::default());
-//! // The first reading passes as it is.
-//! assert_eq!(s.smooth(0.0, Quat::IDENTITY), Quat::IDENTITY);
-//! // A 1° jump of a still sensor is followed only partly in one 10 ms step...
-//! let jump = Quat::from_rotation_x(1f32.to_radians());
-//! let out = s.smooth(0.01, jump);
-//! assert!(out.angle_between(Quat::IDENTITY) < 0.2f32.to_radians());
-//! // ...and fully after a second of holding still there.
-//! let mut out = out;
-//! for k in 2..=100 {
-//!     out = s.smooth(k as f64 * 0.01, jump);
+//! let jitter = |k: u32| Quat::from_rotation_x(0.4f32.to_radians() * if k % 2 == 0 { 1.0 } else { -1.0 });
+//! let mut out = Quat::IDENTITY;
+//! for k in 0..200 {
+//!     out = s.smooth(f64::from(k) * 0.01, jitter(k));
 //! }
-//! assert!(out.angle_between(jump) < 0.01f32.to_radians());
+//! // It has measured the jitter and holds still.
+//! assert!(s.noise_deg() > 0.3);
+//! assert!(out.angle_between(Quat::IDENTITY) < 0.05f32.to_radians());
+//!
+//! // A sensor without noise turning steadily passes as it is.
+//! let mut s = OrientationSmoother::new(SmoothingSettings::default());
+//! let turning = |k: u32| Quat::from_rotation_y(0.01 * k as f32);
+//! for k in 0..200 {
+//!     out = s.smooth(f64::from(k) * 0.01, turning(k));
+//! }
+//! assert!(out.angle_between(turning(199)) < 0.01f32.to_radians());
 //! ```
 
 use core::f32::consts::TAU;
@@ -102,23 +119,32 @@ impl FromStr for SmoothingMode {
     }
 }
 
-/// Tuning of the [`OrientationSmoother`]. The defaults suit a DMP's fused quaternions at
-/// 100 Hz (0.3° white noise per axis); see docs/FUSION.md for what they were measured on.
+/// Tuning of the [`OrientationSmoother`]: the minimum cutoff and the rate floor are for
+/// readings with [`SmoothingSettings::reference_noise_deg`] of noise (the simulated DMP's
+/// 0.3° at 100 Hz) and scale with the noise measured; see docs/FUSION.md for what they
+/// were measured on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SmoothingSettings {
     /// Adaptive or off.
     pub mode: SmoothingMode,
-    /// Cutoff while the sensor is still or slow, Hz.
+    /// Cutoff while the sensor is still or slow, Hz, for readings with the reference
+    /// noise.
     pub min_cutoff_hz: f32,
     /// How much the cutoff rises with the turning rate above the floor, Hz per rad/s.
     pub speed_gain: f32,
-    /// Turning rate the noise alone shows, rad/s: below it the cutoff stays at its
-    /// minimum.
+    /// Turning rate the reference noise alone shows, rad/s: below it the cutoff stays at
+    /// its minimum.
     pub rate_floor: f32,
     /// Cutoff of the low-passed copy of the stream whose turning is the rate, Hz.
     pub motion_cutoff_hz: f32,
     /// Cutoff of the turning-rate estimate, Hz.
     pub rate_cutoff_hz: f32,
+    /// The readings' noise that `min_cutoff_hz` and `rate_floor` are for, degrees (σ per
+    /// axis): with the noise measured at `n < 1` times this, the minimum cutoff is
+    /// divided and the floor multiplied by `n` (above it they stay).
+    pub reference_noise_deg: f32,
+    /// Cutoff of the running noise measurement, Hz.
+    pub noise_cutoff_hz: f32,
 }
 
 impl Default for SmoothingSettings {
@@ -130,6 +156,8 @@ impl Default for SmoothingSettings {
             rate_floor: 0.2,
             motion_cutoff_hz: 5.0,
             rate_cutoff_hz: 5.0,
+            reference_noise_deg: 0.3,
+            noise_cutoff_hz: 0.3,
         }
     }
 }
@@ -143,6 +171,8 @@ impl SmoothingSettings {
         rate_floor: 0.2,
         motion_cutoff_hz: 5.0,
         rate_cutoff_hz: 5.0,
+        reference_noise_deg: 0.3,
+        noise_cutoff_hz: 0.3,
     };
 }
 
@@ -158,6 +188,10 @@ pub struct OrientationSmoother {
     period: Option<f64>,
     /// The lightly low-passed stream the turning rate is measured on.
     motion: Option<Quat>,
+    /// The last reading and the turn to it from the one before (world side).
+    reading: Option<(Quat, Option<Quat>)>,
+    /// Running mean of the squared change of that turn (the readings' second difference).
+    noise_sq: f32,
 }
 
 /// First-order low-pass gain for cutoff `hz` over a step of `dt` seconds.
@@ -175,6 +209,8 @@ impl OrientationSmoother {
             rate: 0.0,
             period: None,
             motion: None,
+            reading: None,
+            noise_sq: 0.0,
         }
     }
 
@@ -188,12 +224,20 @@ impl OrientationSmoother {
         self.rate
     }
 
+    /// The readings' noise as measured so far, degrees (σ per axis); 0 before three
+    /// readings.
+    pub fn noise_deg(&self) -> f32 {
+        self.noise_sq.sqrt().to_degrees()
+    }
+
     /// Forgets the stream: the next reading passes as it is.
     pub fn reset(&mut self) {
         self.last = None;
         self.rate = 0.0;
         self.period = None;
         self.motion = None;
+        self.reading = None;
+        self.noise_sq = 0.0;
     }
 
     /// The smoothed orientation for `reading` taken at `time` seconds (the stream's own
@@ -218,6 +262,7 @@ impl OrientationSmoother {
             self.last = Some((time, reading));
             self.rate = 0.0;
             self.motion = None;
+            self.reading = Some((reading, None));
             return reading;
         };
         // The sample period: the running mean of the intervals, zeros of a burst included,
@@ -231,6 +276,25 @@ impl OrientationSmoother {
         let dt = self.period.unwrap_or(DEFAULT_PERIOD_S).max(1e-4) as f32;
         let s = &self.settings;
         let reading = same_hemisphere(reading, previous);
+        // The readings' noise: white noise of σ per axis makes the turn from one reading to
+        // the next change by 3√2·σ (RMS) every step; smooth motion changes it by its
+        // angular acceleration times Δt², far less.
+        if let Some((last, last_step)) = self.reading {
+            let step = reading * same_hemisphere(last, reading).conjugate();
+            if let Some(last_step) = last_step {
+                let change = turn(same_hemisphere(last_step, step), step);
+                let k = gain(s.noise_cutoff_hz, dt);
+                self.noise_sq += k * (change * change / 18.0 - self.noise_sq);
+            }
+            self.reading = Some((reading, Some(step)));
+        }
+        // The floor and the minimum cutoff are for the reference noise: scaled to the
+        // noise measured, a quieter sensor is smoothed less (not at all without noise).
+        // None is smoothed harder: what raises the measure above the reference is as
+        // likely motion (a jerk, a glitch in the readings) as noise.
+        let ratio = (self.noise_sq.sqrt() / s.reference_noise_deg.max(1e-3).to_radians()).min(1.0);
+        let floor = s.rate_floor * ratio;
+        let min_cutoff = (s.min_cutoff_hz / ratio.max(1e-3)).min(MAX_CUTOFF_HZ);
         // The turning rate, from a lightly low-passed copy of the stream (the noise
         // moves it a sixth as much per step as it moves the readings).
         let motion = same_hemisphere(self.motion.unwrap_or(previous), reading);
@@ -238,7 +302,7 @@ impl OrientationSmoother {
         self.motion = Some(moved);
         let step_rate = turn(motion, moved) / dt;
         self.rate += gain(s.rate_cutoff_hz, dt) * (step_rate - self.rate);
-        let cutoff = s.min_cutoff_hz + s.speed_gain.max(0.0) * (self.rate - s.rate_floor).max(0.0);
+        let cutoff = min_cutoff + s.speed_gain.max(0.0) * (self.rate - floor).max(0.0);
         let out = blend(previous, reading, gain(cutoff, dt));
         self.last = Some((time, out));
         out
@@ -262,6 +326,10 @@ fn blend(a: Quat, b: Quat, t: f32) -> Quat {
 fn turn(a: Quat, b: Quat) -> f32 {
     2.0 * (a.conjugate() * b).xyz().length()
 }
+
+/// Highest cutoff the minimum is raised to for a quiet sensor, Hz: far above any sample
+/// rate, so the output is the reading.
+const MAX_CUTOFF_HZ: f32 = 1000.0;
 
 /// Weight of each new interval in the running mean sample period.
 const PERIOD_SMOOTHING: f64 = 0.05;
@@ -312,28 +380,70 @@ mod tests {
         let smoothed = mean_error(SmoothingSettings::default(), 0.3, 1000, still);
         assert!((0.4..0.55).contains(&raw), "{raw}");
         assert!(smoothed < 0.4 * raw, "still: {smoothed}° against {raw}°");
-        // An arm swinging at 1 Hz through ±60° (peak 6.6 rad/s), exact readings: the cutoff
-        // rises with the rate, so the lag stays a fraction of a degree...
+        // An arm swinging at 1 Hz through ±60° (peak 6.6 rad/s) with that noise: the
+        // cutoff rises with the rate, so it is no worse off than unsmoothed...
         let swing = |t: f64| Quat::from_rotation_x(60f32.to_radians() * (TAU * t as f32).sin());
-        let lag = mean_error(SmoothingSettings::default(), 0.0, 500, swing);
-        assert!(lag < 1.0, "swing: {lag}° of lag");
-        // ...where a fixed 1 Hz low-pass (the minimum cutoff alone) trails by tens of degrees.
+        let raw = mean_error(SmoothingSettings::OFF, 0.3, 500, swing);
+        let smoothed = mean_error(SmoothingSettings::default(), 0.3, 500, swing);
+        assert!(smoothed < raw + 0.3, "swing: {smoothed}° against {raw}°");
+        // ...where a fixed low-pass (the minimum cutoff alone) trails by tens of degrees.
         let fixed = SmoothingSettings {
             speed_gain: 0.0,
             ..SmoothingSettings::default()
         };
-        let fixed_lag = mean_error(fixed, 0.0, 500, swing);
+        let fixed_lag = mean_error(fixed, 0.3, 500, swing);
         assert!(
-            fixed_lag > 20.0 * lag,
-            "fixed low-pass: {fixed_lag}°, adaptive {lag}°"
+            fixed_lag > 10.0,
+            "fixed low-pass: {fixed_lag}°, adaptive {smoothed}°"
         );
-        // With noise, the swinging sensor is no worse off than unsmoothed.
-        let raw = mean_error(SmoothingSettings::OFF, 0.3, 500, swing);
-        let smoothed = mean_error(SmoothingSettings::default(), 0.3, 500, swing);
+    }
+
+    #[test]
+    fn the_smoothing_follows_the_noise_measured() {
+        let still = |_: f64| Quat::from_rotation_y(0.3);
+        let swing = |t: f64| Quat::from_rotation_x(60f32.to_radians() * (TAU * t as f32).sin());
+        // The measured noise is the readings' σ per axis.
+        for sigma in [0.05f32, 0.3, 1.0] {
+            let mut s = OrientationSmoother::new(SmoothingSettings::default());
+            let mut rng = SimRng::new(9);
+            for k in 0..500 {
+                let noise = Quat::from_scaled_axis(rng.normal_vec3(sigma.to_radians()));
+                s.smooth(k as f64 * DT, still(0.0) * noise);
+            }
+            let measured = s.noise_deg();
+            assert!(
+                (measured / sigma - 1.0).abs() < 0.15,
+                "{sigma}°: measured {measured}°"
+            );
+        }
+        // Exact readings are barely smoothed (the swing's own angular acceleration reads
+        // as 0.05° of noise at its ends): the swinging arm lags by under a tenth of a
+        // degree.
+        let lag = mean_error(SmoothingSettings::default(), 0.0, 500, swing);
+        assert!(lag < 0.15, "exact swing: {lag}°");
+        // A quiet sensor (0.05°) is smoothed, but less than a noisy one: it stays within
+        // a fraction of its noise of the truth, and a fraction of a degree when moving.
+        let raw = mean_error(SmoothingSettings::OFF, 0.05, 1000, still);
+        let smoothed = mean_error(SmoothingSettings::default(), 0.05, 1000, still);
         assert!(
-            smoothed < raw + 0.3,
-            "swing with noise: {smoothed}° against {raw}°"
+            smoothed < 0.6 * raw,
+            "quiet, still: {smoothed}° against {raw}°"
         );
+        let moving = mean_error(SmoothingSettings::default(), 0.05, 500, swing);
+        assert!(moving < 0.2, "quiet, swinging: {moving}°");
+    }
+
+    /// `s` after 2 s of a still sensor whose readings jitter by ±0.4° about x (readings at
+    /// 0, 0.01, … 1.99 s).
+    fn jittered(mut s: OrientationSmoother) -> OrientationSmoother {
+        for k in 0..200u32 {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            s.smooth(
+                f64::from(k) * DT,
+                Quat::from_rotation_x(0.4f32.to_radians() * sign),
+            );
+        }
+        s
     }
 
     #[test]
@@ -343,33 +453,30 @@ mod tests {
         assert_eq!(off.smooth(0.0, Quat::IDENTITY), Quat::IDENTITY);
         assert_eq!(off.smooth(0.01, q), q);
 
-        let mut s = OrientationSmoother::new(SmoothingSettings::default());
-        s.smooth(0.0, Quat::IDENTITY);
-        // A 1 rad jump is fast motion: followed most of the way at once, not all of it.
-        let partly = s.smooth(0.01, q);
-        assert!(partly.angle_between(q) > 0.01 && partly.angle_between(q) < 0.2);
+        // A smoother that has seen 2 s of a still sensor jittering by ±0.4°: a small
+        // step is followed only partly.
+        let mut s = jittered(OrientationSmoother::new(SmoothingSettings::default()));
+        let q = Quat::from_rotation_z(0.02);
+        let partly = s.smooth(2.0, q);
+        assert!(partly.angle_between(q) > 0.005, "{partly}");
         // Readings that arrive together each count as one sample period: a burst of
         // the same reading moves the output as far as readings 10 ms apart would.
-        let mut burst = OrientationSmoother::new(SmoothingSettings::default());
-        let mut spaced = burst;
-        for k in 0..10 {
-            spaced.smooth(k as f64 * 0.01, Quat::IDENTITY);
-            burst.smooth(k as f64 * 0.01, Quat::IDENTITY);
-        }
-        let (a, b) = (spaced.smooth(0.10, q), burst.smooth(0.09, q));
-        let (a2, b2) = (spaced.smooth(0.11, q), burst.smooth(0.09, q));
+        let mut burst = s;
+        let mut spaced = s;
+        let (a, b) = (spaced.smooth(2.01, q), burst.smooth(2.0, q));
+        let (a2, b2) = (spaced.smooth(2.02, q), burst.smooth(2.0, q));
         assert!(
-            a.angle_between(b) < 0.05 && a2.angle_between(b2) < 0.05,
+            a.angle_between(b) < 1e-3 && a2.angle_between(b2) < 1e-3,
             "{a2} {b2}"
         );
         assert!(b2.angle_between(q) < b.angle_between(q));
         // A NaN reading passes through for the consumer to refuse and changes nothing.
         let nan = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
         assert!(s.smooth(0.02, nan).is_nan());
-        let next = s.smooth(0.02, q);
+        let next = s.smooth(2.01, q);
         assert!(next.angle_between(q) < partly.angle_between(q));
         // After a gap longer than MAX_STEP_S the reading is taken as it is.
-        assert_eq!(s.smooth(0.02 + MAX_STEP_S + 0.01, q), q);
+        assert_eq!(s.smooth(2.01 + MAX_STEP_S + 0.01, q), q);
         s.reset();
         assert_eq!(s.smooth(1.0, Quat::IDENTITY), Quat::IDENTITY);
         // Earlier than the last reading (a clock jump back): also afresh.
