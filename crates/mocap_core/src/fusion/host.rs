@@ -189,7 +189,7 @@ mod tests {
         // its own (its first reading passes as it is).
         let mut alone = OrientationSmoother::new(SmoothingSettings::default());
         let jitter = |k: u32| {
-            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
             Quat::from_rotation_x(0.4f32.to_radians() * sign)
         };
         let mut out = Quat::IDENTITY;

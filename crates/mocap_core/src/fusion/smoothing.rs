@@ -50,7 +50,7 @@
 //!
 //! // A still sensor whose readings jitter by ±0.4° about x, 100 times a second.
 //! let mut s = OrientationSmoother::new(SmoothingSettings::default());
-//! let jitter = |k: u32| Quat::from_rotation_x(0.4f32.to_radians() * if k % 2 == 0 { 1.0 } else { -1.0 });
+//! let jitter = |k: u32| Quat::from_rotation_x(0.4f32.to_radians() * if k.is_multiple_of(2) { 1.0 } else { -1.0 });
 //! let mut out = Quat::IDENTITY;
 //! for k in 0..200 {
 //!     out = s.smooth(f64::from(k) * 0.01, jitter(k));
@@ -437,7 +437,7 @@ mod tests {
     /// 0, 0.01, … 1.99 s).
     fn jittered(mut s: OrientationSmoother) -> OrientationSmoother {
         for k in 0..200u32 {
-            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let sign = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
             s.smooth(
                 f64::from(k) * DT,
                 Quat::from_rotation_x(0.4f32.to_radians() * sign),
