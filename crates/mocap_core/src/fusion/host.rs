@@ -31,8 +31,11 @@ struct SensorFilter {
 pub struct HostFusion {
     kind: FilterKind,
     overrides: Vec<(SensorKey, FilterKind)>,
+    /// Raw sensors' filters, sorted by key (found by binary search: every sample looks
+    /// its sensor up, and a crowd of actors has hundreds).
     sensors: Vec<SensorFilter>,
     smoothing: SmoothingSettings,
+    /// Fused sensors' smoothers, sorted by key.
     smoothers: Vec<(SensorKey, OrientationSmoother)>,
     rejected: u64,
 }
@@ -79,12 +82,12 @@ impl HostFusion {
         if self.smoothing.mode == super::smoothing::SmoothingMode::Off {
             return q;
         }
-        let i = match self.smoothers.iter().position(|(k, _)| *k == key) {
-            Some(i) => i,
-            None => {
-                self.smoothers
-                    .push((key, OrientationSmoother::new(self.smoothing)));
-                self.smoothers.len() - 1
+        let i = match self.smoothers.binary_search_by(|(k, _)| k.cmp(&key)) {
+            Ok(i) => i,
+            Err(i) => {
+                let smoother = OrientationSmoother::new(self.smoothing);
+                self.smoothers.insert(i, (key, smoother));
+                i
             }
         };
         self.smoothers[i].1.smooth(time, q)
@@ -108,9 +111,9 @@ impl HostFusion {
             Payload::Status(_) => return None,
             Payload::Raw(raw) => raw,
         };
-        let i = match self.sensors.iter().position(|s| s.key == key) {
-            Some(i) => i,
-            None => {
+        let i = match self.sensors.binary_search_by(|s| s.key.cmp(&key)) {
+            Ok(i) => i,
+            Err(i) => {
                 let mode = if raw.mag.is_some() {
                     FusionMode::NineAxis
                 } else {
@@ -121,13 +124,14 @@ impl HostFusion {
                     .iter()
                     .find(|(k, _)| *k == key)
                     .map_or(self.kind, |&(_, kind)| kind);
-                self.sensors.push(SensorFilter {
+                let filter = SensorFilter {
                     key,
                     filter: kind.build_body_worn(mode),
                     last: None,
                     dt: 0.01,
-                });
-                self.sensors.len() - 1
+                };
+                self.sensors.insert(i, filter);
+                i
             }
         };
         let s = &mut self.sensors[i];
