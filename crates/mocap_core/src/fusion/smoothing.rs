@@ -191,7 +191,8 @@ pub struct OrientationSmoother {
     motion: Option<Quat>,
     /// The last reading and the one before it (each in the hemisphere of the next).
     reading: Option<(Quat, Option<Quat>)>,
-    /// Running mean of the squared change of that turn (the readings' second difference).
+    /// The readings' noise variance per axis, rad²: the running mean of the squared
+    /// second difference of the readings, over 18.
     noise_sq: f32,
     /// The sample period the fixed gains below were computed for, and those gains (the
     /// motion copy's, the rate's, the noise measurement's).
