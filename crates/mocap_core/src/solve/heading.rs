@@ -140,7 +140,7 @@ impl Default for HeadingSettings {
     fn default() -> Self {
         HeadingSettings {
             mode: HeadingMode::Body,
-            window: 270.0,
+            window: 120.0,
             follow_time: 10.0,
             learn_time: 30.0,
             max_rate_deg_per_min: 6.0,
