@@ -8,38 +8,23 @@
 //! prints the corrector's own cost per frame and its ratio to the body fill. Goal: ≤ 5 µs
 //! per actor per frame for ten sensors.
 
+mod common;
+
+use common::{cmu_clip, fill_all, per_frame_us, thesis10, verdict};
 use criterion::Criterion;
 use mocap_core::glam::Quat;
-use mocap_core::sim::{load_clip, looped_clip_pose};
-use mocap_core::skeleton::{Joint, SensorPreset};
+use mocap_core::sim::looped_clip_pose;
 use mocap_core::solve::{HeadingCorrector, HeadingSettings, fill_body};
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-const CLIP: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../assets/clips/cmu_131_01.bvh"
-);
 const FPS: f64 = 100.0;
 
 fn main() {
-    let bytes = std::fs::read(CLIP).expect("the bundled clip is in the repo");
-    let (skeleton, clip) = load_clip(&bytes, 1.75).expect("the bundled clip loads");
-    let measured: Vec<[Option<Quat>; Joint::COUNT]> = (0..(60.0 * FPS) as usize)
-        .map(|k| {
-            let world = skeleton.forward_kinematics(&looped_clip_pose(&clip, k as f64 / FPS));
-            let mut m = [None; Joint::COUNT];
-            for site in SensorPreset::Thesis10.sites() {
-                m[site.joint.index()] = world.rotation(site.joint);
-            }
-            m
-        })
-        .collect();
-    let fill_all = || {
-        for m in &measured {
-            black_box(fill_body(&skeleton, *black_box(m)));
-        }
-    };
+    let (skeleton, clip) = cmu_clip();
+    let poses = (0..(60.0 * FPS) as usize).map(|k| looped_clip_pose(&clip, k as f64 / FPS));
+    let measured = thesis10(&skeleton, poses, || Quat::IDENTITY);
+    let fill_all = || fill_all(&skeleton, &measured);
     let with_heading = || {
         let mut heading = HeadingCorrector::new(&skeleton, HeadingSettings::default());
         for (k, m) in measured.iter().enumerate() {
@@ -59,17 +44,8 @@ fn main() {
     c.final_summary();
 
     // The same two loops, timed side by side for the summary.
-    let per_frame = |f: &dyn Fn()| {
-        let start = Instant::now();
-        let mut rounds = 0u32;
-        while start.elapsed() < Duration::from_secs(3) {
-            f();
-            rounds += 1;
-        }
-        start.elapsed().as_secs_f64() * 1e6 / (f64::from(rounds) * measured.len() as f64)
-    };
-    let base = per_frame(&fill_all);
-    let both = per_frame(&with_heading);
+    let base = per_frame_us(measured.len(), 3, &mut || fill_all());
+    let both = per_frame_us(measured.len(), 3, &mut || with_heading());
     let own = both - base;
     println!(
         "\nper actor per frame ({} frames, ten sensors): body fill {base:.2} µs, with heading \
@@ -77,6 +53,6 @@ fn main() {
          (goal <= 5 µs: {})",
         measured.len(),
         own / base,
-        if own <= 5.0 { "met" } else { "NOT met" }
+        verdict(own, 5.0)
     );
 }

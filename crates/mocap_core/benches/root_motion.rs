@@ -7,40 +7,20 @@
 //! solver's own cost per frame and its ratio to the body fill. Goal: ≤ 5 µs per actor
 //! per frame.
 
+mod common;
+
+use common::{cmu_clip, fill_all, per_frame_us, thesis10, verdict};
 use criterion::Criterion;
 use mocap_core::glam::Quat;
-use mocap_core::sim::load_clip;
-use mocap_core::skeleton::{Joint, SensorPreset};
 use mocap_core::solve::{RootMotion, RootMotionSettings, fill_body};
 use std::hint::black_box;
-use std::time::{Duration, Instant};
-
-const CLIP: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../assets/clips/cmu_131_01.bvh"
-);
+use std::time::Duration;
 
 fn main() {
-    let bytes = std::fs::read(CLIP).expect("the bundled clip is in the repo");
-    let (skeleton, clip) = load_clip(&bytes, 1.75).expect("the bundled clip loads");
-    let measured: Vec<[Option<Quat>; Joint::COUNT]> = clip
-        .poses()
-        .iter()
-        .map(|p| {
-            let world = skeleton.forward_kinematics(p);
-            let mut m = [None; Joint::COUNT];
-            for site in SensorPreset::Thesis10.sites() {
-                m[site.joint.index()] = world.rotation(site.joint);
-            }
-            m
-        })
-        .collect();
+    let (skeleton, clip) = cmu_clip();
+    let measured = thesis10(&skeleton, clip.poses().iter().copied(), || Quat::IDENTITY);
     let frame_time = clip.frame_time();
-    let fill_all = || {
-        for m in &measured {
-            black_box(fill_body(&skeleton, *black_box(m)));
-        }
-    };
+    let fill_all = || fill_all(&skeleton, &measured);
     let with_root = |root: &mut RootMotion| {
         for (k, m) in measured.iter().enumerate() {
             let mut body = fill_body(&skeleton, *black_box(m));
@@ -65,17 +45,8 @@ fn main() {
     c.final_summary();
 
     // The same two loops, timed side by side for the summary.
-    let per_frame = |f: &mut dyn FnMut()| {
-        let start = Instant::now();
-        let mut rounds = 0u32;
-        while start.elapsed() < Duration::from_secs(2) {
-            f();
-            rounds += 1;
-        }
-        start.elapsed().as_secs_f64() * 1e6 / (f64::from(rounds) * measured.len() as f64)
-    };
-    let base = per_frame(&mut || fill_all());
-    let both = per_frame(&mut || {
+    let base = per_frame_us(measured.len(), 2, &mut || fill_all());
+    let both = per_frame_us(measured.len(), 2, &mut || {
         with_root(&mut RootMotion::new(
             &skeleton,
             RootMotionSettings::default(),
@@ -87,6 +58,6 @@ fn main() {
          root motion {own:.2} µs = {:.2}x the body fill (goal <= 5 µs: {})",
         measured.len(),
         own / base,
-        if own <= 5.0 { "met" } else { "NOT met" }
+        verdict(own, 5.0)
     );
 }

@@ -8,41 +8,28 @@
 //! fill. Goal: ≤ 1 µs per actor per frame for ten sensors (a fifth of what the heading
 //! corrector may cost).
 
+mod common;
+
+use common::{cmu_clip, fill_all, per_frame_us, thesis10, verdict};
 use criterion::Criterion;
 use mocap_core::fusion::smoothing::{OrientationSmoother, SmoothingSettings};
 use mocap_core::glam::Quat;
-use mocap_core::sim::{SimRng, load_clip, looped_clip_pose};
-use mocap_core::skeleton::{Joint, SensorPreset};
+use mocap_core::sim::{SimRng, looped_clip_pose};
+use mocap_core::skeleton::Joint;
 use mocap_core::solve::fill_body;
 use std::hint::black_box;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-const CLIP: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../assets/clips/cmu_131_01.bvh"
-);
 const FPS: f64 = 100.0;
 
 fn main() {
-    let bytes = std::fs::read(CLIP).expect("the bundled clip is in the repo");
-    let (skeleton, clip) = load_clip(&bytes, 1.75).expect("the bundled clip loads");
+    let (skeleton, clip) = cmu_clip();
+    let poses = (0..(60.0 * FPS) as usize).map(|k| looped_clip_pose(&clip, k as f64 / FPS));
     let mut rng = SimRng::new(1);
-    let measured: Vec<[Option<Quat>; Joint::COUNT]> = (0..(60.0 * FPS) as usize)
-        .map(|k| {
-            let world = skeleton.forward_kinematics(&looped_clip_pose(&clip, k as f64 / FPS));
-            let mut m = [None; Joint::COUNT];
-            for site in SensorPreset::Thesis10.sites() {
-                let noise = Quat::from_scaled_axis(rng.normal_vec3(0.3f32.to_radians()));
-                m[site.joint.index()] = world.rotation(site.joint).map(|q| q * noise);
-            }
-            m
-        })
-        .collect();
-    let fill_all = || {
-        for m in &measured {
-            black_box(fill_body(&skeleton, *black_box(m)));
-        }
-    };
+    let measured = thesis10(&skeleton, poses, || {
+        Quat::from_scaled_axis(rng.normal_vec3(0.3f32.to_radians()))
+    });
+    let fill_all = || fill_all(&skeleton, &measured);
     let with_smoothing = || {
         let mut smoothers = [OrientationSmoother::new(SmoothingSettings::default()); Joint::COUNT];
         for (k, m) in measured.iter().enumerate() {
@@ -66,23 +53,14 @@ fn main() {
     c.final_summary();
 
     // The same two loops, timed side by side for the summary.
-    let per_frame = |f: &dyn Fn()| {
-        let start = Instant::now();
-        let mut rounds = 0u32;
-        while start.elapsed() < Duration::from_secs(3) {
-            f();
-            rounds += 1;
-        }
-        start.elapsed().as_secs_f64() * 1e6 / (f64::from(rounds) * measured.len() as f64)
-    };
-    let base = per_frame(&fill_all);
-    let both = per_frame(&with_smoothing);
+    let base = per_frame_us(measured.len(), 3, &mut || fill_all());
+    let both = per_frame_us(measured.len(), 3, &mut || with_smoothing());
     let own = both - base;
     println!(
         "\nper actor per frame ({} frames, ten sensors): body fill {base:.2} µs, with smoothing \
          {both:.2} µs; smoothing {own:.2} µs = {:.2}x the body fill (goal <= 1 µs: {})",
         measured.len(),
         own / base,
-        if own <= 1.0 { "met" } else { "NOT met" }
+        verdict(own, 1.0)
     );
 }
