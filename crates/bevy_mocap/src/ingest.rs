@@ -553,25 +553,20 @@ impl Ctx<'_, '_> {
                 .cloned()
                 .unwrap_or_else(|| format!("link{link}"))
         });
-        let orientation = match sample.payload {
-            // Fused readings through their smoother, raw ones through their host filter.
-            Payload::Orientation(_) => self.fusion.orientation(key, t, &sample),
-            Payload::Raw(_) => {
-                state.raw = true;
-                self.fusion.orientation(key, t, &sample)
+        if let Payload::Status(_) = sample.payload {
+            if let Some(d) = self.decoded.as_mut() {
+                d.push(DecodedReading {
+                    key,
+                    time: t,
+                    orientation: Quat::IDENTITY,
+                    sample,
+                });
             }
-            Payload::Status(_) => {
-                if let Some(d) = self.decoded.as_mut() {
-                    d.push(DecodedReading {
-                        key,
-                        time: t,
-                        orientation: Quat::IDENTITY,
-                        sample,
-                    });
-                }
-                return;
-            }
-        };
+            return;
+        }
+        state.raw |= matches!(sample.payload, Payload::Raw(_));
+        // Fused readings through their smoother, raw ones through their host filter.
+        let orientation = self.fusion.orientation(key, t, &sample);
         match orientation.filter(|q| q.is_finite() && (q.length() - 1.0).abs() < 0.05) {
             Some(q) => {
                 let sample_t = TimedOrientation {

@@ -150,23 +150,14 @@ pub struct SmoothingSettings {
 
 impl Default for SmoothingSettings {
     fn default() -> Self {
-        SmoothingSettings {
-            mode: SmoothingMode::Adaptive,
-            min_cutoff_hz: 1.0,
-            speed_gain: 120.0,
-            rate_floor: 0.2,
-            motion_cutoff_hz: 5.0,
-            rate_cutoff_hz: 5.0,
-            reference_noise_deg: 0.3,
-            noise_cutoff_hz: 0.3,
-        }
+        SmoothingSettings::ADAPTIVE
     }
 }
 
 impl SmoothingSettings {
-    /// Readings pass unchanged.
-    pub const OFF: SmoothingSettings = SmoothingSettings {
-        mode: SmoothingMode::Off,
+    /// The defaults: adaptive, tuned for a DMP's readings at 100 Hz.
+    pub const ADAPTIVE: SmoothingSettings = SmoothingSettings {
+        mode: SmoothingMode::Adaptive,
         min_cutoff_hz: 1.0,
         speed_gain: 120.0,
         rate_floor: 0.2,
@@ -174,6 +165,12 @@ impl SmoothingSettings {
         rate_cutoff_hz: 5.0,
         reference_noise_deg: 0.3,
         noise_cutoff_hz: 0.3,
+    };
+
+    /// Readings pass unchanged.
+    pub const OFF: SmoothingSettings = SmoothingSettings {
+        mode: SmoothingMode::Off,
+        ..SmoothingSettings::ADAPTIVE
     };
 }
 
