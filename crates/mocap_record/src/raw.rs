@@ -518,4 +518,60 @@ mod tests {
         assert_eq!(r.tail(), None);
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    #[test]
+    fn a_damaged_smoothed_sample_is_an_error_naming_its_record() {
+        let layout = TakeLayout {
+            skeleton: Skeleton::humanoid(1.75).unwrap(),
+            fps: 100.0,
+            order: EulerOrder::ZXY,
+            take_start: 0.0,
+        };
+        let key = SensorKey {
+            link: 0,
+            id: SensorId(b'm'),
+        };
+        let smoothed = |used: Quat| RawSample {
+            key,
+            time: 0.5,
+            sample: DecodedSample {
+                sensor: key.id,
+                sequence: None,
+                device_time_us: None,
+                payload: Payload::Orientation(Quat::IDENTITY),
+            },
+            orientation: Some(used),
+        };
+        // A kind-3 record whose smoothed orientation is not a rotation, and one cut short
+        // of it (its checksum still right): each the second record, refused by name; the
+        // first one reads.
+        let good = smoothed(Quat::from_rotation_x(0.1));
+        let dir = std::env::temp_dir().join(format!("mocap_raw_bad3_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, damage) in [("nan", 0usize), ("short", 16)] {
+            let mut bytes = header_bytes(&layout, None);
+            let mut body = Vec::new();
+            encode_sample(&good, &mut body, &mut bytes);
+            let bad = smoothed(if damage == 0 {
+                Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0)
+            } else {
+                Quat::from_rotation_y(0.2)
+            });
+            let mut scratch = Vec::new();
+            encode_sample(&bad, &mut body, &mut scratch);
+            record::encode(SAMPLE, &body[..body.len() - damage], &mut bytes);
+            let path = dir.join(format!("{name}.raw"));
+            std::fs::write(&path, &bytes).unwrap();
+            let mut r = RawReader::open(&path).unwrap();
+            assert_eq!(r.next_event().unwrap(), Some(RawEvent::Sample(good)));
+            match r.next_event() {
+                Err(FormatError::BadRecord { index, message }) => {
+                    assert_eq!(index, 1, "{name}");
+                    assert_eq!(message, "malformed sample record", "{name}");
+                }
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
