@@ -128,9 +128,21 @@ fn cmu_retarget_points_every_bone_like_the_source() {
         (Joint::RightLowerArm, Joint::RightHand),
         (Joint::LeftUpperLeg, Joint::LeftLowerLeg),
         (Joint::RightLowerLeg, Joint::RightFoot),
-        (Joint::LeftFoot, Joint::LeftToes),
         (Joint::Spine, Joint::Chest),
     ];
+    // A foot is the exception: its ankle-to-ball slope is each skeleton's own (CMU's
+    // ankle sits 10° above its ball, the canonical one 27°), so it keeps its rotation
+    // relative to the rest pose instead (checked below), and the canonical foot stands
+    // as flat as CMU's whenever CMU's does.
+    let rest = clip.rest_positions();
+    let slope = |d: DVec3| d.y.atan2(d.x.hypot(d.z)).to_degrees();
+    let src_slope =
+        slope(rest[map.get(Joint::LeftToes).unwrap()] - rest[map.get(Joint::LeftFoot).unwrap()]);
+    let can_slope = slope(
+        (body.rest_position(Joint::LeftToes).unwrap()
+            - body.rest_position(Joint::LeftFoot).unwrap())
+        .as_dvec3(),
+    );
     let mut worst = 0.0f64;
     for f in (0..clip.frame_count()).step_by(7) {
         let src = clip.world_transforms(f);
@@ -165,6 +177,9 @@ fn cmu_retarget_points_every_bone_like_the_source() {
         let root = src[0].position * rt.scale();
         assert!(pose.root_position.as_dvec3().abs_diff_eq(root, 1e-5));
     }
-    eprintln!("CMU retarget: worst bone direction difference {worst:.2e}°");
+    eprintln!(
+        "CMU retarget: worst bone direction difference {worst:.2e}°; rest foot slopes {src_slope:.1}° (CMU) and {can_slope:.1}° (canonical)"
+    );
+    assert!((can_slope - src_slope).abs() > 10.0);
     assert!(worst < 1e-3, "{worst}°");
 }

@@ -17,7 +17,13 @@
 //!    so a source that faces −Z or +X stays facing that way.
 //! 3. **T-pose swing.** `A_c` is the shortest rotation carrying `F⁻¹·d_src` onto
 //!    `d_can` (no twist about the bone). For `Hips` the left direction is aligned too,
-//!    which fixes the pelvis' twist.
+//!    which fixes the pelvis' twist. For a **foot** whose rest direction runs along the
+//!    sole (ankle to ball within 45° of the horizontal, in both skeletons) `A_c` is only
+//!    the turn about +Y between the two directions' headings: how steeply the ankle sits
+//!    over the ball is each skeleton's own build (CMU's ankle-to-ball slope is 10°, the
+//!    canonical 27°), and copying the direction would stand a flat source foot on its
+//!    heel, 17° toe-up. A foot thus keeps its rotation relative to the rest pose, flat
+//!    when the source's is flat, and points 17° lower than the source's bone.
 //!
 //! Then, per frame, with `S_s` the source bone's world rotation (`bone_to_world`):
 //!
@@ -28,7 +34,8 @@
 //!
 //! At the source's T-pose every canonical bone gets the same world rotation `F` (the
 //! canonical T-pose, turned to face where the source faces); in general each canonical
-//! bone points exactly where its source bone points (`C_c·d_can ∥ S_s·d_src`).
+//! bone points exactly where its source bone points (`C_c·d_can ∥ S_s·d_src`), feet
+//! excepted (above).
 //! Canonical joints without a source follow their parent (identity local rotation).
 //! The root position is the source root's world position times
 //! [`Retargeter::scale`]: canonical hip height over source hip height, both measured
@@ -125,6 +132,9 @@ impl<'a> Retargeter<'a> {
             swing[c.index()] = match (c, left) {
                 (Joint::Hips, Some((l_src, l_can))) => {
                     align_frames(d_src, facing.inverse() * l_src, d_can, l_can)
+                }
+                (Joint::LeftFoot | Joint::RightFoot, _) if is_sole(d_src) && is_sole(d_can) => {
+                    heading_between(d_src, d_can)
                 }
                 _ => DQuat::from_rotation_arc(d_src.normalize(), d_can.normalize()),
             };
@@ -387,6 +397,22 @@ impl Geometry<'_> {
     }
 }
 
+/// Whether a rest foot direction (ankle to ball) runs forward along the sole rather than
+/// down the leg: within [`MAX_SOLE_SLOPE_DEG`] of the horizontal.
+fn is_sole(d: DVec3) -> bool {
+    let flat = horizontal(d).length();
+    flat > MIN_LENGTH && d.y.abs().atan2(flat) < MAX_SOLE_SLOPE_DEG.to_radians()
+}
+
+/// The steepest rest ankle-to-ball direction still taken for a foot standing on its sole.
+const MAX_SOLE_SLOPE_DEG: f64 = 45.0;
+
+/// The turn about +Y carrying `from`'s horizontal direction onto `to`'s.
+fn heading_between(from: DVec3, to: DVec3) -> DQuat {
+    let (a, b) = (horizontal(from), horizontal(to));
+    DQuat::from_rotation_y(a.cross(b).y.atan2(a.dot(b)))
+}
+
 fn horizontal(v: DVec3) -> DVec3 {
     DVec3::new(v.x, 0.0, v.z)
 }
@@ -522,6 +548,52 @@ mod tests {
         let leg = world.position(Joint::LeftLowerLeg).unwrap()
             - world.position(Joint::LeftUpperLeg).unwrap();
         assert!(leg.normalize().abs_diff_eq(-Vec3::Y, 1e-5));
+    }
+
+    #[test]
+    fn a_foot_with_a_lower_ankle_stands_flat_and_pitches_with_the_source() {
+        // The source's ankle sits a third as high over its ball as the canonical one (as
+        // CMU's does): its rest foot is flat, so the canonical foot is flat too (not
+        // pitched toe-up to copy the source's shallower ankle-to-ball direction), and a
+        // source foot pitched 20° toe-down gives a canonical foot pitched 20° toe-down.
+        let b = body();
+        let mut src = source(DQuat::IDENTITY, false);
+        let mut joints = src.joints().to_vec();
+        for j in &mut joints {
+            if j.name.ends_with("Toes") {
+                j.offset.y /= 3.0;
+            }
+        }
+        let channels = src.channel_count();
+        let mut values = vec![0.0; 2 * channels];
+        src = Bvh::new(joints.clone(), 0.1, 2, values.clone()).unwrap();
+        let foot = joints
+            .iter()
+            .position(|j| j.name.eq_ignore_ascii_case("leftfoot"))
+            .unwrap();
+        let offset = joints[..foot]
+            .iter()
+            .map(|j| j.channels.len())
+            .sum::<usize>();
+        for (c, ch) in joints[foot].channels.iter().enumerate() {
+            if *ch == crate::bvh::Channel::Xrotation {
+                // About the left axis (+X): toe-down.
+                values[channels + offset + c] = 20.0;
+            }
+        }
+        src = Bvh::new(joints, 0.1, 2, values).unwrap();
+        let rt = Retargeter::new(&src, NamePreset::Vrm.map(&src), &b).unwrap();
+        let pitch = |frame: usize| {
+            let w = b.forward_kinematics(&rt.pose(frame));
+            let heel_to_ball =
+                w.position(Joint::LeftToes).unwrap() - w.position(Joint::LeftFoot).unwrap();
+            let rest = b.rest_position(Joint::LeftToes).unwrap()
+                - b.rest_position(Joint::LeftFoot).unwrap();
+            let slope = |d: Vec3| d.y.atan2(d.x.hypot(d.z)).to_degrees();
+            slope(heel_to_ball) - slope(rest)
+        };
+        assert!(pitch(0).abs() < 1e-3, "{}", pitch(0));
+        assert!((pitch(1) + 20.0).abs() < 0.05, "{}", pitch(1));
     }
 
     #[test]
