@@ -41,14 +41,17 @@
 //!   4 cm above the floor its crouch defines.)
 //! - `foot_skate_mps`: how fast the take's foot slides while the truth's is planted: the
 //!   mean over the (foot, frame) pairs where the truth has that foot in contact of the
-//!   foot's horizontal speed in the take *relative to the truth*, i.e. the mean over the
-//!   foot's points of `|Δp_take − Δp_truth| · fps` with `Δp` the point's horizontal
-//!   displacement from frame `k − 1` to `k` in the world (`null` if the truth never has a
-//!   foot in contact); per foot in `feet`. A planted truth foot is still to within the
-//!   contact limits, not exactly (a heel rising while the ball stays put moves the
-//!   foot's mean point; mocap jitter), and that motion is not the take's fault, so it is
-//!   subtracted: a take scored against itself skates at 0, and where the truth's foot is
-//!   still this is the take's own foot speed. `truth_contact_fraction`: the share of
+//!   take's horizontal foot speed there, the mean over the foot's points of
+//!   `|Δp_take| · fps` with `Δp` the point's horizontal displacement from frame `k − 1`
+//!   to `k` in the world (`null` if the truth never has a foot in contact); per foot in
+//!   `feet`. A foot that stays put wherever the truth's is planted scores 0.
+//! - `foot_skate_relative_mps`: the same pairs, the take's foot speed *relative to the
+//!   truth's*, `|Δp_take − Δp_truth| · fps`. A planted truth foot is still only to within
+//!   the contact limits (a heel rising while the ball stays put moves the foot's mean
+//!   point; a retargeted clip slides its feet a little): this one scores a take against
+//!   itself at 0 and counts a take that holds its feet still where the truth's slide as
+//!   skating by the truth's own slide (`truth_skate_mps`, the truth's foot speed over the
+//!   same pairs). `truth_contact_fraction`: the share of
 //!   (foot, frame) pairs, frames `1..n`, in contact.
 //! - Segment direction errors: per frame, the angle between the take's and the truth's
 //!   world direction of a chord; for a segment, the bone vector
@@ -223,9 +226,12 @@ pub fn truth_poses(clip: &PoseClip, frames: usize, fps: f64, looping: bool) -> V
 pub struct FootScore {
     /// `left` or `right`.
     pub foot: &'static str,
-    /// Mean horizontal speed of the take's foot relative to the truth's while the truth's
-    /// is in contact, m/s.
+    /// Mean horizontal speed of the take's foot while the truth's is in contact, m/s.
     pub skate_mps: Option<f64>,
+    /// The same, relative to the truth's foot, m/s.
+    pub relative_skate_mps: Option<f64>,
+    /// The truth's own foot speed over the same frames, m/s.
+    pub truth_skate_mps: Option<f64>,
     /// Share of frame pairs with the truth's foot in contact.
     pub truth_contact_fraction: f64,
 }
@@ -292,9 +298,12 @@ pub struct TruthScores {
     pub take_path_m: f64,
     /// The heading the take was turned by to align it, degrees about +Y.
     pub alignment_heading_deg: f64,
-    /// Mean take foot speed (relative to the truth's) while the truth's foot is in
-    /// contact, m/s.
+    /// Mean take foot speed while the truth's foot is in contact, m/s.
     pub foot_skate_mps: Option<f64>,
+    /// The same relative to the truth's foot, m/s.
+    pub foot_skate_relative_mps: Option<f64>,
+    /// The truth's own foot speed over those pairs, m/s.
+    pub truth_skate_mps: Option<f64>,
     /// Share of (foot, frame) pairs in contact in the truth.
     pub truth_contact_fraction: f64,
     /// Skate per foot.
@@ -529,8 +538,10 @@ pub fn score(
     };
     let mut feet = Vec::new();
     let (mut all_skate, mut all_pairs) = (Vec::new(), 0usize);
+    let (mut all_relative, mut all_truth) = (Vec::new(), Vec::new());
+    let some_mean = |v: &[f64]| (!v.is_empty()).then(|| mean(v));
     for (foot, idx) in ["left", "right"].into_iter().zip(&feet_points) {
-        let mut skate = Vec::new();
+        let (mut skate, mut relative, mut truth_speed) = (Vec::new(), Vec::new(), Vec::new());
         for k in 1..n {
             if idx.is_empty() {
                 break;
@@ -540,18 +551,24 @@ pub fn score(
                 .map(|&i| f64::from(truth_pts[k][i].y) + shift)
                 .fold(f64::INFINITY, f64::min);
             let truth_step = |i: usize| truth_pts[k][i] - truth_pts[k - 1][i];
+            let truth_speed_now = speed(idx, &truth_step);
             let planted = low - (truth_low[k] + shift) <= f64::from(CONTACT_HEIGHT_M)
                 && low <= f64::from(CONTACT_FLOOR_M)
-                && speed(idx, &truth_step) < f64::from(CONTACT_SPEED_MPS);
+                && truth_speed_now < f64::from(CONTACT_SPEED_MPS);
             if planted {
-                let slide = |i: usize| (take_pts[k][i] - take_pts[k - 1][i]) - truth_step(i);
-                skate.push(speed(idx, &slide));
+                let take_step = |i: usize| take_pts[k][i] - take_pts[k - 1][i];
+                let slide = |i: usize| take_step(i) - truth_step(i);
+                skate.push(speed(idx, &take_step));
+                relative.push(speed(idx, &slide));
+                truth_speed.push(truth_speed_now);
             }
         }
         all_pairs += n - 1;
         feet.push(FootScore {
             foot,
-            skate_mps: (!skate.is_empty()).then(|| mean(&skate)),
+            skate_mps: some_mean(&skate),
+            relative_skate_mps: some_mean(&relative),
+            truth_skate_mps: some_mean(&truth_speed),
             truth_contact_fraction: if n > 1 {
                 skate.len() as f64 / (n - 1) as f64
             } else {
@@ -559,6 +576,8 @@ pub fn score(
             },
         });
         all_skate.extend(skate);
+        all_relative.extend(relative);
+        all_truth.extend(truth_speed);
     }
 
     // Direction errors: per chord per frame.
@@ -684,7 +703,9 @@ pub fn score(
         truth_path_m: truth_path,
         take_path_m: take_path,
         alignment_heading_deg: theta.to_degrees(),
-        foot_skate_mps: (!all_skate.is_empty()).then(|| mean(&all_skate)),
+        foot_skate_mps: some_mean(&all_skate),
+        foot_skate_relative_mps: some_mean(&all_relative),
+        truth_skate_mps: some_mean(&all_truth),
         truth_contact_fraction: if all_pairs > 0 {
             all_skate.len() as f64 / all_pairs as f64
         } else {
@@ -743,7 +764,7 @@ impl TruthScores {
             })
             .unwrap_or_default();
         format!(
-            "truth report over {} frames ({:.1} s):\n  floor {:.3} m, hips height {:.3} m\n  horizontal {:.3} m RMS = {} of the {:.2} m path (take {:.2} m, aligned by {:.1}°)\n  foot skate {} with the feet planted {:.0} % of the time\n  segment directions {:.2}° mean, {:.2}° p95{worst}",
+            "truth report over {} frames ({:.1} s):\n  floor {:.3} m, hips height {:.3} m\n  horizontal {:.3} m RMS = {} of the {:.2} m path (take {:.2} m, aligned by {:.1}°)\n  foot skate {} with the feet planted {:.0} % of the time ({} relative to the truth's feet, which move {})\n  segment directions {:.2}° mean, {:.2}° p95{worst}",
             self.frames,
             self.frames.saturating_sub(1) as f64 / self.fps,
             self.floor_mean_m,
@@ -755,6 +776,8 @@ impl TruthScores {
             self.alignment_heading_deg,
             opt(self.foot_skate_mps, " m/s", 1.0, 3),
             100.0 * self.truth_contact_fraction,
+            opt(self.foot_skate_relative_mps, " m/s", 1.0, 3),
+            opt(self.truth_skate_mps, " m/s", 1.0, 3),
             self.segment_mean_deg,
             self.segment_p95_deg,
         )
@@ -793,7 +816,10 @@ mod tests {
         assert!(r.horizontal_rms_m < 1e-9 && r.alignment_heading_deg.abs() < 1e-9);
         assert!(r.horizontal_fraction.unwrap() < 1e-9);
         assert!((r.truth_path_m - 3.0).abs() < 1e-4 && r.take_path_m == r.truth_path_m);
-        assert_eq!(r.foot_skate_mps, Some(0.0));
+        // The take's planted feet move exactly as the truth's do.
+        assert_eq!(r.foot_skate_relative_mps, Some(0.0));
+        assert_eq!(r.foot_skate_mps, r.truth_skate_mps);
+        assert!(r.foot_skate_mps.unwrap() < 0.03, "{:?}", r.foot_skate_mps);
         assert!(
             r.truth_contact_fraction > 0.4,
             "{}",
@@ -893,7 +919,9 @@ mod tests {
             r.hips_height_mean_m
         );
         assert!(r.horizontal_rms_m < 1e-9);
-        assert!(r.foot_skate_mps.unwrap() < 1e-4);
+        // Its feet move across the floor exactly as the truth's.
+        assert!(r.foot_skate_relative_mps.unwrap() < 1e-4);
+        assert!((r.foot_skate_mps.unwrap() - r.truth_skate_mps.unwrap()).abs() < 1e-4);
         assert!(r.segment_p95_deg < 1e-4, "{}", r.segment_p95_deg);
         // A body that stays in place has no path to be a fraction of.
         let still = synthetic::stand(&body(), 0.5)
@@ -948,11 +976,14 @@ mod tests {
             .collect();
         let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
         for f in &r.feet {
-            let v = f.skate_mps.unwrap();
+            let v = f.relative_skate_mps.unwrap();
             assert!((v - 0.1).abs() < 2e-3, "{}: {v}", f.foot);
             assert!((0.3..0.9).contains(&f.truth_contact_fraction), "{f:?}");
+            // On top of the truth's own small motion, which it adds to or takes from.
+            let (take, truth) = (f.skate_mps.unwrap(), f.truth_skate_mps.unwrap());
+            assert!(truth < 0.03 && (take - 0.1).abs() <= truth + 1e-3, "{f:?}");
         }
-        assert!((r.foot_skate_mps.unwrap() - 0.1).abs() < 2e-3);
+        assert!((r.foot_skate_relative_mps.unwrap() - 0.1).abs() < 2e-3);
         // A foot sliding in the truth itself is not in contact: in a truth that drifts at
         // 0.3 m/s (above the 0.2 m/s limit) no foot is ever planted.
         let drifting: Vec<Pose> = truth
@@ -967,6 +998,41 @@ mod tests {
         let r = score(&body(), &truth, &drifting, 120.0, &chords()).unwrap();
         assert_eq!(r.truth_contact_fraction, 0.0);
         assert_eq!(r.foot_skate_mps, None);
+    }
+
+    #[test]
+    fn a_take_that_stands_still_where_the_truth_slides_does_not_skate() {
+        // The truth stands and slides backwards at 5 cm/s (slow enough to count as
+        // planted); the take stands still. Its feet do not move: no skate, while relative
+        // to the truth's feet it moves at their 5 cm/s.
+        let take = synthetic::stand(&body(), 4.0)
+            .unwrap()
+            .clip
+            .poses()
+            .to_vec();
+        let truth: Vec<Pose> = take
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut q = *p;
+                q.root_position.z -= 0.05 * k as f32 / 120.0;
+                q
+            })
+            .collect();
+        let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
+        assert!(
+            r.truth_contact_fraction > 0.99,
+            "{}",
+            r.truth_contact_fraction
+        );
+        assert!(r.foot_skate_mps.unwrap() < 1e-4, "{:?}", r.foot_skate_mps);
+        for v in [r.foot_skate_relative_mps, r.truth_skate_mps] {
+            assert!((v.unwrap() - 0.05).abs() < 1e-3, "{v:?}");
+        }
+        for f in &r.feet {
+            assert!(f.skate_mps.unwrap() < 1e-4, "{f:?}");
+            assert!((f.relative_skate_mps.unwrap() - 0.05).abs() < 1e-3, "{f:?}");
+        }
     }
 
     #[test]
