@@ -557,16 +557,15 @@ mod tests {
         // pitched toe-up to copy the source's shallower ankle-to-ball direction), and a
         // source foot pitched 20° toe-down gives a canonical foot pitched 20° toe-down.
         let b = body();
-        let mut src = source(DQuat::IDENTITY, false);
-        let mut joints = src.joints().to_vec();
+        let rest = source(DQuat::IDENTITY, false);
+        let mut joints = rest.joints().to_vec();
         for j in &mut joints {
             if j.name.ends_with("Toes") {
                 j.offset.y /= 3.0;
             }
         }
-        let channels = src.channel_count();
+        let channels = rest.channel_count();
         let mut values = vec![0.0; 2 * channels];
-        src = Bvh::new(joints.clone(), 0.1, 2, values.clone()).unwrap();
         let foot = joints
             .iter()
             .position(|j| j.name.eq_ignore_ascii_case("leftfoot"))
@@ -581,7 +580,7 @@ mod tests {
                 values[channels + offset + c] = 20.0;
             }
         }
-        src = Bvh::new(joints, 0.1, 2, values).unwrap();
+        let src = Bvh::new(joints, 0.1, 2, values).unwrap();
         let rt = Retargeter::new(&src, NamePreset::Vrm.map(&src), &b).unwrap();
         let pitch = |frame: usize| {
             let w = b.forward_kinematics(&rt.pose(frame));

@@ -25,9 +25,15 @@
 //!   statistical prior, weaker than a
 //!   hinge: a person who sits cross-legged for minutes after standing teaches it a
 //!   wrong mean (see the limits).
-//! - **Rest.** A segment that is still (apart from a slow turn about the vertical) does
-//!   not turn: its heading is held where it came to rest, which also measures its drift
-//!   rate directly — the only absolute heading information the body has.
+//! - **Rest.** A segment that is still, or only sways about a fixed mean (a standing
+//!   person's trunk twisting a degree or two, a hanging arm), does not turn apart from
+//!   a slow turn about the vertical, which is its drift: its corrected heading is held
+//!   where it came to rest, whatever the drift does meanwhile, and the turn measures
+//!   its drift rate directly — the only absolute heading information the body has.
+//!   Two detectors run on every sensor: *still* (every reading within 3°, smoothed over
+//!   0.5 s within 1°, for 3 s) and *quiet* (readings within 8° while a two-stage 6 s
+//!   low-pass settles for 36 s and its mean heading does not move on, then smoothed
+//!   within 1.5°), both taking no turn faster than 15 °/min for drift.
 //!
 //! Each sensor's heading error is modelled as `a + b·t` (an offset and a steady drift
 //! rate, `t` seconds since the corrector started). Every frame, each constraint adds a
@@ -259,18 +265,243 @@ struct Constraint {
     kind: Kind,
 }
 
+/// One rest detector's state for one sensor (see [`RestRule`]).
 #[derive(Clone, Copy, Debug)]
 struct Rest {
-    /// Smoothed uncorrected orientation.
+    /// Smoothed uncorrected orientation: the low-pass's output…
     smoothed: Quat,
-    /// Where it came to rest.
+    /// … and its first stage, for a two-stage rule (else equal to it).
+    stage: Quat,
+    /// Where it came to rest (the smoothed orientation once settled).
     reference: Quat,
+    /// The reading the rest began with.
+    first: Quat,
+    /// When the rest began, then (once settled) when the reference was taken.
     since: f64,
+    /// Whether the smoothing has settled and `reference` is taken.
+    settled: bool,
+    /// While settling: the time integral of the readings' heading from `first` and the
+    /// time, over the first and the second half of the settling.
+    halves: [(f32, f32); 2],
     /// Whether the rest has lasted long enough to count.
     holding: bool,
     /// The turn about the vertical at the last whole second of the rest (time, radians):
     /// each second may add no more than drift can.
     checkpoint: (f64, f32),
+    /// The correction applied when the reference was taken (radians about +Y).
+    angle: f32,
+    /// When it was last updated.
+    updated: f64,
+    /// The turn about the vertical since the reference in the last frame, and how fast
+    /// it grows (smoothed over the rule's smoothing time), radians and radians/s.
+    last_turn: f32,
+    rate: f32,
+    /// While holding: the correction that keeps the corrected heading where it came to
+    /// rest (`angle − turn`), and how far the applied one still is from it (eased out
+    /// over [`HOLD_EASE`]).
+    held: Option<(f32, f32)>,
+}
+
+/// What counts as rest for one detector. Two run on every sensor: *still* (a segment
+/// that does not move, within its noise) and *quiet* (one that only sways about a fixed
+/// mean: a hanging arm, a standing trunk twisting a degree or two), whose orientation is
+/// smoothed over seconds, so the sway averages out of it. Angles are kept as cosines of
+/// their halves (see [`within`]).
+#[derive(Clone, Copy, Debug)]
+struct RestRule {
+    /// Time constant of the orientation low-pass, seconds…
+    smoothing: f32,
+    /// … applied twice (a second-order low-pass: a sway is attenuated by the square).
+    two_stage: bool,
+    /// The smoothed orientation, apart from a turn about the vertical, stays within this
+    /// of the reference…
+    smoothed_cos: f32,
+    /// … each reading, apart from its turn about the vertical, within this…
+    reading_cos: f32,
+    /// … and, if given, each reading as a whole within this of the first one while the
+    /// smoothing settles and of the smoothed orientation afterwards (the sway's turns
+    /// about the vertical stay small).
+    heading_cos: Option<f32>,
+    /// Seconds the low-pass settles before the reference is taken.
+    settle: f64,
+    /// Seconds from the reference until the rest holds.
+    seconds: f64,
+    /// Information (1/rad²·s) of its rate observation per second.
+    weight: f64,
+    /// Seconds between updates (0: every frame; a detector working over seconds needs
+    /// no more than ten a second).
+    step: f64,
+}
+
+/// `cos(deg / 2)`, the form [`within`] takes an angle in.
+fn half_cos(deg: f32) -> f32 {
+    (0.5 * deg.to_radians()).cos()
+}
+
+impl RestRule {
+    /// A still segment: its smoothed orientation (0.5 s) within 1° of where it came to
+    /// rest and every reading within 3° (sensor noise and two-decimal quantisation stay
+    /// under it), apart from turns about the vertical, for 3 s.
+    fn still() -> RestRule {
+        RestRule {
+            smoothing: 0.5,
+            two_stage: false,
+            smoothed_cos: half_cos(1.0),
+            reading_cos: half_cos(3.0),
+            heading_cos: None,
+            settle: 0.0,
+            seconds: 3.0,
+            weight: 1.0 / (0.01 * 0.01),
+            step: 0.0,
+        }
+    }
+
+    /// A quietly swaying segment: every reading within 8° of the first for 36 s, six
+    /// time constants of its two-stage 6 s smoothing (which leaves 2 % of the first
+    /// reading's offset from the mean sway, and passes 4 % of a 0.13 Hz sway: 0.1° of a
+    /// 2.3° trunk twist); then the smoothed orientation within 1.5° of where it was and
+    /// every reading within 8° of it, for 3 s.
+    fn quiet() -> RestRule {
+        RestRule {
+            smoothing: 6.0,
+            two_stage: true,
+            smoothed_cos: half_cos(1.5),
+            reading_cos: half_cos(8.0),
+            heading_cos: Some(half_cos(8.0)),
+            settle: 36.0,
+            seconds: 3.0,
+            weight: 1.0 / (0.03 * 0.03),
+            step: 0.1,
+        }
+    }
+}
+
+impl Rest {
+    fn new(q: Quat, now: f64, angle: f32, rule: &RestRule) -> Rest {
+        Rest {
+            smoothed: q,
+            stage: q,
+            reference: q,
+            first: q,
+            since: now,
+            settled: rule.settle <= 0.0,
+            halves: [(0.0, 0.0); 2],
+            holding: false,
+            checkpoint: (now, 0.0),
+            angle,
+            updated: now,
+            last_turn: 0.0,
+            rate: 0.0,
+            held: None,
+        }
+    }
+
+    /// Starts over from the current smoothed orientation at reading `q`.
+    /// Starts over at reading `q`: a rule that settles smooths afresh from it (a smoothed
+    /// orientation still catching up with a turn would read as drift once settled), the
+    /// still rule keeps its smoothed orientation as the new reference.
+    fn restart(&mut self, q: Quat, now: f64, angle: f32, rule: &RestRule) {
+        let (smoothed, stage) = (self.smoothed, self.stage);
+        *self = Rest::new(q, now, angle, rule);
+        if self.settled {
+            (self.smoothed, self.stage) = (smoothed, stage);
+            self.reference = smoothed;
+        }
+    }
+
+    /// One reading `q` (uncorrected) at `now`, `dt` after the last, with the correction
+    /// `angle` applied now. Returns the turn about the vertical since the reference and
+    /// how long the rest has held, while it holds.
+    fn update(
+        &mut self,
+        rule: &RestRule,
+        q: Quat,
+        now: f64,
+        dt: f64,
+        angle: f32,
+    ) -> Option<(f32, f64)> {
+        let q = if self.smoothed.dot(q) < 0.0 { -q } else { q };
+        // First-order low-passes; normalised lerps (their steps are small).
+        let alpha = (dt as f32 / rule.smoothing).min(1.0);
+        if rule.two_stage {
+            self.stage = self.stage.lerp(q, alpha).normalize();
+            self.smoothed = self.smoothed.lerp(self.stage, alpha).normalize();
+        } else {
+            self.smoothed = self.smoothed.lerp(q, alpha).normalize();
+        }
+        let untwisted_near =
+            |a: Quat, b: Quat, cos: f32| within(untwisted(a * b.inverse()) * b, b, cos);
+        if !self.settled {
+            let steady = untwisted_near(q, self.first, rule.reading_cos)
+                && rule.heading_cos.is_none_or(|c| within(q, self.first, c));
+            // The mean heading (from the first reading) over each half of the settling:
+            // a swaying segment's agree, a segment turning slowly on purpose moves on.
+            let half = usize::from(now - self.since >= 0.5 * rule.settle);
+            let (sum, weight) = &mut self.halves[half];
+            *sum += vertical_twist(q * self.first.inverse()) * dt as f32;
+            *weight += dt as f32;
+            if !steady {
+                self.restart(q, now, angle, rule);
+            } else if now - self.since >= rule.settle {
+                let [(a, wa), (b, wb)] = self.halves;
+                if (b / wb.max(1e-6) - a / wa.max(1e-6)).abs() > QUIET_TURN_DEG.to_radians() {
+                    self.restart(q, now, angle, rule);
+                } else {
+                    self.settled = true;
+                    self.reference = self.smoothed;
+                    self.since = now;
+                    self.checkpoint = (now, 0.0);
+                    self.angle = angle;
+                }
+            }
+            self.held = None;
+            return None;
+        }
+        let from_reference = self.smoothed * self.reference.inverse();
+        let turn = vertical_twist(from_reference);
+        // The smoothed orientation without that turn must stay near the reference, and
+        // each reading without its own too (a moving limb's smoothed orientation can look
+        // still while it swings to and fro).
+        let still = untwisted_near(self.smoothed, self.reference, rule.smoothed_cos)
+            && untwisted_near(q, self.reference, rule.reading_cos)
+            && rule.heading_cos.is_none_or(|c| within(q, self.smoothed, c));
+        let rested = now - self.since;
+        // Within the last second as well as since the rest began: a turn that starts
+        // after a long rest (a pivot) is not drift, however little it has turned yet.
+        let (t0, turn0) = self.checkpoint;
+        let recent = (turn - turn0).abs();
+        let max_turn = REST_MAX_TURN_DEG_PER_S.to_radians();
+        let recent_allowed = max_turn * ((now - t0) as f32).max(1.0) + REST_TURN_NOISE;
+        if !still || turn.abs() > max_turn * (rested as f32).max(1.0) || recent > recent_allowed {
+            self.restart(q, now, angle, rule);
+            return None;
+        }
+        if now - t0 >= 1.0 {
+            self.checkpoint = (now, turn);
+        }
+        if dt > 0.0 {
+            let beta = (dt as f32 / rule.smoothing).min(1.0);
+            self.rate += beta * ((turn - self.last_turn) / dt as f32 - self.rate);
+        }
+        self.last_turn = turn;
+        self.holding = rested >= rule.seconds;
+        if !self.holding {
+            self.held = None;
+            return None;
+        }
+        // Hold the corrected heading where it came to rest: whatever the drift does
+        // meanwhile (a steady rate or a wandering one), the correction cancels it. The
+        // smoothed turn lags the drift by the low-pass's delay (one time constant per
+        // stage), so it is carried on by its rate over that delay.
+        let delay = rule.smoothing * if rule.two_stage { 2.0 } else { 1.0 };
+        let target = wrap(self.angle - turn - self.rate * delay);
+        let gap = match self.held {
+            None => wrap(angle - target),
+            Some((_, gap)) => gap * (-(dt as f32) / HOLD_EASE).exp(),
+        };
+        self.held = Some((target, gap));
+        Some((turn, rested))
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -280,7 +511,9 @@ struct SensorState {
     angle: f32,
     /// `Ry(angle)`, kept with it (every constraint the sensor is in uses it).
     turn: Quat,
+    /// The still and quiet rest detectors (see [`RestRule`]).
     rest: Option<Rest>,
+    quiet: Option<Rest>,
 }
 
 /// Unknowns: per joint, the heading error's offset `a` and rate `b`
@@ -397,23 +630,21 @@ pub struct HeadingCorrector {
     /// Joints `build` has seen measured (a bit per joint index): it has nothing to add
     /// while the measured set stays within them.
     built: u32,
-    /// Cosines of half the rest thresholds ([`REST_DEG`], [`REST_READING_DEG`]).
-    rest_cos: (f32, f32),
+    /// The still and quiet rest rules ([`RestRule::still`], [`RestRule::quiet`]).
+    rules: [RestRule; 2],
 }
 
-/// Rest: the smoothed orientation stays within this of its reference (ignoring turns
-/// about the vertical), degrees…
-const REST_DEG: f32 = 1.0;
-/// … and every reading within this (sensor noise and two-decimal quantisation stay
-/// under it), degrees…
-const REST_READING_DEG: f32 = 3.0;
-/// … for this long, seconds.
-const REST_SECONDS: f64 = 3.0;
-/// … and turns about the vertical slower than this, degrees per second (6 °/min: above
-/// any drift, below a person turning on purpose).
+/// A quiet segment's mean heading over the second half of its settling may differ from
+/// the first half's by this much, degrees: what drift can turn in half the settling
+/// ([`REST_MAX_TURN_DEG_PER_S`] × 18 s = 4.5°) and a 2.3° sway at 0.13 Hz leaves in
+/// the means (up to 0.6°). A turn made on purpose is faster.
+const QUIET_TURN_DEG: f32 = 5.0;
+/// At rest, turns about the vertical are slower than this, degrees per second (15 °/min:
+/// above any drift, below a person turning on purpose).
 const REST_MAX_TURN_DEG_PER_S: f32 = 0.25;
-/// Time constant of the orientation smoothing of the rest detector, seconds.
-const REST_SMOOTHING: f32 = 0.5;
+/// Time constant with which a resting sensor's correction eases onto the one that holds
+/// its heading, seconds.
+const HOLD_EASE: f32 = 1.0;
 /// How much the smoothed heading may wander by noise within a second at rest, radians.
 const REST_TURN_NOISE: f32 = 0.003;
 /// Largest twist deviation a posture observation counts with, radians (a larger one is
@@ -423,10 +654,10 @@ const POSTURE_CLAMP: f32 = 1.0;
 const MAX_STEP: f64 = 0.1;
 /// Seconds between solves of the fit.
 const SOLVE_INTERVAL: f32 = 0.1;
-/// Information (1/rad²·s) per second of observation: hinge, posture, rest.
+/// Information (1/rad²·s) per second of observation: hinge, posture (rest: in
+/// [`RestRule`]).
 const HINGE_WEIGHT: f64 = 1.0 / (0.035 * 0.035);
 const POSTURE_WEIGHT: f64 = 1.0 / (0.3 * 0.3);
-const REST_WEIGHT: f64 = 1.0 / (0.01 * 0.01);
 /// Prior spread of each sensor's heading offset (rad) and drift rate (rad/s): what the
 /// fit falls back to where nothing is observed.
 const PRIOR_OFFSET: f64 = 0.5;
@@ -487,10 +718,7 @@ impl HeadingCorrector {
             active: Vec::with_capacity(UNKNOWNS),
             slots: [None; Joint::COUNT],
             built: 0,
-            rest_cos: (
-                (0.5 * REST_DEG.to_radians()).cos(),
-                (0.5 * REST_READING_DEG.to_radians()).cos(),
-            ),
+            rules: [RestRule::still(), RestRule::quiet()],
         }
     }
 
@@ -536,7 +764,7 @@ impl HeadingCorrector {
             angle: s.angle,
             rate: -self.normal.solution[2 * i + 1] as f32,
             confidence: (seen / (seen + 100.0)) as f32,
-            at_rest: s.rest.is_some_and(|r| r.holding),
+            at_rest: [s.rest, s.quiet].iter().flatten().any(|r| r.holding),
         }
     }
 
@@ -580,6 +808,7 @@ impl HeadingCorrector {
                 angle: 0.0,
                 turn: Quat::IDENTITY,
                 rest: None,
+                quiet: None,
             });
         }
         for j in Joint::ALL {
@@ -804,67 +1033,36 @@ impl HeadingCorrector {
                 }
             }
         }
-        // Rest: a still segment's raw heading changes only by its drift.
-        let alpha = (dt as f32 / REST_SMOOTHING).min(1.0);
+        // Rest: a still (or quietly swaying) segment's raw heading changes only by its
+        // drift: that measures its rate, and the segment's corrected heading is held.
         for s in &mut self.sensors {
             let Some(q) = measured[s.joint.index()] else {
                 s.rest = None;
+                s.quiet = None;
                 continue;
             };
-            let rest = s.rest.get_or_insert(Rest {
-                smoothed: q,
-                reference: q,
-                since: now,
-                holding: false,
-                checkpoint: (now, 0.0),
-            });
-            let sq = if rest.smoothed.dot(q) < 0.0 { -q } else { q };
-            // A first-order low-pass; a normalised lerp (its steps are small).
-            rest.smoothed = rest.smoothed.lerp(sq, alpha).normalize();
-            let from_reference = rest.smoothed * rest.reference.inverse();
-            let turn = vertical_twist(from_reference);
-            // The smoothed orientation without that turn must stay near the reference,
-            // and each reading without its own too (a moving limb's smoothed
-            // orientation can look still while it swings to and fro).
-            let (rest_cos, reading_cos) = self.rest_cos;
-            let still = within(
-                untwisted(from_reference) * rest.reference,
-                rest.reference,
-                rest_cos,
-            ) && within(
-                untwisted(sq * rest.reference.inverse()) * rest.reference,
-                rest.reference,
-                reading_cos,
-            );
-            let rested = now - rest.since;
-            // Within the last second as well as since the rest began: a turn that starts
-            // after a long rest (a pivot) is not drift, however little it has turned yet.
-            let (t0, turn0) = rest.checkpoint;
-            let recent = (turn - turn0).abs();
-            let recent_allowed = REST_MAX_TURN_DEG_PER_S.to_radians()
-                * ((now - t0) as f32).max(1.0)
-                + REST_TURN_NOISE;
-            if !still
-                || turn.abs() > REST_MAX_TURN_DEG_PER_S.to_radians() * (rested as f32).max(1.0)
-                || recent > recent_allowed
-            {
-                *rest = Rest {
-                    smoothed: rest.smoothed,
-                    reference: rest.smoothed,
-                    since: now,
-                    holding: false,
-                    checkpoint: (now, 0.0),
+            let i = s.joint.index();
+            for (rest, rule) in [
+                (&mut s.rest, &self.rules[0]),
+                (&mut s.quiet, &self.rules[1]),
+            ] {
+                let state = rest.get_or_insert_with(|| Rest::new(q, now, s.angle, rule));
+                // A detector with a step takes the time since its last update as its step
+                // (at most its step or a frame's longest, whichever is longer).
+                let dt = if rule.step > 0.0 {
+                    let since = now - state.updated;
+                    if since < rule.step {
+                        continue;
+                    }
+                    since.min(MAX_STEP.max(rule.step))
+                } else {
+                    dt
                 };
-                continue;
-            }
-            if now - t0 >= 1.0 {
-                rest.checkpoint = (now, turn);
-            }
-            rest.holding = rested >= REST_SECONDS;
-            if rest.holding {
-                let i = s.joint.index();
-                self.normal
-                    .add(&[(2 * i + 1, rested)], f64::from(turn), REST_WEIGHT * dt);
+                state.updated = now;
+                if let Some((turn, rested)) = state.update(rule, q, now, dt, s.angle) {
+                    self.normal
+                        .add(&[(2 * i + 1, rested)], f64::from(turn), rule.weight * dt);
+                }
             }
         }
         self.since_solve += dt as f32;
@@ -890,8 +1088,13 @@ impl HeadingCorrector {
             let target = self.target(joint, age);
             let rate = -self.normal.solution[2 * joint.index() + 1] as f32;
             let s = &mut self.sensors[k];
-            s.angle = wrap(s.angle + rate * dt as f32);
-            s.angle = wrap(s.angle + follow * wrap(target - s.angle));
+            let held = s.rest.and_then(|r| r.held).or(s.quiet.and_then(|r| r.held));
+            if let Some((held, gap)) = held {
+                s.angle = wrap(held + gap);
+            } else {
+                s.angle = wrap(s.angle + rate * dt as f32);
+                s.angle = wrap(s.angle + follow * wrap(target - s.angle));
+            }
             s.turn = Quat::from_rotation_y(s.angle);
         }
     }
@@ -1009,6 +1212,102 @@ mod tests {
         for corr in c.corrections() {
             assert!(corr.at_rest, "{:?} not at rest", corr.joint);
         }
+    }
+
+    /// A hanging upper arm swaying as a standing person's does: turned about the
+    /// vertical by the trunk's twist (2.3° at 0.13 Hz) and swinging 2.9° at 0.21 Hz,
+    /// after `turn` radians about the vertical (made between 5 s and 15 s).
+    fn swaying_arm(t: f64, turn: f32) -> Quat {
+        let tf = t as f32;
+        let tau = core::f32::consts::TAU;
+        let made = turn * ((tf - 5.0) / 10.0).clamp(0.0, 1.0);
+        let twist = 0.04 * (tau * 0.13 * tf).sin();
+        let swing = 0.05 * (tau * 0.21 * tf).sin();
+        Quat::from_rotation_y(made + twist) * Quat::from_rotation_x(swing)
+    }
+
+    /// Runs one swaying arm for `seconds` with heading drift `drift(t)` (radians) and
+    /// returns, per 10 s window from 60 s on, the corrected heading's mean error
+    /// against the truth's (degrees), and whether it was at rest at the end.
+    fn sway(seconds: f64, turn: f32, drift: impl Fn(f64) -> f32) -> (Vec<f32>, bool) {
+        let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        let j = Joint::LeftUpperArm;
+        let mut rng = SimRng::fork(3, 1);
+        let (mut sum, mut out) = (0.0f32, Vec::new());
+        for k in 0..(seconds * 100.0) as usize {
+            let t = k as f64 * 0.01;
+            let truth = swaying_arm(t, turn);
+            let noise = rng.small_rotation(0.3f32.to_radians());
+            let mut m = [None; Joint::COUNT];
+            m[j.index()] = Some(Quat::from_rotation_y(drift(t)) * truth * noise);
+            c.apply(t, &mut m);
+            if t >= 60.0 {
+                sum +=
+                    wrap(heading_of(m[j.index()].unwrap(), Vec3::Z) - heading_of(truth, Vec3::Z));
+                if k % 1000 == 999 {
+                    out.push((sum / 1000.0).to_degrees());
+                    sum = 0.0;
+                }
+            }
+        }
+        (out, c.correction(j).is_some_and(|h| h.at_rest))
+    }
+
+    #[test]
+    fn a_swaying_segment_with_a_wandering_drift_keeps_its_heading() {
+        // The drift rate wanders between 1 and 5 °/min (a raw gyro's bias walking): 27°
+        // in ten minutes, more than a steady rate fits. The arm is never still (the
+        // still rest never holds it), but it only sways about a fixed mean: once its
+        // quiet rest holds (39 s, with the drift of that time in it: 2°), its heading
+        // stays put to within a fraction of a degree.
+        let rate = |t: f64| (3.0 + 2.0 * (core::f64::consts::TAU * t / 300.0).sin()) / 60.0;
+        let drift = |t: f64| {
+            let w = core::f64::consts::TAU / 300.0;
+            ((3.0 * t - 2.0 / w * ((w * t).cos() - 1.0)) / 60.0).to_radians() as f32
+        };
+        assert!((rate(75.0) - 5.0 / 60.0).abs() < 1e-9);
+        assert!(drift(600.0).to_degrees() > 25.0);
+        let (errors, at_rest) = sway(600.0, 0.0, drift);
+        assert!(errors[0].abs() < 2.5, "{errors:?}");
+        let creep = errors
+            .iter()
+            .fold(0f32, |a, e| a.max((e - errors[0]).abs()));
+        assert!(creep < 0.3, "{errors:?}");
+        assert!(at_rest);
+    }
+
+    #[test]
+    fn a_segment_that_turned_and_then_sways_is_held_where_it_now_faces() {
+        // Without drift: a 30° turn, then swaying. The rest settles after the turn and
+        // holds the new heading, not one the smoothing lagged behind at.
+        let (errors, at_rest) = sway(180.0, 30f32.to_radians(), |_| 0.0);
+        let worst = errors.iter().fold(0f32, |a, e| a.max(e.abs()));
+        assert!(worst < 0.2, "{errors:?}");
+        assert!(at_rest);
+    }
+
+    #[test]
+    fn a_segment_turning_slowly_on_purpose_is_not_held() {
+        // 0.5 °/s (30 °/min: twice the fastest turn rest takes for drift) about the
+        // vertical while swaying: never at rest, and its heading follows the turn.
+        let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        let j = Joint::LeftUpperArm;
+        let mut held = false;
+        let mut worst = 0f32;
+        for k in 0..(300 * 100) {
+            let t = k as f64 * 0.01;
+            let truth =
+                Quat::from_rotation_y((0.5f32 * t as f32).to_radians()) * swaying_arm(t, 0.0);
+            let mut m = [None; Joint::COUNT];
+            m[j.index()] = Some(truth);
+            c.apply(t, &mut m);
+            held |= c.correction(j).is_some_and(|h| h.at_rest);
+            worst = worst.max(
+                wrap(heading_of(m[j.index()].unwrap(), Vec3::Z) - heading_of(truth, Vec3::Z)).abs(),
+            );
+        }
+        assert!(!held);
+        assert!(worst.to_degrees() < 0.5, "{}°", worst.to_degrees());
     }
 
     #[test]
