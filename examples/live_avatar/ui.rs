@@ -388,8 +388,8 @@ fn panels(
                 .striped(true)
                 .show(ui, |ui| {
                     for h in [
-                        "sensor", "bone", "link", "Hz", "drops", "rejected", "seen", "heading",
-                        "orient.",
+                        "sensor", "bone", "link", "Hz", "drops", "rejected", "seen", "noise",
+                        "heading", "orient.",
                     ] {
                         ui.strong(h);
                     }
@@ -434,6 +434,17 @@ fn panels(
                                 format!("{:.0} ms", (now - s.last_seen) * 1000.0)
                             },
                         );
+                        // A fused sensor's reading noise, as the smoothing measures it.
+                        match links.reading_noise_deg(key) {
+                            Some(n) => ui.colored_label(color, format!("{n:.2}°")).on_hover_text(
+                                "reading noise (σ per axis) the smoothing measures from the \
+                                 readings; a quieter sensor is smoothed less",
+                            ),
+                            None => ui.colored_label(color, "–").on_hover_text(
+                                "raw sensor (fused on the host, not smoothed again) or \
+                                 smoothing off",
+                            ),
+                        };
                         // The heading correction of this sensor's segment: the turn
                         // applied, the drift rate it cancels, how well the body's
                         // constraints see it, and whether it is held at rest.

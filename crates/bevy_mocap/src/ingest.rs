@@ -103,6 +103,15 @@ impl MocapLinks {
             .collect()
     }
 
+    /// A fused sensor's reading noise as the plugin's smoothing measures it, degrees (σ per
+    /// axis); `None` for raw sensors, sensors not seen yet, or with smoothing off.
+    pub fn reading_noise_deg(&self, key: SensorKey) -> Option<f32> {
+        self.fusion
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .noise_deg(key)
+    }
+
     /// The simulated suit, if one runs (its ground truth is what tests compare with).
     pub fn simulated_suit(&self) -> Option<&Suit> {
         self.sim.as_ref().map(|s| s.stream.suit())

@@ -277,3 +277,41 @@ fn sensor_rates_are_the_sensors_own_even_at_a_low_frame_rate() {
     assert_eq!(rates.len(), 10);
     assert!(rates.iter().all(|r| (r - 100.0).abs() <= 1.0), "{rates:?}");
 }
+
+#[test]
+fn each_fused_sensors_reading_noise_is_measured() {
+    // The simulated suit's DMP readings carry 0.3° of white noise and the text
+    // protocol's two decimals (about 0.3° more: ±0.005 per component), together about
+    // 0.45°: the smoothing measures that for every sensor, within the motion's share,
+    // and knows nothing of a sensor that never sent.
+    let mut app = common::app(
+        MocapPlugin::new().with_source(MocapSource::Simulated(SimulatedSuit::new(common::clip()))),
+        30.0,
+    );
+    for _ in 0..150 {
+        app.update();
+    }
+    let keys: Vec<SensorKey> = app
+        .world()
+        .resource::<SensorReadings>()
+        .iter()
+        .map(|(k, _)| k)
+        .collect();
+    assert_eq!(keys.len(), 10);
+    let links = app.world().resource::<MocapLinks>();
+    let noise: Vec<f32> = keys
+        .iter()
+        .map(|&k| {
+            links
+                .reading_noise_deg(k)
+                .expect("a fused sensor has a smoother")
+        })
+        .collect();
+    eprintln!("measured reading noise: {noise:?}");
+    assert!(noise.iter().all(|n| (0.3..0.7).contains(n)), "{noise:?}");
+    let unknown = SensorKey {
+        link: 0,
+        id: SensorId(b'#'),
+    };
+    assert_eq!(links.reading_noise_deg(unknown), None);
+}

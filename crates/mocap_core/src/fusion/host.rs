@@ -93,6 +93,14 @@ impl HostFusion {
         self.smoothers[i].1.smooth(time, q)
     }
 
+    /// A fused sensor's reading noise as its smoother measures it (degrees, σ per axis;
+    /// [`OrientationSmoother::noise_deg`]): `None` for a sensor without a smoother (raw,
+    /// not seen yet, or smoothing off).
+    pub fn noise_deg(&self, key: SensorKey) -> Option<f32> {
+        let i = self.smoothers.binary_search_by(|(k, _)| k.cmp(&key)).ok()?;
+        Some(self.smoothers[i].1.noise_deg())
+    }
+
     /// Raw samples a filter rejected (non-finite values).
     pub fn rejected(&self) -> u64 {
         self.rejected
@@ -203,6 +211,10 @@ mod tests {
             assert_eq!(out, alone.smooth(t, jitter(k)));
         }
         assert!(out.angle_between(Quat::IDENTITY) < 0.05f32.to_radians());
+        // The noise each smoother measured is the one its stream has.
+        assert_eq!(f.noise_deg(key(b'm')), Some(alone.noise_deg()));
+        assert!(alone.noise_deg() > 0.1, "{}", alone.noise_deg());
+        assert_eq!(f.noise_deg(key(b's')), None);
         let q = Quat::from_rotation_z(0.4);
         assert_eq!(f.orientation(key(b's'), 2.0, &fused(q)), Some(q));
         // Off: every reading passes unchanged.
@@ -254,5 +266,7 @@ mod tests {
         let again = f.orientation(key(b'm'), 2.005, &sample(raw(accel), Some(2_005_000)));
         let up = again.unwrap().inverse() * Vec3::Z;
         assert!(up.angle_between(expected) < 1f32.to_radians());
+        // Host-fused sensors are not smoothed: no reading noise to show.
+        assert_eq!(f.noise_deg(key(b'm')), None);
     }
 }
