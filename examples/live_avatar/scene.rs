@@ -9,7 +9,8 @@
 //! centre (the bundled clip walks about 2.9 m toward it), and stays fixed.
 
 use crate::avatar::AvatarRoot;
-use bevy::camera::RenderTarget;
+use bevy::camera::visibility::RenderLayers;
+use bevy::camera::{RenderTarget, Viewport};
 use bevy::image::Image;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
@@ -33,7 +34,7 @@ impl Plugin for ScenePlugin {
             })
             .init_resource::<ViewMode>()
             .add_systems(Startup, (setup, keep_real_time))
-            .add_systems(Update, (draw_grid, orbit_controls))
+            .add_systems(Update, (draw_grid, orbit_controls, fit_viewer_viewport))
             .add_systems(PostUpdate, follow_head.after(TransformSystems::Propagate));
     }
 }
@@ -177,6 +178,18 @@ fn setup(
         Transform::from_xyz(0.0, 1.2, MIRROR_Z + 0.03),
     ));
 
+    // The panels: a camera of their own over the whole window, drawing nothing of the
+    // scene, so the viewer's view can be fitted between them.
+    commands.spawn((
+        Camera2d,
+        Camera {
+            order: 1,
+            clear_color: ClearColorConfig::None,
+            ..default()
+        },
+        PrimaryEguiContext,
+        RenderLayers::none(),
+    ));
     // The viewer.
     commands.spawn((
         Camera3d::default(),
@@ -185,7 +198,6 @@ fn setup(
             ..default()
         },
         Msaa::Off,
-        PrimaryEguiContext,
         ViewerCamera {
             yaw: 0.45,
             pitch: 0.3,
@@ -258,6 +270,40 @@ fn orbit_controls(
             -cam.yaw.cos() * cam.pitch.cos(),
         ) * cam.distance;
         *tf = Transform::from_translation(target + offset).looking_at(target, Vec3::Y);
+    }
+}
+
+/// Fits the viewer's view into the part of the window the panels leave free (the
+/// panels draw over the whole window from their own camera), so the camera's centre, where
+/// the avatar is followed to, is the middle of what can be seen.
+fn fit_viewer_viewport(
+    ui_state: Res<crate::ui::UiState>,
+    windows: Query<&Window, With<bevy::window::PrimaryWindow>>,
+    mut cams: Query<&mut Camera, With<ViewerCamera>>,
+) {
+    let (Some((rect, points)), Ok(window)) = (ui_state.free_rect, windows.single()) else {
+        return;
+    };
+    let size = UVec2::new(window.physical_width(), window.physical_height());
+    if size.x == 0 || size.y == 0 || !(points.is_finite() && points > 0.0) {
+        return;
+    }
+    let px = |v: f32, max: u32| ((v * points).round().max(0.0) as u32).min(max);
+    let min = UVec2::new(px(rect.min.x, size.x - 1), px(rect.min.y, size.y - 1));
+    let max = UVec2::new(px(rect.max.x, size.x), px(rect.max.y, size.y));
+    let viewport = Viewport {
+        physical_position: min,
+        physical_size: max.saturating_sub(min).max(UVec2::ONE),
+        ..default()
+    };
+    for mut camera in &mut cams {
+        let same = camera.viewport.as_ref().is_some_and(|v| {
+            v.physical_position == viewport.physical_position
+                && v.physical_size == viewport.physical_size
+        });
+        if !same {
+            camera.viewport = Some(viewport.clone());
+        }
     }
 }
 

@@ -63,6 +63,10 @@ pub struct UiState {
     pub playback_error: String,
     pub ports: Vec<mocap_ingest::discovery::PortInfo>,
     pub frame_ms: f64,
+    /// The part of the window the panels leave free, in egui points, and the points'
+    /// size in pixels: the 3D view is fitted into it (`scene::fit_viewer_viewport`), so
+    /// the avatar is never behind a panel.
+    pub free_rect: Option<(egui::Rect, f32)>,
 }
 
 impl Default for UiState {
@@ -80,6 +84,7 @@ impl Default for UiState {
             playback_error: String::new(),
             ports: mocap_ingest::discovery::list_ports(),
             frame_ms: 0.0,
+            free_rect: None,
         }
     }
 }
@@ -675,5 +680,10 @@ fn panels(
                 );
             }
         });
+    // What the panels left: the 3D view goes there.
+    ui_state.free_rect = Some((
+        viewport_ui.available_rect_before_wrap(),
+        ctx.pixels_per_point(),
+    ));
     Ok(())
 }
