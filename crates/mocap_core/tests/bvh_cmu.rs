@@ -144,6 +144,7 @@ fn cmu_retarget_points_every_bone_like_the_source() {
         .as_dvec3(),
     );
     let mut worst = 0.0f64;
+    let mut neck_bend = 0.0f64;
     for f in (0..clip.frame_count()).step_by(7) {
         let src = clip.world_transforms(f);
         let pose = rt.pose(f);
@@ -156,17 +157,21 @@ fn cmu_retarget_points_every_bone_like_the_source() {
                 .as_dvec3();
             worst = worst.max(d_src.angle_between(d_can).to_degrees());
         }
-        // CMU's neck is two joints (lowerneck, Neck): the canonical neck follows the
-        // first, so compare with where that bone alone would point.
+        // CMU's neck is two bones (lowerneck, Neck): the canonical neck points along
+        // their chord, from lowerneck to the head joint, as it is in this frame; where
+        // lowerneck alone would put it differs by the Neck joint's bend.
         let (ln, head) = (map.get(Joint::Neck).unwrap(), map.get(Joint::Head).unwrap());
         let rest = clip.rest_positions();
-        let d_src = (src[ln].rotation * (rest[head] - rest[ln])).normalize();
+        let d_src = (src[head].position - src[ln].position).normalize();
         let d_can = (can.position(Joint::Head).unwrap() - can.position(Joint::Neck).unwrap())
             .normalize()
             .as_dvec3();
         worst = worst.max(d_src.angle_between(d_can).to_degrees());
-        // Every segment's world rotation relative to its T-pose matches the source's.
-        for joint in Joint::ALL {
+        let first_bone_only = (src[ln].rotation * (rest[head] - rest[ln])).normalize();
+        neck_bend = neck_bend.max(first_bone_only.angle_between(d_src).to_degrees());
+        // Every segment's world rotation relative to its T-pose matches the source's (the
+        // neck's only up to that bend: it is swung onto the chord).
+        for joint in Joint::ALL.into_iter().filter(|&j| j != Joint::Neck) {
             let s = map.get(joint).unwrap();
             let canonical = can.rotation(joint).unwrap().as_dquat() * rt.facing().inverse();
             let source = src[s].rotation * rt.source_t_pose(joint).unwrap().inverse();
@@ -178,8 +183,9 @@ fn cmu_retarget_points_every_bone_like_the_source() {
         assert!(pose.root_position.as_dvec3().abs_diff_eq(root, 1e-5));
     }
     eprintln!(
-        "CMU retarget: worst bone direction difference {worst:.2e}°; rest foot slopes {src_slope:.1}° (CMU) and {can_slope:.1}° (canonical)"
+        "CMU retarget: worst bone direction difference {worst:.2e}°; rest foot slopes {src_slope:.1}° (CMU) and {can_slope:.1}° (canonical); the neck's chord bends up to {neck_bend:.1}° from its first bone"
     );
+    assert!(neck_bend > 5.0, "{neck_bend}°");
     assert!((can_slope - src_slope).abs() > 10.0);
     assert!(worst < 1e-3, "{worst}°");
 }

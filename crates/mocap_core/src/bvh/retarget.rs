@@ -36,6 +36,10 @@
 //! canonical T-pose, turned to face where the source faces); in general each canonical
 //! bone points exactly where its source bone points (`C_c·d_can ∥ S_s·d_src`), feet
 //! excepted (above).
+//! A canonical segment made of several source bones (CMU's `lowerneck` and `Neck` make
+//! the neck: a joint with channels lies between the segment's source joint and the one
+//! playing its canonical end) is then swung, by the shortest rotation, onto their chord as
+//! it is in the frame, so the canonical end sits where the source's does.
 //! Canonical joints without a source follow their parent (identity local rotation).
 //! The root position is the source root's world position times
 //! [`Retargeter::scale`]: canonical hip height over source hip height, both measured
@@ -80,6 +84,10 @@ pub struct Retargeter<'a> {
     skeleton: &'a Skeleton,
     facing: DQuat,
     swing: [DQuat; Joint::COUNT],
+    /// Canonical joints whose segment spans several source bones (CMU's `lowerneck` and
+    /// `Neck` make the canonical neck): (source joint, the source joint of the segment's
+    /// canonical end, the canonical segment direction at rest, unit).
+    chords: [Option<(usize, usize, DVec3)>; Joint::COUNT],
     scale: f64,
 }
 
@@ -140,6 +148,23 @@ impl<'a> Retargeter<'a> {
             };
         }
 
+        let mut chords = [None; Joint::COUNT];
+        for bone in skeleton.bones() {
+            let c = bone.joint;
+            let (Some(s), Some(end)) = (map.get(c), c.primary_child()) else {
+                continue;
+            };
+            let (Some(sk), Some(ck), Some(cc)) = (map.get(end), can_rest(end), can_rest(c)) else {
+                continue;
+            };
+            let d_can = ck - cc;
+            if (src_rest[sk] - src_rest[s]).length() > MIN_LENGTH
+                && d_can.length() > MIN_LENGTH
+                && geometry.bends_between(s, sk)
+            {
+                chords[c.index()] = Some((s, sk, d_can.normalize()));
+            }
+        }
         let hips = map.get(Joint::Hips).unwrap_or(0);
         let scale = scale(bvh, &src_rest, src_rest[hips], skeleton);
         let chains = Chains::new(bvh, &map);
@@ -150,6 +175,7 @@ impl<'a> Retargeter<'a> {
             skeleton,
             facing,
             swing,
+            chords,
             scale,
         })
     }
@@ -192,12 +218,23 @@ impl<'a> Retargeter<'a> {
             let c = bone.joint;
             let parent = self.skeleton.parent(c);
             let parent_world = parent.map_or(DQuat::IDENTITY, |p| canonical_world[p.index()]);
-            let w = match self.map.get(c) {
+            let mut w = match self.map.get(c) {
                 Some(s) => {
                     (at(s).rotation * self.facing * self.swing[c.index()].inverse()).normalize()
                 }
                 None => parent_world,
             };
+            // A segment made of several source bones points along their chord as it is now
+            // (its twist from the first bone), so the next joint sits where the source's
+            // does, however the bones between bend.
+            if let Some((s, sk, d_can)) = self.chords[c.index()] {
+                let chord = at(sk).position - at(s).position;
+                if chord.length() > MIN_LENGTH {
+                    let swing =
+                        DQuat::from_rotation_arc((w * d_can).normalize(), chord.normalize());
+                    w = (swing * w).normalize();
+                }
+            }
             canonical_world[c.index()] = w;
             let local: Quat = (parent_world.inverse() * w).normalize().as_quat();
             pose.set_rotation(c, local);
@@ -343,6 +380,22 @@ struct Geometry<'g> {
 }
 
 impl Geometry<'_> {
+    /// Whether `descendant` lies below `ancestor` with a joint between them that has
+    /// channels (so the chord from one to the other bends with the motion).
+    fn bends_between(&self, ancestor: usize, descendant: usize) -> bool {
+        let joints = self.bvh.joints();
+        let mut j = descendant;
+        let mut bends = false;
+        while let Some(p) = joints[j].parent {
+            if p == ancestor {
+                return bends;
+            }
+            bends |= !joints[p].channels.is_empty();
+            j = p;
+        }
+        false
+    }
+
     fn is_ancestor(&self, ancestor: usize, mut joint: usize) -> bool {
         while let Some(p) = self.bvh.joints()[joint].parent {
             if p == ancestor {
