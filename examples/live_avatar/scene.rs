@@ -187,6 +187,7 @@ fn setup(
             clear_color: ClearColorConfig::None,
             ..default()
         },
+        Msaa::Off,
         PrimaryEguiContext,
         RenderLayers::none(),
     ));

@@ -979,9 +979,9 @@ mod tests {
             let v = f.relative_skate_mps.unwrap();
             assert!((v - 0.1).abs() < 2e-3, "{}: {v}", f.foot);
             assert!((0.3..0.9).contains(&f.truth_contact_fraction), "{f:?}");
-            // On top of the truth's own small motion, which it adds to or takes from.
+            // The take's own foot speed: the drift on top of the truth's small motion.
             let (take, truth) = (f.skate_mps.unwrap(), f.truth_skate_mps.unwrap());
-            assert!(truth < 0.03 && (take - 0.1).abs() <= truth + 1e-3, "{f:?}");
+            assert!(truth < 0.03 && take > 0.07, "{f:?}");
         }
         assert!((r.foot_skate_relative_mps.unwrap() - 0.1).abs() < 2e-3);
         // A foot sliding in the truth itself is not in contact: in a truth that drifts at

@@ -151,6 +151,11 @@ impl<'a> Retargeter<'a> {
         let mut chords = [None; Joint::COUNT];
         for bone in skeleton.bones() {
             let c = bone.joint;
+            // (A foot keeps its rotation from the rest pose, above, whatever lies between
+            // its source joints.)
+            if matches!(c, Joint::LeftFoot | Joint::RightFoot) {
+                continue;
+            }
             let (Some(s), Some(end)) = (map.get(c), c.primary_child()) else {
                 continue;
             };

@@ -31,9 +31,14 @@
 //!   where it came to rest, whatever the drift does meanwhile, and the turn measures
 //!   its drift rate directly — the only absolute heading information the body has.
 //!   Two detectors run on every sensor: *still* (every reading within 3°, smoothed over
-//!   0.5 s within 1°, for 3 s) and *quiet* (readings within 8° while a two-stage 6 s
-//!   low-pass settles for 36 s and its mean heading does not move on, then smoothed
-//!   within 1.5°), both taking no turn faster than 15 °/min for drift.
+//!   0.5 s within 1°, for 3 s) and *quiet* (every reading within 8° of the first while a
+//!   two-stage 6 s low-pass settles for 36 s, the mean heading of the second half of
+//!   that time within 5° of the first half's; then smoothed within 1.5° and every
+//!   reading within 8°, for 3 s), both taking no turn faster than 15 °/min for drift.
+//!   What is held is the smoothed corrected heading; the correction runs ahead of its
+//!   smoothed value by the smoothing's delay times its rate, and eases onto the hold
+//!   over 1 s. After a gap in the frames (or with the corrector off meanwhile) rests
+//!   start over.
 //!
 //! Each sensor's heading error is modelled as `a + b·t` (an offset and a steady drift
 //! rate, `t` seconds since the corrector started). Every frame, each constraint adds a
@@ -288,18 +293,25 @@ struct Rest {
     /// The turn about the vertical at the last whole second of the rest (time, radians):
     /// each second may add no more than drift can.
     checkpoint: (f64, f32),
-    /// The correction applied when the reference was taken (radians about +Y).
-    angle: f32,
+    /// The applied correction (radians about +Y) smoothed as the orientation is (both
+    /// stages), and its smoothed value when the reference was taken: the corrected
+    /// heading smoothed is the smoothed heading plus it.
+    angle_stage: f32,
+    angle_smoothed: f32,
+    angle_ref: f32,
+    /// When the smoothing last started afresh.
+    smooth_start: f64,
     /// When it was last updated.
     updated: f64,
-    /// The turn about the vertical since the reference in the last frame, and how fast
-    /// it grows (smoothed over the rule's smoothing time), radians and radians/s.
+    /// The smoothed orientation's turn about the vertical since the reference (since the
+    /// first reading while settling) at the last update, and how fast it grows (smoothed
+    /// over [`RATE_SMOOTHING`] times the rule's smoothing; carried on through restarts
+    /// that keep the smoothing), radians and radians/s.
     last_turn: f32,
     rate: f32,
     /// While holding: the correction that keeps the corrected heading where it came to
-    /// rest (`angle − turn`), and how far the applied one still is from it (eased out
-    /// over [`HOLD_EASE`]).
-    held: Option<(f32, f32)>,
+    /// rest (the sensor eases onto it, [`SensorState::hold`]).
+    held: Option<f32>,
 }
 
 /// What counts as rest for one detector. Two run on every sensor: *still* (a segment
@@ -388,7 +400,10 @@ impl Rest {
             halves: [(0.0, 0.0); 2],
             holding: false,
             checkpoint: (now, 0.0),
-            angle,
+            angle_stage: angle,
+            angle_smoothed: angle,
+            angle_ref: angle,
+            smooth_start: now,
             updated: now,
             last_turn: 0.0,
             rate: 0.0,
@@ -396,17 +411,32 @@ impl Rest {
         }
     }
 
-    /// Starts over from the current smoothed orientation at reading `q`.
-    /// Starts over at reading `q`: a rule that settles smooths afresh from it (a smoothed
-    /// orientation still catching up with a turn would read as drift once settled), the
-    /// still rule keeps its smoothed orientation as the new reference.
+    /// Starts over at reading `q`. A rule that settles smooths afresh from it (a smoothed
+    /// orientation still catching up with a turn would read as drift once settled); the
+    /// still rule keeps its smoothing, and its rate, with the smoothed orientation as the
+    /// new reference.
     fn restart(&mut self, q: Quat, now: f64, angle: f32, rule: &RestRule) {
-        let (smoothed, stage) = (self.smoothed, self.stage);
+        let kept = *self;
         *self = Rest::new(q, now, angle, rule);
         if self.settled {
-            (self.smoothed, self.stage) = (smoothed, stage);
-            self.reference = smoothed;
+            (self.smoothed, self.stage) = (kept.smoothed, kept.stage);
+            (self.angle_smoothed, self.angle_stage) = (kept.angle_smoothed, kept.angle_stage);
+            self.reference = kept.smoothed;
+            self.angle_ref = kept.angle_smoothed;
+            self.smooth_start = kept.smooth_start;
+            self.rate = kept.rate;
         }
+    }
+
+    /// Follows how fast the smoothed turn grows, smoothed over [`RATE_SMOOTHING`] times
+    /// the rule's smoothing (what is left of a sway in the smoothed orientation shows in
+    /// its rate, and the held correction carries the rate on over the smoothing's delay).
+    fn track(&mut self, turn: f32, dt: f64, rule: &RestRule) {
+        if dt > 0.0 {
+            let beta = (dt as f32 / (RATE_SMOOTHING * rule.smoothing)).min(1.0);
+            self.rate += beta * ((turn - self.last_turn) / dt as f32 - self.rate);
+        }
+        self.last_turn = turn;
     }
 
     /// One reading `q` (uncorrected) at `now`, `dt` after the last, with the correction
@@ -421,14 +451,23 @@ impl Rest {
         angle: f32,
     ) -> Option<(f32, f64)> {
         let q = if self.smoothed.dot(q) < 0.0 { -q } else { q };
-        // First-order low-passes; normalised lerps (their steps are small).
-        let alpha = (dt as f32 / rule.smoothing).min(1.0);
+        // First-order low-passes (normalised lerps: their steps are small), which
+        // average everything since they started until that is longer than their time
+        // constant (so a fresh start on one reading of a sway does not leave its phase
+        // in them for long).
+        let elapsed = (now - self.smooth_start).max(dt);
+        let alpha = (dt / elapsed).max(dt / f64::from(rule.smoothing)).min(1.0) as f32;
+        let angle_step = |from: f32, to: f32| wrap(from + alpha * wrap(to - from));
         if rule.two_stage {
             self.stage = self.stage.lerp(q, alpha).normalize();
             self.smoothed = self.smoothed.lerp(self.stage, alpha).normalize();
+            self.angle_stage = angle_step(self.angle_stage, angle);
+            self.angle_smoothed = angle_step(self.angle_smoothed, self.angle_stage);
         } else {
             self.smoothed = self.smoothed.lerp(q, alpha).normalize();
+            self.angle_smoothed = angle_step(self.angle_smoothed, angle);
         }
+        self.held = None;
         let untwisted_near =
             |a: Quat, b: Quat, cos: f32| within(untwisted(a * b.inverse()) * b, b, cos);
         if !self.settled {
@@ -440,6 +479,12 @@ impl Rest {
             let (sum, weight) = &mut self.halves[half];
             *sum += vertical_twist(q * self.first.inverse()) * dt as f32;
             *weight += dt as f32;
+            // (The reference is the first reading until settled.)
+            self.track(
+                vertical_twist(self.smoothed * self.reference.inverse()),
+                dt,
+                rule,
+            );
             if !steady {
                 self.restart(q, now, angle, rule);
             } else if now - self.since >= rule.settle {
@@ -449,12 +494,12 @@ impl Rest {
                 } else {
                     self.settled = true;
                     self.reference = self.smoothed;
+                    self.angle_ref = self.angle_smoothed;
                     self.since = now;
                     self.checkpoint = (now, 0.0);
-                    self.angle = angle;
+                    self.last_turn = 0.0;
                 }
             }
-            self.held = None;
             return None;
         }
         let from_reference = self.smoothed * self.reference.inverse();
@@ -472,6 +517,7 @@ impl Rest {
         let recent = (turn - turn0).abs();
         let max_turn = REST_MAX_TURN_DEG_PER_S.to_radians();
         let recent_allowed = max_turn * ((now - t0) as f32).max(1.0) + REST_TURN_NOISE;
+        self.track(turn, dt, rule);
         if !still || turn.abs() > max_turn * (rested as f32).max(1.0) || recent > recent_allowed {
             self.restart(q, now, angle, rule);
             return None;
@@ -479,27 +525,18 @@ impl Rest {
         if now - t0 >= 1.0 {
             self.checkpoint = (now, turn);
         }
-        if dt > 0.0 {
-            let beta = (dt as f32 / rule.smoothing).min(1.0);
-            self.rate += beta * ((turn - self.last_turn) / dt as f32 - self.rate);
-        }
-        self.last_turn = turn;
         self.holding = rested >= rule.seconds;
         if !self.holding {
-            self.held = None;
             return None;
         }
         // Hold the corrected heading where it came to rest: whatever the drift does
-        // meanwhile (a steady rate or a wandering one), the correction cancels it. The
-        // smoothed turn lags the drift by the low-pass's delay (one time constant per
-        // stage), so it is carried on by its rate over that delay.
+        // meanwhile (a steady rate or a wandering one), the correction cancels it. What
+        // is held is the smoothed corrected heading (the smoothed heading plus the
+        // smoothed correction: `angle_ref − turn` is what the smoothed correction must
+        // be); the correction itself runs ahead of its smoothed value by the low-pass's
+        // delay (one time constant per stage) times the rate it turns at.
         let delay = rule.smoothing * if rule.two_stage { 2.0 } else { 1.0 };
-        let target = wrap(self.angle - turn - self.rate * delay);
-        let gap = match self.held {
-            None => wrap(angle - target),
-            Some((_, gap)) => gap * (-(dt as f32) / HOLD_EASE).exp(),
-        };
-        self.held = Some((target, gap));
+        self.held = Some(wrap(self.angle_ref - turn - self.rate * delay));
         Some((turn, rested))
     }
 }
@@ -514,6 +551,10 @@ struct SensorState {
     /// The still and quiet rest detectors (see [`RestRule`]).
     rest: Option<Rest>,
     quiet: Option<Rest>,
+    /// While a rest holds the heading: which detector (0 still, 1 quiet) and how far the
+    /// applied correction still is from the one it holds (eased out over [`HOLD_EASE`],
+    /// measured afresh whenever the holding detector changes, so no switch jumps).
+    hold: Option<(u8, f32)>,
 }
 
 /// Unknowns: per joint, the heading error's offset `a` and rate `b`
@@ -642,6 +683,8 @@ const QUIET_TURN_DEG: f32 = 5.0;
 /// At rest, turns about the vertical are slower than this, degrees per second (15 °/min:
 /// above any drift, below a person turning on purpose).
 const REST_MAX_TURN_DEG_PER_S: f32 = 0.25;
+/// A rest's drift rate is smoothed over this many of its smoothing time constants.
+const RATE_SMOOTHING: f32 = 2.0;
 /// Time constant with which a resting sensor's correction eases onto the one that holds
 /// its heading, seconds.
 const HOLD_EASE: f32 = 1.0;
@@ -809,6 +852,7 @@ impl HeadingCorrector {
                 turn: Quat::IDENTITY,
                 rest: None,
                 quiet: None,
+                hold: None,
             });
         }
         for j in Joint::ALL {
@@ -901,8 +945,16 @@ impl HeadingCorrector {
             Some(last) if t > last => (t - last).min(MAX_STEP),
             _ => 0.0,
         };
+        // A gap (frames missing, or the corrector off meanwhile): what turned during it is
+        // not known to be drift, so rests start over.
+        let gap = self.last.is_some_and(|last| t - last > MAX_STEP);
         if self.last.is_none_or(|last| t > last) {
             self.last = Some(t);
+        }
+        if gap {
+            for s in &mut self.sensors {
+                (s.rest, s.quiet, s.hold) = (None, None, None);
+            }
         }
         if dt > 0.0 {
             self.step(t, t - start, dt, measured);
@@ -1037,32 +1089,37 @@ impl HeadingCorrector {
         // drift: that measures its rate, and the segment's corrected heading is held.
         for s in &mut self.sensors {
             let Some(q) = measured[s.joint.index()] else {
-                s.rest = None;
-                s.quiet = None;
+                (s.rest, s.quiet, s.hold) = (None, None, None);
                 continue;
             };
             let i = s.joint.index();
+            let mut still_holds = false;
             for (rest, rule) in [
                 (&mut s.rest, &self.rules[0]),
                 (&mut s.quiet, &self.rules[1]),
             ] {
                 let state = rest.get_or_insert_with(|| Rest::new(q, now, s.angle, rule));
                 // A detector with a step takes the time since its last update as its step
-                // (at most its step or a frame's longest, whichever is longer).
+                // (a gap longer than a frame's longest has restarted it).
                 let dt = if rule.step > 0.0 {
                     let since = now - state.updated;
                     if since < rule.step {
                         continue;
                     }
-                    since.min(MAX_STEP.max(rule.step))
+                    since.min(rule.step + MAX_STEP)
                 } else {
                     dt
                 };
                 state.updated = now;
-                if let Some((turn, rested)) = state.update(rule, q, now, dt, s.angle) {
+                // While the still rest holds, the quiet one (seeing the same drift) adds
+                // no observation of its own.
+                if let Some((turn, rested)) = state.update(rule, q, now, dt, s.angle)
+                    && !still_holds
+                {
                     self.normal
                         .add(&[(2 * i + 1, rested)], f64::from(turn), rule.weight * dt);
                 }
+                still_holds |= state.holding;
             }
         }
         self.since_solve += dt as f32;
@@ -1088,12 +1145,22 @@ impl HeadingCorrector {
             let target = self.target(joint, age);
             let rate = -self.normal.solution[2 * joint.index() + 1] as f32;
             let s = &mut self.sensors[k];
-            let held = s.rest.and_then(|r| r.held).or(s.quiet.and_then(|r| r.held));
-            if let Some((held, gap)) = held {
-                s.angle = wrap(held + gap);
-            } else {
-                s.angle = wrap(s.angle + rate * dt as f32);
-                s.angle = wrap(s.angle + follow * wrap(target - s.angle));
+            let held = (s.rest.and_then(|r| r.held).map(|h| (0, h)))
+                .or(s.quiet.and_then(|r| r.held).map(|h| (1, h)));
+            match held {
+                Some((by, held)) => {
+                    let gap = match s.hold {
+                        Some((was, gap)) if was == by => gap * (-(dt as f32) / HOLD_EASE).exp(),
+                        _ => wrap(s.angle - held),
+                    };
+                    s.hold = Some((by, gap));
+                    s.angle = wrap(held + gap);
+                }
+                None => {
+                    s.hold = None;
+                    s.angle = wrap(s.angle + rate * dt as f32);
+                    s.angle = wrap(s.angle + follow * wrap(target - s.angle));
+                }
             }
             s.turn = Quat::from_rotation_y(s.angle);
         }
@@ -1226,31 +1293,61 @@ mod tests {
         Quat::from_rotation_y(made + twist) * Quat::from_rotation_x(swing)
     }
 
-    /// Runs one swaying arm for `seconds` with heading drift `drift(t)` (radians) and
-    /// returns, per 10 s window from 60 s on, the corrected heading's mean error
-    /// against the truth's (degrees), and whether it was at rest at the end.
-    fn sway(seconds: f64, turn: f32, drift: impl Fn(f64) -> f32) -> (Vec<f32>, bool) {
+    /// One swaying arm run for `seconds`: per 5 s window, the corrected heading's mean
+    /// error against the truth's (degrees); when its heading first became held; whether
+    /// it is held at the end.
+    struct Sway {
+        errors: Vec<f32>,
+        held_from: Option<f64>,
+        held_at_end: bool,
+    }
+
+    impl Sway {
+        /// From 2 s after the hold began (it eases on over 1 s): how far the error's
+        /// mean over the last 30 s is from its mean over the first 30 s, the largest
+        /// distance of a 5 s window from that first mean (the sway's residue), and the
+        /// first mean.
+        fn creep(&self) -> (f32, f32, f32) {
+            let from = ((self.held_from.expect("held") + 2.0) / 5.0).ceil() as usize;
+            let held = &self.errors[from..];
+            let mean = |w: &[f32]| w.iter().sum::<f32>() / w.len() as f32;
+            let first = mean(&held[..6]);
+            let creep = (mean(&held[held.len() - 6..]) - first).abs();
+            let wobble = held.iter().fold(0f32, |a, e| a.max((e - first).abs()));
+            (creep, wobble, first)
+        }
+    }
+
+    /// Runs one swaying arm turned by `turn(t)` about the vertical on top of its sway,
+    /// its sensor drifting by `drift(t)` (radians).
+    fn sway(seconds: f64, turn: impl Fn(f64) -> f32, drift: impl Fn(f64) -> f32) -> Sway {
         let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
         let j = Joint::LeftUpperArm;
         let mut rng = SimRng::fork(3, 1);
-        let (mut sum, mut out) = (0.0f32, Vec::new());
+        let (mut sum, mut errors, mut held_from) = (0.0f32, Vec::new(), None);
         for k in 0..(seconds * 100.0) as usize {
             let t = k as f64 * 0.01;
-            let truth = swaying_arm(t, turn);
+            let truth = Quat::from_rotation_y(turn(t)) * swaying_arm(t, 0.0);
             let noise = rng.small_rotation(0.3f32.to_radians());
             let mut m = [None; Joint::COUNT];
             m[j.index()] = Some(Quat::from_rotation_y(drift(t)) * truth * noise);
             c.apply(t, &mut m);
-            if t >= 60.0 {
-                sum +=
-                    wrap(heading_of(m[j.index()].unwrap(), Vec3::Z) - heading_of(truth, Vec3::Z));
-                if k % 1000 == 999 {
-                    out.push((sum / 1000.0).to_degrees());
-                    sum = 0.0;
-                }
+            let held = c.correction(j).is_some_and(|h| h.at_rest);
+            if held && held_from.is_none() {
+                held_from = Some(t);
+            }
+            sum += wrap(heading_of(m[j.index()].unwrap(), Vec3::Z) - heading_of(truth, Vec3::Z));
+            if k % 500 == 499 {
+                errors.push((sum / 500.0).to_degrees());
+                sum = 0.0;
             }
         }
-        (out, c.correction(j).is_some_and(|h| h.at_rest))
+        let held_at_end = c.correction(j).is_some_and(|h| h.at_rest);
+        Sway {
+            errors,
+            held_from,
+            held_at_end,
+        }
     }
 
     #[test]
@@ -1258,8 +1355,8 @@ mod tests {
         // The drift rate wanders between 1 and 5 °/min (a raw gyro's bias walking): 27°
         // in ten minutes, more than a steady rate fits. The arm is never still (the
         // still rest never holds it), but it only sways about a fixed mean: once its
-        // quiet rest holds (39 s, with the drift of that time in it: 2°), its heading
-        // stays put to within a fraction of a degree.
+        // quiet rest holds (after 39 s, with the drift of that time in it: 2°), its
+        // heading stays put to within a fraction of a degree.
         let rate = |t: f64| (3.0 + 2.0 * (core::f64::consts::TAU * t / 300.0).sin()) / 60.0;
         let drift = |t: f64| {
             let w = core::f64::consts::TAU / 300.0;
@@ -1267,23 +1364,91 @@ mod tests {
         };
         assert!((rate(75.0) - 5.0 / 60.0).abs() < 1e-9);
         assert!(drift(600.0).to_degrees() > 25.0);
-        let (errors, at_rest) = sway(600.0, 0.0, drift);
-        assert!(errors[0].abs() < 2.5, "{errors:?}");
-        let creep = errors
-            .iter()
-            .fold(0f32, |a, e| a.max((e - errors[0]).abs()));
-        assert!(creep < 0.3, "{errors:?}");
-        assert!(at_rest);
+        let run = sway(600.0, |_| 0.0, drift);
+        let (creep, wobble, at_hold) = run.creep();
+        assert!(run.held_from.unwrap() < 45.0, "{:?}", run.held_from);
+        assert!(at_hold.abs() < 2.5, "{:?}", run.errors);
+        assert!(
+            creep < 0.15 && wobble < 0.4,
+            "{creep} {wobble} {:?}",
+            run.errors
+        );
+        assert!(run.held_at_end);
+    }
+
+    #[test]
+    fn a_steadily_drifting_swaying_segment_is_held_where_its_rest_began() {
+        // 5 °/min, steady: the smoothed orientation lags the readings by 0.5° and the
+        // reference was taken with that lag, so the hold must not add it again.
+        let run = sway(300.0, |_| 0.0, |t| (5.0 / 60.0 * t).to_radians() as f32);
+        let (creep, wobble, _) = run.creep();
+        assert!(
+            creep < 0.1 && wobble < 0.3,
+            "{creep} {wobble} {:?}",
+            run.errors
+        );
     }
 
     #[test]
     fn a_segment_that_turned_and_then_sways_is_held_where_it_now_faces() {
-        // Without drift: a 30° turn, then swaying. The rest settles after the turn and
-        // holds the new heading, not one the smoothing lagged behind at.
-        let (errors, at_rest) = sway(180.0, 30f32.to_radians(), |_| 0.0);
-        let worst = errors.iter().fold(0f32, |a, e| a.max(e.abs()));
-        assert!(worst < 0.2, "{errors:?}");
-        assert!(at_rest);
+        // Without drift: a 30° turn between 5 s and 15 s, then swaying. The rest settles
+        // after the turn and holds the new heading, not one the smoothing lagged behind.
+        let turn = |t: f64| 30f32.to_radians() * ((t as f32 - 5.0) / 10.0).clamp(0.0, 1.0);
+        let run = sway(180.0, turn, |_| 0.0);
+        let held = &run.errors[20..];
+        let worst = held.iter().fold(0f32, |a, e| a.max(e.abs()));
+        let mean = held.iter().sum::<f32>() / held.len() as f32;
+        assert!(mean.abs() < 0.15 && worst < 0.3, "{:?}", run.errors);
+        assert!(run.held_at_end);
+    }
+
+    #[test]
+    fn a_turn_made_while_the_quiet_rest_settles_is_not_taken_for_drift() {
+        // 6° at 20 s, within the 8° every reading must stay in but not a sway: the two
+        // halves of the settling disagree, so it settles again after the turn and holds
+        // the new heading (taking the settling's reference would have left the part of
+        // the turn the smoothing had not caught up with: 1.5°).
+        let turn = |t: f64| if t >= 20.0 { 6f32.to_radians() } else { 0.0 };
+        let run = sway(180.0, turn, |_| 0.0);
+        assert!(run.held_from.unwrap() > 50.0, "{:?}", run.held_from);
+        let worst = run.errors[12..].iter().fold(0f32, |a, e| a.max(e.abs()));
+        assert!(worst < 0.3, "{:?}", run.errors);
+    }
+
+    #[test]
+    fn a_turn_made_during_a_gap_in_the_frames_is_not_taken_for_drift() {
+        // A resting segment, then no frames for 30 s, during which it turned 10° about the
+        // vertical (slower than drift can over that time): the rest starts over instead
+        // of holding the old heading against the turn.
+        let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        let j = Joint::Head;
+        let mut rng = SimRng::fork(5, 2);
+        let (mut worst_after, mut sum, mut n) = (0f32, 0f32, 0);
+        for k in 0..11000usize {
+            let t = k as f64 * 0.01;
+            if (60.0..90.0).contains(&t) {
+                continue;
+            }
+            let turn = if t >= 90.0 { 10f32.to_radians() } else { 0.0 };
+            let truth = Quat::from_rotation_y(turn);
+            let mut m = [None; Joint::COUNT];
+            m[j.index()] = Some(truth * rng.small_rotation(0.3f32.to_radians()));
+            c.apply(t, &mut m);
+            if t >= 90.0 {
+                // Each second's mean (one reading is as noisy as the sensor).
+                sum += wrap(heading_of(m[j.index()].unwrap(), Vec3::Z) - turn);
+                n += 1;
+                if n == 100 {
+                    worst_after = worst_after.max((sum / 100.0).abs());
+                    (sum, n) = (0.0, 0);
+                }
+            }
+        }
+        assert!(
+            worst_after.to_degrees() < 0.3,
+            "{}°",
+            worst_after.to_degrees()
+        );
     }
 
     #[test]
