@@ -305,8 +305,7 @@ struct Rest {
     updated: f64,
     /// The smoothed orientation's turn about the vertical since the reference (since the
     /// first reading while settling) at the last update, and how fast it grows (smoothed
-    /// over [`RATE_SMOOTHING`] times the rule's smoothing; carried on through restarts
-    /// that keep the smoothing), radians and radians/s.
+    /// over [`RATE_SMOOTHING`] times the rule's smoothing), radians and radians/s.
     last_turn: f32,
     rate: f32,
     /// While holding: the correction that keeps the corrected heading where it came to
@@ -413,19 +412,22 @@ impl Rest {
 
     /// Starts over at reading `q`. A rule that settles smooths afresh from it (a smoothed
     /// orientation still catching up with a turn would read as drift once settled); the
-    /// still rule keeps its smoothing, and its rate, with the smoothed orientation as the
-    /// new reference.
+    /// still rule keeps its smoothing, with the smoothed orientation as the new
+    /// reference (in place: a moving segment starts over every frame).
     fn restart(&mut self, q: Quat, now: f64, angle: f32, rule: &RestRule) {
-        let kept = *self;
-        *self = Rest::new(q, now, angle, rule);
-        if self.settled {
-            (self.smoothed, self.stage) = (kept.smoothed, kept.stage);
-            (self.angle_smoothed, self.angle_stage) = (kept.angle_smoothed, kept.angle_stage);
-            self.reference = kept.smoothed;
-            self.angle_ref = kept.angle_smoothed;
-            self.smooth_start = kept.smooth_start;
-            self.rate = kept.rate;
+        if rule.settle > 0.0 {
+            *self = Rest::new(q, now, angle, rule);
+            return;
         }
+        self.reference = self.smoothed;
+        self.angle_ref = self.angle_smoothed;
+        self.first = q;
+        self.since = now;
+        self.holding = false;
+        self.checkpoint = (now, 0.0);
+        self.last_turn = 0.0;
+        self.rate = 0.0;
+        self.held = None;
     }
 
     /// Follows how fast the smoothed turn grows, smoothed over [`RATE_SMOOTHING`] times
@@ -502,14 +504,18 @@ impl Rest {
             }
             return None;
         }
-        let from_reference = self.smoothed * self.reference.inverse();
-        let turn = vertical_twist(from_reference);
-        // The smoothed orientation without that turn must stay near the reference, and
-        // each reading without its own too (a moving limb's smoothed orientation can look
-        // still while it swings to and fro).
-        let still = untwisted_near(self.smoothed, self.reference, rule.smoothed_cos)
-            && untwisted_near(q, self.reference, rule.reading_cos)
+        // The smoothed orientation without its turn about the vertical must stay near the
+        // reference, and each reading without its own too (a moving limb's smoothed
+        // orientation can look still while it swings to and fro). The reading first: a
+        // moving segment fails there, every frame.
+        let still = untwisted_near(q, self.reference, rule.reading_cos)
+            && untwisted_near(self.smoothed, self.reference, rule.smoothed_cos)
             && rule.heading_cos.is_none_or(|c| within(q, self.smoothed, c));
+        if !still {
+            self.restart(q, now, angle, rule);
+            return None;
+        }
+        let turn = vertical_twist(self.smoothed * self.reference.inverse());
         let rested = now - self.since;
         // Within the last second as well as since the rest began: a turn that starts
         // after a long rest (a pivot) is not drift, however little it has turned yet.
@@ -518,7 +524,7 @@ impl Rest {
         let max_turn = REST_MAX_TURN_DEG_PER_S.to_radians();
         let recent_allowed = max_turn * ((now - t0) as f32).max(1.0) + REST_TURN_NOISE;
         self.track(turn, dt, rule);
-        if !still || turn.abs() > max_turn * (rested as f32).max(1.0) || recent > recent_allowed {
+        if turn.abs() > max_turn * (rested as f32).max(1.0) || recent > recent_allowed {
             self.restart(q, now, angle, rule);
             return None;
         }
