@@ -446,8 +446,8 @@ fn panels(
                                  readings; a quieter sensor is smoothed less",
                             ),
                             None => ui.colored_label(color, "–").on_hover_text(
-                                "raw sensor (fused on the host, not smoothed again) or \
-                                 smoothing off",
+                                "raw sensor (fused on the host, not smoothed again), \
+                                 smoothing off, or not measured yet",
                             ),
                         };
                         // The heading correction of this sensor's segment: the turn

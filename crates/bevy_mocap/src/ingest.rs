@@ -104,7 +104,8 @@ impl MocapLinks {
     }
 
     /// A fused sensor's reading noise as the plugin's smoothing measures it, degrees (σ per
-    /// axis); `None` for raw sensors, sensors not seen yet, or with smoothing off.
+    /// axis); `None` for raw sensors, sensors not seen yet (or before three readings), or
+    /// with smoothing off.
     pub fn reading_noise_deg(&self, key: SensorKey) -> Option<f32> {
         self.fusion
             .lock()

@@ -95,10 +95,11 @@ impl HostFusion {
 
     /// A fused sensor's reading noise as its smoother measures it (degrees, σ per axis;
     /// [`OrientationSmoother::noise_deg`]): `None` for a sensor without a smoother (raw,
-    /// not seen yet, or smoothing off).
+    /// not seen yet, or smoothing off) or before its noise is measured (three readings).
     pub fn noise_deg(&self, key: SensorKey) -> Option<f32> {
         let i = self.smoothers.binary_search_by(|(k, _)| k.cmp(&key)).ok()?;
-        Some(self.smoothers[i].1.noise_deg())
+        let smoother = &self.smoothers[i].1;
+        smoother.noise_measured().then(|| smoother.noise_deg())
     }
 
     /// Raw samples a filter rejected (non-finite values).
@@ -217,6 +218,8 @@ mod tests {
         assert_eq!(f.noise_deg(key(b's')), None);
         let q = Quat::from_rotation_z(0.4);
         assert_eq!(f.orientation(key(b's'), 2.0, &fused(q)), Some(q));
+        // One reading is not enough to measure noise by.
+        assert_eq!(f.noise_deg(key(b's')), None);
         // Off: every reading passes unchanged.
         f.set_smoothing(SmoothingSettings::OFF);
         for k in 200..210u32 {

@@ -191,6 +191,8 @@ pub struct OrientationSmoother {
     /// The readings' noise variance per axis, rad²: the running mean of the squared
     /// second difference of the readings, over 18.
     noise_sq: f32,
+    /// Whether `noise_sq` has been updated since the smoother started.
+    noise_measured: bool,
     /// The sample period the fixed gains below were computed for, and those gains (the
     /// motion copy's, the rate's, the noise measurement's).
     gains: (f32, [f32; 3]),
@@ -213,6 +215,7 @@ impl OrientationSmoother {
             motion: None,
             reading: None,
             noise_sq: 0.0,
+            noise_measured: false,
             gains: (0.0, [0.0; 3]),
         }
     }
@@ -233,6 +236,11 @@ impl OrientationSmoother {
         self.noise_sq.sqrt().to_degrees()
     }
 
+    /// Whether the noise has been measured yet (three readings in a row, no gap).
+    pub fn noise_measured(&self) -> bool {
+        self.noise_measured
+    }
+
     /// Forgets the stream: the next reading passes as it is.
     pub fn reset(&mut self) {
         self.last = None;
@@ -241,6 +249,7 @@ impl OrientationSmoother {
         self.motion = None;
         self.reading = None;
         self.noise_sq = 0.0;
+        self.noise_measured = false;
         self.gains = (0.0, [0.0; 3]);
     }
 
@@ -296,6 +305,7 @@ impl OrientationSmoother {
                 let before = same_hemisphere(before, last);
                 let change_sq = 4.0 * (reading - last * 2.0 + before).length_squared();
                 self.noise_sq += noise_gain * (change_sq / 18.0 - self.noise_sq);
+                self.noise_measured = true;
             }
             self.reading = Some((reading, Some(last)));
         }
