@@ -119,13 +119,7 @@ impl<'a> Retargeter<'a> {
                 .then_some((src, can))
         });
         // A turn about +Y even when the two are opposite (a source facing −Z).
-        let facing = match left {
-            Some((src, can)) => {
-                let (a, b) = (horizontal(can), horizontal(src));
-                DQuat::from_rotation_y(a.cross(b).y.atan2(a.dot(b)))
-            }
-            None => DQuat::IDENTITY,
-        };
+        let facing = left.map_or(DQuat::IDENTITY, |(src, can)| heading_between(can, src));
 
         let mut swing = [DQuat::IDENTITY; Joint::COUNT];
         for bone in skeleton.bones() {
