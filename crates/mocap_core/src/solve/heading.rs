@@ -277,19 +277,16 @@ struct Rest {
     smoothed: Quat,
     /// … and its first stage, for a two-stage rule (else equal to it).
     stage: Quat,
-    /// Where it came to rest (the smoothed orientation once settled).
+    /// While settling, the reading the rest began with; once settled, where it came to
+    /// rest (the smoothed orientation then).
     reference: Quat,
-    /// The reading the rest began with.
-    first: Quat,
     /// When the rest began, then (once settled) when the reference was taken.
     since: f64,
     /// Whether the smoothing has settled and `reference` is taken.
     settled: bool,
-    /// While settling: the time integral of the readings' heading from `first` and the
+    /// While settling: the time integral of the readings' heading from `reference` and the
     /// time, over the first and the second half of the settling.
     halves: [(f32, f32); 2],
-    /// Whether the rest has lasted long enough to count.
-    holding: bool,
     /// The turn about the vertical at the last whole second of the rest (time, radians):
     /// each second may add no more than drift can.
     checkpoint: (f64, f32),
@@ -393,11 +390,9 @@ impl Rest {
             smoothed: q,
             stage: q,
             reference: q,
-            first: q,
             since: now,
             settled: rule.settle <= 0.0,
             halves: [(0.0, 0.0); 2],
-            holding: false,
             checkpoint: (now, 0.0),
             angle_stage: angle,
             angle_smoothed: angle,
@@ -408,6 +403,11 @@ impl Rest {
             rate: 0.0,
             held: None,
         }
+    }
+
+    /// Whether the rest has lasted long enough to count (its heading is held).
+    fn holding(&self) -> bool {
+        self.held.is_some()
     }
 
     /// Starts over at reading `q`. A rule that settles smooths afresh from it (a smoothed
@@ -421,9 +421,7 @@ impl Rest {
         }
         self.reference = self.smoothed;
         self.angle_ref = self.angle_smoothed;
-        self.first = q;
         self.since = now;
-        self.holding = false;
         self.checkpoint = (now, 0.0);
         self.last_turn = 0.0;
         self.rate = 0.0;
@@ -473,15 +471,16 @@ impl Rest {
         let untwisted_near =
             |a: Quat, b: Quat, cos: f32| within(untwisted(a * b.inverse()) * b, b, cos);
         if !self.settled {
-            let steady = untwisted_near(q, self.first, rule.reading_cos)
-                && rule.heading_cos.is_none_or(|c| within(q, self.first, c));
+            let steady = untwisted_near(q, self.reference, rule.reading_cos)
+                && rule
+                    .heading_cos
+                    .is_none_or(|c| within(q, self.reference, c));
             // The mean heading (from the first reading) over each half of the settling:
             // a swaying segment's agree, a segment turning slowly on purpose moves on.
             let half = usize::from(now - self.since >= 0.5 * rule.settle);
             let (sum, weight) = &mut self.halves[half];
-            *sum += vertical_twist(q * self.first.inverse()) * dt as f32;
+            *sum += vertical_twist(q * self.reference.inverse()) * dt as f32;
             *weight += dt as f32;
-            // (The reference is the first reading until settled.)
             self.track(
                 vertical_twist(self.smoothed * self.reference.inverse()),
                 dt,
@@ -531,8 +530,7 @@ impl Rest {
         if now - t0 >= 1.0 {
             self.checkpoint = (now, turn);
         }
-        self.holding = rested >= rule.seconds;
-        if !self.holding {
+        if rested < rule.seconds {
             return None;
         }
         // Hold the corrected heading where it came to rest: whatever the drift does
@@ -813,7 +811,7 @@ impl HeadingCorrector {
             angle: s.angle,
             rate: -self.normal.solution[2 * i + 1] as f32,
             confidence: (seen / (seen + 100.0)) as f32,
-            at_rest: [s.rest, s.quiet].iter().flatten().any(|r| r.holding),
+            at_rest: [s.rest, s.quiet].iter().flatten().any(Rest::holding),
         }
     }
 
@@ -1125,7 +1123,7 @@ impl HeadingCorrector {
                     self.normal
                         .add(&[(2 * i + 1, rested)], f64::from(turn), rule.weight * dt);
                 }
-                still_holds |= state.holding;
+                still_holds |= state.holding();
             }
         }
         self.since_solve += dt as f32;
