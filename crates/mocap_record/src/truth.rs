@@ -799,6 +799,19 @@ mod tests {
         scored_chords(&BodyMap::from_preset(SensorPreset::Thesis10))
     }
 
+    /// `poses` with frame `k`'s root moved by `offset(k)`.
+    fn moved(poses: &[Pose], offset: impl Fn(usize) -> Vec3) -> Vec<Pose> {
+        poses
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let mut q = *p;
+                q.root_position += offset(k);
+                q
+            })
+            .collect()
+    }
+
     fn walk() -> Vec<Pose> {
         synthetic::walk(&body(), 3.0, 0.7, 1.8)
             .unwrap()
@@ -903,14 +916,7 @@ mod tests {
     #[test]
     fn a_take_lifted_by_five_centimetres_is_five_centimetres_off_the_floor() {
         let truth = synthetic::kneel(&body()).unwrap().clip.poses().to_vec();
-        let take: Vec<Pose> = truth
-            .iter()
-            .map(|p| {
-                let mut q = *p;
-                q.root_position.y += 0.05;
-                q
-            })
-            .collect();
+        let take = moved(&truth, |_| 0.05 * Vec3::Y);
         let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
         assert!((r.floor_mean_m - 0.05).abs() < 1e-6, "{}", r.floor_mean_m);
         assert!(
@@ -942,14 +948,7 @@ mod tests {
             .clip
             .poses()
             .to_vec();
-        let truth: Vec<Pose> = take
-            .iter()
-            .map(|p| {
-                let mut q = *p;
-                q.root_position.y -= 0.2;
-                q
-            })
-            .collect();
+        let truth = moved(&take, |_| -0.2 * Vec3::Y);
         let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
         assert!(
             (r.truth_floor_shift_m - 0.2).abs() < 1e-5,
@@ -965,15 +964,7 @@ mod tests {
         // foot planted, the take's foot moves at exactly that speed; swinging feet (fast
         // in the truth) are not counted.
         let truth = walk();
-        let take: Vec<Pose> = truth
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let mut q = *p;
-                q.root_position.z += 0.1 * k as f32 / 120.0;
-                q
-            })
-            .collect();
+        let take = moved(&truth, |k| 0.1 * k as f32 / 120.0 * Vec3::Z);
         let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
         for f in &r.feet {
             let v = f.relative_skate_mps.unwrap();
@@ -986,15 +977,7 @@ mod tests {
         assert!((r.foot_skate_relative_mps.unwrap() - 0.1).abs() < 2e-3);
         // A foot sliding in the truth itself is not in contact: in a truth that drifts at
         // 0.3 m/s (above the 0.2 m/s limit) no foot is ever planted.
-        let drifting: Vec<Pose> = truth
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let mut q = *p;
-                q.root_position.z += 0.3 * k as f32 / 120.0;
-                q
-            })
-            .collect();
+        let drifting = moved(&truth, |k| 0.3 * k as f32 / 120.0 * Vec3::Z);
         let r = score(&body(), &truth, &drifting, 120.0, &chords()).unwrap();
         assert_eq!(r.truth_contact_fraction, 0.0);
         assert_eq!(r.foot_skate_mps, None);
@@ -1010,15 +993,7 @@ mod tests {
             .clip
             .poses()
             .to_vec();
-        let truth: Vec<Pose> = take
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let mut q = *p;
-                q.root_position.z -= 0.05 * k as f32 / 120.0;
-                q
-            })
-            .collect();
+        let truth = moved(&take, |k| -0.05 * k as f32 / 120.0 * Vec3::Z);
         let r = score(&body(), &take, &truth, 120.0, &chords()).unwrap();
         assert!(
             r.truth_contact_fraction > 0.99,
