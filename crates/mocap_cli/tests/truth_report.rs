@@ -167,6 +167,82 @@ fn with_the_hips_pinned_the_report_shows_the_missing_root_motion() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The root's height in every frame of a BVH take (its first channel triple is the
+/// root position), read straight from the text.
+fn root_heights(bvh: &str) -> Vec<f64> {
+    let motion = bvh.split("MOTION").nth(1).expect("a MOTION section");
+    motion
+        .lines()
+        .skip(3)
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split_whitespace().nth(1).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn raw_sensors_jump_off_the_floor_fused_ones_cannot() {
+    let dir = temp_dir("jump");
+    let jump = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/clips/synthetic/vertical_jump.bvh"
+    );
+    let mut rises = Vec::new();
+    for (mode, extra) in [
+        ("fused", &[][..]),
+        ("raw", &["--mode", "raw", "--protocol", "binary"][..]),
+    ] {
+        let out = format!("{mode}.bvh");
+        let report = format!("{mode}.json");
+        let mut args = vec![
+            "record",
+            "--simulate",
+            jump,
+            "--fast",
+            "--out",
+            &out,
+            "--truth-report",
+            &report,
+        ];
+        args.extend_from_slice(extra);
+        let o = Command::new(MOCAP)
+            .current_dir(&dir)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        let heights = root_heights(&std::fs::read_to_string(dir.join(&out)).unwrap());
+        let rise = heights.iter().cloned().fold(f64::MIN, f64::max) - heights[0];
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join(&report)).unwrap()).unwrap();
+        rises.push((
+            rise,
+            number(&v, "hips_height_mean_m"),
+            number(&v, "floor_mean_m"),
+        ));
+    }
+    let [
+        (fused_rise, fused_hips, fused_floor),
+        (raw_rise, raw_hips, raw_floor),
+    ] = rises[..]
+    else {
+        unreachable!()
+    };
+    // The clip's hips rise 0.3 m above where they stand (0.3 m jump from a stand on the
+    // balls of the feet): the accelerometers carry the raw take most of the way up, the
+    // fused take keeps its lowest point on the floor.
+    assert!(raw_rise > 0.2, "raw take rises {raw_rise} m");
+    assert!(fused_rise < 0.05, "fused take rises {fused_rise} m");
+    assert!(
+        raw_hips < 0.8 * fused_hips,
+        "hips error raw {raw_hips} fused {fused_hips}"
+    );
+    assert!(
+        raw_floor < 0.5 * fused_floor,
+        "floor error raw {raw_floor} fused {fused_floor}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn an_existing_report_is_kept_unless_force() {
     let dir = temp_dir("existing");

@@ -7,7 +7,9 @@ use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sim::SimRng;
 use mocap_core::sim::synthetic::{self, SyntheticClip};
 use mocap_core::skeleton::{Joint, SensorPreset, Skeleton};
-use mocap_core::solve::{RootMotion, RootMotionMode, RootMotionSettings, fill_body};
+use mocap_core::solve::{
+    BodyAcceleration, RootMotion, RootMotionMode, RootMotionSettings, Support, fill_body,
+};
 
 fn body() -> Skeleton {
     Skeleton::humanoid(1.75).unwrap()
@@ -171,6 +173,126 @@ fn a_vertical_jump_lands_where_it_took_off_and_never_sinks() {
     assert!((end - start).length() < 0.01);
     assert!(worst_horizontal < 0.08);
     assert!(below < 1e-4);
+}
+
+/// The thesis' ten segments of `clip` measured exactly, each frame through `root` with
+/// what `accel(k)` says the accelerometers feel; the solved root positions and the
+/// lowest point's height of each frame.
+fn fly(
+    s: &Skeleton,
+    clip: &SyntheticClip,
+    accel: impl Fn(usize) -> BodyAcceleration,
+) -> (Vec<Vec3>, Vec<f32>) {
+    let mut root = RootMotion::new(s, RootMotionSettings::default());
+    let (mut roots, mut lows) = (Vec::new(), Vec::new());
+    for (k, p) in clip.clip.poses().iter().enumerate() {
+        let world = s.forward_kinematics(p);
+        let mut m = [None; Joint::COUNT];
+        for site in SensorPreset::Thesis10.sites() {
+            m[site.joint.index()] = world.rotation(site.joint);
+        }
+        let mut solved = fill_body(s, m);
+        root.apply_with(k as f64 * clip.clip.frame_time(), &mut solved, accel(k));
+        roots.push(solved.pose.root_position);
+        let low = mocap_core::solve::lowest_point_height(s, &s.forward_kinematics(&solved.pose));
+        lows.push(low.unwrap());
+    }
+    (roots, lows)
+}
+
+#[test]
+fn with_accelerometers_a_vertical_jump_flies_under_gravity_and_lands_where_it_took_off() {
+    let s = body();
+    let clip = synthetic::vertical_jump(&s, 0.3).unwrap();
+    let poses = clip.clip.poses();
+    let dt = clip.clip.frame_time() as f32;
+    // Accelerometers that feel free fall exactly while nothing rests on the floor, and
+    // the hips' own vertical acceleration (central differences of the clip's root).
+    let accel = |k: usize| {
+        let y = |i: usize| poses[i.min(poses.len() - 1)].root_position.y;
+        let vertical = (k > 0).then(|| (y(k + 1) - 2.0 * y(k) + y(k - 1)) / (dt * dt));
+        BodyAcceleration {
+            support: if clip.is_supported(k) {
+                Support::Loaded
+            } else {
+                Support::FreeFall
+            },
+            vertical,
+        }
+    };
+    let (roots, lows) = fly(&s, &clip, accel);
+    let take_off = (0..poses.len())
+        .find(|&k| !clip.is_supported(k))
+        .expect("the clip flies")
+        - 1;
+    let landing = (take_off + 1..poses.len())
+        .find(|&k| clip.is_supported(k))
+        .expect("the clip lands");
+    let apex = roots.iter().map(|r| r.y).fold(f32::MIN, f32::max);
+    let rise = apex - roots[take_off].y;
+    let truth_rise = poses
+        .iter()
+        .map(|p| p.root_position.y)
+        .fold(f32::MIN, f32::max)
+        - poses[take_off].root_position.y;
+    // In the air the whole time the clip is, and on the floor again once it lands.
+    let airborne = (take_off + 2..landing - 1).all(|k| lows[k] > 0.0);
+    let down = lows[landing + 5].abs();
+    let below = lows.iter().fold(0.0f32, |m, &l| m.max(-l));
+    let drift = horizontal(*roots.last().unwrap() - roots[0]).length();
+    // Without accelerometers the same readings keep the body on the floor.
+    let (grounded, _) = fly(&s, &clip, |_| BodyAcceleration::default());
+    let grounded_rise =
+        grounded.iter().map(|r| r.y).fold(f32::MIN, f32::max) - grounded[take_off].y;
+    println!(
+        "jump 0.3 m with accelerometers: rises {:.1} mm above take-off (truth {:.1} mm, \
+         without accelerometers {:.1} mm), lowest point {:.2} mm off the floor 5 frames \
+         after landing, at most {:.2} mm below it, lands {:.1} mm from its start",
+        rise * 1e3,
+        truth_rise * 1e3,
+        grounded_rise * 1e3,
+        down * 1e3,
+        below * 1e3,
+        drift * 1e3
+    );
+    // The take-off velocity blends the legs' (which rise less than the truth's: the
+    // sensorless feet follow their shanks) into the accelerometers' over 1 s, so the
+    // rise comes out a little short.
+    assert!(
+        rise > 0.85 * truth_rise && rise < 1.02 * truth_rise,
+        "{rise} against {truth_rise}"
+    );
+    assert!(grounded_rise < 0.05 * truth_rise);
+    assert!(airborne, "the body touched the floor during the flight");
+    assert!(down < 1e-3);
+    assert!(below < 1e-4);
+    assert!(drift < 0.01);
+}
+
+#[test]
+fn a_free_fall_the_legs_do_not_rise_into_does_not_lift_a_standing_body() {
+    // Accelerometers reporting free fall while the body stands still (a glitch, a
+    // dropped sensor rack): nothing took off, so nothing flies.
+    let s = body();
+    let clip = synthetic::stand(&s, 2.0).unwrap();
+    let accel = |k: usize| BodyAcceleration {
+        support: if (60..90).contains(&k) {
+            Support::FreeFall
+        } else {
+            Support::Loaded
+        },
+        vertical: Some(0.0),
+    };
+    let (roots, lows) = fly(&s, &clip, accel);
+    let (grounded, _) = fly(&s, &clip, |_| BodyAcceleration::default());
+    let moved = roots
+        .iter()
+        .zip(&grounded)
+        .map(|(r, g)| (*r - *g).length())
+        .fold(0.0f32, f32::max);
+    let off_floor = lows.iter().fold(0.0f32, |m, &l| m.max(l.abs()));
+    assert!(moved < 1e-4, "{moved}");
+    assert!(off_floor < 1e-4, "{off_floor}");
 }
 
 #[test]

@@ -341,8 +341,13 @@ impl FrameStream {
             match self.reader.next_event()? {
                 None => self.at_end = true,
                 Some(RawEvent::Sample(s)) => {
-                    if let Some(q) = self.orientations.of(&s) {
+                    let q = self.orientations.of(&s);
+                    if let Some(q) = q {
                         self.sampler.push(s.key, s.time, q);
+                    }
+                    if let (Payload::Raw(imu), Some(q)) = (s.sample.payload, q) {
+                        self.sampler
+                            .push_specific_force(s.key, s.time, q, imu.accel);
                     }
                 }
                 Some(RawEvent::Calibration { from, calibration }) => {

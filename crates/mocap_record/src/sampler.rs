@@ -19,17 +19,20 @@
 //! Each solved frame then goes through the root-motion solver
 //! ([`mocap_core::solve::RootMotion`], [`FrameSampler::with_root_motion`]): frames are made
 //! in time order at exact frame times, so the root moves the same way whatever the
-//! application's frame rate.
+//! application's frame rate. Raw sensors' accelerometer samples
+//! ([`FrameSampler::push_specific_force`]) tell it when the body is in flight
+//! ([`mocap_core::solve::FreeFallDetector`]): a jump rises and lands under gravity.
 //!
 //! Calibrations take effect at the time given with them: frame `k` is solved with the
 //! newest calibration whose time is at or before the frame's (the first one for frames
 //! before all of them).
 
 use mocap_core::glam::Quat;
+use mocap_core::glam::Vec3;
 use mocap_core::skeleton::{Pose, Skeleton};
 use mocap_core::solve::{
-    BodySolver, Calibration, HeadingCorrector, HeadingSettings, RootMotion, RootMotionSettings,
-    SensorKey, measure_segments,
+    BodySolver, Calibration, FreeFallDetector, HeadingCorrector, HeadingSettings, RootMotion,
+    RootMotionSettings, SensorKey, flight::mass_share, measure_segments,
 };
 use std::collections::VecDeque;
 
@@ -41,6 +44,7 @@ const MAX_HISTORY: usize = 4096;
 pub struct FrameSampler {
     solver: BodySolver,
     root: RootMotion,
+    free_fall: FreeFallDetector,
     heading: HeadingCorrector,
     /// `from` time of the calibration the corrector learned with.
     heading_calibration: Option<f64>,
@@ -60,6 +64,7 @@ impl FrameSampler {
     pub fn new(skeleton: Skeleton, fps: f64, take_start: f64, max_latency: f64) -> Self {
         FrameSampler {
             root: RootMotion::new(&skeleton, RootMotionSettings::default()),
+            free_fall: FreeFallDetector::new(),
             heading: HeadingCorrector::new(&skeleton, HeadingSettings::default()),
             heading_calibration: None,
             solver: BodySolver::new(skeleton),
@@ -156,6 +161,25 @@ impl FrameSampler {
         self.newest = self.newest.max(time);
     }
 
+    /// Adds one accelerometer sample of a raw sensor taken at `time`: specific force,
+    /// m/s², in the sensor frame, with the sensor's fused orientation then
+    /// (`sensor → sensor-world`, Z up). It decides the body's flights (module docs).
+    pub fn push_specific_force(
+        &mut self,
+        key: SensorKey,
+        time: f64,
+        orientation: Quat,
+        specific_force: Vec3,
+    ) {
+        let weight = self
+            .calibrations
+            .last()
+            .and_then(|(_, c)| c.sensors.iter().find(|s| s.key == key))
+            .map_or(0.0, |s| mass_share(s.joint));
+        self.free_fall
+            .push(key, time, orientation * specific_force, weight);
+    }
+
     /// Emits (`frame index`, pose) for every frame that is ready.
     pub fn drain_ready(&mut self, mut emit: impl FnMut(u64, &Pose)) {
         while !self.done() && self.is_ready(self.frame_time(self.next_frame)) {
@@ -202,7 +226,8 @@ impl FrameSampler {
         }
         self.heading.apply(t, &mut measured);
         let mut solved = self.solver.fill(measured);
-        self.root.apply(t, &mut solved);
+        let accel = self.free_fall.at(t);
+        self.root.apply_with(t, &mut solved, accel);
         emit(k, &solved.pose);
         self.next_frame += 1;
         self.prune(self.frame_time(self.next_frame));

@@ -342,6 +342,12 @@ impl<'a> Writer<'a> {
             if !status {
                 self.sampler.push(r.key, r.time, r.orientation);
             }
+            if let Some(sample) = r.sample
+                && let Payload::Raw(imu) = sample.payload
+            {
+                self.sampler
+                    .push_specific_force(r.key, r.time, r.orientation, imu.accel);
+            }
         }
         self.emit_ready()
     }

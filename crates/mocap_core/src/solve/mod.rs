@@ -25,6 +25,7 @@ pub mod body;
 pub mod calibrate;
 mod capture;
 pub mod contact;
+pub mod flight;
 pub mod heading;
 mod map;
 pub mod rig;
@@ -42,6 +43,7 @@ pub use capture::{PoseCapture, RobustPose, mean_rotation, median_rotation};
 pub use contact::{
     ContactPoint, ContactPoints, FLOOR_PERCENTILE, lowest_point_height, motion_floor, percentile,
 };
+pub use flight::{BodyAcceleration, FreeFallDetector, Support};
 pub use heading::{
     HeadingCorrection, HeadingCorrector, HeadingMode, HeadingSettings, UnknownHeadingMode,
 };

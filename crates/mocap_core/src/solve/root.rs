@@ -72,10 +72,13 @@
 
 use super::body::SolvedBody;
 use super::contact::{ContactPoint, ContactPoints};
+use super::flight::{BodyAcceleration, Support};
+use crate::frames::GRAVITY;
 use crate::skeleton::{Joint, Skeleton, WorldPose};
 use core::fmt;
 use core::str::FromStr;
 use glam::{Quat, Vec2, Vec3, Vec3Swizzles};
+use std::collections::VecDeque;
 
 /// Whether the root moves.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -149,6 +152,10 @@ pub struct RootMotionSettings {
     /// How far, degrees about the vertical, a planted foot's heading may differ from the
     /// heading it was planted with before the held heading is turned along with it.
     pub hold_heading_deg: f32,
+    /// Ballistic flights (see the module docs, step 6): while the accelerometers report
+    /// free fall ([`Support::FreeFall`]) the body flies on under gravity from the
+    /// velocity it took off with, instead of keeping its lowest point on the floor.
+    pub flights: bool,
 }
 
 impl Default for RootMotionSettings {
@@ -163,6 +170,7 @@ impl Default for RootMotionSettings {
             hold_feet: true,
             hold_reach: 0.01,
             hold_heading_deg: 1.0,
+            flights: true,
         }
     }
 }
@@ -200,6 +208,40 @@ pub struct RootMotion {
     /// +Y, of its +Z axis), and the turns the last frame gave it (about the ankle's
     /// vertical, radians) and its leg (about the hip), re-applied to a repeated frame.
     feet: [FootHold; 2],
+    /// Recent roots on the floor (time, root), oldest first, for the take-off velocity.
+    track: VecDeque<(f64, Vec3)>,
+    /// The flight in progress.
+    flight: Option<Flight>,
+    /// A flight the accelerometers still report has ended on the floor: no new one
+    /// starts until they feel support again.
+    landed_in_free_fall: bool,
+    /// A landing the accelerometers felt while the ballistic body was still above the
+    /// floor: (time, that height), eased out over [`SETTLE_TIME`].
+    settle: Option<(f64, f32)>,
+    /// The root's vertical velocity from the accelerometers' vertical acceleration,
+    /// blended with the legs' over [`CLIMB_BLEND`] (m/s; `None` without accelerometers).
+    climb: Option<f32>,
+}
+
+/// A ballistic flight: the root at take-off and its velocity then.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Flight {
+    start: f64,
+    from: Vec3,
+    velocity: Vec3,
+}
+
+impl Flight {
+    /// The root at `time` under gravity alone.
+    fn at(&self, time: f64) -> Vec3 {
+        let tau = (time - self.start).max(0.0) as f32;
+        self.from + self.velocity * tau - Vec3::Y * (0.5 * GRAVITY * tau * tau)
+    }
+
+    /// Whether the body is coming down at `time`.
+    fn falling(&self, time: f64) -> bool {
+        self.velocity.y - GRAVITY * (time - self.start).max(0.0) as f32 <= 0.0
+    }
 }
 
 /// What the hold keeps for one foot.
@@ -240,7 +282,17 @@ impl RootMotion {
             started: false,
             last_time: None,
             feet: [FootHold::default(); 2],
+            track: VecDeque::with_capacity(32),
+            flight: None,
+            landed_in_free_fall: false,
+            settle: None,
+            climb: None,
         }
+    }
+
+    /// Whether the body is in a flight (nothing on the floor) in the last frame.
+    pub fn in_flight(&self) -> bool {
+        self.flight.is_some()
     }
 
     /// The settings.
@@ -281,6 +333,13 @@ impl RootMotion {
         }
         self.root.x = x;
         self.root.z = z;
+        let shift = Vec3::new(shift.x, 0.0, shift.y);
+        if let Some(f) = &mut self.flight {
+            f.from += shift;
+        }
+        for (_, r) in &mut self.track {
+            *r += shift;
+        }
     }
 
     /// Solves one frame: sets `body.pose.root_position`, and with
@@ -288,7 +347,18 @@ impl RootMotion {
     /// `body.world` and `body.pose`). `time` is the frame's time in seconds; frames must
     /// come in time order. A frame at the time of the last one (or earlier) is taken as
     /// that frame again: same root, no pin moves.
+    ///
+    /// Without accelerometers ([`Support::Unmeasured`]); see [`RootMotion::apply_with`].
     pub fn apply(&mut self, time: f64, body: &mut SolvedBody) {
+        self.apply_with(time, body, BodyAcceleration::default());
+    }
+
+    /// [`RootMotion::apply`] with what the accelerometers say about the body at `time`
+    /// (see [`super::flight::FreeFallDetector`]): [`Support::FreeFall`] starts a flight
+    /// (taking off with the vertical velocity the body's vertical acceleration gives),
+    /// [`Support::Loaded`] ends one.
+    pub fn apply_with(&mut self, time: f64, body: &mut SolvedBody, accel: BodyAcceleration) {
+        let support = accel.support;
         if self.settings.mode == RootMotionMode::Off {
             body.pose.root_position = self.rest_root;
             self.root = self.rest_root;
@@ -297,13 +367,18 @@ impl RootMotion {
             self.started = false;
             self.last_time = None;
             self.feet = [FootHold::default(); 2];
+            self.track.clear();
+            self.flight = None;
+            self.landed_in_free_fall = false;
+            self.settle = None;
+            self.climb = None;
             return;
         }
         let band = self.settings.contact_band.max(1e-4);
         if self.started && self.last_time.is_some_and(|t| time <= t) {
             // The same frame again (an application frame without a new sample): the
             // same feet and root, without moving any pin.
-            if self.settings.level_feet {
+            if self.settings.level_feet && self.flight.is_none() {
                 self.shape(body);
                 self.level_feet(body);
             }
@@ -320,6 +395,22 @@ impl RootMotion {
             return;
         }
         self.shape(body);
+        if support != Support::FreeFall {
+            self.landed_in_free_fall = false;
+        }
+        if self.settings.flights
+            && let Some(root) = self.airborne(time, support)
+        {
+            // Nothing rests on the floor: no pins, the feet follow their legs.
+            self.pins.iter_mut().for_each(|p| *p = None);
+            self.weights.iter_mut().for_each(|w| *w = 0.0);
+            self.feet = [FootHold::default(); 2];
+            self.previous.clone_from(&self.relative);
+            self.root = root;
+            self.last_time = Some(time);
+            body.pose.root_position = root;
+            return;
+        }
         if self.settings.level_feet && self.level_feet(body) {
             self.shape(body);
         }
@@ -407,7 +498,37 @@ impl RootMotion {
         } else {
             lowest
         };
-        self.root = Vec3::new(horizontal.x, -lowest, horizontal.y);
+        let mut height = -lowest;
+        if let Some((landed, above)) = self.settle {
+            let left = above * (-((time - landed).max(0.0) as f32) / SETTLE_TIME).exp();
+            if left > 1e-4 {
+                height += left;
+            } else {
+                self.settle = None;
+            }
+        }
+        let before = self.last_time.map(|t| (t, self.root.y));
+        self.root = Vec3::new(horizontal.x, height, horizontal.y);
+        self.climb = match (accel.vertical, before) {
+            (Some(up), Some((t, y))) if self.started && time > t => {
+                let dt = (time - t) as f32;
+                let legs = (self.root.y - y) / dt;
+                let v = self.climb.unwrap_or(legs) + up * dt;
+                Some(v + (legs - v) * (dt / CLIMB_BLEND).min(1.0))
+            }
+            (Some(_), _) => Some(0.0),
+            (None, _) => None,
+        };
+        if self.settings.flights {
+            while self
+                .track
+                .front()
+                .is_some_and(|&(t, _)| t < time - TAKE_OFF_RUN)
+            {
+                self.track.pop_front();
+            }
+            self.track.push_back((time, self.root));
+        }
         // Pins: new contacts are pinned where the sensors put them (before the feet are
         // held, so holding never moves where the body goes); loose ones are dragged along.
         self.last_time = Some(time);
@@ -432,6 +553,52 @@ impl RootMotion {
         }
         self.started = true;
         body.pose.root_position = self.root;
+    }
+
+    /// Decides whether the body flies this frame and, if it does, where its root is.
+    /// Uses the unlevelled shape of this frame (`relative`).
+    fn airborne(&mut self, time: f64, support: Support) -> Option<Vec3> {
+        let lowest = self.relative.iter().map(|p| p.y).reduce(f32::min)?;
+        let on_floor = -lowest;
+        if let Some(flight) = self.flight {
+            let ball = flight.at(time);
+            let touched = ball.y <= on_floor && flight.falling(time);
+            if support == Support::Loaded || touched {
+                self.flight = None;
+                self.climb = self
+                    .climb
+                    .map(|_| flight.velocity.y - GRAVITY * (time - flight.start) as f32);
+                self.track.clear();
+                self.landed_in_free_fall = support == Support::FreeFall;
+                if ball.y > on_floor {
+                    self.settle = Some((time, ball.y - on_floor));
+                }
+                return None;
+            }
+            return Some(Vec3::new(ball.x, ball.y.max(on_floor), ball.z));
+        }
+        let (Some(last), true) = (self.last_time, self.started) else {
+            return None;
+        };
+        if support != Support::FreeFall || self.landed_in_free_fall {
+            return None;
+        }
+        let mut velocity = take_off_velocity(&self.track)?;
+        if let Some(up) = self.climb {
+            velocity.y = up;
+        }
+        if velocity.y < MIN_TAKE_OFF {
+            return None;
+        }
+        let flight = Flight {
+            start: last,
+            from: self.root,
+            velocity,
+        };
+        self.flight = Some(flight);
+        self.settle = None;
+        let ball = flight.at(time);
+        Some(Vec3::new(ball.x, ball.y.max(on_floor), ball.z))
     }
 
     /// Contact points relative to the root, from the pose's rotations.
@@ -590,6 +757,91 @@ impl RootMotion {
         }
         turned
     }
+}
+
+/// How far back the take-off's upward velocity is fitted (without accelerometers'
+/// vertical acceleration), seconds.
+const TAKE_OFF_WINDOW: f64 = 0.1;
+
+/// How far back the take-off's velocity across the floor is averaged, seconds.
+const TAKE_OFF_RUN: f64 = 0.3;
+
+/// Horizontal root speed at take-off, m/s, up to which a jump is taken as straight up
+/// (and by which a faster one's is reduced): the hips' sway over the feet while pushing
+/// off, not a run-up.
+const STRAIGHT_UP: f32 = 0.3;
+
+/// Slowest upward take-off, m/s, that starts a flight (a hop lower than 0.5 mm is none).
+const MIN_TAKE_OFF: f32 = 0.1;
+
+/// Time constant, seconds, of the blend of the accelerometers' vertical velocity (sharp,
+/// but drifting with their bias) into the legs' (noisy, but without drift).
+const CLIMB_BLEND: f32 = 1.0;
+
+/// Time constant, seconds, over which a body the accelerometers felt land while it was
+/// still above the floor settles onto it.
+const SETTLE_TIME: f32 = 0.05;
+
+/// The root's velocity at the newest entry of `track` (roots of the last
+/// [`TAKE_OFF_RUN`]). Upwards: a least-squares parabola through the heights of the last
+/// [`TAKE_OFF_WINDOW`], differentiated there (a straight line would lag half the window
+/// behind a body decelerating at take-off). Across the floor: the mean over the whole
+/// track (the pins make the horizontal root step, frame to frame, and a push-off moves
+/// the hips back and forth over the feet by more than a jump's run-up would). `None`
+/// with fewer than four roots or under 30 ms of them in the window.
+fn take_off_velocity(track: &VecDeque<(f64, Vec3)>) -> Option<Vec3> {
+    let &(t_end, end) = track.back()?;
+    let &(t_first, first) = track.front()?;
+    let recent = track
+        .iter()
+        .filter(|&&(t, _)| t >= t_end - TAKE_OFF_WINDOW - 1e-9);
+    let t_start = recent.clone().next()?.0;
+    let span = t_end - t_start;
+    if recent.clone().count() < 4 || span < 0.03 {
+        return None;
+    }
+    // y = a + b u + c u², u = (t − t_end) / span in −1..=0; the velocity is b / span.
+    let (mut s, mut sy) = ([0.0f64; 5], [0.0f64; 3]);
+    for &(t, r) in recent {
+        let u = (t - t_end) / span;
+        let mut p = 1.0;
+        for k in s.iter_mut() {
+            *k += p;
+            p *= u;
+        }
+        let y = f64::from(r.y);
+        sy[0] += y;
+        sy[1] += y * u;
+        sy[2] += y * u * u;
+    }
+    let m = [[s[0], s[1], s[2]], [s[1], s[2], s[3]], [s[2], s[3], s[4]]];
+    let det = det3(m);
+    if det.abs() < 1e-12 {
+        return None;
+    }
+    // Cramer's rule for b (the middle unknown).
+    let mb = [
+        [m[0][0], sy[0], m[0][2]],
+        [m[1][0], sy[1], m[1][2]],
+        [m[2][0], sy[2], m[2][2]],
+    ];
+    let up = (det3(mb) / det / span) as f32;
+    let across = ((end - first) / (t_end - t_first) as f32).xz();
+    // Slower than `STRAIGHT_UP` across the floor, a take-off is straight up: the hips
+    // sway over the feet while pushing off. Faster, it is a run-up, less that sway.
+    let speed = across.length();
+    let across = if speed > STRAIGHT_UP {
+        across * (1.0 - STRAIGHT_UP / speed)
+    } else {
+        Vec2::ZERO
+    };
+    Some(Vec3::new(across.x, up, across.y))
+}
+
+fn det3(m: [[f64; 3]; 3]) -> f64 {
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
 }
 
 /// Time constant of the contact points' smoothed velocities, seconds.
