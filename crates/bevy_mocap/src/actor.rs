@@ -14,6 +14,7 @@ use mocap_core::solve::{BodyMap, Calibration, CalibrationSettings, SolvedBody};
     ActorPose,
     crate::YawHold,
     crate::root::ActorRootMotion,
+    crate::root::ActorFreeFall,
     crate::heading::ActorHeading
 )]
 pub struct MocapActor {

@@ -430,6 +430,7 @@ pub(crate) fn drain_sources(
     let now = time.elapsed_secs_f64();
     for s in readings.states_mut() {
         s.this_frame.clear();
+        s.specific_forces.clear();
     }
     let links = &mut *links;
     let host_now = links.host_seconds(Instant::now());
@@ -584,6 +585,11 @@ impl Ctx<'_, '_> {
                     orientation: q.normalize(),
                 };
                 state.accept(sample_t, sample.sequence, self.now);
+                if let Payload::Raw(imu) = sample.payload {
+                    state
+                        .specific_forces
+                        .push((t, sample_t.orientation * imu.accel));
+                }
                 if let Some(d) = self.decoded.as_mut() {
                     d.push(DecodedReading {
                         key,

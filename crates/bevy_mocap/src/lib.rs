@@ -178,7 +178,7 @@ pub mod prelude {
     };
     #[cfg(feature = "mannequin")]
     pub use crate::rig::{Mannequin, MannequinBody};
-    pub use crate::root::{ActorRootMotion, ResetActorPosition};
+    pub use crate::root::{ActorFreeFall, ActorRootMotion, ResetActorPosition};
     pub use crate::sources::{ClipSource, MocapSource, SerialSource, SimulatedSuit, SlimeVrSource};
     pub use crate::vmc::{ResetVmcHeading, VmcFailed, VmcOut, VmcPerformer};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};

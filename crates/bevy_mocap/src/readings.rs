@@ -42,6 +42,10 @@ pub struct SensorState {
     pub latest: Option<TimedOrientation>,
     /// Samples accepted this frame, in time order.
     pub this_frame: Vec<TimedOrientation>,
+    /// A raw sensor's accelerometer samples this frame, in time order: (time, specific
+    /// force in m/s² turned into the sensor-world frame (Z up) by the fused orientation).
+    /// They decide the actor's flights ([`crate::root::ActorFreeFall`]).
+    pub specific_forces: Vec<(f64, mocap_core::glam::Vec3)>,
     /// Samples accepted since start.
     pub samples: u64,
     /// Samples rejected by the plugin (non-finite or degenerate after decoding/fusion).
@@ -69,6 +73,7 @@ impl SensorState {
             link_name,
             latest: None,
             this_frame: Vec::new(),
+            specific_forces: Vec::new(),
             samples: 0,
             rejected: 0,
             missed: 0,

@@ -15,7 +15,7 @@
 use crate::actor::MocapActor;
 use bevy_ecs::lifecycle::Insert;
 use bevy_ecs::prelude::*;
-use mocap_core::solve::{RootMotion, RootMotionSettings};
+use mocap_core::solve::{FreeFallDetector, RootMotion, RootMotionSettings};
 
 /// The actor's root-motion solver state (on the actor entity; required by
 /// [`MocapActor`] in the plugin, built for the actor's skeleton when the actor is
@@ -33,6 +33,14 @@ impl Default for ActorRootMotion {
         ))
     }
 }
+
+/// The actor's free-fall detector (on the actor entity; required by [`MocapActor`]): the
+/// solve step feeds it the accelerometer samples of the actor's raw sensors
+/// ([`crate::readings::SensorState::specific_forces`]), and the root-motion solver flies
+/// the body while it reports free fall (a jump rises and lands under gravity). Without
+/// raw sensors it reports nothing and the body keeps to the floor.
+#[derive(Component, Clone, Debug, Default)]
+pub struct ActorFreeFall(pub FreeFallDetector);
 
 /// Puts an actor's hips above `(x, z)` of actor space (metres), keeping its height and
 /// pose: "reset position" (the demo sends it with the room's centre, `0, 0`). Handled in

@@ -8,7 +8,8 @@ use crate::rig::MocapRig;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
 use mocap_core::glam::Quat;
-use mocap_core::solve::{SolvedBody, fill_body, measure_segments};
+use mocap_core::solve::flight::mass_share;
+use mocap_core::solve::{BodyAcceleration, SolvedBody, fill_body, measure_segments};
 
 /// Per-actor state of the rest-based heading hold ([`MocapActor::yaw_hold`]; the math is
 /// `mocap_core::solve::yaw_hold`).
@@ -30,6 +31,7 @@ type SolvedActors<'w, 's> = Query<
         &'static mut YawHold,
         Option<&'static mut crate::root::ActorRootMotion>,
         Option<&'static mut crate::heading::ActorHeading>,
+        Option<&'static mut crate::root::ActorFreeFall>,
     ),
     Without<crate::playback::BvhPlayback>,
 >;
@@ -37,15 +39,30 @@ type SolvedActors<'w, 's> = Query<
 /// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then per actor the
 /// measured segments, the heading correction ([`crate::heading::ActorHeading`]), the body
 /// fill, and root motion ([`crate::root::ActorRootMotion`]: where the body stands in the
-/// room).
+/// room; raw sensors' accelerometers, through [`crate::root::ActorFreeFall`], tell it
+/// when the body is in flight).
 pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReadings>) {
-    for (mut actor, mut pose, mut hold, mut root, mut heading) in &mut actors {
+    for (mut actor, mut pose, mut hold, mut root, mut heading, mut free_fall) in &mut actors {
         if actor.yaw_hold {
             apply_yaw_hold(&mut actor, &mut hold, &readings);
         }
         let actor = &*actor;
         let Some(calibration) = &actor.calibration else {
             continue;
+        };
+        if let Some(f) = free_fall.as_mut() {
+            for s in &calibration.sensors {
+                if let Some(state) = readings.get(s.key) {
+                    for &(t, force) in &state.specific_forces {
+                        f.0.push(s.key, t, force, mass_share(s.joint));
+                    }
+                }
+            }
+        }
+        let mut accel_at = |t: f64| {
+            free_fall
+                .as_mut()
+                .map_or(BodyAcceleration::default(), |f| f.0.at(t))
         };
         let previous = pose.time;
         pose.time = actor
@@ -93,14 +110,14 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
             while t < now - ROOT_STEP + 1e-9 {
                 let mut step = solve(Some(t), &mut heading);
                 if let Some(r) = root.as_mut() {
-                    r.0.apply(t, &mut step);
+                    r.0.apply_with(t, &mut step, accel_at(t));
                 }
                 t += ROOT_STEP;
             }
         }
         let mut solved = solve(None, &mut heading);
         if let Some(r) = root.as_mut() {
-            r.0.apply(now, &mut solved);
+            r.0.apply_with(now, &mut solved, accel_at(now));
         }
         pose.solved = Some(solved);
     }

@@ -54,9 +54,21 @@
 //!    frame is held on its own readings. The measured leg segments are turned by the
 //!    hold (by about the noise: Δ / L ≈ 0.3°).
 //!
+//! 6. **Flights** ([`RootMotionSettings::flights`], with [`RootMotion::apply_with`]).
+//!    While the accelerometers report free fall ([`Support::FreeFall`], see
+//!    [`super::flight`]) the body flies ballistically from the velocity it took off with:
+//!    upwards the accelerometers' vertical acceleration integrated and blended over 1 s
+//!    into the legs' climb rate, across the floor its mean over the last 0.3 s (below
+//!    0.3 m/s, none: the hips sway over the feet while pushing off). Nothing is pinned in
+//!    flight and the body never goes below the floor; it lands when the falling body
+//!    meets the height its legs put it at, or when the accelerometers feel support again
+//!    (then settling onto the floor over 50 ms).
+//!
 //! ## Limits
 //! - With orientation-only (fused) sensors the body never leaves the floor: in a jump the
-//!   lowest point stays on it, so the body does not rise (the legs still tuck).
+//!   lowest point stays on it, so the body does not rise (the legs still tuck). With raw
+//!   sensors it rises, a little short (the legs' climb blended into the take-off speed
+//!   rises less than a real push-off).
 //! - Position comes from steps, so its error grows with distance walked (each step adds
 //!   the error of the leg shape at that step); nothing here drifts while standing, since
 //!   the pins do not move. [`RootMotion::reset`] puts the body back at a chosen spot.
