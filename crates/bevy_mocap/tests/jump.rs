@@ -7,10 +7,8 @@
 mod common;
 
 use bevy_mocap::prelude::*;
-use bevy_transform::components::Transform;
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{SuitConfig, SuitMode};
-use mocap_core::solve::CalibrationSettings;
 
 const JUMP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -20,7 +18,6 @@ const JUMP: &str = concat!(
 /// (how far the actor's hips rise above where they stood when the clip began, the
 /// clip's own rise), metres.
 fn rise(mode: SuitMode, protocol: Protocol) -> (f32, f32) {
-    let bytes = std::fs::read(JUMP).unwrap_or_else(|e| panic!("{JUMP} (in the repo): {e}"));
     let sim = SimulatedSuit {
         suit: SuitConfig {
             mode,
@@ -28,38 +25,15 @@ fn rise(mode: SuitMode, protocol: Protocol) -> (f32, f32) {
             ..SuitConfig::default()
         },
         protocol,
-        ..SimulatedSuit::new(ClipSource::Bytes(bytes.into()))
+        ..SimulatedSuit::new(common::clip_at(JUMP))
     };
     let mut app = common::app(
         MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
         60.0,
     );
     app.update();
-    let mut actor = MocapActor::ten_sensor_suit(1.75);
-    actor.calibration_settings = CalibrationSettings {
-        countdown: 1.9,
-        ..CalibrationSettings::default()
-    };
-    let entity = app.world_mut().spawn((actor, Transform::default())).id();
-    app.update();
-    app.world_mut()
-        .write_message(StartCalibration { actor: entity });
-    let (clip_start, end) = {
-        let suit = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap();
-        (suit.timeline().clip_start(), suit.timeline().duration())
-    };
-    let truth = |app: &bevy_app::App, t: f64| {
-        let suit = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap();
-        suit.timeline().pose_at(t).root_position.y
-    };
+    let entity = common::calibrating_actor(&mut app);
+    let (clip_start, end) = common::suit_span(&app);
     let (mut stood, mut top, mut truth_stood, mut truth_top) = (None, f32::MIN, None, f32::MIN);
     // Twice the app frames the whole timeline needs, so a stalled suit fails, not hangs.
     let frames = (2.0 * end * 60.0) as usize + 100;
@@ -71,7 +45,7 @@ fn rise(mode: SuitMode, protocol: Protocol) -> (f32, f32) {
             continue;
         }
         let y = solved.pose.root_position.y;
-        let t = truth(&app, pose.time);
+        let t = common::truth_root(&app, pose.time).y;
         stood.get_or_insert(y);
         truth_stood.get_or_insert(t);
         top = top.max(y);

@@ -41,14 +41,7 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> AccuracyRepor
     app.update();
     app.world_mut()
         .write_message(StartCalibration { actor: entity });
-    let (clip_start, end) = {
-        let suit = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap();
-        (suit.timeline().clip_start(), suit.timeline().duration())
-    };
+    let (clip_start, end) = common::suit_span(&app);
     let mut report = AccuracyReport::new();
     loop {
         app.update();

@@ -7,10 +7,8 @@
 mod common;
 
 use bevy_mocap::prelude::*;
-use bevy_transform::components::Transform;
 use mocap_core::glam::Vec3;
 use mocap_core::sim::SuitConfig;
-use mocap_core::solve::CalibrationSettings;
 
 /// (actor's horizontal travel, the clip's) from the clip's first frame to its last.
 fn travel(app_fps: f64) -> Option<(Vec3, Vec3)> {
@@ -27,27 +25,8 @@ fn travel(app_fps: f64) -> Option<(Vec3, Vec3)> {
         app_fps,
     );
     app.update();
-    let mut actor = MocapActor::ten_sensor_suit(1.75);
-    actor.calibration_settings = CalibrationSettings {
-        countdown: 1.9,
-        ..CalibrationSettings::default()
-    };
-    let entity = app.world_mut().spawn((actor, Transform::default())).id();
-    app.update();
-    app.world_mut()
-        .write_message(StartCalibration { actor: entity });
-    let (clip_start, end) = {
-        let suit = app.world().resource::<MocapLinks>().simulated_suit()?;
-        (suit.timeline().clip_start(), suit.timeline().duration())
-    };
-    let truth_root = |app: &bevy_app::App, t: f64| {
-        let suit = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap();
-        suit.timeline().pose_at(t).root_position
-    };
+    let entity = common::calibrating_actor(&mut app);
+    let (clip_start, end) = common::suit_span(&app);
     let mut start: Option<(Vec3, Vec3)> = None;
     // Twice the app frames the whole timeline needs, so a stalled suit fails, not hangs.
     let frames = (2.0 * end * app_fps) as usize + 100;
@@ -57,12 +36,15 @@ fn travel(app_fps: f64) -> Option<(Vec3, Vec3)> {
         let Some(solved) = pose.solved else { continue };
         let root = solved.pose.root_position;
         if start.is_none() && pose.time >= clip_start {
-            start = Some((root, truth_root(&app, pose.time)));
+            start = Some((root, common::truth_root(&app, pose.time)));
         }
         if pose.time >= end - 0.02 {
             let (r0, t0) = start?;
             let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-            return Some((flat(root - r0), flat(truth_root(&app, pose.time) - t0)));
+            return Some((
+                flat(root - r0),
+                flat(common::truth_root(&app, pose.time) - t0),
+            ));
         }
     }
     panic!("the clip did not finish within {frames} app frames at {app_fps} fps");

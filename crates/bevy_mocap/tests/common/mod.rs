@@ -51,8 +51,47 @@ pub fn log_recording_outcomes(app: &mut App) {
 
 /// The bundled CMU clip (in the repo: a test that cannot read it fails).
 pub fn clip() -> ClipSource {
-    let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
+    clip_at(CLIP)
+}
+
+/// The clip at `path` in the repo (a test that cannot read it fails).
+pub fn clip_at(path: &str) -> ClipSource {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path} (in the repo): {e}"));
     ClipSource::Bytes(bytes.into())
+}
+
+/// Spawns the thesis' ten-sensor actor (1.75 m, a 1.9 s calibration countdown) at the
+/// origin, runs one update, and starts its calibration.
+pub fn calibrating_actor(app: &mut App) -> Entity {
+    let mut actor = MocapActor::ten_sensor_suit(1.75);
+    actor.calibration_settings = mocap_core::solve::CalibrationSettings {
+        countdown: 1.9,
+        ..mocap_core::solve::CalibrationSettings::default()
+    };
+    let entity = app.world_mut().spawn((actor, Transform::default())).id();
+    app.update();
+    app.world_mut()
+        .write_message(StartCalibration { actor: entity });
+    entity
+}
+
+/// The simulated suit's timeline: (its clip's first frame, its end), seconds on the
+/// suit's clock. Panics without a simulated suit.
+pub fn suit_span(app: &App) -> (f64, f64) {
+    let timeline = simulated_suit(app).timeline();
+    (timeline.clip_start(), timeline.duration())
+}
+
+/// The simulated suit's clip root position at `t` seconds on the suit's clock.
+pub fn truth_root(app: &App, t: f64) -> Vec3 {
+    simulated_suit(app).timeline().pose_at(t).root_position
+}
+
+fn simulated_suit(app: &App) -> &mocap_core::sim::Suit {
+    app.world()
+        .resource::<MocapLinks>()
+        .simulated_suit()
+        .expect("the simulated suit runs")
 }
 
 /// The character shipped in the repo (glTF binary).

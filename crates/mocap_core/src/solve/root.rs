@@ -302,11 +302,6 @@ impl RootMotion {
         }
     }
 
-    /// Whether the body is in a flight (nothing on the floor) in the last frame.
-    pub fn in_flight(&self) -> bool {
-        self.flight.is_some()
-    }
-
     /// The settings.
     pub fn settings(&self) -> &RootMotionSettings {
         &self.settings
