@@ -340,9 +340,9 @@ mod tests {
             let head = pose.rotation(Joint::Head);
             // The head's local rotation sits under Neck ← UpperChest ← ... (all identity
             // except Neck, part of the way to the head): world = neck_world · local.
-            let neck = Quat::IDENTITY.slerp(
+            let neck = mocap_core::solve::body::estimate_neck(
+                Quat::IDENTITY,
                 Quat::from_rotation_x(t as f32),
-                mocap_core::solve::body::NECK_SHARE,
             );
             let world = neck * head;
             let err = angle_between(world, Quat::from_rotation_x(t as f32));

@@ -7,8 +7,9 @@
 //!   upper chest, or spine) and the thighs: the torso's heading pulled towards the
 //!   knees', and half the torso's lean.
 //! - **Spine** between hips and chest: halfway between them (slerp).
-//! - **Neck** between the upper chest and the head: [`NECK_SHARE`] of the way (the head
-//!   turns more on the top of the neck than the neck on the chest).
+//! - **Neck** between the upper chest and the head: [`estimate_neck`], half of the
+//!   head's bend on the chest and half of its turn about its own axis (the rest happens
+//!   at the top of the neck, the atlas joints).
 //! - Everything else without a sensor (shoulders, hands, feet, toes, unmeasured limbs)
 //!   follows its parent: its local rotation stays the T-pose's identity, so hands and
 //!   feet continue their lower limb.
@@ -115,7 +116,7 @@ pub fn fill_body(skeleton: &Skeleton, measured_world: [Option<Quat>; Joint::COUN
                 None => parent,
             },
             (None, Joint::Neck) => match m(Joint::Head) {
-                Some(head) => parent.slerp(head, NECK_SHARE),
+                Some(head) => estimate_neck(parent, head),
                 None => parent,
             },
             (None, _) => parent,
@@ -138,9 +139,53 @@ pub fn fill_body(skeleton: &Skeleton, measured_world: [Option<Quat>; Joint::COUN
     }
 }
 
-/// How much of the turn from the upper chest to the head the neck takes: the head
-/// turns more on the top of the neck (the atlas joints) than the neck does on the chest.
-pub const NECK_SHARE: f32 = 0.4;
+/// How much of the head's bend on the upper chest (the tilt of its long axis: nodding,
+/// bending sideways) the neck segment takes; the rest happens at the top of the neck,
+/// at the head's own joints (occiput and atlas). Half: the lower neck and those joints
+/// share a nod about evenly in the neck's range of motion.
+pub const NECK_BEND_SHARE: f32 = 0.5;
+
+/// How much of the head's turn about its own long axis the neck segment takes: the
+/// atlas–axis joint carries about half of a head turn.
+pub const NECK_TURN_SHARE: f32 = 0.5;
+
+/// The neck without its own sensor, from the upper chest's and the head's
+/// `bone_to_world`. The head's rotation on the chest is split into a turn about the
+/// head's own long axis (+Y of its bone, applied first) and the bend that then tilts
+/// that axis; the neck takes [`NECK_BEND_SHARE`] of the bend and [`NECK_TURN_SHARE`] of
+/// the turn. Only the bend moves the neck's chord (the head joint's position); a single
+/// slerp of the whole rotation, as before 2026-12-16, let a turned head tilt the neck
+/// when it nodded.
+///
+/// ```
+/// use glam::{Quat, Vec3};
+/// use mocap_core::solve::body::{estimate_neck, NECK_BEND_SHARE, NECK_TURN_SHARE};
+/// // A nod forward (0.5 rad about the body's left, +X): the neck takes half of it.
+/// let neck = estimate_neck(Quat::IDENTITY, Quat::from_rotation_x(0.5));
+/// assert!(neck.angle_between(Quat::from_rotation_x(0.5 * NECK_BEND_SHARE)) < 1e-5);
+/// // Turning the head alone turns the neck about its own axis and does not tilt it.
+/// let neck = estimate_neck(Quat::IDENTITY, Quat::from_rotation_y(1.0));
+/// assert!(neck.angle_between(Quat::from_rotation_y(NECK_TURN_SHARE)) < 1e-5);
+/// assert!((neck * Vec3::Y).angle_between(Vec3::Y) < 1e-5);
+/// ```
+pub fn estimate_neck(upper_chest: Quat, head: Quat) -> Quat {
+    let mut on_chest = (upper_chest.inverse() * head).normalize();
+    if on_chest.w < 0.0 {
+        on_chest = -on_chest;
+    }
+    // Twist about +Y (the head's own axis, applied first), and the swing that follows.
+    let twist = Quat::from_xyzw(0.0, on_chest.y, 0.0, on_chest.w);
+    let twist = if twist.length_squared() > 1e-12 {
+        twist.normalize()
+    } else {
+        // A half-turn bend: no twist can be told apart; count it all as bend.
+        Quat::IDENTITY
+    };
+    let bend = on_chest * twist.inverse();
+    let neck =
+        Quat::IDENTITY.slerp(bend, NECK_BEND_SHARE) * Quat::IDENTITY.slerp(twist, NECK_TURN_SHARE);
+    (upper_chest * neck).normalize()
+}
 
 /// How much of the torso's lean (its tilt away from upright) the pelvis shares.
 pub const PELVIS_LEAN_SHARE: f32 = 0.5;
