@@ -241,7 +241,7 @@ fn with_accelerometers_a_vertical_jump_flies_under_gravity_and_lands_where_it_to
     let below = lows.iter().fold(0.0f32, |m, &l| m.max(-l));
     let drift = horizontal(*roots.last().unwrap() - roots[0]).length();
     // Without accelerometers the same readings keep the body on the floor.
-    let (grounded, _) = fly(&s, &clip, |_| BodyAcceleration::default());
+    let (grounded, grounded_lows) = fly(&s, &clip, |_| BodyAcceleration::default());
     let grounded_rise =
         grounded.iter().map(|r| r.y).fold(f32::MIN, f32::max) - grounded[take_off].y;
     println!(
@@ -262,7 +262,11 @@ fn with_accelerometers_a_vertical_jump_flies_under_gravity_and_lands_where_it_to
         rise > 0.85 * truth_rise && rise < 1.02 * truth_rise,
         "{rise} against {truth_rise}"
     );
-    assert!(grounded_rise < 0.05 * truth_rise);
+    // Without them the lowest point stays on the floor throughout. The hips are highest
+    // standing straight after the landing, 2 cm above the take-off frame, where the legs
+    // still lean over feet that stand on their balls (turned up by the ankle's 10°).
+    assert!(grounded_lows.iter().all(|l| l.abs() < 1e-4));
+    assert!(grounded_rise < 0.1 * truth_rise);
     assert!(airborne, "the body touched the floor during the flight");
     assert!(down < 1e-3);
     assert!(below < 1e-4);
@@ -284,7 +288,7 @@ fn a_free_fall_the_legs_do_not_rise_into_does_not_lift_a_standing_body() {
         vertical: Some(0.0),
     };
     let (roots, lows) = fly(&s, &clip, accel);
-    let (grounded, _) = fly(&s, &clip, |_| BodyAcceleration::default());
+    let (grounded, grounded_lows) = fly(&s, &clip, |_| BodyAcceleration::default());
     let moved = roots
         .iter()
         .zip(&grounded)
@@ -481,4 +485,78 @@ fn a_repeated_frame_gives_the_same_pose_with_its_feet_held() {
             );
         }
     }
+}
+
+/// A standing body whose legs lean forward from the hips by `lean` (about the body's left,
+/// so the feet swing back and each sensorless foot, following its shank, points its
+/// toes down by `lean`), the right leg optionally lifted off the floor instead (thigh
+/// forward 60°, shank hanging back by `lean`). Returns the feet's toe-down pitch after
+/// root motion, degrees.
+fn feet_pitch_after_root_motion(
+    lean_deg: f32,
+    lift_right: bool,
+    settings: RootMotionSettings,
+) -> [f32; 2] {
+    let s = body();
+    let lean = Quat::from_rotation_x(lean_deg.to_radians());
+    let mut measured: [Option<Quat>; Joint::COUNT] = [None; Joint::COUNT];
+    measured[Joint::Chest.index()] = Some(Quat::IDENTITY);
+    measured[Joint::Head.index()] = Some(Quat::IDENTITY);
+    for j in [
+        Joint::LeftUpperLeg,
+        Joint::LeftLowerLeg,
+        Joint::RightUpperLeg,
+        Joint::RightLowerLeg,
+    ] {
+        measured[j.index()] = Some(lean);
+    }
+    if lift_right {
+        measured[Joint::RightUpperLeg.index()] = Some(Quat::from_rotation_x(-60f32.to_radians()));
+    }
+    let mut solved = fill_body(&s, measured);
+    let mut root = RootMotion::new(&s, settings);
+    root.apply(0.0, &mut solved);
+    [Joint::LeftFoot, Joint::RightFoot].map(|foot| {
+        let toes = solved.world[foot.index()] * Vec3::Z;
+        (-toes.y)
+            .atan2(Vec3::new(toes.x, 0.0, toes.z).length())
+            .to_degrees()
+    })
+}
+
+#[test]
+fn a_foot_standing_on_its_ball_bends_at_the_ankle_and_a_lifted_one_does_not() {
+    let default = RootMotionSettings::default();
+    assert_eq!(default.ankle_dorsiflexion_deg, 10.0);
+    // Shanks leaning 25° forward over both feet: each foot stands on its ball (its heel
+    // 8 cm up, beyond the levelling band) and turns up by the ankle's 10°.
+    let both = feet_pitch_after_root_motion(25.0, false, default);
+    println!("both feet loaded, shanks 25° forward: feet {both:?}° toes down");
+    for pitch in both {
+        assert!(
+            (pitch - 15.0).abs() < 0.01,
+            "toes down {pitch}°, want 25 − 10"
+        );
+    }
+    // Without the ankle's bend the feet stay on their shanks' line.
+    let stiff = feet_pitch_after_root_motion(
+        25.0,
+        false,
+        RootMotionSettings {
+            ankle_dorsiflexion_deg: 0.0,
+            ..default
+        },
+    );
+    for pitch in stiff {
+        assert!((pitch - 25.0).abs() < 0.01, "toes down {pitch}°, want 25");
+    }
+    // A small lean is levelled completely: the ankle bends the whole way.
+    for pitch in feet_pitch_after_root_motion(6.0, false, default) {
+        assert!(pitch.abs() < 0.01, "toes down {pitch}°, want level");
+    }
+    // A foot in the air keeps its shank's line; the standing one still bends.
+    let [left, right] = feet_pitch_after_root_motion(25.0, true, default);
+    println!("right leg lifted: left {left:.2}°, right {right:.2}° toes down");
+    assert!((left - 15.0).abs() < 0.01, "standing foot {left}°");
+    assert!((right - 25.0).abs() < 0.01, "lifted foot {right}°");
 }

@@ -8,9 +8,13 @@
 //!
 //! 1. **Shape.** Forward kinematics with the root at the origin gives every
 //!    [`ContactPoint`] relative to the hips.
-//! 2. **Feet.** A foot without its own sensor follows its lower leg; while one of its
-//!    points is near the floor, it is turned (by its contact weight) so its sole is level
-//!    (see [`RootMotionSettings::level_feet`]): the sole rests on the floor.
+//! 2. **Feet.** A foot without its own sensor follows its lower leg; while both its
+//!    heel and ball are near the floor, it is turned (by their contact weight) so its
+//!    sole is level (see [`RootMotionSettings::level_feet`]): the sole rests on the
+//!    floor. A foot standing on its ball under a forward-leaning shank is turned up
+//!    towards level by at most [`RootMotionSettings::ankle_dorsiflexion_deg`] (10°, by
+//!    the ball's contact weight): the ankle bends and the heel comes down as far as an
+//!    ankle allows, where a foot fixed to its shank would stand the body on tiptoe.
 //! 3. **Floor.** The lowest point is on the floor (`y = 0` of actor space): the root
 //!    height is minus its height. Kneeling and crouching lower the pelvis by themselves
 //!    (the knees or the seat become the lowest points).
@@ -75,9 +79,11 @@
 //! - The floor is flat and level.
 //! - Only feet in contact are held: a foot the sensors show off the floor (more than
 //!   [`RootMotionSettings::contact_band`] above the lowest point) still moves with the
-//!   noise and with its leg. A foot without a sensor follows its shank, so at heel
-//!   strike, at toe-off and under a kneeling body it is not where a real foot would be,
-//!   and often not in contact when a real foot would be. A landing foot is held to pins
+//!   noise and with its leg. A foot without a sensor follows its shank (within the
+//!   ankle's 10° when it stands on its ball), so at heel strike, at toe-off, in a crouch
+//!   deeper than those 10° (it stands on its ball where a real one keeps its heel down)
+//!   and under a kneeling body it is not where a real foot would be, and often not in
+//!   contact when a real foot would be. A landing foot is held to pins
 //!   that are still being dragged with it, so it is held only partly.
 //!
 //! Deterministic and allocation-free per frame after the first.
@@ -141,8 +147,16 @@ pub struct RootMotionSettings {
     pub mode: RootMotionMode,
     /// Points within this height above the lowest one are in contact, metres.
     pub contact_band: f32,
-    /// Level a foot whose heel and ball are both near the floor (its sole on it).
+    /// Level a foot whose heel and ball are both near the floor (its sole on it), and
+    /// turn a foot standing on its ball up towards level by up to
+    /// [`RootMotionSettings::ankle_dorsiflexion_deg`].
     pub level_feet: bool,
+    /// How far, degrees, a foot without a sensor that stands on its ball (its lowest
+    /// point in contact, its toes lower than its heel: its shank leans forward over it)
+    /// is turned up towards level: the ankle's dorsiflexion, which lets the heel down as
+    /// far as the ankle bends. 10° is about what an ankle allows with the knee straight,
+    /// the least a walking person has. 0 keeps such a foot on its shank's line.
+    pub ankle_dorsiflexion_deg: f32,
     /// A foot is levelled fully when its heel and ball are at the lowest point's height,
     /// not at all once the higher of them is this far above it, metres.
     pub level_band: f32,
@@ -176,6 +190,7 @@ impl Default for RootMotionSettings {
             mode: RootMotionMode::Contact,
             contact_band: 0.03,
             level_feet: true,
+            ankle_dorsiflexion_deg: 10.0,
             level_band: 0.06,
             slide: 0.02,
             contact_speed: 0.5,
@@ -752,12 +767,29 @@ impl RootMotion {
                 .map(|(_, r)| r.y)
                 .reduce(f32::max);
             let Some(foot_high) = foot_high else { continue };
-            let w = contact_weight(foot_high - lowest, self.settings.level_band.max(1e-4));
+            let current = body.world[foot.index()];
+            let level = Quat::from_rotation_arc(current * Vec3::Y, Vec3::Y) * current;
+            let mut w = contact_weight(foot_high - lowest, self.settings.level_band.max(1e-4));
+            // A foot on its ball (toes down) bends at the ankle towards level, as far as
+            // the ankle allows, by how firmly its lowest point is in contact.
+            let limit = self.settings.ankle_dorsiflexion_deg.to_radians();
+            if limit > 0.0 && (current * Vec3::Z).y < 0.0 {
+                let foot_low = self
+                    .points
+                    .points()
+                    .iter()
+                    .zip(&self.relative)
+                    .filter(|((p, _, _), _)| p.foot() == Some(foot))
+                    .map(|(_, r)| r.y)
+                    .fold(foot_high, f32::min);
+                let load = contact_weight(foot_low - lowest, self.settings.contact_band.max(1e-4));
+                let need = current.angle_between(level);
+                let reach = if need > limit { limit / need } else { 1.0 };
+                w = w.max(load * reach);
+            }
             if w <= 0.0 {
                 continue;
             }
-            let current = body.world[foot.index()];
-            let level = Quat::from_rotation_arc(current * Vec3::Y, Vec3::Y) * current;
             let turned_to = current.slerp(level, w).normalize();
             set_world(&self.skeleton, body, foot, turned_to);
             turned = true;
