@@ -288,7 +288,7 @@ fn a_free_fall_the_legs_do_not_rise_into_does_not_lift_a_standing_body() {
         vertical: Some(0.0),
     };
     let (roots, lows) = fly(&s, &clip, accel);
-    let (grounded, grounded_lows) = fly(&s, &clip, |_| BodyAcceleration::default());
+    let (grounded, _) = fly(&s, &clip, |_| BodyAcceleration::default());
     let moved = roots
         .iter()
         .zip(&grounded)
