@@ -528,8 +528,9 @@ fn feet_pitch_after_root_motion(
 fn a_foot_standing_on_its_ball_bends_at_the_ankle_and_a_lifted_one_does_not() {
     let default = RootMotionSettings::default();
     assert_eq!(default.ankle_dorsiflexion_deg, 10.0);
-    // Shanks leaning 25° forward over both feet: each foot stands on its ball (its heel
-    // 8 cm up, beyond the levelling band) and turns up by the ankle's 10°.
+    // Shanks leaning 25° forward over both feet: each foot stands on its ball, its heel
+    // higher than the levelling band (below: unbent, it stays at 25°), and turns up by
+    // the ankle's 10°.
     let both = feet_pitch_after_root_motion(25.0, false, default);
     println!("both feet loaded, shanks 25° forward: feet {both:?}° toes down");
     for pitch in both {
@@ -550,7 +551,7 @@ fn a_foot_standing_on_its_ball_bends_at_the_ankle_and_a_lifted_one_does_not() {
     for pitch in stiff {
         assert!((pitch - 25.0).abs() < 0.01, "toes down {pitch}°, want 25");
     }
-    // A small lean is levelled completely: the ankle bends the whole way.
+    // A lean within the ankle's 10° is levelled completely.
     for pitch in feet_pitch_after_root_motion(6.0, false, default) {
         assert!(pitch.abs() < 0.01, "toes down {pitch}°, want level");
     }
