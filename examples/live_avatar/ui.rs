@@ -445,6 +445,18 @@ fn panels(
                                 "reading noise (σ per axis) the smoothing measures from the \
                                  readings; a quieter sensor is smoothed less",
                             ),
+                            // A raw sensor whose gyro reached its range: say so here.
+                            None if s.gyro_clipped > 0 => ui
+                                .colored_label(
+                                    egui::Color32::from_rgb(230, 160, 60),
+                                    format!("clip {}×", s.gyro_clipped),
+                                )
+                                .on_hover_text(format!(
+                                    "the gyro reached its full-scale range {} time(s): the \
+                                     sensor turned faster than it measures, and its heading \
+                                     may be off since; calibrate again (K) to set it",
+                                    s.gyro_clipped
+                                )),
                             None => ui.colored_label(color, "–").on_hover_text(
                                 "raw sensor (fused on the host, not smoothed again), \
                                  smoothing off, or not measured yet",

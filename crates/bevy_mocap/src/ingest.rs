@@ -578,6 +578,22 @@ impl Ctx<'_, '_> {
         state.raw |= matches!(sample.payload, Payload::Raw(_));
         // Fused readings through their smoother, raw ones through their host filter.
         let orientation = self.fusion.orientation(key, t, &sample);
+        if let Payload::Raw(imu) = sample.payload {
+            let bursts = self.fusion.gyro_clip_bursts(key);
+            if bursts > state.gyro_clipped {
+                state.gyro_clipped = bursts;
+                if mocap_core::fusion::host::clip_burst_worth_telling(bursts) {
+                    warn!(
+                        "mocap: {} sensor {}: the gyro reached its ±{:.0} °/s range (the sensor \
+                         turned faster than it measures; burst {bursts}); its heading may be off \
+                         from here on, until a new calibration",
+                        state.link_name,
+                        key.id,
+                        imu.gyro_range.full_scale_dps()
+                    );
+                }
+            }
+        }
         match orientation.filter(|q| q.is_finite() && (q.length() - 1.0).abs() < 0.05) {
             Some(q) => {
                 let sample_t = TimedOrientation {

@@ -61,6 +61,10 @@ pub struct SensorState {
     pub stale: bool,
     /// The sensor sends raw data (fused on the host).
     pub raw: bool,
+    /// How many times a raw sensor's gyro reached its full-scale range (bursts; see
+    /// [`mocap_core::fusion::HostFusion::gyro_clip_bursts`]): it turned faster than it
+    /// measures, and its heading may be off since, until a new calibration.
+    pub gyro_clipped: u64,
     /// Whether the unknown-sensor check has looked at this sensor yet.
     pub(crate) mapping_checked: bool,
     arrivals: VecDeque<f64>,
@@ -81,6 +85,7 @@ impl SensorState {
             last_seen: 0.0,
             stale: false,
             raw: false,
+            gyro_clipped: 0,
             mapping_checked: false,
             arrivals: VecDeque::new(),
             last_sequence: None,

@@ -306,6 +306,65 @@ fn the_full_suit_scores_its_seventeen_segments() {
 }
 
 #[test]
+fn a_gyro_that_reaches_its_range_is_reported_by_name() {
+    // 1.97 s into the clip its right wrist turns 7761 °/s (a glitch of the CMU data):
+    // the full suit's right-hand sensor clips at ±2000 °/s and the take says so, once
+    // for that burst, and so does `mocap resolve` fusing the raw take again; the other
+    // sensors, and the thesis suit (no hand sensor), never clip.
+    let dir = temp_dir("clipped");
+    let raw = ["--mode", "raw", "--protocol", "binary"];
+    let o = record_to(
+        &dir,
+        "3",
+        "full.json",
+        &[&["--preset", "full17", "--raw", "take.raw"][..], &raw].concat(),
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let warnings: Vec<String> = text(&o)
+        .lines()
+        .filter(|l| l.contains("warning:"))
+        .map(str::to_owned)
+        .collect();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(
+        warnings[0].contains("right_hand (")
+            && warnings[0].contains("the gyro reached its ±2000 °/s range at 10.9")
+            && warnings[0].contains("its heading may be off"),
+        "{}",
+        warnings[0]
+    );
+    // Fusing the raw take again tells it too.
+    let o = Command::new(MOCAP)
+        .current_dir(&dir)
+        .args([
+            "resolve",
+            "take.raw",
+            "--out",
+            "again.bvh",
+            "--filter",
+            "vqf",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let warnings: Vec<&str> = std::str::from_utf8(&o.stderr)
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains("warning:"))
+        .collect();
+    assert_eq!(warnings.len(), 1, "{}", text(&o));
+    assert!(
+        warnings[0].contains("RightHand (") && warnings[0].contains("its range 1 time(s)"),
+        "{}",
+        warnings[0]
+    );
+    let o = record_to(&dir, "3", "thesis.json", &[&["--force"][..], &raw].concat());
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(!text(&o).contains("warning:"), "{}", text(&o));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn smoothing_steadies_the_fused_readings_and_can_be_turned_off() {
     // The fused suit's 0.3° of white noise per reading: smoothed (the default), the
     // segments are nearer the clip and planted feet slide less than with `--smoothing off`.

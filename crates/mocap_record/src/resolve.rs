@@ -24,10 +24,10 @@ use mocap_core::fusion::smoothing::SmoothingSettings;
 use mocap_core::fusion::{FilterKind, HostFusion};
 use mocap_core::glam::Quat;
 use mocap_core::sample::Payload;
-use mocap_core::skeleton::Pose;
+use mocap_core::skeleton::{Joint, Pose};
 use mocap_core::solve::{
     BodyMap, Calibration, CalibrationSession, CalibrationSettings, HeadingSettings,
-    RootMotionSettings, SensorBinding,
+    RootMotionSettings, SensorBinding, SensorKey,
 };
 use std::collections::VecDeque;
 use std::path::Path;
@@ -99,6 +99,10 @@ pub struct Resolved {
     pub calibration: Calibration,
     /// Whether the raw take ended normally (else it was cut by a crash).
     pub complete: bool,
+    /// With the filter re-run on raw samples: each sensor whose gyro reached its range,
+    /// the segment it is calibrated on, and its bursts of clipped samples
+    /// ([`HostFusion::gyro_clip_bursts`]): its heading may be off after the first.
+    pub gyro_clipped: Vec<(SensorKey, Option<Joint>, u64)>,
 }
 
 /// What a first pass over the raw take finds.
@@ -299,11 +303,24 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         AtomicWriteError::Io(io) => RecordError::create(out, io),
         AtomicWriteError::Source(f) => RecordError::read(raw, f),
     })?;
+    let gyro_clipped = stream
+        .orientations
+        .raw
+        .as_ref()
+        .map(HostFusion::gyro_clipped_sensors)
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(key, bursts)| {
+            let joint = used.sensors.iter().find(|s| s.key == key).map(|s| s.joint);
+            (key, joint, bursts)
+        })
+        .collect();
     Ok(Resolved {
         frames,
         fps,
         calibration: used,
         complete: scan.end.is_some(),
+        gyro_clipped,
     })
 }
 

@@ -51,6 +51,22 @@ pub enum SessionEvent {
         /// When the new attempt started, seconds.
         retry_at: f64,
     },
+    /// A raw sensor's gyro reached its full-scale range: it turned faster than it
+    /// measures, and its heading may be off from then on (the host filter recovers the
+    /// inclination, not the heading; a new calibration sets it again). Once per burst of
+    /// clipped samples.
+    GyroClipped {
+        /// The sensor.
+        key: SensorKey,
+        /// Its name in the body map (`right_hand`), if it has one.
+        name: Option<String>,
+        /// The gyro's range, °/s.
+        range_dps: f32,
+        /// When the burst began, seconds.
+        time: f64,
+        /// Bursts so far for this sensor.
+        bursts: u64,
+    },
 }
 
 /// One headless take. See the [module docs](self).
@@ -64,6 +80,9 @@ pub struct TakeSession {
     recorder_settings: Option<RecorderSettings>,
     start: TakeStart,
     recorder: Option<Recorder>,
+    /// Gyro clipping not reported yet, and each sensor's bursts reported so far.
+    clipped: VecDeque<SessionEvent>,
+    clip_bursts: Vec<(SensorKey, u64)>,
 }
 
 impl TakeSession {
@@ -89,6 +108,8 @@ impl TakeSession {
             recorder_settings: Some(recorder),
             start,
             recorder: None,
+            clipped: VecDeque::new(),
+            clip_bursts: Vec::new(),
         }
     }
 
@@ -111,6 +132,9 @@ impl TakeSession {
     /// Feeds one decoded sample from `key` taken at `time` seconds.
     pub fn push(&mut self, key: SensorKey, time: f64, sample: &DecodedSample) {
         let orientation = self.fusion.orientation(key, time, sample);
+        if let Payload::Raw(raw) = sample.payload {
+            self.note_clipping(key, time, raw.gyro_range.full_scale_dps());
+        }
         let q = match (orientation, sample.payload) {
             (Some(q), _) => q,
             (None, Payload::Status(_)) => mocap_core::glam::Quat::IDENTITY,
@@ -138,13 +162,40 @@ impl TakeSession {
         }
     }
 
-    /// Advances the calibration to `now`; starts the recorder when it succeeds.
+    /// Queues a [`SessionEvent::GyroClipped`] when `key`'s gyro began a new clipped burst.
+    fn note_clipping(&mut self, key: SensorKey, time: f64, range_dps: f32) {
+        let bursts = self.fusion.gyro_clip_bursts(key);
+        if bursts == 0 {
+            return;
+        }
+        let i = match self.clip_bursts.binary_search_by(|(k, _)| k.cmp(&key)) {
+            Ok(i) => i,
+            Err(i) => {
+                self.clip_bursts.insert(i, (key, 0));
+                i
+            }
+        };
+        if bursts > self.clip_bursts[i].1 {
+            self.clip_bursts[i].1 = bursts;
+            self.clipped.push_back(SessionEvent::GyroClipped {
+                key,
+                name: self.map.binding(key).map(|b| b.name.clone()),
+                range_dps,
+                time,
+                bursts,
+            });
+        }
+    }
+
+    /// Advances the calibration to `now`; starts the recorder when it succeeds. Reports
+    /// one event per call: the calibration's first, then gyro clipping in the order it
+    /// happened.
     pub fn update(&mut self, now: f64) -> Result<Option<SessionEvent>, RecordError> {
         if self.recorder.is_some() {
-            return Ok(None);
+            return Ok(self.clipped.pop_front());
         }
         match self.calibration.update(now) {
-            None => Ok(None),
+            None => Ok(self.clipped.pop_front()),
             Some(Err(error)) => {
                 self.calibration = Self::procedure(&self.map, self.settings, &self.skeleton, now);
                 self.pending.clear();

@@ -115,6 +115,7 @@ fn record(dir: &Path, fps: f64, protocol: Protocol, mode: SuitMode) -> Option<Ta
                 calibrated = true;
             }
             Some(SessionEvent::CalibrationFailed { error, .. }) => panic!("calibration: {error}"),
+            Some(e @ SessionEvent::GyroClipped { .. }) => panic!("the clip is within range: {e:?}"),
             None => {}
         }
         session.end_frame();

@@ -630,6 +630,29 @@ fn on_session_event(
             ));
             Ok(false)
         }
+        Some(SessionEvent::GyroClipped {
+            key,
+            name,
+            range_dps,
+            time,
+            bursts,
+        }) => {
+            if mocap_core::fusion::host::clip_burst_worth_telling(bursts) {
+                let who = name.map_or_else(|| key.to_string(), |n| format!("{n} ({key})"));
+                let again = match bursts {
+                    1 => String::new(),
+                    2 => ", the 2nd time".into(),
+                    3 => ", the 3rd time; from here on only the 10th, 100th, ... are told".into(),
+                    n => format!(", the {n}th time"),
+                };
+                display.event(&format!(
+                    "warning: {who}: the gyro reached its ±{range_dps:.0} °/s range at {time:.2} s \
+                     (the sensor turned faster than it measures{again}); its heading may be off \
+                     from here on, until a new calibration"
+                ));
+            }
+            Ok(false)
+        }
         Some(SessionEvent::CalibrationFailed { error, .. }) => {
             if !retry {
                 bail!("calibration failed: {error}");

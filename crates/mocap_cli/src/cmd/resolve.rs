@@ -108,6 +108,13 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         r.frames.saturating_sub(1) as f64 / r.fps,
         args.out.display()
     );
+    for (key, joint, bursts) in &r.gyro_clipped {
+        let who = joint.map_or_else(|| key.to_string(), |j| format!("{} ({key})", j.name()));
+        eprintln!(
+            "warning: {who}: the gyro reached its range {bursts} time(s) (the sensor turned \
+             faster than it measures); its heading may be off after the first"
+        );
+    }
     if !r.complete {
         eprintln!(
             "note: the raw take has no end record (the recording was cut short); solved up to its last sample"

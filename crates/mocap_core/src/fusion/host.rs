@@ -25,7 +25,25 @@ struct SensorFilter {
     filter: Box<dyn OrientationFilter>,
     last: Option<(f64, Option<u32>)>,
     dt: f64,
+    /// Bursts of samples whose gyro reached its full-scale range.
+    clipped_bursts: u64,
+    /// When the last clipped sample was taken, seconds.
+    last_clipped: Option<f64>,
 }
+
+/// A gyro rate within this fraction of its full-scale range counts as clipped.
+pub const CLIPPED_FRACTION: f32 = 0.995;
+
+/// Whether a sensor's `bursts`-th clipped burst is worth telling the user: the first
+/// three, then the 10th, 100th, ... (a looping take that clips every round would
+/// otherwise fill the screen or the log).
+pub fn clip_burst_worth_telling(bursts: u64) -> bool {
+    bursts > 0 && (bursts <= 3 || 10u64.pow(bursts.ilog10()) == bursts)
+}
+
+/// Clipped samples closer together than this, seconds, belong to one burst (a fast turn
+/// hovering about the range clips on and off).
+pub const CLIP_BURST_GAP: f64 = 0.25;
 
 /// One filter per raw sensor.
 pub struct HostFusion {
@@ -102,6 +120,28 @@ impl HostFusion {
         smoother.noise_measured().then(|| smoother.noise_deg())
     }
 
+    /// How many times a raw sensor's gyro reached its full-scale range (bursts of clipped
+    /// samples, each less than [`CLIP_BURST_GAP`] after the last; 0 for a sensor without
+    /// raw samples). A clipped gyro
+    /// reports less turn than the sensor made: the host filter's inclination recovers
+    /// from the accelerometer, its heading does not (docs/FUSION.md, "A gyro that
+    /// saturates").
+    pub fn gyro_clip_bursts(&self, key: SensorKey) -> u64 {
+        self.sensors
+            .binary_search_by(|s| s.key.cmp(&key))
+            .map_or(0, |i| self.sensors[i].clipped_bursts)
+    }
+
+    /// Every raw sensor whose gyro reached its range, with its bursts (see
+    /// [`HostFusion::gyro_clip_bursts`]), in key order.
+    pub fn gyro_clipped_sensors(&self) -> Vec<(SensorKey, u64)> {
+        self.sensors
+            .iter()
+            .filter(|s| s.clipped_bursts > 0)
+            .map(|s| (s.key, s.clipped_bursts))
+            .collect()
+    }
+
     /// Raw samples a filter rejected (non-finite values).
     pub fn rejected(&self) -> u64 {
         self.rejected
@@ -138,6 +178,8 @@ impl HostFusion {
                     filter: kind.build_body_worn(mode),
                     last: None,
                     dt: 0.01,
+                    clipped_bursts: 0,
+                    last_clipped: None,
                 };
                 self.sensors.insert(i, filter);
                 i
@@ -157,6 +199,14 @@ impl HostFusion {
             s.dt = dt;
         }
         s.last = Some((time, sample.device_time_us));
+        let full_scale = raw.gyro_range.full_scale_dps().to_radians();
+        let clipped = raw.gyro.abs().max_element() >= CLIPPED_FRACTION * full_scale;
+        if clipped {
+            if s.last_clipped.is_none_or(|t| time - t >= CLIP_BURST_GAP) {
+                s.clipped_bursts += 1;
+            }
+            s.last_clipped = Some(time);
+        }
         match s
             .filter
             .update_f32(raw.gyro, raw.accel, raw.mag, s.dt as f32)
@@ -271,5 +321,59 @@ mod tests {
         assert!(up.angle_between(expected) < 1f32.to_radians());
         // Host-fused sensors are not smoothed: no reading noise to show.
         assert_eq!(f.noise_deg(key(b'm')), None);
+    }
+
+    /// A gyro at its range counts once per burst of clipped samples (on and off within
+    /// 0.25 s is one), whichever axis and sign; rates below the range do not count, nor
+    /// do fused sensors.
+    #[test]
+    fn gyro_bursts_at_the_range_are_counted() {
+        use crate::protocol::binary::quantise;
+        use crate::sample::GyroRange;
+        let range = GyroRange::Dps2000;
+        // What the wire carries for a rate beyond the range: the largest count.
+        let lsb = range.rad_per_s_per_lsb();
+        let at_range = f32::from(quantise(3000f32.to_radians(), lsb)) * lsb;
+        let raw = |gyro: Vec3| {
+            Payload::Raw(RawImu {
+                gyro,
+                accel: Vec3::new(0.0, 0.0, 9.81),
+                mag: None,
+                gyro_range: range,
+                accel_range: Default::default(),
+            })
+        };
+        let mut f = HostFusion::new(FilterKind::Vqf);
+        let (x, y, z) = (Vec3::X * at_range, Vec3::Y * at_range, Vec3::Z * at_range);
+        // (rate, time): a burst on two axes and both signs, off and on again within
+        // 0.25 s (still one burst), 0.3 s without clipping, a second burst; rates just
+        // under the range never count.
+        let rates = [
+            (Vec3::ZERO, 0.0),
+            (Vec3::X * 1500f32.to_radians(), 0.005),
+            (x, 0.01),
+            (x - y, 0.015),
+            (-z, 0.02),
+            (Vec3::ZERO, 0.025),
+            (x, 0.1),
+            (Vec3::ZERO, 0.105),
+            (-y, 0.405),
+            (Vec3::ZERO, 0.41),
+            (Vec3::Z * 1980f32.to_radians(), 0.415),
+        ];
+        let mut bursts = Vec::new();
+        for (k, (g, t)) in rates.into_iter().enumerate() {
+            f.orientation(key(b'm'), t, &sample(raw(g), Some(k as u32 * 5000)));
+            bursts.push(f.gyro_clip_bursts(key(b'm')));
+        }
+        assert_eq!(bursts, [0, 0, 1, 1, 1, 1, 1, 1, 2, 2, 2]);
+        let told: Vec<u64> = (0..=1000)
+            .filter(|&n| clip_burst_worth_telling(n))
+            .collect();
+        assert_eq!(told, [1, 2, 3, 10, 100, 1000]);
+        let fused = sample(Payload::Orientation(Quat::IDENTITY), None);
+        f.orientation(key(b's'), 0.0, &fused);
+        assert_eq!(f.gyro_clip_bursts(key(b's')), 0);
+        assert_eq!(f.gyro_clip_bursts(key(b'x')), 0);
     }
 }
