@@ -7,7 +7,7 @@
 //! fail keep retrying (their link events are logged as they happen); SlimeVR trackers'
 //! connections, silences and returns are logged the same way.
 
-use crate::readings::{SensorReadings, SensorSample, TimedOrientation, UnknownSensor};
+use crate::readings::{GyroClipped, SensorReadings, SensorSample, TimedOrientation, UnknownSensor};
 use crate::sources::{ClipSource, MocapSource, SerialSource, SimulatedSuit};
 use crate::{MocapConfig, MocapSettings};
 use bevy_ecs::prelude::*;
@@ -416,6 +416,13 @@ pub(crate) fn open_sources(mut commands: Commands, config: Res<MocapConfig>) {
     commands.insert_resource(links);
 }
 
+/// The once-per-occasion notices about sensors the drain sends.
+#[derive(bevy_ecs::system::SystemParam)]
+pub(crate) struct SensorNotices<'w> {
+    unknown: MessageWriter<'w, UnknownSensor>,
+    clipped: MessageWriter<'w, GyroClipped>,
+}
+
 /// `PreUpdate`: drains every source into the readings and the message stream, then
 /// reports sensors no actor maps.
 pub(crate) fn drain_sources(
@@ -425,8 +432,12 @@ pub(crate) fn drain_sources(
     settings: Res<MocapSettings>,
     time: Res<Time>,
     actors: Query<&crate::actor::MocapActor>,
-    unknown: MessageWriter<UnknownSensor>,
+    notices: SensorNotices,
 ) {
+    let SensorNotices {
+        unknown,
+        mut clipped,
+    } = notices;
     let now = time.elapsed_secs_f64();
     for s in readings.states_mut() {
         s.this_frame.clear();
@@ -443,6 +454,7 @@ pub(crate) fn drain_sources(
         names: &links.names,
         fusion: links.fusion.get_mut().unwrap_or_else(|p| p.into_inner()),
         now,
+        clipped: &mut clipped,
     };
 
     if let Some(ingest) = &links.ingest {
@@ -540,7 +552,7 @@ fn drain_slimevr(links: &mut MocapLinks) -> Vec<(u16, DecodedSample, f64)> {
     out
 }
 
-struct Ctx<'a, 'w> {
+struct Ctx<'a, 'w, 'c> {
     readings: &'a mut SensorReadings,
     samples: &'a mut MessageWriter<'w, SensorSample>,
     names: &'a [String],
@@ -548,9 +560,11 @@ struct Ctx<'a, 'w> {
     now: f64,
     /// Where decoded samples are kept, if they are.
     decoded: Option<&'a mut Vec<DecodedReading>>,
+    /// Gyro bursts at the range, as they begin.
+    clipped: &'a mut MessageWriter<'c, GyroClipped>,
 }
 
-impl Ctx<'_, '_> {
+impl Ctx<'_, '_, '_> {
     /// One decoded sample of `link` taken at source time `t`.
     fn process(&mut self, link: u16, sample: DecodedSample, t: f64) {
         let key = SensorKey {
@@ -582,6 +596,11 @@ impl Ctx<'_, '_> {
             let bursts = self.fusion.gyro_clip_bursts(key);
             if bursts > state.gyro_clipped {
                 state.gyro_clipped = bursts;
+                self.clipped.write(GyroClipped {
+                    key,
+                    range_dps: imu.gyro_range.full_scale_dps(),
+                    bursts,
+                });
                 if mocap_core::fusion::host::clip_burst_worth_telling(bursts) {
                     warn!(
                         "mocap: {} sensor {}: the gyro reached its ±{:.0} °/s range (the sensor \

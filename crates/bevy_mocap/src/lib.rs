@@ -167,7 +167,7 @@ pub mod prelude {
     pub use crate::heading::ActorHeading;
     pub use crate::layer::{JointMask, JointWeights, MocapLayer};
     pub use crate::playback::BvhPlayback;
-    pub use crate::readings::{SensorReadings, SensorSample, UnknownSensor};
+    pub use crate::readings::{GyroClipped, SensorReadings, SensorSample, UnknownSensor};
     pub use crate::recording::{
         RecordingError, RecordingFailed, RecordingFinished, RecordingStarted, RigTakeWritten,
         StartRecording, StopRecording,
@@ -360,6 +360,7 @@ impl Plugin for MocapCorePlugin {
             .init_resource::<readings::SensorReadings>()
             .add_message::<readings::SensorSample>()
             .add_message::<readings::UnknownSensor>()
+            .add_message::<readings::GyroClipped>()
             .add_message::<calibration::StartCalibration>()
             .add_message::<calibration::ResetHeading>()
             .add_message::<calibration::CalibrationStarted>()

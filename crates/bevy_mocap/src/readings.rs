@@ -33,6 +33,21 @@ pub struct UnknownSensor {
     pub key: SensorKey,
 }
 
+/// A raw sensor's gyro reached its full-scale range: it turned faster than it measures,
+/// and its heading may be off from then on, until a new calibration (the host filter
+/// recovers the inclination, not the heading). Sent once per burst of clipped samples
+/// ([`mocap_core::fusion::HostFusion::gyro_clip_bursts`]); also counted in
+/// [`SensorState::gyro_clipped`].
+#[derive(Message, Clone, Copy, Debug, PartialEq)]
+pub struct GyroClipped {
+    /// The sensor.
+    pub key: SensorKey,
+    /// The gyro's range, °/s.
+    pub range_dps: f32,
+    /// Bursts so far for this sensor (1 for the first).
+    pub bursts: u64,
+}
+
 /// Status and data of one sensor.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SensorState {

@@ -1,10 +1,12 @@
 //! A sensor whose gyro reaches its range, through the plugin: the simulated full suit
 //! (`full17`, raw sensors) performs the bundled CMU clip, whose right wrist glitches at
-//! 7761 °/s 1.97 s in (a flaw of the CMU data). That sensor's [`SensorState`] counts the
-//! clipped burst (the plugin also logs a warning); no other sensor clips.
+//! 7761 °/s 1.97 s in (a flaw of the CMU data). The plugin sends one [`GyroClipped`]
+//! for that burst (and logs a warning), that sensor's [`SensorState`] counts it, and no
+//! other sensor clips.
 
 mod common;
 
+use bevy_ecs::message::Messages;
 use bevy_mocap::prelude::*;
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{SuitConfig, SuitMode};
@@ -32,8 +34,11 @@ fn the_sensor_that_clipped_counts_it_and_no_other_does() {
     let (clip_start, _) = common::suit_span(&app);
     // 3 s into the clip (past the glitch), at 60 app frames per second.
     let frames = ((clip_start + 3.0) * 60.0) as usize;
+    let mut messages = Vec::new();
     for _ in 0..frames {
         app.update();
+        let sent = app.world().resource::<Messages<GyroClipped>>();
+        messages.extend(sent.iter_current_update_messages().copied());
     }
     let map = mocap_core::solve::BodyMap::from_preset(SensorPreset::Full17);
     let readings = app.world().resource::<SensorReadings>();
@@ -48,4 +53,11 @@ fn the_sensor_that_clipped_counts_it_and_no_other_does() {
     }
     assert_eq!(readings.iter().count(), 17);
     assert_eq!(clipped, [("right_hand".to_owned(), 1)]);
+    assert_eq!(messages.len(), 1, "{messages:?}");
+    let m = messages[0];
+    assert_eq!(
+        map.binding(m.key).map(|b| b.name.as_str()),
+        Some("right_hand")
+    );
+    assert_eq!((m.range_dps, m.bursts), (2000.0, 1));
 }
