@@ -80,9 +80,8 @@ pub struct TakeSession {
     recorder_settings: Option<RecorderSettings>,
     start: TakeStart,
     recorder: Option<Recorder>,
-    /// Gyro clipping not reported yet, and each sensor's bursts reported so far.
+    /// Gyro clipping not reported yet.
     clipped: VecDeque<SessionEvent>,
-    clip_bursts: Vec<(SensorKey, u64)>,
 }
 
 impl TakeSession {
@@ -109,7 +108,6 @@ impl TakeSession {
             start,
             recorder: None,
             clipped: VecDeque::new(),
-            clip_bursts: Vec::new(),
         }
     }
 
@@ -131,9 +129,18 @@ impl TakeSession {
 
     /// Feeds one decoded sample from `key` taken at `time` seconds.
     pub fn push(&mut self, key: SensorKey, time: f64, sample: &DecodedSample) {
+        let bursts_before = self.fusion.gyro_clip_bursts(key);
         let orientation = self.fusion.orientation(key, time, sample);
-        if let Payload::Raw(raw) = sample.payload {
-            self.note_clipping(key, time, raw.gyro_range.full_scale_dps());
+        let bursts = self.fusion.gyro_clip_bursts(key);
+        if let (Payload::Raw(raw), true) = (sample.payload, bursts > bursts_before) {
+            // This sample began a burst of clipped gyro samples.
+            self.clipped.push_back(SessionEvent::GyroClipped {
+                key,
+                name: self.map.binding(key).map(|b| b.name.clone()),
+                range_dps: raw.gyro_range.full_scale_dps(),
+                time,
+                bursts,
+            });
         }
         let q = match (orientation, sample.payload) {
             (Some(q), _) => q,
@@ -159,31 +166,6 @@ impl TakeSession {
         match self.recorder {
             Some(_) => CalibrationPhase::Done,
             None => self.calibration.phase(now),
-        }
-    }
-
-    /// Queues a [`SessionEvent::GyroClipped`] when `key`'s gyro began a new clipped burst.
-    fn note_clipping(&mut self, key: SensorKey, time: f64, range_dps: f32) {
-        let bursts = self.fusion.gyro_clip_bursts(key);
-        if bursts == 0 {
-            return;
-        }
-        let i = match self.clip_bursts.binary_search_by(|(k, _)| k.cmp(&key)) {
-            Ok(i) => i,
-            Err(i) => {
-                self.clip_bursts.insert(i, (key, 0));
-                i
-            }
-        };
-        if bursts > self.clip_bursts[i].1 {
-            self.clip_bursts[i].1 = bursts;
-            self.clipped.push_back(SessionEvent::GyroClipped {
-                key,
-                name: self.map.binding(key).map(|b| b.name.clone()),
-                range_dps,
-                time,
-                bursts,
-            });
         }
     }
 

@@ -758,15 +758,18 @@ impl RootMotion {
             // Level only a foot whose heel and ball both come near the floor (a sole
             // nearly flat on it); a foot rolling on its heel or its ball keeps its pitch,
             // so the point it rolls on stays where it is.
-            let foot_high = self
+            // The foot's lowest and highest point (heel, ball).
+            let Some((foot_low, foot_high)) = self
                 .points
                 .points()
                 .iter()
                 .zip(&self.relative)
                 .filter(|((p, _, _), _)| p.foot() == Some(foot))
-                .map(|(_, r)| r.y)
-                .reduce(f32::max);
-            let Some(foot_high) = foot_high else { continue };
+                .map(|(_, r)| (r.y, r.y))
+                .reduce(|(lo, hi), (y, _)| (lo.min(y), hi.max(y)))
+            else {
+                continue;
+            };
             let current = body.world[foot.index()];
             let level = Quat::from_rotation_arc(current * Vec3::Y, Vec3::Y) * current;
             let mut w = contact_weight(foot_high - lowest, self.settings.level_band.max(1e-4));
@@ -774,14 +777,6 @@ impl RootMotion {
             // the ankle allows, by how firmly its lowest point is in contact.
             let limit = self.settings.ankle_dorsiflexion_deg.to_radians();
             if limit > 0.0 && (current * Vec3::Z).y < 0.0 {
-                let foot_low = self
-                    .points
-                    .points()
-                    .iter()
-                    .zip(&self.relative)
-                    .filter(|((p, _, _), _)| p.foot() == Some(foot))
-                    .map(|(_, r)| r.y)
-                    .fold(foot_high, f32::min);
                 let load = contact_weight(foot_low - lowest, self.settings.contact_band.max(1e-4));
                 let need = current.angle_between(level);
                 let reach = if need > limit { limit / need } else { 1.0 };
