@@ -551,6 +551,24 @@ fn a_foot_standing_on_its_ball_bends_at_the_ankle_and_a_lifted_one_does_not() {
     for pitch in stiff {
         assert!((pitch - 25.0).abs() < 0.01, "toes down {pitch}°, want 25");
     }
+    // An absurd setting does not break the solve: NaN or a negative bend is none, an
+    // endless one levels the foot.
+    for (bend, want) in [(f32::NAN, 25.0), (-10.0, 25.0), (f32::INFINITY, 0.0)] {
+        let feet = feet_pitch_after_root_motion(
+            25.0,
+            false,
+            RootMotionSettings {
+                ankle_dorsiflexion_deg: bend,
+                ..default
+            },
+        );
+        for pitch in feet {
+            assert!(
+                (pitch - want).abs() < 0.01,
+                "bend {bend}: toes down {pitch}°"
+            );
+        }
+    }
     // A lean within the ankle's 10° is levelled completely.
     for pitch in feet_pitch_after_root_motion(6.0, false, default) {
         assert!(pitch.abs() < 0.01, "toes down {pitch}°, want level");
