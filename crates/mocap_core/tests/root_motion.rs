@@ -579,3 +579,151 @@ fn a_foot_standing_on_its_ball_bends_at_the_ankle_and_a_lifted_one_does_not() {
     assert!((left - 15.0).abs() < 0.01, "standing foot {left}°");
     assert!((right - 25.0).abs() < 0.01, "lifted foot {right}°");
 }
+
+/// For the kneel clip solved with `settings` (exact sensors, or `noise_deg` of noise):
+/// the highest any foot's lowest point rises above the floor while both knees rest on it
+/// (metres), the largest turn of a foot between frames anywhere in the clip (degrees),
+/// and the planted feet's mean speed (m/s).
+fn kneeling_feet(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32) {
+    use mocap_core::solve::{ContactPoint, ContactPoints};
+    let s = body();
+    let clip = synthetic::kneel(&s).unwrap();
+    let poses = solve_poses(&s, &clip, settings, noise_deg, 3);
+    let points = ContactPoints::new(&s);
+    let mut at = Vec::new();
+    let (mut hover, mut turn) = (0.0f32, 0.0f32);
+    let mut before: Option<[Quat; 2]> = None;
+    for (k, pose) in poses.iter().enumerate() {
+        let world = s.forward_kinematics(pose);
+        let feet = [Joint::LeftFoot, Joint::RightFoot].map(|f| world.rotation(f).unwrap());
+        if let Some(b) = before {
+            for (a, b) in feet.iter().zip(b) {
+                turn = turn.max(a.angle_between(b).to_degrees());
+            }
+        }
+        before = Some(feet);
+        if clip.in_contact(k, ContactPoint::LeftKnee) && clip.in_contact(k, ContactPoint::RightKnee)
+        {
+            points.positions(&world, &mut at);
+            for foot in [Joint::LeftFoot, Joint::RightFoot] {
+                let low = points
+                    .points()
+                    .iter()
+                    .zip(&at)
+                    .filter(|((p, _, _), _)| p.foot() == Some(foot))
+                    .map(|(_, q)| q.y)
+                    .fold(f32::INFINITY, f32::min);
+                hover = hover.max(low);
+            }
+        }
+    }
+    (hover, turn, planted_foot_speed(&s, &clip, &poses))
+}
+
+#[test]
+fn a_kneeling_legs_foot_rests_on_the_floor_and_leaves_it_smoothly() {
+    let default = RootMotionSettings::default();
+    assert_eq!(default.kneeling_foot_deg, 30.0);
+    let off = RootMotionSettings {
+        kneeling_foot_deg: 0.0,
+        ..default
+    };
+    let (hover, turn, speed) = kneeling_feet(default, 0.0);
+    let (hover_off, turn_off, speed_off) = kneeling_feet(off, 0.0);
+    println!(
+        "kneeling on both knees, exact sensors: feet up to {:.1} mm above the floor ({:.1} mm \
+         following their shanks); largest turn of a foot between frames {turn:.2}° \
+         ({turn_off:.2}°); planted feet {speed:.3} m/s ({speed_off:.3})",
+        hover * 1e3,
+        hover_off * 1e3
+    );
+    // Following their near-horizontal shanks, the tucked feet hang 4 cm in the air; turned
+    // at the ankle they rest on the floor (the clip's tucked toes ask for a little more
+    // than 30°, so they stay 4 mm up; 7 mm while the second knee's foot comes down).
+    assert!(
+        hover_off > 0.035,
+        "the clip's feet hang {hover_off} m without the turn"
+    );
+    assert!(hover < 0.008, "kneeling feet {hover} m above the floor");
+    // The turn comes and goes smoothly: no foot turns faster between two frames than the
+    // fastest shank turns a foot following it; and the feet slide no more than without it.
+    assert!(
+        turn <= turn_off + 0.01,
+        "a foot turned {turn}° in one frame"
+    );
+    assert!(
+        speed < speed_off + 0.005,
+        "planted feet {speed} m/s, {speed_off} without"
+    );
+
+    // Under 0.3° of noise per segment the turn (smoothed over 0.1 s) does not shake the
+    // feet: they slide less than hanging in the air, where nothing holds them.
+    let (hover, _, speed) = kneeling_feet(default, 0.3);
+    let (_, _, speed_off) = kneeling_feet(off, 0.3);
+    println!(
+        "0.3° noise: feet up to {:.1} mm above the floor; planted feet {speed:.3} m/s \
+         ({speed_off:.3} following their shanks)",
+        hover * 1e3
+    );
+    assert!(hover < 0.012, "kneeling feet {hover} m above the floor");
+    assert!(speed < 0.85 * speed_off, "{speed} m/s against {speed_off}");
+
+    // An absurd setting does not break the solve: NaN or a negative limit is none (the
+    // feet hang as without the turn), an endless one is half a turn (they rest on the
+    // floor, the first turn that touches it, not a flip).
+    for (limit, rests) in [(f32::NAN, false), (-30.0, false), (f32::INFINITY, true)] {
+        let (hover, turn, _) = kneeling_feet(
+            RootMotionSettings {
+                kneeling_foot_deg: limit,
+                ..default
+            },
+            0.0,
+        );
+        println!(
+            "limit {limit}: feet up to {:.1} mm, turn up to {turn:.2}°",
+            hover * 1e3
+        );
+        assert!(
+            turn <= turn_off + 0.01,
+            "limit {limit}: turned {turn}° in one frame"
+        );
+        if rests {
+            assert!(hover < 0.012, "limit {limit}: feet {hover} m up");
+        } else {
+            assert_eq!(hover, hover_off, "limit {limit}");
+        }
+    }
+}
+
+#[test]
+fn a_repeated_frame_gives_the_same_pose_while_kneeling() {
+    let s = body();
+    let clip = synthetic::kneel(&s).unwrap();
+    let mut rng = SimRng::new(9);
+    let mut root = RootMotion::new(&s, RootMotionSettings::default());
+    for (k, p) in clip.clip.poses().iter().enumerate() {
+        let world = s.forward_kinematics(p);
+        let mut m = [None; Joint::COUNT];
+        for site in SensorPreset::Thesis10.sites() {
+            let e = rng.normal_vec3(0.3f32.to_radians() / 3f32.sqrt());
+            m[site.joint.index()] =
+                Some(Quat::from_scaled_axis(e) * world.rotation(site.joint).unwrap());
+        }
+        let t = k as f64 * clip.clip.frame_time();
+        let mut first = fill_body(&s, m);
+        root.apply(t, &mut first);
+        let mut again = fill_body(&s, m);
+        root.apply(t, &mut again);
+        assert_eq!(
+            again.pose.root_position, first.pose.root_position,
+            "frame {k}"
+        );
+        for j in [Joint::LeftFoot, Joint::RightFoot] {
+            let (a, b) = (first.world[j.index()], again.world[j.index()]);
+            assert!(
+                a.abs_diff_eq(b, 1e-6) || a.abs_diff_eq(-b, 1e-6),
+                "frame {k} {j:?}: {a} vs {b}"
+            );
+        }
+    }
+}

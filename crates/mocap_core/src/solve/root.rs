@@ -15,6 +15,14 @@
 //!    towards level by at most [`RootMotionSettings::ankle_dorsiflexion_deg`] (10°, by
 //!    the ball's contact weight): the ankle bends and the heel comes down as far as an
 //!    ankle allows, where a foot fixed to its shank would stand the body on tiptoe.
+//!    Under a kneeling leg (its knee in contact) the foot is turned at the ankle about
+//!    its lateral axis, by at most [`RootMotionSettings::kneeling_foot_deg`] (30°), until
+//!    its lowest point reaches the floor: it rests on its tucked toes or its instep
+//!    instead of hanging in the air behind the knee. The turn comes in with the knee's
+//!    contact weight over 0.1 s, follows the leg smoothed over 0.1 s (near the bottom of
+//!    its arc about the ankle a point hardly rises as the foot turns, so the exact
+//!    touching turn would swing with the sensors' noise), and fades over 0.15 s once the
+//!    knee rises.
 //! 3. **Floor.** The lowest point is on the floor (`y = 0` of actor space): the root
 //!    height is minus its height. Kneeling and crouching lower the pelvis by themselves
 //!    (the knees or the seat become the lowest points).
@@ -46,7 +54,12 @@
 //!      contact weight, and by at most [`RootMotionSettings::hold_reach`] (1 cm: about
 //!      three times the ≈ 3 mm a foot is off its pins per frame under 0.3° noise;
 //!      farther is a leg shape that really disagrees with the pins, and bending the leg
-//!      for it would cost segment accuracy).
+//!      for it would cost segment accuracy);
+//!    - a foot resting behind a kneeling leg (step 2) is held instead by turning it
+//!      about its ankle, so its most firmly pinned point moves back over its pin (by the
+//!      same reach, weighted by how much it rests so): the knee rests on the floor too,
+//!      and a turn of the leg would move it, while the foot has no sensor and no
+//!      measured segment moves. The leg's turn is scaled down by as much.
 //!
 //!    Holding does not change where the body goes: the root is placed, and pins are made
 //!    and dragged, from the shape before the feet are held. The noise then moves the
@@ -80,11 +93,13 @@
 //! - Only feet in contact are held: a foot the sensors show off the floor (more than
 //!   [`RootMotionSettings::contact_band`] above the lowest point) still moves with the
 //!   noise and with its leg. A foot without a sensor follows its shank (within the
-//!   ankle's 10° when it stands on its ball), so at heel strike, at toe-off, in a crouch
-//!   deeper than those 10° (it stands on its ball where a real one keeps its heel down)
-//!   and under a kneeling body it is not where a real foot would be, and often not in
-//!   contact when a real foot would be. A landing foot is held to pins
-//!   that are still being dragged with it, so it is held only partly.
+//!   ankle's 10° when it stands on its ball, 30° under a kneeling leg), so at heel
+//!   strike, at toe-off, in a crouch deeper than those 10° (it stands on its ball where
+//!   a real one keeps its heel down) and behind a leg that is going down to kneel or
+//!   getting up (on its ball behind the body, the knee not yet on the floor) it is not
+//!   where a real foot would be, and often not in contact when a real foot would be. A
+//!   landing foot is held to pins that are still being dragged with it, so it is held
+//!   only partly.
 //!
 //! Deterministic and allocation-free per frame after the first.
 
@@ -157,6 +172,15 @@ pub struct RootMotionSettings {
     /// far as the ankle bends. 10° is about what an ankle allows with the knee straight,
     /// the least a walking person has. 0 keeps such a foot on its shank's line.
     pub ankle_dorsiflexion_deg: f32,
+    /// How far, degrees, a foot without a sensor under a kneeling leg (its knee in
+    /// contact) is turned at the ankle, about its own lateral axis, to bring its lowest
+    /// point down onto the floor: a kneeling person's foot rests on its tucked toes or
+    /// its instep, where a foot fixed to its near-horizontal shank would hang in the air.
+    /// Blended in by the knee's contact weight (within
+    /// [`RootMotionSettings::contact_band`] of the lowest point); a foot that needs more
+    /// is turned this far. 30° is about as far as an ankle bends up with the knee bent
+    /// (down it bends farther). 0 turns it off.
+    pub kneeling_foot_deg: f32,
     /// A foot is levelled fully when its heel and ball are at the lowest point's height,
     /// not at all once the higher of them is this far above it, metres.
     pub level_band: f32,
@@ -191,6 +215,7 @@ impl Default for RootMotionSettings {
             contact_band: 0.03,
             level_feet: true,
             ankle_dorsiflexion_deg: 10.0,
+            kneeling_foot_deg: 30.0,
             level_band: 0.06,
             slide: 0.02,
             contact_speed: 0.5,
@@ -277,6 +302,21 @@ struct FootHold {
     heading: Option<f32>,
     foot_turn: f32,
     leg_turn: Option<Quat>,
+    /// The turn about the ankle (world frame) that holds a foot resting behind a
+    /// kneeling leg on its pins.
+    ankle_turn: Option<Quat>,
+    /// How much the foot rested on the floor under a kneeling leg in the last frame
+    /// (see [`RootMotion::kneeling_foot`]).
+    kneeling: f32,
+    /// The turn it was given then, radians (`None` when it was not resting so).
+    kneeling_turn: Option<f32>,
+    /// Both as they entered this frame (kept for a repeated frame), how much of the weight
+    /// is left after this frame's fade ([`KNEELING_RELEASE`]) and how far this frame's
+    /// target pulls the rising weight and the turn ([`KNEELING_SMOOTHING`]).
+    kneeling_before: f32,
+    kneeling_turn_before: Option<f32>,
+    kneeling_fade: f32,
+    kneeling_blend: f32,
 }
 
 /// The feet and the joint at the top of their legs, left then right.
@@ -412,6 +452,10 @@ impl RootMotion {
                 if let Some(turn) = hold.leg_turn {
                     turn_leg(&self.skeleton, body, hip, foot, turn);
                 }
+                if let Some(turn) = hold.ankle_turn {
+                    let turned = turn * body.world[foot.index()];
+                    set_world(&self.skeleton, body, foot, turned.normalize());
+                }
             }
             body.pose.root_position = self.root;
             return;
@@ -433,8 +477,25 @@ impl RootMotion {
             body.pose.root_position = root;
             return;
         }
-        if self.settings.level_feet && self.level_feet(body) {
-            self.shape(body);
+        if self.settings.level_feet {
+            let since = self.last_time.map_or(0.0, |t| (time - t).clamp(0.0, 1.0)) as f32;
+            let fade = (-since / KNEELING_RELEASE).exp();
+            let blend = 1.0 - (-since / KNEELING_SMOOTHING).exp();
+            for hold in &mut self.feet {
+                hold.kneeling_before = hold.kneeling;
+                hold.kneeling_turn_before = hold.kneeling_turn;
+                hold.kneeling_fade = fade;
+                hold.kneeling_blend = blend;
+            }
+            let turned = self.level_feet(body);
+            for (hold, kneeling) in self.feet.iter_mut().zip(turned) {
+                let (weight, turn) = kneeling.unwrap_or((0.0, None));
+                hold.kneeling = weight;
+                hold.kneeling_turn = turn;
+            }
+            if turned.iter().any(|k| k.is_some()) {
+                self.shape(body);
+            }
         }
         let lowest = self
             .relative
@@ -692,8 +753,10 @@ impl RootMotion {
     fn hold_legs(&mut self, horizontal: Vec2, body: &mut SolvedBody) -> bool {
         let reach = self.settings.hold_reach.max(0.0);
         let mut turned = false;
+        let mut turned_any = false;
         for (f, &(foot, hip)) in FEET.iter().enumerate() {
             self.feet[f].leg_turn = None;
+            self.feet[f].ankle_turn = None;
             if !self.settings.hold_feet || !self.skeleton.contains(hip) {
                 continue;
             }
@@ -714,6 +777,26 @@ impl RootMotion {
             if total <= 0.0 {
                 continue;
             }
+            // A foot resting behind a kneeling leg is held by turning it about its ankle
+            // (it has no sensor: no measured segment moves) rather than its leg (the knee
+            // rests on the floor too, and the leg's turn would move it).
+            let kneeling = self.feet[f].kneeling;
+            if kneeling > 0.0
+                && let Some(ankle) = self.frame.position(foot)
+                && let Some(turn) = self.hold_on_ankle(foot, ankle, horizontal, reach)
+            {
+                let turn = Quat::IDENTITY.slerp(turn, kneeling).normalize();
+                let turned = turn * body.world[foot.index()];
+                set_world(&self.skeleton, body, foot, turned.normalize());
+                self.feet[f].ankle_turn = Some(turn);
+                turned_any = true;
+                for ((p, _, _), r) in self.points.points().iter().zip(&mut self.relative) {
+                    if p.foot() == Some(foot) {
+                        *r = ankle + turn * (*r - ankle);
+                    }
+                }
+            }
+            let most = most * (1.0 - kneeling);
             let off = (off / total).clamp_length_max(reach) * most;
             let (Some(at_hip), Some(ankle)) = (self.frame.position(hip), self.frame.position(foot))
             else {
@@ -739,19 +822,50 @@ impl RootMotion {
                 }
             }
         }
-        turned
+        turned || turned_any
     }
 
-    /// Levels each foot by how close it is to the floor; whether any foot was turned.
-    fn level_feet(&self, body: &mut SolvedBody) -> bool {
+    /// The turn about `ankle` (relative positions) that brings `foot`'s most firmly
+    /// pinned point back over its pin, at its own height, by at most `reach`; `None` when
+    /// no point of it is on a pin or it already is there.
+    fn hold_on_ankle(
+        &self,
+        foot: Joint,
+        ankle: Vec3,
+        horizontal: Vec2,
+        reach: f32,
+    ) -> Option<Quat> {
+        let (i, pin) = self
+            .points
+            .points()
+            .iter()
+            .enumerate()
+            .filter(|(i, (p, _, _))| p.foot() == Some(foot) && self.weights[*i] > 0.0)
+            .filter_map(|(i, _)| self.pins[i].map(|pin| (i, pin)))
+            .max_by(|a, b| self.weights[a.0].total_cmp(&self.weights[b.0]))?;
+        let r = self.relative[i];
+        let off = ((pin.at - horizontal) - r.xz()).clamp_length_max(reach) * self.weights[i];
+        let from = r - ankle;
+        let to = from + Vec3::new(off.x, 0.0, off.y);
+        if off.length_squared() < 1e-12 || from.length() < 1e-3 {
+            return None;
+        }
+        // Keep the point's distance from the ankle (a rigid foot): aim it at the target.
+        Some(Quat::from_rotation_arc(from.normalize(), to.normalize()))
+    }
+
+    /// Levels each foot by how close it is to the floor and rests a kneeling leg's foot
+    /// on it; per foot, when it was turned, how much it rests under a kneeling leg and
+    /// the turn that takes (see [`RootMotion::kneeling_foot`]).
+    fn level_feet(&self, body: &mut SolvedBody) -> [Option<(f32, Option<f32>)>; 2] {
         let lowest = self
             .relative
             .iter()
             .map(|p| p.y)
             .reduce(f32::min)
             .unwrap_or(0.0);
-        let mut turned = false;
-        for foot in [Joint::LeftFoot, Joint::RightFoot] {
+        let mut turned = [None; 2];
+        for (f, foot) in [Joint::LeftFoot, Joint::RightFoot].into_iter().enumerate() {
             if body.measured[foot.index()] || !self.skeleton.contains(foot) {
                 continue;
             }
@@ -782,14 +896,128 @@ impl RootMotion {
                 let reach = if need > limit { limit / need } else { 1.0 };
                 w = w.max(load * reach);
             }
-            if w <= 0.0 {
+            let standing = current.slerp(level, w.max(0.0)).normalize();
+            let kneeling = self.kneeling_foot(f, current, lowest);
+            let (kneel, knee_weight) = kneeling.map_or((current, 0.0), |(q, w, _)| (q, w));
+            if w <= 0.0 && knee_weight <= 0.0 {
                 continue;
             }
-            let turned_to = current.slerp(level, w).normalize();
+            let turned_to = standing.slerp(kneel, knee_weight).normalize();
             set_world(&self.skeleton, body, foot, turned_to);
-            turned = true;
+            turned[f] = Some((knee_weight, kneeling.map(|(_, _, a)| a)));
         }
         turned
+    }
+
+    /// The world rotation that rests foot `f` (0 left, 1 right; world rotation
+    /// `current`) on the floor under a kneeling leg, how much of it to use and the turn,
+    /// radians (`None` when the leg is not kneeling or the setting is off).
+    ///
+    /// The weight follows the leg's knee contact weight: up over [`KNEELING_SMOOTHING`]
+    /// as the knee comes down, and once the knee rises, down no faster than a fade over
+    /// [`KNEELING_RELEASE`] (a foot does not flick down as its knee lands, nor up as it
+    /// leaves the floor). The foot is turned about its own lateral axis through
+    /// the ankle by the smaller turn that brings its lowest point to `lowest` (the floor),
+    /// at most [`RootMotionSettings::kneeling_foot_deg`], smoothed over
+    /// [`KNEELING_SMOOTHING`]: near the bottom of its arc about the ankle a point hardly
+    /// rises as the foot turns, so the turn that just touches the floor swings with the
+    /// sensors' noise.
+    fn kneeling_foot(&self, f: usize, current: Quat, lowest: f32) -> Option<(Quat, f32, f32)> {
+        let limit = self.settings.kneeling_foot_deg.to_radians();
+        if limit.is_nan() || limit <= 0.0 {
+            return None;
+        }
+        let limit = limit.min(core::f32::consts::PI);
+        let (foot, knee) = if f == 0 {
+            (Joint::LeftFoot, ContactPoint::LeftKnee)
+        } else {
+            (Joint::RightFoot, ContactPoint::RightKnee)
+        };
+        let points = self.points.points().iter().zip(&self.relative);
+        let knee_y = points
+            .clone()
+            .find(|((p, _, _), _)| *p == knee)
+            .map(|(_, r)| r.y)?;
+        let hold = &self.feet[f];
+        let knee = contact_weight(knee_y - lowest, self.settings.contact_band.max(1e-4));
+        let before = hold.kneeling_before;
+        let weight = if knee > before {
+            before + (knee - before) * hold.kneeling_blend
+        } else {
+            knee.max(before * hold.kneeling_fade)
+        };
+        let ankle = self.frame.position(foot)?;
+        if weight <= 0.0 {
+            return None;
+        }
+        let axis = (current * Vec3::X).normalize();
+        let offsets = points
+            .filter(|((p, _, _), _)| p.foot() == Some(foot))
+            .map(|(_, r)| *r - ankle);
+        // Height of the foot's lowest point above the floor once turned by `angle`.
+        let above = |angle: f32| {
+            let turn = Quat::from_axis_angle(axis, angle);
+            offsets
+                .clone()
+                .map(|o| ankle.y + (turn * o).y)
+                .fold(f32::INFINITY, f32::min)
+                - lowest
+        };
+        let now = above(0.0);
+        if !now.is_finite() {
+            return None;
+        }
+        let target = if now <= 0.0 {
+            0.0
+        } else {
+            // Towards the floor: the side where the lowest point comes down first.
+            let step = 1e-3;
+            let side = if above(step) < above(-step) {
+                1.0
+            } else {
+                -1.0
+            };
+            // Walk out in steps of at most 5° to the first turn that touches (then bisect
+            // between it and the step before); touching nowhere within the limit, the turn
+            // that brings the foot lowest.
+            let steps = (limit / 5f32.to_radians()).ceil().max(1.0);
+            let (mut from, mut best) = (0.0, (now, 0.0));
+            let mut touch = None;
+            for i in 1..=steps as usize {
+                let to = limit * i as f32 / steps;
+                let h = above(side * to);
+                if h <= 0.0 {
+                    touch = Some((from, to));
+                    break;
+                }
+                if h < best.0 {
+                    best = (h, to);
+                }
+                from = to;
+            }
+            match touch {
+                Some((mut lo, mut hi)) => {
+                    for _ in 0..20 {
+                        let mid = 0.5 * (lo + hi);
+                        if above(side * mid) > 0.0 {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    side * hi
+                }
+                None => side * best.1,
+            }
+        };
+        let angle = hold
+            .kneeling_turn_before
+            .map_or(target, |b| b + (target - b) * hold.kneeling_blend);
+        Some((
+            (Quat::from_axis_angle(axis, angle) * current).normalize(),
+            weight,
+            angle,
+        ))
     }
 }
 
@@ -893,6 +1121,14 @@ fn wrap_angle(a: f32) -> f32 {
     let t = core::f32::consts::TAU;
     a - t * (a / t).round()
 }
+
+/// Time constant, seconds, over which a foot rested on the floor under a kneeling leg
+/// returns to its shank's line once the knee has left the floor.
+const KNEELING_RELEASE: f32 = 0.15;
+
+/// Time constant, seconds, over which the turn of a foot resting on the floor under a
+/// kneeling leg follows what its leg's pose asks for.
+const KNEELING_SMOOTHING: f32 = 0.1;
 
 /// Contact weight from which a pin is held firmly.
 const SETTLED_WEIGHT: f32 = 0.9;
