@@ -583,8 +583,8 @@ fn a_foot_standing_on_its_ball_bends_at_the_ankle_and_a_lifted_one_does_not() {
 /// For the kneel clip solved with `settings` (exact sensors, or `noise_deg` of noise):
 /// the highest any foot's lowest point rises above the floor while both knees rest on it
 /// (metres), the largest turn of a foot between frames anywhere in the clip (degrees),
-/// and the planted feet's mean speed (m/s).
-fn kneeling_feet(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32) {
+/// the planted feet's mean speed (m/s), and theirs while both knees rest on the floor.
+fn kneeling_feet(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32, f32) {
     use mocap_core::solve::{ContactPoint, ContactPoints};
     let s = body();
     let clip = synthetic::kneel(&s).unwrap();
@@ -593,6 +593,7 @@ fn kneeling_feet(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32
     let mut at = Vec::new();
     let (mut hover, mut turn) = (0.0f32, 0.0f32);
     let mut before: Option<[Quat; 2]> = None;
+    let (mut last, mut slide, mut slides) = (Vec::new(), 0.0f32, 0usize);
     for (k, pose) in poses.iter().enumerate() {
         let world = s.forward_kinematics(pose);
         let feet = [Joint::LeftFoot, Joint::RightFoot].map(|f| world.rotation(f).unwrap());
@@ -602,9 +603,12 @@ fn kneeling_feet(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32
             }
         }
         before = Some(feet);
-        if clip.in_contact(k, ContactPoint::LeftKnee) && clip.in_contact(k, ContactPoint::RightKnee)
-        {
-            points.positions(&world, &mut at);
+        points.positions(&world, &mut at);
+        let both = |k: usize| {
+            clip.in_contact(k, ContactPoint::LeftKnee)
+                && clip.in_contact(k, ContactPoint::RightKnee)
+        };
+        if both(k) {
             for foot in [Joint::LeftFoot, Joint::RightFoot] {
                 let low = points
                     .points()
@@ -615,9 +619,25 @@ fn kneeling_feet(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32
                     .fold(f32::INFINITY, f32::min);
                 hover = hover.max(low);
             }
+            if k > 0 && both(k - 1) {
+                for (i, &(p, _, _)) in points.points().iter().enumerate() {
+                    if p.is_foot() && clip.in_contact(k, p) && clip.in_contact(k - 1, p) {
+                        slide += horizontal(at[i] - last[i]).length();
+                        slides += 1;
+                    }
+                }
+            }
         }
+        std::mem::swap(&mut last, &mut at);
     }
-    (hover, turn, planted_foot_speed(&s, &clip, &poses))
+    let kneeling_slide = slide / slides.max(1) as f32 / clip.clip.frame_time() as f32;
+    assert!(slides > 100, "the clip rests its feet while kneeling");
+    (
+        hover,
+        turn,
+        planted_foot_speed(&s, &clip, &poses),
+        kneeling_slide,
+    )
 }
 
 #[test]
@@ -628,8 +648,8 @@ fn a_kneeling_legs_foot_rests_on_the_floor_and_leaves_it_smoothly() {
         kneeling_foot_deg: 0.0,
         ..default
     };
-    let (hover, turn, speed) = kneeling_feet(default, 0.0);
-    let (hover_off, turn_off, speed_off) = kneeling_feet(off, 0.0);
+    let (hover, turn, speed, _) = kneeling_feet(default, 0.0);
+    let (hover_off, turn_off, speed_off, _) = kneeling_feet(off, 0.0);
     println!(
         "kneeling on both knees, exact sensors: feet up to {:.1} mm above the floor ({:.1} mm \
          following their shanks); largest turn of a foot between frames {turn:.2}° \
@@ -645,12 +665,11 @@ fn a_kneeling_legs_foot_rests_on_the_floor_and_leaves_it_smoothly() {
         "the clip's feet hang {hover_off} m without the turn"
     );
     assert!(hover < 0.008, "kneeling feet {hover} m above the floor");
-    // The turn comes and goes smoothly: no foot turns faster between two frames than the
-    // fastest shank turns a foot following it; and the feet slide no more than without it.
-    assert!(
-        turn <= turn_off + 0.01,
-        "a foot turned {turn}° in one frame"
-    );
+    // The turn comes and goes smoothly: no foot turns between two frames by much more
+    // than the most its shank turns it (levelled and bent at the ankle as a standing
+    // foot is; the hold about the ankle adds a little); and the feet slide no more than
+    // without it.
+    assert!(turn <= turn_off + 0.5, "a foot turned {turn}° in one frame");
     assert!(
         speed < speed_off + 0.005,
         "planted feet {speed} m/s, {speed_off} without"
@@ -658,21 +677,34 @@ fn a_kneeling_legs_foot_rests_on_the_floor_and_leaves_it_smoothly() {
 
     // Under 0.3° of noise per segment the turn (smoothed over 0.1 s) does not shake the
     // feet: they slide less than hanging in the air, where nothing holds them.
-    let (hover, _, speed) = kneeling_feet(default, 0.3);
-    let (_, _, speed_off) = kneeling_feet(off, 0.3);
+    let (hover, _, speed, kneeling) = kneeling_feet(default, 0.3);
+    let (_, _, speed_off, _) = kneeling_feet(off, 0.3);
+    // Held about the ankle: without the hold the resting feet move with the shanks' noise.
+    let (_, _, _, unheld) = kneeling_feet(
+        RootMotionSettings {
+            hold_feet: false,
+            ..default
+        },
+        0.3,
+    );
     println!(
         "0.3° noise: feet up to {:.1} mm above the floor; planted feet {speed:.3} m/s \
-         ({speed_off:.3} following their shanks)",
+         ({speed_off:.3} following their shanks), on both knees {kneeling:.3} m/s \
+         ({unheld:.3} unheld)",
         hover * 1e3
     );
     assert!(hover < 0.012, "kneeling feet {hover} m above the floor");
     assert!(speed < 0.85 * speed_off, "{speed} m/s against {speed_off}");
+    assert!(
+        kneeling < 0.8 * unheld,
+        "{kneeling} m/s on both knees, {unheld} unheld"
+    );
 
     // An absurd setting does not break the solve: NaN or a negative limit is none (the
     // feet hang as without the turn), an endless one is half a turn (they rest on the
     // floor, the first turn that touches it, not a flip).
     for (limit, rests) in [(f32::NAN, false), (-30.0, false), (f32::INFINITY, true)] {
-        let (hover, turn, _) = kneeling_feet(
+        let (hover, turn, _, _) = kneeling_feet(
             RootMotionSettings {
                 kneeling_foot_deg: limit,
                 ..default
@@ -683,8 +715,10 @@ fn a_kneeling_legs_foot_rests_on_the_floor_and_leaves_it_smoothly() {
             "limit {limit}: feet up to {:.1} mm, turn up to {turn:.2}°",
             hover * 1e3
         );
+        // Unlimited, the foot turns a little farther than 30° (onto the floor), so a
+        // little faster, but never flips over.
         assert!(
-            turn <= turn_off + 0.01,
+            turn <= turn_off + 1.5,
             "limit {limit}: turned {turn}° in one frame"
         );
         if rests {
@@ -700,7 +734,11 @@ fn a_repeated_frame_gives_the_same_pose_while_kneeling() {
     let s = body();
     let clip = synthetic::kneel(&s).unwrap();
     let mut rng = SimRng::new(9);
+    // One solver sees every frame twice, the other once: a repeated frame gives exactly
+    // the same body and changes nothing the next frames depend on.
     let mut root = RootMotion::new(&s, RootMotionSettings::default());
+    let mut once = RootMotion::new(&s, RootMotionSettings::default());
+    let mut rested = 0;
     for (k, p) in clip.clip.poses().iter().enumerate() {
         let world = s.forward_kinematics(p);
         let mut m = [None; Joint::COUNT];
@@ -710,20 +748,76 @@ fn a_repeated_frame_gives_the_same_pose_while_kneeling() {
                 Some(Quat::from_scaled_axis(e) * world.rotation(site.joint).unwrap());
         }
         let t = k as f64 * clip.clip.frame_time();
-        let mut first = fill_body(&s, m);
+        let filled = fill_body(&s, m);
+        let mut first = filled.clone();
         root.apply(t, &mut first);
-        let mut again = fill_body(&s, m);
+        let mut again = filled.clone();
         root.apply(t, &mut again);
-        assert_eq!(
-            again.pose.root_position, first.pose.root_position,
-            "frame {k}"
-        );
-        for j in [Joint::LeftFoot, Joint::RightFoot] {
-            let (a, b) = (first.world[j.index()], again.world[j.index()]);
-            assert!(
-                a.abs_diff_eq(b, 1e-6) || a.abs_diff_eq(-b, 1e-6),
-                "frame {k} {j:?}: {a} vs {b}"
-            );
+        assert_eq!(again, first, "frame {k}");
+        let mut single = filled.clone();
+        once.apply(t, &mut single);
+        assert_eq!(single, first, "frame {k}");
+        // Count the frames where a foot was turned off its shank's line by more than
+        // levelling could (the kneeling feet).
+        for foot in [Joint::LeftFoot, Joint::RightFoot] {
+            let turn = first.world[foot.index()].angle_between(filled.world[foot.index()]);
+            if turn > 12f32.to_radians() {
+                rested += 1;
+            }
         }
     }
+    assert!(
+        rested > 200,
+        "the kneeling feet rested on {rested} foot-frames"
+    );
+}
+
+#[test]
+fn a_kneeling_foot_follows_its_shank_again_once_feet_are_no_longer_levelled() {
+    use mocap_core::solve::ContactPoint;
+    let s = body();
+    let clip = synthetic::kneel(&s).unwrap();
+    let mut root = RootMotion::new(&s, RootMotionSettings::default());
+    let kneeling: Vec<usize> = (0..clip.clip.poses().len())
+        .filter(|&k| {
+            clip.in_contact(k, ContactPoint::LeftKnee)
+                && clip.in_contact(k, ContactPoint::RightKnee)
+        })
+        .collect();
+    let switch = kneeling[kneeling.len() / 2];
+    let (mut turned_before, mut turned_after) = (0.0f32, 0.0f32);
+    for (k, p) in clip.clip.poses().iter().enumerate() {
+        if k == switch {
+            root.set_settings(RootMotionSettings {
+                level_feet: false,
+                ..RootMotionSettings::default()
+            });
+        }
+        let world = s.forward_kinematics(p);
+        let mut m = [None; Joint::COUNT];
+        for site in SensorPreset::Thesis10.sites() {
+            m[site.joint.index()] = world.rotation(site.joint);
+        }
+        let filled = fill_body(&s, m);
+        let mut solved = filled.clone();
+        root.apply(k as f64 * clip.clip.frame_time(), &mut solved);
+        if kneeling.contains(&k) {
+            let foot = Joint::RightFoot.index();
+            let turn = solved.world[foot]
+                .angle_between(filled.world[foot])
+                .to_degrees();
+            if k < switch {
+                turned_before = turned_before.max(turn);
+            } else {
+                turned_after = turned_after.max(turn);
+            }
+        }
+    }
+    println!(
+        "kneeling right foot turned off its shank's line by up to {turned_before:.1}°,          {turned_after:.3}° once feet are no longer levelled"
+    );
+    assert!(turned_before > 25.0, "{turned_before}°");
+    // Nothing of the kneeling state stays: no ankle turn, no hold (the foot hangs off the
+    // floor), not even the heading hold's 1°.
+    assert!(turned_after < 0.01, "{turned_after}°");
 }

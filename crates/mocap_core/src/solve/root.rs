@@ -56,10 +56,12 @@
 //!      farther is a leg shape that really disagrees with the pins, and bending the leg
 //!      for it would cost segment accuracy);
 //!    - a foot resting behind a kneeling leg (step 2) is held instead by turning it
-//!      about its ankle, so its most firmly pinned point moves back over its pin (by the
-//!      same reach, weighted by how much it rests so): the knee rests on the floor too,
-//!      and a turn of the leg would move it, while the foot has no sensor and no
-//!      measured segment moves. The leg's turn is scaled down by as much.
+//!      about its ankle's vertical, so its most firmly pinned point moves back towards
+//!      its pin (across the foot's direction from the ankle, by the same reach, weighted
+//!      by how much it rests so; a turn about the vertical keeps the point's height): the
+//!      knee rests on the floor too, and a turn of the leg would move it, while the foot
+//!      has no sensor and no measured segment moves. The leg's turn is scaled down by as
+//!      much.
 //!
 //!    Holding does not change where the body goes: the root is placed, and pins are made
 //!    and dragged, from the shape before the feet are held. The noise then moves the
@@ -177,9 +179,11 @@ pub struct RootMotionSettings {
     /// point down onto the floor: a kneeling person's foot rests on its tucked toes or
     /// its instep, where a foot fixed to its near-horizontal shank would hang in the air.
     /// Blended in by the knee's contact weight (within
-    /// [`RootMotionSettings::contact_band`] of the lowest point); a foot that needs more
-    /// is turned this far. 30° is about as far as an ankle bends up with the knee bent
-    /// (down it bends farther). 0 turns it off.
+    /// [`RootMotionSettings::contact_band`] of the lowest point). A foot that cannot
+    /// reach the floor within this turn is turned as far as brings it lowest and rests
+    /// by how close that comes (fully at the floor, not at all
+    /// [`RootMotionSettings::level_band`] above it). 30° is about as far as an ankle
+    /// bends up with the knee bent (down it bends farther). 0 turns it off.
     pub kneeling_foot_deg: f32,
     /// A foot is levelled fully when its heel and ball are at the lowest point's height,
     /// not at all once the higher of them is this far above it, metres.
@@ -257,8 +261,9 @@ pub struct RootMotion {
     started: bool,
     last_time: Option<f64>,
     /// Per foot (left, right): the heading it is held at while planted (radians about
-    /// +Y, of its +Z axis), and the turns the last frame gave it (about the ankle's
-    /// vertical, radians) and its leg (about the hip), re-applied to a repeated frame.
+    /// +Y, of its +Z axis), the turns the last frame gave it (about the ankle's vertical,
+    /// radians, for the heading and for a kneeling leg's foot) and its leg (about the
+    /// hip), re-applied to a repeated frame, and how it rests under a kneeling leg.
     feet: [FootHold; 2],
     /// Recent roots on the floor (time, root), oldest first, for the take-off velocity.
     track: VecDeque<(f64, Vec3)>,
@@ -296,19 +301,24 @@ impl Flight {
     }
 }
 
-/// What the hold keeps for one foot.
+/// What the hold keeps for one foot: its held heading, the turns it was given (reapplied
+/// to a repeated frame) and its kneeling state.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 struct FootHold {
     heading: Option<f32>,
     foot_turn: f32,
     leg_turn: Option<Quat>,
     /// The turn about the ankle (world frame) that holds a foot resting behind a
-    /// kneeling leg on its pins.
+    /// kneeling leg on its pin.
     ankle_turn: Option<Quat>,
     /// How much the foot rested on the floor under a kneeling leg in the last frame
     /// (see [`RootMotion::kneeling_foot`]).
     kneeling: f32,
-    /// The turn it was given then, radians (`None` when it was not resting so).
+    /// How much it rested on the floor so (that weight, less for a foot the turn could
+    /// not bring all the way down): how much the hold turns it about the ankle instead
+    /// of turning its leg.
+    resting: f32,
+    /// The turn it was given then, radians (`None` when it was not kneeling).
     kneeling_turn: Option<f32>,
     /// Both as they entered this frame (kept for a repeated frame), how much of the weight
     /// is left after this frame's fade ([`KNEELING_RELEASE`]) and how far this frame's
@@ -319,6 +329,30 @@ struct FootHold {
     kneeling_blend: f32,
 }
 
+/// A foot under a kneeling leg ([`RootMotion::kneeling_foot`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Kneeling {
+    /// The foot's world rotation resting on the floor.
+    rotation: Quat,
+    /// How much its leg kneels (the knee's contact weight, smoothed in, faded out).
+    weight: f32,
+    /// How much of `rotation` to use: `weight`, less for a foot the turn cannot bring
+    /// all the way down to the floor.
+    resting: f32,
+    /// The turn about the foot's lateral axis, radians.
+    turn: f32,
+}
+
+impl Kneeling {
+    /// Not kneeling.
+    const NONE: Kneeling = Kneeling {
+        rotation: Quat::IDENTITY,
+        weight: 0.0,
+        resting: 0.0,
+        turn: 0.0,
+    };
+}
+
 /// The feet and the joint at the top of their legs, left then right.
 const FEET: [(Joint, Joint); 2] = [
     (Joint::LeftFoot, Joint::LeftUpperLeg),
@@ -327,6 +361,9 @@ const FEET: [(Joint, Joint); 2] = [
 
 /// The lower legs, left then right (the knee points turn with the leg).
 const SHANKS: [Joint; 2] = [Joint::LeftLowerLeg, Joint::RightLowerLeg];
+
+/// The knees' contact points, left then right.
+const KNEES: [ContactPoint; 2] = [ContactPoint::LeftKnee, ContactPoint::RightKnee];
 
 impl RootMotion {
     /// A solver for `skeleton`, the body standing with its hips above the origin.
@@ -477,10 +514,20 @@ impl RootMotion {
             body.pose.root_position = root;
             return;
         }
+        // Seconds since the last frame (0 for the first, or for a time that is not a
+        // number), at most 1.
+        let dt = self
+            .last_time
+            .map_or(0.0, |t| (time - t).clamp(0.0, 1.0))
+            .max(0.0) as f32;
         if self.settings.level_feet {
-            let since = self.last_time.map_or(0.0, |t| (time - t).clamp(0.0, 1.0)) as f32;
-            let fade = (-since / KNEELING_RELEASE).exp();
-            let blend = 1.0 - (-since / KNEELING_SMOOTHING).exp();
+            let fade = (-dt / KNEELING_RELEASE).exp();
+            // The first frame starts at what the leg asks for.
+            let blend = if self.started {
+                1.0 - (-dt / KNEELING_SMOOTHING).exp()
+            } else {
+                1.0
+            };
             for hold in &mut self.feet {
                 hold.kneeling_before = hold.kneeling;
                 hold.kneeling_turn_before = hold.kneeling_turn;
@@ -489,12 +536,19 @@ impl RootMotion {
             }
             let turned = self.level_feet(body);
             for (hold, kneeling) in self.feet.iter_mut().zip(turned) {
-                let (weight, turn) = kneeling.unwrap_or((0.0, None));
-                hold.kneeling = weight;
-                hold.kneeling_turn = turn;
+                let k = kneeling.unwrap_or(Kneeling::NONE);
+                hold.kneeling = k.weight;
+                hold.resting = k.resting;
+                hold.kneeling_turn = (k.weight > 0.0).then_some(k.turn);
             }
             if turned.iter().any(|k| k.is_some()) {
                 self.shape(body);
+            }
+        } else {
+            for hold in &mut self.feet {
+                hold.kneeling = 0.0;
+                hold.resting = 0.0;
+                hold.kneeling_turn = None;
             }
         }
         let lowest = self
@@ -523,7 +577,6 @@ impl RootMotion {
         // low) does not start a contact, however low it is. Velocities are smoothed over
         // `VELOCITY_SMOOTHING` seconds so sensor noise does not look like motion; a pin
         // already held firmly is kept (the anchor agreement slides it if it must move).
-        let dt = self.last_time.map_or(0.0, |t| (time - t).clamp(0.0, 1.0)) as f32;
         if dt > 0.0 && self.previous.len() == self.relative.len() {
             let blend = 1.0 - (-dt / VELOCITY_SMOOTHING).exp();
             for ((v, p), q) in self
@@ -572,7 +625,7 @@ impl RootMotion {
         // Velocities and pins are of the shape the sensors give (before the feet are held).
         self.previous.clone_from(&self.relative);
         self.hold_headings(body);
-        let lowest = if self.hold_legs(horizontal, body) {
+        let lowest = if self.hold_legs(horizontal, lowest, body) {
             self.relative
                 .iter()
                 .map(|p| p.y)
@@ -750,10 +803,9 @@ impl RootMotion {
     /// offset weighted by contact) for the root at `horizontal`: by at most
     /// [`RootMotionSettings::hold_reach`], scaled by the foot's largest contact weight.
     /// Whether any leg was turned.
-    fn hold_legs(&mut self, horizontal: Vec2, body: &mut SolvedBody) -> bool {
+    fn hold_legs(&mut self, horizontal: Vec2, lowest: f32, body: &mut SolvedBody) -> bool {
         let reach = self.settings.hold_reach.max(0.0);
         let mut turned = false;
-        let mut turned_any = false;
         for (f, &(foot, hip)) in FEET.iter().enumerate() {
             self.feet[f].leg_turn = None;
             self.feet[f].ankle_turn = None;
@@ -778,18 +830,18 @@ impl RootMotion {
                 continue;
             }
             // A foot resting behind a kneeling leg is held by turning it about its ankle
-            // (it has no sensor: no measured segment moves) rather than its leg (the knee
-            // rests on the floor too, and the leg's turn would move it).
-            let kneeling = self.feet[f].kneeling;
+            // (it has no sensor: no measured segment moves) rather than by turning its leg
+            // (the knee rests on the floor too, and the leg's turn would move it).
+            let kneeling = self.feet[f].resting;
             if kneeling > 0.0
                 && let Some(ankle) = self.frame.position(foot)
-                && let Some(turn) = self.hold_on_ankle(foot, ankle, horizontal, reach)
+                && let Some(turn) = self.hold_on_ankle(foot, ankle, horizontal, reach, lowest)
             {
                 let turn = Quat::IDENTITY.slerp(turn, kneeling).normalize();
-                let turned = turn * body.world[foot.index()];
-                set_world(&self.skeleton, body, foot, turned.normalize());
+                let turned_foot = turn * body.world[foot.index()];
+                set_world(&self.skeleton, body, foot, turned_foot.normalize());
                 self.feet[f].ankle_turn = Some(turn);
-                turned_any = true;
+                turned = true;
                 for ((p, _, _), r) in self.points.points().iter().zip(&mut self.relative) {
                     if p.foot() == Some(foot) {
                         *r = ankle + turn * (*r - ankle);
@@ -822,18 +874,24 @@ impl RootMotion {
                 }
             }
         }
-        turned || turned_any
+        turned
     }
 
     /// The turn about `ankle` (relative positions) that brings `foot`'s most firmly
-    /// pinned point back over its pin, at its own height, by at most `reach`; `None` when
-    /// no point of it is on a pin or it already is there.
+    /// pinned point back towards its pin, by at most `reach` (weighted by the point's
+    /// contact), keeping its distance from the ankle (a rigid foot: the point moves by
+    /// the part of the way across the line from the ankle). A turn that would take a
+    /// point of the foot below `lowest` (the floor) is shortened so it goes no lower than
+    /// the floor: a foot pushed into it would lift the body. `None` when no point of the
+    /// foot is on a pin, or the point is within `2 · reach` (at least 1 cm) of the ankle
+    /// (where a small way would take a large turn).
     fn hold_on_ankle(
         &self,
         foot: Joint,
         ankle: Vec3,
         horizontal: Vec2,
         reach: f32,
+        lowest: f32,
     ) -> Option<Quat> {
         let (i, pin) = self
             .points
@@ -847,17 +905,36 @@ impl RootMotion {
         let off = ((pin.at - horizontal) - r.xz()).clamp_length_max(reach) * self.weights[i];
         let from = r - ankle;
         let to = from + Vec3::new(off.x, 0.0, off.y);
-        if off.length_squared() < 1e-12 || from.length() < 1e-3 {
+        let span = from.length();
+        if span.is_nan() || span < 2.0 * reach.max(0.005) || !to.is_finite() || off == Vec2::ZERO {
             return None;
         }
-        // Keep the point's distance from the ankle (a rigid foot): aim it at the target.
-        Some(Quat::from_rotation_arc(from.normalize(), to.normalize()))
+        let turn = Quat::from_rotation_arc(from.normalize(), to.normalize());
+        // The foot's lowest point before and after the turn.
+        let foot_points = || {
+            self.points
+                .points()
+                .iter()
+                .zip(&self.relative)
+                .filter(|((p, _, _), _)| p.foot() == Some(foot))
+                .map(|(_, r)| *r - ankle)
+        };
+        let before = foot_points().map(|o| o.y).fold(f32::INFINITY, f32::min) + ankle.y;
+        let after = foot_points()
+            .map(|o| (turn * o).y)
+            .fold(f32::INFINITY, f32::min)
+            + ankle.y;
+        if after < lowest && after < before {
+            let share = ((before - lowest) / (before - after)).clamp(0.0, 1.0);
+            return (share > 0.0).then(|| Quat::IDENTITY.slerp(turn, share).normalize());
+        }
+        Some(turn)
     }
 
     /// Levels each foot by how close it is to the floor and rests a kneeling leg's foot
-    /// on it; per foot, when it was turned, how much it rests under a kneeling leg and
-    /// the turn that takes (see [`RootMotion::kneeling_foot`]).
-    fn level_feet(&self, body: &mut SolvedBody) -> [Option<(f32, Option<f32>)>; 2] {
+    /// on it; per foot, `Some` when it was turned or kneels ([`Kneeling::NONE`] for a foot
+    /// only levelled; see [`RootMotion::kneeling_foot`]).
+    fn level_feet(&self, body: &mut SolvedBody) -> [Option<Kneeling>; 2] {
         let lowest = self
             .relative
             .iter()
@@ -898,41 +975,40 @@ impl RootMotion {
             }
             let standing = current.slerp(level, w.max(0.0)).normalize();
             let kneeling = self.kneeling_foot(f, current, lowest);
-            let (kneel, knee_weight) = kneeling.map_or((current, 0.0), |(q, w, _)| (q, w));
-            if w <= 0.0 && knee_weight <= 0.0 {
+            let (kneel, resting) = kneeling.map_or((current, 0.0), |k| (k.rotation, k.resting));
+            if w <= 0.0 && resting <= 0.0 {
+                turned[f] = kneeling;
                 continue;
             }
-            let turned_to = standing.slerp(kneel, knee_weight).normalize();
+            let turned_to = standing.slerp(kneel, resting).normalize();
             set_world(&self.skeleton, body, foot, turned_to);
-            turned[f] = Some((knee_weight, kneeling.map(|(_, _, a)| a)));
+            turned[f] = Some(kneeling.unwrap_or(Kneeling::NONE));
         }
         turned
     }
 
-    /// The world rotation that rests foot `f` (0 left, 1 right; world rotation
-    /// `current`) on the floor under a kneeling leg, how much of it to use and the turn,
-    /// radians (`None` when the leg is not kneeling or the setting is off).
+    /// Foot `f` (0 left, 1 right; world rotation `current`) resting on the floor under a
+    /// kneeling leg (`None` when the leg is not kneeling or the setting is off).
     ///
     /// The weight follows the leg's knee contact weight: up over [`KNEELING_SMOOTHING`]
     /// as the knee comes down, and once the knee rises, down no faster than a fade over
     /// [`KNEELING_RELEASE`] (a foot does not flick down as its knee lands, nor up as it
-    /// leaves the floor). The foot is turned about its own lateral axis through
-    /// the ankle by the smaller turn that brings its lowest point to `lowest` (the floor),
-    /// at most [`RootMotionSettings::kneeling_foot_deg`], smoothed over
+    /// leaves the floor; below a thousandth it is over). The foot is turned about its
+    /// own lateral axis through the ankle towards the side on which its lowest point
+    /// comes down, to the first turn (searched in steps of at most 5°, then bisected)
+    /// that brings it to `lowest` (the floor), at most
+    /// [`RootMotionSettings::kneeling_foot_deg`] (short of the floor, the step that
+    /// brings it lowest, resting by how close that comes), smoothed over
     /// [`KNEELING_SMOOTHING`]: near the bottom of its arc about the ankle a point hardly
     /// rises as the foot turns, so the turn that just touches the floor swings with the
     /// sensors' noise.
-    fn kneeling_foot(&self, f: usize, current: Quat, lowest: f32) -> Option<(Quat, f32, f32)> {
+    fn kneeling_foot(&self, f: usize, current: Quat, lowest: f32) -> Option<Kneeling> {
         let limit = self.settings.kneeling_foot_deg.to_radians();
         if limit.is_nan() || limit <= 0.0 {
             return None;
         }
         let limit = limit.min(core::f32::consts::PI);
-        let (foot, knee) = if f == 0 {
-            (Joint::LeftFoot, ContactPoint::LeftKnee)
-        } else {
-            (Joint::RightFoot, ContactPoint::RightKnee)
-        };
+        let (foot, knee) = (FEET[f].0, KNEES[f]);
         let points = self.points.points().iter().zip(&self.relative);
         let knee_y = points
             .clone()
@@ -947,7 +1023,8 @@ impl RootMotion {
             knee.max(before * hold.kneeling_fade)
         };
         let ankle = self.frame.position(foot)?;
-        if weight <= 0.0 {
+        // (A fade below a thousandth is over.)
+        if weight.is_nan() || weight < 1e-3 {
             return None;
         }
         let axis = (current * Vec3::X).normalize();
@@ -967,8 +1044,9 @@ impl RootMotion {
         if !now.is_finite() {
             return None;
         }
-        let target = if now <= 0.0 {
-            0.0
+        // The turn, and how far above the floor it leaves the foot.
+        let (target, left) = if now <= 0.0 {
+            (0.0, 0.0)
         } else {
             // Towards the floor: the side where the lowest point comes down first.
             let step = 1e-3;
@@ -1005,19 +1083,22 @@ impl RootMotion {
                             hi = mid;
                         }
                     }
-                    side * hi
+                    (side * hi, 0.0)
                 }
-                None => side * best.1,
+                None => (side * best.1, best.0),
             }
         };
         let angle = hold
             .kneeling_turn_before
             .map_or(target, |b| b + (target - b) * hold.kneeling_blend);
-        Some((
-            (Quat::from_axis_angle(axis, angle) * current).normalize(),
+        // A foot the turn cannot bring down to the floor rests by how close it comes.
+        let resting = weight * contact_weight(left, self.settings.level_band.max(1e-4));
+        Some(Kneeling {
+            rotation: (Quat::from_axis_angle(axis, angle) * current).normalize(),
             weight,
-            angle,
-        ))
+            resting,
+            turn: angle,
+        })
     }
 }
 
