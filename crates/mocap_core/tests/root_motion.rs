@@ -454,6 +454,23 @@ fn planted_feet_stay_put_under_sensor_noise_and_steps_still_move_the_body() {
     assert!(travelled.x.abs() < 0.25, "veered {} m", travelled.x);
 }
 
+/// The thesis' ten segments of `pose` as its sensors measure them, each turned by 0.3°
+/// of random error (the suit's noise).
+fn noisy_thesis10(
+    skeleton: &Skeleton,
+    pose: &mocap_core::skeleton::Pose,
+    rng: &mut SimRng,
+) -> [Option<Quat>; Joint::COUNT] {
+    let world = skeleton.forward_kinematics(pose);
+    let mut m = [None; Joint::COUNT];
+    for site in SensorPreset::Thesis10.sites() {
+        let e = rng.normal_vec3(0.3f32.to_radians() / 3f32.sqrt());
+        m[site.joint.index()] =
+            Some(Quat::from_scaled_axis(e) * world.rotation(site.joint).unwrap());
+    }
+    m
+}
+
 #[test]
 fn a_repeated_frame_gives_the_same_pose_with_its_feet_held() {
     let s = body();
@@ -461,13 +478,7 @@ fn a_repeated_frame_gives_the_same_pose_with_its_feet_held() {
     let mut rng = SimRng::new(5);
     let mut root = RootMotion::new(&s, RootMotionSettings::default());
     for (k, p) in clip.clip.poses().iter().enumerate() {
-        let world = s.forward_kinematics(p);
-        let mut m = [None; Joint::COUNT];
-        for site in SensorPreset::Thesis10.sites() {
-            let e = rng.normal_vec3(0.3f32.to_radians() / 3f32.sqrt());
-            m[site.joint.index()] =
-                Some(Quat::from_scaled_axis(e) * world.rotation(site.joint).unwrap());
-        }
+        let m = noisy_thesis10(&s, p, &mut rng);
         let t = k as f64 * clip.clip.frame_time();
         let mut first = fill_body(&s, m);
         root.apply(t, &mut first);
@@ -740,13 +751,7 @@ fn a_repeated_frame_gives_the_same_pose_while_kneeling() {
     let mut once = RootMotion::new(&s, RootMotionSettings::default());
     let mut rested = 0;
     for (k, p) in clip.clip.poses().iter().enumerate() {
-        let world = s.forward_kinematics(p);
-        let mut m = [None; Joint::COUNT];
-        for site in SensorPreset::Thesis10.sites() {
-            let e = rng.normal_vec3(0.3f32.to_radians() / 3f32.sqrt());
-            m[site.joint.index()] =
-                Some(Quat::from_scaled_axis(e) * world.rotation(site.joint).unwrap());
-        }
+        let m = noisy_thesis10(&s, p, &mut rng);
         let t = k as f64 * clip.clip.frame_time();
         let filled = fill_body(&s, m);
         let mut first = filled.clone();

@@ -265,6 +265,11 @@ pub struct RootMotion {
     /// radians, for the heading and for a kneeling leg's foot) and its leg (about the
     /// hip), re-applied to a repeated frame, and how it rests under a kneeling leg.
     feet: [FootHold; 2],
+    /// This frame's (fade, blend) of the kneeling feet's weight and turn: how much of the
+    /// last frame's weight is left after a fade over [`KNEELING_RELEASE`], and how far
+    /// this frame's target pulls the rising weight and the turn over
+    /// [`KNEELING_SMOOTHING`] (kept for a repeated frame).
+    kneeling_step: (f32, f32),
     /// Recent roots on the floor (time, root), oldest first, for the take-off velocity.
     track: VecDeque<(f64, Vec3)>,
     /// The flight in progress.
@@ -320,13 +325,9 @@ struct FootHold {
     resting: f32,
     /// The turn it was given then, radians (`None` when it was not kneeling).
     kneeling_turn: Option<f32>,
-    /// Both as they entered this frame (kept for a repeated frame), how much of the weight
-    /// is left after this frame's fade ([`KNEELING_RELEASE`]) and how far this frame's
-    /// target pulls the rising weight and the turn ([`KNEELING_SMOOTHING`]).
+    /// Both as they entered this frame (kept for a repeated frame).
     kneeling_before: f32,
     kneeling_turn_before: Option<f32>,
-    kneeling_fade: f32,
-    kneeling_blend: f32,
 }
 
 /// A foot under a kneeling leg ([`RootMotion::kneeling_foot`]).
@@ -386,6 +387,7 @@ impl RootMotion {
             started: false,
             last_time: None,
             feet: [FootHold::default(); 2],
+            kneeling_step: (0.0, 1.0),
             track: VecDeque::with_capacity(32),
             flight: None,
             landed_in_free_fall: false,
@@ -483,15 +485,18 @@ impl RootMotion {
             }
             for (hold, &(foot, hip)) in self.feet.iter().zip(&FEET) {
                 if hold.foot_turn != 0.0 {
-                    let turned = Quat::from_rotation_y(hold.foot_turn) * body.world[foot.index()];
-                    set_world(&self.skeleton, body, foot, turned.normalize());
+                    turn_foot(
+                        &self.skeleton,
+                        body,
+                        foot,
+                        Quat::from_rotation_y(hold.foot_turn),
+                    );
                 }
                 if let Some(turn) = hold.leg_turn {
                     turn_leg(&self.skeleton, body, hip, foot, turn);
                 }
                 if let Some(turn) = hold.ankle_turn {
-                    let turned = turn * body.world[foot.index()];
-                    set_world(&self.skeleton, body, foot, turned.normalize());
+                    turn_foot(&self.skeleton, body, foot, turn);
                 }
             }
             body.pose.root_position = self.root;
@@ -528,20 +533,18 @@ impl RootMotion {
             } else {
                 1.0
             };
+            self.kneeling_step = (fade, blend);
             for hold in &mut self.feet {
                 hold.kneeling_before = hold.kneeling;
                 hold.kneeling_turn_before = hold.kneeling_turn;
-                hold.kneeling_fade = fade;
-                hold.kneeling_blend = blend;
             }
-            let turned = self.level_feet(body);
-            for (hold, kneeling) in self.feet.iter_mut().zip(turned) {
-                let k = kneeling.unwrap_or(Kneeling::NONE);
+            let (turned, kneeling) = self.level_feet(body);
+            for (hold, k) in self.feet.iter_mut().zip(kneeling) {
                 hold.kneeling = k.weight;
                 hold.resting = k.resting;
                 hold.kneeling_turn = (k.weight > 0.0).then_some(k.turn);
             }
-            if turned.iter().any(|k| k.is_some()) {
+            if turned {
                 self.shape(body);
             }
         } else {
@@ -745,6 +748,35 @@ impl RootMotion {
         self.points.positions(&self.frame, &mut self.relative);
     }
 
+    /// The contact points of `foot` (heel, ball): their indices and positions relative
+    /// to the hips in this frame's shape.
+    fn foot_points(&self, foot: Joint) -> impl Iterator<Item = (usize, Vec3)> + Clone + '_ {
+        self.points
+            .points()
+            .iter()
+            .zip(&self.relative)
+            .enumerate()
+            .filter(move |(_, ((p, _, _), _))| p.foot() == Some(foot))
+            .map(|(i, (_, r))| (i, *r))
+    }
+
+    /// Turns `foot` by `turn` (world frame) about its ankle at `ankle` (relative to the
+    /// hips), and its points with it (no new forward pass).
+    fn turn_foot_with_points(
+        &mut self,
+        body: &mut SolvedBody,
+        foot: Joint,
+        ankle: Vec3,
+        turn: Quat,
+    ) {
+        turn_foot(&self.skeleton, body, foot, turn);
+        for ((p, _, _), r) in self.points.points().iter().zip(&mut self.relative) {
+            if p.foot() == Some(foot) {
+                *r = ankle + turn * (*r - ankle);
+            }
+        }
+    }
+
     /// Keeps the heading of each planted foot (a point on a settled pin in the last
     /// frame) at the heading it settled with, turning it about the ankle's vertical by at
     /// most [`RootMotionSettings::hold_heading_deg`] (scaled by its largest contact
@@ -781,18 +813,10 @@ impl RootMotion {
             hold.heading = Some(wrap_angle(now + kept));
             let turn = weight * kept;
             if turn != 0.0 {
-                let spin = Quat::from_rotation_y(turn);
-                let world = spin * body.world[foot.index()];
-                set_world(&self.skeleton, body, foot, world.normalize());
                 hold.foot_turn = turn;
                 turned = true;
-                // The foot's points turn with it about the ankle (no new forward pass).
                 let ankle = self.frame.position(foot).unwrap_or(Vec3::ZERO);
-                for ((p, _, _), r) in self.points.points().iter().zip(&mut self.relative) {
-                    if p.foot() == Some(foot) {
-                        *r = ankle + spin * (*r - ankle);
-                    }
-                }
+                self.turn_foot_with_points(body, foot, ankle, Quat::from_rotation_y(turn));
             }
         }
         turned
@@ -838,15 +862,9 @@ impl RootMotion {
                 && let Some(turn) = self.hold_on_ankle(foot, ankle, horizontal, reach, lowest)
             {
                 let turn = Quat::IDENTITY.slerp(turn, kneeling).normalize();
-                let turned_foot = turn * body.world[foot.index()];
-                set_world(&self.skeleton, body, foot, turned_foot.normalize());
                 self.feet[f].ankle_turn = Some(turn);
                 turned = true;
-                for ((p, _, _), r) in self.points.points().iter().zip(&mut self.relative) {
-                    if p.foot() == Some(foot) {
-                        *r = ankle + turn * (*r - ankle);
-                    }
-                }
+                self.turn_foot_with_points(body, foot, ankle, turn);
             }
             let most = most * (1.0 - kneeling);
             let off = (off / total).clamp_length_max(reach) * most;
@@ -894,11 +912,8 @@ impl RootMotion {
         lowest: f32,
     ) -> Option<Quat> {
         let (i, pin) = self
-            .points
-            .points()
-            .iter()
-            .enumerate()
-            .filter(|(i, (p, _, _))| p.foot() == Some(foot) && self.weights[*i] > 0.0)
+            .foot_points(foot)
+            .filter(|&(i, _)| self.weights[i] > 0.0)
             .filter_map(|(i, _)| self.pins[i].map(|pin| (i, pin)))
             .max_by(|a, b| self.weights[a.0].total_cmp(&self.weights[b.0]))?;
         let r = self.relative[i];
@@ -911,19 +926,9 @@ impl RootMotion {
         }
         let turn = Quat::from_rotation_arc(from.normalize(), to.normalize());
         // The foot's lowest point before and after the turn.
-        let foot_points = || {
-            self.points
-                .points()
-                .iter()
-                .zip(&self.relative)
-                .filter(|((p, _, _), _)| p.foot() == Some(foot))
-                .map(|(_, r)| *r - ankle)
-        };
-        let before = foot_points().map(|o| o.y).fold(f32::INFINITY, f32::min) + ankle.y;
-        let after = foot_points()
-            .map(|o| (turn * o).y)
-            .fold(f32::INFINITY, f32::min)
-            + ankle.y;
+        let offsets = self.foot_points(foot).map(|(_, r)| r - ankle);
+        let before = offsets.clone().map(|o| o.y).fold(f32::INFINITY, f32::min) + ankle.y;
+        let after = offsets.map(|o| (turn * o).y).fold(f32::INFINITY, f32::min) + ankle.y;
         if after < lowest && after < before {
             let share = ((before - lowest) / (before - after)).clamp(0.0, 1.0);
             return (share > 0.0).then(|| Quat::IDENTITY.slerp(turn, share).normalize());
@@ -932,16 +937,17 @@ impl RootMotion {
     }
 
     /// Levels each foot by how close it is to the floor and rests a kneeling leg's foot
-    /// on it; per foot, `Some` when it was turned or kneels ([`Kneeling::NONE`] for a foot
-    /// only levelled; see [`RootMotion::kneeling_foot`]).
-    fn level_feet(&self, body: &mut SolvedBody) -> [Option<Kneeling>; 2] {
+    /// on it: whether any foot was turned, and per foot how it kneels
+    /// ([`Kneeling::NONE`] when it does not; see [`RootMotion::kneeling_foot`]).
+    fn level_feet(&self, body: &mut SolvedBody) -> (bool, [Kneeling; 2]) {
         let lowest = self
             .relative
             .iter()
             .map(|p| p.y)
             .reduce(f32::min)
             .unwrap_or(0.0);
-        let mut turned = [None; 2];
+        let mut turned = false;
+        let mut kneeling = [Kneeling::NONE; 2];
         for (f, foot) in [Joint::LeftFoot, Joint::RightFoot].into_iter().enumerate() {
             if body.measured[foot.index()] || !self.skeleton.contains(foot) {
                 continue;
@@ -951,11 +957,7 @@ impl RootMotion {
             // so the point it rolls on stays where it is.
             // The foot's lowest and highest point (heel, ball).
             let Some((foot_low, foot_high)) = self
-                .points
-                .points()
-                .iter()
-                .zip(&self.relative)
-                .filter(|((p, _, _), _)| p.foot() == Some(foot))
+                .foot_points(foot)
                 .map(|(_, r)| (r.y, r.y))
                 .reduce(|(lo, hi), (y, _)| (lo.min(y), hi.max(y)))
             else {
@@ -974,17 +976,20 @@ impl RootMotion {
                 w = w.max(load * reach);
             }
             let standing = current.slerp(level, w.max(0.0)).normalize();
-            let kneeling = self.kneeling_foot(f, current, lowest);
-            let (kneel, resting) = kneeling.map_or((current, 0.0), |k| (k.rotation, k.resting));
-            if w <= 0.0 && resting <= 0.0 {
-                turned[f] = kneeling;
+            // Not kneeling: no turn away from where it stands.
+            let kneel = self.kneeling_foot(f, current, lowest).unwrap_or(Kneeling {
+                rotation: current,
+                ..Kneeling::NONE
+            });
+            kneeling[f] = kneel;
+            if w <= 0.0 && kneel.resting <= 0.0 {
                 continue;
             }
-            let turned_to = standing.slerp(kneel, resting).normalize();
+            let turned_to = standing.slerp(kneel.rotation, kneel.resting).normalize();
             set_world(&self.skeleton, body, foot, turned_to);
-            turned[f] = Some(kneeling.unwrap_or(Kneeling::NONE));
+            turned = true;
         }
-        turned
+        (turned, kneeling)
     }
 
     /// Foot `f` (0 left, 1 right; world rotation `current`) resting on the floor under a
@@ -1009,18 +1014,21 @@ impl RootMotion {
         }
         let limit = limit.min(core::f32::consts::PI);
         let (foot, knee) = (FEET[f].0, KNEES[f]);
-        let points = self.points.points().iter().zip(&self.relative);
-        let knee_y = points
-            .clone()
+        let knee_y = self
+            .points
+            .points()
+            .iter()
+            .zip(&self.relative)
             .find(|((p, _, _), _)| *p == knee)
             .map(|(_, r)| r.y)?;
         let hold = &self.feet[f];
         let knee = contact_weight(knee_y - lowest, self.settings.contact_band.max(1e-4));
         let before = hold.kneeling_before;
+        let (fade, blend) = self.kneeling_step;
         let weight = if knee > before {
-            before + (knee - before) * hold.kneeling_blend
+            before + (knee - before) * blend
         } else {
-            knee.max(before * hold.kneeling_fade)
+            knee.max(before * fade)
         };
         let ankle = self.frame.position(foot)?;
         // (A fade below a thousandth is over.)
@@ -1028,9 +1036,7 @@ impl RootMotion {
             return None;
         }
         let axis = (current * Vec3::X).normalize();
-        let offsets = points
-            .filter(|((p, _, _), _)| p.foot() == Some(foot))
-            .map(|(_, r)| *r - ankle);
+        let offsets = self.foot_points(foot).map(|(_, r)| r - ankle);
         // Height of the foot's lowest point above the floor once turned by `angle`.
         let above = |angle: f32| {
             let turn = Quat::from_axis_angle(axis, angle);
@@ -1090,7 +1096,7 @@ impl RootMotion {
         };
         let angle = hold
             .kneeling_turn_before
-            .map_or(target, |b| b + (target - b) * hold.kneeling_blend);
+            .map_or(target, |b| b + (target - b) * blend);
         // A foot the turn cannot bring down to the floor rests by how close it comes.
         let resting = weight * contact_weight(left, self.settings.level_band.max(1e-4));
         Some(Kneeling {
@@ -1210,6 +1216,13 @@ const KNEELING_RELEASE: f32 = 0.15;
 /// Time constant, seconds, over which the turn of a foot resting on the floor under a
 /// kneeling leg follows what its leg's pose asks for.
 const KNEELING_SMOOTHING: f32 = 0.1;
+
+/// Turns `foot` by `turn` (world frame, on the left of its world rotation), its children
+/// following it.
+fn turn_foot(skeleton: &Skeleton, body: &mut SolvedBody, foot: Joint, turn: Quat) {
+    let turned = turn * body.world[foot.index()];
+    set_world(skeleton, body, foot, turned.normalize());
+}
 
 /// Contact weight from which a pin is held firmly.
 const SETTLED_WEIGHT: f32 = 0.9;
