@@ -605,50 +605,94 @@ impl Normal {
         self.v.iter_mut().for_each(|x| *x *= keep);
     }
 
-    /// Solves for the unknowns `active` by Cholesky (the others have no observations and
-    /// stay 0: the system is block-diagonal between them); keeps the previous solution if
-    /// the system is not positive definite.
+    /// Solves for the unknowns `active` (the others have no observations and stay 0: the
+    /// system is block-diagonal between them); keeps the previous solution if the system
+    /// is not positive definite.
+    ///
+    /// Symmetric Gaussian elimination (LDLᵀ) that visits only non-zero entries, in an
+    /// order of least fill (each step eliminates the unknown with the fewest remaining
+    /// neighbours). The constraints join each segment to one parent, so the system is a
+    /// tree: leaves go first, nothing fills in, and a solve costs about as many products
+    /// as the matrix has non-zeros (seventeen sensors: a few hundred, where a dense
+    /// Cholesky took about 6500). Stale couplings from an earlier sensor layout are
+    /// solved exactly all the same, with whatever fill they need. Every pivot is positive
+    /// exactly when the system is positive definite, whatever the order.
     fn solve(&mut self, active: &[usize]) {
         let n = active.len();
-        let l = &mut self.scratch[..n * n];
+        if n == 0 || n > 64 {
+            return;
+        }
+        let a = &mut self.scratch[..n * n];
+        // Which entries are non-zero, per row, as bits over `active`'s positions.
+        let mut pattern = [0u64; 64];
         for (r, &i) in active.iter().enumerate() {
             for (c, &j) in active.iter().enumerate() {
-                l[r * n + c] = self.m[i * UNKNOWNS + j];
+                let x = self.m[i * UNKNOWNS + j];
+                a[r * n + c] = x;
+                if x != 0.0 && r != c {
+                    pattern[r] |= 1 << c;
+                }
             }
         }
-        for j in 0..n {
-            let mut d = l[j * n + j];
-            for k in 0..j {
-                d -= l[j * n + k] * l[j * n + k];
+        let mut y: [f64; 64] = [0.0; 64];
+        for (r, &i) in active.iter().enumerate() {
+            y[r] = self.v[i];
+        }
+        let mut remaining: u64 = if n == 64 { u64::MAX } else { (1 << n) - 1 };
+        let mut order = [0usize; 64];
+        for slot in order.iter_mut().take(n) {
+            // The remaining unknown with the fewest remaining neighbours (lowest first).
+            let mut k = 0;
+            let mut fewest = u32::MAX;
+            let mut left = remaining;
+            while left != 0 {
+                let r = left.trailing_zeros() as usize;
+                left &= left - 1;
+                let degree = (pattern[r] & remaining).count_ones();
+                if degree < fewest {
+                    (k, fewest) = (r, degree);
+                }
             }
+            *slot = k;
+            remaining &= !(1 << k);
+            let d = a[k * n + k];
             if !(d > 0.0 && d.is_finite()) {
                 return;
             }
-            let d = d.sqrt();
-            l[j * n + j] = d;
-            for i in j + 1..n {
-                let mut x = l[i * n + j];
-                for k in 0..j {
-                    x -= l[i * n + k] * l[j * n + k];
+            let neighbours = pattern[k] & remaining;
+            let mut rows = neighbours;
+            while rows != 0 {
+                let i = rows.trailing_zeros() as usize;
+                rows &= rows - 1;
+                let f = a[i * n + k] / d;
+                y[i] -= f * y[k];
+                let mut cols = neighbours;
+                while cols != 0 {
+                    let j = cols.trailing_zeros() as usize;
+                    cols &= cols - 1;
+                    a[i * n + j] -= f * a[k * n + j];
                 }
-                l[i * n + j] = x / d;
+                // Fill: the neighbours of an eliminated unknown are now each other's.
+                pattern[i] |= neighbours & !(1 << i);
             }
         }
-        let mut y: Vec<f64> = active.iter().map(|&i| self.v[i]).collect();
-        for i in 0..n {
-            for k in 0..i {
-                y[i] -= l[i * n + k] * y[k];
+        // Back substitution, last eliminated first: each unknown depends only on the
+        // neighbours it had when it was eliminated, which were eliminated after it.
+        let mut x = [0.0f64; 64];
+        let mut done: u64 = 0;
+        for &k in order[..n].iter().rev() {
+            let mut sum = y[k];
+            let mut cols = pattern[k] & done;
+            while cols != 0 {
+                let j = cols.trailing_zeros() as usize;
+                cols &= cols - 1;
+                sum -= a[k * n + j] * x[j];
             }
-            y[i] /= l[i * n + i];
+            x[k] = sum / a[k * n + k];
+            done |= 1 << k;
         }
-        for i in (0..n).rev() {
-            for k in i + 1..n {
-                y[i] -= l[k * n + i] * y[k];
-            }
-            y[i] /= l[i * n + i];
-        }
-        if y.iter().all(|x| x.is_finite()) {
-            for (&i, x) in active.iter().zip(y) {
+        if x[..n].iter().all(|x| x.is_finite()) {
+            for (&i, &x) in active.iter().zip(&x[..n]) {
                 self.solution[i] = x;
             }
         }
@@ -1178,6 +1222,103 @@ mod tests {
 
     fn body() -> Skeleton {
         Skeleton::humanoid(1.75).unwrap()
+    }
+
+    /// The sparse elimination solves the fit's normal equations exactly: for a tree of
+    /// couplings (what the constraints make), for couplings that close loops (stale ones
+    /// from an earlier sensor layout, which need fill) and for a dense system; a system
+    /// that is not positive definite keeps the previous solution.
+    #[test]
+    fn the_fits_normal_equations_are_solved_exactly_in_any_coupling_layout() {
+        let mut rng = SimRng::new(11);
+        // Eleven joints spread over the skeleton's numbering.
+        let joints: Vec<usize> = (0..Joint::COUNT)
+            .filter(|j| j % 2 == 0 || j % 3 == 0)
+            .take(11)
+            .collect();
+        assert_eq!(joints.len(), 11);
+        let active: Vec<usize> = joints.iter().flat_map(|&j| [2 * j, 2 * j + 1]).collect();
+        let pair = |rng: &mut SimRng, normal: &mut Normal, a: usize, b: usize| {
+            let age = rng.unit() * 100.0;
+            normal.add(
+                &[
+                    (2 * a, 1.0),
+                    (2 * a + 1, age),
+                    (2 * b, -1.0),
+                    (2 * b + 1, -age),
+                ],
+                rng.symmetric(0.3),
+                0.5 + rng.unit(),
+            );
+        };
+        let layouts: [&[(usize, usize)]; 3] = [
+            // A tree: each joint on the one before it in the list, a few on the first.
+            &[
+                (1, 0),
+                (2, 1),
+                (3, 2),
+                (4, 0),
+                (5, 4),
+                (6, 0),
+                (7, 6),
+                (8, 3),
+                (9, 8),
+                (10, 0),
+            ],
+            // The same with loops closed.
+            &[
+                (1, 0),
+                (2, 1),
+                (3, 2),
+                (4, 0),
+                (5, 4),
+                (3, 5),
+                (9, 1),
+                (9, 7),
+                (7, 2),
+                (8, 6),
+            ],
+            // Everything with everything.
+            &[],
+        ];
+        for (n, layout) in layouts.iter().enumerate() {
+            let mut normal = Normal::new();
+            let links: Vec<(usize, usize)> = if layout.is_empty() {
+                (0..joints.len())
+                    .flat_map(|a| (0..a).map(move |b| (a, b)))
+                    .collect()
+            } else {
+                layout.to_vec()
+            };
+            for _ in 0..40 {
+                for &(a, b) in &links {
+                    pair(&mut rng, &mut normal, joints[a], joints[b]);
+                }
+            }
+            for &j in &joints {
+                normal.add(&[(2 * j, 1.0)], rng.symmetric(0.1), 2.0);
+                normal.add(&[(2 * j + 1, 1.0)], rng.symmetric(0.01), 50.0);
+            }
+            normal.solve(&active);
+            let mut worst: f64 = 0.0;
+            for &i in &active {
+                let row: f64 = active
+                    .iter()
+                    .map(|&j| normal.m[i * UNKNOWNS + j] * normal.solution[j])
+                    .sum();
+                let scale = normal.v[i].abs().max(1e-3);
+                worst = worst.max((row - normal.v[i]).abs() / scale);
+            }
+            assert!(worst < 1e-9, "layout {n}: residual {worst:e}");
+            assert!(normal.solution.iter().any(|&x| x != 0.0), "layout {n}");
+            // Not positive definite: an unknown whose diagonal is negative.
+            let before = normal.solution.clone();
+            let k = active[5];
+            normal.m[k * UNKNOWNS + k] = -1.0;
+            normal.v.iter_mut().for_each(|v| *v += 1.0);
+            normal.solve(&active);
+            assert_eq!(normal.solution, before, "layout {n}");
+        }
     }
 
     fn heading_of(q: Quat, axis: Vec3) -> f32 {
