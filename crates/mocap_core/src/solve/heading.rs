@@ -46,8 +46,8 @@
 //! minus its parent's, rest of a sensor's own rate — weighted by how well it sees them
 //! (a hinge in its bending plane's normal direction, a posture by how vertical the child
 //! is), to a weighted least-squares fit whose old observations fade over
-//! [`HeadingSettings::window`]. The fit is solved ten times a second (Cholesky on its
-//! normal equations); each sensor's applied correction then runs at minus the fitted
+//! [`HeadingSettings::window`]. The fit is solved ten times a second (its normal
+//! equations by sparse elimination: the constraints join the sensors in a tree); each sensor's applied correction then runs at minus the fitted
 //! rate and eases towards minus the fitted error over [`HeadingSettings::follow_time`],
 //! so it never jumps and keeps running through moments the constraints cannot see.
 //! Relative observations cannot move the body's mean heading, and weak priors keep
