@@ -145,8 +145,10 @@ fn rms_at(suit: &Suit, take: &[Vec<DQuat>], fps: f64, offset: f64, every: usize)
     (sq / n as f64).sqrt().to_degrees()
 }
 
-/// The take's limb error against the performance, at the best-fitting clock offset.
-fn limb_error(suit: &Suit, bvh: &Bvh) -> (f64, f64) {
+/// The take's limb error against the performance, at the best-fitting clock offset, the
+/// offset, and the error over each second of the take at that offset (a stall of the
+/// machine shows in one second, a corruption the gates let through in all).
+fn limb_error(suit: &Suit, bvh: &Bvh) -> (f64, f64, Vec<f64>) {
     let indices: Vec<usize> = SensorPreset::Thesis10
         .sites()
         .iter()
@@ -175,7 +177,12 @@ fn limb_error(suit: &Suit, bvh: &Bvh) -> (f64, f64) {
     };
     let coarse = best(T_POSE, T_POSE + 7.0, 0.02, 5);
     let offset = best(coarse - 0.03, coarse + 0.03, 0.002, 1);
-    (rms_at(suit, &take, fps, offset, 1), offset)
+    let per_second = take
+        .chunks(fps.round().max(1.0) as usize)
+        .enumerate()
+        .map(|(k, frames)| rms_at(suit, frames, fps, offset + k as f64, 1))
+        .collect();
+    (rms_at(suit, &take, fps, offset, 1), offset, per_second)
 }
 
 /// One recorded run and its figures, printed as they come (`--nocapture`).
@@ -192,9 +199,11 @@ fn measured(suit: &Suit, corrupt: f64, attempt: u32) -> f64 {
         run.log
     );
     assert_eq!(run.bvh.frame_count(), (TAKE_SECONDS * 100.0) as usize);
-    let (error, offset) = limb_error(suit, &run.bvh);
+    let (error, offset, per_second) = limb_error(suit, &run.bvh);
+    let per_second: Vec<String> = per_second.iter().map(|e| format!("{e:.2}")).collect();
     println!(
-        "--corrupt {corrupt} (attempt {attempt}): limb RMS error {error:.2}° (take starts at simulator time {offset:.3} s)"
+        "--corrupt {corrupt} (attempt {attempt}): limb RMS error {error:.2}° (take starts at simulator time {offset:.3} s; per second {})",
+        per_second.join(" ")
     );
     error
 }
