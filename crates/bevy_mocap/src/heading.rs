@@ -11,6 +11,7 @@
 //! [`ActorHeading::corrections`] (the demo's sensor panel shows them).
 
 use crate::actor::MocapActor;
+use crate::readings::GyroClipped;
 use bevy_ecs::prelude::*;
 use mocap_core::solve::{HeadingCorrection, HeadingCorrector, HeadingSettings};
 
@@ -64,6 +65,26 @@ pub(crate) fn fit_heading(
         Some(mut heading) => heading.0 = fitted,
         None => {
             commands.entity(insert.entity).insert(ActorHeading(fitted));
+        }
+    }
+}
+
+/// `PostUpdate` ([`crate::MocapSystems::Solve`], before the actors are solved): a raw
+/// sensor whose gyro clipped ([`GyroClipped`], once per burst) lost its heading; the
+/// corrector of each actor it drives finds it again from the body over the next ten
+/// seconds ([`HeadingCorrector::heading_lost`]).
+pub(crate) fn lose_clipped_headings(
+    mut clipped: MessageReader<GyroClipped>,
+    mut actors: Query<(&MocapActor, &mut ActorHeading)>,
+) {
+    for c in clipped.read() {
+        for (actor, mut heading) in &mut actors {
+            let Some(calibration) = &actor.calibration else {
+                continue;
+            };
+            if let Some(s) = calibration.sensors.iter().find(|s| s.key == c.key) {
+                heading.0.heading_lost(s.joint);
+            }
         }
     }
 }

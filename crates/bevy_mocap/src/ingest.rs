@@ -604,8 +604,9 @@ impl Ctx<'_, '_, '_> {
                 if mocap_core::fusion::host::clip_burst_worth_telling(bursts) {
                     warn!(
                         "mocap: {} sensor {}: the gyro reached its ±{:.0} °/s range (the sensor \
-                         turned faster than it measures; burst {bursts}); its heading may be off \
-                         from here on, until a new calibration",
+                         turned faster than it measures; burst {bursts}); its orientation is off \
+                         for a few seconds, while the filter levels it again and the actor's \
+                         heading correction finds its heading from the body",
                         state.link_name,
                         key.id,
                         imu.gyro_range.full_scale_dps()

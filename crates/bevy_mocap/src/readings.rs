@@ -34,8 +34,11 @@ pub struct UnknownSensor {
 }
 
 /// A raw sensor's gyro reached its full-scale range: it turned faster than it measures,
-/// and its heading may be off from then on, until a new calibration (the host filter
-/// recovers the inclination, not the heading). Sent once per burst of clipped samples
+/// so its orientation is off by the turn it missed. The host filter levels it again from
+/// the accelerometer within seconds; its heading is found again from the body by each
+/// actor's heading correction ([`mocap_core::solve::HeadingCorrector::heading_lost`], on
+/// this message), or stays off until a new calibration with the correction off. Sent
+/// once per burst of clipped samples
 /// ([`mocap_core::fusion::HostFusion::gyro_clip_bursts`]); also counted in
 /// [`SensorState::gyro_clipped`].
 #[derive(Message, Clone, Copy, Debug, PartialEq)]
@@ -78,7 +81,7 @@ pub struct SensorState {
     pub raw: bool,
     /// How many times a raw sensor's gyro reached its full-scale range (bursts; see
     /// [`mocap_core::fusion::HostFusion::gyro_clip_bursts`]): it turned faster than it
-    /// measures, and its heading may be off since, until a new calibration.
+    /// measures (see [`GyroClipped`]).
     pub gyro_clipped: u64,
     /// Whether the unknown-sensor check has looked at this sensor yet.
     pub(crate) mapping_checked: bool,

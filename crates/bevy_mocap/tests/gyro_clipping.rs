@@ -2,12 +2,14 @@
 //! (`full17`, raw sensors) performs the bundled CMU clip, whose right wrist glitches at
 //! 7761 °/s 1.97 s in (a flaw of the CMU data). The plugin sends one [`GyroClipped`]
 //! for that burst (and logs a warning), that sensor's [`SensorState`] counts it, and no
-//! other sensor clips.
+//! other sensor clips. A full-suit actor's heading corrector then finds that sensor's
+//! heading again from the body ([`HeadingCorrection::reanchoring`]).
 
 mod common;
 
 use bevy_ecs::message::Messages;
 use bevy_mocap::prelude::*;
+use bevy_transform::components::Transform;
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{SuitConfig, SuitMode};
 use mocap_core::skeleton::SensorPreset;
@@ -30,6 +32,15 @@ fn the_sensor_that_clipped_counts_it_and_no_other_does() {
         MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
         60.0,
     );
+    let mut actor = MocapActor::with_preset(SensorPreset::Full17, 1.75);
+    actor.calibration_settings = mocap_core::solve::CalibrationSettings {
+        countdown: 1.9,
+        ..mocap_core::solve::CalibrationSettings::default()
+    };
+    let entity = app.world_mut().spawn((actor, Transform::default())).id();
+    app.update();
+    app.world_mut()
+        .write_message(StartCalibration { actor: entity });
     app.update();
     let (clip_start, _) = common::suit_span(&app);
     // 3 s into the clip (past the glitch), at 60 app frames per second.
@@ -60,4 +71,13 @@ fn the_sensor_that_clipped_counts_it_and_no_other_does() {
         Some("right_hand")
     );
     assert_eq!((m.range_dps, m.bursts), (2000.0, 1));
+    // About a second after the burst: the right hand's heading is being found again,
+    // no other sensor's is.
+    let heading = app.world().get::<ActorHeading>(entity).unwrap();
+    let reanchoring: Vec<_> = heading
+        .corrections()
+        .filter(|c| c.reanchoring)
+        .map(|c| c.joint)
+        .collect();
+    assert_eq!(reanchoring, [mocap_core::skeleton::Joint::RightHand]);
 }

@@ -329,10 +329,22 @@ fn a_gyro_that_reaches_its_range_is_reported_by_name() {
     assert!(
         warnings[0].contains("right_hand (")
             && warnings[0].contains("the gyro reached its ±2000 °/s range at 10.9")
-            && warnings[0].contains("its heading may be off"),
+            && warnings[0].contains("its orientation is off for a few seconds"),
         "{}",
         warnings[0]
     );
+    // The heading correction finds the hand's heading again from the forearm: 9° off on
+    // average over the take (30° without re-anchoring).
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("full.json")).unwrap()).unwrap();
+    let hand = report["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "right_hand")
+        .unwrap();
+    let heading = hand["heading_deg"].as_f64().unwrap();
+    assert!(heading.abs() < 15.0, "right hand heading {heading}°");
     // Fusing the raw take again tells it too.
     let o = Command::new(MOCAP)
         .current_dir(&dir)

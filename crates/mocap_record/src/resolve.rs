@@ -21,7 +21,7 @@ use crate::raw::{RawEvent, RawReader, RawSample};
 use crate::sampler::FrameSampler;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::smoothing::SmoothingSettings;
-use mocap_core::fusion::{FilterKind, HostFusion};
+use mocap_core::fusion::{FilterKind, HostFusion, gyro_clipped};
 use mocap_core::glam::Quat;
 use mocap_core::sample::Payload;
 use mocap_core::skeleton::{Joint, Pose};
@@ -101,7 +101,8 @@ pub struct Resolved {
     pub complete: bool,
     /// With the filter re-run on raw samples: each sensor whose gyro reached its range,
     /// the segment it is calibrated on, and its bursts of clipped samples
-    /// ([`HostFusion::gyro_clip_bursts`]): its heading may be off after the first.
+    /// ([`HostFusion::gyro_clip_bursts`]); the solve found each one's heading again from
+    /// the body ([`crate::FrameSampler::heading_lost`]) unless heading correction is off.
     pub gyro_clipped: Vec<(SensorKey, Option<Joint>, u64)>,
 }
 
@@ -365,6 +366,9 @@ impl FrameStream {
                     if let (Payload::Raw(imu), Some(q)) = (s.sample.payload, q) {
                         self.sampler
                             .push_specific_force(s.key, s.time, q, imu.accel);
+                        if gyro_clipped(&imu) {
+                            self.sampler.heading_lost(s.key, s.time);
+                        }
                     }
                 }
                 Some(RawEvent::Calibration { from, calibration }) => {

@@ -56,6 +56,9 @@ pub struct FrameSampler {
     calibrations: Vec<(f64, Calibration)>,
     sensors: Vec<(SensorKey, VecDeque<(f64, Quat)>)>,
     newest: f64,
+    /// Sensors whose heading was lost and when (the newest loss per sensor), until the
+    /// frame at or after that time tells the heading corrector.
+    heading_losses: Vec<(SensorKey, f64)>,
 }
 
 impl FrameSampler {
@@ -76,6 +79,7 @@ impl FrameSampler {
             calibrations: Vec::new(),
             sensors: Vec::new(),
             newest: f64::NEG_INFINITY,
+            heading_losses: Vec::new(),
         }
     }
 
@@ -180,6 +184,20 @@ impl FrameSampler {
             .push(key, time, orientation * specific_force, weight);
     }
 
+    /// The sensor `key` lost its heading at `time`: a raw sample whose gyro reached its
+    /// full-scale range ([`mocap_core::fusion::gyro_clipped`]). From the frame at or after
+    /// `time` the heading corrector finds it again from the body
+    /// ([`HeadingCorrector::heading_lost`]); a calibration after `time` sets it anyway.
+    pub fn heading_lost(&mut self, key: SensorKey, time: f64) {
+        if !time.is_finite() {
+            return;
+        }
+        match self.heading_losses.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, t)) => *t = t.max(time),
+            None => self.heading_losses.push((key, time)),
+        }
+    }
+
     /// Emits (`frame index`, pose) for every frame that is ready.
     pub fn drain_ready(&mut self, mut emit: impl FnMut(u64, &Pose)) {
         while !self.done() && self.is_ready(self.frame_time(self.next_frame)) {
@@ -216,13 +234,32 @@ impl FrameSampler {
     fn emit_next(&mut self, emit: &mut impl FnMut(u64, &Pose)) -> bool {
         let k = self.next_frame;
         let t = self.frame_time(k);
-        let Some((from, cal)) = self.calibration_entry(t) else {
+        // The calibration for `t` (`calibration_entry`, borrowing only the list).
+        let after = self.calibrations.partition_point(|(from, _)| *from <= t);
+        let Some((from, cal)) = self.calibrations.get(after.saturating_sub(1)) else {
             return false;
         };
+        let from = *from;
         let mut measured = measure_segments(cal, |key| self.sample(key, t));
+        // Headings lost by this frame's time (and since its calibration).
+        let mut lost = Vec::new();
+        self.heading_losses.retain(|&(key, at)| {
+            if at > t {
+                return true;
+            }
+            if at >= from
+                && let Some(s) = cal.sensors.iter().find(|s| s.key == key)
+            {
+                lost.push(s.joint);
+            }
+            false
+        });
         if self.heading_calibration != Some(from) {
             self.heading.reset();
             self.heading_calibration = Some(from);
+        }
+        for joint in lost {
+            self.heading.heading_lost(joint);
         }
         self.heading.apply(t, &mut measured);
         let mut solved = self.solver.fill(measured);

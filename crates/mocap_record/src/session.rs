@@ -52,9 +52,10 @@ pub enum SessionEvent {
         retry_at: f64,
     },
     /// A raw sensor's gyro reached its full-scale range: it turned faster than it
-    /// measures, and its heading may be off from then on (the host filter recovers the
-    /// inclination, not the heading; a new calibration sets it again). Once per burst of
-    /// clipped samples.
+    /// measures, so its orientation is off by the turn it missed for a few seconds (the
+    /// host filter levels it again; the recorder's heading correction finds its heading
+    /// from the body, [`crate::FrameSampler::heading_lost`]; with the correction off a
+    /// new calibration sets it again). Once per burst of clipped samples.
     GyroClipped {
         /// The sensor.
         key: SensorKey,

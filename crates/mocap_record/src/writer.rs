@@ -14,6 +14,7 @@ use crate::raw::{self, RawSample};
 use crate::sampler::FrameSampler;
 use crate::settings::{Progress, Reading, RecorderEvent, RecorderSettings, TakeSummary};
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
+use mocap_core::fusion::gyro_clipped;
 use mocap_core::sample::Payload;
 use mocap_core::solve::Calibration;
 use std::fs::{File, OpenOptions};
@@ -347,6 +348,9 @@ impl<'a> Writer<'a> {
             {
                 self.sampler
                     .push_specific_force(r.key, r.time, r.orientation, imu.accel);
+                if gyro_clipped(&imu) {
+                    self.sampler.heading_lost(r.key, r.time);
+                }
             }
         }
         self.emit_ready()

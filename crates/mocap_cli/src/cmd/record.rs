@@ -647,8 +647,10 @@ fn on_session_event(
                 };
                 display.event(&format!(
                     "warning: {who}: the gyro reached its ±{range_dps:.0} °/s range at {time:.2} s \
-                     (the sensor turned faster than it measures{again}); its heading may be off \
-                     from here on, until a new calibration"
+                     (the sensor turned faster than it measures{again}); its orientation is off \
+                     for a few seconds, while the filter levels it again and the heading \
+                     correction finds its heading from the body (with --heading-correction off \
+                     the heading stays off until a new calibration)"
                 ));
             }
             Ok(false)

@@ -112,7 +112,9 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         let who = joint.map_or_else(|| key.to_string(), |j| format!("{} ({key})", j.name()));
         eprintln!(
             "warning: {who}: the gyro reached its range {bursts} time(s) (the sensor turned \
-             faster than it measures); its heading may be off after the first"
+             faster than it measures); each time its orientation was off for a few seconds, \
+             until the filter levelled it and the heading correction found its heading from \
+             the body (with --heading-correction off the heading stays off)"
         );
     }
     if !r.complete {

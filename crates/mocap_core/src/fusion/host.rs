@@ -16,7 +16,7 @@
 
 use super::smoothing::{OrientationSmoother, SmoothingSettings};
 use super::{FilterKind, FusionMode, OrientationFilter};
-use crate::sample::{DecodedSample, Payload};
+use crate::sample::{DecodedSample, Payload, RawImu};
 use crate::solve::SensorKey;
 use glam::Quat;
 
@@ -33,6 +33,14 @@ struct SensorFilter {
 
 /// A gyro rate within this fraction of its full-scale range counts as clipped.
 pub const CLIPPED_FRACTION: f32 = 0.995;
+
+/// Whether a raw sample's gyro reached its full-scale range on some axis (within
+/// [`CLIPPED_FRACTION`]): the sensor turned faster than it measures, so the turn it did
+/// not measure is missing from the fused heading.
+pub fn gyro_clipped(raw: &RawImu) -> bool {
+    let full_scale = raw.gyro_range.full_scale_dps().to_radians();
+    raw.gyro.abs().max_element() >= CLIPPED_FRACTION * full_scale
+}
 
 /// Whether a sensor's `bursts`-th clipped burst is worth telling the user: the first
 /// three, then the 10th, 100th, ... (a looping take that clips every round would
@@ -199,9 +207,7 @@ impl HostFusion {
             s.dt = dt;
         }
         s.last = Some((time, sample.device_time_us));
-        let full_scale = raw.gyro_range.full_scale_dps().to_radians();
-        let clipped = raw.gyro.abs().max_element() >= CLIPPED_FRACTION * full_scale;
-        if clipped {
+        if gyro_clipped(&raw) {
             if s.last_clipped.is_none_or(|t| time - t >= CLIP_BURST_GAP) {
                 s.clipped_bursts += 1;
             }

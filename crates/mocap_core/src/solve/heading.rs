@@ -173,6 +173,9 @@ pub struct HeadingCorrection {
     pub confidence: f32,
     /// Whether the segment is at rest (its heading is being held).
     pub at_rest: bool,
+    /// Whether its heading, lost (a raw sensor's gyro clipped), is being found again from
+    /// its neighbours ([`HeadingCorrector::heading_lost`]).
+    pub reanchoring: bool,
 }
 
 /// A hinge's flexion axis, learned from the scatter of the child's direction in the
@@ -268,6 +271,12 @@ struct Constraint {
     parent: Joint,
     child: Joint,
     kind: Kind,
+    /// The child's orientation in the parent's frame (corrected orientations), summed
+    /// over time with its old part fading over the fit's window, seeded with
+    /// [`RELATIVE_PRIOR`] seconds of the calibration pose: normalised, it is where the
+    /// child usually is relative to the parent. A sensor whose heading was lost finds it
+    /// again from it ([`HeadingCorrector::heading_lost`]).
+    relative: Quat,
 }
 
 /// One rest detector's state for one sensor (see [`RestRule`]).
@@ -559,6 +568,22 @@ struct SensorState {
     /// applied correction still is from the one it holds (eased out over [`HOLD_EASE`],
     /// measured afresh whenever the holding detector changes, so no switch jumps).
     hold: Option<(u8, f32)>,
+    /// Since its heading was lost ([`HeadingCorrector::heading_lost`]): the heading
+    /// estimates from its neighbours gathered so far.
+    lost: Option<Lost>,
+}
+
+/// A sensor whose heading is being found again: the circular mean of the corrections
+/// its neighbours ask for (each from where the sensor usually is relative to it),
+/// weighted by time.
+#[derive(Clone, Copy, Debug)]
+struct Lost {
+    /// Time of the first frame after the loss, seconds (set by the next step).
+    since: Option<f64>,
+    /// `Σ dt · (cos, sin)` of the estimates and `Σ dt`.
+    cos: f32,
+    sin: f32,
+    weight: f32,
 }
 
 /// Unknowns: per joint, the heading error's offset `a` and rate `b`
@@ -596,6 +621,17 @@ impl Normal {
             self.v[i] += w * hi * y;
             for &(j, hj) in row {
                 self.m[i * UNKNOWNS + j] += w * hi * hj;
+            }
+        }
+    }
+
+    /// Drops every observation of the unknowns `ids` (their rows and columns).
+    fn forget_unknowns(&mut self, ids: &[usize]) {
+        for &i in ids {
+            self.v[i] = 0.0;
+            for j in 0..UNKNOWNS {
+                self.m[i * UNKNOWNS + j] = 0.0;
+                self.m[j * UNKNOWNS + i] = 0.0;
             }
         }
     }
@@ -743,6 +779,18 @@ const REST_TURN_NOISE: f32 = 0.003;
 const POSTURE_CLAMP: f32 = 1.0;
 /// Longest frame step integrated, seconds (a gap is not extrapolated).
 const MAX_STEP: f64 = 0.1;
+
+/// Seconds after a heading loss over which the sensor's heading is gathered from its
+/// neighbours before the fit takes it over again.
+const REANCHOR_TIME: f64 = 10.0;
+/// Time constant with which a lost sensor's correction follows the gathered estimate,
+/// seconds (the first estimates are the noisiest).
+const REANCHOR_EASE: f32 = 0.25;
+/// How sure the gathered heading is when the fit takes it over, radians (1σ): about what
+/// a limb's usual pose relative to its neighbour tells (docs/DRIFT.md).
+const REANCHORED_SIGMA: f64 = 0.15;
+/// Seconds of the calibration pose each constraint's usual relative pose starts with.
+const RELATIVE_PRIOR: f32 = 0.5;
 /// Seconds between solves of the fit.
 const SOLVE_INTERVAL: f32 = 0.1;
 /// Information (1/rad²·s) per second of observation: hinge, posture (rest: in
@@ -835,6 +883,33 @@ impl HeadingCorrector {
         self.built = 0;
     }
 
+    /// The sensor on `joint` lost its heading: its gyro reached its full-scale range, so
+    /// the turn it did not measure is unknown (the host filter recovers the inclination,
+    /// not the heading). For the next ten seconds ([`REANCHOR_TIME`]) its correction comes
+    /// from its neighbours instead of the fit: each constraint it shares with a sensor
+    /// whose heading is known asks for the turn about the vertical that puts it where it
+    /// usually is relative to that neighbour (the mean relative pose seen so far, which
+    /// starts from the calibration pose), and the correction eases onto the time-weighted
+    /// circular mean of those. Then the fit takes the gathered heading over, having
+    /// forgotten what it knew of this sensor before the loss. Calling it again (the next
+    /// clipped sample of a burst) starts the gathering again. A joint without a sensor
+    /// yet is ignored.
+    pub fn heading_lost(&mut self, joint: Joint) {
+        let Some(k) = self.slots[joint.index()] else {
+            return;
+        };
+        let s = &mut self.sensors[usize::from(k)];
+        s.lost = Some(Lost {
+            since: None,
+            cos: 0.0,
+            sin: 0.0,
+            weight: 0.0,
+        });
+        (s.rest, s.quiet, s.hold) = (None, None, None);
+        let i = joint.index();
+        self.normal.forget_unknowns(&[2 * i, 2 * i + 1]);
+    }
+
     /// The current correction of the sensor on `joint`.
     pub fn correction(&self, joint: Joint) -> Option<HeadingCorrection> {
         self.sensor(joint).map(|s| self.describe(s))
@@ -856,6 +931,7 @@ impl HeadingCorrector {
             rate: -self.normal.solution[2 * i + 1] as f32,
             confidence: (seen / (seen + 100.0)) as f32,
             at_rest: [s.rest, s.quiet].iter().flatten().any(Rest::holding),
+            reanchoring: s.lost.is_some(),
         }
     }
 
@@ -901,6 +977,7 @@ impl HeadingCorrector {
                 rest: None,
                 quiet: None,
                 hold: None,
+                lost: None,
             });
         }
         for j in Joint::ALL {
@@ -941,6 +1018,7 @@ impl HeadingCorrector {
                 parent,
                 child: j,
                 kind,
+                relative: Quat::IDENTITY * RELATIVE_PRIOR,
             });
         }
     }
@@ -1054,10 +1132,38 @@ impl HeadingCorrector {
             let s = &sensors[usize::from(slots[j.index()]?)];
             Some((s.turn * q, s.angle))
         };
+        let lost =
+            |j: Joint| slots[j.index()].is_some_and(|k| sensors[usize::from(k)].lost.is_some());
+        // Per joint, the sum of (cos, sin) of the corrections its neighbours ask for while
+        // its heading is lost, and how many asked.
+        let mut asked = [(0.0f32, 0.0f32, 0u8); Joint::COUNT];
+        let keep = (1.0 - dt / window).max(0.0) as f32;
         for c in &mut self.constraints {
             let (Some((p, xp)), Some((q, xc))) = (current(c.parent), current(c.child)) else {
                 continue;
             };
+            let (lost_parent, lost_child) = (lost(c.parent), lost(c.child));
+            if lost_parent || lost_child {
+                // Nothing is learned or observed across a lost heading; a known neighbour
+                // tells where the lost one usually is.
+                if lost_parent != lost_child {
+                    let usual = c.relative.normalize();
+                    let (j, want) = if lost_child {
+                        (c.child, p * usual)
+                    } else {
+                        (c.parent, q * usual.inverse())
+                    };
+                    if let Some(raw) = measured[j.index()] {
+                        let e = vertical_twist(want * raw.inverse());
+                        let a = &mut asked[j.index()];
+                        (a.0, a.1, a.2) = (a.0 + e.cos(), a.1 + e.sin(), a.2 + 1);
+                    }
+                }
+                continue;
+            }
+            let r = p.inverse() * q;
+            let r = if r.dot(c.relative) < 0.0 { -r } else { r };
+            c.relative = c.relative * keep + r * dt as f32;
             let x_rel = f64::from(wrap(xc - xp));
             let (ci, pi) = (c.child.index(), c.parent.index());
             // Observation of the raw relative error `(a_c + b_c t) − (a_p + b_p t)`.
@@ -1136,7 +1242,7 @@ impl HeadingCorrector {
         // Rest: a still (or quietly swaying) segment's raw heading changes only by its
         // drift: that measures its rate, and the segment's corrected heading is held.
         for s in &mut self.sensors {
-            let Some(q) = measured[s.joint.index()] else {
+            let Some(q) = measured[s.joint.index()].filter(|_| s.lost.is_none()) else {
                 (s.rest, s.quiet, s.hold) = (None, None, None);
                 continue;
             };
@@ -1188,11 +1294,40 @@ impl HeadingCorrector {
         }
         // Follow the fit smoothly: its rate at once, its offset over `follow_time`.
         let follow = (dt / f64::from(st.follow_time).max(dt)) as f32;
+        let ease = 1.0 - (-(dt as f32) / REANCHOR_EASE).exp();
         for k in 0..self.sensors.len() {
             let joint = self.sensors[k].joint;
             let target = self.target(joint, age);
             let rate = -self.normal.solution[2 * joint.index() + 1] as f32;
             let s = &mut self.sensors[k];
+            if let Some(lost) = &mut s.lost {
+                let since = *lost.since.get_or_insert(now);
+                let (cos, sin, n) = asked[joint.index()];
+                if n > 0 {
+                    let w = dt as f32 / f32::from(n);
+                    (lost.cos, lost.sin, lost.weight) = (
+                        lost.cos + w * cos,
+                        lost.sin + w * sin,
+                        lost.weight + dt as f32,
+                    );
+                }
+                if lost.weight > 0.0 && (lost.cos != 0.0 || lost.sin != 0.0) {
+                    let gathered = lost.sin.atan2(lost.cos);
+                    s.angle = wrap(s.angle + ease * wrap(gathered - s.angle));
+                }
+                s.turn = Quat::from_rotation_y(s.angle);
+                if now - since >= REANCHOR_TIME {
+                    // The fit takes over what was gathered (error = −correction now).
+                    s.lost = None;
+                    let i = joint.index();
+                    self.normal.add(
+                        &[(2 * i, 1.0), (2 * i + 1, age)],
+                        -f64::from(s.angle),
+                        1.0 / (REANCHORED_SIGMA * REANCHORED_SIGMA),
+                    );
+                }
+                continue;
+            }
             let held = (s.rest.and_then(|r| r.held).map(|h| (0, h)))
                 .or(s.quiet.and_then(|r| r.held).map(|h| (1, h)));
             match held {
@@ -1683,6 +1818,81 @@ mod tests {
         let rel_rate = (thigh.rate - shank.rate).to_degrees() * 60.0;
         assert!((rel_rate - 3.0).abs() < 0.2, "{rel_rate} °/min");
         assert!(shank.confidence > 0.5, "{}", shank.confidence);
+    }
+
+    /// A forearm and its hand, the hand moving about its usual pose relative to the
+    /// forearm (flexing and deviating by up to 25°), the forearm swinging and turning. At
+    /// `loss` the hand's reading turns 40° about the vertical, as a clipped gyro leaves it.
+    /// Returns the hand's mean heading error (corrected against true, degrees) over
+    /// [loss + 8 s, loss + 10 s] and over the last 10 s of `end`.
+    fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64) -> (f32, f32) {
+        let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        let (mut gathered, mut n_gathered, mut last, mut n_last) = (0.0, 0, 0.0, 0);
+        let mut lost_told = false;
+        for k in 0..(end * 100.0) as usize {
+            let t = k as f64 * 0.01;
+            let tf = t as f32;
+            let forearm = Quat::from_rotation_y(0.8 * (0.21 * tf).sin())
+                * Quat::from_rotation_z(0.6 * (0.7 * tf).sin());
+            let hand = forearm
+                * Quat::from_rotation_z(0.15 + 0.3 * (1.9 * tf).sin())
+                * Quat::from_rotation_y(0.25 * (1.3 * tf + 0.4).sin());
+            let step = if t >= loss { 40f32.to_radians() } else { 0.0 };
+            let mut m = [None; Joint::COUNT];
+            m[Joint::RightLowerArm.index()] = Some(forearm);
+            m[Joint::RightHand.index()] = Some(Quat::from_rotation_y(step) * hand);
+            if told && t >= loss && !lost_told {
+                c.heading_lost(Joint::RightHand);
+                lost_told = true;
+            }
+            c.apply(t, &mut m);
+            let error = wrap(vertical_twist(
+                m[Joint::RightHand.index()].unwrap() * hand.inverse(),
+            ))
+            .to_degrees()
+            .abs();
+            if (loss + 8.0..loss + 10.0).contains(&t) {
+                (gathered, n_gathered) = (gathered + error, n_gathered + 1);
+            }
+            if t >= end - 10.0 {
+                (last, n_last) = (last + error, n_last + 1);
+            }
+        }
+        (
+            gathered / n_gathered.max(1) as f32,
+            last / n_last.max(1) as f32,
+        )
+    }
+
+    #[test]
+    fn a_hand_whose_heading_was_lost_finds_it_again_from_its_forearm() {
+        // After the learning time, and during it (the usual pose is then what was seen
+        // before the loss, on top of the calibration pose).
+        for loss in [45.0, 6.0] {
+            let (gathered, after) = hand_after_a_heading_loss(loss, true, 90.0);
+            let (untold, untold_after) = hand_after_a_heading_loss(loss, false, 90.0);
+            println!(
+                "loss at {loss} s: {gathered:.2}° after gathering, {after:.2}° at the end; \
+                 not told: {untold:.2}°, {untold_after:.2}°"
+            );
+            assert!(
+                gathered < 4.0,
+                "loss at {loss} s: {gathered}° after gathering"
+            );
+            assert!(after < 4.0, "loss at {loss} s: {after}° at the end");
+            assert!(
+                untold > 20.0,
+                "loss at {loss} s: the loss is only {untold}° untold"
+            );
+        }
+        let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        let mut m = [None; Joint::COUNT];
+        m[Joint::RightHand.index()] = Some(Quat::IDENTITY);
+        // A joint with no sensor yet is ignored; the flag shows while gathering.
+        c.heading_lost(Joint::LeftHand);
+        c.apply(0.0, &mut m);
+        c.heading_lost(Joint::RightHand);
+        assert!(c.correction(Joint::RightHand).unwrap().reanchoring);
     }
 
     #[test]
