@@ -464,7 +464,8 @@ fn panels(
                         };
                         // The heading correction of this sensor's segment: the turn
                         // applied, the drift rate it cancels, how well the body's
-                        // constraints see it, and whether it is held at rest.
+                        // constraints see it, whether it is held at rest, and whether its
+                        // heading, lost when its gyro clipped, is being found again.
                         let correction = actor.map.binding(key).and_then(|b| {
                             heading.and_then(|h| h.corrections().find(|c| c.joint == b.joint))
                         });
@@ -473,20 +474,27 @@ fn panels(
                                 .colored_label(
                                     color,
                                     format!(
-                                        "{:+.1}°{}",
+                                        "{:+.1}°{}{}",
                                         c.angle.to_degrees(),
-                                        if c.at_rest { " ·" } else { "" }
+                                        if c.at_rest { " ·" } else { "" },
+                                        if c.reanchoring { " 🔄" } else { "" }
                                     ),
                                 )
                                 .on_hover_text(format!(
                                     "heading correction {:+.2}°, cancelling {:+.2}°/min of \
                                      drift; confidence {:.0}% (how well hinges, posture and \
-                                     rest see this sensor){}",
+                                     rest see this sensor){}{}",
                                     c.angle.to_degrees(),
                                     c.rate.to_degrees() * 60.0,
                                     c.confidence * 100.0,
                                     if c.at_rest {
                                         "; at rest: heading held"
+                                    } else {
+                                        ""
+                                    },
+                                    if c.reanchoring {
+                                        "; its gyro clipped: heading being found again from \
+                                         the body"
                                     } else {
                                         ""
                                     }
