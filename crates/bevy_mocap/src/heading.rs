@@ -11,7 +11,7 @@
 //! [`ActorHeading::corrections`] (the demo's sensor panel shows them).
 
 use crate::actor::MocapActor;
-use crate::readings::GyroClipped;
+use crate::readings::SensorReadings;
 use bevy_ecs::prelude::*;
 use mocap_core::solve::{HeadingCorrection, HeadingCorrector, HeadingSettings};
 
@@ -70,19 +70,19 @@ pub(crate) fn fit_heading(
 }
 
 /// `PostUpdate` ([`crate::MocapSystems::Solve`], before the actors are solved): a raw
-/// sensor whose gyro clipped ([`GyroClipped`], once per burst) lost its heading; the
-/// corrector of each actor it drives finds it again from the body over the next ten
-/// seconds ([`HeadingCorrector::heading_lost`]).
+/// sensor whose gyro clipped this frame (the frames of a [`GyroClipped`] burst) lost its
+/// heading; the corrector of each actor it drives finds it again from the body over the
+/// ten seconds after the burst ([`HeadingCorrector::heading_lost`]).
 pub(crate) fn lose_clipped_headings(
-    mut clipped: MessageReader<GyroClipped>,
+    readings: Res<SensorReadings>,
     mut actors: Query<(&MocapActor, &mut ActorHeading)>,
 ) {
-    for c in clipped.read() {
+    for &key in readings.clipped_this_frame() {
         for (actor, mut heading) in &mut actors {
             let Some(calibration) = &actor.calibration else {
                 continue;
             };
-            if let Some(s) = calibration.sensors.iter().find(|s| s.key == c.key) {
+            if let Some(s) = calibration.sensors.iter().find(|s| s.key == key) {
                 heading.0.heading_lost(s.joint);
             }
         }

@@ -14,6 +14,7 @@ use bevy_ecs::prelude::*;
 use bevy_log::{error, info, warn};
 use bevy_time::Time;
 use mocap_core::fusion::HostFusion;
+use mocap_core::fusion::gyro_clipped;
 use mocap_core::glam::Quat;
 use mocap_core::protocol::GateSettings;
 use mocap_core::sample::{DecodedSample, Payload};
@@ -443,6 +444,7 @@ pub(crate) fn drain_sources(
         s.this_frame.clear();
         s.specific_forces.clear();
     }
+    readings.clipped_this_frame_mut().clear();
     let links = &mut *links;
     let host_now = links.host_seconds(Instant::now());
     let slime_samples = drain_slimevr(links);
@@ -592,6 +594,7 @@ impl Ctx<'_, '_, '_> {
         state.raw |= matches!(sample.payload, Payload::Raw(_));
         // Fused readings through their smoother, raw ones through their host filter.
         let orientation = self.fusion.orientation(key, t, &sample);
+        let clipped = matches!(sample.payload, Payload::Raw(imu) if gyro_clipped(&imu));
         if let Payload::Raw(imu) = sample.payload {
             let bursts = self.fusion.gyro_clip_bursts(key);
             if bursts > state.gyro_clipped {
@@ -640,6 +643,9 @@ impl Ctx<'_, '_, '_> {
                 });
             }
             None => state.rejected += 1,
+        }
+        if clipped && !self.readings.clipped_this_frame().contains(&key) {
+            self.readings.clipped_this_frame_mut().push(key);
         }
     }
 }

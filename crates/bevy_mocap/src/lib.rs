@@ -438,8 +438,6 @@ pub struct MocapActorPlugin;
 
 impl Plugin for MocapActorPlugin {
     fn build(&self, app: &mut App) {
-        // Sent by the ingest plugin; registered here too so the actors stand alone.
-        app.add_message::<readings::GyroClipped>();
         app.add_observer(root::fit_root_motion)
             .add_observer(heading::fit_heading)
             .add_observer(heading::restart_when_calibrated)
@@ -457,7 +455,11 @@ impl Plugin for MocapActorPlugin {
                         .in_set(MocapSystems::Calibrate),
                     (
                         root::reset_actor_positions.run_if(on_message::<root::ResetActorPosition>),
-                        heading::lose_clipped_headings.run_if(on_message::<readings::GyroClipped>),
+                        heading::lose_clipped_headings.run_if(
+                            |r: Option<Res<readings::SensorReadings>>| {
+                                r.is_some_and(|r| !r.clipped_this_frame().is_empty())
+                            },
+                        ),
                         solve::solve_actors,
                         playback::play.run_if(any_with_component::<playback::BvhPlayback>),
                     )

@@ -141,9 +141,22 @@ impl SensorState {
 pub struct SensorReadings {
     sensors: HashMap<SensorKey, SensorState>,
     reported_unknown: Vec<SensorKey>,
+    /// Raw sensors with a sample this frame whose gyro was at its range (each once).
+    clipped_this_frame: Vec<SensorKey>,
 }
 
 impl SensorReadings {
+    /// Raw sensors that had a sample this frame whose gyro was at its range: each one's
+    /// heading is told lost to the actors' heading correction every such frame, so the
+    /// finding starts again after the burst's last clipped sample.
+    pub(crate) fn clipped_this_frame(&self) -> &[SensorKey] {
+        &self.clipped_this_frame
+    }
+
+    pub(crate) fn clipped_this_frame_mut(&mut self) -> &mut Vec<SensorKey> {
+        &mut self.clipped_this_frame
+    }
+
     /// A sensor's state.
     pub fn get(&self, key: SensorKey) -> Option<&SensorState> {
         self.sensors.get(&key)

@@ -56,9 +56,10 @@ pub struct FrameSampler {
     calibrations: Vec<(f64, Calibration)>,
     sensors: Vec<(SensorKey, VecDeque<(f64, Quat)>)>,
     newest: f64,
-    /// Sensors whose heading was lost and when (the newest loss per sensor), until the
-    /// frame at or after that time tells the heading corrector.
-    heading_losses: Vec<(SensorKey, f64)>,
+    /// Sensors whose heading was lost and when, until the frame at or after that time
+    /// tells the heading corrector (each loss at its own frame, so a take is solved the
+    /// same whatever batches its readings came in).
+    heading_losses: VecDeque<(SensorKey, f64)>,
 }
 
 impl FrameSampler {
@@ -79,7 +80,7 @@ impl FrameSampler {
             calibrations: Vec::new(),
             sensors: Vec::new(),
             newest: f64::NEG_INFINITY,
-            heading_losses: Vec::new(),
+            heading_losses: VecDeque::new(),
         }
     }
 
@@ -192,10 +193,12 @@ impl FrameSampler {
         if !time.is_finite() {
             return;
         }
-        match self.heading_losses.iter_mut().find(|(k, _)| *k == key) {
-            Some((_, t)) => *t = t.max(time),
-            None => self.heading_losses.push((key, time)),
+        // At most as many as readings are kept (without a calibration nothing is
+        // emitted; losses before one are dropped anyway).
+        if self.heading_losses.len() >= MAX_HISTORY {
+            self.heading_losses.pop_front();
         }
+        self.heading_losses.push_back((key, time));
     }
 
     /// Emits (`frame index`, pose) for every frame that is ready.

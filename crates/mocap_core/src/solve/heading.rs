@@ -578,7 +578,9 @@ struct SensorState {
 /// weighted by time.
 #[derive(Clone, Copy, Debug)]
 struct Lost {
-    /// Time of the first frame after the loss, seconds (set by the next step).
+    /// Time of the first step after the loss, seconds…
+    began: Option<f64>,
+    /// … and of the first step a neighbour told where the sensor is.
     since: Option<f64>,
     /// `Σ dt · (cos, sin)` of the estimates and `Σ dt`.
     cos: f32,
@@ -625,14 +627,31 @@ impl Normal {
         }
     }
 
-    /// Drops every observation of the unknowns `ids` (their rows and columns).
-    fn forget_unknowns(&mut self, ids: &[usize]) {
-        for &i in ids {
-            self.v[i] = 0.0;
-            for j in 0..UNKNOWNS {
-                self.m[i * UNKNOWNS + j] = 0.0;
-                self.m[j * UNKNOWNS + i] = 0.0;
+    /// Forgets what was observed of unknown `c` without biasing the others: the system
+    /// becomes what it is with `c` free (its Schur complement), then `c`'s row and
+    /// column are cleared. Clearing them alone would leave each relative observation
+    /// `x_c − x_p ≈ y` on the neighbour as `x_p ≈ −y`.
+    fn marginalise(&mut self, c: usize) {
+        let d = self.m[c * UNKNOWNS + c];
+        if d > 0.0 && d.is_finite() {
+            let column: [f64; UNKNOWNS] = core::array::from_fn(|i| self.m[i * UNKNOWNS + c]);
+            let vc = self.v[c];
+            for (i, &mi) in column.iter().enumerate() {
+                if mi == 0.0 || i == c {
+                    continue;
+                }
+                self.v[i] -= mi * vc / d;
+                for (j, &mj) in column.iter().enumerate() {
+                    if mj != 0.0 && j != c {
+                        self.m[i * UNKNOWNS + j] -= mi * mj / d;
+                    }
+                }
             }
+        }
+        self.v[c] = 0.0;
+        for j in 0..UNKNOWNS {
+            self.m[c * UNKNOWNS + j] = 0.0;
+            self.m[j * UNKNOWNS + c] = 0.0;
         }
     }
 
@@ -750,6 +769,8 @@ pub struct HeadingCorrector {
     since_solve: f32,
     /// Unknowns being solved (the sensors' joints), reused between solves.
     active: Vec<usize>,
+    /// Joints told [`HeadingCorrector::heading_lost`] before their sensor was seen.
+    pending_lost: u32,
     /// Each joint's index in `sensors`.
     slots: [Option<u8>; Joint::COUNT],
     /// Joints `build` has seen measured (a bit per joint index): it has nothing to add
@@ -855,6 +876,7 @@ impl HeadingCorrector {
             last: None,
             since_solve: 0.0,
             active: Vec::with_capacity(UNKNOWNS),
+            pending_lost: 0,
             slots: [None; Joint::COUNT],
             built: 0,
             rules: [RestRule::still(), RestRule::quiet()],
@@ -881,6 +903,7 @@ impl HeadingCorrector {
         self.since_solve = 0.0;
         self.slots = [None; Joint::COUNT];
         self.built = 0;
+        self.pending_lost = 0;
     }
 
     /// The sensor on `joint` lost its heading: its gyro reached its full-scale range, so
@@ -890,24 +913,33 @@ impl HeadingCorrector {
     /// whose heading is known asks for the turn about the vertical that puts it where it
     /// usually is relative to that neighbour (the mean relative pose seen so far, which
     /// starts from the calibration pose), and the correction eases onto the time-weighted
-    /// circular mean of those. Then the fit takes the gathered heading over, having
-    /// forgotten what it knew of this sensor before the loss. Calling it again (the next
-    /// clipped sample of a burst) starts the gathering again. A joint without a sensor
-    /// yet is ignored.
+    /// circular mean of those (the ten seconds count from the first such estimate). Then
+    /// the fit takes the gathered heading over, having forgotten what it knew of this
+    /// sensor's heading offset (not of its drift rate) before the loss. Calling it again
+    /// (the next clipped sample of a burst) starts the gathering again. A sensor that no
+    /// known neighbour tells about within ten seconds carries on as it was. A joint not
+    /// seen yet (the first frame after a calibration) is told at its first frame;
+    /// nothing happens with the corrector off.
     pub fn heading_lost(&mut self, joint: Joint) {
+        if self.settings.mode == HeadingMode::Off {
+            return;
+        }
         let Some(k) = self.slots[joint.index()] else {
+            // Not seen yet (the first frame after a calibration): at its first frame.
+            self.pending_lost |= 1 << joint.index();
             return;
         };
         let s = &mut self.sensors[usize::from(k)];
         s.lost = Some(Lost {
+            began: None,
             since: None,
             cos: 0.0,
             sin: 0.0,
             weight: 0.0,
         });
         (s.rest, s.quiet, s.hold) = (None, None, None);
-        let i = joint.index();
-        self.normal.forget_unknowns(&[2 * i, 2 * i + 1]);
+        // The offset is unknown now; its drift rate (the gyro's bias) is not.
+        self.normal.marginalise(2 * joint.index());
     }
 
     /// The current correction of the sensor on `joint`.
@@ -1066,6 +1098,14 @@ impl HeadingCorrector {
             return;
         }
         self.build(measured);
+        if self.pending_lost != 0 {
+            let pending = core::mem::take(&mut self.pending_lost);
+            for j in Joint::ALL {
+                if pending & (1 << j.index()) != 0 && self.slots[j.index()].is_some() {
+                    self.heading_lost(j);
+                }
+            }
+        }
         let start = *self.start.get_or_insert(t);
         let dt = match self.last {
             Some(last) if t > last => (t - last).min(MAX_STEP),
@@ -1155,8 +1195,10 @@ impl HeadingCorrector {
                     };
                     if let Some(raw) = measured[j.index()] {
                         let e = vertical_twist(want * raw.inverse());
-                        let a = &mut asked[j.index()];
-                        (a.0, a.1, a.2) = (a.0 + e.cos(), a.1 + e.sin(), a.2 + 1);
+                        if e.is_finite() {
+                            let a = &mut asked[j.index()];
+                            (a.0, a.1, a.2) = (a.0 + e.cos(), a.1 + e.sin(), a.2 + 1);
+                        }
                     }
                 }
                 continue;
@@ -1301,9 +1343,10 @@ impl HeadingCorrector {
             let rate = -self.normal.solution[2 * joint.index() + 1] as f32;
             let s = &mut self.sensors[k];
             if let Some(lost) = &mut s.lost {
-                let since = *lost.since.get_or_insert(now);
+                let began = *lost.began.get_or_insert(now);
                 let (cos, sin, n) = asked[joint.index()];
                 if n > 0 {
+                    lost.since.get_or_insert(now);
                     let w = dt as f32 / f32::from(n);
                     (lost.cos, lost.sin, lost.weight) = (
                         lost.cos + w * cos,
@@ -1316,15 +1359,23 @@ impl HeadingCorrector {
                     s.angle = wrap(s.angle + ease * wrap(gathered - s.angle));
                 }
                 s.turn = Quat::from_rotation_y(s.angle);
-                if now - since >= REANCHOR_TIME {
+                match lost.since {
                     // The fit takes over what was gathered (error = −correction now).
-                    s.lost = None;
-                    let i = joint.index();
-                    self.normal.add(
-                        &[(2 * i, 1.0), (2 * i + 1, age)],
-                        -f64::from(s.angle),
-                        1.0 / (REANCHORED_SIGMA * REANCHORED_SIGMA),
-                    );
+                    Some(since) if now - since >= REANCHOR_TIME => {
+                        s.lost = None;
+                        let i = joint.index();
+                        self.normal.add(
+                            &[(2 * i, 1.0), (2 * i + 1, age)],
+                            -f64::from(s.angle),
+                            1.0 / (REANCHORED_SIGMA * REANCHORED_SIGMA),
+                        );
+                        // Solved at the next step, so the fit's target is the new heading.
+                        self.since_solve = SOLVE_INTERVAL;
+                    }
+                    // No neighbour ever told (all lost, or none measured): nothing was
+                    // found, and the fit carries on from what it has.
+                    None if now - began >= REANCHOR_TIME => s.lost = None,
+                    _ => {}
                 }
                 continue;
             }
@@ -1824,11 +1875,14 @@ mod tests {
     /// forearm (flexing and deviating by up to 25°), the forearm swinging and turning. At
     /// `loss` the hand's reading turns 40° about the vertical, as a clipped gyro leaves it.
     /// Returns the hand's mean heading error (corrected against true, degrees) over
-    /// [loss + 8 s, loss + 10 s] and over the last 10 s of `end`.
-    fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64) -> (f32, f32) {
+    /// [loss + 8 s, loss + 10 s] and over the last 10 s of `end`, the forearm's largest
+    /// correction after the loss (degrees) and the hand's fitted drift rate at the end
+    /// (degrees per minute; neither drifts).
+    fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64) -> (f32, f32, f32, f32) {
         let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
         let (mut gathered, mut n_gathered, mut last, mut n_last) = (0.0, 0, 0.0, 0);
         let mut lost_told = false;
+        let mut forearm_moved: f32 = 0.0;
         for k in 0..(end * 100.0) as usize {
             let t = k as f64 * 0.01;
             let tf = t as f32;
@@ -1857,23 +1911,33 @@ mod tests {
             if t >= end - 10.0 {
                 (last, n_last) = (last + error, n_last + 1);
             }
+            if t >= loss {
+                let forearm = c.correction(Joint::RightLowerArm).unwrap().angle;
+                forearm_moved = forearm_moved.max(forearm.to_degrees().abs());
+            }
         }
+        let rate = c.correction(Joint::RightHand).unwrap().rate.to_degrees() * 60.0;
         (
             gathered / n_gathered.max(1) as f32,
             last / n_last.max(1) as f32,
+            forearm_moved,
+            rate,
         )
     }
 
     #[test]
     fn a_hand_whose_heading_was_lost_finds_it_again_from_its_forearm() {
-        // After the learning time, and during it (the usual pose is then what was seen
-        // before the loss, on top of the calibration pose).
-        for loss in [45.0, 6.0] {
-            let (gathered, after) = hand_after_a_heading_loss(loss, true, 90.0);
-            let (untold, untold_after) = hand_after_a_heading_loss(loss, false, 90.0);
+        // After the learning time, during it (the usual pose is then what was seen before
+        // the loss, on top of the calibration pose), and late in a long take (where the
+        // fit has learned much: forgetting the hand must not move its forearm, nor turn
+        // the new offset into a drift rate).
+        for (loss, end) in [(45.0, 90.0), (6.0, 90.0), (400.0, 460.0)] {
+            let (gathered, after, forearm, rate) = hand_after_a_heading_loss(loss, true, end);
+            let (untold, untold_after, _, _) = hand_after_a_heading_loss(loss, false, end);
             println!(
-                "loss at {loss} s: {gathered:.2}° after gathering, {after:.2}° at the end; \
-                 not told: {untold:.2}°, {untold_after:.2}°"
+                "loss at {loss} s: {gathered:.2}° after gathering, {after:.2}° at the end \
+                 (forearm moved {forearm:.2}°, hand rate {rate:.2} °/min); not told: \
+                 {untold:.2}°, {untold_after:.2}°"
             );
             assert!(
                 gathered < 4.0,
@@ -1884,15 +1948,49 @@ mod tests {
                 untold > 20.0,
                 "loss at {loss} s: the loss is only {untold}° untold"
             );
+            // (Not told, the fit pulls the forearm 12–19° towards the hand.)
+            assert!(
+                forearm < 2.0,
+                "loss at {loss} s: the forearm moved {forearm}°"
+            );
+            // The new offset is fitted with the rate from fewer observations than before
+            // the loss (−0.85 and −0.34 °/min here, −0.07 without a loss); clearing the
+            // rate with the offset gave it the whole offset over the take's age.
+            assert!(rate.abs() < 1.0, "loss at {loss} s: hand rate {rate} °/min");
         }
+        // Told before its sensor's first frame (the first frame after a calibration), a
+        // hand with no measured neighbour: it is flagged while it waits, nothing is
+        // gathered, and after ten seconds it carries on as it was, not re-anchored.
         let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
+        c.heading_lost(Joint::RightHand);
+        let mut first = None;
+        for k in 0..1500 {
+            let t = k as f64 * 0.01;
+            let mut m = [None; Joint::COUNT];
+            m[Joint::RightHand.index()] = Some(Quat::from_rotation_z(0.3 * (t as f32).sin()));
+            c.apply(t, &mut m);
+            let h = c.correction(Joint::RightHand).unwrap();
+            first.get_or_insert(h.reanchoring);
+            assert!(h.angle.abs() < 1e-6, "{t} s: {}", h.angle);
+            // (Gathering starts at the first step, 0.01 s in.)
+            if !(10.0..10.02).contains(&t) {
+                assert_eq!(h.reanchoring, t < 10.0, "{t} s");
+            }
+        }
+        assert_eq!(first, Some(true));
+        // Off: nothing to re-anchor.
+        let mut off = HeadingCorrector::new(
+            &body(),
+            HeadingSettings {
+                mode: HeadingMode::Off,
+                ..HeadingSettings::default()
+            },
+        );
+        off.heading_lost(Joint::RightHand);
         let mut m = [None; Joint::COUNT];
         m[Joint::RightHand.index()] = Some(Quat::IDENTITY);
-        // A joint with no sensor yet is ignored; the flag shows while gathering.
-        c.heading_lost(Joint::LeftHand);
-        c.apply(0.0, &mut m);
-        c.heading_lost(Joint::RightHand);
-        assert!(c.correction(Joint::RightHand).unwrap().reanchoring);
+        off.apply(0.0, &mut m);
+        assert!(off.corrections().all(|h| !h.reanchoring));
     }
 
     #[test]
