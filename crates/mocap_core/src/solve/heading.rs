@@ -908,7 +908,7 @@ impl HeadingCorrector {
 
     /// The sensor on `joint` lost its heading: its gyro reached its full-scale range, so
     /// the turn it did not measure is unknown (the host filter recovers the inclination,
-    /// not the heading). For the next ten seconds ([`REANCHOR_TIME`]) its correction comes
+    /// not the heading). For the next ten seconds its correction comes
     /// from its neighbours instead of the fit: each constraint it shares with a sensor
     /// whose heading is known asks for the turn about the vertical that puts it where it
     /// usually is relative to that neighbour (the mean relative pose seen so far, which
