@@ -333,8 +333,9 @@ fn a_gyro_that_reaches_its_range_is_reported_by_name() {
         "{}",
         warnings[0]
     );
-    // The heading correction finds the hand's heading again from the forearm: 9° off on
-    // average over the take (30° without re-anchoring).
+    // The filter levels the hand again at once and the heading correction finds its
+    // heading from the forearm: 12° off on average over the take, 4° in heading (32° and
+    // 30° before either).
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("full.json")).unwrap()).unwrap();
     let hand = report["segments"]
@@ -345,6 +346,8 @@ fn a_gyro_that_reaches_its_range_is_reported_by_name() {
         .unwrap();
     let heading = hand["heading_deg"].as_f64().unwrap();
     assert!(heading.abs() < 15.0, "right hand heading {heading}°");
+    let direction = hand["mean_deg"].as_f64().unwrap();
+    assert!(direction < 20.0, "right hand {direction}°");
     // Fusing the raw take again tells it too.
     let o = Command::new(MOCAP)
         .current_dir(&dir)

@@ -208,6 +208,7 @@ impl HostFusion {
         }
         s.last = Some((time, sample.device_time_us));
         if gyro_clipped(&raw) {
+            s.filter.gyro_clipped();
             if s.last_clipped.is_none_or(|t| time - t >= CLIP_BURST_GAP) {
                 s.clipped_bursts += 1;
             }
@@ -381,5 +382,72 @@ mod tests {
         f.orientation(key(b's'), 0.0, &fused);
         assert_eq!(f.gyro_clip_bursts(key(b's')), 0);
         assert_eq!(f.gyro_clip_bursts(key(b'x')), 0);
+    }
+
+    /// A sensor turns 90° about its X axis in 30 ms (3000 °/s) while its gyro reads at
+    /// most its ±2000 °/s range, then holds still: the filter integrated 60° of the 90°.
+    /// Told of the clip, the VQF levels itself from the accelerometer samples after it
+    /// within a fraction of a second; untold, its low-passed gravity slides over its
+    /// 3 s time constant.
+    #[test]
+    fn a_clipped_gyro_levels_again_at_once_from_the_accelerometer() {
+        use crate::fusion::FusionMode;
+        use crate::protocol::binary::quantise;
+        use crate::sample::GyroRange;
+        let range = GyroRange::Dps2000;
+        let lsb = range.rad_per_s_per_lsb();
+        let at_range = f32::from(quantise(3000f32.to_radians(), lsb)) * lsb;
+        let g = Vec3::new(0.0, 0.0, 9.81);
+        let mut told = HostFusion::new(FilterKind::Vqf);
+        let mut untold = FilterKind::Vqf.build_body_worn(FusionMode::SixAxis);
+        let tilt_error = |q: Quat, truth: Quat| {
+            (q.inverse() * Vec3::Z)
+                .angle_between(truth.inverse() * Vec3::Z)
+                .to_degrees()
+        };
+        let mut errors = Vec::new();
+        for k in 0..600u32 {
+            let t = f64::from(k) * 0.01;
+            // 3 s still, the turn over samples 300–302, then still at 90°.
+            let turning = (300..303).contains(&k);
+            let angle = (f64::from(k.saturating_sub(299).min(3)) * 30f64.to_radians()) as f32;
+            let truth = Quat::from_rotation_x(angle);
+            let gyro = if turning {
+                Vec3::X * at_range
+            } else {
+                Vec3::ZERO
+            };
+            let raw = RawImu {
+                gyro,
+                accel: truth.inverse() * g,
+                mag: None,
+                gyro_range: range,
+                accel_range: Default::default(),
+            };
+            let q = told
+                .orientation(key(b'm'), t, &sample(Payload::Raw(raw), Some(k * 10_000)))
+                .unwrap();
+            untold.update_f32(raw.gyro, raw.accel, None, 0.01).unwrap();
+            if [330, 350, 400, 599].contains(&k) {
+                errors.push((
+                    k,
+                    tilt_error(q, truth),
+                    tilt_error(untold.orientation(), truth),
+                ));
+            }
+        }
+        assert_eq!(told.gyro_clip_bursts(key(b'm')), 1);
+        for &(k, told, untold) in &errors {
+            println!(
+                "{:.2} s after the turn: {told:.2}° told, {untold:.2}° untold",
+                f64::from(k - 302) * 0.01
+            );
+        }
+        // From 0.28 s after the turn on, told: within a degree; untold still 10°+ off.
+        assert!(errors.iter().all(|&(_, told, _)| told < 1.0), "{errors:?}");
+        assert!(
+            errors[..3].iter().all(|&(_, _, untold)| untold > 10.0),
+            "{errors:?}"
+        );
     }
 }

@@ -62,6 +62,12 @@ impl<const N: usize> Lowpass<N> {
         }
     }
 
+    /// Starts again from the mean of the next inputs, as a new filter does (after its
+    /// input jumped: what it holds is no longer what comes in).
+    pub(crate) fn restart(&mut self) {
+        self.warmup = Some(([0.0; N], 0, 0.0));
+    }
+
     /// The most recent output.
     #[inline]
     pub(crate) fn output(&self) -> [f64; N] {

@@ -174,6 +174,11 @@ pub trait OrientationFilter: Send {
     /// Forgets everything: the next sample initialises the filter again.
     fn reset(&mut self);
 
+    /// The next sample's gyro reached its full-scale range: the filter's orientation is
+    /// off by the turn the gyro did not measure. A filter that can level itself again
+    /// faster than it usually corrects does so; the default does nothing.
+    fn gyro_clipped(&mut self) {}
+
     /// Whether a sample has initialised the orientation yet.
     fn is_initialised(&self) -> bool;
 

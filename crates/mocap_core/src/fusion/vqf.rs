@@ -678,6 +678,13 @@ impl OrientationFilter for Vqf {
     fn is_initialised(&self) -> bool {
         self.initialised
     }
+
+    /// The low-passed accelerometer (in the gyro-integrated frame, which the missed turn
+    /// just tilted) starts again from the mean of the samples after the clip, so the
+    /// inclination follows where gravity now is instead of sliding there over `tau_acc`.
+    fn gyro_clipped(&mut self) {
+        self.accel_lp.restart();
+    }
 }
 
 #[cfg(test)]
