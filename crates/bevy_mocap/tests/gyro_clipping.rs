@@ -9,7 +9,6 @@ mod common;
 
 use bevy_ecs::message::Messages;
 use bevy_mocap::prelude::*;
-use bevy_transform::components::Transform;
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{SuitConfig, SuitMode};
 use mocap_core::skeleton::SensorPreset;
@@ -32,15 +31,10 @@ fn the_sensor_that_clipped_counts_it_and_no_other_does() {
         MocapPlugin::new().with_source(MocapSource::Simulated(sim)),
         60.0,
     );
-    let mut actor = MocapActor::with_preset(SensorPreset::Full17, 1.75);
-    actor.calibration_settings = mocap_core::solve::CalibrationSettings {
-        countdown: 1.9,
-        ..mocap_core::solve::CalibrationSettings::default()
-    };
-    let entity = app.world_mut().spawn((actor, Transform::default())).id();
-    app.update();
-    app.world_mut()
-        .write_message(StartCalibration { actor: entity });
+    let entity = common::calibrating_actor_with(
+        &mut app,
+        MocapActor::with_preset(SensorPreset::Full17, 1.75),
+    );
     app.update();
     let (clip_start, _) = common::suit_span(&app);
     // 3 s into the clip (past the glitch), at 60 app frames per second.

@@ -53,6 +53,12 @@ pub fn angle_between(a: Quat, b: Quat) -> f32 {
     rotation_angle(a.inverse() * b)
 }
 
+/// `q` or `−q` (the same orientation), whichever is nearer `to` as a 4-vector: what
+/// averages and blends of quaternions need.
+pub(crate) fn same_hemisphere(q: Quat, to: Quat) -> Quat {
+    if q.dot(to) < 0.0 { -q } else { q }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -237,12 +237,10 @@ impl FrameSampler {
     fn emit_next(&mut self, emit: &mut impl FnMut(u64, &Pose)) -> bool {
         let k = self.next_frame;
         let t = self.frame_time(k);
-        // The calibration for `t` (`calibration_entry`, borrowing only the list).
-        let after = self.calibrations.partition_point(|(from, _)| *from <= t);
-        let Some((from, cal)) = self.calibrations.get(after.saturating_sub(1)) else {
+        // Borrowing only the list: the heading's losses are taken below.
+        let Some((from, cal)) = calibration_in(&self.calibrations, t) else {
             return false;
         };
-        let from = *from;
         let mut measured = measure_segments(cal, |key| self.sample(key, t));
         // Headings lost by this frame's time (and since its calibration).
         let mut lost = Vec::new();
@@ -279,10 +277,7 @@ impl FrameSampler {
     }
 
     fn calibration_entry(&self, t: f64) -> Option<(f64, &Calibration)> {
-        let after = self.calibrations.partition_point(|(from, _)| *from <= t);
-        self.calibrations
-            .get(after.saturating_sub(1))
-            .map(|(from, c)| (*from, c))
+        calibration_in(&self.calibrations, t)
     }
 
     fn history(&self, key: SensorKey) -> Option<&VecDeque<(f64, Quat)>> {
@@ -321,6 +316,15 @@ impl FrameSampler {
             self.calibrations.drain(..after - 1);
         }
     }
+}
+
+/// The newest of `calibrations` (sorted by their `from` time) at or before `t`, with
+/// that time; the first one for times before all of them.
+fn calibration_in(calibrations: &[(f64, Calibration)], t: f64) -> Option<(f64, &Calibration)> {
+    let after = calibrations.partition_point(|(from, _)| *from <= t);
+    calibrations
+        .get(after.saturating_sub(1))
+        .map(|(from, c)| (*from, c))
 }
 
 #[cfg(test)]

@@ -63,7 +63,11 @@ pub fn clip_at(path: &str) -> ClipSource {
 /// Spawns the thesis' ten-sensor actor (1.75 m, a 1.9 s calibration countdown) at the
 /// origin, runs one update, and starts its calibration.
 pub fn calibrating_actor(app: &mut App) -> Entity {
-    let mut actor = MocapActor::ten_sensor_suit(1.75);
+    calibrating_actor_with(app, MocapActor::ten_sensor_suit(1.75))
+}
+
+/// [`calibrating_actor`] for any actor (its countdown set to 1.9 s).
+pub fn calibrating_actor_with(app: &mut App, mut actor: MocapActor) -> Entity {
     actor.calibration_settings = mocap_core::solve::CalibrationSettings {
         countdown: 1.9,
         ..mocap_core::solve::CalibrationSettings::default()

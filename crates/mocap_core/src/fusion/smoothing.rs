@@ -69,6 +69,7 @@
 //! assert!(out.angle_between(turning(199)) < 0.1f32.to_radians());
 //! ```
 
+use crate::frames::same_hemisphere;
 use core::f32::consts::TAU;
 use core::fmt;
 use core::str::FromStr;
@@ -333,11 +334,6 @@ impl OrientationSmoother {
         self.last = Some((time, out));
         out
     }
-}
-
-/// `q` or `−q` (the same orientation), whichever is nearer `to`.
-fn same_hemisphere(q: Quat, to: Quat) -> Quat {
-    if q.dot(to) < 0.0 { -q } else { q }
 }
 
 /// From `a` towards `b` (same hemisphere) by `t`: a normalised lerp. The steps are small

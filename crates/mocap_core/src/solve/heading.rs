@@ -47,9 +47,10 @@
 //! (a hinge in its bending plane's normal direction, a posture by how vertical the child
 //! is), to a weighted least-squares fit whose old observations fade over
 //! [`HeadingSettings::window`]. The fit is solved ten times a second (its normal
-//! equations by sparse elimination: the constraints join the sensors in a tree); each sensor's applied correction then runs at minus the fitted
-//! rate and eases towards minus the fitted error over [`HeadingSettings::follow_time`],
-//! so it never jumps and keeps running through moments the constraints cannot see.
+//! equations by sparse elimination: the constraints join the sensors in a tree); each
+//! sensor's applied correction then runs at minus the fitted rate and eases towards
+//! minus the fitted error over [`HeadingSettings::follow_time`], so it never jumps and
+//! keeps running through moments the constraints cannot see.
 //! Relative observations cannot move the body's mean heading, and weak priors keep
 //! whatever nothing observes at zero.
 //!
@@ -82,6 +83,7 @@
 //! ```
 
 use super::calibrate::vertical_twist;
+use crate::frames::same_hemisphere;
 use crate::skeleton::{Joint, Skeleton};
 use core::fmt;
 use core::str::FromStr;
@@ -459,7 +461,7 @@ impl Rest {
         dt: f64,
         angle: f32,
     ) -> Option<(f32, f64)> {
-        let q = if self.smoothed.dot(q) < 0.0 { -q } else { q };
+        let q = same_hemisphere(q, self.smoothed);
         // First-order low-passes (normalised lerps: their steps are small), which
         // average everything since they started until that is longer than their time
         // constant (so a fresh start on one reading of a sway does not leave its phase
@@ -582,10 +584,9 @@ struct Lost {
     began: Option<f64>,
     /// … and of the first step a neighbour told where the sensor is.
     since: Option<f64>,
-    /// `Σ dt · (cos, sin)` of the estimates and `Σ dt`.
+    /// `Σ dt · (cos, sin)` of the estimates.
     cos: f32,
     sin: f32,
-    weight: f32,
 }
 
 /// Unknowns: per joint, the heading error's offset `a` and rate `b`
@@ -935,7 +936,6 @@ impl HeadingCorrector {
             since: None,
             cos: 0.0,
             sin: 0.0,
-            weight: 0.0,
         });
         (s.rest, s.quiet, s.hold) = (None, None, None);
         // The offset is unknown now; its drift rate (the gyro's bias) is not.
@@ -1203,8 +1203,7 @@ impl HeadingCorrector {
                 }
                 continue;
             }
-            let r = p.inverse() * q;
-            let r = if r.dot(c.relative) < 0.0 { -r } else { r };
+            let r = same_hemisphere(p.inverse() * q, c.relative);
             c.relative = c.relative * keep + r * dt as f32;
             let x_rel = f64::from(wrap(xc - xp));
             let (ci, pi) = (c.child.index(), c.parent.index());
@@ -1348,13 +1347,9 @@ impl HeadingCorrector {
                 if n > 0 {
                     lost.since.get_or_insert(now);
                     let w = dt as f32 / f32::from(n);
-                    (lost.cos, lost.sin, lost.weight) = (
-                        lost.cos + w * cos,
-                        lost.sin + w * sin,
-                        lost.weight + dt as f32,
-                    );
+                    (lost.cos, lost.sin) = (lost.cos + w * cos, lost.sin + w * sin);
                 }
-                if lost.weight > 0.0 && (lost.cos != 0.0 || lost.sin != 0.0) {
+                if lost.since.is_some() && (lost.cos != 0.0 || lost.sin != 0.0) {
                     let gathered = lost.sin.atan2(lost.cos);
                     s.angle = wrap(s.angle + ease * wrap(gathered - s.angle));
                 }
