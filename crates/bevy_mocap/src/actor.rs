@@ -7,15 +7,16 @@ use mocap_core::solve::{BodyMap, Calibration, CalibrationSettings, SolvedBody};
 
 /// A person wearing sensors. Add it to an entity (with a rig declared on it or below it,
 /// see [`crate::rig`]) and the plugin solves and drives its rig every frame once it is
-/// calibrated. It brings what it needs: its latest pose, the rest hold, root motion and
-/// heading correction.
+/// calibrated. It brings what it needs: its latest pose, the rest hold, root motion,
+/// heading correction and its raw sensors' tilt compensation.
 #[derive(Component, Clone, Debug)]
 #[require(
     ActorPose,
     crate::YawHold,
     crate::root::ActorRootMotion,
     crate::root::ActorFreeFall,
-    crate::heading::ActorHeading
+    crate::heading::ActorHeading,
+    crate::tilt::ActorAccelerationTilt
 )]
 pub struct MocapActor {
     /// Which sensor is on which bone.

@@ -135,6 +135,7 @@ mod solve;
 pub mod sources;
 #[cfg(feature = "animation")]
 pub mod take_clip;
+pub mod tilt;
 pub mod vmc;
 
 pub use ingest::MocapLinks;
@@ -180,6 +181,7 @@ pub mod prelude {
     pub use crate::rig::{Mannequin, MannequinBody};
     pub use crate::root::{ActorFreeFall, ActorRootMotion, ResetActorPosition};
     pub use crate::sources::{ClipSource, MocapSource, SerialSource, SimulatedSuit, SlimeVrSource};
+    pub use crate::tilt::ActorAccelerationTilt;
     pub use crate::vmc::{ResetVmcHeading, VmcFailed, VmcOut, VmcPerformer};
     pub use crate::{MocapConfig, MocapLinks, MocapPlugin, MocapSettings, MocapSystems};
 }
@@ -442,6 +444,8 @@ impl Plugin for MocapActorPlugin {
             .add_observer(heading::fit_heading)
             .add_observer(heading::restart_when_calibrated)
             .add_observer(heading::restart_when_heading_reset)
+            .add_observer(tilt::fit_acceleration_tilt)
+            .add_observer(tilt::restart_when_calibrated)
             .add_observer(root::stand_at_origin_when_calibrated)
             .add_systems(
                 PostUpdate,

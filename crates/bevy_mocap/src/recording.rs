@@ -242,6 +242,7 @@ type StartingActor = (
     Has<ActiveRecording>,
     Option<&'static crate::rig::MocapRig>,
     Option<&'static VmcInput>,
+    Option<&'static crate::tilt::ActorAccelerationTilt>,
 );
 
 /// `PostUpdate` ([`crate::MocapSystems::Record`], on [`StartRecording`]): starts
@@ -258,9 +259,10 @@ pub(crate) fn start_recordings(
         Option<&bevy_ecs::name::Name>,
         &bevy_transform::components::Transform,
     )>,
+    config: Option<Res<crate::MocapConfig>>,
 ) {
     for start in starts.read() {
-        let Ok((entity, actor, recording, rig, vmc)) = actors.get(start.actor) else {
+        let Ok((entity, actor, recording, rig, vmc, tilt)) = actors.get(start.actor) else {
             continue;
         };
         let fail = |commands: &mut Commands, error: RecordingError| {
@@ -300,6 +302,12 @@ pub(crate) fn start_recordings(
         settings.raw = start.raw.clone();
         settings.calibration = Some(calibration.clone());
         settings.existing = existing;
+        // The take solves raw sensors as the live actor does (the default filter's tilt
+        // compensation; a per-sensor filter of another kind is not told apart).
+        settings.acceleration_tilt = tilt.is_some_and(|t| t.enabled);
+        if let Some(c) = &config {
+            settings.host_filter = c.fusion.default;
+        }
         if vmc_start.is_some() {
             settings.heading = stand_in_heading();
             settings.root_motion = stand_in_root_motion(settings.root_motion);

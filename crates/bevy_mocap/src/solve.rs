@@ -7,6 +7,7 @@ use crate::readings::SensorReadings;
 use crate::rig::MocapRig;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
+use mocap_core::fusion::FilterKind;
 use mocap_core::glam::Quat;
 use mocap_core::solve::flight::mass_share;
 use mocap_core::solve::{BodyAcceleration, SolvedBody, fill_body, measure_segments};
@@ -32,17 +33,35 @@ type SolvedActors<'w, 's> = Query<
         Option<&'static mut crate::root::ActorRootMotion>,
         Option<&'static mut crate::heading::ActorHeading>,
         Option<&'static mut crate::root::ActorFreeFall>,
+        Option<&'static mut crate::tilt::ActorAccelerationTilt>,
     ),
     Without<crate::playback::BvhPlayback>,
 >;
 
 /// `PostUpdate` ([`crate::MocapSystems::Solve`]): heading hold, then per actor the
-/// measured segments, the heading correction ([`crate::heading::ActorHeading`]), the body
-/// fill, and root motion ([`crate::root::ActorRootMotion`]: where the body stands in the
-/// room; raw sensors' accelerometers, through [`crate::root::ActorFreeFall`], tell it
-/// when the body is in flight).
-pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReadings>) {
-    for (mut actor, mut pose, mut hold, mut root, mut heading, mut free_fall) in &mut actors {
+/// measured segments, the tilt raw sensors' host filter has from the body's acceleration
+/// taken out ([`crate::tilt::ActorAccelerationTilt`]), the heading correction
+/// ([`crate::heading::ActorHeading`]), the body fill, and root motion
+/// ([`crate::root::ActorRootMotion`]: where the body stands in the room; raw sensors'
+/// accelerometers, through [`crate::root::ActorFreeFall`], tell it when the body is in
+/// flight).
+pub(crate) fn solve_actors(
+    mut actors: SolvedActors,
+    readings: Res<SensorReadings>,
+    config: Option<Res<crate::MocapConfig>>,
+) {
+    let filter_of = |key| {
+        config.as_ref().map_or(FilterKind::default(), |c| {
+            c.fusion
+                .per_sensor
+                .iter()
+                .find(|(k, _)| *k == key)
+                .map_or(c.fusion.default, |&(_, kind)| kind)
+        })
+    };
+    for (mut actor, mut pose, mut hold, mut root, mut heading, mut free_fall, mut tilt) in
+        &mut actors
+    {
         if actor.yaw_hold {
             apply_yaw_hold(&mut actor, &mut hold, &readings);
         }
@@ -59,6 +78,17 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
                 }
             }
         }
+        // The host-fused sensors whose tilt is taken out (tracking is idempotent).
+        let mut tilt = tilt.as_mut().filter(|t| t.enabled);
+        if let Some(tilt) = tilt.as_mut() {
+            for s in &calibration.sensors {
+                if readings.get(s.key).is_some_and(|state| state.raw)
+                    && crate::tilt::compensated(filter_of(s.key))
+                {
+                    tilt.tilt.track(s.joint);
+                }
+            }
+        }
         let mut accel_at = |t: f64| {
             free_fall
                 .as_mut()
@@ -70,12 +100,16 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
             .map_or(pose.time, |t| t.max(pose.time));
         let now = pose.time;
         let solve = |t: Option<f64>,
-                     heading: &mut Option<Mut<crate::heading::ActorHeading>>|
+                     heading: &mut Option<Mut<crate::heading::ActorHeading>>,
+                     tilt: &Option<&mut Mut<crate::tilt::ActorAccelerationTilt>>|
          -> SolvedBody {
             let mut measured = match t {
                 Some(t) => measure_segments(calibration, |k| readings.at(k, t)),
                 None => measure_segments(calibration, |k| readings.latest(k)),
             };
+            if let Some(tilt) = tilt {
+                tilt.tilt.correct(&mut measured);
+            }
             if let Some(h) = heading.as_mut() {
                 // The corrector learns every ROOT_STEP of sensor time; a live frame sooner
                 // than that after the last step only has the corrections applied.
@@ -108,16 +142,22 @@ pub(crate) fn solve_actors(mut actors: SolvedActors, readings: Res<SensorReading
             // Up to a step before the live frame: at an app rate near the sensor rate
             // the live frames alone are the steps.
             while t < now - ROOT_STEP + 1e-9 {
-                let mut step = solve(Some(t), &mut heading);
+                let mut step = solve(Some(t), &mut heading, &tilt);
                 if let Some(r) = root.as_mut() {
                     r.0.apply_with(t, &mut step, accel_at(t));
+                }
+                if let Some(tilt) = tilt.as_mut() {
+                    tilt.tilt.observe(t, &step);
                 }
                 t += ROOT_STEP;
             }
         }
-        let mut solved = solve(None, &mut heading);
+        let mut solved = solve(None, &mut heading, &tilt);
         if let Some(r) = root.as_mut() {
             r.0.apply_with(now, &mut solved, accel_at(now));
+        }
+        if let Some(tilt) = tilt.as_mut() {
+            tilt.tilt.observe(now, &solved);
         }
         pose.solved = Some(solved);
     }

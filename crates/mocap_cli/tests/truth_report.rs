@@ -115,6 +115,7 @@ fn the_report_is_written_with_every_documented_field() {
     assert_eq!(v["sensors"], "fused");
     assert_eq!(v["root_motion"], "contact");
     assert_eq!(v["smoothing"], "adaptive");
+    assert_eq!(v["acceleration_tilt"], "body");
     assert_eq!(v["looping"], true);
     for key in [
         "floor_mean_m",
@@ -408,6 +409,68 @@ fn smoothing_steadies_the_fused_readings_and_can_be_turned_off() {
     let o = record(&bad, &["--smoothing", "heavy"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("adaptive"), "{}", text(&o));
+    assert!(std::fs::read_dir(&bad).unwrap().next().is_none());
+    for d in [on, off, bad] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn raw_sensors_lose_the_tilt_the_bodys_acceleration_gives_their_filter() {
+    // The synthetic walk with raw sensors: the host filter takes the body's own
+    // acceleration for part of gravity; with `--acceleration-tilt body` (the default) the
+    // recorder turns each reading back by the tilt that gives, from the solved body's
+    // motion, and every segment is nearer the clip than with `off`.
+    let walk = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/clips/synthetic/walk.bvh"
+    );
+    let run = |dir: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "record",
+            "--simulate",
+            walk,
+            "--fast",
+            "--mode",
+            "raw",
+            "--protocol",
+            "binary",
+            "--out",
+            "take.bvh",
+            "--truth-report",
+            "report.json",
+        ];
+        args.extend_from_slice(extra);
+        let o = Command::new(MOCAP)
+            .current_dir(dir)
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        read_report(dir)
+    };
+    let on = temp_dir("tilt_on");
+    let off = temp_dir("tilt_off");
+    let (a, b) = (run(&on, &[]), run(&off, &["--acceleration-tilt", "off"]));
+    assert_eq!(a["acceleration_tilt"], "body");
+    assert_eq!(b["acceleration_tilt"], "off");
+    let (seg_on, seg_off) = (
+        number(&a, "segment_mean_deg"),
+        number(&b, "segment_mean_deg"),
+    );
+    let (p95_on, p95_off) = (number(&a, "segment_p95_deg"), number(&b, "segment_p95_deg"));
+    println!(
+        "raw walk: segments {seg_on:.3}° (p95 {p95_on:.2}°) with the tilt taken out, \
+         {seg_off:.3}° (p95 {p95_off:.2}°) without"
+    );
+    // Measured (seeds 1-3): 0.70° against 1.21°, p95 1.57° against 2.69°.
+    assert!(seg_on < 0.75 * seg_off, "{seg_on} against {seg_off}");
+    assert!(p95_on < 0.8 * p95_off, "{p95_on} against {p95_off}");
+    // Not a mode: a usage error naming the choices, nothing written.
+    let bad = temp_dir("bad_tilt");
+    let o = record(&bad, &["--acceleration-tilt", "on"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("body"), "{}", text(&o));
     assert!(std::fs::read_dir(&bad).unwrap().next().is_none());
     for d in [on, off, bad] {
         std::fs::remove_dir_all(d).unwrap();

@@ -70,6 +70,11 @@ pub struct ResolveOptions {
     pub root_motion: RootMotionSettings,
     /// Heading correction, as when recording ([`crate::RecorderSettings::heading`]).
     pub heading: HeadingSettings,
+    /// Raw sensors' tilt from the body's acceleration taken out, as when recording
+    /// ([`crate::RecorderSettings::acceleration_tilt`]), for `filter`'s low-pass; with the
+    /// recorded orientations, for the default filter's (VQF: what `mocap record` and the
+    /// plugin fuse with unless told otherwise). Default on.
+    pub acceleration_tilt: bool,
 }
 
 impl Default for ResolveOptions {
@@ -84,6 +89,7 @@ impl Default for ResolveOptions {
             existing: Existing::Refuse,
             root_motion: RootMotionSettings::default(),
             heading: HeadingSettings::default(),
+            acceleration_tilt: true,
         }
     }
 }
@@ -271,7 +277,18 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     )
     .with_frame_limit(Some(frames))
     .with_root_motion(options.root_motion)
-    .with_heading(options.heading);
+    .with_heading(options.heading)
+    .with_acceleration_tilt(
+        options
+            .acceleration_tilt
+            .then(|| {
+                options
+                    .filter
+                    .unwrap_or_default()
+                    .accelerometer_time_constant()
+            })
+            .flatten(),
+    );
     let reader = open(raw)?;
     let first = match &fixed {
         Some(c) => Some(c.clone()),

@@ -31,8 +31,8 @@ use mocap_core::glam::Quat;
 use mocap_core::glam::Vec3;
 use mocap_core::skeleton::{Pose, Skeleton};
 use mocap_core::solve::{
-    BodySolver, Calibration, FreeFallDetector, HeadingCorrector, HeadingSettings, RootMotion,
-    RootMotionSettings, SensorKey, flight::mass_share, measure_segments,
+    AccelerationTilt, BodySolver, Calibration, FreeFallDetector, HeadingCorrector, HeadingSettings,
+    RootMotion, RootMotionSettings, SensorKey, flight::mass_share, measure_segments,
 };
 use std::collections::VecDeque;
 
@@ -60,6 +60,11 @@ pub struct FrameSampler {
     /// tells the heading corrector (each loss at its own frame, so a take is solved the
     /// same whatever batches its readings came in).
     heading_losses: VecDeque<(SensorKey, f64)>,
+    /// The tilt raw sensors' host filter has from the body's acceleration, taken out
+    /// ([`FrameSampler::with_acceleration_tilt`]); `None`: off.
+    tilt: Option<AccelerationTilt>,
+    /// Sensors that sent raw samples (fused on the host).
+    raw_sensors: Vec<SensorKey>,
 }
 
 impl FrameSampler {
@@ -81,6 +86,8 @@ impl FrameSampler {
             sensors: Vec::new(),
             newest: f64::NEG_INFINITY,
             heading_losses: VecDeque::new(),
+            tilt: None,
+            raw_sensors: Vec::new(),
         }
     }
 
@@ -99,6 +106,17 @@ impl FrameSampler {
     /// Heading correction of the frames (default: from the body's constraints).
     pub fn with_heading(mut self, settings: HeadingSettings) -> Self {
         self.heading.set_settings(settings);
+        self
+    }
+
+    /// Takes out of raw sensors' orientations the tilt their host filter has from the
+    /// body's own acceleration ([`AccelerationTilt`]), for a filter whose accelerometer
+    /// low-pass has time constant `tau` seconds
+    /// ([`mocap_core::fusion::FilterKind::accelerometer_time_constant`]); `None`: off
+    /// (the default).
+    pub fn with_acceleration_tilt(mut self, tau: Option<f64>) -> Self {
+        let skeleton = self.solver.skeleton();
+        self.tilt = tau.map(|tau| AccelerationTilt::new(skeleton, tau));
         self
     }
 
@@ -176,6 +194,9 @@ impl FrameSampler {
         orientation: Quat,
         specific_force: Vec3,
     ) {
+        if !self.raw_sensors.contains(&key) {
+            self.raw_sensors.push(key);
+        }
         let weight = self
             .calibrations
             .last()
@@ -242,6 +263,13 @@ impl FrameSampler {
             return false;
         };
         let mut measured = measure_segments(cal, |key| self.sample(key, t));
+        if let Some(tilt) = &mut self.tilt {
+            for s in &cal.sensors {
+                if self.raw_sensors.contains(&s.key) {
+                    tilt.track(s.joint);
+                }
+            }
+        }
         // Headings lost by this frame's time (and since its calibration).
         let mut lost = Vec::new();
         self.heading_losses.retain(|&(key, at)| {
@@ -257,7 +285,13 @@ impl FrameSampler {
         });
         if self.heading_calibration != Some(from) {
             self.heading.reset();
+            if let Some(tilt) = &mut self.tilt {
+                tilt.reset();
+            }
             self.heading_calibration = Some(from);
+        }
+        if let Some(tilt) = &self.tilt {
+            tilt.correct(&mut measured);
         }
         for joint in lost {
             self.heading.heading_lost(joint);
@@ -266,6 +300,9 @@ impl FrameSampler {
         let mut solved = self.solver.fill(measured);
         let accel = self.free_fall.at(t);
         self.root.apply_with(t, &mut solved, accel);
+        if let Some(tilt) = &mut self.tilt {
+            tilt.observe(t, &solved);
+        }
         emit(k, &solved.pose);
         self.next_frame += 1;
         self.prune(self.frame_time(self.next_frame));

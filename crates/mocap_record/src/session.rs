@@ -92,10 +92,11 @@ impl TakeSession {
         map: BodyMap,
         calibration: CalibrationSettings,
         filter: FilterKind,
-        recorder: RecorderSettings,
+        mut recorder: RecorderSettings,
         start: TakeStart,
         now: f64,
     ) -> Self {
+        recorder.host_filter = filter;
         let skeleton = recorder.skeleton.clone();
         let session = Self::procedure(&map, calibration, &skeleton, now);
         TakeSession {

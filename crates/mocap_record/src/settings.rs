@@ -10,6 +10,7 @@ use crate::files::{Existing, Output, check_paths};
 use crate::gltf_out::GlbOptions;
 use crate::{DEFAULT_FPS, MAX_FPS, MIN_FPS};
 use mocap_core::bvh::EulerOrder;
+use mocap_core::fusion::FilterKind;
 use mocap_core::glam::Quat;
 use mocap_core::sample::DecodedSample;
 use mocap_core::skeleton::Skeleton;
@@ -63,6 +64,14 @@ pub struct RecorderSettings {
     pub root_motion: RootMotionSettings,
     /// Heading correction: from the body's constraints (default) or off.
     pub heading: HeadingSettings,
+    /// Raw sensors: take the tilt the body's own acceleration gives their host filter
+    /// back out of their orientations ([`mocap_core::solve::AccelerationTilt`],
+    /// docs/FUSION.md). Default on; it needs a filter whose accelerometer low-pass it
+    /// knows ([`FilterKind::accelerometer_time_constant`]: the VQF).
+    pub acceleration_tilt: bool,
+    /// The host filter that fuses the raw sensors (what `acceleration_tilt` undoes
+    /// depends on it). Default VQF; [`crate::TakeSession`] sets its own.
+    pub host_filter: FilterKind,
 }
 
 impl RecorderSettings {
@@ -87,6 +96,8 @@ impl RecorderSettings {
             stop_timeout: Duration::from_secs(60),
             root_motion: RootMotionSettings::default(),
             heading: HeadingSettings::default(),
+            acceleration_tilt: true,
+            host_filter: FilterKind::default(),
         }
     }
 

@@ -335,6 +335,8 @@ pub struct TakeInfo {
     pub root_motion: String,
     /// Smoothing of fused sensors' orientations (`adaptive`, `off`).
     pub smoothing: String,
+    /// Raw sensors' tilt from the body's acceleration taken out (`body`) or not (`off`).
+    pub acceleration_tilt: String,
     /// Whether the clip looped (a take longer than the clip).
     pub looping: bool,
     /// Simulation seed.

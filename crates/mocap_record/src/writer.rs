@@ -274,7 +274,13 @@ impl<'a> Writer<'a> {
         )
         .with_frame_limit(settings.frame_limit)
         .with_root_motion(settings.root_motion)
-        .with_heading(settings.heading);
+        .with_heading(settings.heading)
+        .with_acceleration_tilt(
+            settings
+                .acceleration_tilt
+                .then(|| settings.host_filter.accelerometer_time_constant())
+                .flatten(),
+        );
         if let Some(c) = &settings.calibration {
             sampler.set_calibration(c.clone(), f64::NEG_INFINITY);
         }

@@ -22,6 +22,23 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
+/// `--acceleration-tilt`: whether raw sensors' tilt from the body's own acceleration is
+/// taken back out of their host-fused orientations (docs/FUSION.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AccelerationTilt {
+    /// From the solved body's motion (the default).
+    Body,
+    /// Not at all: the host filter's orientations as they are.
+    Off,
+}
+
+impl AccelerationTilt {
+    /// Whether it is on.
+    pub fn on(self) -> bool {
+        self == AccelerationTilt::Body
+    }
+}
+
 /// `--force` as the library's choice for existing outputs.
 pub fn existing(force: bool) -> mocap_record::Existing {
     if force {

@@ -169,6 +169,10 @@ pub struct RecordArgs {
     /// hinges, posture and rest, against 6-axis drift) or `off`.
     #[arg(long, default_value = "body")]
     heading_correction: HeadingMode,
+    /// Raw sensors: `body` (the tilt the body's own acceleration gives their host filter
+    /// is taken back out, from the solved body's motion) or `off`.
+    #[arg(long, default_value = "body")]
+    acceleration_tilt: crate::cmd::AccelerationTilt,
     /// Smoothing of fused sensors' orientations: `adaptive` (steadies their noise, no lag
     /// in fast motion) or `off`.
     #[arg(long, default_value = "adaptive")]
@@ -316,6 +320,12 @@ fn truth_report(
             sensors: format!("{:?}", args.mode).to_lowercase(),
             root_motion: args.root_motion.name().to_owned(),
             smoothing: args.smoothing.name().to_owned(),
+            acceleration_tilt: if args.acceleration_tilt.on() {
+                "body"
+            } else {
+                "off"
+            }
+            .to_owned(),
             looping,
             seed: args.seed,
             rate_hz: args.rate,
@@ -355,6 +365,7 @@ fn recorder_settings(
         mode: args.heading_correction,
         ..HeadingSettings::default()
     };
+    s.acceleration_tilt = args.acceleration_tilt.on();
     s
 }
 

@@ -53,6 +53,10 @@ pub struct ResolveArgs {
     /// hinges, posture and rest, against 6-axis drift) or `off`.
     #[arg(long, default_value = "body")]
     heading_correction: HeadingMode,
+    /// Raw sensors: `body` (the tilt the body's own acceleration gives their host filter
+    /// is taken back out, from the solved body's motion) or `off`.
+    #[arg(long, default_value = "body")]
+    acceleration_tilt: crate::cmd::AccelerationTilt,
     /// Replace the output if it exists (by default an existing file is never overwritten).
     #[arg(long)]
     force: bool,
@@ -98,6 +102,7 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
             mode: args.heading_correction,
             ..HeadingSettings::default()
         },
+        acceleration_tilt: args.acceleration_tilt.on(),
         ..ResolveOptions::default()
     };
     let r = resolve(&args.raw, &args.out, &options)?;

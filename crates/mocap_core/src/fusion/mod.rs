@@ -263,6 +263,17 @@ impl FilterKind {
 }
 
 impl FilterKind {
+    /// The time constant of the accelerometer low-pass whose output the filter takes for
+    /// "up", seconds, in its body-worn tuning ([`FilterKind::build_body_worn`]): what
+    /// [`crate::solve::AccelerationTilt`] needs to undo the tilt the body's own
+    /// acceleration gives it. `None` for filters that do not work that way.
+    pub fn accelerometer_time_constant(self) -> Option<f64> {
+        match self {
+            FilterKind::Vqf => Some(vqf::VqfParams::body_worn().tau_acc),
+            _ => None,
+        }
+    }
+
     /// A new filter of this kind tuned for sensors worn on the body (host fusion of a
     /// suit): VQF with [`vqf::VqfParams::body_worn`], the others as [`FilterKind::build`].
     pub fn build_body_worn(self, mode: FusionMode) -> Box<dyn OrientationFilter> {

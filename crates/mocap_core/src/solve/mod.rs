@@ -31,6 +31,7 @@ mod map;
 pub mod rig;
 pub mod root;
 pub mod session;
+pub mod tilt;
 pub mod yaw_hold;
 
 pub use accuracy::AccuracyReport;
@@ -51,6 +52,7 @@ pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
 pub use root::{RootMotion, RootMotionMode, RootMotionSettings, UnknownRootMotion};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings, model_poses};
+pub use tilt::AccelerationTilt;
 pub use yaw_hold::YawHold;
 
 use crate::skeleton::Joint;

@@ -1,0 +1,91 @@
+//! Raw sensors' tilt from the body's own acceleration, taken back out in the plugin: each
+//! actor's [`ActorAccelerationTilt`] follows the sites of its host-fused sensors through
+//! the solved steps and turns their next readings back by the tilt that acceleration
+//! gives the filter (see [`mocap_core::solve::tilt`] for the method). Required by
+//! [`MocapActor`], on by default; set [`ActorAccelerationTilt::enabled`] to `false` to
+//! turn it off.
+//!
+//! It runs inside [`crate::MocapSystems::Solve`] at sensor rate, like root motion and
+//! heading correction, for the actor's raw sensors whose host filter it knows (the VQF,
+//! [`mocap_core::fusion::FilterKind::accelerometer_time_constant`]; fused sensors send a
+//! DMP's quaternions and are left as they are), and starts afresh when the actor is
+//! calibrated. An actor's recordings take it out the same way (or not, with it off).
+
+use crate::actor::MocapActor;
+use bevy_ecs::prelude::*;
+use mocap_core::fusion::FilterKind;
+use mocap_core::skeleton::Skeleton;
+use mocap_core::solve::AccelerationTilt;
+
+/// An actor's tilt compensation of its host-fused sensors.
+#[derive(Component, Clone, Debug)]
+pub struct ActorAccelerationTilt {
+    /// Whether the tilt is taken out (default `true`).
+    pub enabled: bool,
+    pub(crate) tilt: AccelerationTilt,
+}
+
+impl ActorAccelerationTilt {
+    /// For `skeleton`, on.
+    pub fn for_skeleton(skeleton: &Skeleton) -> Self {
+        let tau = FilterKind::Vqf
+            .accelerometer_time_constant()
+            .expect("the VQF low-passes its accelerometer");
+        ActorAccelerationTilt {
+            enabled: true,
+            tilt: AccelerationTilt::new(skeleton, tau),
+        }
+    }
+
+    /// The tilt the compensation takes out of `joint`'s sensor now (identity for a segment
+    /// it does not follow).
+    pub fn tilt(&self, joint: mocap_core::skeleton::Joint) -> mocap_core::glam::Quat {
+        self.tilt.tilt(joint)
+    }
+}
+
+impl Default for ActorAccelerationTilt {
+    /// For the default actor's skeleton; the plugin replaces it with one for the actor's
+    /// own skeleton.
+    fn default() -> Self {
+        Self::for_skeleton(&MocapActor::default().skeleton)
+    }
+}
+
+/// Whether a raw sensor fused with `kind` is one the compensation knows.
+pub(crate) fn compensated(kind: FilterKind) -> bool {
+    kind == FilterKind::Vqf
+}
+
+/// Observer of `Insert<MocapActor>`: fits the compensation to the actor's skeleton,
+/// keeping whether it is enabled.
+pub(crate) fn fit_acceleration_tilt(
+    insert: On<Insert, MocapActor>,
+    mut actors: Query<(&MocapActor, Option<&mut ActorAccelerationTilt>)>,
+    mut commands: Commands,
+) {
+    let Ok((actor, existing)) = actors.get_mut(insert.entity) else {
+        return;
+    };
+    let mut fitted = ActorAccelerationTilt::for_skeleton(&actor.skeleton);
+    match existing {
+        Some(mut tilt) => {
+            fitted.enabled = tilt.enabled;
+            *tilt = fitted;
+        }
+        None => {
+            commands.entity(insert.entity).insert(fitted);
+        }
+    }
+}
+
+/// Observer of [`CalibrationFinished`](crate::calibration::CalibrationFinished): the
+/// sensors' sites start over.
+pub(crate) fn restart_when_calibrated(
+    finished: On<crate::calibration::CalibrationFinished>,
+    mut actors: Query<&mut ActorAccelerationTilt>,
+) {
+    if let Ok(mut tilt) = actors.get_mut(finished.entity) {
+        tilt.tilt.reset();
+    }
+}

@@ -1,0 +1,356 @@
+//! The body's own acceleration, taken back out of host-fused sensors' inclination.
+//!
+//! A 6-axis filter finds "up" from its accelerometer, which feels gravity *and* the
+//! sensor's own acceleration. The VQF-class filter ([`crate::fusion::vqf`]) low-passes the
+//! accelerometer (second-order Butterworth, time constant `tau_acc`) in a frame that
+//! turns with the gyro, and every sample turns its estimate so that the filtered vector
+//! points straight up. What a stepping body or a swinging limb adds to that vector over
+//! the low-pass's seconds — about the site's change of velocity over that time, divided
+//! by it — tilts the estimate: on the simulated suit it is most of a walk's error with raw
+//! sensors (docs/FUSION.md, "Where raw sensors' error comes from").
+//!
+//! The solved body knows where each sensor is, so it knows that acceleration.
+//! [`AccelerationTilt`] follows each tracked segment's sensor site (half-way along the
+//! segment, [`Skeleton::segment`], as the sensors are strapped) through the solved frames
+//! (root motion included), low-passes its acceleration with the filter's own low-pass,
+//! and turns the segment's next measured orientation back by the tilt that makes:
+//!
+//! `q_filter = T · q_true`, `T = arc(ĝ, Y)`, `ĝ = normalise(g·Y + LP(a))`, so the
+//! measurement is corrected to `T⁻¹ · q`.
+//!
+//! Frames: actor space (Bevy world, Y up); the filter's own Z-up frame differs from it by
+//! the calibration's turn, with which a low-pass commutes. The correction is a turn about a
+//! horizontal axis (it never changes a heading) and is zero while the body rests, so a
+//! calibration taken at rest is not affected. It uses frames up to the previous one: the
+//! low-pass changes little within a frame.
+//!
+//! Only for sensors fused on the host by a filter whose low-pass it knows
+//! ([`crate::fusion::FilterKind::accelerometer_time_constant`]): a DMP's quaternions have
+//! the same problem inside the sensor, with a filter nobody publishes.
+//!
+//! ```
+//! use mocap_core::glam::{Quat, Vec3};
+//! use mocap_core::skeleton::{Joint, Skeleton};
+//! use mocap_core::solve::{AccelerationTilt, fill_body};
+//!
+//! let skeleton = Skeleton::humanoid(1.75).unwrap();
+//! let mut tilt = AccelerationTilt::new(&skeleton, 3.0);
+//! tilt.track(Joint::Chest);
+//! // A body standing still: nothing to correct.
+//! let mut measured = [None; Joint::COUNT];
+//! measured[Joint::Chest.index()] = Some(Quat::IDENTITY);
+//! for k in 0..100 {
+//!     let body = fill_body(&skeleton, measured);
+//!     tilt.observe(k as f64 * 0.01, &body);
+//! }
+//! tilt.correct(&mut measured);
+//! assert!(measured[Joint::Chest.index()].unwrap().angle_between(Quat::IDENTITY) < 1e-6);
+//! ```
+
+use super::body::SolvedBody;
+use crate::frames::GRAVITY;
+use crate::skeleton::{Joint, Skeleton};
+use glam::{DVec3, Quat, Vec3};
+
+/// Longest step between observed frames, seconds: after a longer gap the sites start
+/// over (their velocities across it are unknown).
+const MAX_STEP: f64 = 0.25;
+
+/// One tracked sensor site.
+#[derive(Clone, Debug)]
+struct Site {
+    /// The last two positions (older first) and their times.
+    positions: [DVec3; 2],
+    times: [f64; 2],
+    /// How many of them are filled (0–2).
+    filled: u8,
+    /// The low-passed acceleration, m/s².
+    lowpass: Butterworth,
+}
+
+/// The VQF's accelerometer low-pass (second-order Butterworth, corner `√2 / τ` rad/s) in
+/// continuous time, integrated over whatever steps the frames come at (the plugin's
+/// steps are not evenly spaced): `ÿ + √2·ω·ẏ + ω²·y = ω²·x`, semi-implicit Euler (steps
+/// of at most [`MAX_STEP`] against `1 / ω` = 2.1 s for τ = 3 s). Starts at rest, at 0.
+#[derive(Clone, Copy, Debug)]
+struct Butterworth {
+    omega: f64,
+    y: DVec3,
+    rate: DVec3,
+}
+
+impl Butterworth {
+    fn new(tau: f64) -> Self {
+        Butterworth {
+            omega: core::f64::consts::SQRT_2 / tau,
+            y: DVec3::ZERO,
+            rate: DVec3::ZERO,
+        }
+    }
+
+    fn step(&mut self, x: DVec3, dt: f64) {
+        let w = self.omega;
+        self.rate += dt * (w * w * (x - self.y) - core::f64::consts::SQRT_2 * w * self.rate);
+        self.y += dt * self.rate;
+    }
+}
+
+/// Follows tracked segments' sensor sites and undoes the tilt their acceleration gives a
+/// host filter (see the [module docs](self)). One per actor.
+#[derive(Clone, Debug)]
+pub struct AccelerationTilt {
+    /// Each joint's sensor site in its bone frame (half its segment).
+    sites_in_bone: [Vec3; Joint::COUNT],
+    parents: [Option<Joint>; Joint::COUNT],
+    offsets: [Vec3; Joint::COUNT],
+    present: [bool; Joint::COUNT],
+    tau: f64,
+    sites: [Option<Site>; Joint::COUNT],
+    last: Option<f64>,
+}
+
+impl AccelerationTilt {
+    /// Undoes the tilt of a filter whose accelerometer low-pass has time constant `tau`
+    /// seconds (the VQF's `tau_acc`), on `skeleton`. Tracks no segment until told.
+    pub fn new(skeleton: &Skeleton, tau: f64) -> Self {
+        let mut sites_in_bone = [Vec3::ZERO; Joint::COUNT];
+        let mut parents = [None; Joint::COUNT];
+        let mut offsets = [Vec3::ZERO; Joint::COUNT];
+        let mut present = [false; Joint::COUNT];
+        for bone in skeleton.bones() {
+            let i = bone.joint.index();
+            sites_in_bone[i] = 0.5 * skeleton.segment(bone.joint).unwrap_or(Vec3::ZERO);
+            parents[i] = skeleton.parent(bone.joint);
+            offsets[i] = bone.offset;
+            present[i] = true;
+        }
+        AccelerationTilt {
+            sites_in_bone,
+            parents,
+            offsets,
+            present,
+            tau: if tau.is_finite() && tau > 0.0 {
+                tau
+            } else {
+                3.0
+            },
+            sites: core::array::from_fn(|_| None),
+            last: None,
+        }
+    }
+
+    /// Tracks `joint`'s segment (its sensor is fused on the host); from its next observed
+    /// frames on.
+    pub fn track(&mut self, joint: Joint) {
+        let i = joint.index();
+        if self.present[i] && self.sites[i].is_none() {
+            self.sites[i] = Some(Site {
+                positions: [DVec3::ZERO; 2],
+                times: [0.0; 2],
+                filled: 0,
+                lowpass: Butterworth::new(self.tau),
+            });
+        }
+    }
+
+    /// Whether `joint`'s segment is tracked.
+    pub fn tracks(&self, joint: Joint) -> bool {
+        self.sites[joint.index()].is_some()
+    }
+
+    /// Forgets everything (a new calibration: the sites start over, still tracked).
+    pub fn reset(&mut self) {
+        for site in self.sites.iter_mut().flatten() {
+            site.filled = 0;
+            site.lowpass = Butterworth::new(self.tau);
+        }
+        self.last = None;
+    }
+
+    /// Learns the tracked sites' accelerations from the body solved at `time` seconds
+    /// (after root motion: its root position is where the body is). Frames must come in
+    /// time order; a repeated or earlier time is ignored.
+    pub fn observe(&mut self, time: f64, body: &SolvedBody) {
+        if !time.is_finite() || self.last.is_some_and(|t| time <= t) {
+            return;
+        }
+        self.last = Some(time);
+        if self.sites.iter().all(Option::is_none) {
+            return;
+        }
+        // Joint positions from the solved rotations (parents come first).
+        let mut at = [Vec3::ZERO; Joint::COUNT];
+        for joint in Joint::ALL {
+            let i = joint.index();
+            if !self.present[i] {
+                continue;
+            }
+            at[i] = match self.parents[i] {
+                Some(p) => at[p.index()] + body.world[p.index()] * self.offsets[i],
+                None => body.pose.root_position,
+            };
+        }
+        for (i, site) in self.sites.iter_mut().enumerate() {
+            let Some(site) = site else { continue };
+            let p = (at[i] + body.world[i] * self.sites_in_bone[i]).as_dvec3();
+            if !p.is_finite() {
+                continue;
+            }
+            if site.filled > 0 && time - site.times[1] > MAX_STEP {
+                site.filled = 0;
+            }
+            match site.filled {
+                0 | 1 => {
+                    site.positions = [site.positions[1], p];
+                    site.times = [site.times[1], time];
+                    site.filled += 1;
+                    if site.filled == 2 {
+                        // Starts at rest: the body was calibrated still.
+                        site.lowpass = Butterworth::new(self.tau);
+                    }
+                }
+                _ => {
+                    let [p0, p1] = site.positions;
+                    let [t0, t1] = site.times;
+                    let (h1, h2) = (t1 - t0, time - t1);
+                    let a = 2.0 * ((p - p1) / h2 - (p1 - p0) / h1) / (h1 + h2);
+                    site.lowpass.step(a, h2);
+                    site.positions = [p1, p];
+                    site.times = [t1, time];
+                }
+            }
+        }
+    }
+
+    /// The tilt the filter of `joint`'s sensor has from its site's acceleration now
+    /// (`T` of the module docs, actor space); identity for an untracked segment.
+    pub fn tilt(&self, joint: Joint) -> Quat {
+        let Some(site) = &self.sites[joint.index()] else {
+            return Quat::IDENTITY;
+        };
+        let a = site.lowpass.y.as_vec3();
+        let seen = Vec3::new(a.x, a.y + GRAVITY, a.z);
+        if !seen.is_finite() || seen.y <= 0.0 {
+            // Falling faster than gravity, or a broken estimate: leave it.
+            return Quat::IDENTITY;
+        }
+        Quat::from_rotation_arc(seen.normalize(), Vec3::Y)
+    }
+
+    /// Turns each tracked segment in `measured` (`bone_to_world`, actor space) back by
+    /// its filter's tilt.
+    pub fn correct(&self, measured: &mut [Option<Quat>; Joint::COUNT]) {
+        for joint in Joint::ALL {
+            if let Some(q) = measured[joint.index()].as_mut()
+                && self.sites[joint.index()].is_some()
+            {
+                *q = (self.tilt(joint).inverse() * *q).normalize();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solve::fill_body;
+
+    fn skeleton() -> Skeleton {
+        Skeleton::humanoid(1.75).unwrap()
+    }
+
+    /// An upright body (every measured segment at rest orientation) with its root at
+    /// `root`.
+    fn upright_at(skeleton: &Skeleton, root: Vec3) -> SolvedBody {
+        let mut measured = [None; Joint::COUNT];
+        measured[Joint::Chest.index()] = Some(Quat::IDENTITY);
+        let mut body = fill_body(skeleton, measured);
+        body.pose.root_position = root;
+        body
+    }
+
+    /// A body accelerating steadily across the floor at `a` m/s² (the root at ½·a·t²):
+    /// once the low-pass has settled, the filter's "up" leans `atan(a/g)` towards the
+    /// acceleration, and the correction turns a reading leaning that way upright again.
+    #[test]
+    fn a_steady_acceleration_is_the_lean_it_gives_the_filter() {
+        let skeleton = skeleton();
+        let mut tilt = AccelerationTilt::new(&skeleton, 3.0);
+        tilt.track(Joint::Chest);
+        let a = Vec3::new(1.0, 0.0, 0.0);
+        let dt = 0.01;
+        for k in 0..3000 {
+            let t = k as f64 * dt;
+            let root = Vec3::new(0.0, 1.0, 0.0) + 0.5 * a * (t * t) as f32;
+            tilt.observe(t, &upright_at(&skeleton, root));
+        }
+        let lean = tilt.tilt(Joint::Chest);
+        let expected = (1.0f32 / GRAVITY).atan();
+        // It turns "up as the filter sees it" (leaning towards +X) back to +Y.
+        let seen_up = lean.inverse() * Vec3::Y;
+        let angle = seen_up.angle_between(Vec3::Y);
+        assert!(
+            (angle - expected).abs() < 0.01f32.to_radians(),
+            "{} against {}",
+            angle.to_degrees(),
+            expected.to_degrees()
+        );
+        assert!(seen_up.x > 0.0, "leans towards the acceleration: {seen_up}");
+        // A reading the filter tilted so is turned upright again; untracked ones are not.
+        let mut measured = [None; Joint::COUNT];
+        measured[Joint::Chest.index()] = Some(lean);
+        measured[Joint::Head.index()] = Some(lean);
+        tilt.correct(&mut measured);
+        let chest = measured[Joint::Chest.index()].unwrap();
+        assert!(chest.angle_between(Quat::IDENTITY) < 1e-5, "{chest}");
+        assert_eq!(measured[Joint::Head.index()], Some(lean));
+        assert!(!tilt.tracks(Joint::Head));
+    }
+
+    /// Standing still, moving at a steady speed, or after a reset: no tilt. A repeated or
+    /// earlier frame, a time that is not a number and a position that is not finite are
+    /// ignored; a gap in the frames starts the site over instead of reading the jump
+    /// across it as an acceleration.
+    #[test]
+    fn steady_motion_gaps_and_bad_frames_give_no_tilt() {
+        let skeleton = skeleton();
+        let mut tilt = AccelerationTilt::new(&skeleton, 3.0);
+        tilt.track(Joint::Chest);
+        let v = Vec3::new(0.0, 0.0, 1.2);
+        let mut t = 0.0;
+        for _ in 0..1000 {
+            t += 0.01;
+            tilt.observe(t, &upright_at(&skeleton, Vec3::Y + v * t as f32));
+        }
+        let small = 1e-3f32.to_radians();
+        assert!(tilt.tilt(Joint::Chest).angle_between(Quat::IDENTITY) < small);
+        // Garbage changes nothing.
+        let before = tilt.tilt(Joint::Chest);
+        tilt.observe(t, &upright_at(&skeleton, Vec3::splat(5.0)));
+        tilt.observe(t - 1.0, &upright_at(&skeleton, Vec3::splat(5.0)));
+        tilt.observe(f64::NAN, &upright_at(&skeleton, Vec3::splat(5.0)));
+        t += 0.01;
+        tilt.observe(t, &upright_at(&skeleton, Vec3::splat(f32::NAN)));
+        assert_eq!(tilt.tilt(Joint::Chest), before);
+        // The body is carried 3 m during a 1 s gap: a new start, not a 600 m/s² kick.
+        t += 1.0;
+        for _ in 0..200 {
+            t += 0.01;
+            tilt.observe(
+                t,
+                &upright_at(&skeleton, Vec3::new(3.0, 1.0, 0.0) + v * t as f32),
+            );
+        }
+        assert!(tilt.tilt(Joint::Chest).angle_between(Quat::IDENTITY) < small);
+        // A kick, then a reset: nothing left of it.
+        for k in 0..20 {
+            t += 0.01;
+            let x = 0.5 * 20.0 * (k as f32 * 0.01).powi(2);
+            tilt.observe(t, &upright_at(&skeleton, Vec3::new(x, 1.0, 0.0)));
+        }
+        assert!(tilt.tilt(Joint::Chest).angle_between(Quat::IDENTITY) > 0.1f32.to_radians());
+        tilt.reset();
+        assert_eq!(tilt.tilt(Joint::Chest), Quat::IDENTITY);
+        assert!(tilt.tracks(Joint::Chest));
+    }
+}
