@@ -52,9 +52,26 @@ use crate::frames::GRAVITY;
 use crate::skeleton::{Joint, Skeleton};
 use glam::{DVec3, Quat, Vec3};
 
-/// Longest step between observed frames, seconds: after a longer gap the sites start
-/// over (their velocities across it are unknown).
+/// Longest step between observed frames, seconds: after a longer gap the sites'
+/// positions start over (their velocities across it are unknown); the low-pass keeps
+/// what it had.
 const MAX_STEP: f64 = 0.25;
+
+/// Shortest step between the frames a site's acceleration is taken over, seconds: a
+/// frame sooner than this after the last one taken is left out (the plugin's live frame
+/// can come a millisecond after its last replayed step, and a second difference over
+/// such a step is mostly the positions' noise).
+const MIN_STEP: f64 = 0.005;
+
+/// Largest acceleration taken for a site's own, m/s² (200 g: the CMU clip's glitching
+/// wrist, spinning at 7761 °/s, gives its hand about 700 m/s²). More is the body put
+/// somewhere else within a frame (a position reset): the site starts over from there,
+/// keeping what its low-pass had, instead of reading the jump as a kick. A jump too
+/// small to be caught (under 0.2 m in a 10 ms frame) leaves at most the low-pass's `ω²`
+/// times it (0.04 m/s², 0.25°), fading over seconds. (Holding each acceleration to an
+/// accelerometer's range instead biases the low-pass: a second difference of solved
+/// positions is noisy, and clipping a noisy signal is not linear.)
+const MAX_ACCELERATION: f64 = 2000.0;
 
 /// One tracked sensor site.
 #[derive(Clone, Debug)]
@@ -196,24 +213,33 @@ impl AccelerationTilt {
             if !p.is_finite() {
                 continue;
             }
-            if site.filled > 0 && time - site.times[1] > MAX_STEP {
-                site.filled = 0;
+            if site.filled > 0 {
+                let step = time - site.times[1];
+                if step < MIN_STEP {
+                    continue;
+                }
+                if step > MAX_STEP {
+                    site.filled = 0;
+                }
             }
             match site.filled {
                 0 | 1 => {
                     site.positions = [site.positions[1], p];
                     site.times = [site.times[1], time];
                     site.filled += 1;
-                    if site.filled == 2 {
-                        // Starts at rest: the body was calibrated still.
-                        site.lowpass = Butterworth::new(self.tau);
-                    }
                 }
                 _ => {
                     let [p0, p1] = site.positions;
                     let [t0, t1] = site.times;
                     let (h1, h2) = (t1 - t0, time - t1);
                     let a = 2.0 * ((p - p1) / h2 - (p1 - p0) / h1) / (h1 + h2);
+                    if a.length() > MAX_ACCELERATION {
+                        // Moved, not accelerated: carry on from here.
+                        site.positions[1] = p;
+                        site.times[1] = time;
+                        site.filled = 1;
+                        continue;
+                    }
                     site.lowpass.step(a, h2);
                     site.positions = [p1, p];
                     site.times = [t1, time];
@@ -309,8 +335,8 @@ mod tests {
 
     /// Standing still, moving at a steady speed, or after a reset: no tilt. A repeated or
     /// earlier frame, a time that is not a number and a position that is not finite are
-    /// ignored; a gap in the frames starts the site over instead of reading the jump
-    /// across it as an acceleration.
+    /// ignored; a gap in the frames, or the body put elsewhere within a frame, starts the
+    /// site over instead of reading the jump as an acceleration.
     #[test]
     fn steady_motion_gaps_and_bad_frames_give_no_tilt() {
         let skeleton = skeleton();
@@ -339,6 +365,17 @@ mod tests {
             tilt.observe(
                 t,
                 &upright_at(&skeleton, Vec3::new(3.0, 1.0, 0.0) + v * t as f32),
+            );
+        }
+        assert!(tilt.tilt(Joint::Chest).angle_between(Quat::IDENTITY) < small);
+        // The body put 3 m away within one frame (a position reset): a new start, not a
+        // kick.
+        for k in 0..200 {
+            t += 0.01;
+            let jump = if k >= 100 { 3.0 } else { 0.0 };
+            tilt.observe(
+                t,
+                &upright_at(&skeleton, Vec3::new(jump, 1.0, 0.0) + v * t as f32),
             );
         }
         assert!(tilt.tilt(Joint::Chest).angle_between(Quat::IDENTITY) < small);
