@@ -333,6 +333,56 @@ mod tests {
         assert!(!tilt.tracks(Joint::Head));
     }
 
+    /// The model against the filter itself: a sensor that does not turn, carried back and
+    /// forth along +X (1 m/s² peak, a 10 s period: what a swaying trunk or a stepping
+    /// body does to it over the low-pass's seconds). The body-worn VQF, fed its
+    /// accelerometer, leans its "up" towards the acceleration; the tilt predicted from the
+    /// sensor's path alone is that lean, to within 2 % of its swing (measured: 0.8 %).
+    #[test]
+    fn the_predicted_tilt_is_the_one_the_vqf_gets() {
+        use crate::fusion::vqf::{Vqf, VqfParams};
+        use crate::fusion::{FusionMode, OrientationFilter};
+        let skeleton = skeleton();
+        let mut tilt = AccelerationTilt::new(&skeleton, VqfParams::body_worn().tau_acc);
+        tilt.track(Joint::Chest);
+        let mut vqf = Vqf::with_params(FusionMode::SixAxis, VqfParams::body_worn());
+        let (peak, w) = (1.0f64, core::f64::consts::TAU / 10.0);
+        let dt = 0.01;
+        let (mut worst, mut swing) = (0.0f32, 0.0f32);
+        for k in 0..12_000 {
+            let t = k as f64 * dt;
+            // Actor space is Y up; the sensor's frame is the filter's Z-up world (X the
+            // same in both): it is carried along X, upright.
+            let x = -peak / (w * w) * (w * t).sin();
+            let a = (peak * (w * t).sin()) as f32;
+            vqf.update_f32(Vec3::ZERO, Vec3::new(a, 0.0, GRAVITY), None, dt as f32)
+                .unwrap();
+            tilt.observe(t, &upright_at(&skeleton, Vec3::new(x as f32, 1.0, 0.0)));
+            if t < 60.0 {
+                continue;
+            }
+            // The filter's "up" in the sensor frame, and the model's, as leans towards X.
+            let up = vqf.orientation().inverse() * Vec3::Z;
+            let filter = up.x.atan2(up.z);
+            let seen = tilt.tilt(Joint::Chest).inverse() * Vec3::Y;
+            let model = seen.x.atan2(seen.y);
+            worst = worst.max((filter - model).abs());
+            swing = swing.max(filter.abs());
+        }
+        println!(
+            "lean of the VQF's up: {:.2}° at most; the model within {:.3}°",
+            swing.to_degrees(),
+            worst.to_degrees()
+        );
+        assert!(swing > 1.0f32.to_radians(), "{}", swing.to_degrees());
+        assert!(
+            worst < 0.02 * swing,
+            "{} of {}",
+            worst.to_degrees(),
+            swing.to_degrees()
+        );
+    }
+
     /// Standing still, moving at a steady speed, or after a reset: no tilt. A repeated or
     /// earlier frame, a time that is not a number and a position that is not finite are
     /// ignored; a gap in the frames, or the body put elsewhere within a frame, starts the
