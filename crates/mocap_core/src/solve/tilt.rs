@@ -64,7 +64,8 @@ const MAX_STEP: f64 = 0.25;
 const MIN_STEP: f64 = 0.005;
 
 /// Largest acceleration taken for a site's own, m/s² (200 g: the CMU clip's glitching
-/// wrist, spinning at 7761 °/s, gives its hand about 700 m/s²). More is the body put
+/// wrist, spinning at 7761 °/s, gives the solved hand more than 100 g for a frame, and
+/// a limit of 100 g cost that take's hand 1° over the clip). More is the body put
 /// somewhere else within a frame (a position reset): the site starts over from there,
 /// keeping what its low-pass had, instead of reading the jump as a kick. A jump too
 /// small to be caught (under 0.2 m in a 10 ms frame) leaves at most the low-pass's `ω²`
