@@ -446,6 +446,7 @@ impl Plugin for MocapActorPlugin {
             .add_observer(heading::restart_when_heading_reset)
             .add_observer(tilt::fit_acceleration_tilt)
             .add_observer(tilt::restart_when_calibrated)
+            .add_observer(tilt::restart_when_heading_reset)
             .add_observer(root::stand_at_origin_when_calibrated)
             .add_systems(
                 PostUpdate,

@@ -302,11 +302,11 @@ pub(crate) fn start_recordings(
         settings.raw = start.raw.clone();
         settings.calibration = Some(calibration.clone());
         settings.existing = existing;
-        // The take solves raw sensors as the live actor does (the default filter's tilt
-        // compensation; a per-sensor filter of another kind is not told apart).
+        // The take solves raw sensors as the live actor does.
         settings.acceleration_tilt = tilt.is_some_and(|t| t.enabled);
         if let Some(c) = &config {
             settings.host_filter = c.fusion.default;
+            settings.host_filter_overrides = c.fusion.per_sensor.clone();
         }
         if vmc_start.is_some() {
             settings.heading = stand_in_heading();

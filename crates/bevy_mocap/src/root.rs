@@ -61,7 +61,10 @@ pub struct ResetActorPosition {
 /// [`ResetActorPosition`].
 pub(crate) fn reset_actor_positions(
     mut resets: MessageReader<ResetActorPosition>,
-    mut actors: Query<&mut ActorRootMotion>,
+    mut actors: Query<(
+        &mut ActorRootMotion,
+        Option<&mut crate::tilt::ActorAccelerationTilt>,
+    )>,
 ) {
     for reset in resets.read() {
         if !(reset.x.is_finite() && reset.z.is_finite()) {
@@ -74,7 +77,13 @@ pub(crate) fn reset_actor_positions(
             continue;
         }
         match actors.get_mut(reset.actor) {
-            Ok(mut root) => root.0.reset(reset.x, reset.z),
+            Ok((mut root, tilt)) => {
+                root.0.reset(reset.x, reset.z);
+                // The sensors' spots jump with the body: not an acceleration.
+                if let Some(mut tilt) = tilt {
+                    tilt.tilt.reset();
+                }
+            }
             Err(_) => bevy_log::warn!(
                 "mocap: ignored a position reset of {}: not an actor",
                 reset.actor

@@ -78,17 +78,24 @@ pub(crate) fn solve_actors(
                 }
             }
         }
-        // The host-fused sensors whose tilt is taken out (tracking is idempotent).
+        // Every calibrated segment's site is followed (tracking is idempotent); the tilt
+        // is taken out of those whose sensor is raw and fused by a filter it models.
         let mut tilt = tilt.as_mut().filter(|t| t.enabled);
         if let Some(tilt) = tilt.as_mut() {
             for s in &calibration.sensors {
-                if readings.get(s.key).is_some_and(|state| state.raw)
-                    && crate::tilt::compensated(filter_of(s.key))
-                {
-                    tilt.tilt.track(s.joint);
-                }
+                tilt.tilt.track(s.joint);
             }
         }
+        let modelled = |joint| {
+            calibration
+                .sensors
+                .iter()
+                .find(|s| s.joint == joint)
+                .is_some_and(|s| {
+                    readings.get(s.key).is_some_and(|state| state.raw)
+                        && crate::tilt::compensated(filter_of(s.key))
+                })
+        };
         let mut accel_at = |t: f64| {
             free_fall
                 .as_mut()
@@ -108,7 +115,14 @@ pub(crate) fn solve_actors(
                 None => measure_segments(calibration, |k| readings.latest(k)),
             };
             if let Some(tilt) = tilt {
-                tilt.tilt.correct(&mut measured);
+                let heading = heading.as_ref();
+                tilt.tilt.correct(&mut measured, |joint| {
+                    modelled(joint).then(|| {
+                        heading
+                            .and_then(|h| h.0.correction(joint))
+                            .map_or(0.0, |c| c.angle)
+                    })
+                });
             }
             if let Some(h) = heading.as_mut() {
                 // The corrector learns every ROOT_STEP of sensor time; a live frame sooner

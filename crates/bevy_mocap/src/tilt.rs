@@ -9,7 +9,8 @@
 //! heading correction, for the actor's raw sensors whose host filter it knows (the VQF,
 //! [`mocap_core::fusion::FilterKind::accelerometer_time_constant`]; fused sensors send a
 //! DMP's quaternions and are left as they are), and starts afresh when the actor is
-//! calibrated. An actor's recordings take it out the same way (or not, with it off).
+//! calibrated, its position or its heading reset. An actor's recordings take it out the
+//! same way (or not, with it off).
 
 use crate::actor::MocapActor;
 use bevy_ecs::prelude::*;
@@ -80,12 +81,25 @@ pub(crate) fn fit_acceleration_tilt(
 }
 
 /// Observer of [`CalibrationFinished`](crate::calibration::CalibrationFinished): the
-/// sensors' sites start over.
+/// sensors' sites start over (so they do on a position reset,
+/// [`crate::root::ResetActorPosition`], and on a heading reset, which turns the body and
+/// with it what the low-pass holds).
 pub(crate) fn restart_when_calibrated(
     finished: On<crate::calibration::CalibrationFinished>,
     mut actors: Query<&mut ActorAccelerationTilt>,
 ) {
     if let Ok(mut tilt) = actors.get_mut(finished.entity) {
+        tilt.tilt.reset();
+    }
+}
+
+/// Observer of [`HeadingReset`](crate::calibration::HeadingReset): the body was turned
+/// about the vertical, and what the low-passes hold with it.
+pub(crate) fn restart_when_heading_reset(
+    reset: On<crate::calibration::HeadingReset>,
+    mut actors: Query<&mut ActorAccelerationTilt>,
+) {
+    if let Ok(mut tilt) = actors.get_mut(reset.entity) {
         tilt.tilt.reset();
     }
 }

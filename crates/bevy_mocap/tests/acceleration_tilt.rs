@@ -69,6 +69,28 @@ fn walk(enabled: bool) -> (f32, f32) {
                 .angle_between(Default::default()),
         );
     }
+    if enabled {
+        // A position reset moves every sensor's spot metres within a frame: the sites
+        // start over instead of reading that as an acceleration.
+        let before = app.world().get::<ActorAccelerationTilt>(entity).unwrap();
+        assert!(
+            before
+                .tilt(Joint::LeftLowerLeg)
+                .angle_between(Default::default())
+                > 0.0
+        );
+        app.world_mut().write_message(ResetActorPosition {
+            actor: entity,
+            x: 4.0,
+            z: -3.0,
+        });
+        app.update();
+        let after = app.world().get::<ActorAccelerationTilt>(entity).unwrap();
+        let left = after
+            .tilt(Joint::LeftLowerLeg)
+            .angle_between(Default::default());
+        assert!(left < 0.05f32.to_radians(), "{}", left.to_degrees());
+    }
     let rmse = report.segment_rmse();
     assert_eq!(rmse.len(), 10, "every mapped segment was compared");
     let mean = rmse.iter().map(|(_, e)| e).sum::<f32>() / rmse.len() as f32;

@@ -40,7 +40,7 @@ fn main() {
         }
         for (k, m) in measured.iter().enumerate() {
             let mut m = *black_box(m);
-            tilt.correct(&mut m);
+            tilt.correct(&mut m, |_| Some(0.0));
             let body = fill_body(&skeleton, m);
             tilt.observe(k as f64 / FPS, &body);
             black_box(body);

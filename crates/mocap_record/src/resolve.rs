@@ -71,9 +71,11 @@ pub struct ResolveOptions {
     /// Heading correction, as when recording ([`crate::RecorderSettings::heading`]).
     pub heading: HeadingSettings,
     /// Raw sensors' tilt from the body's acceleration taken out, as when recording
-    /// ([`crate::RecorderSettings::acceleration_tilt`]), for `filter`'s low-pass; with the
-    /// recorded orientations, for the default filter's (VQF: what `mocap record` and the
-    /// plugin fuse with unless told otherwise). Default on.
+    /// ([`crate::RecorderSettings::acceleration_tilt`]), for `filter`'s low-pass. With the
+    /// recorded orientations (`filter: None`) they are taken to come from the default
+    /// filter (VQF: what `mocap record` and the plugin fuse with unless told otherwise;
+    /// the raw take does not say): a take recorded with another filter is resolved with
+    /// that `filter`, or with this off. Default on.
     pub acceleration_tilt: bool,
 }
 
@@ -288,7 +290,8 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
                     .accelerometer_time_constant()
             })
             .flatten(),
-    );
+    )
+    .with_host_filters(options.filter.unwrap_or_default(), Vec::new());
     let reader = open(raw)?;
     let first = match &fixed {
         Some(c) => Some(c.clone()),

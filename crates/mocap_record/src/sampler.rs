@@ -27,6 +27,7 @@
 //! newest calibration whose time is at or before the frame's (the first one for frames
 //! before all of them).
 
+use mocap_core::fusion::FilterKind;
 use mocap_core::glam::Quat;
 use mocap_core::glam::Vec3;
 use mocap_core::skeleton::{Pose, Skeleton};
@@ -65,6 +66,10 @@ pub struct FrameSampler {
     tilt: Option<AccelerationTilt>,
     /// Sensors that sent raw samples (fused on the host).
     raw_sensors: Vec<SensorKey>,
+    /// The raw sensors' host filters: every sensor's, and overrides for some
+    /// ([`FrameSampler::with_host_filters`]); the tilt is taken out of those whose filter
+    /// low-passes its accelerometer as the tilt was set up for.
+    host_filters: (FilterKind, Vec<(SensorKey, FilterKind)>),
 }
 
 impl FrameSampler {
@@ -88,6 +93,7 @@ impl FrameSampler {
             heading_losses: VecDeque::new(),
             tilt: None,
             raw_sensors: Vec::new(),
+            host_filters: (FilterKind::default(), Vec::new()),
         }
     }
 
@@ -117,6 +123,18 @@ impl FrameSampler {
     pub fn with_acceleration_tilt(mut self, tau: Option<f64>) -> Self {
         let skeleton = self.solver.skeleton();
         self.tilt = tau.map(|tau| AccelerationTilt::new(skeleton, tau));
+        self
+    }
+
+    /// The host filter that fused the raw sensors (`default`, and `overrides` per sensor;
+    /// default: the VQF for all): the acceleration tilt is taken out only of sensors whose
+    /// filter it models ([`FilterKind::accelerometer_time_constant`]).
+    pub fn with_host_filters(
+        mut self,
+        default: FilterKind,
+        overrides: Vec<(SensorKey, FilterKind)>,
+    ) -> Self {
+        self.host_filters = (default, overrides);
         self
     }
 
@@ -264,10 +282,11 @@ impl FrameSampler {
         };
         let mut measured = measure_segments(cal, |key| self.sample(key, t));
         if let Some(tilt) = &mut self.tilt {
+            // Every calibrated segment's site is followed; whether its sensor is raw is
+            // asked only when correcting, so the take is solved the same whatever
+            // batches its readings came in.
             for s in &cal.sensors {
-                if self.raw_sensors.contains(&s.key) {
-                    tilt.track(s.joint);
-                }
+                tilt.track(s.joint);
             }
         }
         // Headings lost by this frame's time (and since its calibration).
@@ -290,11 +309,24 @@ impl FrameSampler {
             }
             self.heading_calibration = Some(from);
         }
-        if let Some(tilt) = &self.tilt {
-            tilt.correct(&mut measured);
-        }
         for joint in lost {
             self.heading.heading_lost(joint);
+        }
+        if let Some(tilt) = &self.tilt {
+            let (raw, heading) = (&self.raw_sensors, &self.heading);
+            let (default, overrides) = &self.host_filters;
+            let modelled = |key: SensorKey| {
+                let kind = overrides
+                    .iter()
+                    .find(|(k, _)| *k == key)
+                    .map_or(*default, |&(_, kind)| kind);
+                kind.accelerometer_time_constant() == Some(tilt.time_constant())
+            };
+            tilt.correct(&mut measured, |joint| {
+                let s = cal.sensors.iter().find(|s| s.joint == joint)?;
+                (raw.contains(&s.key) && modelled(s.key))
+                    .then(|| heading.correction(joint).map_or(0.0, |c| c.angle))
+            });
         }
         self.heading.apply(t, &mut measured);
         let mut solved = self.solver.fill(measured);

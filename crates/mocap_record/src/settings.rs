@@ -72,6 +72,9 @@ pub struct RecorderSettings {
     /// The host filter that fuses the raw sensors (what `acceleration_tilt` undoes
     /// depends on it). Default VQF; [`crate::TakeSession`] sets its own.
     pub host_filter: FilterKind,
+    /// Sensors fused by another filter than `host_filter` (the plugin's per-sensor
+    /// filters). Default none.
+    pub host_filter_overrides: Vec<(SensorKey, FilterKind)>,
 }
 
 impl RecorderSettings {
@@ -98,6 +101,7 @@ impl RecorderSettings {
             heading: HeadingSettings::default(),
             acceleration_tilt: true,
             host_filter: FilterKind::default(),
+            host_filter_overrides: Vec::new(),
         }
     }
 

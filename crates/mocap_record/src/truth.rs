@@ -335,7 +335,9 @@ pub struct TakeInfo {
     pub root_motion: String,
     /// Smoothing of fused sensors' orientations (`adaptive`, `off`).
     pub smoothing: String,
-    /// Raw sensors' tilt from the body's acceleration taken out (`body`) or not (`off`).
+    /// The take's `--acceleration-tilt` setting: raw sensors' tilt from the body's
+    /// acceleration taken out (`body`) or not (`off`); it acts only on raw sensors fused
+    /// by the VQF.
     pub acceleration_tilt: String,
     /// Whether the clip looped (a take longer than the clip).
     pub looping: bool,

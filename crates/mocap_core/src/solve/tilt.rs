@@ -19,10 +19,14 @@
 //! measurement is corrected to `T⁻¹ · q`.
 //!
 //! Frames: actor space (Bevy world, Y up); the filter's own Z-up frame differs from it by
-//! the calibration's turn, with which a low-pass commutes. The correction is a turn about a
-//! horizontal axis (it never changes a heading) and is zero while the body rests, so a
-//! calibration taken at rest is not affected. It uses frames up to the previous one: the
-//! low-pass changes little within a frame.
+//! the calibration's turn, with which a low-pass commutes. A drifted heading turns the
+//! filter's frame about the vertical, and its tilt with it: a measurement is
+//! `D · T · q_true` with `D` the heading error the heading corrector takes out next by
+//! its turn `Ry(θ) ≈ D⁻¹`, so the correction is `Ry(−θ) · T⁻¹ · Ry(θ)`, which that turn
+//! then leaves as `T⁻¹ · Ry(θ) · q` ([`AccelerationTilt::correct`]). The correction is a
+//! turn about a horizontal axis (to first order it changes no heading) and is zero while
+//! the body rests, so a calibration taken at rest is not affected. It uses frames up to
+//! the previous one: the low-pass changes little within a frame.
 //!
 //! Only for sensors fused on the host by a filter whose low-pass it knows
 //! ([`crate::fusion::FilterKind::accelerometer_time_constant`]): a DMP's quaternions have
@@ -43,7 +47,7 @@
 //!     let body = fill_body(&skeleton, measured);
 //!     tilt.observe(k as f64 * 0.01, &body);
 //! }
-//! tilt.correct(&mut measured);
+//! tilt.correct(&mut measured, |_| Some(0.0));
 //! assert!(measured[Joint::Chest.index()].unwrap().angle_between(Quat::IDENTITY) < 1e-6);
 //! ```
 
@@ -52,27 +56,40 @@ use crate::frames::GRAVITY;
 use crate::skeleton::{Joint, Skeleton};
 use glam::{DVec3, Quat, Vec3};
 
-/// Longest step between observed frames, seconds: after a longer gap the sites'
-/// positions start over (their velocities across it are unknown); the low-pass keeps
-/// what it had.
-const MAX_STEP: f64 = 0.25;
+/// Longest step between observed frames over which a site's acceleration is taken,
+/// seconds (a take at 1 frame per second still steps within it). After a longer gap the
+/// site's positions start over (its velocity across the gap is unknown) and its low-pass
+/// decays over the gap as it would with no acceleration, the best guess of what the
+/// filter, fed all along, averaged meanwhile.
+const MAX_STEP: f64 = 1.0;
+
+/// Longest step of the low-pass's integration, seconds: longer frame steps are split
+/// (`ω·h` stays under 0.03 for τ = 3 s).
+const MAX_SUBSTEP: f64 = 0.05;
 
 /// Shortest step between the frames a site's acceleration is taken over, seconds: a
-/// frame sooner than this after the last one taken is left out (the plugin's live frame
-/// can come a millisecond after its last replayed step, and a second difference over
-/// such a step is mostly the positions' noise).
+/// frame sooner than this after the last one taken is left out (two of the plugin's
+/// live frames can be a millisecond apart, and a second difference over such a step is
+/// mostly the positions' noise).
 const MIN_STEP: f64 = 0.005;
 
 /// Largest acceleration taken for a site's own, m/s² (200 g: the CMU clip's glitching
 /// wrist, spinning at 7761 °/s, gives the solved hand more than 100 g for a frame, and
-/// a limit of 100 g cost that take's hand 1° over the clip). More is the body put
-/// somewhere else within a frame (a position reset): the site starts over from there,
-/// keeping what its low-pass had, instead of reading the jump as a kick. A jump too
-/// small to be caught (under 0.2 m in a 10 ms frame) leaves at most the low-pass's `ω²`
-/// times it (0.04 m/s², 0.25°), fading over seconds. (Holding each acceleration to an
+/// a limit of 100 g cost that take's hand 1° over the clip), and largest speed, m/s (a
+/// throwing hand reaches about 20). More is the body put somewhere else within a frame
+/// (a position reset): the site starts over from there, keeping what its low-pass had,
+/// instead of reading the jump as a kick. A jump too small to be caught (under 0.2 m in
+/// a 10 ms frame, under 1.2 m in a 40 ms one) leaves the low-pass at most its `ω²`
+/// times the jump (0.04 and 0.27 m/s², 0.25° and 1.6°), fading over seconds; the plugin
+/// also starts the sites over on a position reset. (Holding each acceleration to an
 /// accelerometer's range instead biases the low-pass: a second difference of solved
 /// positions is noisy, and clipping a noisy signal is not linear.)
 const MAX_ACCELERATION: f64 = 2000.0;
+const MAX_SPEED: f64 = 30.0;
+
+/// Largest tilt taken out, radians (20°: a low-passed acceleration of 3.6 m/s² held for
+/// seconds, beyond what a body does; more is a broken estimate, not a filter's lean).
+const MAX_TILT: f32 = 0.35;
 
 /// One tracked sensor site.
 #[derive(Clone, Debug)]
@@ -88,8 +105,8 @@ struct Site {
 
 /// The VQF's accelerometer low-pass (second-order Butterworth, corner `√2 / τ` rad/s) in
 /// continuous time, integrated over whatever steps the frames come at (the plugin's
-/// steps are not evenly spaced): `ÿ + √2·ω·ẏ + ω²·y = ω²·x`, semi-implicit Euler (steps
-/// of at most [`MAX_STEP`] against `1 / ω` = 2.1 s for τ = 3 s). Starts at rest, at 0.
+/// steps are not evenly spaced): `ÿ + √2·ω·ẏ + ω²·y = ω²·x`, semi-implicit Euler in
+/// steps of at most [`MAX_SUBSTEP`]. Starts at rest, at 0.
 #[derive(Clone, Copy, Debug)]
 struct Butterworth {
     omega: f64,
@@ -108,8 +125,13 @@ impl Butterworth {
 
     fn step(&mut self, x: DVec3, dt: f64) {
         let w = self.omega;
-        self.rate += dt * (w * w * (x - self.y) - core::f64::consts::SQRT_2 * w * self.rate);
-        self.y += dt * self.rate;
+        let mut left = dt;
+        while left > 0.0 {
+            let h = left.min(MAX_SUBSTEP);
+            self.rate += h * (w * w * (x - self.y) - core::f64::consts::SQRT_2 * w * self.rate);
+            self.y += h * self.rate;
+            left -= h;
+        }
     }
 }
 
@@ -171,6 +193,11 @@ impl AccelerationTilt {
         }
     }
 
+    /// The time constant of the filter low-pass it models, seconds.
+    pub fn time_constant(&self) -> f64 {
+        self.tau
+    }
+
     /// Whether `joint`'s segment is tracked.
     pub fn tracks(&self, joint: Joint) -> bool {
         self.sites[joint.index()].is_some()
@@ -221,6 +248,8 @@ impl AccelerationTilt {
                 }
                 if step > MAX_STEP {
                     site.filled = 0;
+                    // At most ten time constants: by then nothing is left anyway.
+                    site.lowpass.step(DVec3::ZERO, step.min(10.0 * self.tau));
                 }
             }
             match site.filled {
@@ -234,7 +263,7 @@ impl AccelerationTilt {
                     let [t0, t1] = site.times;
                     let (h1, h2) = (t1 - t0, time - t1);
                     let a = 2.0 * ((p - p1) / h2 - (p1 - p0) / h1) / (h1 + h2);
-                    if a.length() > MAX_ACCELERATION {
+                    if a.length() > MAX_ACCELERATION || (p - p1).length() > MAX_SPEED * h2 {
                         // Moved, not accelerated: carry on from here.
                         site.positions[1] = p;
                         site.times[1] = time;
@@ -261,18 +290,36 @@ impl AccelerationTilt {
             // Falling faster than gravity, or a broken estimate: leave it.
             return Quat::IDENTITY;
         }
-        Quat::from_rotation_arc(seen.normalize(), Vec3::Y)
+        let tilt = Quat::from_rotation_arc(seen.normalize(), Vec3::Y);
+        let (axis, angle) = tilt.to_axis_angle();
+        if angle > MAX_TILT {
+            return Quat::from_axis_angle(axis, MAX_TILT);
+        }
+        tilt
     }
 
-    /// Turns each tracked segment in `measured` (`bone_to_world`, actor space) back by
-    /// its filter's tilt.
-    pub fn correct(&self, measured: &mut [Option<Quat>; Joint::COUNT]) {
+    /// Turns each segment in `measured` (`bone_to_world`, actor space) that `heading`
+    /// gives a turn for back by its filter's tilt; `heading(joint)` is the turn about +Y
+    /// (radians) the heading corrector applies to that segment next (0 without one),
+    /// `None` to leave the segment as it is (its sensor is not host-fused by a filter this
+    /// models). The tilt is in the room's frame, and the reading's heading is still off by
+    /// what the corrector will take out, so the reading is turned by
+    /// `Ry(−θ) · T⁻¹ · Ry(θ)`: after the corrector's `Ry(θ)` it has lost `T` exactly.
+    pub fn correct(
+        &self,
+        measured: &mut [Option<Quat>; Joint::COUNT],
+        heading: impl Fn(Joint) -> Option<f32>,
+    ) {
         for joint in Joint::ALL {
-            if let Some(q) = measured[joint.index()].as_mut()
-                && self.sites[joint.index()].is_some()
-            {
-                *q = (self.tilt(joint).inverse() * *q).normalize();
-            }
+            let i = joint.index();
+            let (Some(q), Some(_)) = (measured[i].as_mut(), &self.sites[i]) else {
+                continue;
+            };
+            let Some(theta) = heading(joint).filter(|t| t.is_finite()) else {
+                continue;
+            };
+            let turn = Quat::from_rotation_y(theta);
+            *q = (turn.inverse() * self.tilt(joint).inverse() * turn * *q).normalize();
         }
     }
 }
@@ -327,11 +374,37 @@ mod tests {
         let mut measured = [None; Joint::COUNT];
         measured[Joint::Chest.index()] = Some(lean);
         measured[Joint::Head.index()] = Some(lean);
-        tilt.correct(&mut measured);
+        tilt.correct(&mut measured, |_| Some(0.0));
         let chest = measured[Joint::Chest.index()].unwrap();
         assert!(chest.angle_between(Quat::IDENTITY) < 1e-5, "{chest}");
         assert_eq!(measured[Joint::Head.index()], Some(lean));
         assert!(!tilt.tracks(Joint::Head));
+        // Left alone when told so.
+        let mut measured = [None; Joint::COUNT];
+        measured[Joint::Chest.index()] = Some(lean);
+        tilt.correct(&mut measured, |_| None);
+        assert_eq!(measured[Joint::Chest.index()], Some(lean));
+        // A reading whose heading has drifted 40° (the filter's frame turned with it) and
+        // that the heading corrector will turn back: after that turn the tilt is gone
+        // too, where taking it out in the room's frame alone leaves it turned by 40°.
+        let drift = Quat::from_rotation_y(40f32.to_radians());
+        let truth = Quat::from_rotation_x(0.3);
+        let reading = drift * lean * truth;
+        let theta = -40f32.to_radians();
+        let mut measured = [None; Joint::COUNT];
+        measured[Joint::Chest.index()] = Some(reading);
+        tilt.correct(&mut measured, |_| Some(theta));
+        let solved = Quat::from_rotation_y(theta) * measured[Joint::Chest.index()].unwrap();
+        assert!(
+            solved.angle_between(truth) < 1e-5,
+            "{}",
+            solved.angle_between(truth)
+        );
+        let mut measured = [None; Joint::COUNT];
+        measured[Joint::Chest.index()] = Some(reading);
+        tilt.correct(&mut measured, |_| Some(0.0));
+        let naive = Quat::from_rotation_y(theta) * measured[Joint::Chest.index()].unwrap();
+        assert!(naive.angle_between(truth) > 2f32.to_radians());
     }
 
     /// The model against the filter itself: a sensor that does not turn, carried back and
