@@ -477,6 +477,86 @@ fn raw_sensors_lose_the_tilt_the_bodys_acceleration_gives_their_filter() {
     }
 }
 
+/// A BVH's motion values, frame by frame.
+fn motion(path: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines().skip_while(|l| l.trim() != "MOTION").skip(3);
+    std::iter::from_fn(|| lines.next())
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split_whitespace().map(|v| v.parse().unwrap()).collect())
+        .collect()
+}
+
+#[test]
+fn a_raw_take_resolves_to_the_recorded_take_whatever_filter_fused_it() {
+    // `mocap resolve` of a raw take with its recorded orientations solves it as it was
+    // recorded: with the VQF (the default) the acceleration tilt is taken out again; with
+    // another filter, which it does not model, it is left out again (the raw take says
+    // which filter fused it live).
+    let walk = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/clips/synthetic/walk.bvh"
+    );
+    let dir = temp_dir("resolve_filters");
+    for filter in ["vqf", "madgwick"] {
+        let (take, raw, again) = (
+            format!("{filter}.bvh"),
+            format!("{filter}.raw"),
+            format!("{filter}-again.bvh"),
+        );
+        let args = [
+            "record",
+            "--simulate",
+            walk,
+            "--fast",
+            "--duration",
+            "4",
+            "--mode",
+            "raw",
+            "--protocol",
+            "binary",
+            "--filter",
+            filter,
+            "--out",
+            &take,
+            "--raw",
+            &raw,
+        ];
+        let o = Command::new(MOCAP)
+            .current_dir(&dir)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        let o = Command::new(MOCAP)
+            .current_dir(&dir)
+            .args(["resolve", &raw, "--out", &again])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        // The same motion, to the last printed digit (the raw take keeps orientations
+        // as f32, the live solve had them as they came).
+        let (a, b) = (motion(&dir.join(&take)), motion(&dir.join(&again)));
+        assert_eq!(a.len(), b.len());
+        let worst = a
+            .iter()
+            .zip(&b)
+            .flat_map(|(x, y)| x.iter().zip(y).map(|(x, y)| (x - y).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst < 1e-4,
+            "{filter}: resolved {worst} from the recorded take"
+        );
+        let header = std::fs::read(dir.join(&raw)).unwrap();
+        let needle = format!("host_filter {filter}\n");
+        assert!(
+            header.windows(needle.len()).any(|w| w == needle.as_bytes()),
+            "{filter}: the raw take names its filter"
+        );
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
 #[test]
 fn a_preset_needs_a_simulated_suit() {
     refused_without_simulate(

@@ -18,6 +18,7 @@
 
 use crate::error::FormatError;
 use mocap_core::bvh::EulerOrder;
+use mocap_core::fusion::FilterKind;
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sample::SensorId;
 use mocap_core::skeleton::{Bone, Joint, Skeleton};
@@ -104,6 +105,18 @@ impl HeaderWriter {
                     m.z,
                     m.w
                 ),
+            );
+        }
+    }
+
+    /// The host filter that fused raw sensors live (`host_filter NAME`), and each
+    /// sensor fused by another one (`host_filter_for LINK ID NAME`).
+    pub fn host_filters(&mut self, default: FilterKind, overrides: &[(SensorKey, FilterKind)]) {
+        self.line("host_filter", default.name());
+        for (key, kind) in overrides {
+            self.line(
+                "host_filter_for",
+                format_args!("{} {} {}", key.link, key.id.0, kind.name()),
             );
         }
     }
@@ -323,6 +336,37 @@ pub(crate) fn parse_calibration(lines: &[Line]) -> Result<Option<Calibration>, F
         });
     }
     Ok(Some(Calibration { method, sensors }))
+}
+
+/// The host filters of a raw take ([`HeaderWriter::host_filters`]); a take written
+/// before they were recorded was fused by the default filter (VQF) throughout.
+pub(crate) fn parse_host_filters(
+    lines: &[Line],
+) -> Result<(FilterKind, Vec<(SensorKey, FilterKind)>), FormatError> {
+    let kind = |l: &Line, word: &str| {
+        FilterKind::from_name(word).ok_or_else(|| l.error(format!("unknown host filter `{word}`")))
+    };
+    let default = match lines.iter().any(|l| l.key() == "host_filter") {
+        false => FilterKind::default(),
+        true => {
+            let l = single(lines, "host_filter")?;
+            kind(l, &l.words[1])?
+        }
+    };
+    let mut overrides = Vec::new();
+    for l in lines.iter().filter(|l| l.key() == "host_filter_for") {
+        let a = l.args(3)?;
+        let link: u16 = l.number(&a[0], "link")?;
+        let id: u8 = l.number(&a[1], "sensor id")?;
+        overrides.push((
+            SensorKey {
+                link,
+                id: SensorId(id),
+            },
+            kind(l, &a[2])?,
+        ));
+    }
+    Ok((default, overrides))
 }
 
 #[cfg(test)]

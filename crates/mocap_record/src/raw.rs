@@ -18,6 +18,7 @@
 use crate::error::FormatError;
 use crate::header::{self, HeaderWriter, TakeLayout};
 use crate::record::{self, Fields, RecordReader, Tail, usable_rotation};
+use mocap_core::fusion::FilterKind;
 use mocap_core::glam::{Quat, Vec3};
 use mocap_core::sample::{AccelRange, DecodedSample, GyroRange, Payload, RawImu, SensorId, Status};
 use mocap_core::skeleton::Joint;
@@ -76,13 +77,21 @@ pub enum RawEvent {
     },
 }
 
-pub(crate) fn header_bytes(layout: &TakeLayout, calibration: Option<&Calibration>) -> Vec<u8> {
+/// The host filters a raw take records: every raw sensor's, and overrides per sensor.
+pub(crate) type HostFilters<'a> = (FilterKind, &'a [(SensorKey, FilterKind)]);
+
+pub(crate) fn header_bytes(
+    layout: &TakeLayout,
+    calibration: Option<&Calibration>,
+    host_filters: HostFilters<'_>,
+) -> Vec<u8> {
     let mut h = HeaderWriter::new(RAW_MAGIC, 1);
     h.line(
         "writer",
         concat!("mocap_record ", env!("CARGO_PKG_VERSION")),
     );
     h.layout(layout);
+    h.host_filters(host_filters.0, host_filters.1);
     if let Some(c) = calibration {
         h.calibration(c);
     }
@@ -300,6 +309,7 @@ fn decode_calibration(body: &[u8]) -> Option<(f64, Calibration)> {
 pub struct RawReader {
     layout: TakeLayout,
     calibration: Option<Calibration>,
+    host_filters: (FilterKind, Vec<(SensorKey, FilterKind)>),
     records: RecordReader<Box<dyn BufRead + Send>>,
     index: u64,
 }
@@ -317,12 +327,20 @@ impl RawReader {
         let (_, lines) = header::read(&mut r, RAW_MAGIC, "raw take")?;
         let layout = header::parse_layout(&lines)?;
         let calibration = header::parse_calibration(&lines)?;
+        let host_filters = header::parse_host_filters(&lines)?;
         Ok(RawReader {
             layout,
             calibration,
+            host_filters,
             records: RecordReader::new(r),
             index: 0,
         })
+    }
+
+    /// The host filter that fused the take's raw sensors live, and the sensors fused by
+    /// another one (a take that does not say was fused by the default filter, VQF).
+    pub fn host_filters(&self) -> (FilterKind, &[(SensorKey, FilterKind)]) {
+        (self.host_filters.0, &self.host_filters.1)
     }
 
     /// Skeleton, frame rate, channel order and start time of the take.
@@ -480,7 +498,7 @@ mod tests {
             orientation: Some(Quat::from_rotation_z(0.45)),
             ..fused
         };
-        let mut bytes = header_bytes(&layout, Some(&cal));
+        let mut bytes = header_bytes(&layout, Some(&cal), (FilterKind::default(), &[]));
         let mut body = Vec::new();
         for s in [&fused, &raw, &status, &smoothed] {
             encode_sample(s, &mut body, &mut bytes);
@@ -549,7 +567,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mocap_raw_bad3_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for (name, damage) in [("nan", 0usize), ("short", 16)] {
-            let mut bytes = header_bytes(&layout, None);
+            let mut bytes = header_bytes(&layout, None, (FilterKind::default(), &[]));
             let mut body = Vec::new();
             encode_sample(&good, &mut body, &mut bytes);
             let bad = smoothed(if damage == 0 {

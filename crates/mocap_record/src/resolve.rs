@@ -71,11 +71,9 @@ pub struct ResolveOptions {
     /// Heading correction, as when recording ([`crate::RecorderSettings::heading`]).
     pub heading: HeadingSettings,
     /// Raw sensors' tilt from the body's acceleration taken out, as when recording
-    /// ([`crate::RecorderSettings::acceleration_tilt`]), for `filter`'s low-pass. With the
-    /// recorded orientations (`filter: None`) they are taken to come from the default
-    /// filter (VQF: what `mocap record` and the plugin fuse with unless told otherwise;
-    /// the raw take does not say): a take recorded with another filter is resolved with
-    /// that `filter`, or with this off. Default on.
+    /// ([`crate::RecorderSettings::acceleration_tilt`]), for `filter`'s low-pass, or with
+    /// the recorded orientations (`filter: None`) for the filters the raw take says fused
+    /// them live (a take written before it said so: the default filter, VQF). Default on.
     pub acceleration_tilt: bool,
 }
 
@@ -271,6 +269,24 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
             options.smoothing,
         )?),
     };
+    let reader = open(raw)?;
+    // The raw sensors are fused again by `filter`, or were by the filters the take
+    // recorded.
+    let (host_filter, host_filter_overrides) = match options.filter {
+        Some(kind) => (kind, Vec::new()),
+        None => {
+            let (default, overrides) = reader.host_filters();
+            (default, overrides.to_vec())
+        }
+    };
+    let tau = options
+        .acceleration_tilt
+        .then(|| {
+            std::iter::once(host_filter)
+                .chain(host_filter_overrides.iter().map(|&(_, k)| k))
+                .find_map(FilterKind::accelerometer_time_constant)
+        })
+        .flatten();
     let mut sampler = FrameSampler::new(
         layout.skeleton.clone(),
         fps,
@@ -280,19 +296,8 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     .with_frame_limit(Some(frames))
     .with_root_motion(options.root_motion)
     .with_heading(options.heading)
-    .with_acceleration_tilt(
-        options
-            .acceleration_tilt
-            .then(|| {
-                options
-                    .filter
-                    .unwrap_or_default()
-                    .accelerometer_time_constant()
-            })
-            .flatten(),
-    )
-    .with_host_filters(options.filter.unwrap_or_default(), Vec::new());
-    let reader = open(raw)?;
+    .with_acceleration_tilt(tau)
+    .with_host_filters(host_filter, host_filter_overrides);
     let first = match &fixed {
         Some(c) => Some(c.clone()),
         None => reader.calibration().cloned(),

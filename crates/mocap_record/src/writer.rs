@@ -249,7 +249,11 @@ impl<'a> Writer<'a> {
                     .then_some("it already exists (allow replacing it, or choose another name)");
                 let created = Sink::create(path, exists).and_then(|mut sink| {
                     sink.out
-                        .write_all(&raw::header_bytes(&layout, settings.calibration.as_ref()))
+                        .write_all(&raw::header_bytes(
+                            &layout,
+                            settings.calibration.as_ref(),
+                            (settings.host_filter, &settings.host_filter_overrides),
+                        ))
                         .and_then(|()| sink.out.flush())
                         .map_err(|e| header_failed(path, e))?;
                     Ok(sink)
