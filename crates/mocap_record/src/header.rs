@@ -410,6 +410,46 @@ mod tests {
         assert_eq!(parse_calibration(&lines).unwrap(), Some(cal));
     }
 
+    /// The host filters read back as written; a header without them is the VQF's
+    /// throughout; an unknown filter or a short line is an error naming its line.
+    #[test]
+    fn host_filters_survive_and_bad_ones_are_named() {
+        let key = SensorKey {
+            link: 2,
+            id: SensorId(b'm'),
+        };
+        let lines = |text: &str| {
+            let mut r = text.as_bytes();
+            read(&mut r, "MOCAP-TEST", "test file").unwrap().1
+        };
+        let mut w = HeaderWriter::new("MOCAP-TEST", 1);
+        w.host_filters(FilterKind::Madgwick, &[(key, FilterKind::Vqf)]);
+        let bytes = w.finish();
+        let mut r = &bytes[..];
+        let (_, l) = read(&mut r, "MOCAP-TEST", "test file").unwrap();
+        assert_eq!(
+            parse_host_filters(&l).unwrap(),
+            (FilterKind::Madgwick, vec![(key, FilterKind::Vqf)])
+        );
+        assert_eq!(
+            parse_host_filters(&lines("MOCAP-TEST 1\nend\n")).unwrap(),
+            (FilterKind::Vqf, Vec::new())
+        );
+        let e = parse_host_filters(&lines("MOCAP-TEST 1\nhost_filter dmp\nend\n")).unwrap_err();
+        assert!(
+            e.to_string().contains("line 2") && e.to_string().contains("dmp"),
+            "{e}"
+        );
+        let e =
+            parse_host_filters(&lines("MOCAP-TEST 1\nhost_filter_for 2 109\nend\n")).unwrap_err();
+        assert!(e.to_string().contains("line 2"), "{e}");
+        let e = parse_host_filters(&lines(
+            "MOCAP-TEST 1\nhost_filter vqf\nhost_filter kalman\nend\n",
+        ))
+        .unwrap_err();
+        assert!(e.to_string().contains("twice"), "{e}");
+    }
+
     #[test]
     fn bad_headers_say_what_and_where() {
         let err = |text: &str| {
