@@ -78,9 +78,17 @@ pub(crate) fn solve_actors(
                 }
             }
         }
-        // Every calibrated segment's site is followed (tracking is idempotent); the tilt
-        // is taken out of those whose sensor is raw and fused by a filter it models.
-        let mut tilt = tilt.as_mut().filter(|t| t.enabled);
+        // Once the actor has a raw sensor fused by a filter the tilt models, every
+        // calibrated segment's site is followed (tracking is idempotent; an actor of
+        // fused sensors pays nothing), and the tilt is taken out of those sensors.
+        let modelled_key = |key| {
+            readings.get(key).is_some_and(|state| state.raw)
+                && crate::tilt::compensated(filter_of(key))
+        };
+        let mut tilt = tilt
+            .as_mut()
+            .filter(|t| t.enabled)
+            .filter(|_| calibration.sensors.iter().any(|s| modelled_key(s.key)));
         if let Some(tilt) = tilt.as_mut() {
             for s in &calibration.sensors {
                 tilt.tilt.track(s.joint);
@@ -91,10 +99,7 @@ pub(crate) fn solve_actors(
                 .sensors
                 .iter()
                 .find(|s| s.joint == joint)
-                .is_some_and(|s| {
-                    readings.get(s.key).is_some_and(|state| state.raw)
-                        && crate::tilt::compensated(filter_of(s.key))
-                })
+                .is_some_and(|s| modelled_key(s.key))
         };
         let mut accel_at = |t: f64| {
             free_fall
