@@ -7,8 +7,9 @@ use crate::readings::SensorReadings;
 use crate::rig::MocapRig;
 use bevy_ecs::prelude::*;
 use bevy_transform::components::Transform;
-use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::{FilterKind, filter_for};
 use mocap_core::glam::Quat;
+use mocap_core::skeleton::Joint;
 use mocap_core::solve::flight::mass_share;
 use mocap_core::solve::{BodyAcceleration, SolvedBody, fill_body, measure_segments};
 
@@ -52,11 +53,7 @@ pub(crate) fn solve_actors(
 ) {
     let filter_of = |key| {
         config.as_ref().map_or(FilterKind::default(), |c| {
-            c.fusion
-                .per_sensor
-                .iter()
-                .find(|(k, _)| *k == key)
-                .map_or(c.fusion.default, |&(_, kind)| kind)
+            filter_for(c.fusion.default, &c.fusion.per_sensor, key)
         })
     };
     for (mut actor, mut pose, mut hold, mut root, mut heading, mut free_fall, mut tilt) in
@@ -81,26 +78,22 @@ pub(crate) fn solve_actors(
         // Once the actor has a raw sensor fused by a filter the tilt models, every
         // calibrated segment's site is followed (tracking is idempotent; an actor of
         // fused sensors pays nothing), and the tilt is taken out of those sensors.
-        let modelled_key = |key| {
-            readings.get(key).is_some_and(|state| state.raw)
-                && crate::tilt::compensated(filter_of(key))
-        };
-        let mut tilt = tilt
-            .as_mut()
-            .filter(|t| t.enabled)
-            .filter(|_| calibration.sensors.iter().any(|s| modelled_key(s.key)));
+        let mut tilt = tilt.as_mut().filter(|t| t.enabled);
+        let mut modelled = [false; Joint::COUNT];
+        if let Some(t) = &tilt {
+            for s in &calibration.sensors {
+                modelled[s.joint.index()] = readings.get(s.key).is_some_and(|state| state.raw)
+                    && t.tilt.models(filter_of(s.key));
+            }
+        }
+        if !modelled.contains(&true) {
+            tilt = None;
+        }
         if let Some(tilt) = tilt.as_mut() {
             for s in &calibration.sensors {
                 tilt.tilt.track(s.joint);
             }
         }
-        let modelled = |joint| {
-            calibration
-                .sensors
-                .iter()
-                .find(|s| s.joint == joint)
-                .is_some_and(|s| modelled_key(s.key))
-        };
         let mut accel_at = |t: f64| {
             free_fall
                 .as_mut()
@@ -122,7 +115,7 @@ pub(crate) fn solve_actors(
             if let Some(tilt) = tilt {
                 let heading = heading.as_ref();
                 tilt.tilt.correct(&mut measured, |joint| {
-                    modelled(joint).then(|| {
+                    modelled[joint.index()].then(|| {
                         heading
                             .and_then(|h| h.0.correction(joint))
                             .map_or(0.0, |c| c.angle)

@@ -53,11 +53,6 @@ impl Default for ActorAccelerationTilt {
     }
 }
 
-/// Whether a raw sensor fused with `kind` is one the compensation knows.
-pub(crate) fn compensated(kind: FilterKind) -> bool {
-    kind == FilterKind::Vqf
-}
-
 /// Observer of `Insert<MocapActor>`: fits the compensation to the actor's skeleton,
 /// keeping whether it is enabled.
 pub(crate) fn fit_acceleration_tilt(

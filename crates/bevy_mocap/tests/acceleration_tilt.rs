@@ -56,12 +56,7 @@ fn walk(enabled: bool) -> (f32, f32) {
             continue;
         }
         let solved = pose.solved.expect("calibrated by the time the clip plays");
-        let (_, truth) = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap()
-            .truth_at(pose.time);
+        let truth = common::truth_at(&app, pose.time);
         report.add(&map, |j| truth.rotation(j), &solved.world);
         let tilt = app.world().get::<ActorAccelerationTilt>(entity).unwrap();
         largest = largest.max(

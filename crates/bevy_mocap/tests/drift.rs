@@ -89,12 +89,7 @@ fn run(
             reset_done = true;
         }
         let Some(solved) = pose.solved else { continue };
-        let (_, truth) = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap()
-            .truth_at(pose.time);
+        let truth = common::truth_at(&app, pose.time);
         for (w, (a, b)) in sums.iter_mut().zip(windows) {
             if (*a..*b).contains(&pose.time) {
                 for bind in &map.bindings {

@@ -53,12 +53,7 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> AccuracyRepor
             continue;
         }
         let solved = pose.solved.expect("calibrated by the time the clip plays");
-        let (_, truth) = app
-            .world()
-            .resource::<MocapLinks>()
-            .simulated_suit()
-            .unwrap()
-            .truth_at(pose.time);
+        let truth = common::truth_at(&app, pose.time);
         report.add(&map, |j| truth.rotation(j), &solved.world);
     }
     // The rig shows the solve: every driven joint's local rotation matches the solved pose.

@@ -272,21 +272,13 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     let reader = open(raw)?;
     // The raw sensors are fused again by `filter`, or were by the filters the take
     // recorded.
-    let (host_filter, host_filter_overrides) = match options.filter {
+    let host_filters = match options.filter {
         Some(kind) => (kind, Vec::new()),
         None => {
             let (default, overrides) = reader.host_filters();
             (default, overrides.to_vec())
         }
     };
-    let tau = options
-        .acceleration_tilt
-        .then(|| {
-            std::iter::once(host_filter)
-                .chain(host_filter_overrides.iter().map(|&(_, k)| k))
-                .find_map(FilterKind::accelerometer_time_constant)
-        })
-        .flatten();
     let mut sampler = FrameSampler::new(
         layout.skeleton.clone(),
         fps,
@@ -296,8 +288,7 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     .with_frame_limit(Some(frames))
     .with_root_motion(options.root_motion)
     .with_heading(options.heading)
-    .with_acceleration_tilt(tau)
-    .with_host_filters(host_filter, host_filter_overrides);
+    .with_acceleration_tilt(options.acceleration_tilt.then_some(host_filters));
     let first = match &fixed {
         Some(c) => Some(c.clone()),
         None => reader.calibration().cloned(),

@@ -27,7 +27,7 @@
 //! newest calibration whose time is at or before the frame's (the first one for frames
 //! before all of them).
 
-use mocap_core::fusion::FilterKind;
+use mocap_core::fusion::{FilterKind, filter_for};
 use mocap_core::glam::Quat;
 use mocap_core::glam::Vec3;
 use mocap_core::skeleton::{Pose, Skeleton};
@@ -67,8 +67,8 @@ pub struct FrameSampler {
     /// Sensors that sent raw samples (fused on the host).
     raw_sensors: Vec<SensorKey>,
     /// The raw sensors' host filters: every sensor's, and overrides for some
-    /// ([`FrameSampler::with_host_filters`]); the tilt is taken out of those whose filter
-    /// low-passes its accelerometer as the tilt was set up for.
+    /// ([`FrameSampler::with_acceleration_tilt`]); the tilt is taken out of those whose
+    /// filter it models.
     host_filters: (FilterKind, Vec<(SensorKey, FilterKind)>),
 }
 
@@ -116,25 +116,23 @@ impl FrameSampler {
     }
 
     /// Takes out of raw sensors' orientations the tilt their host filter has from the
-    /// body's own acceleration ([`AccelerationTilt`]), for a filter whose accelerometer
-    /// low-pass has time constant `tau` seconds
-    /// ([`mocap_core::fusion::FilterKind::accelerometer_time_constant`]); `None`: off
-    /// (the default).
-    pub fn with_acceleration_tilt(mut self, tau: Option<f64>) -> Self {
-        let skeleton = self.solver.skeleton();
-        self.tilt = tau.map(|tau| AccelerationTilt::new(skeleton, tau));
-        self
-    }
-
-    /// The host filter that fused the raw sensors (`default`, and `overrides` per sensor;
-    /// default: the VQF for all): the acceleration tilt is taken out only of sensors whose
-    /// filter it models ([`FilterKind::accelerometer_time_constant`]).
-    pub fn with_host_filters(
+    /// body's own acceleration ([`AccelerationTilt`]), given the filters that fused them
+    /// (`default`, and `overrides` per sensor): only of sensors whose filter it models
+    /// ([`FilterKind::accelerometer_time_constant`]; with none of them such a filter, or
+    /// `None`, it is off, the default).
+    pub fn with_acceleration_tilt(
         mut self,
-        default: FilterKind,
-        overrides: Vec<(SensorKey, FilterKind)>,
+        host_filters: Option<(FilterKind, Vec<(SensorKey, FilterKind)>)>,
     ) -> Self {
-        self.host_filters = (default, overrides);
+        self.tilt = None;
+        if let Some((default, overrides)) = host_filters {
+            let tau = std::iter::once(default)
+                .chain(overrides.iter().map(|&(_, kind)| kind))
+                .find_map(FilterKind::accelerometer_time_constant);
+            let skeleton = self.solver.skeleton();
+            self.tilt = tau.map(|tau| AccelerationTilt::new(skeleton, tau));
+            self.host_filters = (default, overrides);
+        }
         self
     }
 
@@ -315,16 +313,9 @@ impl FrameSampler {
         if let Some(tilt) = &self.tilt {
             let (raw, heading) = (&self.raw_sensors, &self.heading);
             let (default, overrides) = &self.host_filters;
-            let modelled = |key: SensorKey| {
-                let kind = overrides
-                    .iter()
-                    .find(|(k, _)| *k == key)
-                    .map_or(*default, |&(_, kind)| kind);
-                kind.accelerometer_time_constant() == Some(tilt.time_constant())
-            };
             tilt.correct(&mut measured, |joint| {
                 let s = cal.sensors.iter().find(|s| s.joint == joint)?;
-                (raw.contains(&s.key) && modelled(s.key))
+                (raw.contains(&s.key) && tilt.models(filter_for(*default, overrides, s.key)))
                     .then(|| heading.correction(joint).map_or(0.0, |c| c.angle))
             });
         }

@@ -14,7 +14,7 @@ use crate::raw::{self, RawSample};
 use crate::sampler::FrameSampler;
 use crate::settings::{Progress, Reading, RecorderEvent, RecorderSettings, TakeSummary};
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
-use mocap_core::fusion::{FilterKind, gyro_clipped};
+use mocap_core::fusion::gyro_clipped;
 use mocap_core::sample::Payload;
 use mocap_core::solve::Calibration;
 use std::fs::{File, OpenOptions};
@@ -282,14 +282,8 @@ impl<'a> Writer<'a> {
         .with_acceleration_tilt(
             settings
                 .acceleration_tilt
-                .then(|| {
-                    std::iter::once(settings.host_filter)
-                        .chain(settings.host_filter_overrides.iter().map(|&(_, k)| k))
-                        .find_map(FilterKind::accelerometer_time_constant)
-                })
-                .flatten(),
-        )
-        .with_host_filters(settings.host_filter, settings.host_filter_overrides.clone());
+                .then(|| (settings.host_filter, settings.host_filter_overrides.clone())),
+        );
         if let Some(c) = &settings.calibration {
             sampler.set_calibration(c.clone(), f64::NEG_INFINITY);
         }

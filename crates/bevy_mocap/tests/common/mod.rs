@@ -86,6 +86,12 @@ pub fn suit_span(app: &App) -> (f64, f64) {
     (timeline.clip_start(), timeline.duration())
 }
 
+/// What the simulated suit's actor really did at `t` seconds on the suit's clock: every
+/// segment's world rotation and position.
+pub fn truth_at(app: &App, t: f64) -> mocap_core::skeleton::WorldPose {
+    simulated_suit(app).truth_at(t).1
+}
+
 /// The simulated suit's clip root position at `t` seconds on the suit's clock.
 pub fn truth_root(app: &App, t: f64) -> Vec3 {
     simulated_suit(app).timeline().pose_at(t).root_position

@@ -53,6 +53,18 @@ pub fn clip_burst_worth_telling(bursts: u64) -> bool {
 /// hovering about the range clips on and off).
 pub const CLIP_BURST_GAP: f64 = 0.25;
 
+/// The filter `key` is fused by: its entry in `overrides`, else `default`.
+pub fn filter_for(
+    default: FilterKind,
+    overrides: &[(SensorKey, FilterKind)],
+    key: SensorKey,
+) -> FilterKind {
+    overrides
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map_or(default, |&(_, kind)| kind)
+}
+
 /// One filter per raw sensor.
 pub struct HostFusion {
     kind: FilterKind,
@@ -176,11 +188,7 @@ impl HostFusion {
                 } else {
                     FusionMode::SixAxis
                 };
-                let kind = self
-                    .overrides
-                    .iter()
-                    .find(|(k, _)| *k == key)
-                    .map_or(self.kind, |&(_, kind)| kind);
+                let kind = filter_for(self.kind, &self.overrides, key);
                 let filter = SensorFilter {
                     key,
                     filter: kind.build_body_worn(mode),

@@ -49,7 +49,7 @@ pub mod vqf;
 use core::fmt;
 use glam::{DQuat, DVec3, Quat, Vec3};
 
-pub use host::{HostFusion, gyro_clipped};
+pub use host::{HostFusion, filter_for, gyro_clipped};
 pub use init::{orientation_from_accel, orientation_from_accel_mag};
 
 /// Whether a filter uses the magnetometer.

@@ -53,6 +53,7 @@
 
 use super::body::SolvedBody;
 use crate::frames::GRAVITY;
+use crate::fusion::FilterKind;
 use crate::skeleton::{Joint, Skeleton};
 use glam::{DVec3, Quat, Vec3};
 
@@ -139,11 +140,9 @@ impl Butterworth {
 /// host filter (see the [module docs](self)). One per actor.
 #[derive(Clone, Debug)]
 pub struct AccelerationTilt {
+    skeleton: Skeleton,
     /// Each joint's sensor site in its bone frame (half its segment).
     sites_in_bone: [Vec3; Joint::COUNT],
-    parents: [Option<Joint>; Joint::COUNT],
-    offsets: [Vec3; Joint::COUNT],
-    present: [bool; Joint::COUNT],
     tau: f64,
     sites: [Option<Site>; Joint::COUNT],
     last: Option<f64>,
@@ -154,21 +153,13 @@ impl AccelerationTilt {
     /// seconds (the VQF's `tau_acc`), on `skeleton`. Tracks no segment until told.
     pub fn new(skeleton: &Skeleton, tau: f64) -> Self {
         let mut sites_in_bone = [Vec3::ZERO; Joint::COUNT];
-        let mut parents = [None; Joint::COUNT];
-        let mut offsets = [Vec3::ZERO; Joint::COUNT];
-        let mut present = [false; Joint::COUNT];
         for bone in skeleton.bones() {
-            let i = bone.joint.index();
-            sites_in_bone[i] = 0.5 * skeleton.segment(bone.joint).unwrap_or(Vec3::ZERO);
-            parents[i] = skeleton.parent(bone.joint);
-            offsets[i] = bone.offset;
-            present[i] = true;
+            sites_in_bone[bone.joint.index()] =
+                0.5 * skeleton.segment(bone.joint).unwrap_or(Vec3::ZERO);
         }
         AccelerationTilt {
+            skeleton: skeleton.clone(),
             sites_in_bone,
-            parents,
-            offsets,
-            present,
             tau: if tau.is_finite() && tau > 0.0 {
                 tau
             } else {
@@ -183,7 +174,7 @@ impl AccelerationTilt {
     /// frames on.
     pub fn track(&mut self, joint: Joint) {
         let i = joint.index();
-        if self.present[i] && self.sites[i].is_none() {
+        if self.skeleton.contains(joint) && self.sites[i].is_none() {
             self.sites[i] = Some(Site {
                 positions: [DVec3::ZERO; 2],
                 times: [0.0; 2],
@@ -193,9 +184,11 @@ impl AccelerationTilt {
         }
     }
 
-    /// The time constant of the filter low-pass it models, seconds.
-    pub fn time_constant(&self) -> f64 {
-        self.tau
+    /// Whether it models the tilt of a sensor fused by `kind` (a filter whose
+    /// accelerometer low-pass has its time constant,
+    /// [`FilterKind::accelerometer_time_constant`]).
+    pub fn models(&self, kind: FilterKind) -> bool {
+        kind.accelerometer_time_constant() == Some(self.tau)
     }
 
     /// Whether `joint`'s segment is tracked.
@@ -223,21 +216,16 @@ impl AccelerationTilt {
         if self.sites.iter().all(Option::is_none) {
             return;
         }
-        // Joint positions from the solved rotations (parents come first).
-        let mut at = [Vec3::ZERO; Joint::COUNT];
+        let frame = self.skeleton.forward_kinematics(&body.pose);
         for joint in Joint::ALL {
             let i = joint.index();
-            if !self.present[i] {
+            let Some(site) = &mut self.sites[i] else {
                 continue;
-            }
-            at[i] = match self.parents[i] {
-                Some(p) => at[p.index()] + body.world[p.index()] * self.offsets[i],
-                None => body.pose.root_position,
             };
-        }
-        for (i, site) in self.sites.iter_mut().enumerate() {
-            let Some(site) = site else { continue };
-            let p = (at[i] + body.world[i] * self.sites_in_bone[i]).as_dvec3();
+            let (Some(at), Some(turn)) = (frame.position(joint), frame.rotation(joint)) else {
+                continue;
+            };
+            let p = (at + turn * self.sites_in_bone[i]).as_dvec3();
             if !p.is_finite() {
                 continue;
             }
