@@ -37,6 +37,14 @@ impl AccelerationTilt {
     pub fn on(self) -> bool {
         self == AccelerationTilt::Body
     }
+
+    /// Its name on the command line (`body`, `off`).
+    pub fn name(self) -> &'static str {
+        match self {
+            AccelerationTilt::Body => "body",
+            AccelerationTilt::Off => "off",
+        }
+    }
 }
 
 /// `--force` as the library's choice for existing outputs.

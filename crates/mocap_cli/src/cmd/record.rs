@@ -320,12 +320,7 @@ fn truth_report(
             sensors: format!("{:?}", args.mode).to_lowercase(),
             root_motion: args.root_motion.name().to_owned(),
             smoothing: args.smoothing.name().to_owned(),
-            acceleration_tilt: if args.acceleration_tilt.on() {
-                "body"
-            } else {
-                "off"
-            }
-            .to_owned(),
+            acceleration_tilt: args.acceleration_tilt.name().to_owned(),
             looping,
             seed: args.seed,
             rate_hz: args.rate,
