@@ -1,7 +1,8 @@
 //! Decoder throughput for both wire protocols, per core.
 //!
-//! Criterion measures MB/s; afterwards the bench prints samples/s and the ratio to what one
-//! 115200-baud 8N1 link can carry (11 520 B/s). Target: ≥ 10 000× for both protocols, so
+//! Criterion measures MB/s; afterwards the bench prints samples/s (the median round of a
+//! second of rounds) and the ratio to what one 115200-baud 8N1 link can carry
+//! (11 520 B/s). Target: ≥ 10 000× for both protocols, so
 //! decoding is never what limits how many sensors a host can take. `+gates` is the same
 //! stream through [`GatedDecoder`], what a live link runs (the plausibility gates judge
 //! every orientation); it has the same target.
@@ -106,15 +107,20 @@ fn main() {
                 expected,
                 "the stream must decode completely"
             );
+            // The median of one second of rounds, each timed on its own: a mean over the
+            // second let a moment of load elsewhere on the machine move the figure by
+            // a third between runs.
             let start = Instant::now();
-            let mut rounds = 0u32;
+            let mut rounds = Vec::new();
             while start.elapsed() < Duration::from_secs(1) {
+                let round = Instant::now();
                 black_box(f(*protocol, black_box(wire)));
-                rounds += 1;
+                rounds.push(round.elapsed().as_secs_f64());
             }
-            let secs = start.elapsed().as_secs_f64();
-            let bytes_per_s = wire.len() as f64 * f64::from(rounds) / secs;
-            let samples_per_s = *n as f64 * f64::from(rounds) / secs;
+            rounds.sort_by(f64::total_cmp);
+            let secs = rounds[rounds.len() / 2];
+            let bytes_per_s = wire.len() as f64 / secs;
+            let samples_per_s = *n as f64 / secs;
             let ratio = bytes_per_s / LINK_BYTES_PER_S;
             println!(
                 "  {:<13} {:>8.1} MB/s {:>12.0} samples/s {:>9.0}x link capacity (target >= 10000x: {})",
