@@ -105,14 +105,18 @@ pub(crate) fn calibrate(
     mut actors: ActorQuery,
     samples: MessageReader<SensorSample>,
     readings: Res<SensorReadings>,
+    links: Option<ResMut<crate::ingest::MocapLinks>>,
 ) {
-    handle_requests(
+    let started = handle_requests(
         &mut commands,
         &mut starts,
         &mut resets,
         &mut actors,
         &readings,
     );
+    if started && let Some(mut links) = links {
+        links.call_for_calibration();
+    }
     run_calibrations(&mut commands, samples, &mut actors, &readings);
 }
 
@@ -132,7 +136,8 @@ fn handle_requests(
     resets: &mut MessageReader<ResetHeading>,
     actors: &mut ActorQuery,
     readings: &SensorReadings,
-) {
+) -> bool {
+    let mut started = false;
     for StartCalibration { actor: entity } in starts.read().copied() {
         let Ok((_, actor, _)) = actors.get(entity) else {
             warn!("mocap: StartCalibration for {entity}, which is not a MocapActor");
@@ -156,6 +161,7 @@ fn handle_requests(
             .insert(CalibrationInProgress { session, clock });
         crate::announce(commands, CalibrationStarted { entity });
         info!("mocap: calibration started for {entity}: stand in a T-pose");
+        started = true;
     }
     for ResetHeading { actor: entity } in resets.read().copied() {
         let Ok((_, mut actor, _)) = actors.get_mut(entity) else {
@@ -180,6 +186,7 @@ fn handle_requests(
         let sensors = reset_heading(cal, &current);
         crate::announce(commands, HeadingReset { entity, sensors });
     }
+    started
 }
 
 /// Feeds this frame's samples to running calibrations and finishes them.

@@ -77,6 +77,22 @@ pub struct MocapLinks {
 }
 
 impl MocapLinks {
+    /// A calibration starts: serial links send their start byte again (streaming sensors
+    /// ignore it; `mocap simulate --pty` takes it as the call to do the calibration poses
+    /// again), and the built-in simulated actor moves into the T-pose and does the poses
+    /// again, as a person asked to would, unless it is in them already
+    /// ([`mocap_core::sim::Timeline::recall`]).
+    pub(crate) fn call_for_calibration(&mut self) {
+        if let Some(ingest) = &self.ingest {
+            ingest.resend_start_bytes();
+        }
+        if let Some(sim) = &mut self.sim
+            && sim.stream.recall_prelude()
+        {
+            info!("mocap: the simulated actor moves into the T-pose for the calibration");
+        }
+    }
+
     /// Name of a link (port path, `sim/link0`, `injected/…`).
     pub fn link_name(&self, link: u16) -> Option<&str> {
         self.names.get(usize::from(link)).map(String::as_str)

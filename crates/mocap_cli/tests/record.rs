@@ -390,3 +390,82 @@ fn real_links_over_pseudo_terminals_calibrate_and_record() {
     assert_eq!(bvh.frame_time(), 0.01);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_host_that_connects_while_the_simulated_actor_dances_gets_the_calibration_poses() {
+    assert_clip_present();
+    let dir = temp_dir("called");
+    let links = dir.join("links");
+    let mut sim = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--loop",
+            "--duration",
+            "40",
+            "--t-pose",
+            "1",
+            "--to-ski",
+            "0.5",
+            "--ski",
+            "2",
+            "--to-clip",
+            "0.5",
+            "--link-dir",
+            links.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(sim.stdout.take().unwrap());
+    let mut line = String::new();
+    for _ in 0..5 {
+        line.clear();
+        stdout.read_line(&mut line).unwrap();
+        assert!(line.starts_with("link "), "{line}");
+    }
+    let ports: Vec<String> = (0..5)
+        .map(|l| {
+            links
+                .join(format!("link{l}"))
+                .to_string_lossy()
+                .into_owned()
+        })
+        .collect();
+    // A first host starts the actor and leaves once it dances (its 4 s prelude is over).
+    let o = Command::new(MOCAP)
+        .arg("monitor")
+        .args(&ports)
+        .args(["--duration", "6", "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    // A second host calibrates with the default 3 s countdown: the actor, called by its
+    // start bytes, moves into the T-pose and does the poses, so the first attempt works.
+    let out = dir.join("take.bvh");
+    let mut args: Vec<String> = vec!["record".into()];
+    for p in &ports {
+        args.push("--port".into());
+        args.push(p.clone());
+    }
+    args.extend(["--duration", "2", "--out"].iter().map(|s| s.to_string()));
+    args.push(out.to_string_lossy().into_owned());
+    let o = Command::new(MOCAP).args(&args).output().unwrap();
+    let _ = sim.kill();
+    let sim_out = sim.wait_with_output().unwrap();
+    let msg = text(&o);
+    assert!(o.status.success(), "{msg}");
+    assert!(msg.contains("calibrated (10 sensors, TwoPose)"), "{msg}");
+    assert!(!msg.contains("calibration failed"), "{msg}");
+    let said = String::from_utf8_lossy(&sim_out.stderr);
+    assert_eq!(
+        said.matches("the host called for a calibration").count(),
+        1,
+        "{said}"
+    );
+    assert_eq!(read_back(&out).frame_count(), 200);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -53,7 +53,7 @@ pub use vmc::{VmcReceiver, VmcSender};
 use crossbeam_channel::{Receiver, Sender};
 use mocap_core::sample::DecodedSample;
 use stats::LinkAccumulator;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
@@ -127,6 +127,9 @@ pub struct Ingest {
     rx: Receiver<IngestEvent>,
     links: Vec<LinkHandle>,
     next_id: u16,
+    /// Bumped by [`Ingest::resend_start_bytes`]; every link thread sends its start byte
+    /// again when it sees a new value.
+    start_requests: Arc<AtomicU64>,
 }
 
 impl Ingest {
@@ -139,7 +142,18 @@ impl Ingest {
             rx,
             links: Vec::new(),
             next_id: 0,
+            start_requests: Arc::new(AtomicU64::new(0)),
         }
+    }
+
+    /// Sends every open link's start byte again (each within one read timeout; links
+    /// without a start byte send nothing). The thesis firmware and ours read the host only
+    /// before they stream, so a streaming sensor ignores it; the simulated suit (`mocap
+    /// simulate --pty`) takes it as the host's call to calibrate and performs the
+    /// calibration poses again. The CLI's and the plugin's calibrations send it when they
+    /// start.
+    pub fn resend_start_bytes(&self) {
+        self.start_requests.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Starts a reader thread for `link`.
@@ -157,6 +171,7 @@ impl Ingest {
             stats: stats.clone(),
             stop: stop.clone(),
             tx: self.tx.clone(),
+            start_requests: self.start_requests.clone(),
         };
         let thread = match std::thread::Builder::new()
             .name(format!("mocap-link-{}", id.0))

@@ -16,7 +16,7 @@ use mocap_core::panic_message::panic_message;
 use mocap_core::protocol::GatedDecoder;
 use std::io::{self, Read, Write};
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -26,6 +26,8 @@ pub(crate) struct LinkWorker {
     pub(crate) stats: Arc<Mutex<LinkAccumulator>>,
     pub(crate) stop: Arc<AtomicBool>,
     pub(crate) tx: Sender<IngestEvent>,
+    /// [`crate::Ingest::resend_start_bytes`]'s count.
+    pub(crate) start_requests: Arc<AtomicU64>,
 }
 
 /// Locks a stats mutex, recovering it if a panicking holder poisoned it (stats stay usable).
@@ -128,17 +130,13 @@ impl LinkWorker {
         state.decoder.reset_partial();
         lock(&self.stats).on_connected(Instant::now());
         self.event(LinkEvent::Connected { link: self.id });
-        if let Some(b) = self.config.start_byte
-            && let Err(e) = port.write_all(&[b]).and_then(|()| port.flush())
-        {
-            let err = LinkError::Lost {
-                port: self.config.port.clone(),
-                message: format!("sending the start byte: {e}"),
-            };
+        // Requests made before this connection are answered by this start byte.
+        let mut requests = self.start_requests.load(Ordering::Relaxed);
+        if let Err(err) = self.send_start_byte(&mut port) {
             self.lose(err);
             return;
         }
-        match self.read_until_lost(&mut port, state, epoch) {
+        match self.read_until_lost(&mut port, state, epoch, &mut requests) {
             Some(err @ LinkError::Silent { .. }) => {
                 // Still silent after the next reopen: wait longer before the one after.
                 state.silence = state.silence.map(|d| (d * 2).min(MAX_SILENCE_BACKOFF));
@@ -156,12 +154,20 @@ impl LinkWorker {
         port: &mut serialport::TTYPort,
         state: &mut Reconnect,
         epoch: Instant,
+        requests: &mut u64,
     ) -> Option<LinkError> {
         let mut buf = [0u8; 4096];
         let mut warned_garbage = false;
         let mut batch: Vec<ReceivedSample> = Vec::with_capacity(64);
         let mut last_byte = Instant::now();
         while !self.stopped() {
+            let asked = self.start_requests.load(Ordering::Relaxed);
+            if asked != *requests {
+                *requests = asked;
+                if let Err(err) = self.send_start_byte(port) {
+                    return Some(err);
+                }
+            }
             let n = match port.read(&mut buf) {
                 Ok(0) => return Some(self.lost("device hung up")),
                 Ok(n) => n,
@@ -228,6 +234,19 @@ impl LinkWorker {
         None
     }
 
+    /// Sends the configured start byte, if any.
+    fn send_start_byte(&self, port: &mut serialport::TTYPort) -> Result<(), LinkError> {
+        let Some(b) = self.config.start_byte else {
+            return Ok(());
+        };
+        port.write_all(&[b])
+            .and_then(|()| port.flush())
+            .map_err(|e| LinkError::Lost {
+                port: self.config.port.clone(),
+                message: format!("sending the start byte: {e}"),
+            })
+    }
+
     fn lost(&self, message: &str) -> LinkError {
         LinkError::Lost {
             port: self.config.port.clone(),
@@ -285,6 +304,7 @@ mod tests {
             ))),
             stop: Arc::new(AtomicBool::new(false)),
             tx,
+            start_requests: Arc::new(AtomicU64::new(0)),
         }
     }
 

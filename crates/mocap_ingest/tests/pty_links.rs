@@ -228,6 +228,35 @@ fn memory_stays_bounded_when_nobody_drains() {
 }
 
 #[test]
+fn a_new_calibration_sends_the_start_byte_again() {
+    // Two links: one streaming, one whose start byte is still unread (a request made
+    // before a link connects is answered by its connection's start byte alone).
+    let mut a = PtyLink::open().unwrap();
+    let mut b = PtyLink::open().unwrap();
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(a.path().to_string_lossy().into_owned()));
+    assert_eq!(a.wait_for_start(Duration::from_secs(5)), Some(b's'));
+    // Nothing more until asked.
+    assert_eq!(a.wait_for_start(Duration::from_millis(300)), None);
+    ingest.resend_start_bytes();
+    ingest.add_link(LinkConfig::new(b.path().to_string_lossy().into_owned()));
+    // Within a read timeout or so on the open link; once on the new one.
+    assert_eq!(a.wait_for_start(Duration::from_secs(2)), Some(b's'));
+    assert_eq!(b.wait_for_start(Duration::from_secs(5)), Some(b's'));
+    assert_eq!(a.wait_for_start(Duration::from_millis(300)), None);
+    assert_eq!(b.wait_for_start(Duration::from_millis(300)), None);
+    // A link without a start byte sends nothing.
+    let mut c = PtyLink::open().unwrap();
+    let mut silent = LinkConfig::new(c.path().to_string_lossy().into_owned());
+    silent.start_byte = None;
+    ingest.add_link(silent);
+    std::thread::sleep(Duration::from_millis(300));
+    ingest.resend_start_bytes();
+    assert_eq!(c.wait_for_start(Duration::from_millis(500)), None);
+    assert_eq!(a.wait_for_start(Duration::from_secs(2)), Some(b's'));
+}
+
+#[test]
 fn garbage_at_the_wrong_baud_rate_is_reported() {
     let mut pty = PtyLink::open().unwrap();
     let path = pty.path().to_string_lossy().into_owned();

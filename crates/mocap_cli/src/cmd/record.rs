@@ -578,6 +578,9 @@ fn ports(
             if failures >= 3 {
                 bail!("calibration failed three times; check the sensors and the poses");
             }
+            // A new attempt: the start byte again (sensors that stream ignore it; the
+            // simulated suit takes it as the call to do the poses again).
+            ingest.resend_start_bytes();
         }
         session.end_frame();
         if let Some(r) = session.recorder()

@@ -126,8 +126,10 @@ pub struct SimulateArgs {
     /// Length of an outage, seconds.
     #[arg(long, default_value_t = 1.0, value_parser = crate::cmd::values::non_negative_seconds)]
     outage_duration: f64,
-    /// Prelude: seconds standing still in T-pose.
-    #[arg(long, default_value_t = 3.0, value_parser = crate::cmd::values::non_negative_seconds)]
+    /// Prelude: seconds standing still in T-pose (the default covers a host's 3-s
+    /// countdown and 1-s capture counted from when it connects). A host that calibrates
+    /// again later sends its start byte again, and the actor does the poses again.
+    #[arg(long, default_value_t = 5.0, value_parser = crate::cmd::values::non_negative_seconds)]
     t_pose: f64,
     /// Prelude: seconds moving from T-pose to the ski pose.
     #[arg(long, default_value_t = 1.5, value_parser = crate::cmd::values::non_negative_seconds)]
@@ -261,8 +263,26 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         {
             break;
         }
-        for link in &mut links {
-            link.poll_start();
+        let mut called = None;
+        for (i, link) in links.iter_mut().enumerate() {
+            if link.poll_start() && called.is_none() {
+                called = Some(i);
+            }
+        }
+        // A start byte after the actor started: a host started a calibration, or a new
+        // host connected. The actor does the calibration poses again, as a person would,
+        // unless it is in them already (`Timeline::recall`: the first half second, with
+        // the start bytes that start a suit's links, and a T-pose held 4 s more are);
+        // the start bytes of one call, one per link, make one call.
+        if let Some(i) = called
+            && stream.recall_prelude()
+            && !args.json
+        {
+            eprintln!(
+                "link {i}: the host called for a calibration; the actor moves into the T-pose \
+                 (at {:.1} s)",
+                stream.suit().time()
+            );
         }
         if !pacer.due(links.iter().any(|l| l.streaming)) {
             continue;
@@ -317,11 +337,13 @@ impl Link {
         }
     }
 
-    /// Non-blocking check for the start byte.
-    fn poll_start(&mut self) {
-        if !self.streaming && self.pty.wait_for_start(Duration::ZERO).is_some() {
-            self.streaming = true;
-        }
+    /// Non-blocking check for a start byte (the first starts streaming; later ones are a
+    /// host's call to calibrate again, [`mocap_ingest::Ingest::resend_start_bytes`]);
+    /// returns whether one came.
+    fn poll_start(&mut self) -> bool {
+        let came = self.pty.wait_for_start(Duration::ZERO).is_some();
+        self.streaming |= came;
+        came
     }
 }
 

@@ -51,6 +51,11 @@ impl ReceivedSuit {
         self.stream.suit()
     }
 
+    /// Calls the actor to the calibration poses again, now ([`Suit::recall_prelude`]).
+    pub fn recall_prelude(&mut self) -> bool {
+        self.stream.recall_prelude()
+    }
+
     /// Advances one tick: `sink(link, result)` gets every sample decoded and accepted on
     /// each link, or why a line was refused, link by link in arrival order. Returns the
     /// tick's time (seconds on the suit's clock), which is also the samples' arrival time.

@@ -40,6 +40,11 @@ impl SuitStream {
         &self.suit
     }
 
+    /// Calls the actor to the calibration poses again, now ([`Suit::recall_prelude`]).
+    pub fn recall_prelude(&mut self) -> bool {
+        self.suit.recall_prelude()
+    }
+
     /// How many links.
     pub fn link_count(&self) -> usize {
         self.encoders.len()

@@ -281,6 +281,13 @@ impl Suit {
         1.0 / self.config.rate_hz
     }
 
+    /// Calls the actor to the calibration poses again, now (the host started a
+    /// calibration: [`Timeline::recall`]); returns whether the call was taken.
+    pub fn recall_prelude(&mut self) -> bool {
+        let t = self.time();
+        self.timeline.recall(t)
+    }
+
     /// `true` once a non-looping clip has ended.
     pub fn finished(&self) -> bool {
         self.timeline.finished(self.time())

@@ -204,7 +204,30 @@ pub struct Timeline {
     ski: Pose,
     clip: PoseClip,
     looping: bool,
+    /// The latest calls for the calibration poses ([`Timeline::recall`]), oldest first:
+    /// at most the last two (the one before is needed while the last one's move lasts).
+    recalls: Vec<Recall>,
 }
+
+/// A call for the calibration poses again: from `at`, the actor moves into the T-pose
+/// over [`RECALL_MOVE`] seconds, then performs `prelude` and the clip from its start, all
+/// moved horizontally by `shift` (to where the actor was).
+#[derive(Clone, Copy, Debug)]
+struct Recall {
+    at: f64,
+    shift: glam::Vec3,
+    prelude: Prelude,
+}
+
+/// Calls in the first this many seconds are the host starting the actor (one start byte
+/// per link, the first of which started it), not a call to do the poses again.
+pub const RECALL_GRACE: f64 = 0.5;
+/// Seconds a recalled actor takes to move from where it is into the T-pose.
+pub const RECALL_MOVE: f64 = 1.0;
+/// Seconds a recalled actor holds the T-pose at least: a host's calibration counts down
+/// 3 s (the CLI's and the plugin's default) and then captures 1 s from when it called,
+/// which this covers with a second to spare after the move.
+pub const RECALL_T_POSE: f64 = 5.0;
 
 impl Timeline {
     /// Prelude, then `clip`, on `skeleton`. The prelude stands where the clip starts
@@ -229,7 +252,49 @@ impl Timeline {
             ski,
             clip,
             looping,
+            recalls: Vec::new(),
         }
+    }
+
+    /// Calls the actor to the calibration poses again at time `at` (seconds from the
+    /// start, not before the previous call): as a person does when the host starts a
+    /// calibration, it moves from wherever it is into the T-pose over [`RECALL_MOVE`]
+    /// seconds (blending out of its motion, so velocity stays continuous), holds it for
+    /// the prelude's T-pose time but at least [`RECALL_T_POSE`], does the rest of the
+    /// prelude, and plays the clip again from its start, where it now stands. A call is
+    /// not needed, and ignored, while the actor holds the T-pose with at least
+    /// `RECALL_T_POSE − RECALL_MOVE` seconds of it left; one in the first
+    /// [`RECALL_GRACE`] seconds (the host starting the actor), within [`RECALL_MOVE`] of
+    /// the previous call, or before it, is ignored too. Returns whether this one was taken.
+    pub fn recall(&mut self, at: f64) -> bool {
+        if !at.is_finite() || self.recalls.last().is_some_and(|r| at < r.at + RECALL_MOVE) {
+            return false;
+        }
+        let (since, hold) = match self.recalls.last() {
+            Some(r) => (at - r.at - RECALL_MOVE, r.prelude.t_pose_hold),
+            None if at < RECALL_GRACE => return false,
+            None => (at, self.prelude.t_pose_hold),
+        };
+        if (0.0..hold).contains(&since) && hold - since >= RECALL_T_POSE - RECALL_MOVE {
+            return false;
+        }
+        let here = self.pose_at(at).root_position;
+        let start = self.clip.sample(0.0).root_position;
+        let shift = glam::Vec3::new(here.x - start.x, 0.0, here.z - start.z);
+        let prelude = Prelude {
+            t_pose_hold: self.prelude.t_pose_hold.max(RECALL_T_POSE),
+            ..self.prelude
+        };
+        self.recalls.push(Recall { at, shift, prelude });
+        if self.recalls.len() > 2 {
+            self.recalls.remove(0);
+        }
+        true
+    }
+
+    /// When the latest call for the calibration poses was made, if any.
+    pub fn last_recall(&self) -> Option<f64> {
+        self.recalls.last().map(|r| r.at)
     }
 
     /// The prelude's timings.
@@ -252,9 +317,13 @@ impl Timeline {
         self.clip_start() + self.clip.duration()
     }
 
-    /// `true` once a non-looping timeline has played its clip to the end.
+    /// `true` once a non-looping timeline has played its clip to the end (after the
+    /// latest call for the calibration poses, if any).
     pub fn finished(&self, t: f64) -> bool {
-        !self.looping && t > self.duration()
+        let end = self.recalls.last().map_or(self.duration(), |r| {
+            r.at + RECALL_MOVE + r.prelude.duration() + self.clip.duration()
+        });
+        !self.looping && t > end
     }
 
     /// The clip extended before its first frame (`before < 0`) with its initial velocity,
@@ -281,12 +350,36 @@ impl Timeline {
 
     /// The pose at time `t` (seconds from the start of the prelude).
     pub fn pose_at(&self, t: f64) -> Pose {
-        let p = &self.prelude;
+        self.pose_with(&self.recalls, t)
+    }
+
+    /// The pose at `t` with only the calls `recalls` made.
+    fn pose_with(&self, recalls: &[Recall], t: f64) -> Pose {
+        match recalls.split_last() {
+            Some((r, earlier)) if t >= r.at => {
+                let u = t - r.at;
+                if u < RECALL_MOVE {
+                    let mut t_pose = self.t_pose;
+                    t_pose.root_position += r.shift;
+                    self.pose_with(earlier, t)
+                        .interpolate(&t_pose, ease(u / RECALL_MOVE))
+                } else {
+                    self.performed(&r.prelude, r.shift, u - RECALL_MOVE)
+                }
+            }
+            Some((_, earlier)) => self.pose_with(earlier, t),
+            None => self.performed(&self.prelude, glam::Vec3::ZERO, t),
+        }
+    }
+
+    /// `prelude` then the clip, moved horizontally by `shift`, at `t` seconds from the
+    /// prelude's start.
+    fn performed(&self, p: &Prelude, shift: glam::Vec3, t: f64) -> Pose {
         let t1 = p.t_pose_hold;
         let t2 = t1 + p.to_ski;
         let t3 = t2 + p.ski_hold;
         let t4 = t3 + p.to_clip;
-        if t < t1 {
+        let mut pose = if t < t1 {
             self.t_pose
         } else if t < t2 {
             self.t_pose
@@ -296,13 +389,15 @@ impl Timeline {
         } else if t < t4 {
             self.ski
                 .interpolate(&self.lead_in(t - t4), ease((t - t3) / p.to_clip))
+        } else if self.looping {
+            looped_clip_pose(&self.clip, t - t4)
         } else {
-            if self.looping {
-                looped_clip_pose(&self.clip, t - t4)
-            } else {
-                self.clip.sample(t - t4)
-            }
+            self.clip.sample(t - t4)
+        };
+        if shift != glam::Vec3::ZERO {
+            pose.root_position += shift;
         }
+        pose
     }
 }
 
@@ -418,5 +513,94 @@ mod tests {
             ) < 1e-4
         );
         assert!(tl.finished(tl.duration() + 0.1));
+    }
+
+    #[test]
+    fn a_recalled_actor_moves_smoothly_into_the_t_pose_does_the_poses_and_dances_again() {
+        let body = Skeleton::humanoid(1.75).unwrap();
+        // A clip that walks 1 m along +X with a swinging forearm.
+        let poses: Vec<Pose> = (0..40)
+            .map(|k| {
+                let mut p = body.rest_pose();
+                p.root_position.x += k as f32 * 0.025;
+                p.set_rotation(
+                    Joint::LeftLowerArm,
+                    Quat::from_rotation_y((k as f32 * 0.1).sin()),
+                );
+                p
+            })
+            .collect();
+        let clip = PoseClip::new(0.05, poses).unwrap();
+        let plain = Timeline::new(&body, clip.clone(), Prelude::default(), true);
+        let mut tl = plain.clone();
+        // In its first T-pose hold with 2 s left (< 4 s): the call is taken…
+        assert!(tl.clone().recall(1.0));
+        // … but not in the first half second (the host starting the suit's links).
+        assert!(!tl.clone().recall(0.2));
+        // … but not while it holds a T-pose for more than 4 s yet.
+        let long = Prelude {
+            t_pose_hold: 5.0,
+            ..Prelude::default()
+        };
+        let mut fresh = Timeline::new(&body, clip.clone(), long, true);
+        assert!(!fresh.recall(0.5));
+        assert!(fresh.recall(1.5));
+        // Dancing at 10.2 s (the clip started at 9 s): called.
+        let at = 10.2;
+        assert!(tl.recall(at));
+        assert_eq!(tl.last_recall(), Some(at));
+        // The calls of one request (one start byte per link) make one.
+        assert!(!tl.recall(at + 0.1));
+        // Before the call nothing changed.
+        for t in [0.0, 4.0, 9.5, 10.19] {
+            assert_eq!(tl.pose_at(t), plain.pose_at(t));
+        }
+        // Smooth through the call and the move: no jump, and velocity continuous at the
+        // call (the move blends out of the motion).
+        let mut t = at - 0.5;
+        while t < at + RECALL_MOVE + 1.0 {
+            let (a, b) = (tl.pose_at(t), tl.pose_at(t + 0.01));
+            assert!((a.root_position - b.root_position).length() < 0.01, "{t}");
+            for j in Joint::ALL {
+                assert!(
+                    angle_between(a.rotation(j), b.rotation(j)) < 0.05,
+                    "jump at {t} in {j}"
+                );
+            }
+            t += 0.01;
+        }
+        let h = 1e-3;
+        let speed = |tl: &Timeline, t: f64| {
+            (tl.pose_at(t + h).root_position - tl.pose_at(t - h).root_position) / (2.0 * h as f32)
+        };
+        assert!((speed(&tl, at + h) - speed(&plain, at - h)).length() < 0.02);
+        // In the T-pose where it stood, for at least RECALL_T_POSE.
+        let here = plain.pose_at(at).root_position;
+        let held = tl.pose_at(at + RECALL_MOVE + 0.01);
+        assert_eq!(held, tl.pose_at(at + RECALL_MOVE + RECALL_T_POSE - 0.01));
+        assert!((held.root_position.x - here.x).abs() < 1e-5);
+        assert!((held.root_position.z - here.z).abs() < 1e-5);
+        for j in Joint::ALL {
+            assert!(angle_between(held.rotation(j), body.rest_pose().rotation(j)) < 1e-6);
+        }
+        // Then the ski pose, and the clip from its start, carried on from there.
+        let p = tl.prelude;
+        let ski_at = at + RECALL_MOVE + RECALL_T_POSE + p.to_ski + 0.5 * p.ski_hold;
+        assert_eq!(
+            tl.pose_at(ski_at).rotations(),
+            plain.pose_at(5.0).rotations()
+        );
+        let clip_at = at + RECALL_MOVE + RECALL_T_POSE + p.to_ski + p.ski_hold + p.to_clip;
+        let again = tl.pose_at(clip_at + 0.3);
+        assert_eq!(again.rotations(), plain.pose_at(9.3).rotations());
+        let moved = again.root_position - plain.pose_at(9.3).root_position;
+        assert!((moved.x - (here.x - plain.pose_at(9.0).root_position.x)).abs() < 1e-5);
+        // A second call during the recalled dance is taken too.
+        assert!(tl.recall(clip_at + 2.0));
+        let ended = Timeline::new(&body, clip, Prelude::default(), false);
+        let mut called = ended.clone();
+        assert!(called.recall(9.5));
+        assert!(ended.finished(12.0) && !called.finished(12.0));
+        assert!(called.finished(9.5 + RECALL_MOVE + 5.0 + 1.5 + 3.0 + 1.5 + 2.0 + 0.1));
     }
 }
