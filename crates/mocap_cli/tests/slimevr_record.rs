@@ -88,7 +88,7 @@ fn simulated_trackers_calibrate_and_record() {
         }
     };
     let sim = Command::new(MOCAP)
-        .args(["simulate", "--clip", CLIP, "--slimevr"])
+        .args(["simulate", "--clip", CLIP, "--t-pose", "3", "--slimevr"])
         .arg(format!("127.0.0.1:{port}"))
         .output()
         .unwrap();
@@ -114,6 +114,7 @@ fn simulated_trackers_calibrate_and_record() {
     let bvh = Bvh::parse(std::fs::read(&take).unwrap()).unwrap();
     assert_eq!(bvh.frame_count(), 800);
     let (skeleton, clip) = load_clip(&std::fs::read(CLIP).unwrap(), 1.75).unwrap();
+    // The prelude the suit played (`--t-pose 3`: the in-process default).
     let truth = Timeline::new(&skeleton, clip, Prelude::default(), false);
     // The suit's clock starts when its first tracker is answered, ours with the first
     // orientation: the same instant to a few milliseconds. Find it (±0.1 s).

@@ -68,6 +68,10 @@ fn suit_through_vmc_out_and_in_matches_the_suits_own_take() {
             "--json",
             "--decimals",
             "4",
+            // The in-process suit's prelude (`mocap simulate` holds its T-pose 5 s for
+            // hosts that calibrate when they connect).
+            "--t-pose",
+            "3",
             "--vmc-rate",
             "100",
             "--vmc",
