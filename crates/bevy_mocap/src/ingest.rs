@@ -77,14 +77,14 @@ pub struct MocapLinks {
 }
 
 impl MocapLinks {
-    /// A calibration starts: serial links send their start byte again (streaming sensors
-    /// ignore it; `mocap simulate --pty` takes it as the call to do the calibration poses
-    /// again), and the built-in simulated actor moves into the T-pose and does the poses
-    /// again, as a person asked to would, unless it is in them already
-    /// ([`mocap_core::sim::Timeline::recall`]).
+    /// A calibration starts: serial links send the calibration call
+    /// ([`mocap_ingest::Ingest::call_for_calibration`]: streaming sensors leave it unread;
+    /// `mocap simulate --pty` does the calibration poses), and the built-in simulated
+    /// actor moves into the T-pose and does the poses, as a person asked to would, unless
+    /// it is in them already ([`mocap_core::sim::Timeline::recall`]).
     pub(crate) fn call_for_calibration(&mut self) {
         if let Some(ingest) = &self.ingest {
-            ingest.resend_start_bytes();
+            ingest.call_for_calibration();
         }
         if let Some(sim) = &mut self.sim
             && sim.stream.recall_prelude()

@@ -443,8 +443,9 @@ fn a_host_that_connects_while_the_simulated_actor_dances_gets_the_calibration_po
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    // A second host calibrates with the default 3 s countdown: the actor, called by its
-    // start bytes, moves into the T-pose and does the poses, so the first attempt works.
+    // A second host calibrates with the default 3 s countdown: the actor, called by the
+    // calibration call its links send when they connect, moves into the T-pose and does
+    // the poses, so the first attempt works.
     let out = dir.join("take.bvh");
     let mut args: Vec<String> = vec!["record".into()];
     for p in &ports {

@@ -7,6 +7,12 @@ use std::time::Duration;
 /// starts on any byte; ours too).
 pub const DEFAULT_START_BYTE: u8 = b's';
 
+/// The byte the host sends when a calibration starts ([`crate::Ingest::call_for_calibration`]):
+/// a sensor still waiting to start takes it as its start byte, one that streams leaves
+/// it unread (the firmware reads the host only before it streams), and the simulated
+/// suit (`mocap simulate --pty`) takes it as the call to do the calibration poses.
+pub const CALIBRATION_CALL_BYTE: u8 = b'c';
+
 /// How long an open link may stay silent before it is reported lost and reopened.
 pub const DEFAULT_SILENCE_TIMEOUT: Duration = Duration::from_secs(2);
 
@@ -21,6 +27,9 @@ pub struct LinkConfig {
     pub protocol: Protocol,
     /// Byte sent after every (re)open to start streaming; `None` sends nothing.
     pub start_byte: Option<u8>,
+    /// Byte sent when a calibration starts ([`CALIBRATION_CALL_BYTE`]); `None` sends
+    /// nothing.
+    pub call_byte: Option<u8>,
     /// How long one blocking read waits before the thread checks whether it should stop.
     pub read_timeout: Duration,
     /// First wait before reopening a lost link; doubles up to `max_backoff`.
@@ -38,7 +47,7 @@ pub struct LinkConfig {
 
 impl LinkConfig {
     /// A link on `port` with the thesis' settings: 115200 baud, text protocol, start byte
-    /// [`DEFAULT_START_BYTE`], 100 ms read timeout, reconnect backoff 100 ms → 2 s,
+    /// [`DEFAULT_START_BYTE`], calibration call [`CALIBRATION_CALL_BYTE`], 100 ms read timeout, reconnect backoff 100 ms → 2 s,
     /// reopened after [`DEFAULT_SILENCE_TIMEOUT`] without a byte, default gates.
     pub fn new(port: impl Into<String>) -> Self {
         LinkConfig {
@@ -46,6 +55,7 @@ impl LinkConfig {
             baud: 115_200,
             protocol: Protocol::Text,
             start_byte: Some(DEFAULT_START_BYTE),
+            call_byte: Some(CALIBRATION_CALL_BYTE),
             read_timeout: Duration::from_millis(100),
             min_backoff: Duration::from_millis(100),
             max_backoff: Duration::from_secs(2),

@@ -44,7 +44,9 @@ mod stats;
 mod udp;
 pub mod vmc;
 
-pub use config::{DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig};
+pub use config::{
+    CALIBRATION_CALL_BYTE, DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig,
+};
 pub use error::LinkError;
 pub use slimevr::{SlimeConfig, SlimeEvent, SlimeServer};
 pub use stats::{LinkState, LinkStats, SensorStats};
@@ -127,9 +129,9 @@ pub struct Ingest {
     rx: Receiver<IngestEvent>,
     links: Vec<LinkHandle>,
     next_id: u16,
-    /// Bumped by [`Ingest::resend_start_bytes`]; every link thread sends its start byte
-    /// again when it sees a new value.
-    start_requests: Arc<AtomicU64>,
+    /// Bumped by [`Ingest::call_for_calibration`]; every link thread sends its call byte
+    /// once for each new value (after its start byte when it connects).
+    calls: Arc<AtomicU64>,
 }
 
 impl Ingest {
@@ -142,18 +144,19 @@ impl Ingest {
             rx,
             links: Vec::new(),
             next_id: 0,
-            start_requests: Arc::new(AtomicU64::new(0)),
+            calls: Arc::new(AtomicU64::new(0)),
         }
     }
 
-    /// Sends every open link's start byte again (each within one read timeout; links
-    /// without a start byte send nothing). The thesis firmware and ours read the host only
-    /// before they stream, so a streaming sensor ignores it; the simulated suit (`mocap
-    /// simulate --pty`) takes it as the host's call to calibrate and performs the
-    /// calibration poses again. The CLI's and the plugin's calibrations send it when they
-    /// start.
-    pub fn resend_start_bytes(&self) {
-        self.start_requests.fetch_add(1, Ordering::Relaxed);
+    /// A calibration starts: every link sends its call byte ([`LinkConfig::call_byte`],
+    /// [`CALIBRATION_CALL_BYTE`]) within one read timeout, or, if it is not connected yet,
+    /// right after its start byte when it connects (reconnects later send only the start
+    /// byte; a link added after the call does not send it). A streaming sensor leaves it unread (the thesis firmware and ours read the
+    /// host only before they stream); the simulated suit (`mocap simulate --pty`) takes it
+    /// as the host's call to calibrate and performs the calibration poses. The CLI's and
+    /// the plugin's calibrations send it when they start.
+    pub fn call_for_calibration(&self) {
+        self.calls.fetch_add(1, Ordering::Relaxed);
     }
 
     /// Starts a reader thread for `link`.
@@ -171,7 +174,9 @@ impl Ingest {
             stats: stats.clone(),
             stop: stop.clone(),
             tx: self.tx.clone(),
-            start_requests: self.start_requests.clone(),
+            calls: self.calls.clone(),
+            // Calls made before the link was added are not its to answer.
+            calls_sent: std::cell::Cell::new(self.calls.load(Ordering::Relaxed)),
         };
         let thread = match std::thread::Builder::new()
             .name(format!("mocap-link-{}", id.0))

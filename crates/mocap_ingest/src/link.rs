@@ -14,6 +14,7 @@ use crate::{IngestEvent, LinkEvent, LinkId, ReceivedSample};
 use crossbeam_channel::{Sender, TrySendError};
 use mocap_core::panic_message::panic_message;
 use mocap_core::protocol::GatedDecoder;
+use std::cell::Cell;
 use std::io::{self, Read, Write};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -26,8 +27,11 @@ pub(crate) struct LinkWorker {
     pub(crate) stats: Arc<Mutex<LinkAccumulator>>,
     pub(crate) stop: Arc<AtomicBool>,
     pub(crate) tx: Sender<IngestEvent>,
-    /// [`crate::Ingest::resend_start_bytes`]'s count.
-    pub(crate) start_requests: Arc<AtomicU64>,
+    /// [`crate::Ingest::call_for_calibration`]'s count…
+    pub(crate) calls: Arc<AtomicU64>,
+    /// … and how many of them this link has sent (or had no call byte for), across
+    /// reconnects and restarts.
+    pub(crate) calls_sent: Cell<u64>,
 }
 
 /// Locks a stats mutex, recovering it if a panicking holder poisoned it (stats stay usable).
@@ -130,13 +134,16 @@ impl LinkWorker {
         state.decoder.reset_partial();
         lock(&self.stats).on_connected(Instant::now());
         self.event(LinkEvent::Connected { link: self.id });
-        // Requests made before this connection are answered by this start byte.
-        let mut requests = self.start_requests.load(Ordering::Relaxed);
-        if let Err(err) = self.send_start_byte(&mut port) {
+        // The start byte, then a call for a calibration that has not been sent yet (one
+        // made before the link connected; a reconnect sends none again).
+        if let Err(err) = self
+            .send(&mut port, self.config.start_byte, "the start byte")
+            .and_then(|()| self.send_calls(&mut port))
+        {
             self.lose(err);
             return;
         }
-        match self.read_until_lost(&mut port, state, epoch, &mut requests) {
+        match self.read_until_lost(&mut port, state, epoch) {
             Some(err @ LinkError::Silent { .. }) => {
                 // Still silent after the next reopen: wait longer before the one after.
                 state.silence = state.silence.map(|d| (d * 2).min(MAX_SILENCE_BACKOFF));
@@ -154,19 +161,14 @@ impl LinkWorker {
         port: &mut serialport::TTYPort,
         state: &mut Reconnect,
         epoch: Instant,
-        requests: &mut u64,
     ) -> Option<LinkError> {
         let mut buf = [0u8; 4096];
         let mut warned_garbage = false;
         let mut batch: Vec<ReceivedSample> = Vec::with_capacity(64);
         let mut last_byte = Instant::now();
         while !self.stopped() {
-            let asked = self.start_requests.load(Ordering::Relaxed);
-            if asked != *requests {
-                *requests = asked;
-                if let Err(err) = self.send_start_byte(port) {
-                    return Some(err);
-                }
+            if let Err(err) = self.send_calls(port) {
+                return Some(err);
             }
             let n = match port.read(&mut buf) {
                 Ok(0) => return Some(self.lost("device hung up")),
@@ -234,17 +236,32 @@ impl LinkWorker {
         None
     }
 
-    /// Sends the configured start byte, if any.
-    fn send_start_byte(&self, port: &mut serialport::TTYPort) -> Result<(), LinkError> {
-        let Some(b) = self.config.start_byte else {
+    /// Sends `byte`, if any (`what` names it in the error).
+    fn send(
+        &self,
+        port: &mut serialport::TTYPort,
+        byte: Option<u8>,
+        what: &str,
+    ) -> Result<(), LinkError> {
+        let Some(b) = byte else {
             return Ok(());
         };
         port.write_all(&[b])
             .and_then(|()| port.flush())
             .map_err(|e| LinkError::Lost {
                 port: self.config.port.clone(),
-                message: format!("sending the start byte: {e}"),
+                message: format!("sending {what}: {e}"),
             })
+    }
+
+    /// Sends the call byte once if calibration calls came since the last one sent.
+    fn send_calls(&self, port: &mut serialport::TTYPort) -> Result<(), LinkError> {
+        let calls = self.calls.load(Ordering::Relaxed);
+        if calls == self.calls_sent.get() {
+            return Ok(());
+        }
+        self.calls_sent.set(calls);
+        self.send(port, self.config.call_byte, "the calibration call")
     }
 
     fn lost(&self, message: &str) -> LinkError {
@@ -304,7 +321,8 @@ mod tests {
             ))),
             stop: Arc::new(AtomicBool::new(false)),
             tx,
-            start_requests: Arc::new(AtomicU64::new(0)),
+            calls: Arc::new(AtomicU64::new(0)),
+            calls_sent: Cell::new(0),
         }
     }
 

@@ -8,7 +8,8 @@ use mocap_core::protocol::{Protocol, binary, text};
 use mocap_core::sample::{DecodedSample, Payload, SensorId};
 use mocap_ingest::pty::{PtyLink, spawn_paced_writer};
 use mocap_ingest::{
-    Ingest, IngestConfig, IngestEvent, LinkConfig, LinkError, LinkEvent, LinkState, LinkStats,
+    CALIBRATION_CALL_BYTE, DEFAULT_START_BYTE, Ingest, IngestConfig, IngestEvent, LinkConfig,
+    LinkError, LinkEvent, LinkState, LinkStats,
 };
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -228,32 +229,47 @@ fn memory_stays_bounded_when_nobody_drains() {
 }
 
 #[test]
-fn a_new_calibration_sends_the_start_byte_again() {
-    // Two links: one streaming, one whose start byte is still unread (a request made
-    // before a link connects is answered by its connection's start byte alone).
+fn a_calibration_call_is_sent_once_on_every_link_and_never_again_on_reconnect() {
+    let read = |pty: &mut PtyLink, wait: u64| pty.wait_for_start(Duration::from_millis(wait));
+    // Links that nothing is written to: without a silence timeout they stay connected.
+    let quiet = |pty: &PtyLink| {
+        LinkConfig::new(pty.path().to_string_lossy().into_owned()).with_silence_timeout(None)
+    };
     let mut a = PtyLink::open().unwrap();
-    let mut b = PtyLink::open().unwrap();
     let mut ingest = Ingest::new(IngestConfig::default());
-    ingest.add_link(LinkConfig::new(a.path().to_string_lossy().into_owned()));
-    assert_eq!(a.wait_for_start(Duration::from_secs(5)), Some(b's'));
-    // Nothing more until asked.
-    assert_eq!(a.wait_for_start(Duration::from_millis(300)), None);
-    ingest.resend_start_bytes();
-    ingest.add_link(LinkConfig::new(b.path().to_string_lossy().into_owned()));
-    // Within a read timeout or so on the open link; once on the new one.
-    assert_eq!(a.wait_for_start(Duration::from_secs(2)), Some(b's'));
-    assert_eq!(b.wait_for_start(Duration::from_secs(5)), Some(b's'));
-    assert_eq!(a.wait_for_start(Duration::from_millis(300)), None);
-    assert_eq!(b.wait_for_start(Duration::from_millis(300)), None);
-    // A link without a start byte sends nothing.
+    ingest.add_link(quiet(&a));
+    assert_eq!(read(&mut a, 5000), Some(DEFAULT_START_BYTE));
+    // Nothing more until a calibration starts.
+    assert_eq!(read(&mut a, 300), None);
+    ingest.call_for_calibration();
+    // A link added after the call does not answer it.
+    let mut b = PtyLink::open().unwrap();
+    ingest.add_link(quiet(&b));
+    assert_eq!(read(&mut a, 2000), Some(CALIBRATION_CALL_BYTE));
+    assert_eq!(read(&mut b, 5000), Some(DEFAULT_START_BYTE));
+    assert_eq!(read(&mut b, 300), None);
+    // A link without a call byte sends none.
     let mut c = PtyLink::open().unwrap();
-    let mut silent = LinkConfig::new(c.path().to_string_lossy().into_owned());
-    silent.start_byte = None;
+    let mut silent = quiet(&c);
+    silent.call_byte = None;
     ingest.add_link(silent);
-    std::thread::sleep(Duration::from_millis(300));
-    ingest.resend_start_bytes();
-    assert_eq!(c.wait_for_start(Duration::from_millis(500)), None);
-    assert_eq!(a.wait_for_start(Duration::from_secs(2)), Some(b's'));
+    assert_eq!(read(&mut c, 5000), Some(DEFAULT_START_BYTE));
+    // A link that reconnects after 0.4 s of silence: the call once, then on each
+    // reconnect the start byte alone.
+    let mut d = PtyLink::open().unwrap();
+    let d_path = d.path().to_string_lossy().into_owned();
+    ingest.add_link(LinkConfig::new(d_path).with_silence_timeout(Some(Duration::from_millis(400))));
+    assert_eq!(read(&mut d, 5000), Some(DEFAULT_START_BYTE));
+    ingest.call_for_calibration();
+    for pty in [&mut a, &mut b, &mut d] {
+        assert_eq!(read(pty, 2000), Some(CALIBRATION_CALL_BYTE));
+    }
+    assert_eq!(read(&mut c, 500), None);
+    for pty in [&mut a, &mut b] {
+        assert_eq!(read(pty, 300), None);
+    }
+    assert_eq!(read(&mut d, 3000), Some(DEFAULT_START_BYTE));
+    assert_eq!(read(&mut d, 3000), Some(DEFAULT_START_BYTE));
 }
 
 #[test]

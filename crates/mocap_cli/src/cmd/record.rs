@@ -532,6 +532,8 @@ fn ports(
                 .with_protocol(args.protocol),
         );
     }
+    // The calibration starts now: each link calls for it when it connects.
+    ingest.call_for_calibration();
     let skeleton = Skeleton::humanoid(args.height)?;
     let frames = args.duration.map(|d| frames_for(d, args.fps));
     let start = Instant::now();
@@ -578,9 +580,9 @@ fn ports(
             if failures >= 3 {
                 bail!("calibration failed three times; check the sensors and the poses");
             }
-            // A new attempt: the start byte again (sensors that stream ignore it; the
-            // simulated suit takes it as the call to do the poses again).
-            ingest.resend_start_bytes();
+            // A new attempt: the call again (sensors that stream leave it unread; the
+            // simulated suit does the poses again).
+            ingest.call_for_calibration();
         }
         session.end_frame();
         if let Some(r) = session.recorder()

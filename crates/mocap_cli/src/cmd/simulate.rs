@@ -26,6 +26,7 @@ use clap::{Args, ValueEnum};
 use mocap_core::protocol::Protocol;
 use mocap_core::sim::{ImuErrors, LinkFaults, Prelude, Suit, SuitConfig, SuitMode, SuitStream};
 use mocap_core::skeleton::SensorPreset;
+use mocap_ingest::CALIBRATION_CALL_BYTE;
 use mocap_ingest::pty::PtyLink;
 use serde_json::json;
 use std::path::PathBuf;
@@ -128,7 +129,7 @@ pub struct SimulateArgs {
     outage_duration: f64,
     /// Prelude: seconds standing still in T-pose (the default covers a host's 3-s
     /// countdown and 1-s capture counted from when it connects). A host that calibrates
-    /// again later sends its start byte again, and the actor does the poses again.
+    /// later sends its calibration call (`c`), and the actor does the poses again.
     #[arg(long, default_value_t = 5.0, value_parser = crate::cmd::values::non_negative_seconds)]
     t_pose: f64,
     /// Prelude: seconds moving from T-pose to the ski pose.
@@ -265,15 +266,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
         let mut called = None;
         for (i, link) in links.iter_mut().enumerate() {
-            if link.poll_start() && called.is_none() {
+            if link.poll_start() == Some(CALIBRATION_CALL_BYTE) && called.is_none() {
                 called = Some(i);
             }
         }
-        // A start byte after the actor started: a host started a calibration, or a new
-        // host connected. The actor does the calibration poses again, as a person would,
-        // unless it is in them already (`Timeline::recall`: the first half second, with
-        // the start bytes that start a suit's links, and a T-pose held 4 s more are);
-        // the start bytes of one call, one per link, make one call.
+        // A host's calibration call (`Ingest::call_for_calibration`): the actor does the
+        // calibration poses, as a person would, unless it is in them already
+        // (`Timeline::recall`: in the first half second, and in a T-pose held 4 s more);
+        // the calls of one calibration, one per link, make one call. Any other byte only
+        // starts a link (a reconnect sends the start byte alone).
         if let Some(i) = called
             && stream.recall_prelude()
             && !args.json
@@ -337,13 +338,12 @@ impl Link {
         }
     }
 
-    /// Non-blocking check for a start byte (the first starts streaming; later ones are a
-    /// host's call to calibrate again, [`mocap_ingest::Ingest::resend_start_bytes`]);
-    /// returns whether one came.
-    fn poll_start(&mut self) -> bool {
-        let came = self.pty.wait_for_start(Duration::ZERO).is_some();
-        self.streaming |= came;
-        came
+    /// Non-blocking check for a byte from the host: any byte starts streaming, as the
+    /// firmware's start byte does; returns it.
+    fn poll_start(&mut self) -> Option<u8> {
+        let byte = self.pty.wait_for_start(Duration::ZERO);
+        self.streaming |= byte.is_some();
+        byte
     }
 }
 
