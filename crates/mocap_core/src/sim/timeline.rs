@@ -348,7 +348,10 @@ impl Timeline {
         pose
     }
 
-    /// The pose at time `t` (seconds from the start of the prelude).
+    /// The pose at time `t` (seconds from the start of the prelude). After three calls
+    /// or more ([`Timeline::recall`]), times before the last call but one are answered as
+    /// if the calls before it had not been made (a simulation only asks about the time it
+    /// is at).
     pub fn pose_at(&self, t: f64) -> Pose {
         self.pose_with(&self.recalls, t)
     }
