@@ -51,13 +51,15 @@ fn restart_with_the_clip(
     mut commands: Commands,
     links: Res<MocapLinks>,
     avatar: Query<&AvatarRoot>,
-    mut last_loop: Local<Option<i64>>,
+    mut last_loop: Local<Option<(f64, i64)>>,
 ) {
     let Some(suit) = links.simulated_suit() else {
         return;
     };
+    // The clip's start in the performance under way: a calibration (K) calls the actor
+    // into the poses again, and the clip starts over after them.
     let (start, length) = (
-        suit.timeline().clip_start(),
+        suit.timeline().current_clip_start(),
         suit.timeline().clip().duration(),
     );
     let t = suit.time();
@@ -65,12 +67,12 @@ fn restart_with_the_clip(
         return;
     }
     let n = ((t - start) / length).floor() as i64;
-    if last_loop.is_some_and(|last| n > last)
+    if last_loop.is_some_and(|(was, last)| was == start && n > last)
         && let Ok(root) = avatar.single()
     {
         reset_position(&mut commands, root.actor);
     }
-    *last_loop = Some(n);
+    *last_loop = Some((start, n));
 }
 
 fn spawn_avatar(mut commands: Commands, args: Res<crate::Args>, assets: Res<AssetServer>) {

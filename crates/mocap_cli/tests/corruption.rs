@@ -63,7 +63,7 @@ fn record_over_ptys(corrupt: f64) -> Run {
             links.to_str().unwrap(),
         ])
         .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
+        .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     let mut stdout = BufReader::new(sim.stdout.take().unwrap());
@@ -98,7 +98,12 @@ fn record_over_ptys(corrupt: f64) -> Run {
     );
     let o = Command::new(MOCAP).args(&args).output().unwrap();
     let _ = sim.kill();
-    let _ = sim.wait();
+    let said = sim.wait_with_output().unwrap().stderr;
+    let said = String::from_utf8_lossy(&said);
+    // The truth below is the performance without calls: the record's call came with its
+    // links' start bytes, within the suit's first half second (a link opened late would
+    // have called the actor into the poses again, and the figures would not compare).
+    assert!(!said.contains("the host called"), "{said}");
     let log = format!(
         "{}{}",
         String::from_utf8_lossy(&o.stdout),

@@ -48,6 +48,7 @@ pub use config::{
     CALIBRATION_CALL_BYTE, DEFAULT_SILENCE_TIMEOUT, DEFAULT_START_BYTE, IngestConfig, LinkConfig,
 };
 pub use error::LinkError;
+pub use link::CALL_LIFETIME;
 pub use slimevr::{SlimeConfig, SlimeEvent, SlimeServer};
 pub use stats::{LinkState, LinkStats, SensorStats};
 pub use vmc::{VmcReceiver, VmcSender};
@@ -55,7 +56,7 @@ pub use vmc::{VmcReceiver, VmcSender};
 use crossbeam_channel::{Receiver, Sender};
 use mocap_core::sample::DecodedSample;
 use stats::LinkAccumulator;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
@@ -129,9 +130,8 @@ pub struct Ingest {
     rx: Receiver<IngestEvent>,
     links: Vec<LinkHandle>,
     next_id: u16,
-    /// Bumped by [`Ingest::call_for_calibration`]; every link thread sends its call byte
-    /// once for each new value (after its start byte when it connects).
-    calls: Arc<AtomicU64>,
+    /// [`Ingest::call_for_calibration`]'s calls, which every link thread answers once.
+    calls: Arc<link::Calls>,
 }
 
 impl Ingest {
@@ -144,19 +144,21 @@ impl Ingest {
             rx,
             links: Vec::new(),
             next_id: 0,
-            calls: Arc::new(AtomicU64::new(0)),
+            calls: Arc::new(link::Calls::new()),
         }
     }
 
     /// A calibration starts: every link sends its call byte ([`LinkConfig::call_byte`],
     /// [`CALIBRATION_CALL_BYTE`]) within one read timeout, or, if it is not connected yet,
-    /// right after its start byte when it connects (reconnects later send only the start
-    /// byte; a link added after the call does not send it). A streaming sensor leaves it unread (the thesis firmware and ours read the
-    /// host only before they stream); the simulated suit (`mocap simulate --pty`) takes it
-    /// as the host's call to calibrate and performs the calibration poses. The CLI's and
-    /// the plugin's calibrations send it when they start.
+    /// right after its start byte when it connects within [`CALL_LIFETIME`] of the call
+    /// (a call is for the calibration starting now: one that comes later is dropped, so a
+    /// link that reconnects mid-take calls nothing; a link added after the call does not
+    /// send it). A streaming sensor leaves it unread (the thesis firmware and ours read
+    /// the host only before they stream); the simulated suit (`mocap simulate --pty`)
+    /// takes it as the host's call to calibrate and performs the calibration poses. The
+    /// CLI's and the plugin's calibrations send it when they start.
     pub fn call_for_calibration(&self) {
-        self.calls.fetch_add(1, Ordering::Relaxed);
+        self.calls.call();
     }
 
     /// Starts a reader thread for `link`.
@@ -176,7 +178,7 @@ impl Ingest {
             tx: self.tx.clone(),
             calls: self.calls.clone(),
             // Calls made before the link was added are not its to answer.
-            calls_sent: std::cell::Cell::new(self.calls.load(Ordering::Relaxed)),
+            calls_sent: std::cell::Cell::new(self.calls.count()),
         };
         let thread = match std::thread::Builder::new()
             .name(format!("mocap-link-{}", id.0))

@@ -27,11 +27,55 @@ pub(crate) struct LinkWorker {
     pub(crate) stats: Arc<Mutex<LinkAccumulator>>,
     pub(crate) stop: Arc<AtomicBool>,
     pub(crate) tx: Sender<IngestEvent>,
-    /// [`crate::Ingest::call_for_calibration`]'s count…
-    pub(crate) calls: Arc<AtomicU64>,
+    /// [`crate::Ingest::call_for_calibration`]'s calls…
+    pub(crate) calls: Arc<Calls>,
     /// … and how many of them this link has sent (or had no call byte for), across
     /// reconnects and restarts.
     pub(crate) calls_sent: Cell<u64>,
+}
+
+/// How long a calibration call stays worth sending to a link that was not connected when
+/// it was made: a calibration captures its T-pose 3 s after it starts (the default
+/// countdown), so a later call could only pull the simulated actor out of its take.
+pub const CALL_LIFETIME: Duration = Duration::from_secs(2);
+
+/// The calibration calls made ([`crate::Ingest::call_for_calibration`]) and when the last
+/// one was.
+pub(crate) struct Calls {
+    count: AtomicU64,
+    /// Milliseconds since `epoch` of the last call.
+    last_ms: AtomicU64,
+    epoch: Instant,
+}
+
+impl Calls {
+    pub(crate) fn new() -> Self {
+        Calls {
+            count: AtomicU64::new(0),
+            last_ms: AtomicU64::new(0),
+            epoch: Instant::now(),
+        }
+    }
+
+    pub(crate) fn call(&self) {
+        let ms = self.epoch.elapsed().as_millis() as u64;
+        self.last_ms.store(ms, Ordering::Relaxed);
+        self.count.fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub(crate) fn count(&self) -> u64 {
+        self.count.load(Ordering::Relaxed)
+    }
+
+    /// Whether the last call is still worth sending.
+    fn fresh(&self) -> bool {
+        let since = self
+            .epoch
+            .elapsed()
+            .as_millis()
+            .saturating_sub(u128::from(self.last_ms.load(Ordering::Relaxed)));
+        since <= CALL_LIFETIME.as_millis()
+    }
 }
 
 /// Locks a stats mutex, recovering it if a panicking holder poisoned it (stats stay usable).
@@ -254,14 +298,19 @@ impl LinkWorker {
             })
     }
 
-    /// Sends the call byte once if calibration calls came since the last one sent.
+    /// Sends the call byte once if calibration calls came since the last one sent and the
+    /// last is still fresh ([`CALL_LIFETIME`]); a stale one is dropped unsent. A call is
+    /// counted as sent once it is written (a failed write leaves it for the reconnect).
     fn send_calls(&self, port: &mut serialport::TTYPort) -> Result<(), LinkError> {
-        let calls = self.calls.load(Ordering::Relaxed);
+        let calls = self.calls.count();
         if calls == self.calls_sent.get() {
             return Ok(());
         }
+        if self.calls.fresh() {
+            self.send(port, self.config.call_byte, "the calibration call")?;
+        }
         self.calls_sent.set(calls);
-        self.send(port, self.config.call_byte, "the calibration call")
+        Ok(())
     }
 
     fn lost(&self, message: &str) -> LinkError {
@@ -321,7 +370,7 @@ mod tests {
             ))),
             stop: Arc::new(AtomicBool::new(false)),
             tx,
-            calls: Arc::new(AtomicU64::new(0)),
+            calls: Arc::new(Calls::new()),
             calls_sent: Cell::new(0),
         }
     }

@@ -8,8 +8,8 @@ use mocap_core::protocol::{Protocol, binary, text};
 use mocap_core::sample::{DecodedSample, Payload, SensorId};
 use mocap_ingest::pty::{PtyLink, spawn_paced_writer};
 use mocap_ingest::{
-    CALIBRATION_CALL_BYTE, DEFAULT_START_BYTE, Ingest, IngestConfig, IngestEvent, LinkConfig,
-    LinkError, LinkEvent, LinkState, LinkStats,
+    CALIBRATION_CALL_BYTE, CALL_LIFETIME, DEFAULT_START_BYTE, Ingest, IngestConfig, IngestEvent,
+    LinkConfig, LinkError, LinkEvent, LinkState, LinkStats,
 };
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -254,11 +254,11 @@ fn a_calibration_call_is_sent_once_on_every_link_and_never_again_on_reconnect() 
     silent.call_byte = None;
     ingest.add_link(silent);
     assert_eq!(read(&mut c, 5000), Some(DEFAULT_START_BYTE));
-    // A link that reconnects after 0.4 s of silence: the call once, then on each
+    // A link that reconnects after 1 s of silence: the call once, then on each
     // reconnect the start byte alone.
     let mut d = PtyLink::open().unwrap();
     let d_path = d.path().to_string_lossy().into_owned();
-    ingest.add_link(LinkConfig::new(d_path).with_silence_timeout(Some(Duration::from_millis(400))));
+    ingest.add_link(LinkConfig::new(d_path).with_silence_timeout(Some(Duration::from_secs(1))));
     assert_eq!(read(&mut d, 5000), Some(DEFAULT_START_BYTE));
     ingest.call_for_calibration();
     for pty in [&mut a, &mut b, &mut d] {
@@ -269,7 +269,30 @@ fn a_calibration_call_is_sent_once_on_every_link_and_never_again_on_reconnect() 
         assert_eq!(read(pty, 300), None);
     }
     assert_eq!(read(&mut d, 3000), Some(DEFAULT_START_BYTE));
-    assert_eq!(read(&mut d, 3000), Some(DEFAULT_START_BYTE));
+    assert_eq!(read(&mut d, 4000), Some(DEFAULT_START_BYTE));
+    // Links whose ports appear only after a call: the one that connects soon after it
+    // sends it after its start byte; the one that connects after CALL_LIFETIME does not
+    // (the call was for a calibration long begun).
+    let (soon, later) = (temp_link_path("call-soon"), temp_link_path("call-later"));
+    for path in [&soon, &later] {
+        let _ = std::fs::remove_file(path);
+        ingest.add_link(
+            LinkConfig::new(path.to_string_lossy().into_owned()).with_silence_timeout(None),
+        );
+    }
+    ingest.call_for_calibration();
+    let mut f = PtyLink::open().unwrap();
+    f.symlink_at(&soon).unwrap();
+    assert_eq!(read(&mut f, 5000), Some(DEFAULT_START_BYTE));
+    assert_eq!(read(&mut f, 1000), Some(CALIBRATION_CALL_BYTE));
+    std::thread::sleep(CALL_LIFETIME + Duration::from_millis(300));
+    let mut g = PtyLink::open().unwrap();
+    g.symlink_at(&later).unwrap();
+    assert_eq!(read(&mut g, 5000), Some(DEFAULT_START_BYTE));
+    assert_eq!(read(&mut g, 500), None);
+    for path in [&soon, &later] {
+        let _ = std::fs::remove_file(path);
+    }
 }
 
 #[test]

@@ -277,13 +277,22 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         // starts a link (a reconnect sends the start byte alone).
         if let Some(i) = called
             && stream.recall_prelude()
-            && !args.json
         {
-            eprintln!(
-                "link {i}: the host called for a calibration; the actor moves into the T-pose \
-                 (at {:.1} s)",
-                stream.suit().time()
+            let (at, clip) = (
+                stream.suit().time(),
+                stream.suit().timeline().current_clip_start(),
             );
+            if args.json {
+                println!(
+                    "{}",
+                    json!({"called": {"link": i, "at_s": at, "clip_start_s": clip}})
+                );
+            } else {
+                eprintln!(
+                    "link {i}: the host called for a calibration; the actor moves into the \
+                     T-pose (at {at:.1} s; the clip starts again at {clip:.1} s)"
+                );
+            }
         }
         if !pacer.due(links.iter().any(|l| l.streaming)) {
             continue;

@@ -302,9 +302,19 @@ impl Timeline {
         &self.prelude
     }
 
-    /// When the clip's first frame is reached.
+    /// When the clip's first frame is reached after the first prelude (a call for the
+    /// calibration poses plays it again later: [`Timeline::current_clip_start`]).
     pub fn clip_start(&self) -> f64 {
         self.prelude.duration()
+    }
+
+    /// When the clip's first frame is reached in the performance under way: after the
+    /// latest call for the calibration poses ([`Timeline::recall`]), else
+    /// [`Timeline::clip_start`].
+    pub fn current_clip_start(&self) -> f64 {
+        self.recalls.last().map_or(self.clip_start(), |r| {
+            r.at + RECALL_MOVE + r.prelude.duration()
+        })
     }
 
     /// The clip.
@@ -312,7 +322,8 @@ impl Timeline {
         &self.clip
     }
 
-    /// Total duration (prelude + one play of the clip); a looping timeline goes on after.
+    /// Total duration (the first prelude + one play of the clip, calls for the
+    /// calibration poses left out); a looping timeline goes on after.
     pub fn duration(&self) -> f64 {
         self.clip_start() + self.clip.duration()
     }
@@ -320,10 +331,7 @@ impl Timeline {
     /// `true` once a non-looping timeline has played its clip to the end (after the
     /// latest call for the calibration poses, if any).
     pub fn finished(&self, t: f64) -> bool {
-        let end = self.recalls.last().map_or(self.duration(), |r| {
-            r.at + RECALL_MOVE + r.prelude.duration() + self.clip.duration()
-        });
-        !self.looping && t > end
+        !self.looping && t > self.current_clip_start() + self.clip.duration()
     }
 
     /// The clip extended before its first frame (`before < 0`) with its initial velocity,
@@ -594,6 +602,8 @@ mod tests {
             plain.pose_at(5.0).rotations()
         );
         let clip_at = at + RECALL_MOVE + RECALL_T_POSE + p.to_ski + p.ski_hold + p.to_clip;
+        assert_eq!(plain.current_clip_start(), plain.clip_start());
+        assert!((tl.current_clip_start() - clip_at).abs() < 1e-9);
         let again = tl.pose_at(clip_at + 0.3);
         assert_eq!(again.rotations(), plain.pose_at(9.3).rotations());
         let moved = again.root_position - plain.pose_at(9.3).root_position;
