@@ -14,11 +14,11 @@ use mocap_core::bvh::Bvh;
 use mocap_core::glam::DQuat;
 use mocap_core::sim::{Prelude, Suit, SuitConfig, load_clip};
 use mocap_core::skeleton::SensorPreset;
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
-const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
+mod cli_run;
+use cli_run::{MOCAP, port_args, simulated_links};
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../assets/clips/cmu_131_01.bvh"
@@ -46,44 +46,24 @@ fn record_over_ptys(corrupt: f64) -> Run {
     assert!(Path::new(CLIP).exists(), "{CLIP} is missing from the repo");
     let dir = temp_dir(&format!("{}", (corrupt * 100.0) as u32));
     let links = dir.join("links");
-    let mut sim = Command::new(MOCAP)
-        .args([
-            "simulate",
+    let (t_pose, corrupt_p) = (T_POSE.to_string(), corrupt.to_string());
+    let (mut sim, ports) = simulated_links(
+        &links,
+        &[
             "--clip",
             CLIP,
-            "--pty",
             "--loop",
             "--duration",
             "40",
             "--t-pose",
-            &T_POSE.to_string(),
+            &t_pose,
             "--corrupt",
-            &corrupt.to_string(),
-            "--link-dir",
-            links.to_str().unwrap(),
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdout = BufReader::new(sim.stdout.take().unwrap());
-    let mut line = String::new();
-    for _ in 0..5 {
-        line.clear();
-        stdout.read_line(&mut line).unwrap();
-        assert!(line.starts_with("link "), "{line}");
-    }
+            &corrupt_p,
+        ],
+    );
     let out = dir.join("take.bvh");
     let mut args: Vec<String> = vec!["record".into()];
-    for l in 0..5 {
-        args.push("--port".into());
-        args.push(
-            links
-                .join(format!("link{l}"))
-                .to_string_lossy()
-                .into_owned(),
-        );
-    }
+    args.extend(port_args(&ports));
     args.extend(
         [
             "--countdown",

@@ -8,7 +8,7 @@ mod cli_run;
 #[path = "../../../tests/independent_reader.rs"]
 mod independent_reader;
 
-use cli_run::{MOCAP, mocap, text};
+use cli_run::{MOCAP, mocap, port_args, simulated_links, text};
 
 use mocap_core::bvh::Bvh;
 use mocap_core::sim::load_clip;
@@ -337,42 +337,21 @@ fn real_links_over_pseudo_terminals_calibrate_and_record() {
     let links = dir.join("links");
     // The simulated suit on pseudo-terminals; a 5 s T-pose leaves room around the 1.9 s
     // countdown for the time between the two processes' starts.
-    let mut sim = Command::new(MOCAP)
-        .args([
-            "simulate",
+    let (mut sim, ports) = simulated_links(
+        &links,
+        &[
             "--clip",
             CLIP,
-            "--pty",
             "--loop",
             "--duration",
             "40",
             "--t-pose",
             "5",
-            "--link-dir",
-            links.to_str().unwrap(),
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let mut stdout = BufReader::new(sim.stdout.take().unwrap());
-    let mut line = String::new();
-    for _ in 0..5 {
-        line.clear();
-        stdout.read_line(&mut line).unwrap();
-        assert!(line.starts_with("link "), "{line}");
-    }
+        ],
+    );
     let out = dir.join("take.bvh");
     let mut args: Vec<String> = vec!["record".into()];
-    for l in 0..5 {
-        args.push("--port".into());
-        args.push(
-            links
-                .join(format!("link{l}"))
-                .to_string_lossy()
-                .into_owned(),
-        );
-    }
+    args.extend(port_args(&ports));
     args.extend(
         ["--countdown", "1.9", "--duration", "3", "--out"]
             .iter()
@@ -396,12 +375,11 @@ fn a_host_that_connects_while_the_simulated_actor_dances_gets_the_calibration_po
     assert_clip_present();
     let dir = temp_dir("called");
     let links = dir.join("links");
-    let mut sim = Command::new(MOCAP)
-        .args([
-            "simulate",
+    let (mut sim, ports) = simulated_links(
+        &links,
+        &[
             "--clip",
             CLIP,
-            "--pty",
             "--loop",
             "--duration",
             "40",
@@ -413,28 +391,8 @@ fn a_host_that_connects_while_the_simulated_actor_dances_gets_the_calibration_po
             "2",
             "--to-clip",
             "0.5",
-            "--link-dir",
-            links.to_str().unwrap(),
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut stdout = BufReader::new(sim.stdout.take().unwrap());
-    let mut line = String::new();
-    for _ in 0..5 {
-        line.clear();
-        stdout.read_line(&mut line).unwrap();
-        assert!(line.starts_with("link "), "{line}");
-    }
-    let ports: Vec<String> = (0..5)
-        .map(|l| {
-            links
-                .join(format!("link{l}"))
-                .to_string_lossy()
-                .into_owned()
-        })
-        .collect();
+        ],
+    );
     // A first host starts the actor and leaves once it dances (its 4 s prelude is over).
     let o = Command::new(MOCAP)
         .arg("monitor")
@@ -448,10 +406,7 @@ fn a_host_that_connects_while_the_simulated_actor_dances_gets_the_calibration_po
     // the poses, so the first attempt works.
     let out = dir.join("take.bvh");
     let mut args: Vec<String> = vec!["record".into()];
-    for p in &ports {
-        args.push("--port".into());
-        args.push(p.clone());
-    }
+    args.extend(port_args(&ports));
     args.extend(["--duration", "2", "--out"].iter().map(|s| s.to_string()));
     args.push(out.to_string_lossy().into_owned());
     let o = Command::new(MOCAP).args(&args).output().unwrap();

@@ -2,8 +2,9 @@
 
 #![allow(dead_code)]
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
 
 /// The binary cargo built for these tests.
 pub const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
@@ -28,4 +29,36 @@ pub fn text(o: &Output) -> String {
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr)
     )
+}
+
+/// `mocap simulate --pty --link-dir DIR ARGS…` (stdout and stderr piped), once it has
+/// announced its five links (`link N: …`); returns the process and the links' paths in
+/// link order (`DIR/link0`, …).
+pub fn simulated_links(dir: &Path, args: &[&str]) -> (Child, Vec<String>) {
+    let mut sim = Command::new(MOCAP)
+        .args(["simulate", "--pty", "--link-dir", dir.to_str().unwrap()])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(sim.stdout.take().unwrap());
+    let mut line = String::new();
+    for _ in 0..5 {
+        line.clear();
+        stdout.read_line(&mut line).unwrap();
+        assert!(line.starts_with("link "), "{line}");
+    }
+    let links = (0..5)
+        .map(|l| dir.join(format!("link{l}")).to_string_lossy().into_owned())
+        .collect();
+    (sim, links)
+}
+
+/// `--port P` for each of `links`.
+pub fn port_args(links: &[String]) -> Vec<String> {
+    links
+        .iter()
+        .flat_map(|l| ["--port".to_string(), l.clone()])
+        .collect()
 }
