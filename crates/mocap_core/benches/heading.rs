@@ -10,13 +10,11 @@
 
 mod common;
 
-use common::{cmu_clip, fill_all, per_frame_us, thesis10, verdict};
-use criterion::Criterion;
+use common::{Comparison, against_body_fill, cmu_clip, fill_all, thesis10};
 use mocap_core::glam::Quat;
 use mocap_core::sim::looped_clip_pose;
 use mocap_core::solve::{HeadingCorrector, HeadingSettings, fill_body};
 use std::hint::black_box;
-use std::time::Duration;
 
 const FPS: f64 = 100.0;
 
@@ -33,26 +31,20 @@ fn main() {
             black_box(fill_body(&skeleton, m));
         }
     };
-    let mut c = Criterion::default()
-        .configure_from_args()
-        .sample_size(10)
-        .measurement_time(Duration::from_secs(5));
-    let mut group = c.benchmark_group("heading");
-    group.bench_function("body fill (baseline)", |b| b.iter(fill_all));
-    group.bench_function("heading correction + body fill", |b| b.iter(with_heading));
-    group.finish();
-    c.final_summary();
-
-    // The same two loops, timed side by side for the summary.
-    let base = per_frame_us(measured.len(), 3, &mut || fill_all());
-    let both = per_frame_us(measured.len(), 3, &mut || with_heading());
-    let own = both - base;
-    println!(
-        "\nper actor per frame ({} frames, ten sensors): body fill {base:.2} µs, with heading \
-         correction {both:.2} µs; heading correction {own:.2} µs = {:.2}x the body fill \
-         (goal <= 5 µs: {})",
-        measured.len(),
-        own / base,
-        verdict(own, 5.0)
+    against_body_fill(
+        &Comparison {
+            group: "heading",
+            run: "heading correction + body fill",
+            samples: Some(10),
+            measure_seconds: 5,
+            summary_seconds: 3,
+            frames: measured.len(),
+            frames_note: ", ten sensors",
+            with: "with heading correction",
+            solver: "heading correction",
+            goal_us: 5.0,
+        },
+        &mut || fill_all(),
+        &mut || with_heading(),
     );
 }

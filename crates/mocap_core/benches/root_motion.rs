@@ -9,12 +9,10 @@
 
 mod common;
 
-use common::{cmu_clip, fill_all, per_frame_us, thesis10, verdict};
-use criterion::Criterion;
+use common::{Comparison, against_body_fill, cmu_clip, fill_all, thesis10};
 use mocap_core::glam::Quat;
 use mocap_core::solve::{RootMotion, RootMotionSettings, fill_body};
 use std::hint::black_box;
-use std::time::Duration;
 
 fn main() {
     let (skeleton, clip) = cmu_clip();
@@ -28,36 +26,21 @@ fn main() {
             black_box(&body);
         }
     };
-    let mut c = Criterion::default()
-        .configure_from_args()
-        .measurement_time(Duration::from_secs(3));
-    let mut group = c.benchmark_group("root_motion");
-    group.bench_function("body fill (baseline)", |b| b.iter(fill_all));
-    group.bench_function("body fill + root motion", |b| {
-        b.iter(|| {
-            with_root(&mut RootMotion::new(
-                &skeleton,
-                RootMotionSettings::default(),
-            ))
-        })
-    });
-    group.finish();
-    c.final_summary();
-
-    // The same two loops, timed side by side for the summary.
-    let base = per_frame_us(measured.len(), 2, &mut || fill_all());
-    let both = per_frame_us(measured.len(), 2, &mut || {
-        with_root(&mut RootMotion::new(
-            &skeleton,
-            RootMotionSettings::default(),
-        ))
-    });
-    let own = both - base;
-    println!(
-        "\nper actor per frame ({} frames): body fill {base:.2} µs, with root motion {both:.2} µs; \
-         root motion {own:.2} µs = {:.2}x the body fill (goal <= 5 µs: {})",
-        measured.len(),
-        own / base,
-        verdict(own, 5.0)
+    let new_root = || RootMotion::new(&skeleton, RootMotionSettings::default());
+    against_body_fill(
+        &Comparison {
+            group: "root_motion",
+            run: "body fill + root motion",
+            samples: None,
+            measure_seconds: 3,
+            summary_seconds: 2,
+            frames: measured.len(),
+            frames_note: "",
+            with: "with root motion",
+            solver: "root motion",
+            goal_us: 5.0,
+        },
+        &mut || fill_all(),
+        &mut || with_root(&mut new_root()),
     );
 }

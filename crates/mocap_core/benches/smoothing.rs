@@ -10,15 +10,13 @@
 
 mod common;
 
-use common::{cmu_clip, fill_all, per_frame_us, thesis10, verdict};
-use criterion::Criterion;
+use common::{Comparison, against_body_fill, cmu_clip, fill_all, thesis10};
 use mocap_core::fusion::smoothing::{OrientationSmoother, SmoothingSettings};
 use mocap_core::glam::Quat;
 use mocap_core::sim::{SimRng, looped_clip_pose};
 use mocap_core::skeleton::Joint;
 use mocap_core::solve::fill_body;
 use std::hint::black_box;
-use std::time::Duration;
 
 const FPS: f64 = 100.0;
 
@@ -42,25 +40,20 @@ fn main() {
             black_box(fill_body(&skeleton, m));
         }
     };
-    let mut c = Criterion::default()
-        .configure_from_args()
-        .sample_size(10)
-        .measurement_time(Duration::from_secs(5));
-    let mut group = c.benchmark_group("smoothing");
-    group.bench_function("body fill (baseline)", |b| b.iter(fill_all));
-    group.bench_function("smoothing + body fill", |b| b.iter(with_smoothing));
-    group.finish();
-    c.final_summary();
-
-    // The same two loops, timed side by side for the summary.
-    let base = per_frame_us(measured.len(), 3, &mut || fill_all());
-    let both = per_frame_us(measured.len(), 3, &mut || with_smoothing());
-    let own = both - base;
-    println!(
-        "\nper actor per frame ({} frames, ten sensors): body fill {base:.2} µs, with smoothing \
-         {both:.2} µs; smoothing {own:.2} µs = {:.2}x the body fill (goal <= 1 µs: {})",
-        measured.len(),
-        own / base,
-        verdict(own, 1.0)
+    against_body_fill(
+        &Comparison {
+            group: "smoothing",
+            run: "smoothing + body fill",
+            samples: Some(10),
+            measure_seconds: 5,
+            summary_seconds: 3,
+            frames: measured.len(),
+            frames_note: ", ten sensors",
+            with: "with smoothing",
+            solver: "smoothing",
+            goal_us: 1.0,
+        },
+        &mut || fill_all(),
+        &mut || with_smoothing(),
     );
 }
