@@ -43,27 +43,16 @@ fn walk(enabled: bool) -> (f32, f32) {
         .expect("required by MocapActor")
         .enabled = enabled;
     let map = app.world().get::<MocapActor>(entity).unwrap().map.clone();
-    let (clip_start, end) = common::suit_span(&app);
     let mut report = AccuracyReport::new();
     let mut largest: f32 = 0.0;
-    loop {
-        app.update();
-        let pose = app.world().get::<ActorPose>(entity).unwrap().clone();
-        if pose.time >= end - 0.05 {
-            break;
-        }
-        if pose.time < clip_start {
-            continue;
-        }
-        let solved = pose.solved.expect("calibrated by the time the clip plays");
-        let truth = common::truth_at(&app, pose.time);
+    common::each_clip_frame(&mut app, entity, |app, solved, truth| {
         report.add(&map, |j| truth.rotation(j), &solved.world);
         let tilt = app.world().get::<ActorAccelerationTilt>(entity).unwrap();
         largest = largest.max(
             tilt.tilt(Joint::LeftLowerLeg)
                 .angle_between(Default::default()),
         );
-    }
+    });
     if enabled {
         // A position reset moves every sensor's spot metres within a frame: the sites
         // start over instead of reading that as an acceleration.

@@ -41,21 +41,10 @@ fn run(suit: SuitConfig, protocol: Protocol, second_pose: bool) -> AccuracyRepor
     app.update();
     app.world_mut()
         .write_message(StartCalibration { actor: entity });
-    let (clip_start, end) = common::suit_span(&app);
     let mut report = AccuracyReport::new();
-    loop {
-        app.update();
-        let pose = app.world().get::<ActorPose>(entity).unwrap().clone();
-        if pose.time >= end - 0.05 {
-            break;
-        }
-        if pose.time < clip_start {
-            continue;
-        }
-        let solved = pose.solved.expect("calibrated by the time the clip plays");
-        let truth = common::truth_at(&app, pose.time);
+    common::each_clip_frame(&mut app, entity, |_, solved, truth| {
         report.add(&map, |j| truth.rotation(j), &solved.world);
-    }
+    });
     // The rig shows the solve: every driven joint's local rotation matches the solved pose.
     let solved = app
         .world()

@@ -86,6 +86,29 @@ pub fn suit_span(app: &App) -> (f64, f64) {
     (timeline.clip_start(), timeline.duration())
 }
 
+/// Runs the app through the simulated suit's clip (its prelude skipped, up to its end)
+/// and hands `frame` each of `actor`'s solved poses in it, with the truth at its time.
+/// Panics if the actor is not calibrated by the time the clip plays.
+pub fn each_clip_frame(
+    app: &mut App,
+    actor: Entity,
+    mut frame: impl FnMut(&App, &mocap_core::solve::SolvedBody, &mocap_core::skeleton::WorldPose),
+) {
+    let (clip_start, end) = suit_span(app);
+    loop {
+        app.update();
+        let pose = app.world().get::<ActorPose>(actor).unwrap().clone();
+        if pose.time >= end - 0.05 {
+            return;
+        }
+        if pose.time < clip_start {
+            continue;
+        }
+        let solved = pose.solved.expect("calibrated by the time the clip plays");
+        frame(app, &solved, &truth_at(app, pose.time));
+    }
+}
+
 /// What the simulated suit's actor really did at `t` seconds on the suit's clock: every
 /// segment's world rotation and position.
 pub fn truth_at(app: &App, t: f64) -> mocap_core::skeleton::WorldPose {
