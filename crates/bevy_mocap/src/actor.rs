@@ -113,3 +113,33 @@ pub struct ActorPose {
     /// Source time of the newest sample that went into it, seconds.
     pub time: f64,
 }
+
+/// A per-actor component built for its actor's skeleton ([`ActorHeading`](crate::heading::ActorHeading),
+/// [`ActorRootMotion`](crate::root::ActorRootMotion),
+/// [`ActorAccelerationTilt`](crate::tilt::ActorAccelerationTilt)): built again whenever a
+/// [`MocapActor`] is inserted ([`fit_to_actor`]), keeping what the user set on the old one.
+pub(crate) trait FitToActor:
+    Component<Mutability = bevy_ecs::component::Mutable> + Sized
+{
+    /// Built for `actor`'s skeleton, keeping the settings of `existing`.
+    fn fit(actor: &MocapActor, existing: Option<&Self>) -> Self;
+}
+
+/// Observer of `Insert<MocapActor>`: the actor's `C`, fitted to its skeleton
+/// ([`FitToActor::fit`]), replaces the one it had or is added.
+pub(crate) fn fit_to_actor<C: FitToActor>(
+    insert: On<Insert, MocapActor>,
+    mut actors: Query<(&MocapActor, Option<&mut C>)>,
+    mut commands: Commands,
+) {
+    let Ok((actor, existing)) = actors.get_mut(insert.entity) else {
+        return;
+    };
+    let fitted = C::fit(actor, existing.as_deref());
+    match existing {
+        Some(mut component) => *component = fitted,
+        None => {
+            commands.entity(insert.entity).insert(fitted);
+        }
+    }
+}

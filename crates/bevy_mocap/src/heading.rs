@@ -47,25 +47,11 @@ impl ActorHeading {
     }
 }
 
-/// Observer of `Insert<MocapActor>`: builds the corrector for the actor's skeleton,
-/// keeping the settings of the one it had.
-pub(crate) fn fit_heading(
-    insert: On<Insert, MocapActor>,
-    mut actors: Query<(&MocapActor, Option<&mut ActorHeading>)>,
-    mut commands: Commands,
-) {
-    let Ok((actor, existing)) = actors.get_mut(insert.entity) else {
-        return;
-    };
-    let settings = existing
-        .as_ref()
-        .map_or_else(HeadingSettings::default, |h| *h.0.settings());
-    let fitted = HeadingCorrector::new(&actor.skeleton, settings);
-    match existing {
-        Some(mut heading) => heading.0 = fitted,
-        None => {
-            commands.entity(insert.entity).insert(ActorHeading(fitted));
-        }
+impl crate::actor::FitToActor for ActorHeading {
+    /// A corrector for the actor's skeleton, with the settings of the one it had.
+    fn fit(actor: &MocapActor, existing: Option<&Self>) -> Self {
+        let settings = existing.map_or_else(HeadingSettings::default, |h| *h.0.settings());
+        ActorHeading(HeadingCorrector::new(&actor.skeleton, settings))
     }
 }
 

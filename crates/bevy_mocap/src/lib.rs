@@ -440,11 +440,11 @@ pub struct MocapActorPlugin;
 
 impl Plugin for MocapActorPlugin {
     fn build(&self, app: &mut App) {
-        app.add_observer(root::fit_root_motion)
-            .add_observer(heading::fit_heading)
+        app.add_observer(actor::fit_to_actor::<root::ActorRootMotion>)
+            .add_observer(actor::fit_to_actor::<heading::ActorHeading>)
             .add_observer(heading::restart_when_calibrated)
             .add_observer(heading::restart_when_heading_reset)
-            .add_observer(tilt::fit_acceleration_tilt)
+            .add_observer(actor::fit_to_actor::<tilt::ActorAccelerationTilt>)
             .add_observer(tilt::restart_when_calibrated)
             .add_observer(tilt::restart_when_heading_reset)
             .add_observer(root::stand_at_origin_when_calibrated)

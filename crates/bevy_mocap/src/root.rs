@@ -13,7 +13,6 @@
 //! and keeps where the actor stands and the solver's settings.
 
 use crate::actor::MocapActor;
-use bevy_ecs::lifecycle::Insert;
 use bevy_ecs::prelude::*;
 use mocap_core::solve::{FreeFallDetector, RootMotion, RootMotionSettings};
 
@@ -92,31 +91,17 @@ pub(crate) fn reset_actor_positions(
     }
 }
 
-/// Observer of `Insert<MocapActor>`: builds the actor's [`ActorRootMotion`] for its
-/// skeleton, keeping the settings and the horizontal position of the one it had.
-pub(crate) fn fit_root_motion(
-    insert: On<Insert, MocapActor>,
-    mut actors: Query<(&MocapActor, Option<&mut ActorRootMotion>)>,
-    mut commands: Commands,
-) {
-    let Ok((actor, existing)) = actors.get_mut(insert.entity) else {
-        return;
-    };
-    let settings = existing
-        .as_ref()
-        .map_or_else(RootMotionSettings::default, |r| *r.0.settings());
-    let mut fitted = RootMotion::new(&actor.skeleton, settings);
-    match existing {
-        Some(mut root) => {
+impl crate::actor::FitToActor for ActorRootMotion {
+    /// A solver for the actor's skeleton, with the settings and the horizontal position
+    /// of the one it had.
+    fn fit(actor: &MocapActor, existing: Option<&Self>) -> Self {
+        let settings = existing.map_or_else(RootMotionSettings::default, |r| *r.0.settings());
+        let mut fitted = RootMotion::new(&actor.skeleton, settings);
+        if let Some(root) = existing {
             let at = root.0.root();
             fitted.reset(at.x, at.z);
-            root.0 = fitted;
         }
-        None => {
-            commands
-                .entity(insert.entity)
-                .insert(ActorRootMotion(fitted));
-        }
+        ActorRootMotion(fitted)
     }
 }
 

@@ -53,24 +53,12 @@ impl Default for ActorAccelerationTilt {
     }
 }
 
-/// Observer of `Insert<MocapActor>`: fits the compensation to the actor's skeleton,
-/// keeping whether it is enabled.
-pub(crate) fn fit_acceleration_tilt(
-    insert: On<Insert, MocapActor>,
-    mut actors: Query<(&MocapActor, Option<&mut ActorAccelerationTilt>)>,
-    mut commands: Commands,
-) {
-    let Ok((actor, existing)) = actors.get_mut(insert.entity) else {
-        return;
-    };
-    let mut fitted = ActorAccelerationTilt::for_skeleton(&actor.skeleton);
-    match existing {
-        Some(mut tilt) => {
-            fitted.enabled = tilt.enabled;
-            *tilt = fitted;
-        }
-        None => {
-            commands.entity(insert.entity).insert(fitted);
+impl crate::actor::FitToActor for ActorAccelerationTilt {
+    /// Fitted to the actor's skeleton, keeping whether it is enabled.
+    fn fit(actor: &MocapActor, existing: Option<&Self>) -> Self {
+        ActorAccelerationTilt {
+            enabled: existing.is_none_or(|t| t.enabled),
+            ..ActorAccelerationTilt::for_skeleton(&actor.skeleton)
         }
     }
 }
