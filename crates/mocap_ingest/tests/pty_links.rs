@@ -174,14 +174,21 @@ fn binary_sequence_gaps_are_counted_as_missed_samples() {
     let mut ingest = Ingest::new(IngestConfig::default());
     ingest.add_link(LinkConfig::new(path).with_protocol(Protocol::Binary));
     let mut events = Vec::new();
+    // The receive rate is read while the sensors stream: read after they stop, its window
+    // would also hold the silence since (at least the 100 ms below, more on a busy machine).
+    let mut streaming_rates = Vec::new();
     assert!(wait_until(Duration::from_secs(5), || {
         drain(&ingest, &mut events);
-        stats_of(&ingest).sensors.iter().all(|s| s.samples >= 180)
-            && stats_of(&ingest).sensors.len() == 2
+        let stats = stats_of(&ingest);
+        streaming_rates = stats.sensors.iter().map(|s| s.rate_hz).collect();
+        stats.sensors.iter().all(|s| s.samples >= 180) && stats.sensors.len() == 2
     }));
     stop.store(true, Ordering::Relaxed);
     writer.join().unwrap();
     std::thread::sleep(Duration::from_millis(100));
+    for rate in streaming_rates {
+        assert!((rate - 180.0).abs() < 20.0, "{rate} Hz");
+    }
     for s in stats_of(&ingest).sensors {
         // One in ten dropped: missed ≈ samples / 9 (the first gap may fall before the first sample).
         let expected = s.samples as f64 / 9.0;
@@ -192,7 +199,6 @@ fn binary_sequence_gaps_are_counted_as_missed_samples() {
             s.missed,
             s.samples
         );
-        assert!((s.rate_hz - 180.0).abs() < 20.0, "{}", s.rate_hz);
     }
 }
 
