@@ -79,12 +79,17 @@ pub struct MocapLinks {
 impl MocapLinks {
     /// A calibration starts: serial links send the calibration call
     /// ([`mocap_ingest::Ingest::call_for_calibration`]: streaming sensors leave it unread;
-    /// `mocap simulate --pty` does the calibration poses), and the built-in simulated
-    /// actor moves into the T-pose and does the poses, as a person asked to would, unless
-    /// it is in them already ([`mocap_core::sim::Timeline::recall`]).
+    /// `mocap simulate --pty` does the calibration poses), SlimeVR trackers get a vibrate
+    /// packet ([`SlimeServer::call_for_calibration`]: the firmware ignores it, `mocap
+    /// simulate --slimevr` does the poses), and the built-in simulated actor moves into
+    /// the T-pose and does the poses, as a person asked to would, unless it is in them
+    /// already ([`mocap_core::sim::Timeline::recall`]).
     pub(crate) fn call_for_calibration(&mut self) {
         if let Some(ingest) = &self.ingest {
             ingest.call_for_calibration();
+        }
+        if let Some(slime) = &self.slime {
+            slime.call_for_calibration();
         }
         if let Some(sim) = &mut self.sim
             && sim.stream.recall_prelude()

@@ -1,7 +1,8 @@
 //! The simulated suit sent as SlimeVR trackers (one emulated tracker per sensor, as
 //! `mocap simulate --slimevr` sends it, `mocap_ingest::slimevr::emulator`) over UDP into
 //! `MocapSource::slimevr` on an ephemeral port: the plugin's segment accuracy must be the
-//! bound `plugin_accuracy.rs` holds the serial-link path to (2° per segment, 3° relative).
+//! bound `plugin_accuracy.rs` holds the serial-link path to (2° per segment, 3° relative),
+//! and `StartCalibration` calls each tracker into the poses once (a vibrate packet).
 //!
 //! SlimeVR carries no device time: samples are stamped when they arrive, so the test runs
 //! at the suit's real pace (each 1/60 s frame sends the suit's samples up to that time,
@@ -178,6 +179,18 @@ fn simulated_suit_as_slimevr_trackers_reaches_serial_accuracy() {
         assert_eq!(state.link_name, format!("slimevr/{mac}"));
         assert!(!state.stale, "{key}");
     }
+    // `StartCalibration` called every tracker into the poses once: one vibrate packet
+    // each (`mocap simulate --slimevr` takes it as the call; this test drives its suit
+    // itself).
+    assert!(
+        trackers.iter().all(|t| t.vibrations() == 1),
+        "{:?}",
+        trackers
+            .iter()
+            .map(EmulatedTracker::vibrations)
+            .collect::<Vec<_>>()
+    );
+    assert!(stats.trackers.iter().all(|t| t.calibration_calls == 1));
     report
         .print_and_check(
             "plugin via SlimeVR: fused, ±30° mountings, two-pose",

@@ -1,6 +1,8 @@
 //! `mocap record --slimevr` with `mocap simulate --slimevr` as the trackers: the same
 //! take session as serial links (T-pose, ski pose), sensors assigned by MAC, and the
-//! take's limbs follow what the simulated actor performed. Also the usage errors.
+//! take's limbs follow what the simulated actor performed; a sensor map (`--map`) learnt
+//! by one take and kept by the next, which finds the actor dancing and calls it into the
+//! calibration poses. Also the usage errors.
 
 #[path = "../../mocap_ingest/tests/slimevr_emulator/mod.rs"]
 mod slimevr_emulator;
@@ -275,4 +277,305 @@ fn sensors_take_bones_in_discovery_order() {
     );
     let _ = record.kill();
     let _ = record.wait();
+}
+
+/// Reads stderr lines of a child into a channel.
+fn lines_of(child: &mut std::process::Child) -> mpsc::Receiver<String> {
+    let (tx, rx) = mpsc::channel();
+    let stderr = child.stderr.take().unwrap();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    rx
+}
+
+/// Runs `record --slimevr` on `port` to the end; returns its exit status, its stderr and
+/// the port it listened on.
+fn record_slimevr(port: u16, extra: &[&str], on_listen: impl FnOnce(u16)) -> (bool, String) {
+    let mut child = Command::new(MOCAP)
+        .args(["record", "--slimevr", "--udp-port", &port.to_string()])
+        .args(extra)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rx = lines_of(&mut child);
+    let mut log = Vec::new();
+    let mut on_listen = Some(on_listen);
+    let end = std::time::Instant::now() + Duration::from_secs(120);
+    loop {
+        match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok(line) => {
+                if let Some(rest) = line.strip_prefix("listening for SlimeVR trackers on UDP ")
+                    && let Some(f) = on_listen.take()
+                {
+                    let addr = rest.split_whitespace().next().unwrap();
+                    f(addr.rsplit(':').next().unwrap().parse().unwrap());
+                }
+                log.push(line);
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if std::time::Instant::now() > end {
+                    let _ = child.kill();
+                    panic!("record --slimevr did not end:\n{}", log.join("\n"));
+                }
+            }
+        }
+    }
+    (child.wait().unwrap().success(), log.join("\n"))
+}
+
+/// The "MAC/IMU → Bone (name)" lines a take printed, as (sensor, bone).
+fn printed_assignment(log: &str) -> Vec<(String, String)> {
+    log.lines()
+        .filter_map(|l| {
+            let (sensor, rest) = l.split_once(" → ")?;
+            Some((
+                sensor.to_owned(),
+                rest.split_whitespace().next()?.to_owned(),
+            ))
+        })
+        .collect()
+}
+
+/// A map file read with an independent TOML parser, as (sensor, bone).
+fn map_file(path: &std::path::Path) -> Vec<(String, String)> {
+    let v: toml::Table = toml::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    v["sensor"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["slimevr"].as_str().unwrap().to_owned(),
+                e["bone"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_calibrate() {
+    let dir = temp_dir("map");
+    let map = dir.join("trackers.toml");
+    let map_arg = map.to_str().unwrap().to_owned();
+    let take = |n: u32| {
+        dir.join(format!("take{n}.bvh"))
+            .to_str()
+            .unwrap()
+            .to_owned()
+    };
+    // The simulator keeps dancing between the takes (`--loop`), as a person wearing the
+    // trackers would.
+    let sim = std::sync::Arc::new(std::sync::Mutex::new(None::<std::process::Child>));
+    let start_sim = {
+        let sim = sim.clone();
+        move |port: u16| {
+            let child = Command::new(MOCAP)
+                .args([
+                    "simulate",
+                    "--clip",
+                    CLIP,
+                    "--loop",
+                    "--json",
+                    "--duration",
+                    "150",
+                ])
+                .arg("--slimevr")
+                .arg(format!("127.0.0.1:{port}"))
+                .stdout(Stdio::piped())
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap();
+            *sim.lock().unwrap() = Some(child);
+        }
+    };
+    // The first take: no map yet, so discovery order, saved once calibrated.
+    let (ok, first) = record_slimevr(
+        0,
+        &["--map", &map_arg, "--duration", "1", "--out", &take(1)],
+        start_sim,
+    );
+    assert!(ok, "{first}");
+    let port: u16 = first
+        .lines()
+        .find_map(|l| l.strip_prefix("listening for SlimeVR trackers on UDP "))
+        .and_then(|r| {
+            r.split_whitespace()
+                .next()?
+                .rsplit(':')
+                .next()?
+                .parse()
+                .ok()
+        })
+        .unwrap();
+    assert!(
+        first.contains("saved which tracker is which bone to"),
+        "{first}"
+    );
+    let learnt = printed_assignment(&first);
+    assert_eq!(learnt.len(), 10, "{first}");
+    let bones: Vec<String> = SensorPreset::Thesis10
+        .sites()
+        .iter()
+        .map(|s| s.joint.name().to_owned())
+        .collect();
+    assert_eq!(
+        learnt.iter().map(|(_, b)| b.clone()).collect::<Vec<_>>(),
+        bones,
+        "discovery order fills the thesis bones in order"
+    );
+    assert_eq!(map_file(&map), learnt, "the map holds what the take used");
+    let saved = std::fs::read(&map).unwrap();
+
+    // The second take, with the actor already dancing: the map decides, and the call
+    // brings the actor into the poses, so the first capture calibrates.
+    let (ok, second) = record_slimevr(
+        port,
+        &["--map", &map_arg, "--duration", "1", "--out", &take(2)],
+        |_| {},
+    );
+    let mut child = sim.lock().unwrap().take().expect("the simulator ran");
+    let _ = child.kill();
+    let out = child.wait_with_output().unwrap();
+    let calls: Vec<String> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.contains("\"called\""))
+        .map(String::from)
+        .collect();
+    assert!(ok, "{second}");
+    assert!(second.contains("trackers' bones from"), "{second}");
+    assert!(!second.contains("calibration failed"), "{second}");
+    assert!(
+        second.contains("calibrated (10 sensors, TwoPose)"),
+        "{second}"
+    );
+    assert!(
+        printed_assignment(&second).is_empty(),
+        "nothing assigned by discovery:\n{second}"
+    );
+    assert_eq!(
+        std::fs::read(&map).unwrap(),
+        saved,
+        "the map is left as it was"
+    );
+    // The first take's call came as the actor started (ignored: it was about to take its
+    // T-pose anyway); the second's made it do the poses again.
+    assert_eq!(calls.len(), 1, "{calls:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_bad_sensor_map_is_refused_before_anything_starts() {
+    let dir = temp_dir("badmap");
+    let link_map = dir.join("links.toml");
+    std::fs::write(
+        &link_map,
+        "[[sensor]]\nlink = 0\nid = \"m\"\nbone = \"Head\"\n",
+    )
+    .unwrap();
+    let garbage = dir.join("garbage.toml");
+    std::fs::write(&garbage, "garbage [").unwrap();
+    let empty = dir.join("empty.toml");
+    std::fs::write(&empty, "sensor = []\n").unwrap();
+    let out = dir.join("take.bvh");
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = Command::new(MOCAP)
+            .args(["record", "--udp-port", "0"])
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    let os = |s: &str| std::ffi::OsString::from(s);
+    for (args, says) in [
+        (
+            vec![
+                os("--slimevr"),
+                os("--map"),
+                link_map.clone().into(),
+                os("--out"),
+                out.clone().into(),
+            ],
+            "slimevr = \"MAC/IMU\"",
+        ),
+        (
+            vec![
+                os("--slimevr"),
+                os("--map"),
+                garbage.clone().into(),
+                os("--out"),
+                out.clone().into(),
+            ],
+            "garbage.toml",
+        ),
+        (
+            vec![
+                os("--slimevr"),
+                os("--map"),
+                empty.clone().into(),
+                os("--out"),
+                out.clone().into(),
+            ],
+            "names no sensor",
+        ),
+        (
+            vec![
+                os("--slimevr"),
+                os("--map"),
+                link_map.clone().into(),
+                os("--out"),
+                link_map.clone().into(),
+            ],
+            "same file",
+        ),
+        (
+            vec![
+                os("--slimevr"),
+                os("--map"),
+                dir.join("new.toml").into(),
+                os("--out"),
+                dir.join("new.toml").into(),
+            ],
+            "same file",
+        ),
+        (
+            vec![
+                os("--map"),
+                link_map.clone().into(),
+                os("--port"),
+                os("/dev/null"),
+                os("--out"),
+                out.clone().into(),
+            ],
+            "pass --slimevr too",
+        ),
+        (
+            vec![
+                os("--slimevr"),
+                os("--map"),
+                link_map.clone().into(),
+                os("--assign"),
+                os("02:6d:6f:63:00:00=Head"),
+                os("--out"),
+                out.clone().into(),
+            ],
+            "cannot be used with",
+        ),
+    ] {
+        let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_os_str()).collect();
+        let (code, stderr) = run(&args);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+    }
+    assert!(
+        !out.exists() && !dir.join("new.toml").exists(),
+        "nothing was written"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
 }

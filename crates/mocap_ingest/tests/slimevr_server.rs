@@ -1,6 +1,7 @@
 //! The SlimeVR server against an independently written tracker emulator over real UDP
 //! sockets: handshake and feature negotiation, samples bit-exact, loss and return,
-//! reboots, duplicated and reordered datagrams, and floods of garbage.
+//! reboots, duplicated and reordered datagrams, floods of garbage, and the calibration
+//! call (a vibrate packet).
 
 mod slimevr_emulator;
 
@@ -209,6 +210,83 @@ fn a_tracker_that_goes_quiet_turns_stale_and_comes_back_with_its_losses_counted(
     assert_eq!(tr.reconnects, 1);
     assert_eq!(tr.addr, rebooted.sock.local_addr().unwrap());
     assert_eq!(tr.sensors[0].missed, 150);
+}
+
+#[test]
+fn a_calibration_call_is_one_vibrate_packet_to_every_tracker_that_is_there() {
+    let (server, addr) = server(SlimeConfig {
+        stale_after: Duration::from_millis(500),
+        ..SlimeConfig::default()
+    });
+    let mut here: Vec<Tracker> = (1..=2)
+        .map(|i| Tracker::new(addr, [2, 0, 0, 0, 1, i]))
+        .collect();
+    let mut gone = Tracker::new(addr, [2, 0, 0, 0, 1, 9]);
+    let mut q = Quats(5);
+    for t in here.iter_mut().chain([&mut gone]) {
+        assert!(t.connect(Duration::from_secs(10)));
+        t.send_rotations(&[(0, q.next_xyzw())]);
+    }
+    wait_for(&server, "3 samples", |s| samples_of(s, 0) == 3);
+    // One tracker goes quiet until it is stale; the others keep talking.
+    let talk = |here: &mut Vec<Tracker>, q: &mut Quats, for_ms: u64| {
+        let end = Instant::now() + Duration::from_millis(for_ms);
+        while Instant::now() < end {
+            for t in here.iter_mut() {
+                t.send_rotations(&[(0, q.next_xyzw())]);
+                t.answer();
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    };
+    let stale = |s: &SlimeStats| s.trackers.iter().any(|t| t.stale);
+    while !stale(&server.stats()) {
+        talk(&mut here, &mut q, 50);
+    }
+    talk(&mut here, &mut q, 300);
+    assert!(
+        here.iter().all(|t| t.vibrations == 0),
+        "no call before one is made"
+    );
+    server.call_for_calibration();
+    talk(&mut here, &mut q, 500);
+    let calls =
+        |s: &SlimeStats| -> Vec<u64> { s.trackers.iter().map(|t| t.calibration_calls).collect() };
+    assert_eq!(
+        here.iter().map(|t| t.vibrations).collect::<Vec<_>>(),
+        [1, 1]
+    );
+    assert_eq!(
+        calls(&server.stats()),
+        [1, 1, 0],
+        "the stale tracker is not called"
+    );
+    // Once per call, however long the calibration takes.
+    talk(&mut here, &mut q, 500);
+    assert_eq!(
+        here.iter().map(|t| t.vibrations).collect::<Vec<_>>(),
+        [1, 1]
+    );
+    server.call_for_calibration();
+    talk(&mut here, &mut q, 300);
+    assert_eq!(
+        here.iter().map(|t| t.vibrations).collect::<Vec<_>>(),
+        [2, 2]
+    );
+    assert_eq!(calls(&server.stats()), [2, 2, 0]);
+    // What reached the quiet tracker (read without answering, which would wake it):
+    // heartbeats and pings, no call.
+    gone.sock.set_nonblocking(true).unwrap();
+    let mut buf = [0u8; 256];
+    let mut received = 0;
+    while let Ok((n, _)) = gone.sock.recv_from(&mut buf) {
+        received += 1;
+        assert!(
+            n < 4 || buf[..4] != 2u32.to_be_bytes(),
+            "a vibrate reached the stale tracker"
+        );
+    }
+    assert!(received > 0, "the stale tracker heard nothing at all");
 }
 
 #[test]

@@ -3,7 +3,8 @@
 //! [--root-motion contact|off] [--heading-correction body|off]`: a headless take.
 //!
 //! - `--slimevr`: SlimeVR trackers (the `slimevr` submodule): the same session as serial
-//!   links; sensors (MAC, IMU id) take bones by `--assign` or in discovery order.
+//!   links; sensors (MAC, IMU id) take bones by `--assign`, by a sensor map (`--map
+//!   FILE`, which learns the discovery order the first time), or in discovery order.
 //! - `--vmc PORT`: what a VMC performer sends (the `vmc` submodule): already solved
 //!   bones, no calibration; the take starts with the first data received.
 //!
@@ -95,6 +96,13 @@ pub struct RecordArgs {
     /// in the order the sensors are discovered.
     #[arg(long, value_name = "MAC/IMU=BONE")]
     assign: Vec<String>,
+    /// With --slimevr: a sensor map (TOML with `slimevr = "MAC/IMU"` entries, as the
+    /// demo's sensor panel saves) saying which tracker is which bone. If FILE does not
+    /// exist yet, the trackers take bones in discovery order and, once calibrated, that
+    /// assignment is written to FILE: record with the same --map again to keep it
+    /// (trackers that are already on come back in any order).
+    #[arg(long, value_name = "FILE", conflicts_with = "assign")]
+    map: Option<PathBuf>,
     /// Record what a VMC performer (OSC over UDP) sends to this port: already solved
     /// bones, no calibration; the take starts with the first data received.
     #[arg(long, value_name = "PORT")]
@@ -191,10 +199,21 @@ pub struct RecordArgs {
 pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     // Paths first: a take must not start (nor a person calibrate) only to be refused or
     // lost at the end.
+    // A sensor map that exists is read; one that does not is written once calibrated.
+    let map_exists = args
+        .map
+        .as_deref()
+        .is_some_and(|m| std::fs::symlink_metadata(m).is_ok());
     let inputs: Vec<(&str, &std::path::Path)> = args
         .simulate
         .iter()
         .map(|clip| ("clip", clip.as_path()))
+        .chain(
+            args.map
+                .iter()
+                .filter(|_| map_exists)
+                .map(|m| ("sensor map", m.as_path())),
+        )
         .collect();
     if args.udp_port.is_some() && !args.slimevr {
         return Err(crate::cmd::UsageError(
@@ -206,6 +225,13 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     if !args.assign.is_empty() && !args.slimevr {
         return Err(crate::cmd::UsageError(
             "--assign names SlimeVR sensors: pass --slimevr too".into(),
+        )
+        .into());
+    }
+    if args.map.is_some() && !args.slimevr {
+        return Err(crate::cmd::UsageError(
+            "--map names SlimeVR trackers' bones: pass --slimevr too (serial links follow the thesis ten-sensor map)"
+                .into(),
         )
         .into());
     }
@@ -239,6 +265,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             path,
             existing: Some(crate::cmd::existing(args.force)),
         })
+        .chain(args.map.iter().filter(|_| !map_exists).map(|path| Output {
+            role: "the sensor map",
+            path,
+            existing: Some(mocap_record::files::Existing::Refuse),
+        }))
         .collect();
     recorder_settings(&args, Skeleton::humanoid(args.height)?, None)
         .check_paths(&inputs, &report)?;

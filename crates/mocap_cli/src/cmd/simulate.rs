@@ -454,8 +454,33 @@ mod slimevr {
             {
                 break;
             }
-            for t in &mut trackers {
+            let mut called = None;
+            for (i, t) in trackers.iter_mut().enumerate() {
+                let before = t.vibrations();
                 t.poll(now).context("simulated tracker")?;
+                if t.vibrations() > before && called.is_none() {
+                    called = Some(i);
+                }
+            }
+            // A server's call for the calibration poses (a vibrate packet to every
+            // tracker, `SlimeServer::call_for_calibration`): the actor does them, as with
+            // a serial host's call byte; the trackers' calls of one calibration make one.
+            if let Some(i) = called
+                && suit.recall_prelude()
+            {
+                let (at, clip) = (suit.time(), suit.timeline().current_clip_start());
+                let mac = trackers[i].mac().to_string();
+                if args.json {
+                    println!(
+                        "{}",
+                        json!({"called": {"tracker": mac, "at_s": at, "clip_start_s": clip}})
+                    );
+                } else {
+                    eprintln!(
+                        "tracker {mac}: the server called for a calibration; the actor moves \
+                         into the T-pose (at {at:.1} s; the clip starts again at {clip:.1} s)"
+                    );
+                }
             }
             if !pacer.due(trackers.iter().any(EmulatedTracker::is_connected)) {
                 continue;

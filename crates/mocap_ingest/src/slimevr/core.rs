@@ -98,6 +98,8 @@ struct Tracker {
     pending_ping: Option<(u32, Instant)>,
     next_heartbeat: Instant,
     next_ping: Instant,
+    /// Calls for the calibration poses sent to it.
+    calls: u64,
 }
 
 /// Where replies and events of one datagram go.
@@ -141,6 +143,8 @@ pub struct ServerCore {
     errors: SlimeErrorCounts,
     queue_dropped: u64,
     ping_seed: u32,
+    /// A call for the calibration poses waits for the next tick.
+    call_pending: bool,
 }
 
 impl ServerCore {
@@ -156,7 +160,16 @@ impl ServerCore {
             errors: SlimeErrorCounts::default(),
             queue_dropped: 0,
             ping_seed: 0x9E37_79B9,
+            call_pending: false,
         }
+    }
+
+    /// Calls the wearer into the calibration poses: the next [`Self::tick`] sends a
+    /// vibrate packet ([`wire::to_tracker::VIBRATE`]) once to every tracker connected and
+    /// not stale then. The firmware ignores it; a simulated tracker
+    /// ([`super::emulator::EmulatedTracker::vibrations`]) has its actor take the poses.
+    pub fn call_for_calibration(&mut self) {
+        self.call_pending = true;
     }
 
     /// Handles one datagram from `from` received at `now`; answers go into `replies`.
@@ -301,6 +314,7 @@ impl ServerCore {
                     pending_ping: None,
                     next_heartbeat: now,
                     next_ping: now,
+                    calls: 0,
                 };
                 let i = if self.trackers.len() < self.config.max_trackers.max(1) {
                     self.trackers.push(fresh);
@@ -341,9 +355,14 @@ impl ServerCore {
             queue_dropped: &mut self.queue_dropped,
             replies,
         };
+        let call = core::mem::take(&mut self.call_pending);
         for t in &mut self.trackers {
             if t.addr.port() == 0 {
                 continue;
+            }
+            if call && !t.stale {
+                t.calls += 1;
+                out.reply(t.addr, wire::encode_vibrate);
             }
             if now >= t.next_heartbeat {
                 t.next_heartbeat = now + self.config.heartbeat_interval;
@@ -400,6 +419,7 @@ impl ServerCore {
                     battery_level: t.battery_level,
                     rssi_dbm: t.rssi,
                     ping: t.ping,
+                    calibration_calls: t.calls,
                     sensors: t
                         .sensors
                         .iter()

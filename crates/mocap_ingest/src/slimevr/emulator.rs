@@ -45,6 +45,7 @@ pub struct EmulatedTracker {
     out: Vec<u8>,
     sent: u64,
     connects: u64,
+    vibrations: u64,
 }
 
 impl EmulatedTracker {
@@ -77,6 +78,7 @@ impl EmulatedTracker {
             out: Vec::with_capacity(256),
             sent: 0,
             connects: 0,
+            vibrations: 0,
         })
     }
 
@@ -93,6 +95,12 @@ impl EmulatedTracker {
     /// Orientation datagrams sent so far.
     pub fn sent(&self) -> u64 {
         self.sent
+    }
+
+    /// Vibrate packets received from the server so far (the server's call for the
+    /// calibration poses).
+    pub fn vibrations(&self) -> u64 {
+        self.vibrations
     }
 
     /// How many times a server answered its handshake.
@@ -249,6 +257,7 @@ impl EmulatedTracker {
         self.last_heard = now;
         match u32::from_be_bytes([d[0], d[1], d[2], d[3]]) {
             to_tracker::HEARTBEAT => self.packet(TrackerPacket::Heartbeat, from)?,
+            to_tracker::VIBRATE => self.vibrations += 1,
             to_tracker::PING => {
                 // Echo the datagram as it came.
                 self.out.extend_from_slice(d);

@@ -78,6 +78,14 @@ impl SlimeServer {
         &self.rx
     }
 
+    /// Calls the wearer into the calibration poses: within one tick (20 ms) every
+    /// tracker connected and not stale gets one vibrate packet. Real firmware ignores it
+    /// (a tracker with a buzzer could buzz); `mocap simulate --slimevr`'s actor walks
+    /// into its T-pose and does the calibration poses again (docs/PROTOCOL.md).
+    pub fn call_for_calibration(&self) {
+        lock(&self.core).call_for_calibration();
+    }
+
     /// A snapshot of every tracker's and sensor's statistics.
     pub fn stats(&self) -> SlimeStats {
         lock(&self.core).stats(Instant::now())

@@ -126,6 +126,9 @@ pub struct TrackerStats {
     pub rssi_dbm: Option<i8>,
     /// Round-trip time of the last answered ping.
     pub ping: Option<Duration>,
+    /// Calls for the calibration poses sent to it
+    /// ([`super::SlimeServer::call_for_calibration`]).
+    pub calibration_calls: u64,
     /// Its IMUs, sorted by id.
     pub sensors: Vec<SlimeSensorStats>,
 }

@@ -80,6 +80,10 @@ pub mod from_tracker {
 pub mod to_tracker {
     /// Keep-alive; the tracker answers with its own heartbeat.
     pub const HEARTBEAT: u32 = 1;
+    /// "Vibrate": the firmware names it and (protocol 22) does nothing with it; we send it
+    /// when a calibration starts, as the call for the calibration poses (a tracker with a
+    /// buzzer could buzz its wearer; the simulated actor takes its T-pose).
+    pub const VIBRATE: u32 = 2;
     /// Handshake reply (first byte only; see [`super::HANDSHAKE_GREETING`]).
     pub const HANDSHAKE: u32 = 3;
     /// Ping with a 4-byte id, echoed back by the tracker.
@@ -511,6 +515,11 @@ pub fn encode_handshake_reply(out: &mut Vec<u8>) {
 /// Server → tracker: heartbeat.
 pub fn encode_heartbeat(out: &mut Vec<u8>) {
     header(out, to_tracker::HEARTBEAT, 0);
+}
+
+/// Server → tracker: vibrate (no payload), our call for the calibration poses.
+pub fn encode_vibrate(out: &mut Vec<u8>) {
+    header(out, to_tracker::VIBRATE, 0);
 }
 
 /// Server → tracker: ping with `id` (the tracker echoes the datagram).

@@ -18,6 +18,8 @@ pub const ROTATION_DATA: u32 = 17;
 pub const SIGNAL: u32 = 19;
 pub const FEATURE_FLAGS: u32 = 22;
 pub const BUNDLE: u32 = 100;
+/// Server → tracker: vibrate, the server's call for the calibration poses.
+pub const VIBRATE: u32 = 2;
 
 pub struct Tracker {
     pub sock: UdpSocket,
@@ -26,6 +28,8 @@ pub struct Tracker {
     /// Next packet number.
     pub number: u64,
     pub bundles: bool,
+    /// Vibrate packets received (12 bytes: type 2, packet number), by [`Tracker::answer`].
+    pub vibrations: u64,
 }
 
 pub fn mac_string(mac: [u8; 6]) -> String {
@@ -93,6 +97,7 @@ impl Tracker {
             mac,
             number: 1,
             bundles: false,
+            vibrations: 0,
         }
     }
 
@@ -191,6 +196,8 @@ impl Tracker {
                 self.send(&h);
             } else if d.len() >= 16 && d[..4] == PING.to_be_bytes() {
                 self.send(&d);
+            } else if d.len() == 12 && d[..4] == VIBRATE.to_be_bytes() {
+                self.vibrations += 1;
             }
         }
         self.sock

@@ -11,6 +11,15 @@
 //! upper arm, …, as `mocap_core::skeleton::SensorPreset::Thesis10` lists them): switch
 //! trackers on one by one in that order. Each assignment is printed.
 //!
+//! **Keeping an assignment.** Discovery order only means something while trackers are
+//! switched on one by one: trackers that are already on when a take starts come back in
+//! any order. `--map FILE` keeps it: a sensor map (`mocap_record::sensor_map`, the format
+//! the demo's sensor panel saves) whose `slimevr = "MAC/IMU"` entries assign exactly
+//! like `--assign`; if FILE does not exist yet, sensors take bones in discovery order
+//! and, once calibrated, that assignment is written to FILE (a new file, never one that
+//! appeared meanwhile), so the same command keeps it from then on. A take in discovery
+//! order without `--map` says so once calibrated.
+//!
 //! The calibration countdown starts with the first orientation received (`--countdown`,
 //! default 3 s); frame 0 is when the calibration ends.
 
@@ -24,9 +33,13 @@ use mocap_core::fusion::FilterKind;
 use mocap_core::sample::SensorId;
 use mocap_core::skeleton::{Joint, SensorPreset, Skeleton};
 use mocap_core::solve::{BodyMap, SensorBinding, SensorKey};
+use mocap_ingest::slimevr::Mac;
 use mocap_ingest::slimevr::{SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, TrackerEvent};
+use mocap_record::sensor_map::{MapEntry, MapSensor, SlimeSensorName};
 use mocap_record::{TakeSession, TakeStart, TakeSummary};
 use std::collections::HashMap;
+use std::io::Write;
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -57,7 +70,8 @@ struct Assigner {
 }
 
 impl Assigner {
-    fn new(assign: &[(SlimeSensorId, Joint)]) -> anyhow::Result<Assigner> {
+    /// `assign`: each sensor's bone and name; empty: discovery order.
+    fn new(assign: &[(SlimeSensorId, Joint, String)]) -> anyhow::Result<Assigner> {
         if assign.is_empty() {
             return Ok(Assigner {
                 map: BodyMap::from_preset(SensorPreset::Thesis10),
@@ -69,22 +83,21 @@ impl Assigner {
         }
         let mut map = BodyMap::default();
         let mut keys = HashMap::new();
-        for (i, (sensor, joint)) in assign.iter().enumerate() {
+        for (i, (sensor, joint, name)) in assign.iter().enumerate() {
             let key = SensorKey {
                 link: i as u16,
                 id: SensorId(b'm'),
             };
             if keys.insert(*sensor, key).is_some() {
-                return Err(UsageError(format!("--assign names {sensor} twice")).into());
+                return Err(UsageError(format!("{sensor} is assigned twice")).into());
             }
             map.bindings.push(SensorBinding {
                 key,
                 joint: *joint,
-                name: sensor.to_string(),
+                name: name.clone(),
             });
         }
-        map.validate()
-            .map_err(|e| UsageError(format!("--assign: {e}")))?;
+        map.validate().map_err(|e| UsageError(e.to_string()))?;
         Ok(Assigner {
             map,
             keys,
@@ -116,6 +129,86 @@ impl Assigner {
         display.event(&format!("{sensor} → {} ({})", binding.joint, binding.name));
         Some(binding.key)
     }
+
+    /// The assignment as sensor-map entries, in the bones' order.
+    fn entries(&self) -> Vec<MapEntry> {
+        let mut sensors: Vec<(SensorKey, SlimeSensorId)> =
+            self.keys.iter().map(|(s, k)| (*k, *s)).collect();
+        sensors.sort();
+        self.map
+            .bindings
+            .iter()
+            .filter_map(|b| {
+                let i = sensors.binary_search_by(|(k, _)| k.cmp(&b.key)).ok()?;
+                let sensor = sensors[i].1;
+                Some(MapEntry {
+                    sensor: MapSensor::SlimeVr(SlimeSensorName {
+                        mac: sensor.mac.0,
+                        imu: sensor.imu,
+                    }),
+                    joint: b.joint,
+                    name: b.name.clone(),
+                })
+            })
+            .collect()
+    }
+}
+
+/// The assignments of the sensor map at `path` (each entry must name a tracker).
+fn map_assignments(path: &Path) -> anyhow::Result<Vec<(SlimeSensorId, Joint, String)>> {
+    let entries = mocap_record::sensor_map::load_sensor_map_entries(path)
+        .map_err(|e| UsageError(format!("--map {e}")))?;
+    if entries.is_empty() {
+        return Err(UsageError(format!(
+            "--map {}: the sensor map names no sensor",
+            path.display()
+        ))
+        .into());
+    }
+    entries
+        .into_iter()
+        .map(|e| match e.sensor {
+            MapSensor::SlimeVr(s) => Ok((
+                SlimeSensorId {
+                    mac: Mac(s.mac),
+                    imu: s.imu,
+                },
+                e.joint,
+                e.name,
+            )),
+            MapSensor::Key(k) => Err(UsageError(format!(
+                "--map {}: its {} entry names {k} (a link and a sensor letter); with --slimevr each entry names a tracker, slimevr = \"MAC/IMU\"",
+                path.display(),
+                e.joint
+            ))
+            .into()),
+        })
+        .collect()
+}
+
+/// Writes the learnt assignment to `path`, a new file (never one that appeared
+/// meanwhile); a failure is told and the take goes on.
+fn save_map(path: &Path, entries: &[MapEntry], display: &mut Display) {
+    let text = mocap_record::sensor_map::sensor_map_entries_to_toml(entries);
+    let written = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .and_then(|mut f| {
+            f.write_all(text.as_bytes())?;
+            f.sync_all()
+        });
+    match written {
+        Ok(()) => display.event(&format!(
+            "saved which tracker is which bone to {}: record with --map {} again to keep it",
+            path.display(),
+            path.display()
+        )),
+        Err(e) => display.event(&format!(
+            "warning: could not write the sensor map {}: {e} (the take goes on)",
+            path.display()
+        )),
+    }
 }
 
 pub(super) fn run(
@@ -123,13 +216,28 @@ pub(super) fn run(
     filter: FilterKind,
     interrupted: &AtomicBool,
 ) -> anyhow::Result<TakeSummary> {
-    let assign = args
-        .assign
-        .iter()
-        .map(|a| parse_assignment(a))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| UsageError(format!("--assign {e}")))?;
-    let mut assigner = Assigner::new(&assign)?;
+    let (assign, learn_map) = match args.map.as_deref() {
+        Some(path) if std::fs::symlink_metadata(path).is_ok() => (map_assignments(path)?, None),
+        Some(path) => (Vec::new(), Some(path)),
+        None => (
+            args.assign
+                .iter()
+                .map(|a| parse_assignment(a).map(|(s, j)| (s, j, s.to_string())))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| UsageError(format!("--assign {e}")))?,
+            None,
+        ),
+    };
+    let mut assigner = Assigner::new(&assign).map_err(|e| {
+        anyhow::Error::from(UsageError(match &args.map {
+            Some(path) => format!("--map {}: {e}", path.display()),
+            None => format!("--assign: {e}"),
+        }))
+    })?;
+    if let Some(path) = args.map.as_deref().filter(|_| learn_map.is_none()) {
+        eprintln!("trackers' bones from {}", path.display());
+    }
+    let mut calibrated = false;
     let server = SlimeServer::start(SlimeConfig::on_port(
         args.udp_port.unwrap_or(DEFAULT_UDP_PORT),
     ))?;
@@ -178,6 +286,9 @@ pub(super) fn run(
                             .with_smoothing(args.smoothing()),
                             s.host_time,
                         ));
+                        // Trackers that are already on may find a wearer in the middle
+                        // of something: call for the poses (a vibrate to every tracker).
+                        server.call_for_calibration();
                     }
                     if let Some((session, start)) = &mut session {
                         let t = s.host_time.saturating_duration_since(*start).as_secs_f64();
@@ -209,8 +320,19 @@ pub(super) fn run(
             if failures >= 3 {
                 bail!("calibration failed three times; check the trackers and the poses");
             }
+            server.call_for_calibration();
         }
         session.end_frame();
+        if !calibrated && session.recorder().is_some() {
+            calibrated = true;
+            match learn_map {
+                Some(path) => save_map(path, &assigner.entries(), &mut display),
+                None if !assigner.fixed => display.event(
+                    "the trackers took their bones in the order they were discovered; to keep this assignment, record with --map FILE (it is saved there the first time)",
+                ),
+                None => {}
+            }
+        }
         if let Some(r) = session.recorder()
             && let Some(outcome) = recorder_events(r, &mut display)?
         {
