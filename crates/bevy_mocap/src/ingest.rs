@@ -83,7 +83,9 @@ impl MocapLinks {
     /// packet ([`SlimeServer::call_for_calibration`]: the firmware ignores it, `mocap
     /// simulate --slimevr` does the poses), and the built-in simulated actor moves into
     /// the T-pose and does the poses, as a person asked to would, unless it is in them
-    /// already ([`mocap_core::sim::Timeline::recall`]).
+    /// already ([`mocap_core::sim::Timeline::recall`]). Every source is called, whichever
+    /// actor calibrates: with two simulated performers on one source, calibrating one
+    /// calls both.
     pub(crate) fn call_for_calibration(&mut self) {
         if let Some(ingest) = &self.ingest {
             ingest.call_for_calibration();

@@ -90,7 +90,15 @@ fn simulated_trackers_calibrate_and_record() {
         }
     };
     let sim = Command::new(MOCAP)
-        .args(["simulate", "--clip", CLIP, "--t-pose", "3", "--slimevr"])
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--t-pose",
+            "3",
+            "--json",
+            "--slimevr",
+        ])
         .arg(format!("127.0.0.1:{port}"))
         .output()
         .unwrap();
@@ -116,8 +124,19 @@ fn simulated_trackers_calibrate_and_record() {
     let bvh = Bvh::parse(std::fs::read(&take).unwrap()).unwrap();
     assert_eq!(bvh.frame_count(), 800);
     let (skeleton, clip) = load_clip(&std::fs::read(CLIP).unwrap(), 1.75).unwrap();
-    // The prelude the suit played (`--t-pose 3`: the in-process default).
-    let truth = Timeline::new(&skeleton, clip, Prelude::default(), false);
+    // The prelude the suit played (`--t-pose 3`: the in-process default), and any call
+    // for the poses it took (record's call as the suit starts is ignored unless a stalled
+    // machine delayed it; then the actor did the poses again, and so does the truth).
+    let mut truth = Timeline::new(&skeleton, clip, Prelude::default(), false);
+    for line in String::from_utf8_lossy(&sim.stdout).lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        if let Some(at) = v["called"]["at_s"].as_f64() {
+            assert!(
+                truth.recall(at),
+                "the suit took a call its timeline refuses: {line}"
+            );
+        }
+    }
     // The suit's clock starts when its first tracker is answered, ours with the first
     // orientation: the same instant to a few milliseconds. Find it (±0.1 s).
     let error_at = |shift: f64| -> f64 {
@@ -291,16 +310,28 @@ fn lines_of(child: &mut std::process::Child) -> mpsc::Receiver<String> {
     rx
 }
 
-/// Runs `record --slimevr` on `port` to the end; returns its exit status, its stderr and
-/// the port it listened on.
+/// Kills and reaps a child process when dropped (a failed assertion included).
+struct Reaped(std::process::Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Runs `record --slimevr` on `port` to the end (`on_listen` gets the port it listens
+/// on); returns whether it succeeded and its stderr.
 fn record_slimevr(port: u16, extra: &[&str], on_listen: impl FnOnce(u16)) -> (bool, String) {
-    let mut child = Command::new(MOCAP)
-        .args(["record", "--slimevr", "--udp-port", &port.to_string()])
-        .args(extra)
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let rx = lines_of(&mut child);
+    let mut child = Reaped(
+        Command::new(MOCAP)
+            .args(["record", "--slimevr", "--udp-port", &port.to_string()])
+            .args(extra)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let rx = lines_of(&mut child.0);
     let mut log = Vec::new();
     let mut on_listen = Some(on_listen);
     let end = std::time::Instant::now() + Duration::from_secs(120);
@@ -318,20 +349,20 @@ fn record_slimevr(port: u16, extra: &[&str], on_listen: impl FnOnce(u16)) -> (bo
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
             Err(mpsc::RecvTimeoutError::Timeout) => {
                 if std::time::Instant::now() > end {
-                    let _ = child.kill();
                     panic!("record --slimevr did not end:\n{}", log.join("\n"));
                 }
             }
         }
     }
-    (child.wait().unwrap().success(), log.join("\n"))
+    (child.0.wait().unwrap().success(), log.join("\n"))
 }
 
-/// The "MAC/IMU → Bone (name)" lines a take printed, as (sensor, bone).
-fn printed_assignment(log: &str) -> Vec<(String, String)> {
+/// The assignment lines a take printed, as (sensor, bone): `MAC/IMU → Bone (name)` in
+/// discovery order, `  MAC/IMU = Bone (name)` under "trackers' bones from FILE:".
+fn printed_assignment(log: &str, separator: &str) -> Vec<(String, String)> {
     log.lines()
         .filter_map(|l| {
-            let (sensor, rest) = l.split_once(" → ")?;
+            let (sensor, rest) = l.trim_start().split_once(separator)?;
             Some((
                 sensor.to_owned(),
                 rest.split_whitespace().next()?.to_owned(),
@@ -369,7 +400,7 @@ fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_cal
     };
     // The simulator keeps dancing between the takes (`--loop`), as a person wearing the
     // trackers would.
-    let sim = std::sync::Arc::new(std::sync::Mutex::new(None::<std::process::Child>));
+    let sim = std::sync::Arc::new(std::sync::Mutex::new(None::<Reaped>));
     let start_sim = {
         let sim = sim.clone();
         move |port: u16| {
@@ -381,7 +412,7 @@ fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_cal
                     "--loop",
                     "--json",
                     "--duration",
-                    "150",
+                    "600",
                 ])
                 .arg("--slimevr")
                 .arg(format!("127.0.0.1:{port}"))
@@ -389,7 +420,7 @@ fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_cal
                 .stderr(Stdio::null())
                 .spawn()
                 .unwrap();
-            *sim.lock().unwrap() = Some(child);
+            *sim.lock().unwrap() = Some(Reaped(child));
         }
     };
     // The first take: no map yet, so discovery order, saved once calibrated.
@@ -415,7 +446,12 @@ fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_cal
         first.contains("saved which tracker is which bone to"),
         "{first}"
     );
-    let learnt = printed_assignment(&first);
+    let first_frame0: f64 = first
+        .lines()
+        .find_map(|l| l.split("; frame 0 at ").nth(1))
+        .and_then(|r| r.trim_end_matches(" s").parse().ok())
+        .unwrap_or_else(|| panic!("no calibration in\n{first}"));
+    let learnt = printed_assignment(&first, " → ");
     assert_eq!(learnt.len(), 10, "{first}");
     let bones: Vec<String> = SensorPreset::Thesis10
         .sites()
@@ -430,40 +466,52 @@ fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_cal
     assert_eq!(map_file(&map), learnt, "the map holds what the take used");
     let saved = std::fs::read(&map).unwrap();
 
-    // The second take, with the actor already dancing: the map decides, and the call
-    // brings the actor into the poses, so the first capture calibrates.
+    // The second take, with the actor dancing: the map decides, and the call brings the
+    // actor into the poses, so the first capture calibrates.
     let (ok, second) = record_slimevr(
         port,
         &["--map", &map_arg, "--duration", "1", "--out", &take(2)],
         |_| {},
     );
-    let mut child = sim.lock().unwrap().take().expect("the simulator ran");
-    let _ = child.kill();
-    let out = child.wait_with_output().unwrap();
-    let calls: Vec<String> = String::from_utf8_lossy(&out.stdout)
+    let mut sim = sim.lock().unwrap().take().expect("the simulator ran");
+    let _ = sim.0.kill();
+    let mut stdout = String::new();
+    std::io::Read::read_to_string(&mut sim.0.stdout.take().unwrap(), &mut stdout).unwrap();
+    // When the simulated actor took a call, seconds on its clock (which started with the
+    // first take's first orientation, as that take's clock did).
+    let calls: Vec<f64> = stdout
         .lines()
-        .filter(|l| l.contains("\"called\""))
-        .map(String::from)
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter_map(|v| v["called"]["at_s"].as_f64())
         .collect();
     assert!(ok, "{second}");
-    assert!(second.contains("trackers' bones from"), "{second}");
     assert!(!second.contains("calibration failed"), "{second}");
     assert!(
         second.contains("calibrated (10 sensors, TwoPose)"),
         "{second}"
     );
     assert!(
-        printed_assignment(&second).is_empty(),
+        printed_assignment(&second, " → ").is_empty(),
         "nothing assigned by discovery:\n{second}"
+    );
+    assert_eq!(
+        printed_assignment(&second, " = "),
+        learnt,
+        "the second take's bones are the map's:\n{second}"
     );
     assert_eq!(
         std::fs::read(&map).unwrap(),
         saved,
         "the map is left as it was"
     );
-    // The first take's call came as the actor started (ignored: it was about to take its
-    // T-pose anyway); the second's made it do the poses again.
-    assert_eq!(calls.len(), 1, "{calls:?}");
+    // The second take called the actor, dancing since the first take's frame 0, into
+    // the poses (the first take's own call, as the actor started, is ignored unless a
+    // stalled machine delayed it; then the actor did the poses once more).
+    assert!(
+        calls.last().is_some_and(|&at| at > first_frame0),
+        "calls at {calls:?} s, the first take's frame 0 at {first_frame0} s"
+    );
+    assert!(calls.len() <= 2, "{calls:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

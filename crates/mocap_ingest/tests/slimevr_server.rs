@@ -215,7 +215,7 @@ fn a_tracker_that_goes_quiet_turns_stale_and_comes_back_with_its_losses_counted(
 #[test]
 fn a_calibration_call_is_one_vibrate_packet_to_every_tracker_that_is_there() {
     let (server, addr) = server(SlimeConfig {
-        stale_after: Duration::from_millis(500),
+        stale_after: Duration::from_secs(2),
         ..SlimeConfig::default()
     });
     let mut here: Vec<Tracker> = (1..=2)
@@ -249,7 +249,14 @@ fn a_calibration_call_is_one_vibrate_packet_to_every_tracker_that_is_there() {
         "no call before one is made"
     );
     server.call_for_calibration();
-    talk(&mut here, &mut q, 500);
+    // Talks until every tracker here has `n` calls (or 20 s, on a loaded machine).
+    let talk_until = |here: &mut Vec<Tracker>, q: &mut Quats, n: u64| {
+        let end = Instant::now() + Duration::from_secs(20);
+        while here.iter().any(|t| t.vibrations < n) && Instant::now() < end {
+            talk(here, q, 20);
+        }
+    };
+    talk_until(&mut here, &mut q, 1);
     let calls =
         |s: &SlimeStats| -> Vec<u64> { s.trackers.iter().map(|t| t.calibration_calls).collect() };
     assert_eq!(
@@ -268,6 +275,7 @@ fn a_calibration_call_is_one_vibrate_packet_to_every_tracker_that_is_there() {
         [1, 1]
     );
     server.call_for_calibration();
+    talk_until(&mut here, &mut q, 2);
     talk(&mut here, &mut q, 300);
     assert_eq!(
         here.iter().map(|t| t.vibrations).collect::<Vec<_>>(),

@@ -204,6 +204,16 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         .map
         .as_deref()
         .is_some_and(|m| std::fs::symlink_metadata(m).is_ok());
+    if let Some(m) = args.map.as_deref()
+        && map_exists
+        && std::fs::metadata(m).is_err()
+    {
+        return Err(crate::cmd::UsageError(format!(
+            "--map {}: a symbolic link to nothing (remove it to have the map written there)",
+            m.display()
+        ))
+        .into());
+    }
     let inputs: Vec<(&str, &std::path::Path)> = args
         .simulate
         .iter()
@@ -701,8 +711,15 @@ fn on_session_event(
             if !retry {
                 bail!("calibration failed: {error}");
             }
+            // Messages that end in a question ("… is it connected?") take no full stop.
+            let error = error.to_string();
+            let stop = if error.ends_with(['?', '.', '!']) {
+                ""
+            } else {
+                "."
+            };
             display.event(&format!(
-                "calibration failed: {error}. Again: stand in the T-pose and hold still"
+                "calibration failed: {error}{stop} Again: stand in the T-pose and hold still"
             ));
             Ok(true)
         }

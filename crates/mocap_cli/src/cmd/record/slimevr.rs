@@ -1,4 +1,4 @@
-//! `record --slimevr [--udp-port 6969] [--assign MAC/IMU=BONE …]`: a take of SlimeVR
+//! `record --slimevr [--udp-port 6969] [--map FILE | --assign MAC/IMU=BONE …]`: a take of SlimeVR
 //! trackers, through the same [`TakeSession`] as serial links: host fusion does nothing
 //! (trackers send fused orientations, `sensor → sensor-world`, Z up, exactly our
 //! readings), the timed calibration (T-pose, then ski pose) solves mountings and
@@ -16,9 +16,14 @@
 //! any order. `--map FILE` keeps it: a sensor map (`mocap_record::sensor_map`, the format
 //! the demo's sensor panel saves) whose `slimevr = "MAC/IMU"` entries assign exactly
 //! like `--assign`; if FILE does not exist yet, sensors take bones in discovery order
-//! and, once calibrated, that assignment is written to FILE (a new file, never one that
-//! appeared meanwhile), so the same command keeps it from then on. A take in discovery
-//! order without `--map` says so once calibrated.
+//! and, once calibrated, that assignment is written to FILE (a new file, written whole or
+//! not at all, never over one that appeared meanwhile), so the same command keeps it from
+//! then on. A take in discovery order without `--map` says so once calibrated. With a map
+//! or `--assign`, a sensor they do not name is ignored, and said so once.
+//!
+//! **The calibration call.** When the calibration starts, and again on each retry, every
+//! tracker connected then gets a vibrate packet (`SlimeServer::call_for_calibration`):
+//! real firmware ignores it, `mocap simulate --slimevr`'s actor does the poses again.
 //!
 //! The calibration countdown starts with the first orientation received (`--countdown`,
 //! default 3 s); frame 0 is when the calibration ends.
@@ -35,10 +40,10 @@ use mocap_core::skeleton::{Joint, SensorPreset, Skeleton};
 use mocap_core::solve::{BodyMap, SensorBinding, SensorKey};
 use mocap_ingest::slimevr::Mac;
 use mocap_ingest::slimevr::{SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, TrackerEvent};
+use mocap_record::files::Existing;
 use mocap_record::sensor_map::{MapEntry, MapSensor, SlimeSensorName};
 use mocap_record::{TakeSession, TakeStart, TakeSummary};
 use std::collections::HashMap;
-use std::io::Write;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -67,6 +72,8 @@ struct Assigner {
     fixed: bool,
     next: usize,
     full_warned: bool,
+    /// Sensors a fixed assignment does not name, told once each (at most 64 remembered).
+    unnamed: Vec<SlimeSensorId>,
 }
 
 impl Assigner {
@@ -79,6 +86,7 @@ impl Assigner {
                 fixed: false,
                 next: 0,
                 full_warned: false,
+                unnamed: Vec::new(),
             });
         }
         let mut map = BodyMap::default();
@@ -104,6 +112,7 @@ impl Assigner {
             fixed: true,
             next: 0,
             full_warned: false,
+            unnamed: Vec::new(),
         })
     }
 
@@ -113,6 +122,12 @@ impl Assigner {
             return Some(*k);
         }
         if self.fixed {
+            if self.unnamed.len() < 64 && !self.unnamed.contains(&sensor) {
+                self.unnamed.push(sensor);
+                display.event(&format!(
+                    "warning: {sensor} sends, but no bone is assigned to it: ignored"
+                ));
+            }
             return None;
         }
         let Some(binding) = self.map.bindings.get(self.next) else {
@@ -186,18 +201,11 @@ fn map_assignments(path: &Path) -> anyhow::Result<Vec<(SlimeSensorId, Joint, Str
         .collect()
 }
 
-/// Writes the learnt assignment to `path`, a new file (never one that appeared
-/// meanwhile); a failure is told and the take goes on.
+/// Writes the learnt assignment to `path`: whole or not at all, and never over a file
+/// that appeared meanwhile; a failure is told and the take goes on.
 fn save_map(path: &Path, entries: &[MapEntry], display: &mut Display) {
     let text = mocap_record::sensor_map::sensor_map_entries_to_toml(entries);
-    let written = std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(path)
-        .and_then(|mut f| {
-            f.write_all(text.as_bytes())?;
-            f.sync_all()
-        });
+    let written = mocap_record::files::write_atomically(path, Existing::Refuse, text.as_bytes());
     match written {
         Ok(()) => display.event(&format!(
             "saved which tracker is which bone to {}: record with --map {} again to keep it",
@@ -235,7 +243,12 @@ pub(super) fn run(
         }))
     })?;
     if let Some(path) = args.map.as_deref().filter(|_| learn_map.is_none()) {
-        eprintln!("trackers' bones from {}", path.display());
+        eprintln!("trackers' bones from {}:", path.display());
+        for e in assigner.entries() {
+            if let MapSensor::SlimeVr(s) = e.sensor {
+                eprintln!("  {s} = {} ({})", e.joint, e.name);
+            }
+        }
     }
     let mut calibrated = false;
     let server = SlimeServer::start(SlimeConfig::on_port(
