@@ -278,21 +278,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         if let Some(i) = called
             && stream.recall_prelude()
         {
-            let (at, clip) = (
-                stream.suit().time(),
-                stream.suit().timeline().current_clip_start(),
-            );
-            if args.json {
-                println!(
-                    "{}",
-                    json!({"called": {"link": i, "at_s": at, "clip_start_s": clip}})
-                );
-            } else {
-                eprintln!(
-                    "link {i}: the host called for a calibration; the actor moves into the \
-                     T-pose (at {at:.1} s; the clip starts again at {clip:.1} s)"
-                );
-            }
+            tell_called(args.json, ("link", json!(i)), "the host", stream.suit());
         }
         if !pacer.due(links.iter().any(|l| l.streaming)) {
             continue;
@@ -468,19 +454,8 @@ mod slimevr {
             if let Some(i) = called
                 && suit.recall_prelude()
             {
-                let (at, clip) = (suit.time(), suit.timeline().current_clip_start());
-                let mac = trackers[i].mac().to_string();
-                if args.json {
-                    println!(
-                        "{}",
-                        json!({"called": {"tracker": mac, "at_s": at, "clip_start_s": clip}})
-                    );
-                } else {
-                    eprintln!(
-                        "tracker {mac}: the server called for a calibration; the actor moves \
-                         into the T-pose (at {at:.1} s; the clip starts again at {clip:.1} s)"
-                    );
-                }
+                let mac = json!(trackers[i].mac().to_string());
+                super::tell_called(args.json, ("tracker", mac), "the server", &suit);
             }
             if !pacer.due(trackers.iter().any(EmulatedTracker::is_connected)) {
                 continue;
@@ -567,6 +542,27 @@ mod slimevr {
         use std::io::Write;
         std::io::stdout().flush()?;
         Ok(())
+    }
+}
+
+/// Says that `suit`'s actor took a calibration call that came through `via` (`("link",
+/// 0)`, `("tracker", "02:…")`) from `caller`: a `called` JSON line with `--json`, else a
+/// line on stderr; both give the time and when the clip starts again.
+fn tell_called(json: bool, via: (&str, serde_json::Value), caller: &str, suit: &Suit) {
+    let (at, clip) = (suit.time(), suit.timeline().current_clip_start());
+    let (kind, id) = via;
+    if json {
+        let mut called = serde_json::Map::new();
+        called.insert(kind.to_owned(), id);
+        called.insert("at_s".to_owned(), json!(at));
+        called.insert("clip_start_s".to_owned(), json!(clip));
+        println!("{}", json!({ "called": called }));
+    } else {
+        let id = id.as_str().map_or_else(|| id.to_string(), str::to_owned);
+        eprintln!(
+            "{kind} {id}: {caller} called for a calibration; the actor moves into the T-pose \
+             (at {at:.1} s; the clip starts again at {clip:.1} s)"
+        );
     }
 }
 
