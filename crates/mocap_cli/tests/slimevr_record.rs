@@ -541,57 +541,23 @@ fn a_bad_sensor_map_is_refused_before_anything_starts() {
         )
     };
     let os = |s: &str| std::ffi::OsString::from(s);
+    // `--slimevr --map MAP --out OUT`.
+    let with_map = |map: &std::path::Path, out: &std::path::Path| {
+        vec![
+            os("--slimevr"),
+            os("--map"),
+            map.into(),
+            os("--out"),
+            out.into(),
+        ]
+    };
+    let new_map = dir.join("new.toml");
     for (args, says) in [
-        (
-            vec![
-                os("--slimevr"),
-                os("--map"),
-                link_map.clone().into(),
-                os("--out"),
-                out.clone().into(),
-            ],
-            "slimevr = \"MAC/IMU\"",
-        ),
-        (
-            vec![
-                os("--slimevr"),
-                os("--map"),
-                garbage.clone().into(),
-                os("--out"),
-                out.clone().into(),
-            ],
-            "garbage.toml",
-        ),
-        (
-            vec![
-                os("--slimevr"),
-                os("--map"),
-                empty.clone().into(),
-                os("--out"),
-                out.clone().into(),
-            ],
-            "names no sensor",
-        ),
-        (
-            vec![
-                os("--slimevr"),
-                os("--map"),
-                link_map.clone().into(),
-                os("--out"),
-                link_map.clone().into(),
-            ],
-            "same file",
-        ),
-        (
-            vec![
-                os("--slimevr"),
-                os("--map"),
-                dir.join("new.toml").into(),
-                os("--out"),
-                dir.join("new.toml").into(),
-            ],
-            "same file",
-        ),
+        (with_map(&link_map, &out), "slimevr = \"MAC/IMU\""),
+        (with_map(&garbage, &out), "garbage.toml"),
+        (with_map(&empty, &out), "names no sensor"),
+        (with_map(&link_map, &link_map), "same file"),
+        (with_map(&new_map, &new_map), "same file"),
         (
             vec![
                 os("--map"),
@@ -604,15 +570,11 @@ fn a_bad_sensor_map_is_refused_before_anything_starts() {
             "pass --slimevr too",
         ),
         (
-            vec![
-                os("--slimevr"),
-                os("--map"),
-                link_map.clone().into(),
-                os("--assign"),
-                os("02:6d:6f:63:00:00=Head"),
-                os("--out"),
-                out.clone().into(),
-            ],
+            [
+                with_map(&link_map, &out),
+                vec![os("--assign"), os("02:6d:6f:63:00:00=Head")],
+            ]
+            .concat(),
             "cannot be used with",
         ),
     ] {
@@ -621,9 +583,6 @@ fn a_bad_sensor_map_is_refused_before_anything_starts() {
         assert_eq!(code, Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains(says), "{args:?}: {stderr}");
     }
-    assert!(
-        !out.exists() && !dir.join("new.toml").exists(),
-        "nothing was written"
-    );
+    assert!(!out.exists() && !new_map.exists(), "nothing was written");
     std::fs::remove_dir_all(&dir).unwrap();
 }
