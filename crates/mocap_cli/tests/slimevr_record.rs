@@ -71,22 +71,15 @@ fn simulated_trackers_calibrate_and_record() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let (tx, rx) = mpsc::channel();
-    let stderr = record.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
+    let rx = lines_of(&mut record);
     let mut log = Vec::new();
     let port: u16 = loop {
         let line = rx
             .recv_timeout(Duration::from_secs(60))
             .expect("record --slimevr says where it listens");
         log.push(line.clone());
-        if let Some(rest) = line.strip_prefix("listening for SlimeVR trackers on UDP ") {
-            let addr = rest.split_whitespace().next().unwrap();
-            break addr.rsplit(':').next().unwrap().parse().unwrap();
+        if let Some(port) = listening_port(&line) {
+            break port;
         }
     };
     let sim = Command::new(MOCAP)
@@ -245,22 +238,14 @@ fn sensors_take_bones_in_discovery_order() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let (tx, rx) = mpsc::channel();
-    let stderr = record.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
+    let rx = lines_of(&mut record);
     let mut next_line = || {
         rx.recv_timeout(Duration::from_secs(30))
             .expect("record --slimevr goes on talking")
     };
     let port: u16 = loop {
-        let line = next_line();
-        if let Some(rest) = line.strip_prefix("listening for SlimeVR trackers on UDP ") {
-            let addr = rest.split_whitespace().next().unwrap();
-            break addr.rsplit(':').next().unwrap().parse().unwrap();
+        if let Some(port) = listening_port(&next_line()) {
+            break port;
         }
     };
     let server = ([127, 0, 0, 1], port).into();
@@ -296,6 +281,17 @@ fn sensors_take_bones_in_discovery_order() {
     );
     let _ = record.kill();
     let _ = record.wait();
+}
+
+/// The port in record's "listening for SlimeVR trackers on UDP ADDR:PORT …" line.
+fn listening_port(line: &str) -> Option<u16> {
+    let rest = line.strip_prefix("listening for SlimeVR trackers on UDP ")?;
+    rest.split_whitespace()
+        .next()?
+        .rsplit(':')
+        .next()?
+        .parse()
+        .ok()
 }
 
 /// Reads stderr lines of a child into a channel.
@@ -338,11 +334,10 @@ fn record_slimevr(port: u16, extra: &[&str], on_listen: impl FnOnce(u16)) -> (bo
     loop {
         match rx.recv_timeout(Duration::from_millis(200)) {
             Ok(line) => {
-                if let Some(rest) = line.strip_prefix("listening for SlimeVR trackers on UDP ")
+                if let Some(port) = listening_port(&line)
                     && let Some(f) = on_listen.take()
                 {
-                    let addr = rest.split_whitespace().next().unwrap();
-                    f(addr.rsplit(':').next().unwrap().parse().unwrap());
+                    f(port);
                 }
                 log.push(line);
             }
@@ -430,18 +425,7 @@ fn a_sensor_map_is_learnt_once_kept_after_and_the_dancing_actor_is_called_to_cal
         start_sim,
     );
     assert!(ok, "{first}");
-    let port: u16 = first
-        .lines()
-        .find_map(|l| l.strip_prefix("listening for SlimeVR trackers on UDP "))
-        .and_then(|r| {
-            r.split_whitespace()
-                .next()?
-                .rsplit(':')
-                .next()?
-                .parse()
-                .ok()
-        })
-        .unwrap();
+    let port = first.lines().find_map(listening_port).unwrap();
     assert!(
         first.contains("saved which tracker is which bone to"),
         "{first}"

@@ -295,7 +295,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     let summary = match (&args.simulate, args.vmc) {
         (Some(clip), _) => simulate(&args, clip, filter, &interrupted)?,
         (None, Some(port)) => vmc::run(&args, port, &interrupted)?,
-        (None, None) if args.slimevr => slimevr::run(&args, filter, &interrupted)?,
+        (None, None) if args.slimevr => slimevr::run(&args, map_exists, filter, &interrupted)?,
         (None, None) => ports(&args, filter, &interrupted)?,
     };
     eprintln!(

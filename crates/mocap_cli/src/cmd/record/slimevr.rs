@@ -145,17 +145,14 @@ impl Assigner {
         Some(binding.key)
     }
 
-    /// The assignment as sensor-map entries, in the bones' order.
+    /// The assignment as sensor-map entries, in the bones' order (bones without a sensor
+    /// yet are left out).
     fn entries(&self) -> Vec<MapEntry> {
-        let mut sensors: Vec<(SensorKey, SlimeSensorId)> =
-            self.keys.iter().map(|(s, k)| (*k, *s)).collect();
-        sensors.sort();
         self.map
             .bindings
             .iter()
             .filter_map(|b| {
-                let i = sensors.binary_search_by(|(k, _)| k.cmp(&b.key)).ok()?;
-                let sensor = sensors[i].1;
+                let (sensor, _) = self.keys.iter().find(|(_, k)| **k == b.key)?;
                 Some(MapEntry {
                     sensor: MapSensor::SlimeVr(SlimeSensorName {
                         mac: sensor.mac.0,
@@ -219,13 +216,16 @@ fn save_map(path: &Path, entries: &[MapEntry], display: &mut Display) {
     }
 }
 
+/// `map_exists`: whether `--map` names a file to read (checked as an input with the other
+/// paths) or one to write once calibrated (checked as an output).
 pub(super) fn run(
     args: &RecordArgs,
+    map_exists: bool,
     filter: FilterKind,
     interrupted: &AtomicBool,
 ) -> anyhow::Result<TakeSummary> {
     let (assign, learn_map) = match args.map.as_deref() {
-        Some(path) if std::fs::symlink_metadata(path).is_ok() => (map_assignments(path)?, None),
+        Some(path) if map_exists => (map_assignments(path)?, None),
         Some(path) => (Vec::new(), Some(path)),
         None => (
             args.assign
