@@ -536,12 +536,15 @@ fn a_bad_sensor_map_is_refused_before_anything_starts() {
         ]
     };
     let new_map = dir.join("new.toml");
+    let dangling = dir.join("dangling.toml");
+    std::os::unix::fs::symlink(dir.join("nowhere.toml"), &dangling).unwrap();
     for (args, says) in [
         (with_map(&link_map, &out), "slimevr = \"MAC/IMU\""),
         (with_map(&garbage, &out), "garbage.toml"),
         (with_map(&empty, &out), "names no sensor"),
         (with_map(&link_map, &link_map), "same file"),
         (with_map(&new_map, &new_map), "same file"),
+        (with_map(&dangling, &out), "a symbolic link to nothing"),
         (
             vec![
                 os("--map"),
