@@ -19,13 +19,14 @@ fn temp_dir(name: &str) -> PathBuf {
     d
 }
 
-/// Per-minute (limb mean, heading-aligned limb mean) of a looping take.
-fn per_minute(correction: &str) -> Vec<(f64, f64)> {
+/// Per-minute (limb mean, heading-aligned limb mean, the whole body's heading error) of
+/// a looping take, degrees.
+fn per_minute(correction: &str) -> Vec<(f64, f64, f64)> {
     per_minute_with(correction, &[])
 }
 
-fn per_minute_with(correction: &str, extra: &[&str]) -> Vec<(f64, f64)> {
-    let dir = temp_dir(&format!("{correction}{}", extra.len()));
+fn per_minute_with(correction: &str, extra: &[&str]) -> Vec<(f64, f64, f64)> {
+    let dir = temp_dir(&format!("{correction}{}", extra.join("")));
     let out = Command::new(MOCAP)
         .current_dir(&dir)
         .args([
@@ -62,6 +63,7 @@ fn per_minute_with(correction: &str, extra: &[&str]) -> Vec<(f64, f64)> {
             (
                 m["limb_mean_deg"].as_f64().unwrap(),
                 m["limb_aligned_mean_deg"].as_f64().unwrap(),
+                m["heading_offset_deg"].as_f64().unwrap(),
             )
         })
         .collect()
@@ -97,4 +99,21 @@ fn raw_sensors_stay_together_too() {
     assert!(on[3].1 < 2.0, "{on:?}");
     assert!(on[3].1 < 1.5 * on[0].1, "{on:?}");
     assert!(on[3].1 < 0.6 * off[3].1, "{on:?} vs {off:?}");
+}
+
+#[test]
+fn nine_axis_sensors_keep_the_body_facing_where_it_faces() {
+    // The same raw suit with a magnetometer on every sensor (`--mode raw9`, the
+    // simulated field undisturbed): the host filter takes its heading from the field,
+    // so the body's heading in the room holds too, which no 6-axis suit can do. Raw
+    // 6-axis on this seed, measured: the body turns 5.1° by the fourth minute, limbs
+    // 3.0° in the room.
+    let raw9 = ["--mode", "raw9", "--protocol", "binary"];
+    let on = per_minute_with("body", &raw9);
+    eprintln!("raw9 on {on:?}");
+    // Measured: limbs 1.13° → 1.24° in the room, the body's heading −1.0° in the fourth
+    // minute.
+    assert!(on[3].0 < 2.0, "{on:?}");
+    assert!(on[3].0 < 1.5 * on[0].0, "{on:?}");
+    assert!(on.iter().all(|m| m.2.abs() < 2.0), "{on:?}");
 }

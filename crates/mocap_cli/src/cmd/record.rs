@@ -69,6 +69,9 @@ pub enum SimMode {
     Fused,
     /// Raw gyro + accelerometer, fused on the host (binary protocol only).
     Raw,
+    /// Raw gyro + accelerometer + magnetometer, fused on the host with the field's
+    /// heading (binary protocol only).
+    Raw9,
 }
 
 /// Arguments of `mocap record`.
@@ -451,6 +454,7 @@ fn simulate(
             SimMode::Raw => SuitMode::Raw {
                 magnetometer: false,
             },
+            SimMode::Raw9 => SuitMode::Raw { magnetometer: true },
         },
         rate_hz: args.rate,
         body_height: args.height,
