@@ -49,12 +49,13 @@
 #define MOCAP_SENSOR_ID 0
 #endif
 
-/* Full-scale ranges as register codes: ±2000 °/s (fast limbs exceed 1000 °/s), ±8 g. */
+/* Full-scale ranges as register codes: ±2000 °/s (fast limbs exceed 1000 °/s), ±16 g
+ * (feet exceed 8 g in kicks; 2048 counts per g is still 0.5 mg). */
 #ifndef MOCAP_GYRO_RANGE
 #define MOCAP_GYRO_RANGE 3
 #endif
 #ifndef MOCAP_ACCEL_RANGE
-#define MOCAP_ACCEL_RANGE 2
+#define MOCAP_ACCEL_RANGE 3
 #endif
 
 /* Digits after the point in text mode (the thesis prints 2). */
