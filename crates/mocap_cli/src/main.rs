@@ -20,16 +20,16 @@ enum Command {
     Convert(cmd::convert::ConvertArgs),
     /// Watch live sensors: rates, errors, last samples.
     Monitor(cmd::monitor::MonitorArgs),
-    /// Stream the simulated sensor suit over pseudo-terminals (no hardware needed).
+    /// Stream the simulated sensor suit over pseudo-terminals, as SlimeVR trackers or as a VMC performer (no hardware needed).
     Simulate(Box<cmd::simulate::SimulateArgs>),
     /// Accuracy of the orientation filters on the BROAD benchmark trials.
     EvalBroad(cmd::eval_broad::EvalBroadArgs),
     /// Record a BVH take from serial links, SlimeVR trackers, a VMC sender or the simulated
     /// suit (calibration included).
     Record(Box<cmd::record::RecordArgs>),
-    /// Turn the journal of an interrupted recording into a BVH.
+    /// Turn the journal of an interrupted recording into a BVH (or a glTF binary).
     Recover(cmd::recover::RecoverArgs),
-    /// Solve a raw take again (other frame rate, calibration or filter) into a BVH.
+    /// Solve a raw take again (other frame rate, calibration or filter) into a BVH (or a glTF binary).
     Resolve(cmd::resolve::ResolveArgs),
 }
 

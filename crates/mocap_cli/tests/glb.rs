@@ -245,3 +245,55 @@ fn record_writes_a_glb_take() {
     assert_eq!(std::fs::read(&out).unwrap(), before);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn resolve_writes_a_glb_take_too() {
+    // `mocap resolve RAW --out X.glb` writes glTF like `record` and `recover` (it wrote
+    // BVH text under the `.glb` name), with the same motion as the take it re-solves.
+    let dir = temp_dir("resolve");
+    let (bvh, raw, glb_out) = (
+        dir.join("take.bvh"),
+        dir.join("take.raw"),
+        dir.join("again.glb"),
+    );
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--duration",
+        "4",
+        "--out",
+        bvh.to_str().unwrap(),
+        "--raw",
+        raw.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = mocap(&[
+        "resolve",
+        raw.to_str().unwrap(),
+        "--out",
+        glb_out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("again.glb"), "{}", text(&o));
+    let glb = read_glb(&glb_out);
+    assert!(glb.mesh, "a re-solved take has the mannequin");
+    let take = Bvh::parse(std::fs::read(&bvh).unwrap()).unwrap();
+    assert_eq!(take.frame_count(), 400);
+    // The BVH's angles are printed to four decimals; the re-solve reproduces the take.
+    let worst = worst_key_error(&glb, &take);
+    assert!(worst < 0.01, "worst key {worst}°");
+    // An existing `.glb` is refused without --force and left as it was.
+    let before = std::fs::read(&glb_out).unwrap();
+    let o = mocap(&[
+        "resolve",
+        raw.to_str().unwrap(),
+        "--out",
+        glb_out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("the glTF file"), "{}", text(&o));
+    assert_eq!(std::fs::read(&glb_out).unwrap(), before);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -1,4 +1,5 @@
-//! Solving a raw take again: `raw take → BVH`, with the recorded calibration, another
+//! Solving a raw take again: `raw take → BVH` (or a glTF binary, when the output ends in
+//! `.glb`, as [`crate::recover`] writes it), with the recorded calibration, another
 //! one, or a fresh calibration from the poses at the start of the raw stream, and the
 //! recorded orientations or a host filter re-run on the raw IMU samples (and fused
 //! sensors' readings smoothed again, or not at all).
@@ -16,6 +17,7 @@
 use crate::bvh_out::{self, AtomicWriteError};
 use crate::error::{FormatError, RecordError};
 use crate::files::{Existing, Output, check_paths};
+use crate::gltf_out::{GlbOptions, is_glb_path, poses_to_glb};
 use crate::header::TakeLayout;
 use crate::raw::{RawEvent, RawReader, RawSample};
 use crate::sampler::FrameSampler;
@@ -230,7 +232,7 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     check_paths(
         &[("raw take", raw)],
         &[Output {
-            role: "the BVH",
+            role: crate::recover::take_role(out),
             path: out,
             existing: Some(options.existing),
         }],
@@ -307,19 +309,39 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         queue: VecDeque::new(),
         at_end: false,
     };
-    bvh_out::write_atomically(
-        out,
-        options.existing,
-        &layout.skeleton,
-        order,
-        fps,
-        frames,
-        std::iter::from_fn(|| stream.next_frame().transpose()),
-    )
-    .map_err(|e| match e {
-        AtomicWriteError::Io(io) => RecordError::create(out, io),
-        AtomicWriteError::Source(f) => RecordError::read(raw, f),
-    })?;
+    if is_glb_path(out) {
+        let poses = std::iter::from_fn(|| stream.next_frame().transpose())
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|f| RecordError::read(raw, f))?;
+        if poses.len() as u64 != frames {
+            return Err(RecordError::create(
+                out,
+                std::io::Error::other(format!("expected {frames} frames, got {}", poses.len())),
+            ));
+        }
+        let bytes = poses_to_glb(&layout.skeleton, fps, &poses, &GlbOptions::default()).map_err(
+            |error| RecordError::Glb {
+                path: out.to_owned(),
+                error,
+            },
+        )?;
+        crate::files::write_atomically(out, options.existing, &bytes)
+            .map_err(|e| RecordError::create(out, e))?;
+    } else {
+        bvh_out::write_atomically(
+            out,
+            options.existing,
+            &layout.skeleton,
+            order,
+            fps,
+            frames,
+            std::iter::from_fn(|| stream.next_frame().transpose()),
+        )
+        .map_err(|e| match e {
+            AtomicWriteError::Io(io) => RecordError::create(out, io),
+            AtomicWriteError::Source(f) => RecordError::read(raw, f),
+        })?;
+    }
     let gyro_clipped = stream
         .orientations
         .raw

@@ -192,8 +192,8 @@ pub struct RecordArgs {
     /// report (JSON) here (definitions in docs/RECORDING.md, "Truth report").
     #[arg(long, value_name = "REPORT")]
     truth_report: Option<PathBuf>,
-    /// Replace the BVH and raw take if they exist (by default an existing file is never
-    /// overwritten).
+    /// Replace the take, raw take and truth report if they exist (by default an existing
+    /// file is never overwritten).
     #[arg(long)]
     force: bool,
 }

@@ -11,7 +11,8 @@ use std::path::PathBuf;
 pub struct RecoverArgs {
     /// The journal of the unfinished take (`TAKE.bvh.journal`).
     journal: PathBuf,
-    /// The BVH to write.
+    /// The take to write: BVH, or glTF binary (skeleton, animation and the mannequin
+    /// mesh) when it ends in `.glb`.
     #[arg(long)]
     out: PathBuf,
     /// Replace the output if it exists (by default an existing file is never overwritten).

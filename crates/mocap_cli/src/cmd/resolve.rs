@@ -1,4 +1,4 @@
-//! `mocap resolve RAW --out take.bvh [--fps N] [--root-motion contact|off]
+//! `mocap resolve RAW --out take.bvh|take.glb [--fps N] [--root-motion contact|off]
 //! [--heading-correction body|off] [--smoothing adaptive|off]`: solve a raw take again,
 //! with the recorded calibration (default), a fresh calibration from the poses at the
 //! start of the raw stream (`--recalibrate`), another host filter for raw IMU sensors
@@ -20,7 +20,8 @@ use std::path::PathBuf;
 pub struct ResolveArgs {
     /// The raw take (`mocap record --raw`).
     raw: PathBuf,
-    /// The BVH to write.
+    /// The take to write: BVH, or glTF binary (skeleton, animation and the mannequin
+    /// mesh) when it ends in `.glb`.
     #[arg(long)]
     out: PathBuf,
     /// Frame rate (default: the recorded one).
