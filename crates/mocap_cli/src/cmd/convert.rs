@@ -51,8 +51,8 @@ pub struct ConvertArgs {
     /// Resample to this many frames per second (slerp between neighbouring frames).
     #[arg(long, value_parser = crate::cmd::values::fps)]
     fps: Option<f64>,
-    /// Joint-name preset for `--skeleton canonical`: cmu-joints, cmu-segments, mixamo or
-    /// vrm [default: detected from the names].
+    /// Joint-name preset for `--skeleton canonical`: cmu-joints, cmu-segments, mixamo,
+    /// vrm, blender, unreal or rigged-figure [default: detected from the names].
     #[arg(long)]
     names: Option<NamePreset>,
     /// Stature of the canonical skeleton, metres.
@@ -155,7 +155,7 @@ fn canonical(args: &ConvertArgs, source: &Bvh) -> anyhow::Result<Bvh> {
         Some(p) => p,
         None => NamePreset::detect(source).ok_or_else(|| {
             anyhow!(
-                "cannot tell which naming {} uses; pass --names cmu-joints, cmu-segments, mixamo or vrm",
+                "cannot tell which naming {} uses; pass --names cmu-joints, cmu-segments, mixamo, vrm, blender, unreal or rigged-figure",
                 args.input.display()
             )
         })?,
