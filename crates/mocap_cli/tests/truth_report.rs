@@ -128,6 +128,8 @@ fn the_report_is_written_with_every_documented_field() {
         "truth_floor_shift_m",
         "segment_mean_deg",
         "segment_p95_deg",
+        "lag_ms",
+        "lag_segment_mean_deg",
     ] {
         assert!(number(&v, key).is_finite(), "{key}");
     }
@@ -403,6 +405,14 @@ fn smoothing_steadies_the_fused_readings_and_can_be_turned_off() {
     assert!(
         skate_on < 0.85 * skate_off,
         "{skate_on} against {skate_off}"
+    );
+    // Without delaying them: the take is as close to the clip's present as without
+    // smoothing (measured 0.4 and 0.1 ms behind it; the search reaches ±100 ms and more).
+    let (lag_on, lag_off) = (number(&a, "lag_ms"), number(&b, "lag_ms"));
+    println!("lag {lag_on:.2} ms smoothed, {lag_off:.2} ms off");
+    assert!(
+        lag_on.abs() < 2.0 && lag_off.abs() < 2.0,
+        "{lag_on} and {lag_off} ms"
     );
     // Not a mode: a usage error naming the choices, nothing written.
     let bad = temp_dir("bad_smoothing");

@@ -75,6 +75,16 @@
 //!   body senses its heading in the room, so a heading common to every sensor can drift
 //!   unseen (a heading reset removes it); `limb_aligned_mean_deg` is the part that no
 //!   single turn can fix, the body drifting apart.
+//! - `lag_ms`: how far the take runs behind the motion, on the sensors' clock: the time
+//!   shift `τ` for which frame `k` of the take (time `t = k / fps`) is closest to the
+//!   clip at `t − τ`, the mean direction error over the scored set being the measure
+//!   ([`take_lag`]: searched over [`LAG_SEARCH_MS`], frames in the take's first
+//!   [`LAG_WINDOW_S`] seconds, at least [`LAG_SEARCH_MS`]'s reach from either end of a
+//!   clip that does not loop; `null` for a take too short for that). Positive: the take
+//!   lags. `lag_segment_mean_deg` is that error at `τ`, against `segment_mean_deg` at 0
+//!   over all frames: what lag costs. It is the algorithmic delay (smoothing, filters,
+//!   the recorder's sampling), not the wire's or the operating system's: the simulated
+//!   suit stamps each sample with the time it stands for.
 
 use mocap_core::bvh::{Bvh, BvhError};
 use mocap_core::glam::{Quat, Vec3};
@@ -95,6 +105,10 @@ pub const CONTACT_HEIGHT_M: f32 = 0.03;
 pub const CONTACT_FLOOR_M: f32 = 0.10;
 /// A truth foot slower than this across the floor is planted, m/s.
 pub const CONTACT_SPEED_MPS: f32 = 0.2;
+/// The lags `lag_ms` is searched over, milliseconds (from, to).
+pub const LAG_SEARCH_MS: (f64, f64) = (-100.0, 200.0);
+/// `lag_ms` is measured over at most this many seconds from the take's start.
+pub const LAG_WINDOW_S: f64 = 60.0;
 /// A truth hips path shorter than this has no `horizontal_fraction`, metres.
 pub const MIN_PATH_M: f64 = 0.1;
 /// The eight limb segments of `per_minute`'s limb mean.
@@ -316,6 +330,106 @@ pub struct TruthScores {
     pub segments: Vec<ChordScore>,
     /// Per started minute.
     pub per_minute: Vec<MinuteScore>,
+    /// How far the take runs behind the motion, milliseconds ([`take_lag`]); `None`
+    /// where it was not measured.
+    pub lag_ms: Option<f64>,
+    /// The scored set's mean direction error with the take shifted back by `lag_ms`
+    /// over the frames the lag was measured on, degrees.
+    pub lag_segment_mean_deg: Option<f64>,
+}
+
+/// What [`take_lag`] found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TakeLag {
+    /// The shift with the least error, seconds (positive: the take lags).
+    pub lag_s: f64,
+    /// The scored set's mean direction error at that shift, degrees.
+    pub mean_deg: f64,
+}
+
+/// How far `take` (frames at `fps`, frame `k` at clip time `k / fps`) runs behind `clip`
+/// (looping as the suit played it, [`truth_poses`]): the shift `τ` within
+/// [`LAG_SEARCH_MS`] that minimises the scored set's mean direction error between take
+/// frame `k` and the clip at `k / fps − τ`, over the frames of the first
+/// [`LAG_WINDOW_S`] seconds (frames whose shifted time could leave a clip that does not
+/// loop are left out). Searched every 10 ms, then every 1 ms about the best, then
+/// interpolated by a parabola through the best and its neighbours. `None` when no frame
+/// qualifies or nothing can be scored.
+pub fn take_lag(
+    skeleton: &Skeleton,
+    take: &[Pose],
+    clip: &PoseClip,
+    fps: f64,
+    looping: bool,
+    chords: &[ScoredChord],
+) -> Option<TakeLag> {
+    if !(fps.is_finite() && fps > 0.0) || chords.is_empty() {
+        return None;
+    }
+    let (from, to) = (LAG_SEARCH_MS.0 / 1000.0, LAG_SEARCH_MS.1 / 1000.0);
+    let last = if looping {
+        LAG_WINDOW_S
+    } else {
+        (clip.duration() + from).min(LAG_WINDOW_S)
+    };
+    let frames: Vec<(f64, WorldPose)> = take
+        .iter()
+        .enumerate()
+        .map(|(k, p)| (k as f64 / fps, p))
+        .filter(|&(t, p)| t >= to && t <= last && finite(p))
+        .map(|(t, p)| (t, skeleton.forward_kinematics(p)))
+        .collect();
+    if frames.is_empty() {
+        return None;
+    }
+    let error = |tau: f64| -> f64 {
+        let mut sum = 0.0;
+        let mut count = 0usize;
+        for (t, w) in &frames {
+            let c = t - tau;
+            let truth = if looping {
+                looped_clip_pose(clip, c)
+            } else {
+                clip.sample(c)
+            };
+            let truth = skeleton.forward_kinematics(&truth);
+            for chord in chords {
+                if let (Some(a), Some(b)) = (
+                    chord.chord.direction(skeleton, w),
+                    chord.chord.direction(skeleton, &truth),
+                ) {
+                    sum += angle_deg(a, b);
+                    count += 1;
+                }
+            }
+        }
+        if count == 0 {
+            f64::NAN
+        } else {
+            sum / count as f64
+        }
+    };
+    let best = |taus: &mut dyn Iterator<Item = f64>| -> Option<(f64, f64)> {
+        taus.map(|tau| (tau, error(tau)))
+            .filter(|(_, e)| e.is_finite())
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let steps = ((to - from) / 0.01).round() as i32;
+    let (coarse, _) = best(&mut (0..=steps).map(|i| from + f64::from(i) * 0.01))?;
+    let (fine, e0) =
+        best(&mut (-10..=10).map(|i| (coarse + f64::from(i) * 0.001).clamp(from, to)))?;
+    // A parabola through the best millisecond and its neighbours.
+    let (em, ep) = (error(fine - 0.001), error(fine + 0.001));
+    let curve = em + ep - 2.0 * e0;
+    let lag_s = if curve > 0.0 && em.is_finite() && ep.is_finite() {
+        fine + 0.001 * 0.5 * (em - ep) / curve
+    } else {
+        fine
+    };
+    Some(TakeLag {
+        lag_s,
+        mean_deg: error(lag_s),
+    })
 }
 
 /// What was recorded, for the report's reader.
@@ -720,6 +834,8 @@ pub fn score(
         segment_p95_deg: percentile(&mut all, 95.0),
         segments,
         per_minute,
+        lag_ms: None,
+        lag_segment_mean_deg: None,
     })
 }
 
@@ -745,7 +861,13 @@ pub fn score_take(
     let take = canonical_poses(&bvh, &skeleton);
     let fps = bvh.fps();
     let truth = truth_poses(&clip, take.len(), fps, looping);
-    score(&skeleton, &take, &truth, fps, &scored_chords(map))
+    let chords = scored_chords(map);
+    let mut scores = score(&skeleton, &take, &truth, fps, &chords)?;
+    if let Some(lag) = take_lag(&skeleton, &take, &clip, fps, looping, &chords) {
+        scores.lag_ms = Some(lag.lag_s * 1000.0);
+        scores.lag_segment_mean_deg = Some(lag.mean_deg);
+    }
+    Ok(scores)
 }
 
 impl TruthScores {
@@ -755,6 +877,12 @@ impl TruthScores {
             v.map_or("n/a".to_owned(), |x| {
                 format!("{:.*}{unit}", digits, x * scale)
             })
+        };
+        let lag = match (self.lag_ms, self.lag_segment_mean_deg) {
+            (Some(ms), Some(deg)) => format!(
+                "\n  lag {ms:.1} ms behind the motion (segments {deg:.2}° mean with it taken out)"
+            ),
+            _ => String::new(),
         };
         let worst = self
             .segments
@@ -768,7 +896,7 @@ impl TruthScores {
             })
             .unwrap_or_default();
         format!(
-            "truth report over {} frames ({:.1} s):\n  floor {:.3} m, hips height {:.3} m\n  horizontal {:.3} m RMS = {} of the {:.2} m path (take {:.2} m, aligned by {:.1}°)\n  foot skate {} with the feet planted {:.0} % of the time ({} relative to the truth's feet, which move {})\n  segment directions {:.2}° mean, {:.2}° p95{worst}",
+            "truth report over {} frames ({:.1} s):\n  floor {:.3} m, hips height {:.3} m\n  horizontal {:.3} m RMS = {} of the {:.2} m path (take {:.2} m, aligned by {:.1}°)\n  foot skate {} with the feet planted {:.0} % of the time ({} relative to the truth's feet, which move {})\n  segment directions {:.2}° mean, {:.2}° p95{worst}{lag}",
             self.frames,
             self.frames.saturating_sub(1) as f64 / self.fps,
             self.floor_mean_m,
@@ -822,6 +950,37 @@ mod tests {
             .clip
             .poses()
             .to_vec()
+    }
+
+    #[test]
+    fn a_take_that_runs_behind_the_clip_has_that_lag() {
+        let clip = synthetic::walk(&body(), 3.0, 0.7, 1.8).unwrap().clip;
+        let fps = 100.0;
+        let n = (clip.duration() * fps) as usize;
+        let shifted =
+            |tau: f64| -> Vec<Pose> { (0..n).map(|k| clip.sample(k as f64 / fps - tau)).collect() };
+        for (tau, want_ms) in [(0.0, 0.0), (0.02, 20.0), (-0.015, -15.0), (0.0375, 37.5)] {
+            let lag = take_lag(&body(), &shifted(tau), &clip, fps, false, &chords()).unwrap();
+            assert!(
+                (lag.lag_s * 1000.0 - want_ms).abs() < 0.5,
+                "shifted by {want_ms} ms: measured {} ms",
+                lag.lag_s * 1000.0
+            );
+            assert!(lag.mean_deg < 0.05, "{lag:?}");
+        }
+        // A take that does not follow the clip at all still gets a lag, with its error.
+        let still = vec![clip.sample(0.0); n];
+        let lag = take_lag(&body(), &still, &clip, fps, false, &chords()).unwrap();
+        assert!(lag.mean_deg > 1.0, "{lag:?}");
+        // Too short to measure: every frame is within the search's reach of the start.
+        assert_eq!(
+            take_lag(&body(), &shifted(0.0)[..20], &clip, fps, false, &chords()),
+            None
+        );
+        assert_eq!(
+            take_lag(&body(), &shifted(0.0), &clip, f64::NAN, false, &chords()),
+            None
+        );
     }
 
     #[test]
