@@ -283,11 +283,13 @@ fn unwritable_outputs_fail_at_once_with_the_path_named() {
         bad.to_str().unwrap(),
     ]);
     let msg = text(&o);
-    assert!(!o.status.success(), "{msg}");
+    // Refused before anything starts.
+    assert_eq!(o.status.code(), Some(2), "{msg}");
     assert!(
-        msg.contains("cannot create") && msg.contains("not_a_dir"),
+        msg.contains("not_a_dir") && msg.contains("is a file, not a directory"),
         "{msg}"
     );
+    assert!(!msg.contains("calibrat"), "{msg}");
 
     // A journal left by an unfinished take is never overwritten.
     let out = dir.join("take.bvh");
@@ -301,8 +303,70 @@ fn unwritable_outputs_fail_at_once_with_the_path_named() {
         out.to_str().unwrap(),
     ]);
     let msg = text(&o);
-    assert!(!o.status.success(), "{msg}");
+    // Refused before anything starts (before a person would calibrate), as a usage error.
+    assert_eq!(o.status.code(), Some(2), "{msg}");
     assert!(msg.contains("unfinished take"), "{msg}");
+    assert!(!msg.contains("calibrat"), "{msg}");
+    std::fs::remove_file(dir.join("take.bvh.journal")).unwrap();
+
+    // A path ending in a separator names a directory: refused at once, nothing written
+    // (it passed the check and failed after the whole take).
+    for args in [
+        vec!["record", "--simulate", CLIP, "--fast", "--out"],
+        vec!["convert", CLIP],
+    ] {
+        let slash = format!("{}/", dir.join("x.bvh").display());
+        let mut args = args.clone();
+        args.push(&slash);
+        let o = mocap(&args);
+        assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+        assert!(text(&o).contains("ends in a separator"), "{}", text(&o));
+        assert!(!text(&o).contains("calibrat"), "{}", text(&o));
+    }
+    assert!(!dir.join("x.bvh").exists());
+
+    // Serial links: the thesis layout's five, each once, or nothing starts.
+    let o = mocap(&[
+        "record",
+        "--port",
+        "/dev/a",
+        "--port",
+        "/dev/b",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("has 5 links") && text(&o).contains("2 --port given"),
+        "{}",
+        text(&o)
+    );
+    let mut args = vec!["record"];
+    for p in ["/dev/a", "/dev/b", "/dev/c", "/dev/b", "/dev/e"] {
+        args.extend(["--port", p]);
+    }
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = mocap(&args);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        text(&o).contains("--port /dev/b and --port /dev/b are the same port"),
+        "{}",
+        text(&o)
+    );
+    // An unknown filter is a usage error too.
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--filter",
+        "foo",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("unknown filter `foo`"), "{}", text(&o));
+    assert!(!out.exists());
 
     let o = mocap(&[
         "recover",
@@ -367,6 +431,59 @@ fn real_links_over_pseudo_terminals_calibrate_and_record() {
     let bvh = read_back(&out);
     assert_eq!(bvh.frame_count(), 300);
     assert_eq!(bvh.frame_time(), 0.01);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_take_whose_sensors_fall_silent_ends_after_its_duration_with_what_it_has() {
+    // Frames are made from readings: a take whose sensors all stop (here the simulator
+    // ends 14 s after it started, a few seconds into the take) used to wait forever for
+    // the frames `--duration` asks for.
+    assert_clip_present();
+    let dir = temp_dir("silent");
+    let links = dir.join("links");
+    let (mut sim, ports) = simulated_links(
+        &links,
+        &[
+            "--clip",
+            CLIP,
+            "--loop",
+            "--duration",
+            "14",
+            "--t-pose",
+            "5",
+        ],
+    );
+    let out = dir.join("take.bvh");
+    let mut args: Vec<String> = vec!["record".into()];
+    args.extend(port_args(&ports));
+    args.extend(
+        ["--countdown", "1.9", "--duration", "8", "--out"]
+            .iter()
+            .map(|s| s.to_string()),
+    );
+    args.push(out.to_string_lossy().into_owned());
+    let began = std::time::Instant::now();
+    let o = Command::new(MOCAP).args(&args).output().unwrap();
+    let took = began.elapsed().as_secs_f64();
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let msg = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{msg}");
+    assert!(msg.contains("the sensors stopped sending"), "{msg}");
+    assert!(msg.contains("of the 8 s --duration asked"), "{msg}");
+    // It ends: frame 0 comes about 9 s after the start, the deadline 8 + 3 s later (not
+    // a timed goal: a bound far from both the hang and the expected end).
+    assert!(took < 60.0, "{took} s");
+    // What was recorded is written, shorter than asked, and reads back.
+    assert!(msg.contains("wrote "), "{msg}");
+    let bvh = read_back(&out);
+    assert!(
+        (100..800).contains(&bvh.frame_count()),
+        "{} frames",
+        bvh.frame_count()
+    );
+    assert!(!dir.join("take.bvh.journal").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

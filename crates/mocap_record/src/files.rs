@@ -122,9 +122,10 @@ pub struct Output<'a> {
     pub existing: Option<Existing>,
 }
 
-/// Checks that every output is a writable file name in an existing directory, that no two
-/// paths (inputs and outputs) name the same file, and that no existing output is replaced
-/// without permission. Touches nothing.
+/// Checks that every output is a file name (not ending in a separator) in an existing
+/// directory that takes new files, that no two paths (inputs and outputs) name the same
+/// file, and that no existing output is replaced without permission. Leaves nothing
+/// behind: whether a directory takes new files is tried with a probe file, removed at once.
 pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(), PathError> {
     let unusable = |role: &str, path: &Path, reason: String| PathError::Unusable {
         role: role.to_owned(),
@@ -140,6 +141,13 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
     }
     let inputs_seen = seen.len();
     for out in outputs {
+        if ends_in_separator(out.path) {
+            return Err(unusable(
+                out.role,
+                out.path,
+                "ends in a separator, so it names a directory, not a file".into(),
+            ));
+        }
         let id = FileId::of(out.path).map_err(|e| {
             let reason = match e.kind() {
                 io::ErrorKind::NotFound => "its directory does not exist".to_owned(),
@@ -174,9 +182,49 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
                 path: out.path.to_owned(),
             });
         }
+        if let Err(e) = probe_directory(out.path) {
+            let reason = if e.kind() == io::ErrorKind::NotADirectory {
+                "its directory is a file, not a directory".to_owned()
+            } else {
+                format!("its directory does not take new files ({e})")
+            };
+            return Err(unusable(out.role, out.path, reason));
+        }
         seen.push((out.role, out.path, id));
     }
     Ok(())
+}
+
+/// Whether `path` ends in a separator (`take.bvh/`), which `Path::file_name` hides.
+fn ends_in_separator(path: &Path) -> bool {
+    let s = path.as_os_str().to_string_lossy();
+    s.ends_with('/') || (cfg!(windows) && s.ends_with('\\'))
+}
+
+/// Creates and removes a file beside `target`: what every output is written through
+/// ([`AtomicFile`], the journal) needs its directory to take new files.
+fn probe_directory(target: &Path) -> io::Result<()> {
+    let dir = match target.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    for _ in 0..64 {
+        let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+        let probe = dir.join(format!(".mocap-probe.{}.{n}.tmp", std::process::id()));
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&probe)
+        {
+            Ok(file) => {
+                drop(file);
+                return std::fs::remove_file(&probe);
+            }
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e),
+        }
+    }
+    Err(io::Error::other("no free probe name"))
 }
 
 /// A new file beside `target` that becomes `target` on [`AtomicFile::commit`] and is

@@ -147,6 +147,15 @@ impl RecorderSettings {
         }
         outputs.extend_from_slice(more_outputs);
         check_paths(inputs, &outputs)?;
+        // An existing journal is never replaced (the writer refuses it too): said now,
+        // before anyone calibrates.
+        if std::fs::symlink_metadata(&journal).is_ok() {
+            return Err(RecordError::Paths(crate::files::PathError::Unusable {
+                role: "the journal".to_owned(),
+                path: journal,
+                reason: crate::writer::UNFINISHED_JOURNAL.to_owned(),
+            }));
+        }
         Ok(())
     }
 

@@ -25,6 +25,9 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+/// What a take whose journal already exists is told.
+pub(crate) const UNFINISHED_JOURNAL: &str = "a journal of an unfinished take is already there: recover it with `mocap recover` or remove it";
+
 /// How often written data is forced to the disk (not only to the OS).
 const SYNC_INTERVAL: Duration = Duration::from_secs(1);
 
@@ -226,12 +229,7 @@ impl<'a> Writer<'a> {
         );
 
         let journal_path = settings.journal_path();
-        let mut journal = Sink::create(
-            &journal_path,
-            Some(
-                "a journal of an unfinished take is already there: recover it with `mocap recover` or remove it",
-            ),
-        )?;
+        let mut journal = Sink::create(&journal_path, Some(UNFINISHED_JOURNAL))?;
         let header_failed = |path: &Path, e| RecordError::create(path, e);
         let header = journal::header_bytes(&layout);
         if let Err(e) = journal
@@ -317,6 +315,11 @@ impl<'a> Writer<'a> {
     }
 
     fn write_error(&mut self, path: &Path, e: io::Error) -> RecordError {
+        // Another file failed (the raw take): the journal's buffered frames can still
+        // reach its file, and then the count told is what the journal really holds.
+        if path != self.journal_path {
+            let _ = self.journal.out.flush();
+        }
         self.note_safe();
         RecordError::Write {
             path: path.to_owned(),

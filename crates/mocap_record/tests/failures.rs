@@ -9,6 +9,7 @@ mod common;
 
 use mocap_core::bvh::Bvh;
 use mocap_core::glam::Quat;
+use mocap_core::sample::{DecodedSample, Payload};
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::Calibration;
 use mocap_record::{RecordError, Recorder, RecorderEvent, RecorderSettings, recover};
@@ -37,6 +38,11 @@ fn settings(bvh: &Path) -> RecorderSettings {
 /// Pushes 10 sensors at 240 Hz, one batch per 1/90 s of sensor time, until the recorder
 /// stops by itself or `seconds` of sensor time have passed.
 fn feed(recorder: &mut Recorder, seconds: f64) -> Option<RecorderEvent> {
+    feed_with(recorder, seconds, false)
+}
+
+/// [`feed`], with `samples` each reading also kept as a decoded sample (for the raw take).
+fn feed_with(recorder: &mut Recorder, seconds: f64, samples: bool) -> Option<RecorderEvent> {
     let keys: Vec<_> = calibration().sensors.iter().map(|s| s.key).collect();
     let mut tick = 0u64;
     let deadline = Instant::now() + Duration::from_secs(60);
@@ -44,7 +50,18 @@ fn feed(recorder: &mut Recorder, seconds: f64) -> Option<RecorderEvent> {
         for _ in 0..3 {
             let t = tick as f64 / 240.0;
             for (i, k) in keys.iter().enumerate() {
-                recorder.push(*k, t, Quat::from_rotation_x((t + i as f64) as f32));
+                let q = Quat::from_rotation_x((t + i as f64) as f32);
+                if samples {
+                    let sample = DecodedSample {
+                        sensor: k.id,
+                        sequence: None,
+                        device_time_us: None,
+                        payload: Payload::Orientation(q),
+                    };
+                    recorder.push_sample(*k, t, q, &sample);
+                } else {
+                    recorder.push(*k, t, q);
+                }
             }
             tick += 1;
         }
@@ -64,9 +81,13 @@ struct Mount(PathBuf);
 
 impl Mount {
     fn tiny(at: &Path, size: &str) -> Option<Mount> {
+        Mount::with(at, &format!("size={size}"))
+    }
+
+    fn with(at: &Path, options: &str) -> Option<Mount> {
         std::fs::create_dir_all(at).ok()?;
         let ok = Command::new("mount")
-            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .args(["-t", "tmpfs", "-o", options, "tmpfs"])
             .arg(at)
             .output()
             .is_ok_and(|o| o.status.success());
@@ -131,6 +152,72 @@ fn a_full_disk_stops_the_take_with_an_error_and_keeps_every_safe_frame() {
 
 #[test]
 #[cfg_attr(
+    not(has_tmpfs_mount),
+    ignore = "needs root to mount a tmpfs (the file-size-limit test of `mocap record` covers write errors)"
+)]
+fn a_full_disk_under_the_raw_take_counts_the_journals_frames_as_safe() {
+    // The raw take on a tiny tmpfs, the journal beside the BVH elsewhere: when the raw
+    // take fills its disk, the frames the journal still buffered reach its file, and the
+    // error says how many (it said 0 while the journal held dozens).
+    let dir = temp_dir("raw_full");
+    let mnt = dir.join("tiny");
+    let mount = Mount::tiny(&mnt, "64k").expect("cannot mount a tmpfs (needs root)");
+    let mut s = settings(&dir.join("take.bvh"));
+    s.raw = Some(mnt.join("take.raw"));
+    let mut recorder = Recorder::start(s).unwrap();
+    recorder.wait_started().unwrap();
+    let event = feed_with(&mut recorder, 60.0, true).expect("the raw take's disk fills up");
+    let RecorderEvent::Failed(RecordError::Write {
+        frames_safe,
+        journal,
+        path,
+        ..
+    }) = event
+    else {
+        panic!("expected a write error, got {event:?}");
+    };
+    assert_eq!(path, mnt.join("take.raw"));
+    drop(recorder);
+    let r = recover(
+        &journal,
+        &dir.join("recovered.bvh"),
+        mocap_record::Existing::Refuse,
+    )
+    .unwrap();
+    println!(
+        "raw take full: {frames_safe} frames told safe, {} recovered",
+        r.frames
+    );
+    assert!(frames_safe > 0, "{frames_safe}");
+    assert_eq!(r.frames, frames_safe);
+    drop(mount);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[cfg_attr(
+    not(has_tmpfs_mount),
+    ignore = "needs root to mount a tmpfs (read-only)"
+)]
+fn a_read_only_directory_is_refused_before_the_take_starts() {
+    let dir = temp_dir("read_only");
+    let mnt = dir.join("ro");
+    let mount = Mount::with(&mnt, "ro,size=64k").expect("cannot mount a tmpfs (needs root)");
+    let err = settings(&mnt.join("take.bvh"))
+        .check_paths(&[], &[])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("does not take new files") && err.contains("take.bvh"),
+        "{err}"
+    );
+    assert!(std::fs::read_dir(&mnt).unwrap().next().is_none());
+    drop(mount);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+#[cfg_attr(
     not(has_python_bvh),
     ignore = "needs python3 with the bvh package (python3 -m pip install bvh==0.3)"
 )]
@@ -159,20 +246,19 @@ fn unwritable_paths_fail_before_the_take_with_the_path_named() {
     let dir = temp_dir("unwritable");
     let file = dir.join("a_file");
     std::fs::write(&file, b"x").unwrap();
-    let mut r = Recorder::start(settings(&file.join("take.bvh"))).unwrap();
-    let err = r.wait_started().unwrap_err();
-    assert!(matches!(err, RecordError::Create { .. }), "{err}");
+    // Refused at the start, with the path named (before any frame is made).
+    let Err(err) = Recorder::start(settings(&file.join("take.bvh"))) else {
+        panic!("a file as the directory was accepted");
+    };
+    assert!(matches!(err, RecordError::Paths(_)), "{err}");
     assert!(err.to_string().contains("a_file"), "{err}");
-    // The recorder stays usable as a value: pushes go nowhere, stop returns the error.
-    feed(&mut r, 0.05);
-    assert!(r.finish().is_err());
 
     let mut s = settings(&dir.join("ok.bvh"));
     s.raw = Some(file.join("take.raw"));
-    let mut r = Recorder::start(s).unwrap();
-    let err = r.wait_started().unwrap_err();
+    let Err(err) = Recorder::start(s) else {
+        panic!("a file as the raw take's directory was accepted");
+    };
     assert!(err.to_string().contains("take.raw"), "{err}");
-    drop(r);
     // Nothing was recorded, so no journal is left to look like an unfinished take.
     assert!(!dir.join("ok.bvh").exists());
     assert!(!dir.join("ok.bvh.journal").exists());

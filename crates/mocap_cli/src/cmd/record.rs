@@ -284,23 +284,73 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             existing: Some(mocap_record::files::Existing::Refuse),
         }))
         .collect();
+    if args.simulate.is_none() && args.vmc.is_none() && !args.slimevr {
+        check_ports(&args.ports)?;
+    }
     recorder_settings(&args, Skeleton::humanoid(args.height)?, None)
         .check_paths(&inputs, &report)?;
-    let filter = FilterKind::from_name(&args.filter).with_context(|| {
-        format!(
+    let filter = FilterKind::from_name(&args.filter).ok_or_else(|| {
+        crate::cmd::UsageError(format!(
             "unknown filter `{}` (one of: complementary, kalman, madgwick, mahony, vqf)",
             args.filter
-        )
+        ))
     })?;
     let interrupted = Arc::new(AtomicBool::new(false));
     let flag = interrupted.clone();
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
     let summary = match (&args.simulate, args.vmc) {
-        (Some(clip), _) => simulate(&args, clip, filter, &interrupted)?,
+        (Some(clip), _) => Ended::Done(simulate(&args, clip, filter, &interrupted)?),
         (None, Some(port)) => vmc::run(&args, port, &interrupted)?,
         (None, None) if args.slimevr => slimevr::run(&args, map_exists, filter, &interrupted)?,
         (None, None) => ports(&args, filter, &interrupted)?,
     };
+    let summary = match summary {
+        Ended::Done(summary) => summary,
+        Ended::Silent(summary) => {
+            tell_written(&summary);
+            let asked = args.duration.unwrap_or(0.0);
+            bail!(
+                "the sensors stopped sending {:.2} s into the take, so it ends there: {:.2} s of the {asked} s --duration asked (no reading for {SILENT_END_GRACE} s past its end)",
+                summary.frames as f64 / summary.fps,
+                summary.frames.saturating_sub(1) as f64 / summary.fps,
+            );
+        }
+    };
+    tell_written(&summary);
+    if summary.dropped_readings > 0 {
+        eprintln!(
+            "warning: {} readings were dropped because the writer fell behind",
+            summary.dropped_readings
+        );
+    }
+    if let (Some(clip), Some(report)) = (&args.simulate, &args.truth_report) {
+        truth_report(&args, clip, report, &summary)?;
+    }
+    Ok(())
+}
+
+/// How a take ended.
+pub(crate) enum Ended {
+    /// By itself (its frame count), on Ctrl-C, or as the source ended.
+    Done(TakeSummary),
+    /// Its `--duration` passed with frames still missing: every sensor had stopped
+    /// sending (frames are made from readings, so such a take would wait forever). It was
+    /// written up to its last reading.
+    Silent(TakeSummary),
+}
+
+/// Seconds past the end `--duration` sets for its take after which a take whose
+/// sensors went silent ends with what it has.
+pub(crate) const SILENT_END_GRACE: f64 = 3.0;
+
+/// Whether a take whose frame 0 was at `frame0` (seconds on the clock of `now`) should
+/// have ended by `now` under `--duration`.
+pub(crate) fn overdue(args: &RecordArgs, frame0: f64, now: f64) -> bool {
+    args.duration
+        .is_some_and(|d| now > frame0 + d + SILENT_END_GRACE)
+}
+
+fn tell_written(summary: &TakeSummary) {
     eprintln!(
         "wrote {}: {} frames at {} fps ({:.2} s){}",
         summary.bvh.display(),
@@ -313,14 +363,39 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             .map(|r| format!(", raw take {}", r.display()))
             .unwrap_or_default()
     );
-    if summary.dropped_readings > 0 {
-        eprintln!(
-            "warning: {} readings were dropped because the writer fell behind",
-            summary.dropped_readings
-        );
+}
+
+/// The serial links `--port` names: as many as the thesis layout has links, none twice
+/// (refused before anyone calibrates: a missing link's sensors would fail every
+/// calibration, and a port named twice is busy).
+fn check_ports(ports: &[String]) -> anyhow::Result<()> {
+    let links = BodyMap::from_preset(SensorPreset::Thesis10)
+        .bindings
+        .iter()
+        .map(|b| usize::from(b.key.link) + 1)
+        .max()
+        .unwrap_or(0);
+    if ports.len() != links {
+        return Err(crate::cmd::UsageError(format!(
+            "the thesis ten-sensor layout has {links} links (head + chest, then each arm and leg), {} --port given: name each link's port once, in that order",
+            ports.len()
+        ))
+        .into());
     }
-    if let (Some(clip), Some(report)) = (&args.simulate, &args.truth_report) {
-        truth_report(&args, clip, report, &summary)?;
+    for (i, a) in ports.iter().enumerate() {
+        for b in &ports[i + 1..] {
+            let same = a == b
+                || std::fs::canonicalize(a)
+                    .ok()
+                    .zip(std::fs::canonicalize(b).ok())
+                    .is_some_and(|(x, y)| x == y);
+            if same {
+                return Err(crate::cmd::UsageError(format!(
+                    "--port {a} and --port {b} are the same port: name each link once"
+                ))
+                .into());
+            }
+        }
     }
     Ok(())
 }
@@ -564,11 +639,7 @@ fn simulate(
 /// Batches `--fast` lets wait for the writer before it pauses the simulation.
 const FAST_BACKLOG: usize = 64;
 
-fn ports(
-    args: &RecordArgs,
-    filter: FilterKind,
-    interrupted: &AtomicBool,
-) -> anyhow::Result<TakeSummary> {
+fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> anyhow::Result<Ended> {
     let mut ingest = Ingest::new(IngestConfig::default());
     for port in &args.ports {
         ingest.add_link(
@@ -597,6 +668,7 @@ fn ports(
     );
     let mut display = Display::new();
     let mut failures = 0;
+    let mut frame0 = None;
     loop {
         if interrupted.load(Ordering::Relaxed) {
             break;
@@ -620,7 +692,9 @@ fn ports(
             handle(e, &mut session, &mut display);
         }
         let now = start.elapsed().as_secs_f64();
-        if on_session_event(session.update(now)?, &mut display, true)? {
+        let event = session.update(now)?;
+        note_frame0(&event, &mut frame0);
+        if on_session_event(event, &mut display, true)? {
             failures += 1;
             if failures >= 3 {
                 bail!("calibration failed three times; check the sensors and the poses");
@@ -634,7 +708,10 @@ fn ports(
             && let Some(outcome) = recorder_events(r, &mut display)?
         {
             display.finish();
-            return Ok(outcome);
+            return Ok(Ended::Done(outcome));
+        }
+        if frame0.is_some_and(|t0| overdue(args, t0, now)) {
+            return finish(session, &mut display).map(Ended::Silent);
         }
         let stats = ingest.stats();
         let mut rates = Rates::default();
@@ -654,7 +731,14 @@ fn ports(
         }
         display.progress(&status_line(&session, now, args.fps, &rates, dropped, None));
     }
-    finish(session, &mut display)
+    finish(session, &mut display).map(Ended::Done)
+}
+
+/// Keeps the time of frame 0 a calibration sets (the latest, after a recalibration).
+pub(crate) fn note_frame0(event: &Option<SessionEvent>, frame0: &mut Option<f64>) {
+    if let Some(SessionEvent::Calibrated { take_start, .. }) = event {
+        *frame0 = Some(*take_start);
+    }
 }
 
 fn describe(ports: &[String], e: &LinkEvent) -> String {

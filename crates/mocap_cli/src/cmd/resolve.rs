@@ -4,7 +4,6 @@
 //! start of the raw stream (`--recalibrate`), another host filter for raw IMU sensors
 //! (`--filter`), or other smoothing of fused sensors' readings (`--smoothing`).
 
-use anyhow::Context;
 use clap::Args;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::FilterKind;
@@ -69,10 +68,10 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         .filter
         .as_deref()
         .map(|name| {
-            FilterKind::from_name(name).with_context(|| {
-                format!(
+            FilterKind::from_name(name).ok_or_else(|| {
+                crate::cmd::UsageError(format!(
                     "unknown filter `{name}` (one of: complementary, kalman, madgwick, mahony, vqf)"
-                )
+                ))
             })
         })
         .transpose()?;

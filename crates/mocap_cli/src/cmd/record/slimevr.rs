@@ -29,8 +29,8 @@
 //! default 3 s); frame 0 is when the calibration ends.
 
 use super::{
-    Display, Rates, RecordArgs, calibration_settings, finish, frames_for, on_session_event,
-    recorder_events, recorder_settings, status_line,
+    Display, Ended, Rates, RecordArgs, calibration_settings, finish, frames_for, note_frame0,
+    on_session_event, overdue, recorder_events, recorder_settings, status_line,
 };
 use crate::cmd::UsageError;
 use anyhow::bail;
@@ -42,7 +42,7 @@ use mocap_ingest::slimevr::Mac;
 use mocap_ingest::slimevr::{SlimeConfig, SlimeEvent, SlimeSensorId, SlimeServer, TrackerEvent};
 use mocap_record::files::Existing;
 use mocap_record::sensor_map::{MapEntry, MapSensor, SlimeSensorName};
-use mocap_record::{TakeSession, TakeStart, TakeSummary};
+use mocap_record::{TakeSession, TakeStart};
 use std::collections::HashMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -223,7 +223,7 @@ pub(super) fn run(
     map_exists: bool,
     filter: FilterKind,
     interrupted: &AtomicBool,
-) -> anyhow::Result<TakeSummary> {
+) -> anyhow::Result<Ended> {
     let (assign, learn_map) = match args.map.as_deref() {
         Some(path) if map_exists => (map_assignments(path)?, None),
         Some(path) => (Vec::new(), Some(path)),
@@ -266,6 +266,7 @@ pub(super) fn run(
     let mut session: Option<(TakeSession, Instant)> = None;
     let mut failures = 0;
     let mut rates = Rates::default();
+    let (mut frame0, mut silent) = (None, false);
     loop {
         if interrupted.load(Ordering::Relaxed) {
             break;
@@ -328,7 +329,9 @@ pub(super) fn run(
             continue;
         };
         let now = start.elapsed().as_secs_f64();
-        if on_session_event(session.update(now)?, &mut display, true)? {
+        let event = session.update(now)?;
+        note_frame0(&event, &mut frame0);
+        if on_session_event(event, &mut display, true)? {
             failures += 1;
             if failures >= 3 {
                 bail!("calibration failed three times; check the trackers and the poses");
@@ -350,7 +353,11 @@ pub(super) fn run(
             && let Some(outcome) = recorder_events(r, &mut display)?
         {
             display.finish();
-            return Ok(outcome);
+            return Ok(Ended::Done(outcome));
+        }
+        if frame0.is_some_and(|t0| overdue(args, t0, now)) {
+            silent = true;
+            break;
         }
         let stats = server.stats();
         let dropped = stats.errors.total()
@@ -363,7 +370,9 @@ pub(super) fn run(
         display.progress(&status_line(session, now, args.fps, &rates, dropped, None));
     }
     match session {
-        Some((session, _)) => finish(session, &mut display),
+        Some((session, _)) => {
+            finish(session, &mut display).map(if silent { Ended::Silent } else { Ended::Done })
+        }
         None => bail!("stopped before any tracker sent an orientation: nothing was recorded"),
     }
 }

@@ -20,14 +20,14 @@
 //! resolve RAW --heading-correction off` solves it again (at another rate, say); without
 //! `--heading-correction off` resolve would "correct" the sender's headings.
 
-use super::{Display, RecordArgs, frames_for, recorder_events, recorder_settings};
+use super::{Display, Ended, RecordArgs, frames_for, overdue, recorder_events, recorder_settings};
 use anyhow::Context;
 use mocap_core::skeleton::{Joint, Skeleton};
 use mocap_ingest::vmc::{
     Timeline, VmcFrame, VmcReceiver, VmcReceiverConfig, VmcStats, stand_in_calibration,
     stand_in_heading, stand_in_readings, stand_in_root_motion,
 };
-use mocap_record::{Recorder, TakeSummary};
+use mocap_record::Recorder;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -39,11 +39,7 @@ fn push(recorder: &mut Recorder, skeleton: &Skeleton, frame: &VmcFrame, time: f6
     }
 }
 
-pub(super) fn run(
-    args: &RecordArgs,
-    port: u16,
-    interrupted: &AtomicBool,
-) -> anyhow::Result<TakeSummary> {
+pub(super) fn run(args: &RecordArgs, port: u16, interrupted: &AtomicBool) -> anyhow::Result<Ended> {
     let receiver = VmcReceiver::start(VmcReceiverConfig::on_port(port))?;
     let skeleton = Skeleton::humanoid(args.height)?;
     let epoch = Instant::now();
@@ -89,8 +85,16 @@ pub(super) fn run(
     ));
     push(&mut recorder, &skeleton, &first, t0);
     recorder.end_frame();
+    // Frame 0 is now, on the wall clock that decides whether a silent sender overran
+    // `--duration`.
+    let began = std::time::Instant::now();
+    let mut silent = false;
     loop {
         if interrupted.load(Ordering::Relaxed) {
+            break;
+        }
+        if overdue(args, 0.0, began.elapsed().as_secs_f64()) {
+            silent = true;
             break;
         }
         if let Ok(f) = receiver.receiver().recv_timeout(Duration::from_millis(50)) {
@@ -107,7 +111,7 @@ pub(super) fn run(
         if let Some(outcome) = recorder_events(&mut recorder, &mut display)? {
             display.finish();
             report(&receiver.stats());
-            return Ok(outcome);
+            return Ok(Ended::Done(outcome));
         }
         let p = recorder.progress();
         display.progress(&format!(
@@ -120,7 +124,12 @@ pub(super) fn run(
     }
     display.finish();
     report(&receiver.stats());
-    Ok(recorder.finish()?)
+    let summary = recorder.finish()?;
+    Ok(if silent {
+        Ended::Silent(summary)
+    } else {
+        Ended::Done(summary)
+    })
 }
 
 fn stats_text(s: &VmcStats) -> String {
