@@ -24,6 +24,16 @@ struct Outcome {
 }
 
 fn run(corrupt: f64, rate_hz: f64, gate: GateSettings) -> Outcome {
+    run_on(Protocol::Text, 2, corrupt, rate_hz, gate)
+}
+
+fn run_on(
+    protocol: Protocol,
+    decimals: u8,
+    corrupt: f64,
+    rate_hz: f64,
+    gate: GateSettings,
+) -> Outcome {
     let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let config = SuitConfig {
         rate_hz,
@@ -37,9 +47,9 @@ fn run(corrupt: f64, rate_hz: f64, gate: GateSettings) -> Outcome {
         corrupt_probability: corrupt,
         ..LinkFaults::default()
     };
-    let mut stream = SuitStream::new(suit, Protocol::Text, 2, faults).unwrap();
+    let mut stream = SuitStream::new(suit, protocol, decimals, faults).unwrap();
     let mut decoders: Vec<GatedDecoder> = (0..stream.link_count())
-        .map(|_| GatedDecoder::new(Protocol::Text, gate))
+        .map(|_| GatedDecoder::new(protocol, gate))
         .collect();
     let mut links = Vec::new();
     let mut out = Outcome {
@@ -118,6 +128,28 @@ fn a_clean_link_loses_almost_nothing_to_the_gates() {
             o.sent
         );
         assert_eq!(o.accepted, o.sent - 20 - gated);
+    }
+}
+
+#[test]
+fn precise_streams_lose_almost_nothing_to_the_sensors_noise_either() {
+    // Four decimals, or the binary protocol's 16-bit quaternions: the rounding leaves the
+    // allowance, and the sensor's own noise (the simulated DMP's 0.3° per axis, three
+    // samples' worth in the path gate's prediction) must not read as corruption. It did:
+    // 166 and 180 of 10 000 samples rejected.
+    for (protocol, decimals) in [(Protocol::Text, 4), (Protocol::Binary, 2)] {
+        let o = run_on(protocol, decimals, 0.0, 100.0, GateSettings::default());
+        show(
+            &format!("clean, {protocol:?} ({decimals} decimals if text), 100 Hz"),
+            &o,
+        );
+        let gated = o.errors.implausible();
+        assert_eq!(o.errors.unreadable(), 0);
+        assert!(
+            gated as f64 <= 1e-3 * o.sent as f64,
+            "{gated} of {}",
+            o.sent
+        );
     }
 }
 

@@ -65,8 +65,12 @@ pub struct GateSettings {
     /// the recovery in the module docs): 9 of the 17 280 samples of the CMU clip at 100 Hz.
     /// Raising it lets bigger flips through.
     pub max_accel_dps2: f32,
-    /// The sensor's own orientation noise per sample, degrees, on top of the rounding of
-    /// the wire format. Default 0.5 (an MPU-6050 DMP at rest jitters by a few tenths).
+    /// The sensor's own orientation noise, degrees: the standard deviation per axis of
+    /// its white noise, on top of the rounding of the wire format. Default 0.3 (an
+    /// MPU-6050 DMP jitters by a few tenths; the simulated one by 0.3° per axis). The
+    /// gates allow [`NOISE_BOUND`] standard deviations of whatever their comparison
+    /// combines (two samples for the rate, three for the path), added to the rounding in
+    /// quadrature.
     pub noise_deg: f32,
     /// Consecutive rejections of one sensor after which its gate restarts from the newest
     /// sample whatever it is. Default 4.
@@ -85,7 +89,7 @@ impl Default for GateSettings {
             enabled: true,
             max_rate_dps: 4000.0,
             max_accel_dps2: 10_000.0,
-            noise_deg: 0.5,
+            noise_deg: 0.3,
             restart_after: 4,
             max_candidate_age: 0.1,
             nominal_period: 0.01,
@@ -355,11 +359,19 @@ struct Candidate {
     uncounted: u32,
 }
 
+/// How many standard deviations of the sensors' white noise the gates allow: the 3-D
+/// noise of a comparison exceeds it about once in 7000 (a chi distribution with three
+/// degrees of freedom), so a clean stream loses about that to noise alone.
+pub const NOISE_BOUND: f32 = 4.5;
+
 /// The three gates and the recovery for one sample of `track`.
 fn judge(track: &mut Track, now: Observation, precision: f32, s: &GateSettings) -> Judgement {
-    // Worst orientation error of one sample: its rounding (4 components, each ± half a
-    // unit: at most 2·‖e‖ ≤ 4·precision radians) plus the sensor's noise.
-    let per_sample = 4.0 * precision + s.noise_deg.to_radians();
+    // Worst rounding of one sample (4 components, each ± half a unit: at most
+    // 2·‖e‖ ≤ 4·precision radians) and the noise's standard deviation per axis.
+    let rounding = 4.0 * precision;
+    let sigma = s.noise_deg.max(0.0).to_radians();
+    // The allowance between two samples: both roundings, and noise of √2 σ per axis.
+    let per_sample = rounding + NOISE_BOUND * core::f32::consts::FRAC_1_SQRT_2 * sigma;
     let max_rate = s.max_rate_dps.to_radians();
     let max_accel = s.max_accel_dps2.to_radians();
     let Some(last) = track.last else {
@@ -384,8 +396,13 @@ fn judge(track: &mut Track, now: Observation, precision: f32, s: &GateSettings) 
                 let r = slots as f32 / v_slots as f32;
                 let dt_v = v_slots as f64 * track.period;
                 let motion = max_accel * (dt * (dt + dt_v) / 2.0) as f32;
-                let noise = per_sample * (1.5 + r);
-                if !within(now.q, predicted, noise + motion) {
+                // The prediction extrapolates two samples: `now − (1 + r)·last + r·prev`
+                // carries the rounding of three samples with those weights (at most
+                // (2 + 2r)/2 of one comparison's) and noise of σ·√(1 + (1 + r)² + r²)
+                // per axis.
+                let rounding = rounding * (1.0 + r);
+                let noise = NOISE_BOUND * sigma * (1.0 + (1.0 + r).powi(2) + r * r).sqrt();
+                if !within(now.q, predicted, rounding.hypot(noise) + motion) {
                     Err(DecodeErrorKind::OffPath)
                 } else {
                     Ok(())
