@@ -196,6 +196,100 @@ fn a_killed_recording_is_recovered_up_to_its_last_second() {
         "{frames} frames after {recorded:.2} s"
     );
     assert_eq!(bvh.frame_time(), 0.01);
+
+    // One flipped bit in the journal's first record: reading stops there, and recover
+    // says so (it said only that the take had no frames).
+    let mut bytes = std::fs::read(&journal).unwrap();
+    let records = records_start(&bytes);
+    bytes[records + 10] ^= 0x10;
+    let damaged = dir.join("damaged.journal");
+    std::fs::write(&damaged, &bytes).unwrap();
+    let o = mocap(&[
+        "recover",
+        damaged.to_str().unwrap(),
+        "--out",
+        dir.join("d.bvh").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("is damaged at byte 0 of its records"),
+        "{}",
+        text(&o)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Where a journal's or raw take's records start: after its `end` header line.
+fn records_start(bytes: &[u8]) -> usize {
+    bytes
+        .windows(5)
+        .position(|w| w == b"\nend\n")
+        .expect("a header that ends")
+        + 5
+}
+
+#[test]
+fn a_damaged_raw_take_is_named_damaged_and_solved_up_to_the_damage() {
+    assert_clip_present();
+    let dir = temp_dir("damaged_raw");
+    let (out, raw) = (dir.join("take.bvh"), dir.join("take.raw"));
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--out",
+        out.to_str().unwrap(),
+        "--raw",
+        raw.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let bytes = std::fs::read(&raw).unwrap();
+    let records = records_start(&bytes);
+    let flipped = |at: usize| {
+        let mut b = bytes.clone();
+        b[at] ^= 0x10;
+        let p = dir.join(format!("flipped_{at}.raw"));
+        std::fs::write(&p, b).unwrap();
+        p
+    };
+    // Early: before frame 0 (the calibration prelude), nothing can be solved.
+    let early = flipped(records + 500);
+    let a = dir.join("a.bvh");
+    let o = mocap(&[
+        "resolve",
+        early.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("is damaged at byte"), "{}", text(&o));
+    assert!(!a.exists());
+    // Late: the take is solved up to the damage, and the damage is named (it said the
+    // end record was missing, which was there).
+    let late = flipped(bytes.len() - 2000);
+    let b = dir.join("b.bvh");
+    let o = mocap(&[
+        "resolve",
+        late.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("warning: the raw take is damaged at byte"),
+        "{}",
+        text(&o)
+    );
+    assert!(!text(&o).contains("no end record"), "{}", text(&o));
+    let (whole, cut) = (read_back(&out), read_back(&b));
+    assert!(cut.frame_count() < whole.frame_count());
+    assert!(
+        cut.frame_count() + 100 > whole.frame_count(),
+        "{} of {}",
+        cut.frame_count(),
+        whole.frame_count()
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

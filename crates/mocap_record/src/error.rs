@@ -128,6 +128,20 @@ pub enum RecordError {
         /// Time of frame 0, seconds.
         take_start: f64,
     },
+    /// A journal or raw take is damaged before the records of its first frame: reading
+    /// stopped at the damage, so nothing was made of it.
+    #[error(
+        "`{}` is damaged at byte {offset} of its records, before frame 0 at {take_start:.3} s: no frame could be made (reading stops at a damaged record)",
+        path.display()
+    )]
+    DamagedBeforeFrames {
+        /// The file.
+        path: PathBuf,
+        /// Offset of the damaged record from the start of the records.
+        offset: u64,
+        /// Time of frame 0, seconds.
+        take_start: f64,
+    },
     /// The background writer died (a bug): the journal keeps what it wrote.
     #[error("the recorder's writer thread ended unexpectedly; the journal keeps what it wrote")]
     WriterGone,

@@ -20,6 +20,7 @@ use crate::files::{Existing, Output, check_paths};
 use crate::gltf_out::{GlbOptions, is_glb_path, poses_to_glb};
 use crate::header::TakeLayout;
 use crate::raw::{RawEvent, RawReader, RawSample};
+use crate::record::Tail;
 use crate::sampler::FrameSampler;
 use mocap_core::bvh::EulerOrder;
 use mocap_core::fusion::smoothing::SmoothingSettings;
@@ -105,8 +106,11 @@ pub struct Resolved {
     pub fps: f64,
     /// The calibration that solved frame 0.
     pub calibration: Calibration,
-    /// Whether the raw take ended normally (else it was cut by a crash).
+    /// Whether the raw take ended normally (else it was cut by a crash, or damaged).
     pub complete: bool,
+    /// Why reading stopped before the end record, if it did: the last record cut short
+    /// (a crash mid-write) or a damaged record, after which nothing was read.
+    pub tail: Option<Tail>,
     /// With the filter re-run on raw samples: each sensor whose gyro reached its range,
     /// the segment it is calibrated on, and its bursts of clipped samples
     /// ([`HostFusion::gyro_clip_bursts`]); the solve found each one's heading again from
@@ -120,6 +124,8 @@ struct Scan {
     first_calibration: Option<Calibration>,
     end: Option<(f64, u64)>,
     last_sample: Option<f64>,
+    /// Why reading stopped before a clean end, if it did (a cut or a damaged record).
+    tail: Option<Tail>,
 }
 
 fn open(raw: &Path) -> Result<RawReader, RecordError> {
@@ -133,6 +139,7 @@ fn scan(raw: &Path) -> Result<Scan, RecordError> {
         first_calibration: r.calibration().cloned(),
         end: None,
         last_sample: None,
+        tail: None,
     };
     while let Some(e) = r.next_event().map_err(|e| RecordError::read(raw, e))? {
         match e {
@@ -145,6 +152,7 @@ fn scan(raw: &Path) -> Result<Scan, RecordError> {
             RawEvent::End { time, frames } => s.end = Some((time, frames)),
         }
     }
+    s.tail = r.tail();
     Ok(s)
 }
 
@@ -256,8 +264,15 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         _ => 0,
     };
     if frames == 0 {
-        return Err(RecordError::Empty {
-            take_start: layout.take_start,
+        return Err(match scan.tail {
+            Some(Tail::Damaged { offset }) => RecordError::DamagedBeforeFrames {
+                path: raw.to_owned(),
+                offset,
+                take_start: layout.take_start,
+            },
+            _ => RecordError::Empty {
+                take_start: layout.take_start,
+            },
         });
     }
     let fixed = match &options.calibration {
@@ -358,7 +373,8 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         frames,
         fps,
         calibration: used,
-        complete: scan.end.is_some(),
+        complete: scan.end.is_some() && scan.tail.is_none(),
+        tail: scan.tail,
         gyro_clipped,
     })
 }

@@ -11,7 +11,7 @@ use mocap_core::fusion::smoothing::{SmoothingMode, SmoothingSettings};
 use mocap_core::solve::{
     CalibrationSettings, HeadingMode, HeadingSettings, RootMotionMode, RootMotionSettings,
 };
-use mocap_record::{CalibrationChoice, ResolveOptions, resolve};
+use mocap_record::{CalibrationChoice, ResolveOptions, Tail, resolve};
 use std::path::PathBuf;
 
 /// Arguments of `mocap resolve`.
@@ -122,10 +122,17 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
              the body (with --heading-correction off the heading stays off)"
         );
     }
-    if !r.complete {
-        eprintln!(
+    match r.tail {
+        Some(Tail::Damaged { offset }) => eprintln!(
+            "warning: the raw take is damaged at byte {offset} of its records; solved up to the last sample before it (nothing after the damage is read)"
+        ),
+        Some(Tail::Truncated { bytes }) => eprintln!(
+            "note: the raw take's last record was cut short ({bytes} bytes ignored): the recording stopped mid-write; solved up to its last sample"
+        ),
+        None if !r.complete => eprintln!(
             "note: the raw take has no end record (the recording was cut short); solved up to its last sample"
-        );
+        ),
+        None => {}
     }
     Ok(())
 }
