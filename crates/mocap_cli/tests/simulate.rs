@@ -1,6 +1,8 @@
 //! `mocap simulate --pty` feeds the real ingest: all ten sensors arrive at the configured
 //! rate in both protocols, and injected faults show up in the ingest's counters.
 
+mod cli_run;
+
 use mocap_core::protocol::Protocol;
 use mocap_ingest::{Ingest, IngestConfig, LinkConfig, LinkStats};
 use std::io::{BufRead, BufReader};
@@ -191,4 +193,42 @@ fn raw_mode_over_text_is_refused_with_a_reason() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read clip /nonexistent.bvh"));
+}
+
+#[cfg(unix)]
+#[test]
+fn the_link_names_go_when_the_simulator_ends() {
+    // A pseudo-terminal's number is reused by the next terminal opened: a name left
+    // behind led `monitor` into a tmux pane, where it typed its start byte.
+    let dir = std::env::temp_dir().join(format!("mocap_cli_sim_names_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    // At the end of --duration, and on Ctrl-C.
+    for (sub, args) in [
+        ("duration", &["--clip", CLIP, "--duration", "1"][..]),
+        (
+            "interrupted",
+            &["--clip", CLIP, "--loop", "--t-pose", "5"][..],
+        ),
+    ] {
+        let links = dir.join(sub);
+        let (mut sim, names) = cli_run::simulated_links(&links, args);
+        for n in &names {
+            assert!(std::fs::read_link(n).is_ok(), "{n} while it runs");
+        }
+        if sub == "interrupted" {
+            // SAFETY: a plain signal to a child process this test started and still owns.
+            #[allow(unsafe_code, reason = "sending SIGINT needs libc::kill")]
+            let sent = unsafe { libc::kill(sim.id() as libc::pid_t, libc::SIGINT) };
+            assert_eq!(sent, 0);
+        }
+        let status = sim.wait().unwrap();
+        assert!(status.success(), "{sub}: {status}");
+        for n in &names {
+            assert!(
+                std::fs::symlink_metadata(n).is_err(),
+                "{sub}: {n} left behind"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -47,6 +47,22 @@ pub enum ModeArg {
     Raw9,
 }
 
+/// The `--link-dir` names, removed when the simulator ends (on Ctrl-C, at `--duration`
+/// or on an error; not when it is killed outright) if they still point at its
+/// pseudo-terminals: the next terminal opened reuses a pty's number, and a stale name
+/// would lead a reader into someone else's terminal.
+struct LinkNames(Vec<(PathBuf, PathBuf)>);
+
+impl Drop for LinkNames {
+    fn drop(&mut self) {
+        for (name, pty) in &self.0 {
+            if std::fs::read_link(name).is_ok_and(|t| t == *pty) {
+                let _ = std::fs::remove_file(name);
+            }
+        }
+    }
+}
+
 /// Arguments of `mocap simulate`. Defaults model the thesis suit with MPU-6050-level errors.
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
@@ -76,7 +92,8 @@ pub struct SimulateArgs {
     /// Repeat the clip forever (the prelude plays once).
     #[arg(long = "loop")]
     looping: bool,
-    /// Also create symlinks DIR/link0, DIR/link1, ... to the pseudo-terminals (stable names).
+    /// Also create symlinks DIR/link0, DIR/link1, ... to the pseudo-terminals (stable
+    /// names; removed again when the simulator ends).
     #[arg(long)]
     link_dir: Option<PathBuf>,
     /// Wire protocol.
@@ -241,12 +258,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
 
     let mut links = Vec::new();
+    let mut names = LinkNames(Vec::new());
     for l in 0..stream.link_count() {
         let pty = PtyLink::open().context("cannot open a pseudo-terminal")?;
         if let Some(dir) = &args.link_dir {
             std::fs::create_dir_all(dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
-            pty.symlink_at(&dir.join(format!("link{l}")))?;
+            let name = dir.join(format!("link{l}"));
+            pty.symlink_at(&name)?;
+            names.0.push((name, pty.path().to_owned()));
         }
         links.push(Link::new(pty));
     }
