@@ -132,6 +132,20 @@ fn simulated_take_is_accurate_and_resolves_at_another_rate() {
     assert_eq!(b.frame_count(), (8.275f64 * 50.0).floor() as usize + 1);
     assert_eq!(b.frame_time(), 1.0 / 50.0);
     assert!(worst_rmse(&b) <= 3.0);
+
+    // Recalibrating with the default 3 s countdown captures the simulated actor between
+    // its poses: a failed calibration (exit 1, not a usage error) that says what to move.
+    let o = mocap(&[
+        "resolve",
+        raw.to_str().unwrap(),
+        "--out",
+        dir.join("recal.bvh").to_str().unwrap(),
+        "--recalibrate",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("the recalibration failed"), "{}", text(&o));
+    assert!(text(&o).contains("--countdown"), "{}", text(&o));
+    assert!(!dir.join("recal.bvh").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

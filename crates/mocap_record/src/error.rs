@@ -57,6 +57,17 @@ pub enum RecordError {
     /// Settings that cannot work.
     #[error("invalid recording settings: {0}")]
     Settings(String),
+    /// Calibrating again from a raw take's poses failed (the poses were not held when
+    /// the capture was timed).
+    #[error(
+        "the recalibration failed: {reason} (the T-pose capture was timed {countdown} s after the raw take's first sample; `--countdown` moves it, and a take of `mocap record --simulate` has its poses at 1.9 s)"
+    )]
+    Recalibration {
+        /// Why.
+        reason: String,
+        /// The countdown to the T-pose capture, seconds.
+        countdown: f64,
+    },
     /// Input and output paths that would lose data (one file named twice, an existing
     /// file that may not be replaced).
     #[error(transparent)]

@@ -225,12 +225,16 @@ fn recalibrate(
             session.push(s.key, q, s.time);
         }
         if let Some(result) = session.update(s.time) {
-            return result.map_err(|e| RecordError::Settings(format!("recalibration: {e}")));
+            return result.map_err(|e| RecordError::Recalibration {
+                reason: e.to_string(),
+                countdown: settings.countdown,
+            });
         }
     }
-    Err(RecordError::Settings(
-        "recalibration: the raw take ended before the calibration poses were complete".into(),
-    ))
+    Err(RecordError::Recalibration {
+        reason: "the raw take ended before the calibration poses were complete".into(),
+        countdown: settings.countdown,
+    })
 }
 
 /// Solves the raw take `raw` and writes the BVH to `out` (atomically). `out` must not be
