@@ -198,6 +198,21 @@ fn record_writes_a_glb_take() {
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("same file"), "{}", text(&o));
     assert!(!out.exists());
+    // --order sets BVH channels: refused for a .glb, as convert refuses it (it was
+    // silently ignored).
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--order",
+        "XYZ",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("leave --order out"), "{}", text(&o));
+    assert!(!out.exists());
     let o = mocap(&[
         "record",
         "--simulate",
@@ -284,6 +299,17 @@ fn resolve_writes_a_glb_take_too() {
     // The BVH's angles are printed to four decimals; the re-solve reproduces the take.
     let worst = worst_key_error(&glb, &take);
     assert!(worst < 0.01, "worst key {worst}°");
+    // --order is for BVH channels.
+    let o = mocap(&[
+        "resolve",
+        raw.to_str().unwrap(),
+        "--out",
+        dir.join("ordered.glb").to_str().unwrap(),
+        "--order",
+        "XYZ",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(!dir.join("ordered.glb").exists());
     // An existing `.glb` is refused without --force and left as it was.
     let before = std::fs::read(&glb_out).unwrap();
     let o = mocap(&[

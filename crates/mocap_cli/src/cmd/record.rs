@@ -132,9 +132,10 @@ pub struct RecordArgs {
     /// Also write the raw sensor stream (from the first sample, calibration included).
     #[arg(long)]
     raw: Option<PathBuf>,
-    /// Rotation channel order of every joint (BVH only: a `.glb` stores quaternions).
-    #[arg(long, default_value = "ZXY")]
-    order: EulerOrder,
+    /// Rotation channel order of every joint (BVH only: a `.glb` stores quaternions)
+    /// [default: ZXY].
+    #[arg(long)]
+    order: Option<EulerOrder>,
     /// Journal path (default: OUT.journal).
     #[arg(long)]
     journal: Option<PathBuf>,
@@ -259,6 +260,13 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
     if args.truth_report.is_some() && args.simulate.is_none() {
         return Err(crate::cmd::UsageError(
             "--truth-report needs --simulate CLIP: only a simulated take has a truth to score against"
+                .into(),
+        )
+        .into());
+    }
+    if args.order.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
+        return Err(crate::cmd::UsageError(
+            "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"
                 .into(),
         )
         .into());
@@ -465,7 +473,7 @@ fn recorder_settings(
 ) -> RecorderSettings {
     let mut s = RecorderSettings::new(&args.out, skeleton, 0.0);
     s.fps = args.fps;
-    s.order = args.order;
+    s.order = args.order.unwrap_or(EulerOrder::ZXY);
     s.glb.mesh = !args.no_mesh;
     s.raw = args.raw.clone();
     s.journal = args.journal.clone();

@@ -64,6 +64,13 @@ pub struct ResolveArgs {
 
 /// Runs `mocap resolve`.
 pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
+    if args.order.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
+        return Err(crate::cmd::UsageError(
+            "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"
+                .into(),
+        )
+        .into());
+    }
     let filter = args
         .filter
         .as_deref()
