@@ -143,7 +143,11 @@ fn simulated_take_is_accurate_and_resolves_at_another_rate() {
         "--recalibrate",
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("the recalibration failed"), "{}", text(&o));
+    assert!(
+        text(&o).contains("the recalibration failed"),
+        "{}",
+        text(&o)
+    );
     assert!(text(&o).contains("--countdown"), "{}", text(&o));
     assert!(!dir.join("recal.bvh").exists());
     std::fs::remove_dir_all(&dir).unwrap();

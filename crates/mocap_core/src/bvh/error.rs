@@ -135,8 +135,9 @@ pub enum BvhError {
         /// The token.
         token: String,
     },
-    /// `Frame Time:` is not a positive finite number of seconds.
-    #[error("line {line}: `Frame Time:` needs a positive number of seconds, found `{token}`")]
+    /// `Frame Time:` is not a number of seconds within
+    /// [`FRAME_TIME_RANGE`](super::model::FRAME_TIME_RANGE).
+    #[error("line {line}: `Frame Time:` needs seconds between 0.00001 and 3600, found `{token}`")]
     BadFrameTime {
         /// Line number.
         line: usize,

@@ -50,7 +50,9 @@ pub use canonical::{from_pose_clip, skeleton_joints};
 pub use error::BvhError;
 pub use euler::{Axis, EulerOrder, UnknownOrder};
 pub use layout::own_order;
-pub use model::{Bvh, BvhJoint, Channel, InvalidBvh, WorldTransform};
+pub use model::{
+    Bvh, BvhJoint, Channel, FRAME_TIME_RANGE, InvalidBvh, WorldTransform, frame_time_is_usable,
+};
 pub use names::{JointMap, NamePreset, UnknownNamePreset, names_match};
 pub use parse::MAX_DEPTH;
 pub use retarget::{RetargetError, Retargeter, retarget};

@@ -19,6 +19,16 @@ use glam::{DQuat, DVec3};
 
 use super::euler::Axis;
 
+/// Seconds per frame a clip may have, inclusive: from 100 000 frames per second to one
+/// frame an hour. Anything outside is no motion capture (and `1e-300` s would make every
+/// key time of a glTF take 0).
+pub const FRAME_TIME_RANGE: (f64, f64) = (1e-5, 3600.0);
+
+/// Whether `dt` lies in [`FRAME_TIME_RANGE`].
+pub fn frame_time_is_usable(dt: f64) -> bool {
+    (FRAME_TIME_RANGE.0..=FRAME_TIME_RANGE.1).contains(&dt)
+}
+
 /// One BVH channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Channel {
@@ -153,8 +163,8 @@ pub enum InvalidBvh {
     /// An OFFSET or End Site is NaN or infinite.
     #[error("joint `{0}` has a non-finite offset")]
     NonFiniteOffset(String),
-    /// The frame time is not a positive finite number of seconds.
-    #[error("frame time must be positive seconds, got {0}")]
+    /// The frame time is not within [`FRAME_TIME_RANGE`] seconds.
+    #[error("frame time must be between 0.00001 and 3600 seconds, got {0}")]
     BadFrameTime(f64),
     /// `values.len()` is not `frame_count × channel count`.
     #[error("expected {expected} channel values, got {found}")]
@@ -233,7 +243,7 @@ impl Bvh {
                 return Err(InvalidBvh::NonFiniteOffset(j.name.clone()));
             }
         }
-        if !(frame_time.is_finite() && frame_time > 0.0) {
+        if !frame_time_is_usable(frame_time) {
             return Err(InvalidBvh::BadFrameTime(frame_time));
         }
         let mut first_channel = Vec::with_capacity(joints.len());

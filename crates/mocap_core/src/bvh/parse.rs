@@ -378,7 +378,7 @@ impl<'a> Parser<'a> {
             token: t.text.to_string(),
         };
         let dt: f64 = t.text.parse().map_err(|_| bad())?;
-        if !(dt.is_finite() && dt > 0.0) {
+        if !super::model::frame_time_is_usable(dt) {
             return Err(bad());
         }
         Ok((frames, dt))
@@ -476,6 +476,31 @@ mod tests {
             let text = SMALL.replace("Frames: 2\nFrame Time: 0.5", header);
             let b = parse(text.as_bytes()).unwrap_or_else(|e| panic!("{header:?}: {e}"));
             assert_eq!((b.frame_count(), b.frame_time()), (2, 0.5));
+        }
+    }
+
+    #[test]
+    fn frame_times_outside_the_usable_range_are_refused_with_their_line() {
+        for (dt, ok) in [
+            ("1e-300", false),
+            ("1e300", false),
+            ("0.000009", false),
+            ("3601", false),
+            ("0.00001", true),
+            ("3600", true),
+        ] {
+            let text = SMALL.replace("Frame Time: 0.5", &format!("Frame Time: {dt}"));
+            match parse(text.as_bytes()) {
+                Ok(b) => assert!(ok, "{dt} accepted as {}", b.frame_time()),
+                Err(e) => {
+                    assert!(!ok, "{dt}: {e}");
+                    assert!(
+                        matches!(e, BvhError::BadFrameTime { line: 18, .. }),
+                        "{dt}: {e}"
+                    );
+                    assert!(e.to_string().contains("between 0.00001 and 3600"), "{e}");
+                }
+            }
         }
     }
 

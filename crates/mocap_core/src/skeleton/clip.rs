@@ -9,8 +9,8 @@ use super::pose::Pose;
 /// Why a clip could not be built or resampled.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ClipError {
-    /// The frame time is not a positive finite number of seconds.
-    #[error("frame time must be a positive number of seconds, got {0}")]
+    /// The frame time is not within [`crate::bvh::FRAME_TIME_RANGE`] seconds.
+    #[error("frame time must be between 0.00001 and 3600 seconds, got {0}")]
     BadFrameTime(f64),
     /// A clip needs at least one pose.
     #[error("a clip needs at least one pose")]
@@ -40,7 +40,7 @@ impl PoseClip {
     /// A clip from at least one pose, `frame_time` seconds apart; every rotation and
     /// root position must be finite.
     pub fn new(frame_time: f64, poses: Vec<Pose>) -> Result<PoseClip, ClipError> {
-        if !(frame_time.is_finite() && frame_time > 0.0) {
+        if !crate::bvh::frame_time_is_usable(frame_time) {
             return Err(ClipError::BadFrameTime(frame_time));
         }
         if poses.is_empty() {
