@@ -654,3 +654,70 @@ fn a_host_that_connects_while_the_simulated_actor_dances_gets_the_calibration_po
     assert_eq!(read_back(&out).frame_count(), 200);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_during_a_resolve_leaves_no_partial_file() {
+    assert_clip_present();
+    let dir = temp_dir("interrupted_resolve");
+    let (out, raw) = (dir.join("take.bvh"), dir.join("take.raw"));
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--loop",
+        "--duration",
+        "300",
+        "--out",
+        out.to_str().unwrap(),
+        "--raw",
+        raw.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let again = dir.join("again.bvh");
+    let mut child = Command::new(MOCAP)
+        .args([
+            "resolve",
+            raw.to_str().unwrap(),
+            "--out",
+            again.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let temps = || {
+        std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".tmp"))
+            .collect::<Vec<_>>()
+    };
+    // Once the output is being written (its temporary file is there), Ctrl-C.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while temps().is_empty() {
+        assert!(Instant::now() < deadline, "no temporary file appeared");
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "resolve ended before it could be interrupted"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // SAFETY: a plain signal to a child process this test started and still owns.
+    #[allow(unsafe_code, reason = "sending SIGINT needs libc::kill")]
+    let sent = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+    assert_eq!(sent, 0);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("interrupted"));
+    assert_eq!(temps(), Vec::<String>::new());
+    assert!(!again.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

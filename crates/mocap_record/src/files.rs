@@ -238,6 +238,28 @@ pub struct AtomicFile {
 
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
+/// The temporary files of the [`AtomicFile`]s open now, for [`remove_temporary_files`].
+static OPEN_TEMPS: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn open_temps() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    OPEN_TEMPS
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Removes every temporary file an [`AtomicFile`] of this process has open: none of them
+/// will become its target. For an application about to end without unwinding (on
+/// Ctrl-C, from its signal handler), so no hidden `.NAME.PID.N.tmp` is left behind.
+pub fn remove_temporary_files() {
+    for temp in open_temps().drain(..) {
+        let _ = std::fs::remove_file(temp);
+    }
+}
+
+fn forget_temporary(temp: &Path) {
+    open_temps().retain(|t| t != temp);
+}
+
 impl AtomicFile {
     /// Creates the temporary file (exclusively: never through a planted link). With
     /// [`Existing::Refuse`] an existing `target` is an error now (and again at commit).
@@ -265,6 +287,7 @@ impl AtomicFile {
                         let _ = std::fs::remove_file(&temp);
                         return Err(e);
                     }
+                    open_temps().push(temp.clone());
                     return Ok(AtomicFile {
                         target: target.to_owned(),
                         temp,
@@ -314,6 +337,7 @@ impl AtomicFile {
                 }
             },
         }
+        forget_temporary(&self.temp);
         sync_dir(&self.target);
         Ok(())
     }
@@ -335,6 +359,7 @@ impl Drop for AtomicFile {
             self.file = None;
             let _ = std::fs::remove_file(&self.temp);
         }
+        forget_temporary(&self.temp);
     }
 }
 

@@ -82,6 +82,7 @@ fn metres_per_unit(s: &str) -> Result<f64, String> {
 
 /// Runs `mocap convert`.
 pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
+    crate::cmd::end_cleanly_on_interrupt();
     let existing = crate::cmd::existing(args.force);
     let glb = mocap_record::gltf_out::is_glb_path(&args.output);
     if glb && args.order.is_some() {

@@ -56,6 +56,18 @@ pub fn existing(force: bool) -> mocap_record::Existing {
     }
 }
 
+/// Ctrl-C ends the command at once, first removing the temporary file of the output it
+/// is writing (outputs appear only when complete; without this the partial one stayed as
+/// a hidden `.NAME.PID.N.tmp`). For commands that write one file and need no clean-up
+/// of their own (`convert`, `recover`, `resolve`).
+pub fn end_cleanly_on_interrupt() {
+    let _ = ctrlc::set_handler(|| {
+        mocap_record::files::remove_temporary_files();
+        eprintln!("interrupted: nothing was written");
+        std::process::exit(130);
+    });
+}
+
 /// Whether `err` is a usage error: wrong paths (one file named twice, an existing output
 /// without `--force`) or settings that cannot work.
 pub fn is_usage_error(err: &anyhow::Error) -> bool {

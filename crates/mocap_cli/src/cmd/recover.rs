@@ -22,6 +22,7 @@ pub struct RecoverArgs {
 
 /// Runs `mocap recover`.
 pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
+    crate::cmd::end_cleanly_on_interrupt();
     let r = recover(&args.journal, &args.out, crate::cmd::existing(args.force))?;
     println!(
         "recovered {} frames at {} fps ({:.2} s) into {}",

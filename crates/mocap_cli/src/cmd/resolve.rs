@@ -64,6 +64,7 @@ pub struct ResolveArgs {
 
 /// Runs `mocap resolve`.
 pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
+    crate::cmd::end_cleanly_on_interrupt();
     if args.order.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
         return Err(crate::cmd::UsageError(
             "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"
