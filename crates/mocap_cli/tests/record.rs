@@ -721,3 +721,27 @@ fn ctrl_c_during_a_resolve_leaves_no_partial_file() {
     assert!(!again.exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_simulated_clip_that_ends_before_the_calibration_says_so() {
+    assert_clip_present();
+    let dir = temp_dir("late_countdown");
+    let out = dir.join("take.bvh");
+    // The capture timed after the whole clip: nothing stopped the take, the clip ended.
+    let o = mocap(&[
+        "record",
+        "--simulate",
+        CLIP,
+        "--fast",
+        "--countdown",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("clip ended at"), "{}", text(&o));
+    assert!(text(&o).contains("--countdown"), "{}", text(&o));
+    assert!(!text(&o).contains("stopped before"), "{}", text(&o));
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -638,6 +638,13 @@ fn simulate(
         );
         display.progress(&line);
         if t > last_frame + 1.0 + period {
+            if session.recorder().is_none() {
+                display.finish();
+                bail!(
+                    "the simulated suit's clip ended at {t:.1} s before the calibration finished: nothing was recorded (the T-pose capture is timed {:.1} s after the start, --countdown; the default 1.9 s falls inside the prelude's T-pose hold)",
+                    args.countdown.unwrap_or(1.9)
+                );
+            }
             break;
         }
     }
