@@ -184,12 +184,29 @@ fn a_killed_recording_is_recovered_up_to_its_last_second() {
     let frame0 = rx
         .recv_timeout(Duration::from_secs(30))
         .expect("the take starts after the calibration prelude");
+    // Recovered while the recording still runs: the take so far, and a warning that it
+    // is still being written.
+    std::thread::sleep(Duration::from_secs(3).saturating_sub(frame0.elapsed()));
+    let journal = dir.join("take.bvh.journal");
+    let live = dir.join("live.bvh");
+    let o = mocap(&[
+        "recover",
+        journal.to_str().unwrap(),
+        "--out",
+        live.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("still writing this journal"),
+        "{}",
+        text(&o)
+    );
+    assert!(read_back(&live).frame_count() > 100);
     std::thread::sleep(Duration::from_secs(10).saturating_sub(frame0.elapsed()));
     child.kill().unwrap(); // SIGKILL
     let recorded = frame0.elapsed().as_secs_f64();
     child.wait().unwrap();
     assert!(!out.exists(), "no BVH: the take was never finished");
-    let journal = dir.join("take.bvh.journal");
     assert!(journal.exists());
 
     let recovered = dir.join("recovered.bvh");
@@ -200,6 +217,8 @@ fn a_killed_recording_is_recovered_up_to_its_last_second() {
         recovered.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
+    // The killed recording holds no lock any more.
+    assert!(!text(&o).contains("still writing"), "{}", text(&o));
     let bvh = read_back(&recovered);
     let frames = bvh.frame_count() as f64;
     println!("killed after {recorded:.2} s of take: {frames} frames recovered (100 fps)");

@@ -28,6 +28,9 @@ pub struct Recovered {
     pub take_start: f64,
     /// Why the journal's end was not clean (the process died mid-write), if it was not.
     pub tail: Option<Tail>,
+    /// Whether a recording was still writing the journal (it holds the journal's lock):
+    /// what was recovered is the take so far.
+    pub still_recording: bool,
 }
 
 /// Writes the take in `journal` to `out` (atomically): a glTF binary with the mannequin
@@ -91,11 +94,14 @@ pub(crate) fn journal_to_take(
         }));
     }
     let mut reader = JournalReader::open(journal).map_err(read_err)?;
+    let still_recording = std::fs::File::open(journal)
+        .is_ok_and(|f| matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock)));
     let recovered = Recovered {
         frames,
         fps: layout.fps,
         take_start: layout.take_start,
         tail,
+        still_recording,
     };
     let poses = (0..frames).map(|i| match reader.next_frame() {
         Ok(Some(p)) => Ok(p),

@@ -230,6 +230,9 @@ impl<'a> Writer<'a> {
 
         let journal_path = settings.journal_path();
         let mut journal = Sink::create(&journal_path, Some(UNFINISHED_JOURNAL))?;
+        // Held while the take is written, so `recover` can tell a journal that is still
+        // being written (best effort: a file system without locks just does not say).
+        let _ = journal.out.get_ref().try_lock();
         let header_failed = |path: &Path, e| RecordError::create(path, e);
         let header = journal::header_bytes(&layout);
         if let Err(e) = journal

@@ -31,14 +31,21 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
         r.frames.saturating_sub(1) as f64 / r.fps,
         args.out.display()
     );
-    match r.tail {
-        None => {}
-        Some(Tail::Truncated { bytes }) => eprintln!(
-            "note: the journal's last record was cut short ({bytes} bytes ignored): the recording stopped mid-write"
-        ),
-        Some(Tail::Damaged { offset }) => eprintln!(
-            "warning: the journal is damaged at byte {offset} of its records; the frames before it were recovered"
-        ),
+    if r.still_recording {
+        // A record being written is no damage: the recording is still going.
+        eprintln!(
+            "warning: a recording is still writing this journal: this is the take so far (the recording writes the whole take when it ends, and removes the journal)"
+        );
+    } else {
+        match r.tail {
+            None => {}
+            Some(Tail::Truncated { bytes }) => eprintln!(
+                "note: the journal's last record was cut short ({bytes} bytes ignored): the recording stopped mid-write"
+            ),
+            Some(Tail::Damaged { offset }) => eprintln!(
+                "warning: the journal is damaged at byte {offset} of its records; the frames before it were recovered"
+            ),
+        }
     }
     Ok(())
 }
