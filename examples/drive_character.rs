@@ -105,12 +105,14 @@ fn keys(
         if recording {
             commands.write_message(StopRecording { actor });
         } else {
-            // The next take number not on disk (the recorder never replaces a file).
+            // The next take number not on disk, nor left as an unfinished take's journal
+            // (the recorder never replaces either).
             let _ = std::fs::create_dir_all("recordings");
             let path = loop {
                 *takes += 1;
                 let path = PathBuf::from(format!("recordings/take-{}.bvh", *takes));
-                if !path.exists() {
+                let journal = PathBuf::from(format!("recordings/take-{}.bvh.journal", *takes));
+                if !path.exists() && !journal.exists() {
                     break path;
                 }
             };

@@ -136,7 +136,7 @@ fn precise_streams_lose_almost_nothing_to_the_sensors_noise_either() {
     // Four decimals, or the binary protocol's 16-bit quaternions: the rounding leaves the
     // allowance, and the sensor's own noise (the simulated DMP's 0.3° per axis, three
     // samples' worth in the path gate's prediction) must not read as corruption. It did:
-    // 166 and 180 of 10 000 samples rejected.
+    // 370 of the 17 280 at four decimals.
     for (protocol, decimals) in [(Protocol::Text, 4), (Protocol::Binary, 2)] {
         let o = run_on(protocol, decimals, 0.0, 100.0, GateSettings::default());
         show(

@@ -86,7 +86,7 @@ impl FileId {
         let dir = parent.canonicalize()?;
         Ok(FileId {
             location: dir.join(name),
-            inode: std::fs::metadata(path).ok().map(|m| inode(&m)),
+            inode: std::fs::metadata(path).ok().and_then(|m| inode(&m)),
         })
     }
 
@@ -100,14 +100,16 @@ impl FileId {
 }
 
 #[cfg(unix)]
-fn inode(m: &std::fs::Metadata) -> (u64, u64) {
+fn inode(m: &std::fs::Metadata) -> Option<(u64, u64)> {
     use std::os::unix::fs::MetadataExt;
-    (m.dev(), m.ino())
+    Some((m.dev(), m.ino()))
 }
 
+/// Elsewhere files are told apart by their canonical location only (a `(0, 0)` for every
+/// file made any two existing files "the same file").
 #[cfg(not(unix))]
-fn inode(_: &std::fs::Metadata) -> (u64, u64) {
-    (0, 0)
+fn inode(_: &std::fs::Metadata) -> Option<(u64, u64)> {
+    None
 }
 
 /// One output path for [`check_paths`].
@@ -122,10 +124,11 @@ pub struct Output<'a> {
     pub existing: Option<Existing>,
 }
 
-/// Checks that every output is a file name (not ending in a separator) in an existing
-/// directory that takes new files, that no two paths (inputs and outputs) name the same
-/// file, and that no existing output is replaced without permission. Leaves nothing
-/// behind: whether a directory takes new files is tried with a probe file, removed at once.
+/// Checks that every output is a file name (not ending in a separator, `.` or `..`) in an
+/// existing directory that takes new files (unless the output is an existing pipe,
+/// terminal or device, which is written in place), that no two paths (inputs and outputs)
+/// name the same file, and that no existing output is replaced without permission.
+/// Whether a directory takes new files is tried with a probe file, removed at once.
 pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(), PathError> {
     let unusable = |role: &str, path: &Path, reason: String| PathError::Unusable {
         role: role.to_owned(),
@@ -145,7 +148,7 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
             return Err(unusable(
                 out.role,
                 out.path,
-                "ends in a separator, so it names a directory, not a file".into(),
+                "ends in a separator (or `.`, `..`), so it names a directory, not a file".into(),
             ));
         }
         let id = FileId::of(out.path).map_err(|e| {
@@ -182,7 +185,14 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
                 path: out.path.to_owned(),
             });
         }
-        if let Err(e) = probe_directory(out.path) {
+        // Pipes, terminals and devices are written in place, not through a new file.
+        let special = std::fs::metadata(out.path).is_ok_and(|m| !m.is_file());
+        let probed = if special {
+            Ok(())
+        } else {
+            probe_directory(out.path)
+        };
+        if let Err(e) = probed {
             let reason = if e.kind() == io::ErrorKind::NotADirectory {
                 "its directory is a file, not a directory".to_owned()
             } else {
@@ -195,10 +205,16 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
     Ok(())
 }
 
-/// Whether `path` ends in a separator (`take.bvh/`), which `Path::file_name` hides.
+/// Whether `path` ends in a separator (`take.bvh/`) or names a directory by `.` or `..`
+/// (`out/.`), which `Path::file_name` and `Path::components` hide.
 fn ends_in_separator(path: &Path) -> bool {
     let s = path.as_os_str().to_string_lossy();
-    s.ends_with('/') || (cfg!(windows) && s.ends_with('\\'))
+    let s = if cfg!(windows) {
+        s.replace('\\', "/")
+    } else {
+        s.into_owned()
+    };
+    s.ends_with('/') || s == "." || s == ".." || s.ends_with("/.") || s.ends_with("/..")
 }
 
 /// Creates and removes a file beside `target`: what every output is written through
@@ -278,6 +294,8 @@ impl AtomicFile {
                 name.to_string_lossy(),
                 std::process::id()
             ));
+            // Listed before it exists, so an interrupt in between still removes it.
+            open_temps().push(temp.clone());
             match OpenOptions::new().write(true).create_new(true).open(&temp) {
                 Ok(file) => {
                     if let Some(m) = &replaced
@@ -285,9 +303,9 @@ impl AtomicFile {
                     {
                         drop(file);
                         let _ = std::fs::remove_file(&temp);
+                        forget_temporary(&temp);
                         return Err(e);
                     }
-                    open_temps().push(temp.clone());
                     return Ok(AtomicFile {
                         target: target.to_owned(),
                         temp,
@@ -295,8 +313,13 @@ impl AtomicFile {
                         existing,
                     });
                 }
-                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(e),
+                Err(e) => {
+                    forget_temporary(&temp);
+                    if e.kind() == io::ErrorKind::AlreadyExists {
+                        continue;
+                    }
+                    return Err(e);
+                }
             }
         }
         Err(io::Error::new(
@@ -446,6 +469,31 @@ mod tests {
         assert!(e.to_string().contains("directory does not exist"), "{e}");
         let e = check_paths(&[], &[out("--out", &d.join("sub"))]).unwrap_err();
         assert!(e.to_string().contains("is a directory"), "{e}");
+        // Names that end in a directory: refused, however the path hides it.
+        for tail in ["x.bvh/", "sub/.", "sub/..", "."] {
+            let p = PathBuf::from(format!("{}/{tail}", d.display()));
+            let e = check_paths(&[], &[out("--out", &p)]).unwrap_err();
+            assert!(e.to_string().contains("ends in a separator"), "{tail}: {e}");
+        }
+        // The probe leaves nothing behind; a device is written in place, not probed.
+        assert!(check_paths(&[], &[out("--out", &d.join("fresh.bvh"))]).is_ok());
+        let left: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .filter_map(Result::ok)
+            .filter(|e| e.file_name().to_string_lossy().contains("probe"))
+            .collect();
+        assert!(left.is_empty(), "{left:?}");
+        #[cfg(unix)]
+        assert!(
+            check_paths(
+                &[],
+                &[Output {
+                    existing: Some(Existing::Replace),
+                    ..out("--raw", Path::new("/dev/null"))
+                }]
+            )
+            .is_ok()
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 

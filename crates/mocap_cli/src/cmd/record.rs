@@ -318,7 +318,7 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             tell_written(&summary);
             let asked = args.duration.unwrap_or(0.0);
             bail!(
-                "the sensors stopped sending {:.2} s into the take, so it ends there: {:.2} s of the {asked} s --duration asked (no reading for {SILENT_END_GRACE} s past its end)",
+                "the sensors stopped sending {:.2} s into the take, so it ends there: {:.2} s of the {asked} s --duration asked (no reading for {SILENT_END_GRACE} s once its end had passed)",
                 summary.frames as f64 / summary.fps,
                 summary.frames.saturating_sub(1) as f64 / summary.fps,
             );
@@ -347,15 +347,26 @@ pub(crate) enum Ended {
     Silent(TakeSummary),
 }
 
-/// Seconds past the end `--duration` sets for its take after which a take whose
-/// sensors went silent ends with what it has.
+/// Seconds without any reading after which a take past the end `--duration` sets
+/// ends with what it has (its sensors went silent; links that come back sooner are
+/// waited for).
 pub(crate) const SILENT_END_GRACE: f64 = 3.0;
 
-/// Whether a take whose frame 0 was at `frame0` (seconds on the clock of `now`) should
-/// have ended by `now` under `--duration`.
-pub(crate) fn overdue(args: &RecordArgs, frame0: f64, now: f64) -> bool {
+/// Whether a take whose frame 0 was at `frame0`, and whose last reading arrived at
+/// `last_reading` (seconds on the clock of `now`), is silent past the end `--duration`
+/// sets for it.
+pub(crate) fn overdue(args: &RecordArgs, frame0: f64, last_reading: f64, now: f64) -> bool {
     args.duration
-        .is_some_and(|d| now > frame0 + d + SILENT_END_GRACE)
+        .is_some_and(|d| now > frame0 + d && now - last_reading > SILENT_END_GRACE)
+}
+
+/// The outcome of a take that [`overdue`] ended: silent if it holds fewer frames than
+/// `--duration` asked (the writer may have caught up meanwhile).
+pub(crate) fn ended_silent(args: &RecordArgs, summary: TakeSummary) -> Ended {
+    match args.duration {
+        Some(d) if summary.frames < frames_for(d, args.fps) => Ended::Silent(summary),
+        _ => Ended::Done(summary),
+    }
 }
 
 fn tell_written(summary: &TakeSummary) {
@@ -683,28 +694,31 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
     );
     let mut display = Display::new();
     let mut failures = 0;
-    let mut frame0 = None;
+    let (mut frame0, mut last_reading) = (None, 0.0f64);
     loop {
         if interrupted.load(Ordering::Relaxed) {
             break;
         }
-        let handle =
-            |event: IngestEvent, session: &mut TakeSession, display: &mut Display| match event {
-                IngestEvent::Sample(s) => {
-                    let key = SensorKey {
-                        link: s.link.0,
-                        id: s.sample.sensor,
-                    };
-                    let t = s.host_time.saturating_duration_since(start).as_secs_f64();
-                    session.push(key, t, &s.sample);
-                }
-                IngestEvent::Link(e) => display.event(&describe(&args.ports, &e)),
-            };
+        let handle = |event: IngestEvent,
+                      session: &mut TakeSession,
+                      display: &mut Display,
+                      last: &mut f64| match event {
+            IngestEvent::Sample(s) => {
+                let key = SensorKey {
+                    link: s.link.0,
+                    id: s.sample.sensor,
+                };
+                let t = s.host_time.saturating_duration_since(start).as_secs_f64();
+                *last = last.max(t);
+                session.push(key, t, &s.sample);
+            }
+            IngestEvent::Link(e) => display.event(&describe(&args.ports, &e)),
+        };
         if let Ok(e) = ingest.receiver().recv_timeout(Duration::from_millis(50)) {
-            handle(e, &mut session, &mut display);
+            handle(e, &mut session, &mut display, &mut last_reading);
         }
         while let Ok(e) = ingest.receiver().try_recv() {
-            handle(e, &mut session, &mut display);
+            handle(e, &mut session, &mut display, &mut last_reading);
         }
         let now = start.elapsed().as_secs_f64();
         let event = session.update(now)?;
@@ -725,8 +739,8 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
             display.finish();
             return Ok(Ended::Done(outcome));
         }
-        if frame0.is_some_and(|t0| overdue(args, t0, now)) {
-            return finish(session, &mut display).map(Ended::Silent);
+        if frame0.is_some_and(|t0| overdue(args, t0, last_reading, now)) {
+            return finish(session, &mut display).map(|s| ended_silent(args, s));
         }
         let stats = ingest.stats();
         let mut rates = Rates::default();

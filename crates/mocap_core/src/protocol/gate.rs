@@ -69,8 +69,8 @@ pub struct GateSettings {
     /// its white noise, on top of the rounding of the wire format. Default 0.3 (an
     /// MPU-6050 DMP jitters by a few tenths; the simulated one by 0.3° per axis). The
     /// gates allow [`NOISE_BOUND`] standard deviations of whatever their comparison
-    /// combines (two samples for the rate, three for the path), added to the rounding in
-    /// quadrature.
+    /// combines: two samples for the rate gate (added to the rounding), three for the
+    /// path gate (added to the rounding in quadrature).
     pub noise_deg: f32,
     /// Consecutive rejections of one sensor after which its gate restarts from the newest
     /// sample whatever it is. Default 4.
@@ -366,11 +366,13 @@ pub const NOISE_BOUND: f32 = 4.5;
 
 /// The three gates and the recovery for one sample of `track`.
 fn judge(track: &mut Track, now: Observation, precision: f32, s: &GateSettings) -> Judgement {
-    // Worst rounding of one sample (4 components, each ± half a unit: at most
+    // A bound on one sample's rounding (4 components, each ± half a unit: at most
     // 2·‖e‖ ≤ 4·precision radians) and the noise's standard deviation per axis.
     let rounding = 4.0 * precision;
     let sigma = s.noise_deg.max(0.0).to_radians();
-    // The allowance between two samples: both roundings, and noise of √2 σ per axis.
+    // Half the allowance between two samples (the rate gate and the candidates' chain
+    // allow twice this): one rounding, and half of NOISE_BOUND times their difference's
+    // noise, √2 σ per axis.
     let per_sample = rounding + NOISE_BOUND * core::f32::consts::FRAC_1_SQRT_2 * sigma;
     let max_rate = s.max_rate_dps.to_radians();
     let max_accel = s.max_accel_dps2.to_radians();
@@ -397,9 +399,10 @@ fn judge(track: &mut Track, now: Observation, precision: f32, s: &GateSettings) 
                 let dt_v = v_slots as f64 * track.period;
                 let motion = max_accel * (dt * (dt + dt_v) / 2.0) as f32;
                 // The prediction extrapolates two samples: `now − (1 + r)·last + r·prev`
-                // carries the rounding of three samples with those weights (at most
-                // (2 + 2r)/2 of one comparison's) and noise of σ·√(1 + (1 + r)² + r²)
-                // per axis.
+                // carries three samples' rounding with those weights (at worst
+                // (2 + 2r) times one sample's bound, all at their limit and aligned;
+                // allowed here: (1 + r) times, the same 4.0° at r = 1 that two-decimal
+                // text had before, 4.1°) and noise of σ·√(1 + (1 + r)² + r²) per axis.
                 let rounding = rounding * (1.0 + r);
                 let noise = NOISE_BOUND * sigma * (1.0 + (1.0 + r).powi(2) + r * r).sqrt();
                 if !within(now.q, predicted, rounding.hypot(noise) + motion) {

@@ -15,8 +15,9 @@ pub enum ClipError {
     /// A clip needs at least one pose.
     #[error("a clip needs at least one pose")]
     Empty,
-    /// The requested frame rate is not a positive finite number.
-    #[error("frame rate must be a positive number of frames per second, got {0}")]
+    /// The requested frame rate is not a positive finite number whose frame time lies in
+    /// [`crate::bvh::FRAME_TIME_RANGE`].
+    #[error("frame rate must be between 1/3600 and 100000 frames per second, got {0}")]
     BadFrameRate(f64),
     /// Resampling would make more than [`MAX_FRAMES`] frames.
     #[error("resampling would make {0} frames, more than the limit of {MAX_FRAMES}")]
@@ -101,7 +102,7 @@ impl PoseClip {
 /// Number of frames at `fps` covering `[0, duration]`: one at time 0 plus one per full
 /// frame period (with a little slack so 120 → 30 fps keeps the last frame).
 pub(crate) fn resampled_frame_count(duration: f64, fps: f64) -> Result<usize, ClipError> {
-    if !(fps.is_finite() && fps > 0.0) {
+    if !(fps.is_finite() && fps > 0.0 && crate::bvh::frame_time_is_usable(1.0 / fps)) {
         return Err(ClipError::BadFrameRate(fps));
     }
     let frames = (duration * fps + 1e-6).floor() + 1.0;
@@ -150,7 +151,14 @@ mod tests {
         assert!(c.resample(0.0).is_err());
         assert!(c.resample(f64::INFINITY).is_err());
         assert_eq!(PoseClip::new(0.1, vec![]), Err(ClipError::Empty));
-        assert!(matches!(c.resample(1e9), Err(ClipError::TooManyFrames(_))));
+        // A frame time outside FRAME_TIME_RANGE, and a valid rate making too many frames.
+        assert!(matches!(c.resample(1e9), Err(ClipError::BadFrameRate(_))));
+        assert!(matches!(c.resample(1e-4), Err(ClipError::BadFrameRate(_))));
+        let long = PoseClip::new(3600.0, c.poses().to_vec()).unwrap();
+        assert!(matches!(
+            long.resample(1e5),
+            Err(ClipError::TooManyFrames(_))
+        ));
         let mut bad = c.poses().to_vec();
         bad[3].set_rotation(Joint::Head, Quat::from_xyzw(0.0, 0.0, 0.0, 0.0));
         assert_eq!(PoseClip::new(0.1, bad), Err(ClipError::NonFinite(3)));

@@ -29,8 +29,8 @@
 //! default 3 s); frame 0 is when the calibration ends.
 
 use super::{
-    Display, Ended, Rates, RecordArgs, calibration_settings, finish, frames_for, note_frame0,
-    on_session_event, overdue, recorder_events, recorder_settings, status_line,
+    Display, Ended, Rates, RecordArgs, calibration_settings, ended_silent, finish, frames_for,
+    note_frame0, on_session_event, overdue, recorder_events, recorder_settings, status_line,
 };
 use crate::cmd::UsageError;
 use anyhow::bail;
@@ -266,7 +266,7 @@ pub(super) fn run(
     let mut session: Option<(TakeSession, Instant)> = None;
     let mut failures = 0;
     let mut rates = Rates::default();
-    let (mut frame0, mut silent) = (None, false);
+    let (mut frame0, mut last_reading, mut silent) = (None, 0.0f64, false);
     loop {
         if interrupted.load(Ordering::Relaxed) {
             break;
@@ -306,6 +306,7 @@ pub(super) fn run(
                     }
                     if let Some((session, start)) = &mut session {
                         let t = s.host_time.saturating_duration_since(*start).as_secs_f64();
+                        last_reading = last_reading.max(t);
                         rates.add(key, t);
                         session.push(key, t, &s.sample);
                     }
@@ -355,7 +356,7 @@ pub(super) fn run(
             display.finish();
             return Ok(Ended::Done(outcome));
         }
-        if frame0.is_some_and(|t0| overdue(args, t0, now)) {
+        if frame0.is_some_and(|t0| overdue(args, t0, last_reading, now)) {
             silent = true;
             break;
         }
@@ -370,9 +371,13 @@ pub(super) fn run(
         display.progress(&status_line(session, now, args.fps, &rates, dropped, None));
     }
     match session {
-        Some((session, _)) => {
-            finish(session, &mut display).map(if silent { Ended::Silent } else { Ended::Done })
-        }
+        Some((session, _)) => finish(session, &mut display).map(|s| {
+            if silent {
+                ended_silent(args, s)
+            } else {
+                Ended::Done(s)
+            }
+        }),
         None => bail!("stopped before any tracker sent an orientation: nothing was recorded"),
     }
 }

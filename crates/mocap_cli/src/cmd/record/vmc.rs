@@ -20,7 +20,10 @@
 //! resolve RAW --heading-correction off` solves it again (at another rate, say); without
 //! `--heading-correction off` resolve would "correct" the sender's headings.
 
-use super::{Display, Ended, RecordArgs, frames_for, overdue, recorder_events, recorder_settings};
+use super::{
+    Display, Ended, RecordArgs, ended_silent, frames_for, overdue, recorder_events,
+    recorder_settings,
+};
 use anyhow::Context;
 use mocap_core::skeleton::{Joint, Skeleton};
 use mocap_ingest::vmc::{
@@ -88,16 +91,17 @@ pub(super) fn run(args: &RecordArgs, port: u16, interrupted: &AtomicBool) -> any
     // Frame 0 is now, on the wall clock that decides whether a silent sender overran
     // `--duration`.
     let began = std::time::Instant::now();
-    let mut silent = false;
+    let (mut last_reading, mut silent) = (0.0f64, false);
     loop {
         if interrupted.load(Ordering::Relaxed) {
             break;
         }
-        if overdue(args, 0.0, began.elapsed().as_secs_f64()) {
+        if overdue(args, 0.0, last_reading, began.elapsed().as_secs_f64()) {
             silent = true;
             break;
         }
         if let Ok(f) = receiver.receiver().recv_timeout(Duration::from_millis(50)) {
+            last_reading = began.elapsed().as_secs_f64();
             if let Some(t) = timeline.time(f.host_time, f.sender_time) {
                 push(&mut recorder, &skeleton, &f, t);
             }
@@ -126,7 +130,7 @@ pub(super) fn run(args: &RecordArgs, port: u16, interrupted: &AtomicBool) -> any
     report(&receiver.stats());
     let summary = recorder.finish()?;
     Ok(if silent {
-        Ended::Silent(summary)
+        ended_silent(args, summary)
     } else {
         Ended::Done(summary)
     })
