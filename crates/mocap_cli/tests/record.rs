@@ -525,30 +525,32 @@ fn unwritable_outputs_fail_at_once_with_the_path_named() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-#[test]
-fn real_links_over_pseudo_terminals_calibrate_and_record() {
-    assert_clip_present();
-    let dir = temp_dir("ports");
-    let links = dir.join("links");
-    // The simulated suit on pseudo-terminals; a 5 s T-pose leaves room around the 1.9 s
-    // countdown for the time between the two processes' starts.
+/// `mocap record` over the five links of a simulated suit on pseudo-terminals in `links`
+/// (the clip looping for `sim_seconds`; a 5 s T-pose leaves room around the 1.9 s
+/// countdown for the time between the two processes' starts), a take of `seconds` to
+/// `out`; the simulator is stopped afterwards.
+fn record_from_simulated_links(
+    links: &Path,
+    sim_seconds: &str,
+    seconds: &str,
+    out: &Path,
+) -> std::process::Output {
     let (mut sim, ports) = simulated_links(
-        &links,
+        links,
         &[
             "--clip",
             CLIP,
             "--loop",
             "--duration",
-            "40",
+            sim_seconds,
             "--t-pose",
             "5",
         ],
     );
-    let out = dir.join("take.bvh");
     let mut args: Vec<String> = vec!["record".into()];
     args.extend(port_args(&ports));
     args.extend(
-        ["--countdown", "1.9", "--duration", "3", "--out"]
+        ["--countdown", "1.9", "--duration", seconds, "--out"]
             .iter()
             .map(|s| s.to_string()),
     );
@@ -556,6 +558,16 @@ fn real_links_over_pseudo_terminals_calibrate_and_record() {
     let o = Command::new(MOCAP).args(&args).output().unwrap();
     let _ = sim.kill();
     let _ = sim.wait();
+    o
+}
+
+#[test]
+fn real_links_over_pseudo_terminals_calibrate_and_record() {
+    assert_clip_present();
+    let dir = temp_dir("ports");
+    let links = dir.join("links");
+    let out = dir.join("take.bvh");
+    let o = record_from_simulated_links(&links, "40", "3", &out);
     let msg = text(&o);
     assert!(o.status.success(), "{msg}");
     assert!(msg.contains("calibrated (10 sensors"), "{msg}");
@@ -573,32 +585,10 @@ fn a_take_whose_sensors_fall_silent_ends_after_its_duration_with_what_it_has() {
     assert_clip_present();
     let dir = temp_dir("silent");
     let links = dir.join("links");
-    let (mut sim, ports) = simulated_links(
-        &links,
-        &[
-            "--clip",
-            CLIP,
-            "--loop",
-            "--duration",
-            "14",
-            "--t-pose",
-            "5",
-        ],
-    );
     let out = dir.join("take.bvh");
-    let mut args: Vec<String> = vec!["record".into()];
-    args.extend(port_args(&ports));
-    args.extend(
-        ["--countdown", "1.9", "--duration", "8", "--out"]
-            .iter()
-            .map(|s| s.to_string()),
-    );
-    args.push(out.to_string_lossy().into_owned());
     let began = std::time::Instant::now();
-    let o = Command::new(MOCAP).args(&args).output().unwrap();
+    let o = record_from_simulated_links(&links, "14", "8", &out);
     let took = began.elapsed().as_secs_f64();
-    let _ = sim.kill();
-    let _ = sim.wait();
     let msg = text(&o);
     assert_eq!(o.status.code(), Some(1), "{msg}");
     assert!(msg.contains("the sensors stopped sending"), "{msg}");

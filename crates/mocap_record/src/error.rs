@@ -190,6 +190,23 @@ impl RecordError {
         }
     }
 
+    /// A journal or raw take at `path` that yields no frame: damaged before them (when
+    /// reading stopped at a damaged record, `tail`), else simply empty.
+    pub(crate) fn no_frames(
+        path: &std::path::Path,
+        tail: Option<crate::record::Tail>,
+        take_start: f64,
+    ) -> Self {
+        match tail {
+            Some(crate::record::Tail::Damaged { offset }) => RecordError::DamagedBeforeFrames {
+                path: path.to_owned(),
+                offset,
+                take_start,
+            },
+            _ => RecordError::Empty { take_start },
+        }
+    }
+
     pub(crate) fn read(path: impl Into<PathBuf>, source: FormatError) -> Self {
         RecordError::Read {
             path: path.into(),

@@ -74,16 +74,7 @@ pub(crate) fn journal_to_take(
     let tail = counter.tail();
     let layout = counter.layout().clone();
     if frames == 0 {
-        return Err(match tail {
-            Some(Tail::Damaged { offset }) => RecordError::DamagedBeforeFrames {
-                path: journal.to_owned(),
-                offset,
-                take_start: layout.take_start,
-            },
-            _ => RecordError::Empty {
-                take_start: layout.take_start,
-            },
-        });
+        return Err(RecordError::no_frames(journal, tail, layout.take_start));
     }
     if let Some(n) = expected
         && n != frames

@@ -268,16 +268,7 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         _ => 0,
     };
     if frames == 0 {
-        return Err(match scan.tail {
-            Some(Tail::Damaged { offset }) => RecordError::DamagedBeforeFrames {
-                path: raw.to_owned(),
-                offset,
-                take_start: layout.take_start,
-            },
-            _ => RecordError::Empty {
-                take_start: layout.take_start,
-            },
-        });
+        return Err(RecordError::no_frames(raw, scan.tail, layout.take_start));
     }
     let fixed = match &options.calibration {
         CalibrationChoice::Recorded => None,
