@@ -112,6 +112,7 @@ pub fn calibrate_two_pose(
             name: b.name.clone(),
             key: b.key,
             samples: 0,
+            needed: 1,
         };
         let (qt, q2) = (
             lookup(t_pose, b.key).ok_or_else(missing)?,
@@ -172,6 +173,7 @@ pub fn calibrate_t_pose_only(
             name: b.name.clone(),
             key: b.key,
             samples: 0,
+            needed: 1,
         })?;
         let st = t_pose_world
             .rotation(b.joint)

@@ -64,6 +64,7 @@ impl PoseCapture {
                     name: b.name.clone(),
                     key: b.key,
                     samples: samples.len(),
+                    needed: min_samples.max(1),
                 });
             }
             let held = RobustPose::of(samples, max_motion);
@@ -213,6 +214,27 @@ mod tests {
                 truth * Quat::from_rotation_x(a) * Quat::from_rotation_z(b)
             })
             .collect()
+    }
+
+    #[test]
+    fn a_sensor_short_of_samples_is_told_how_many_it_sent_and_needs() {
+        let (map, key) = map();
+        let mut capture = PoseCapture::new();
+        let err = capture.finish(&map, 10, 0.1).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "sensor left_upper_arm (link 0 sensor m) sent nothing during the capture: is it connected?"
+        );
+        for q in &held(Quat::IDENTITY)[..9] {
+            capture.add(key, *q);
+        }
+        let err = capture.finish(&map, 10, 0.1).unwrap_err().to_string();
+        assert!(
+            err.contains("sent only 9 samples during the capture, of the 10 it needs"),
+            "{err}"
+        );
+        capture.add(key, Quat::IDENTITY);
+        assert!(capture.finish(&map, 10, 0.1).is_ok());
     }
 
     #[test]

@@ -57,11 +57,21 @@ pub use yaw_hold::YawHold;
 
 use crate::skeleton::Joint;
 
+fn missing_sensor(name: &str, key: &SensorKey, samples: usize, needed: usize) -> String {
+    if samples == 0 {
+        format!("sensor {name} ({key}) sent nothing during the capture: is it connected?")
+    } else {
+        format!(
+            "sensor {name} ({key}) sent only {samples} samples during the capture, of the {needed} it needs: is its link slow or losing lines?"
+        )
+    }
+}
+
 /// Why a calibration failed; the message says what the user should do.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum CalibrationError {
     /// A mapped sensor sent nothing (or too little) during a capture.
-    #[error("sensor {name} ({key}) sent {samples} samples during the capture: is it connected?")]
+    #[error("{}", missing_sensor(name, key, *samples, *needed))]
     MissingSensor {
         /// The sensor's name.
         name: String,
@@ -69,6 +79,8 @@ pub enum CalibrationError {
         key: SensorKey,
         /// Samples it did send.
         samples: usize,
+        /// Samples a capture needs.
+        needed: usize,
     },
     /// A sensor moved during a capture.
     #[error("sensor {name} moved {degrees:.1}° during the capture: hold still and try again")]
