@@ -217,30 +217,11 @@ fn ends_in_separator(path: &Path) -> bool {
     s.ends_with('/') || s == "." || s == ".." || s.ends_with("/.") || s.ends_with("/..")
 }
 
-/// Creates and removes a file beside `target`: what every output is written through
-/// ([`AtomicFile`], the journal) needs its directory to take new files.
+/// Creates and removes the temporary file an [`AtomicFile`] would write `target`
+/// through: what every output is written through (an atomic file, the journal) needs its
+/// directory to take new files.
 fn probe_directory(target: &Path) -> io::Result<()> {
-    let dir = match target.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    for _ in 0..64 {
-        let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-        let probe = dir.join(format!(".mocap-probe.{}.{n}.tmp", std::process::id()));
-        match std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&probe)
-        {
-            Ok(file) => {
-                drop(file);
-                return std::fs::remove_file(&probe);
-            }
-            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(e),
-        }
-    }
-    Err(io::Error::other("no free probe name"))
+    AtomicFile::create(target, Existing::Replace)?.discard()
 }
 
 /// A new file beside `target` that becomes `target` on [`AtomicFile::commit`] and is
@@ -326,6 +307,14 @@ impl AtomicFile {
             io::ErrorKind::AlreadyExists,
             "no free temporary file name beside the target",
         ))
+    }
+
+    /// Removes the temporary file, leaving the target as it was; says if it could not.
+    pub fn discard(mut self) -> io::Result<()> {
+        self.file = None;
+        let removed = std::fs::remove_file(&self.temp);
+        forget_temporary(&self.temp);
+        removed
     }
 
     /// The open temporary file.
@@ -480,7 +469,7 @@ mod tests {
         let left: Vec<_> = std::fs::read_dir(&d)
             .unwrap()
             .filter_map(Result::ok)
-            .filter(|e| e.file_name().to_string_lossy().contains("probe"))
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
             .collect();
         assert!(left.is_empty(), "{left:?}");
         #[cfg(unix)]

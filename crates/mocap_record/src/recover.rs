@@ -15,6 +15,8 @@ use crate::files::{Existing, Output, check_paths};
 use crate::gltf_out::{GlbOptions, is_glb_path, poses_to_glb};
 use crate::journal::JournalReader;
 use crate::record::Tail;
+use mocap_core::bvh::EulerOrder;
+use mocap_core::skeleton::{Pose, Skeleton};
 use std::path::Path;
 
 /// What [`recover`] made of a journal.
@@ -102,30 +104,79 @@ pub(crate) fn journal_to_take(
         }),
         Err(e) => Err(e),
     });
-    if is_glb_path(out) {
-        let poses = poses.collect::<Result<Vec<_>, _>>().map_err(read_err)?;
-        let bytes = poses_to_glb(&layout.skeleton, layout.fps, &poses, glb).map_err(|e| {
+    let take = TakeOut {
+        path: out,
+        existing,
+        order: layout.order,
+        fps: layout.fps,
+        frames,
+        glb,
+    };
+    take.write(&layout.skeleton, journal, poses)?;
+    Ok(recovered)
+}
+
+/// Where and how a take of poses is written: [`TakeOut::write`].
+pub(crate) struct TakeOut<'a> {
+    /// The output: a glTF binary when it ends in `.glb` (any case), else a BVH.
+    pub path: &'a Path,
+    pub existing: Existing,
+    /// BVH rotation channels.
+    pub order: EulerOrder,
+    pub fps: f64,
+    /// Frames the poses must make.
+    pub frames: u64,
+    /// For a `.glb`.
+    pub glb: &'a GlbOptions,
+}
+
+impl TakeOut<'_> {
+    /// Writes `poses` (of `skeleton`, read from `source`, which their errors name)
+    /// atomically: a BVH streamed as they come, a `.glb` once all are gathered (it holds
+    /// each channel's keys together). Fewer or more poses than `frames` is an error and
+    /// writes nothing.
+    pub(crate) fn write(
+        &self,
+        skeleton: &Skeleton,
+        source: &Path,
+        poses: impl Iterator<Item = Result<Pose, FormatError>>,
+    ) -> Result<(), RecordError> {
+        let out = self.path;
+        if !is_glb_path(out) {
+            return bvh_out::write_atomically(
+                out,
+                self.existing,
+                skeleton,
+                self.order,
+                self.fps,
+                self.frames,
+                poses,
+            )
+            .map_err(|e| match e {
+                AtomicWriteError::Io(io) => RecordError::create(out, io),
+                AtomicWriteError::Source(f) => RecordError::read(source, f),
+            });
+        }
+        let poses = poses
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|f| RecordError::read(source, f))?;
+        if poses.len() as u64 != self.frames {
+            return Err(RecordError::create(
+                out,
+                std::io::Error::other(format!(
+                    "expected {} frames, got {}",
+                    self.frames,
+                    poses.len()
+                )),
+            ));
+        }
+        let bytes = poses_to_glb(skeleton, self.fps, &poses, self.glb).map_err(|error| {
             RecordError::Glb {
                 path: out.to_owned(),
-                error: e,
+                error,
             }
         })?;
-        crate::files::write_atomically(out, existing, &bytes)
-            .map_err(|e| RecordError::create(out, e))?;
-        return Ok(recovered);
+        crate::files::write_atomically(out, self.existing, &bytes)
+            .map_err(|e| RecordError::create(out, e))
     }
-    bvh_out::write_atomically(
-        out,
-        existing,
-        &layout.skeleton,
-        layout.order,
-        layout.fps,
-        frames,
-        poses,
-    )
-    .map_err(|e| match e {
-        AtomicWriteError::Io(io) => RecordError::create(out, io),
-        AtomicWriteError::Source(f) => read_err(f),
-    })?;
-    Ok(recovered)
 }

@@ -14,10 +14,9 @@
 //! started there too (the CLI's raw takes begin at the first sample), the recorded
 //! calibration still fits; otherwise pass [`CalibrationChoice::Recalibrate`].
 
-use crate::bvh_out::{self, AtomicWriteError};
 use crate::error::{FormatError, RecordError};
 use crate::files::{Existing, Output, check_paths};
-use crate::gltf_out::{GlbOptions, is_glb_path, poses_to_glb};
+use crate::gltf_out::GlbOptions;
 use crate::header::TakeLayout;
 use crate::raw::{RawEvent, RawReader, RawSample};
 use crate::record::Tail;
@@ -319,39 +318,19 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         queue: VecDeque::new(),
         at_end: false,
     };
-    if is_glb_path(out) {
-        let poses = std::iter::from_fn(|| stream.next_frame().transpose())
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|f| RecordError::read(raw, f))?;
-        if poses.len() as u64 != frames {
-            return Err(RecordError::create(
-                out,
-                std::io::Error::other(format!("expected {frames} frames, got {}", poses.len())),
-            ));
-        }
-        let bytes = poses_to_glb(&layout.skeleton, fps, &poses, &GlbOptions::default()).map_err(
-            |error| RecordError::Glb {
-                path: out.to_owned(),
-                error,
-            },
-        )?;
-        crate::files::write_atomically(out, options.existing, &bytes)
-            .map_err(|e| RecordError::create(out, e))?;
-    } else {
-        bvh_out::write_atomically(
-            out,
-            options.existing,
-            &layout.skeleton,
-            order,
-            fps,
-            frames,
-            std::iter::from_fn(|| stream.next_frame().transpose()),
-        )
-        .map_err(|e| match e {
-            AtomicWriteError::Io(io) => RecordError::create(out, io),
-            AtomicWriteError::Source(f) => RecordError::read(raw, f),
-        })?;
-    }
+    let take = crate::recover::TakeOut {
+        path: out,
+        existing: options.existing,
+        order,
+        fps,
+        frames,
+        glb: &GlbOptions::default(),
+    };
+    take.write(
+        &layout.skeleton,
+        raw,
+        std::iter::from_fn(|| stream.next_frame().transpose()),
+    )?;
     let gyro_clipped = stream
         .orientations
         .raw

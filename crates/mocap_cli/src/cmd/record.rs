@@ -360,11 +360,12 @@ pub(crate) fn overdue(args: &RecordArgs, frame0: f64, last_reading: f64, now: f6
         .is_some_and(|d| now > frame0 + d && now - last_reading > SILENT_END_GRACE)
 }
 
-/// The outcome of a take that [`overdue`] ended: silent if it holds fewer frames than
-/// `--duration` asked (the writer may have caught up meanwhile).
-pub(crate) fn ended_silent(args: &RecordArgs, summary: TakeSummary) -> Ended {
+/// How a take ended that stopped on Ctrl-C or at its source's end, or (`silent`) because
+/// [`overdue`] said so: then silent if it holds fewer frames than `--duration` asked (the
+/// writer may have caught up meanwhile).
+pub(crate) fn ended(args: &RecordArgs, silent: bool, summary: TakeSummary) -> Ended {
     match args.duration {
-        Some(d) if summary.frames < frames_for(d, args.fps) => Ended::Silent(summary),
+        Some(d) if silent && summary.frames < frames_for(d, args.fps) => Ended::Silent(summary),
         _ => Ended::Done(summary),
     }
 }
@@ -401,13 +402,11 @@ fn check_ports(ports: &[String]) -> anyhow::Result<()> {
         ))
         .into());
     }
+    // Compared as files, as every path of the take is (a link's symlink names its pty).
+    let id = |p: &str| mocap_record::files::FileId::of(std::path::Path::new(p)).ok();
     for (i, a) in ports.iter().enumerate() {
         for b in &ports[i + 1..] {
-            let same = a == b
-                || std::fs::canonicalize(a)
-                    .ok()
-                    .zip(std::fs::canonicalize(b).ok())
-                    .is_some_and(|(x, y)| x == y);
+            let same = a == b || id(a).zip(id(b)).is_some_and(|(x, y)| x.same_file(&y));
             if same {
                 return Err(crate::cmd::UsageError(format!(
                     "--port {a} and --port {b} are the same port: name each link once"
@@ -740,7 +739,7 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
             return Ok(Ended::Done(outcome));
         }
         if frame0.is_some_and(|t0| overdue(args, t0, last_reading, now)) {
-            return finish(session, &mut display).map(|s| ended_silent(args, s));
+            return finish(session, &mut display).map(|s| ended(args, true, s));
         }
         let stats = ingest.stats();
         let mut rates = Rates::default();

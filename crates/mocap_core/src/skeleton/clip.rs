@@ -102,7 +102,8 @@ impl PoseClip {
 /// Number of frames at `fps` covering `[0, duration]`: one at time 0 plus one per full
 /// frame period (with a little slack so 120 → 30 fps keeps the last frame).
 pub(crate) fn resampled_frame_count(duration: f64, fps: f64) -> Result<usize, ClipError> {
-    if !(fps.is_finite() && fps > 0.0 && crate::bvh::frame_time_is_usable(1.0 / fps)) {
+    // Also refuses 0, negative, infinite and NaN rates: their frame times are not usable.
+    if !crate::bvh::frame_time_is_usable(1.0 / fps) {
         return Err(ClipError::BadFrameRate(fps));
     }
     let frames = (duration * fps + 1e-6).floor() + 1.0;

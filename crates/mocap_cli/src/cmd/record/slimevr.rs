@@ -29,7 +29,7 @@
 //! default 3 s); frame 0 is when the calibration ends.
 
 use super::{
-    Display, Ended, Rates, RecordArgs, calibration_settings, ended_silent, finish, frames_for,
+    Display, Ended, Rates, RecordArgs, calibration_settings, ended, finish, frames_for,
     note_frame0, on_session_event, overdue, recorder_events, recorder_settings, status_line,
 };
 use crate::cmd::UsageError;
@@ -371,13 +371,7 @@ pub(super) fn run(
         display.progress(&status_line(session, now, args.fps, &rates, dropped, None));
     }
     match session {
-        Some((session, _)) => finish(session, &mut display).map(|s| {
-            if silent {
-                ended_silent(args, s)
-            } else {
-                Ended::Done(s)
-            }
-        }),
+        Some((session, _)) => finish(session, &mut display).map(|s| ended(args, silent, s)),
         None => bail!("stopped before any tracker sent an orientation: nothing was recorded"),
     }
 }

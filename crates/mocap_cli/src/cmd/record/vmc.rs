@@ -21,8 +21,7 @@
 //! `--heading-correction off` resolve would "correct" the sender's headings.
 
 use super::{
-    Display, Ended, RecordArgs, ended_silent, frames_for, overdue, recorder_events,
-    recorder_settings,
+    Display, Ended, RecordArgs, ended, frames_for, overdue, recorder_events, recorder_settings,
 };
 use anyhow::Context;
 use mocap_core::skeleton::{Joint, Skeleton};
@@ -129,11 +128,7 @@ pub(super) fn run(args: &RecordArgs, port: u16, interrupted: &AtomicBool) -> any
     display.finish();
     report(&receiver.stats());
     let summary = recorder.finish()?;
-    Ok(if silent {
-        ended_silent(args, summary)
-    } else {
-        Ended::Done(summary)
-    })
+    Ok(ended(args, silent, summary))
 }
 
 fn stats_text(s: &VmcStats) -> String {
