@@ -500,7 +500,9 @@ pub(crate) fn drain_sources(
                 IngestEvent::Link(LinkEvent::Lost { error, .. }) => {
                     warn!("mocap: {error} (reconnecting)")
                 }
-                IngestEvent::Link(LinkEvent::GarbageOnly { hint, .. }) => warn!("mocap: {hint}"),
+                IngestEvent::Link(
+                    LinkEvent::GarbageOnly { hint, .. } | LinkEvent::Buffered { hint, .. },
+                ) => warn!("mocap: {hint}"),
                 IngestEvent::Link(LinkEvent::Connected { link }) => {
                     info!("mocap: link {} connected", link.0)
                 }

@@ -188,3 +188,41 @@ fn the_table_shows_rejected_samples_per_sensor() {
     assert_eq!(value("ERRORS"), "0", "{table}");
     assert!(table.contains("off_path=5"), "{table}");
 }
+
+/// `mocap ports --json` is what scripts read: one array, every port with its kind and its
+/// adapter's latency timer (a number of milliseconds or null), and the same ports as the
+/// table.
+#[test]
+fn ports_json_lists_every_port_with_its_latency_timer() {
+    let json = Command::new(MOCAP)
+        .args(["ports", "--json"])
+        .output()
+        .unwrap();
+    assert!(json.status.success());
+    let list: serde_json::Value =
+        serde_json::from_slice(&json.stdout).expect("stdout is one JSON document");
+    let list = list.as_array().expect("a JSON array");
+    for p in list {
+        let path = p["path"].as_str().expect("a path");
+        assert!(path.starts_with("/dev/"), "{p}");
+        assert!(
+            ["usb", "bluetooth", "pci", "other"].contains(&p["kind"].as_str().unwrap()),
+            "{p}"
+        );
+        assert!(p["description"].is_string(), "{p}");
+        let timer = &p["latency_timer_ms"];
+        assert!(
+            timer.is_null() || timer.as_u64().is_some_and(|ms| ms <= 255),
+            "{p}"
+        );
+    }
+    let table = Command::new(MOCAP).arg("ports").output().unwrap();
+    let table = String::from_utf8(table.stdout).unwrap();
+    let rows: Vec<&str> = table
+        .lines()
+        .filter(|l| l.starts_with("/dev/"))
+        .map(|l| l.split_whitespace().next().unwrap())
+        .collect();
+    let paths: Vec<&str> = list.iter().map(|p| p["path"].as_str().unwrap()).collect();
+    assert_eq!(rows, paths, "{table}");
+}

@@ -98,6 +98,18 @@ pub enum LinkEvent {
         /// Why.
         error: LinkError,
     },
+    /// The link is a USB serial adapter whose latency timer holds received bytes back
+    /// for more than [`discovery::LATENCY_TIMER_LIMIT`] (an FTDI chip's default is
+    /// 16 ms), so every reading waits up to that long. Reported when the link connects,
+    /// once per value.
+    Buffered {
+        /// Which link.
+        link: LinkId,
+        /// The adapter's latency timer.
+        latency_timer: std::time::Duration,
+        /// What to do about it ([`discovery::latency_timer_hint`]).
+        hint: String,
+    },
     /// Bytes arrive but nothing decodes (reported once per connection).
     GarbageOnly {
         /// Which link.

@@ -92,6 +92,9 @@ struct Reconnect {
     last_reported: Option<LinkError>,
     /// Silence allowed before the next reopen: doubles while a reopened link stays silent.
     silence: Option<Duration>,
+    /// The latency timer last reported with [`LinkEvent::Buffered`] (reconnects to the
+    /// same adapter do not repeat it).
+    buffered_reported: Option<Duration>,
 }
 
 /// The longest silence timeout a link backs off to while it stays silent.
@@ -119,6 +122,7 @@ impl LinkWorker {
             backoff: self.config.min_backoff,
             last_reported: None,
             silence: self.config.silence_timeout,
+            buffered_reported: None,
         }
     }
 
@@ -178,6 +182,18 @@ impl LinkWorker {
         state.decoder.reset_partial();
         lock(&self.stats).on_connected(Instant::now());
         self.event(LinkEvent::Connected { link: self.id });
+        let timer = crate::discovery::latency_timer(&self.config.port)
+            .filter(|&t| t > crate::discovery::LATENCY_TIMER_LIMIT);
+        if let Some(t) = timer
+            && state.buffered_reported != Some(t)
+        {
+            self.event(LinkEvent::Buffered {
+                link: self.id,
+                latency_timer: t,
+                hint: crate::discovery::latency_timer_hint(&self.config.port, t),
+            });
+        }
+        state.buffered_reported = timer;
         // The start byte, then a call for a calibration that has not been sent yet (one
         // made before the link connected; a reconnect sends none again).
         if let Err(err) = self

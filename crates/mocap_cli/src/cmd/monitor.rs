@@ -174,7 +174,9 @@ fn report(ports: &[String], event: &LinkEvent) {
         }
         LinkEvent::Failed { error, .. } => eprintln!("warning: {error} (retrying)"),
         LinkEvent::Lost { error, .. } => eprintln!("warning: {error} (reconnecting)"),
-        LinkEvent::GarbageOnly { hint, .. } => eprintln!("warning: {hint}"),
+        LinkEvent::GarbageOnly { hint, .. } | LinkEvent::Buffered { hint, .. } => {
+            eprintln!("warning: {hint}")
+        }
     }
 }
 

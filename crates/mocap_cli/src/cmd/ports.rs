@@ -1,7 +1,7 @@
 //! `mocap ports [--json]`: list serial devices.
 
 use clap::Args;
-use mocap_ingest::discovery::list_ports;
+use mocap_ingest::discovery::{LATENCY_TIMER_LIMIT, latency_timer_hint, list_ports};
 
 /// Arguments of `mocap ports`.
 #[derive(Args)]
@@ -18,7 +18,12 @@ pub fn run(args: PortsArgs) -> anyhow::Result<()> {
         let list: Vec<_> = ports
             .iter()
             .map(|p| {
-                serde_json::json!({"path": p.path, "kind": p.kind.name(), "description": p.description})
+                serde_json::json!({
+                    "path": p.path,
+                    "kind": p.kind.name(),
+                    "description": p.description,
+                    "latency_timer_ms": p.latency_timer.map(|t| t.as_millis() as u64),
+                })
             })
             .collect();
         println!("{}", serde_json::to_string_pretty(&list)?);
@@ -27,7 +32,20 @@ pub fn run(args: PortsArgs) -> anyhow::Result<()> {
     } else {
         println!("{:<24} {:<10} DESCRIPTION", "PORT", "KIND");
         for p in &ports {
-            println!("{:<24} {:<10} {}", p.path, p.kind.name(), p.description);
+            let timer = p.latency_timer.map_or(String::new(), |t| {
+                format!(" (latency timer {} ms)", t.as_millis())
+            });
+            println!(
+                "{:<24} {:<10} {}{timer}",
+                p.path,
+                p.kind.name(),
+                p.description
+            );
+        }
+        for p in &ports {
+            if let Some(t) = p.latency_timer.filter(|&t| t > LATENCY_TIMER_LIMIT) {
+                println!("note: {}", latency_timer_hint(&p.path, t));
+            }
         }
     }
     Ok(())

@@ -775,7 +775,9 @@ fn describe(ports: &[String], e: &LinkEvent) -> String {
         LinkEvent::Connected { link } => format!("connected: {}", port(link)),
         LinkEvent::Failed { error, .. } => format!("warning: {error} (retrying)"),
         LinkEvent::Lost { error, .. } => format!("warning: {error} (reconnecting)"),
-        LinkEvent::GarbageOnly { hint, .. } => format!("warning: {hint}"),
+        LinkEvent::GarbageOnly { hint, .. } | LinkEvent::Buffered { hint, .. } => {
+            format!("warning: {hint}")
+        }
     }
 }
 
