@@ -36,7 +36,8 @@ pub struct MocapActor {
 }
 
 impl MocapActor {
-    /// A person `height_m` metres tall (1.75 if out of range) wearing ten sensors: head,
+    /// A person `height_m` metres tall (1.75, with a warning, outside
+    /// [`mocap_core::skeleton::STATURE_RANGE_M`], 0.5–2.5 m) wearing ten sensors: head,
     /// chest, both upper and lower arms, both thighs and shanks (the original suit of the
     /// thesis this project starts from). Sensor ids are `m`/`s` on links 0–4 in that
     /// order (`assets/mocap/thesis10.toml`).
@@ -63,6 +64,15 @@ impl MocapActor {
 
     /// A preset layout (sensor `i` on link `i / 2`, id `m`/`s`) on a skeleton of `height`.
     pub fn with_preset(preset: SensorPreset, height: f32) -> Self {
+        let height = if mocap_core::skeleton::STATURE_RANGE_M.contains(&height) {
+            height
+        } else {
+            bevy_log::warn!(
+                "mocap: an actor {height} m tall is no person (statures {:?} m): made 1.75 m tall",
+                mocap_core::skeleton::STATURE_RANGE_M
+            );
+            1.75
+        };
         let skeleton = Skeleton::humanoid(height)
             .or_else(|_| Skeleton::humanoid(1.75))
             .expect("1.75 m is a valid height");

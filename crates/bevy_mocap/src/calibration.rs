@@ -68,6 +68,9 @@ pub enum CalibrationFailure {
     /// A heading reset was asked of an actor without a calibration.
     #[error("heading reset needs a calibration first")]
     NotCalibrated,
+    /// The actor's sensor map names a bone or a sensor twice ([`mocap_core::solve::BodyMap::validate`]).
+    #[error("the actor's sensor map cannot work: {0}")]
+    InvalidMap(#[from] mocap_core::solve::BodyMapError),
     /// The procedure's captures did not make a calibration.
     #[error(transparent)]
     Procedure(#[from] mocap_core::solve::CalibrationError),
@@ -143,6 +146,17 @@ fn handle_requests(
             warn!("mocap: StartCalibration for {entity}, which is not a MocapActor");
             continue;
         };
+        if let Err(e) = actor.map.validate() {
+            warn!("mocap: calibration of {entity} not started: its sensor map cannot work: {e}");
+            crate::announce(
+                commands,
+                CalibrationFailed {
+                    entity,
+                    error: e.into(),
+                },
+            );
+            continue;
+        }
         let Some(clock) = actor.clock(readings) else {
             crate::announce(
                 commands,
@@ -165,6 +179,7 @@ fn handle_requests(
     }
     for ResetHeading { actor: entity } in resets.read().copied() {
         let Ok((_, mut actor, _)) = actors.get_mut(entity) else {
+            warn!("mocap: ResetHeading for {entity}, which is not a MocapActor");
             continue;
         };
         let current: Vec<_> = actor
@@ -183,6 +198,17 @@ fn handle_requests(
             );
             continue;
         };
+        if current.is_empty() {
+            // Nothing to align to: the learned heading corrections stay as they are.
+            crate::announce(
+                commands,
+                CalibrationFailed {
+                    entity,
+                    error: CalibrationFailure::NoData,
+                },
+            );
+            continue;
+        }
         let sensors = reset_heading(cal, &current);
         crate::announce(commands, HeadingReset { entity, sensors });
     }

@@ -536,7 +536,7 @@ pub(crate) fn drain_sources(
             }
         }
     }
-    let stale_after = settings.stale_after;
+    let stale_after = settings.stale_after();
     for s in readings.states_mut() {
         s.refresh(now, stale_after);
     }
@@ -614,6 +614,9 @@ impl Ctx<'_, '_, '_> {
                     sample,
                 });
             }
+            return;
+        }
+        if !state.time_is_plausible(t) {
             return;
         }
         state.raw |= matches!(sample.payload, Payload::Raw(_));

@@ -222,13 +222,26 @@ pub struct MocapConfig {
 /// Tunables of the running plugin (read every frame; change them at any time).
 #[derive(Resource, Clone, Debug)]
 pub struct MocapSettings {
-    /// A sensor is stale after this many seconds without a sample.
+    /// A sensor is stale after this many seconds without a sample. A value that is not
+    /// a finite number of seconds (NaN, negative, infinite) counts as the default, 0.5.
     pub stale_after: f64,
 }
 
 impl Default for MocapSettings {
     fn default() -> Self {
         MocapSettings { stale_after: 0.5 }
+    }
+}
+
+impl MocapSettings {
+    /// [`MocapSettings::stale_after`] as used: the default for a value that is not a
+    /// finite, non-negative number of seconds.
+    pub fn stale_after(&self) -> f64 {
+        if self.stale_after.is_finite() && self.stale_after >= 0.0 {
+            self.stale_after
+        } else {
+            MocapSettings::default().stale_after
+        }
     }
 }
 
@@ -303,6 +316,8 @@ impl Plugin for MocapClipPlugin {
     fn build(&self, app: &mut App) {
         app.add_message::<take_clip::StartClipRecording>()
             .add_message::<take_clip::StopClipRecording>()
+            .add_message::<take_clip::ClipRecorded>()
+            .add_message::<take_clip::ClipRecordingFailed>()
             .add_systems(
                 PostUpdate,
                 (

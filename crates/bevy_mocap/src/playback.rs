@@ -13,6 +13,7 @@
 
 use crate::actor::{ActorPose, MocapActor};
 use bevy_ecs::prelude::*;
+use bevy_log::warn;
 use bevy_time::Time;
 use mocap_core::bvh::{Bvh, NamePreset, retarget};
 use mocap_core::glam::Quat;
@@ -24,9 +25,10 @@ use mocap_core::solve::{SolvedBody, motion_floor};
 pub struct BvhPlayback {
     /// The clip, on the actor's canonical skeleton.
     pub clip: PoseClip,
-    /// Current position, seconds.
+    /// Current position, seconds. A time that is not finite plays from 0 (logged).
     pub time: f64,
-    /// Playback speed (1 = real time, 0 = paused, negative = backwards).
+    /// Playback speed (1 = real time, 0 = paused, negative = backwards). A speed that is
+    /// not finite pauses the clip where it is (logged).
     pub speed: f64,
     /// Wrap around at the ends.
     pub looping: bool,
@@ -102,12 +104,29 @@ fn clip_floor(clip: &PoseClip, skeleton: &Skeleton) -> f32 {
 /// and writes their pose as the actor's solved body.
 pub(crate) fn play(
     time: Res<Time>,
-    mut actors: Query<(&MocapActor, &mut ActorPose, &mut BvhPlayback)>,
+    mut actors: Query<(Entity, &MocapActor, &mut ActorPose, &mut BvhPlayback)>,
 ) {
     let dt = time.delta_secs_f64();
-    for (actor, mut pose, mut playback) in &mut actors {
+    for (entity, actor, mut pose, mut playback) in &mut actors {
         let d = playback.duration();
-        let mut t = playback.time + dt * playback.speed;
+        if !playback.time.is_finite() {
+            warn!(
+                "mocap: the playback of {entity} was set to time {}; it plays from 0",
+                playback.time
+            );
+            playback.time = 0.0;
+        }
+        let speed = if playback.speed.is_finite() {
+            playback.speed
+        } else {
+            warn!(
+                "mocap: the playback of {entity} has speed {}; it is paused (speed 0)",
+                playback.speed
+            );
+            playback.speed = 0.0;
+            0.0
+        };
+        let mut t = playback.time + dt * speed;
         if playback.looping && d > 0.0 {
             t = t.rem_euclid(d);
         } else {

@@ -66,7 +66,8 @@ pub struct SensorState {
     pub specific_forces: Vec<(f64, mocap_core::glam::Vec3)>,
     /// Samples accepted since start.
     pub samples: u64,
-    /// Samples rejected by the plugin (non-finite or degenerate after decoding/fusion).
+    /// Samples rejected by the plugin: non-finite or degenerate after decoding or
+    /// fusion, or timed impossibly ([`SensorState::time_is_plausible`]).
     pub rejected: u64,
     /// Samples known missing (sequence gaps, binary protocol).
     pub missed: u64,
@@ -87,7 +88,14 @@ pub struct SensorState {
     pub(crate) mapping_checked: bool,
     arrivals: VecDeque<f64>,
     last_sequence: Option<u8>,
+    /// A sample time far ahead of the latest, held until the next sample confirms it.
+    held_jump: Option<f64>,
 }
+
+/// A sample more than this many seconds after its sensor's latest is believed only once
+/// the next one continues from it (a link back after an outage costs one sample; a lone
+/// stamp from far in the future does not stop the sensor's clock there).
+pub const MAX_TIME_JUMP: f64 = 1.0;
 
 impl SensorState {
     pub(crate) fn new(link_name: String) -> Self {
@@ -107,7 +115,32 @@ impl SensorState {
             mapping_checked: false,
             arrivals: VecDeque::new(),
             last_sequence: None,
+            held_jump: None,
         }
+    }
+
+    /// Whether a sample stamped `time` (the sensor's clock, seconds) can follow the
+    /// latest one: its time must be finite and not before the latest's; one more than
+    /// [`MAX_TIME_JUMP`] after it is held, and believed when the next sample comes at
+    /// most [`MAX_TIME_JUMP`] after it (the held one itself is not used). A sensor's
+    /// first sample sets its clock. Every sample refused here is counted in
+    /// [`SensorState::rejected`].
+    pub(crate) fn time_is_plausible(&mut self, time: f64) -> bool {
+        let plausible = time.is_finite()
+            && match (self.latest.map(|l| l.time), self.held_jump.take()) {
+                (None, _) => true,
+                (Some(latest), _) if time < latest => false,
+                (Some(latest), _) if time - latest <= MAX_TIME_JUMP => true,
+                (Some(_), Some(held)) if (held..=held + MAX_TIME_JUMP).contains(&time) => true,
+                (Some(_), _) => {
+                    self.held_jump = Some(time);
+                    false
+                }
+            };
+        if !plausible {
+            self.rejected += 1;
+        }
+        plausible
     }
 
     /// Records an accepted sample that arrived at app time `now`.

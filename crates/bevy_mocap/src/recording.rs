@@ -140,9 +140,15 @@ pub struct RigTakeWritten {
 #[derive(Component)]
 pub struct RigConversion(RigTakeJob);
 
-/// On an actor while it records.
+/// On an actor while it records. An actor despawned while it records still has its
+/// take written (the despawn waits for it, at most the recorder's stop timeout) and
+/// announced with [`RecordingFinished`] or [`RecordingFailed`], as a message and to
+/// global observers (the actor's own observers are gone with it).
 #[derive(Component)]
+#[component(on_despawn = finish_on_despawn)]
 pub struct ActiveRecording {
+    /// Whether the take's end was announced ([`report_recordings`]).
+    announced: bool,
     recorder: Recorder,
     path: PathBuf,
     calibration: Option<Calibration>,
@@ -156,6 +162,50 @@ pub struct ActiveRecording {
     /// For an actor driven by a [`crate::vmc::VmcPerformer`]: the time of the newest
     /// frame pushed (its stand-in sensors are recorded instead of sensor samples).
     vmc_last: Option<f64>,
+}
+
+/// [`ActiveRecording`]'s despawn hook: writes the take and announces how it ended.
+fn finish_on_despawn(
+    mut world: bevy_ecs::world::DeferredWorld,
+    context: bevy_ecs::lifecycle::HookContext,
+) {
+    let entity = context.entity;
+    let Some(mut active) = world.get_mut::<ActiveRecording>(entity) else {
+        return;
+    };
+    if active.announced {
+        return;
+    }
+    active.announced = true;
+    let outcome = active.recorder.finish_in_place();
+    let mut commands = world.commands();
+    match outcome {
+        Ok(summary) => {
+            info!(
+                "mocap: actor {entity} despawned while recording: wrote {} ({} frames)",
+                summary.bvh.display(),
+                summary.frames
+            );
+            crate::announce(
+                &mut commands,
+                RecordingFinished {
+                    entity,
+                    path: summary.bvh,
+                    frames: summary.frames,
+                },
+            );
+        }
+        Err(e) => {
+            warn!("mocap: actor {entity} despawned while recording; the take failed: {e}");
+            crate::announce(
+                &mut commands,
+                RecordingFailed {
+                    entity,
+                    error: RecordingError::Record(e.into()),
+                },
+            );
+        }
+    }
 }
 
 impl ActiveRecording {
@@ -261,14 +311,21 @@ pub(crate) fn start_recordings(
     )>,
     config: Option<Res<crate::MocapConfig>>,
 ) {
+    // Actors whose recorder starts in this run: their `ActiveRecording` is inserted only
+    // when the commands are applied, and a second start must not replace it.
+    let mut starting: Vec<Entity> = Vec::new();
     for start in starts.read() {
         let Ok((entity, actor, recording, rig, vmc, tilt)) = actors.get(start.actor) else {
+            warn!(
+                "mocap: StartRecording for {}, which is not a MocapActor: nothing is recorded",
+                start.actor
+            );
             continue;
         };
         let fail = |commands: &mut Commands, error: RecordingError| {
             crate::announce(commands, RecordingFailed { entity, error })
         };
-        if recording {
+        if recording || starting.contains(&entity) {
             fail(&mut commands, RecordingError::AlreadyRecording);
             continue;
         }
@@ -370,7 +427,9 @@ pub(crate) fn start_recordings(
             );
             (skeleton, actor.skeleton.clone(), out)
         });
+        starting.push(entity);
         commands.entity(entity).insert(ActiveRecording {
+            announced: false,
             recorder,
             path: start.path.clone(),
             calibration: Some(calibration),
@@ -403,6 +462,11 @@ pub(crate) fn feed_recordings(
     links: Option<Res<MocapLinks>>,
 ) {
     let stop_requests: Vec<Entity> = stops.read().map(|s| s.actor).collect();
+    for &e in &stop_requests {
+        if actors.get(e).is_err() {
+            warn!("mocap: StopRecording for {e}, which is not recording");
+        }
+    }
     let frame: Vec<SensorSample> = samples.read().copied().collect();
     let decoded = links.as_ref().map_or(&[][..], |l| l.decoded());
     for (entity, actor, mut active, vmc) in &mut actors {
@@ -468,6 +532,7 @@ pub(crate) fn report_recordings(
                     crate::announce(&mut commands, RecordingStarted { entity, journal })
                 }
                 RecorderEvent::Failed(e) => {
+                    active.announced = true;
                     warn!("mocap: recording failed: {e}");
                     crate::announce(
                         &mut commands,
@@ -480,6 +545,7 @@ pub(crate) fn report_recordings(
                     ended = true;
                 }
                 RecorderEvent::Finished(summary) => {
+                    active.announced = true;
                     info!(
                         "mocap: wrote {} ({} frames)",
                         summary.bvh.display(),

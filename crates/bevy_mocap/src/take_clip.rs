@@ -43,8 +43,8 @@ pub struct StopClipRecording {
     pub actor: Entity,
 }
 
-/// Triggered on the actor when its clip is built.
-#[derive(EntityEvent, Clone, Debug)]
+/// Triggered on the actor when its clip is built (and written as a message).
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct ClipRecorded {
     /// The actor.
     pub entity: Entity,
@@ -58,8 +58,9 @@ pub struct ClipRecorded {
     pub duration: f32,
 }
 
-/// Triggered on the actor when a clip recording could not start or produced nothing.
-#[derive(EntityEvent, Clone, Debug)]
+/// Triggered on the actor when a clip recording could not start or produced nothing (and
+/// written as a message).
+#[derive(EntityEvent, Message, Clone, Debug)]
 pub struct ClipRecordingFailed {
     /// The actor.
     pub entity: Entity,
@@ -132,7 +133,7 @@ pub(crate) fn start_clip_recordings(
             _ => ClipRecordError::NoRig(entity),
         };
         warn!("bevy_mocap: clip recording of {entity}: {error}");
-        commands.trigger(ClipRecordingFailed { entity, error });
+        crate::announce(&mut commands, ClipRecordingFailed { entity, error });
     }
 }
 
@@ -182,7 +183,7 @@ pub(crate) fn stop_clip_recordings(
         let Ok((rec, rig)) = actors.get(entity) else {
             let error = ClipRecordError::NotRecording(entity);
             warn!("bevy_mocap: {error}");
-            commands.trigger(ClipRecordingFailed { entity, error });
+            crate::announce(&mut commands, ClipRecordingFailed { entity, error });
             continue;
         };
         commands.entity(entity).remove::<ClipRecording>();
@@ -198,7 +199,7 @@ pub(crate) fn stop_clip_recordings(
         };
         if let Some(error) = error {
             warn!("bevy_mocap: clip recording of {entity}: {error}");
-            commands.trigger(ClipRecordingFailed { entity, error });
+            crate::announce(&mut commands, ClipRecordingFailed { entity, error });
             continue;
         }
         let ids: Vec<(Entity, AnimationTargetId)> = rec
@@ -244,13 +245,16 @@ pub(crate) fn stop_clip_recordings(
             continue;
         };
         let clip = clips.add(clip);
-        commands.trigger(ClipRecorded {
-            entity,
-            clip,
-            targets: ids,
-            frames,
-            duration,
-        });
+        crate::announce(
+            &mut commands,
+            ClipRecorded {
+                entity,
+                clip,
+                targets: ids,
+                frames,
+                duration,
+            },
+        );
     }
 }
 

@@ -216,6 +216,15 @@ impl Recorder {
         self.join(Some(self.stop_timeout))
     }
 
+    /// [`Recorder::finish`] for a recorder its owner cannot give up (one held in a
+    /// component that is being despawned): stops, blocks until the BVH is written (at
+    /// most [`RecorderSettings::stop_timeout`]) and returns the outcome; a second call
+    /// returns the same outcome at once.
+    pub fn finish_in_place(&mut self) -> Result<TakeSummary, RecordError> {
+        self.stop(None);
+        self.join(Some(self.stop_timeout))
+    }
+
     /// Blocks until the writer ends by itself (frame limit reached, or failure) or after
     /// [`Recorder::stop`], and returns the outcome. Without a stop or a frame limit this
     /// waits as long as the take goes on.

@@ -71,6 +71,11 @@ pub struct BindReport {
     pub ambiguous: Vec<(Joint, Vec<String>)>,
     /// Nodes under the hips that play no joint (they follow their parents).
     pub unplayed: Vec<String>,
+    /// Nodes whose rest transform was not a transform (a rotation that is not a finite,
+    /// non-zero quaternion, a translation or scale that is not finite): bound at
+    /// identity rotation, zero translation or unit scale instead. A rotation that is
+    /// merely not unit length is normalised and not listed.
+    pub repaired: Vec<String>,
 }
 
 /// A bound rig and its report.
@@ -118,6 +123,18 @@ pub fn bind_rig(
     if nodes.is_empty() {
         return Err(RigError::Empty);
     }
+    let mut repaired = Vec::new();
+    let repaired_nodes: Vec<RigNode> = nodes
+        .iter()
+        .map(|n| {
+            let (rest, ok) = repaired_rest(n.rest);
+            if !ok {
+                repaired.push(n.name.clone());
+            }
+            RigNode { rest, ..n.clone() }
+        })
+        .collect();
+    let nodes = &repaired_nodes[..];
     let preset = match naming {
         RigNaming::Detect => Some(
             NamePreset::detect_names(nodes.iter().map(|n| n.name.as_str()))
@@ -143,6 +160,7 @@ pub fn bind_rig(
     }
     let mut report = BindReport {
         preset,
+        repaired,
         ..BindReport::default()
     };
     let mut plays: Vec<Option<Joint>> = vec![None; nodes.len()];
@@ -175,6 +193,29 @@ pub fn bind_rig(
     }
     let rig = build(nodes, &keep, &plays, root, skeleton, above * rig_space);
     Ok(RigBinding { rig, report })
+}
+
+/// `rest` made a transform the rig's math can use, and whether it already was one (a
+/// rotation of any finite, non-zero length is normalised without counting as a repair).
+fn repaired_rest(rest: Transform) -> (Transform, bool) {
+    let q = rest.rotation;
+    let rotation_ok = q.is_finite() && q.length_squared() > 1e-12;
+    let translation_ok = rest.translation.is_finite();
+    let scale_ok = rest.scale.is_finite();
+    let fixed = Transform {
+        rotation: if rotation_ok {
+            q.normalize()
+        } else {
+            Quat::IDENTITY
+        },
+        translation: if translation_ok {
+            rest.translation
+        } else {
+            Vec3::ZERO
+        },
+        scale: if scale_ok { rest.scale } else { Vec3::ONE },
+    };
+    (fixed, rotation_ok && translation_ok && scale_ok)
 }
 
 /// The rig for the kept subtree under `root`, with `plays` deciding each node's joint.

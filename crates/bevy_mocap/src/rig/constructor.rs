@@ -213,6 +213,12 @@ pub(crate) fn bind_scene_rig(
                     report.ambiguous.iter().map(|(j, _)| *j).collect::<Vec<_>>()
                 );
             }
+            if !report.repaired.is_empty() {
+                warn!(
+                    "bevy_mocap: rig of {actor_entity}: nodes {:?} have a rest transform that is not one (a zero or non-finite rotation, a non-finite translation or scale); bound at identity instead",
+                    report.repaired
+                );
+            }
             info!(
                 "bevy_mocap: rig of {actor_entity} bound with {}: {} bones, {} joints mapped, unmapped {:?}",
                 report
@@ -246,14 +252,35 @@ pub(crate) fn bind_scene_rig(
     }
 }
 
-/// Spawns and binds a [`CanonicalRig`].
+/// Spawns and binds a [`CanonicalRig`]. Added again to an actor that has one, it builds
+/// the rig anew (for the actor's skeleton now): the old canonical joints are despawned,
+/// and with them a mannequin body skinned to them (add [`Mannequin`] again for a new one).
 pub(crate) fn build_canonical_rig(
     add: On<Add, CanonicalRig>,
     mut commands: Commands,
     actors: Query<&MocapActor>,
+    joints: Query<(Entity, &super::MocapJoint)>,
+    #[cfg(feature = "mannequin")] bodies: Query<(Entity, &MannequinBody)>,
 ) {
     let entity = add.entity;
     commands.entity(entity).remove::<CanonicalRig>();
+    let old: Vec<Entity> = joints
+        .iter()
+        .filter(|(_, j)| j.actor == entity && j.joint == Joint::Hips)
+        .map(|(e, _)| e)
+        .collect();
+    if !old.is_empty() {
+        info!("bevy_mocap: CanonicalRig on {entity} again: its canonical joints are built anew");
+    }
+    for e in old {
+        commands.entity(e).try_despawn();
+    }
+    #[cfg(feature = "mannequin")]
+    for (e, body) in &bodies {
+        if body.actor == entity && actors.contains(entity) {
+            commands.entity(e).try_despawn();
+        }
+    }
     let Ok(actor) = actors.get(entity) else {
         crate::announce(
             &mut commands,

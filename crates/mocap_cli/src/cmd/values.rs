@@ -68,7 +68,8 @@ pub fn per_second(s: &str) -> Result<f64, String> {
 
 /// An actor's stature, metres.
 pub fn stature(s: &str) -> Result<f32, String> {
-    within(s, 0.5, 2.5, " m").map(|v| v as f32)
+    let range = mocap_core::skeleton::STATURE_RANGE_M;
+    within(s, f64::from(*range.start()), f64::from(*range.end()), " m").map(|v| v as f32)
 }
 
 /// An angle of zero to 180 degrees.

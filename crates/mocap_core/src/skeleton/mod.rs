@@ -48,6 +48,10 @@ pub mod proportions;
 mod sensors;
 
 pub(crate) use clip::resampled_frame_count;
+/// The statures, metres, an actor is taken to have: a person, child to tall adult.
+/// Anything outside is a mistake (centimetres given as metres, a unit slip), not a body.
+pub const STATURE_RANGE_M: std::ops::RangeInclusive<f32> = 0.5..=2.5;
+
 pub use clip::{ClipError, MAX_FRAMES, PoseClip};
 pub use hierarchy::{Bone, HumanoidSpec, Skeleton, SkeletonError};
 pub use joint::{Joint, Side, UnknownJoint};
