@@ -616,9 +616,9 @@ impl Ctx<'_, '_, '_> {
             }
             return;
         }
-        if !state.time_is_plausible(t) {
+        let Some(t) = state.plausible_time(t, self.now) else {
             return;
-        }
+        };
         state.raw |= matches!(sample.payload, Payload::Raw(_));
         // Fused readings through their smoother, raw ones through their host filter.
         let orientation = self.fusion.orientation(key, t, &sample);

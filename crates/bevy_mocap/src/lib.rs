@@ -222,8 +222,9 @@ pub struct MocapConfig {
 /// Tunables of the running plugin (read every frame; change them at any time).
 #[derive(Resource, Clone, Debug)]
 pub struct MocapSettings {
-    /// A sensor is stale after this many seconds without a sample. A value that is not
-    /// a finite number of seconds (NaN, negative, infinite) counts as the default, 0.5.
+    /// A sensor is stale after this many seconds without a sample (`f64::INFINITY`:
+    /// never). A value that is not a number of seconds (NaN, negative) counts as the
+    /// default, 0.5.
     pub stale_after: f64,
 }
 
@@ -235,9 +236,9 @@ impl Default for MocapSettings {
 
 impl MocapSettings {
     /// [`MocapSettings::stale_after`] as used: the default for a value that is not a
-    /// finite, non-negative number of seconds.
+    /// non-negative number of seconds.
     pub fn stale_after(&self) -> f64 {
-        if self.stale_after.is_finite() && self.stale_after >= 0.0 {
+        if self.stale_after >= 0.0 {
             self.stale_after
         } else {
             MocapSettings::default().stale_after
@@ -439,7 +440,10 @@ impl Plugin for MocapRecordingPlugin {
                             .run_if(any_with_component::<recording::ActiveRecording>),
                         recording::report_recordings
                             .run_if(any_with_component::<recording::ActiveRecording>),
-                        recording::start_recordings.run_if(on_message::<recording::StartRecording>),
+                        recording::start_recordings.run_if(
+                            on_message::<recording::StartRecording>
+                                .or_eager(on_message::<recording::StopRecording>),
+                        ),
                     )
                         .chain_ignore_deferred(),
                     recording::poll_rig_conversions

@@ -127,6 +127,13 @@ pub(crate) fn play(
             0.0
         };
         let mut t = playback.time + dt * speed;
+        if !t.is_finite() {
+            // A finite speed too large for the step: the clip cannot say where it is.
+            warn!(
+                "mocap: the playback of {entity} ran out of range at speed {speed}; it plays from 0"
+            );
+            t = 0.0;
+        }
         if playback.looping && d > 0.0 {
             t = t.rem_euclid(d);
         } else {

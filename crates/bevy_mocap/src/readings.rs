@@ -67,7 +67,7 @@ pub struct SensorState {
     /// Samples accepted since start.
     pub samples: u64,
     /// Samples rejected by the plugin: non-finite or degenerate after decoding or
-    /// fusion, or timed impossibly ([`SensorState::time_is_plausible`]).
+    /// fusion, or timed impossibly ([`SensorState::plausible_time`]).
     pub rejected: u64,
     /// Samples known missing (sequence gaps, binary protocol).
     pub missed: u64,
@@ -88,13 +88,19 @@ pub struct SensorState {
     pub(crate) mapping_checked: bool,
     arrivals: VecDeque<f64>,
     last_sequence: Option<u8>,
-    /// A sample time far ahead of the latest, held until the next sample confirms it.
-    held_jump: Option<f64>,
+    /// A sample time that cannot follow the latest, held until the next sample confirms
+    /// it ([`SensorState::plausible_time`]).
+    held_time: Option<f64>,
+    /// Added to the sensor's times since its clock stepped back, seconds.
+    clock_offset: f64,
+    /// Whether a refused sample time was logged.
+    time_warned: bool,
 }
 
-/// A sample more than this many seconds after its sensor's latest is believed only once
-/// the next one continues from it (a link back after an outage costs one sample; a lone
-/// stamp from far in the future does not stop the sensor's clock there).
+/// A sample more than this many seconds after its sensor's latest (beyond the app time
+/// that passed) is believed only once the next one continues from it: a link back after
+/// an outage costs one sample, and a lone stamp from far in the future does not stop the
+/// sensor's clock there ([`SensorState::plausible_time`]).
 pub const MAX_TIME_JUMP: f64 = 1.0;
 
 impl SensorState {
@@ -115,32 +121,57 @@ impl SensorState {
             mapping_checked: false,
             arrivals: VecDeque::new(),
             last_sequence: None,
-            held_jump: None,
+            held_time: None,
+            clock_offset: 0.0,
+            time_warned: false,
         }
     }
 
-    /// Whether a sample stamped `time` (the sensor's clock, seconds) can follow the
-    /// latest one: its time must be finite and not before the latest's; one more than
-    /// [`MAX_TIME_JUMP`] after it is held, and believed when the next sample comes at
-    /// most [`MAX_TIME_JUMP`] after it (the held one itself is not used). A sensor's
-    /// first sample sets its clock. Every sample refused here is counted in
-    /// [`SensorState::rejected`].
-    pub(crate) fn time_is_plausible(&mut self, time: f64) -> bool {
-        let plausible = time.is_finite()
-            && match (self.latest.map(|l| l.time), self.held_jump.take()) {
-                (None, _) => true,
-                (Some(latest), _) if time < latest => false,
-                (Some(latest), _) if time - latest <= MAX_TIME_JUMP => true,
-                (Some(_), Some(held)) if (held..=held + MAX_TIME_JUMP).contains(&time) => true,
-                (Some(_), _) => {
-                    self.held_jump = Some(time);
-                    false
-                }
-            };
-        if !plausible {
+    /// Whether a sample stamped `time` (the sensor's clock, seconds), arriving at app
+    /// time `now`, can follow the latest one, and the time it is kept at. A time that is
+    /// not finite is refused. One not before the latest's and at most
+    /// [`MAX_TIME_JUMP`] after it, or after it by no more than the app time that passed
+    /// since (a sparse stream), is taken as it is. Any other (a stamp far ahead, or one
+    /// before the latest) is held: the next sample believes it if it continues from it
+    /// (not before it, at most [`MAX_TIME_JUMP`] after), and the held one is not used.
+    /// A clock that stepped back (a source restarted, a take replayed in a loop) is then
+    /// continued from the sensor's latest time, so the sensor's times never run
+    /// backwards. A sensor's first sample sets its clock. Refused and held samples count
+    /// in [`SensorState::rejected`]; the first is logged once per sensor.
+    pub(crate) fn plausible_time(&mut self, time: f64, now: f64) -> Option<f64> {
+        let mapped = time + self.clock_offset;
+        let Some(latest) = self.latest.map(|l| l.time) else {
+            return time.is_finite().then_some(mapped);
+        };
+        let held = self.held_time.take();
+        let passed = (now - self.last_seen).max(0.0);
+        let kept = if !mapped.is_finite() {
+            None
+        } else if mapped >= latest && mapped - latest <= MAX_TIME_JUMP + passed {
+            Some(mapped)
+        } else if let Some(held) = held.filter(|&h| (h..=h + MAX_TIME_JUMP).contains(&mapped)) {
+            if held < latest {
+                // The clock stepped back: continue it from the latest time.
+                self.clock_offset += latest - held;
+                Some(mapped + latest - held)
+            } else {
+                Some(mapped)
+            }
+        } else {
+            self.held_time = Some(mapped);
+            None
+        };
+        if kept.is_none() {
             self.rejected += 1;
+            if !self.time_warned {
+                self.time_warned = true;
+                bevy_log::warn!(
+                    "mocap: a sample of {} is stamped {time} s, which cannot follow its latest at {latest} s: held until the next sample confirms its clock (counted as rejected)",
+                    self.link_name
+                );
+            }
         }
-        plausible
+        kept
     }
 
     /// Records an accepted sample that arrived at app time `now`.

@@ -143,12 +143,16 @@ pub struct RigConversion(RigTakeJob);
 /// On an actor while it records. An actor despawned while it records still has its
 /// take written (the despawn waits for it, at most the recorder's stop timeout) and
 /// announced with [`RecordingFinished`] or [`RecordingFailed`], as a message and to
-/// global observers (the actor's own observers are gone with it).
+/// global observers (the actor's own observers are gone with it); a take on the rig's
+/// skeleton it asked for is converted too, by an entity of its own that its
+/// [`RigTakeWritten`] (or failure) names.
 #[derive(Component)]
 #[component(on_despawn = finish_on_despawn)]
 pub struct ActiveRecording {
     /// Whether the take's end was announced ([`report_recordings`]).
     announced: bool,
+    /// A [`StopRecording`] came in the frame the recording started: it stops next frame.
+    stop_requested: bool,
     recorder: Recorder,
     path: PathBuf,
     calibration: Option<Calibration>,
@@ -178,6 +182,8 @@ fn finish_on_despawn(
     }
     active.announced = true;
     let outcome = active.recorder.finish_in_place();
+    let rig = active.rig.take();
+    let existing = active.existing;
     let mut commands = world.commands();
     match outcome {
         Ok(summary) => {
@@ -186,6 +192,17 @@ fn finish_on_despawn(
                 summary.bvh.display(),
                 summary.frames
             );
+            // The take on the rig's skeleton is converted still; an entity of its own
+            // holds the conversion (its outcome names that entity).
+            if let Some((rig, skeleton, out)) = rig {
+                commands.spawn(RigConversion(RigTakeJob::spawn(
+                    summary.bvh.clone(),
+                    skeleton,
+                    rig,
+                    out,
+                    existing,
+                )));
+            }
             crate::announce(
                 &mut commands,
                 RecordingFinished {
@@ -302,6 +319,7 @@ type StartingActor = (
 pub(crate) fn start_recordings(
     mut commands: Commands,
     mut starts: MessageReader<StartRecording>,
+    mut stops: MessageReader<StopRecording>,
     actors: Query<StartingActor>,
     readings: Res<SensorReadings>,
     mut links: Option<ResMut<MocapLinks>>,
@@ -314,6 +332,7 @@ pub(crate) fn start_recordings(
     // Actors whose recorder starts in this run: their `ActiveRecording` is inserted only
     // when the commands are applied, and a second start must not replace it.
     let mut starting: Vec<Entity> = Vec::new();
+    let stops_now: Vec<Entity> = stops.read().map(|s| s.actor).collect();
     for start in starts.read() {
         let Ok((entity, actor, recording, rig, vmc, tilt)) = actors.get(start.actor) else {
             warn!(
@@ -430,6 +449,7 @@ pub(crate) fn start_recordings(
         starting.push(entity);
         commands.entity(entity).insert(ActiveRecording {
             announced: false,
+            stop_requested: stops_now.contains(&entity),
             recorder,
             path: start.path.clone(),
             calibration: Some(calibration),
@@ -440,6 +460,12 @@ pub(crate) fn start_recordings(
             raw,
             vmc_last,
         });
+    }
+    for e in stops_now {
+        let records = actors.get(e).is_ok_and(|(_, _, recording, ..)| recording);
+        if !records && !starting.contains(&e) {
+            warn!("mocap: StopRecording for {e}, which is not recording");
+        }
     }
 }
 
@@ -462,11 +488,6 @@ pub(crate) fn feed_recordings(
     links: Option<Res<MocapLinks>>,
 ) {
     let stop_requests: Vec<Entity> = stops.read().map(|s| s.actor).collect();
-    for &e in &stop_requests {
-        if actors.get(e).is_err() {
-            warn!("mocap: StopRecording for {e}, which is not recording");
-        }
-    }
     let frame: Vec<SensorSample> = samples.read().copied().collect();
     let decoded = links.as_ref().map_or(&[][..], |l| l.decoded());
     for (entity, actor, mut active, vmc) in &mut actors {
@@ -505,7 +526,7 @@ pub(crate) fn feed_recordings(
             }
         }
         active.recorder.end_frame();
-        if stop_requests.contains(&entity) {
+        if stop_requests.contains(&entity) || active.stop_requested {
             active.recorder.stop(None);
             active.stopping = true;
         }

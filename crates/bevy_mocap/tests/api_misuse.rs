@@ -297,6 +297,47 @@ fn a_second_start_in_the_same_frame_is_refused_and_the_first_take_is_written() {
 }
 
 #[test]
+fn a_stop_in_the_frame_of_its_start_ends_the_take() {
+    let dir = temp_dir("start_stop");
+    let mut app = common::app(MocapPlugin::new(), 50.0);
+    log_outcomes(&mut app);
+    let (e, link, _) = one_sensor_actor(&mut app, true);
+    let mut t = 0.0;
+    for _ in 0..5 {
+        t += 0.02;
+        inject_at(&mut app, link, t, Quat::IDENTITY);
+        app.update();
+    }
+    app.world_mut()
+        .write_message(StartRecording::new(e, dir.join("short.bvh")));
+    app.world_mut().write_message(StopRecording { actor: e });
+    for _ in 0..200 {
+        t += 0.02;
+        inject_at(&mut app, link, t, Quat::IDENTITY);
+        app.update();
+        if app.world().get::<ActiveRecording>(e).is_none()
+            && outcomes(&app)
+                .iter()
+                .any(|o| o.starts_with("recording finished"))
+        {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let log = outcomes(&app);
+    let frames: u64 = log
+        .iter()
+        .find_map(|o| o.strip_prefix("recording finished "))
+        .and_then(|o| o.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("the take never ended: {log:?}"));
+    assert!(
+        frames <= 3,
+        "{frames} frames for a take stopped as it started"
+    );
+}
+
+#[test]
 fn an_actor_despawned_while_it_records_has_its_take_written_and_announced() {
     let dir = temp_dir("despawn");
     let mut app = common::app(MocapPlugin::new(), 50.0);
@@ -392,6 +433,56 @@ fn a_link_back_after_an_outage_costs_one_sample() {
 }
 
 #[test]
+fn a_sparse_stream_and_a_clock_that_restarts_keep_their_sensor() {
+    // One sample every 3 s of app time, on a clock that keeps pace with the app's.
+    let mut app = common::app(MocapPlugin::new(), 50.0);
+    let (_, link, key) = one_sensor_actor(&mut app, true);
+    for k in 0..5 {
+        inject_at(&mut app, link, 3.0 * k as f64, Quat::IDENTITY);
+        for _ in 0..150 {
+            app.update();
+        }
+    }
+    let s = app.world().resource::<SensorReadings>().get(key).unwrap();
+    assert_eq!((s.samples, s.rejected), (5, 0), "sparse");
+
+    // A take replayed in a loop (its clock back to 0 every 2 s), and a first stamp from
+    // far in the future: the sensor goes on at 100 Hz, its times never run back.
+    for first in [None, Some(1.0e6)] {
+        let mut app = common::app(MocapPlugin::new(), 50.0);
+        let (e, link, key) = one_sensor_actor(&mut app, true);
+        if let Some(t) = first {
+            inject_at(&mut app, link, t, Quat::IDENTITY);
+        }
+        let mut last = f64::NEG_INFINITY;
+        for f in 0..300 {
+            let t = (f % 100) as f64 * 0.02;
+            inject_at(&mut app, link, t, Quat::IDENTITY);
+            inject_at(&mut app, link, t + 0.01, Quat::IDENTITY);
+            app.update();
+            let now = app.world().get::<ActorPose>(e).unwrap().time;
+            assert!(now >= last, "{first:?}: pose time ran back {last} -> {now}");
+            last = now;
+        }
+        let s = app.world().resource::<SensorReadings>().get(key).unwrap();
+        assert!(
+            (s.rate_hz - 100.0).abs() <= 2.0,
+            "{first:?}: {} Hz",
+            s.rate_hz
+        );
+        // One sample held (and not used) at each of the two restarts, and at the first
+        // stamp's jump back.
+        let restarts = 2 + u64::from(first.is_some());
+        assert_eq!(s.rejected, restarts, "{first:?}");
+        assert_eq!(
+            s.samples,
+            600 + u64::from(first.is_some()) - restarts,
+            "{first:?}"
+        );
+    }
+}
+
+#[test]
 fn a_playback_speed_or_time_that_is_not_finite_is_recovered_from() {
     let skeleton = MocapActor::default().skeleton;
     let clip = BvhPlayback::load(std::path::Path::new(common::CLIP), &skeleton).unwrap();
@@ -441,8 +532,30 @@ fn a_canonical_rig_added_again_is_built_anew() {
     };
     let first = joints(&mut app);
     assert_eq!(first.len(), 22);
+    let old_hand = app
+        .world()
+        .get::<MocapRig>(e)
+        .unwrap()
+        .bone(Joint::LeftHand)
+        .unwrap();
+    let sword = app
+        .world_mut()
+        .spawn((Transform::default(), ChildOf(old_hand)))
+        .id();
     app.world_mut().entity_mut(e).insert(CanonicalRig);
     app.update();
+    let new_hand = app
+        .world()
+        .get::<MocapRig>(e)
+        .unwrap()
+        .bone(Joint::LeftHand)
+        .unwrap();
+    assert_ne!(new_hand, old_hand);
+    assert_eq!(
+        app.world().get::<ChildOf>(sword).map(|c| c.parent()),
+        Some(new_hand),
+        "what the app held in the old hand is in the new one"
+    );
     let second = joints(&mut app);
     assert_eq!(second.len(), 22, "old joints left behind");
     assert!(second.iter().all(|j| !first.contains(j)));
@@ -481,7 +594,7 @@ fn absurd_statures_and_stale_times_fall_back_to_the_defaults() {
     let height = MocapActor::ten_sensor_suit(1.6).skeleton.height();
     assert!((height - 1.6).abs() < 1e-4);
 
-    for stale_after in [f64::NAN, -1.0, f64::INFINITY] {
+    for (stale_after, stale) in [(f64::NAN, true), (-1.0, true), (f64::INFINITY, false)] {
         let mut app = common::app(
             MocapPlugin::new().with_settings(MocapSettings { stale_after }),
             50.0,
@@ -504,6 +617,6 @@ fn absurd_statures_and_stale_times_fall_back_to_the_defaults() {
             .get(key)
             .unwrap()
             .stale;
-        assert_eq!((fresh, later), (false, true), "stale_after {stale_after}");
+        assert_eq!((fresh, later), (false, stale), "stale_after {stale_after}");
     }
 }

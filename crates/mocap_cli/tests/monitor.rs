@@ -210,6 +210,10 @@ fn ports_json_lists_every_port_with_its_latency_timer() {
             "{p}"
         );
         assert!(p["description"].is_string(), "{p}");
+        assert!(
+            p.as_object().unwrap().contains_key("latency_timer_ms"),
+            "{p}"
+        );
         let timer = &p["latency_timer_ms"];
         assert!(
             timer.is_null() || timer.as_u64().is_some_and(|ms| ms <= 255),

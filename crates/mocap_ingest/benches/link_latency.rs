@@ -9,8 +9,9 @@
 //! - `baseline`: a bare reader thread on a pseudo-terminal (blocking read, bytes into a
 //!   crossbeam channel, no decoding): what any reader of a link pays for the kernel's
 //!   terminal layer and a thread waking up. The figures are printed as multiples of it;
-//! - `1 link`, `5 links` (the thesis suit), `16 links at 200 Hz` (32 sensors, four times
-//!   a thesis suit's samples): [`Ingest`] with the measured link among them.
+//! - `1 link`, `5 links` (the thesis suit's five links), `16 links at 200 Hz` (31 sensors,
+//!   6 000 samples/s besides the measured one: six times a thesis suit's 1 000): [`Ingest`]
+//!   with the measured link (one sensor, `m`) among them.
 //!
 //! Each timed round writes one line on the measured link's pseudo-terminal and waits for
 //! its sample on the channel (the other links' samples are taken from the channel on the

@@ -125,7 +125,9 @@ fn latency_timer_in(class_tty: &Path, port: &str) -> Option<Duration> {
     let text = std::fs::read_to_string(class_tty.join(name).join("device/latency_timer")).ok()?;
     // The driver takes 1–255 ms; anything else is not a timer this code knows.
     let ms: u16 = text.trim().parse().ok()?;
-    (ms <= 255).then(|| Duration::from_millis(u64::from(ms)))
+    (1..=255)
+        .contains(&ms)
+        .then(|| Duration::from_millis(u64::from(ms)))
 }
 
 /// What to tell a user whose adapter holds readings back by `timer`.
@@ -179,6 +181,8 @@ mod tests {
         let tuned = timer("ttyUSB1", "1\n");
         let garbage = timer("ttyUSB2", "fast\n");
         let absurd = timer("ttyUSB3", "70000\n");
+        let too_long = timer("ttyUSB4", "300\n");
+        let zero = timer("ttyUSB5", "0\n");
         std::fs::write(dev.join("ttyACM0"), b"").unwrap();
         let by_id = dir.join("usb-FTDI_FT232R-if00-port0");
         std::os::unix::fs::symlink(dev.join("ttyUSB0"), &by_id).unwrap();
@@ -192,6 +196,8 @@ mod tests {
         assert_eq!(at(&tuned), Some(Duration::from_millis(1)));
         assert_eq!(at(&garbage), None);
         assert_eq!(at(&absurd), None);
+        assert_eq!(at(&too_long), None);
+        assert_eq!(at(&zero), None);
         assert_eq!(at(&dev.join("ttyACM0").to_string_lossy()), None);
         assert_eq!(at("/dev/no-such-port"), None);
         assert_eq!(at(""), None);

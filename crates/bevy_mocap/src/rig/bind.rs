@@ -197,7 +197,7 @@ pub fn bind_rig(
 
 /// `rest` made a transform the rig's math can use, and whether it already was one (a
 /// rotation of any finite, non-zero length is normalised without counting as a repair).
-fn repaired_rest(rest: Transform) -> (Transform, bool) {
+pub(crate) fn repaired_rest(rest: Transform) -> (Transform, bool) {
     let q = rest.rotation;
     let rotation_ok = q.is_finite() && q.length_squared() > 1e-12;
     let translation_ok = rest.translation.is_finite();

@@ -206,6 +206,14 @@ pub(crate) fn bind_scene_rig(
     }
     match bind_rig(&list, &scene_rig.naming, &actor.skeleton, above) {
         Ok(binding) => {
+            // Nodes whose rest transform was not one get the transform they were bound
+            // with, so what is shown and what a take on the rig writes agree.
+            for n in &list {
+                let (fixed, ok) = super::bind::repaired_rest(n.rest);
+                if !ok {
+                    commands.entity(n.entity).insert(fixed);
+                }
+            }
             let report = binding.report;
             if !report.ambiguous.is_empty() {
                 warn!(
@@ -254,33 +262,19 @@ pub(crate) fn bind_scene_rig(
 
 /// Spawns and binds a [`CanonicalRig`]. Added again to an actor that has one, it builds
 /// the rig anew (for the actor's skeleton now): the old canonical joints are despawned,
-/// and with them a mannequin body skinned to them (add [`Mannequin`] again for a new one).
+/// what the app had parented to them (a prop in a hand, a camera on the head) moves to
+/// the new joint of the same name, and a mannequin body skinned to the old joints is
+/// despawned (add [`Mannequin`] again for a new one).
 pub(crate) fn build_canonical_rig(
     add: On<Add, CanonicalRig>,
     mut commands: Commands,
     actors: Query<&MocapActor>,
     joints: Query<(Entity, &super::MocapJoint)>,
+    children: Query<&Children>,
     #[cfg(feature = "mannequin")] bodies: Query<(Entity, &MannequinBody)>,
 ) {
     let entity = add.entity;
     commands.entity(entity).remove::<CanonicalRig>();
-    let old: Vec<Entity> = joints
-        .iter()
-        .filter(|(_, j)| j.actor == entity && j.joint == Joint::Hips)
-        .map(|(e, _)| e)
-        .collect();
-    if !old.is_empty() {
-        info!("bevy_mocap: CanonicalRig on {entity} again: its canonical joints are built anew");
-    }
-    for e in old {
-        commands.entity(e).try_despawn();
-    }
-    #[cfg(feature = "mannequin")]
-    for (e, body) in &bodies {
-        if body.actor == entity && actors.contains(entity) {
-            commands.entity(e).try_despawn();
-        }
-    }
     let Ok(actor) = actors.get(entity) else {
         crate::announce(
             &mut commands,
@@ -291,7 +285,42 @@ pub(crate) fn build_canonical_rig(
         );
         return;
     };
+    let old: Vec<(Entity, Joint)> = joints
+        .iter()
+        .filter(|(_, j)| j.actor == entity)
+        .map(|(e, j)| (e, j.joint))
+        .collect();
+    #[cfg(feature = "mannequin")]
+    for (e, body) in &bodies {
+        if body.actor == entity {
+            commands.entity(e).try_despawn();
+        }
+    }
     let rig: MocapRig = spawn_canonical_rig(&mut commands, entity, &actor.skeleton);
+    if !old.is_empty() {
+        info!("bevy_mocap: CanonicalRig on {entity} again: its canonical joints are built anew");
+        let is_old = |e: Entity| old.iter().any(|&(o, _)| o == e);
+        for &(e, joint) in &old {
+            let new_joint = rig.bone(joint);
+            for child in children.get(e).into_iter().flatten().copied() {
+                if !is_old(child) {
+                    match new_joint {
+                        Some(n) => {
+                            commands.entity(child).insert(ChildOf(n));
+                        }
+                        None => {
+                            commands.entity(child).remove::<ChildOf>();
+                        }
+                    }
+                }
+            }
+        }
+        for &(e, joint) in &old {
+            if joint == Joint::Hips {
+                commands.entity(e).try_despawn();
+            }
+        }
+    }
     let report = BindReport {
         preset: Some(NamePreset::Vrm),
         mapped: actor
