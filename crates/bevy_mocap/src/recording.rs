@@ -301,6 +301,13 @@ pub(crate) fn poll_rig_conversions(
     }
 }
 
+/// This frame's requests to [`start_recordings`].
+#[derive(bevy_ecs::system::SystemParam)]
+pub(crate) struct RecordingRequests<'w, 's> {
+    starts: MessageReader<'w, 's, StartRecording>,
+    stops: MessageReader<'w, 's, StopRecording>,
+}
+
 /// What [`start_recordings`] reads of an actor: a VMC performer's receiver too, if it has
 /// one.
 type StartingActor = (
@@ -318,8 +325,7 @@ type StartingActor = (
 /// on.
 pub(crate) fn start_recordings(
     mut commands: Commands,
-    mut starts: MessageReader<StartRecording>,
-    mut stops: MessageReader<StopRecording>,
+    requests: RecordingRequests,
     actors: Query<StartingActor>,
     readings: Res<SensorReadings>,
     mut links: Option<ResMut<MocapLinks>>,
@@ -332,6 +338,10 @@ pub(crate) fn start_recordings(
     // Actors whose recorder starts in this run: their `ActiveRecording` is inserted only
     // when the commands are applied, and a second start must not replace it.
     let mut starting: Vec<Entity> = Vec::new();
+    let RecordingRequests {
+        mut starts,
+        mut stops,
+    } = requests;
     let stops_now: Vec<Entity> = stops.read().map(|s| s.actor).collect();
     for start in starts.read() {
         let Ok((entity, actor, recording, rig, vmc, tilt)) = actors.get(start.actor) else {
