@@ -538,6 +538,18 @@ fn panels(
             for port in ui_state.ports.clone() {
                 ui.horizontal(|ui| {
                     ui.label(format!("{} ({})", port.path, port.kind.name()));
+                    // An FTDI adapter's latency timer holds every reading back by up to
+                    // that long (docs/HARDWARE.md says how to set 1 ms).
+                    if let Some(t) = port
+                        .latency_timer
+                        .filter(|&t| t > mocap_ingest::discovery::LATENCY_TIMER_LIMIT)
+                    {
+                        ui.colored_label(
+                            egui::Color32::from_rgb(240, 180, 60),
+                            format!("holds readings {} ms", t.as_millis()),
+                        )
+                        .on_hover_text(mocap_ingest::discovery::latency_timer_hint(&port.path, t));
+                    }
                     match open.iter().find(|(_, p)| *p == port.path) {
                         Some(&(link, _)) => {
                             if ui.button("disconnect").clicked() {
