@@ -487,8 +487,10 @@ pub(crate) fn drain_sources(
             match event {
                 IngestEvent::Sample(s) => {
                     if let Some(&(_, link)) = links.serial.iter().find(|(id, _)| *id == s.link) {
+                        // When it was taken: a binary sensor's own clock takes the
+                        // link's jitter out (mocap_ingest::device_clock).
                         let t = s
-                            .host_time
+                            .sample_time
                             .saturating_duration_since(links.epoch)
                             .as_secs_f64();
                         ctx.process(link, s.sample, t);

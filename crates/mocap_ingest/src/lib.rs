@@ -35,6 +35,7 @@
 //! reach the channel; a new sensor id's first two samples are withheld until confirmed.
 
 mod config;
+pub mod device_clock;
 pub mod discovery;
 mod error;
 mod link;
@@ -72,6 +73,11 @@ pub struct ReceivedSample {
     pub link: LinkId,
     /// When the read that delivered it returned.
     pub host_time: Instant,
+    /// When it was taken, on the host's clock (with the link's fastest delivery): from
+    /// the sensor's own clock where the wire carries it (binary protocol; see
+    /// [`device_clock`]), so the link's jitter does not move it; `host_time` otherwise.
+    /// Never after `host_time`, and never before the sensor's previous sample.
+    pub sample_time: Instant,
     /// The sample.
     pub sample: DecodedSample,
 }

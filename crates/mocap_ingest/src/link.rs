@@ -95,6 +95,10 @@ struct Reconnect {
     /// The latency timer last reported with [`LinkEvent::Buffered`] (reconnects to the
     /// same adapter do not repeat it).
     buffered_reported: Option<Duration>,
+    /// Each sensor's clock, for when its samples were taken (new on every connection:
+    /// the link's delivery may differ).
+    clocks:
+        std::collections::HashMap<mocap_core::sample::SensorId, crate::device_clock::DeviceClock>,
 }
 
 /// The longest silence timeout a link backs off to while it stays silent.
@@ -123,6 +127,7 @@ impl LinkWorker {
             last_reported: None,
             silence: self.config.silence_timeout,
             buffered_reported: None,
+            clocks: std::collections::HashMap::new(),
         }
     }
 
@@ -180,6 +185,7 @@ impl LinkWorker {
         state.backoff = self.config.min_backoff;
         state.last_reported = None;
         state.decoder.reset_partial();
+        state.clocks.clear();
         lock(&self.stats).on_connected(Instant::now());
         self.event(LinkEvent::Connected { link: self.id });
         let timer = crate::discovery::latency_timer(&self.config.port)
@@ -258,14 +264,25 @@ impl LinkWorker {
             let host_time = now.saturating_duration_since(epoch).as_secs_f64();
             let mut stats = lock(&self.stats);
             stats.on_bytes(now, n);
+            let clocks = &mut state.clocks;
             state
                 .decoder
                 .feed(&buf[..n], host_time, |result| match result {
                     Ok(sample) => {
                         stats.on_sample(now, &sample);
+                        let late = sample.device_time_us.map_or(0.0, |device| {
+                            clocks
+                                .entry(sample.sensor)
+                                .or_default()
+                                .lateness(host_time, device)
+                        });
                         batch.push(ReceivedSample {
                             link: self.id,
                             host_time: now,
+                            sample_time: Duration::try_from_secs_f64(late)
+                                .ok()
+                                .and_then(|d| now.checked_sub(d))
+                                .unwrap_or(now),
                             sample,
                         });
                     }

@@ -434,3 +434,89 @@ fn a_link_that_stays_open_but_goes_silent_is_reported_and_reopened() {
         .count();
     assert_eq!(connected, 2, "{events:?}");
 }
+
+/// A Bluetooth-like link: samples taken every 10 ms reach the pseudo-terminal up to 20 ms
+/// late and several at once (each waits for the one before it). Their arrival times are
+/// off by that much; the times they were taken at, from the binary frames' device clock,
+/// keep the sensor's 10 ms spacing.
+#[test]
+fn a_jittery_bursty_link_keeps_the_times_its_samples_were_taken() {
+    let mut pty = PtyLink::open().unwrap();
+    let path = pty.path().to_string_lossy().into_owned();
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(path).with_protocol(Protocol::Binary));
+    let writer = std::thread::spawn(move || {
+        assert!(pty.wait_for_start(Duration::from_secs(10)).is_some());
+        let t0 = Instant::now();
+        let mut seed = 99u64;
+        let mut last = Duration::ZERO;
+        for k in 0..300u32 {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let late = Duration::from_micros((seed >> 33) % 20_000);
+            let taken = Duration::from_millis(u64::from(k) * 10);
+            let arrival = (taken + late).max(last);
+            last = arrival;
+            if let Some(wait) = (t0 + arrival).checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            let mut frame = Vec::new();
+            binary::encode_frame(
+                &DecodedSample {
+                    sensor: SensorId(b'm'),
+                    sequence: Some(k as u8),
+                    device_time_us: Some(1_000_000 + k * 10_000),
+                    payload: Payload::Orientation(Quat::from_rotation_y(k as f32 * 0.01)),
+                },
+                &mut frame,
+            );
+            pty.write_all(&frame).unwrap();
+        }
+        pty
+    });
+    let mut samples = Vec::new();
+    let end = Instant::now() + Duration::from_secs(10);
+    while samples.len() < 298 && Instant::now() < end {
+        if let Ok(IngestEvent::Sample(s)) =
+            ingest.receiver().recv_timeout(Duration::from_millis(100))
+        {
+            samples.push(s);
+        }
+    }
+    drop(writer.join().unwrap());
+    // The first two are withheld until a third confirms the new sensor id.
+    assert!(samples.len() >= 290, "{} samples", samples.len());
+    let device =
+        |s: &mocap_ingest::ReceivedSample| f64::from(s.sample.device_time_us.unwrap()) * 1e-6;
+    // How far each time is from the sensor's clock, against the first sample's; the
+    // spread of that over the samples after the first second (the window has seen the
+    // link's fastest delivery by then).
+    let first = &samples[0];
+    let spread = |time: &dyn Fn(&mocap_ingest::ReceivedSample) -> Instant| {
+        let offsets: Vec<f64> = samples
+            .iter()
+            .filter(|s| device(s) - device(first) >= 1.0)
+            .map(|s| {
+                time(s).duration_since(time(first)).as_secs_f64() - (device(s) - device(first))
+            })
+            .collect();
+        let max = offsets.iter().copied().fold(f64::MIN, f64::max);
+        let min = offsets.iter().copied().fold(f64::MAX, f64::min);
+        max - min
+    };
+    let worst_arrival = spread(&|s| s.host_time);
+    let worst_taken = spread(&|s| s.sample_time);
+    assert!(samples.iter().all(|s| s.sample_time <= s.host_time));
+    println!(
+        "arrivals spread {worst_arrival:.4} s about the sensor's clock, taken times {worst_taken:.4} s"
+    );
+    assert!(
+        worst_arrival > 0.01,
+        "the link was not jittery: arrivals spread {worst_arrival} s"
+    );
+    assert!(
+        worst_taken < 0.003,
+        "taken times spread {worst_taken} s about the sensor's clock (arrivals {worst_arrival} s)"
+    );
+}

@@ -707,7 +707,9 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
                     link: s.link.0,
                     id: s.sample.sensor,
                 };
-                let t = s.host_time.saturating_duration_since(start).as_secs_f64();
+                // When it was taken (a binary sensor's clock takes the link's jitter
+                // out: mocap_ingest::device_clock).
+                let t = s.sample_time.saturating_duration_since(start).as_secs_f64();
                 *last = last.max(t);
                 session.push(key, t, &s.sample);
             }
