@@ -611,7 +611,8 @@ impl Ctx<'_, '_, '_> {
             if let Some(d) = self.decoded.as_mut() {
                 d.push(DecodedReading {
                     key,
-                    time: t,
+                    // On the sensor's continued clock, as its orientations are.
+                    time: t + state.clock_offset(),
                     orientation: Quat::IDENTITY,
                     sample,
                 });

@@ -8,7 +8,9 @@ use mocap_core::solve::SensorKey;
 use std::collections::VecDeque;
 
 /// One orientation sample: `sensor → sensor-world` (Z-up), at `time` seconds on its
-/// source's clock (sensor time for the simulated suit, host receive time for serial links).
+/// source's clock (sensor time for the simulated suit; for serial links the host time it
+/// was taken at, from a binary sensor's own clock, else its arrival: see
+/// `mocap_ingest::device_clock`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TimedOrientation {
     /// Source clock, seconds.
@@ -88,9 +90,9 @@ pub struct SensorState {
     pub(crate) mapping_checked: bool,
     arrivals: VecDeque<f64>,
     last_sequence: Option<u8>,
-    /// A sample time that cannot follow the latest, held until the next sample confirms
-    /// it ([`SensorState::plausible_time`]).
-    held_time: Option<f64>,
+    /// A sample time that cannot follow the latest and the app time it came at, held
+    /// until the next sample confirms it ([`SensorState::plausible_time`]).
+    held_time: Option<(f64, f64)>,
     /// Added to the sensor's times since its clock stepped back, seconds.
     clock_offset: f64,
     /// Whether a refused sample time was logged.
@@ -131,42 +133,56 @@ impl SensorState {
     /// time `now`, can follow the latest one, and the time it is kept at. A time that is
     /// not finite is refused. One not before the latest's and at most
     /// [`MAX_TIME_JUMP`] after it, or after it by no more than the app time that passed
-    /// since (a sparse stream), is taken as it is. Any other (a stamp far ahead, or one
-    /// before the latest) is held: the next sample believes it if it continues from it
-    /// (not before it, at most [`MAX_TIME_JUMP`] after), and the held one is not used.
+    /// since (a sparse stream), is taken as it is; one less than [`MAX_TIME_JUMP`] before
+    /// it is dropped (reordered or repeated). Any other (a stamp far ahead, or far
+    /// before) is held: the next sample believes it if it continues from it (not before
+    /// it, at most [`MAX_TIME_JUMP`] plus the app time that passed after it), and the
+    /// held one is not used.
     /// A clock that stepped back (a source restarted, a take replayed in a loop) is then
     /// continued from the sensor's latest time, so the sensor's times never run
     /// backwards. A sensor's first sample sets its clock. Refused and held samples count
     /// in [`SensorState::rejected`]; the first is logged once per sensor.
+    /// What [`SensorState::plausible_time`] adds to this sensor's times since its clock
+    /// stepped back, seconds.
+    pub(crate) fn clock_offset(&self) -> f64 {
+        self.clock_offset
+    }
+
     pub(crate) fn plausible_time(&mut self, time: f64, now: f64) -> Option<f64> {
         let mapped = time + self.clock_offset;
-        let Some(latest) = self.latest.map(|l| l.time) else {
-            return time.is_finite().then_some(mapped);
-        };
         let held = self.held_time.take();
-        let passed = (now - self.last_seen).max(0.0);
-        let kept = if !mapped.is_finite() {
-            None
-        } else if mapped >= latest && mapped - latest <= MAX_TIME_JUMP + passed {
-            Some(mapped)
-        } else if let Some(held) = held.filter(|&h| (h..=h + MAX_TIME_JUMP).contains(&mapped)) {
-            if held < latest {
-                // The clock stepped back: continue it from the latest time.
-                self.clock_offset += latest - held;
-                Some(mapped + latest - held)
-            } else {
+        let kept = match self.latest.map(|l| l.time) {
+            _ if !mapped.is_finite() => None,
+            None => Some(mapped),
+            Some(latest)
+                if mapped >= latest
+                    && mapped - latest <= MAX_TIME_JUMP + (now - self.last_seen).max(0.0) =>
+            {
                 Some(mapped)
             }
-        } else {
-            self.held_time = Some(mapped);
-            None
+            // A little before the latest: reordered or repeated, not a new clock.
+            Some(latest) if mapped < latest && latest - mapped <= MAX_TIME_JUMP => None,
+            Some(latest) => match held
+                .filter(|&(h, at)| mapped >= h && mapped - h <= MAX_TIME_JUMP + (now - at).max(0.0))
+            {
+                Some((h, _)) if h < latest => {
+                    // The clock stepped back: continue it from the latest time.
+                    self.clock_offset += latest - h;
+                    Some(mapped + latest - h)
+                }
+                Some(_) => Some(mapped),
+                None => {
+                    self.held_time = Some((mapped, now));
+                    None
+                }
+            },
         };
         if kept.is_none() {
             self.rejected += 1;
             if !self.time_warned {
                 self.time_warned = true;
                 bevy_log::warn!(
-                    "mocap: a sample of {} is stamped {time} s, which cannot follow its latest at {latest} s: held until the next sample confirms its clock (counted as rejected)",
+                    "mocap: a sample of {} is stamped {time} s, which cannot follow its latest: held until the next sample confirms its clock (counted as rejected)",
                     self.link_name
                 );
             }

@@ -445,6 +445,22 @@ fn a_sparse_stream_and_a_clock_that_restarts_keep_their_sensor() {
     }
     let s = app.world().resource::<SensorReadings>().get(key).unwrap();
     assert_eq!((s.samples, s.rejected), (5, 0), "sparse");
+    // The same source restarts its clock at 0: the sample that shows it is held, the
+    // next (3 s later) confirms it, and the sensor goes on.
+    for k in 0..4 {
+        inject_at(&mut app, link, 3.0 * k as f64, Quat::IDENTITY);
+        for _ in 0..150 {
+            app.update();
+        }
+    }
+    let s = app.world().resource::<SensorReadings>().get(key).unwrap();
+    assert_eq!((s.samples, s.rejected), (8, 1), "sparse, restarted");
+    // A sample a little before the latest (reordered) is dropped, and changes nothing.
+    let latest = s.latest.unwrap().time;
+    inject_at(&mut app, link, 9.0 - 0.5, Quat::IDENTITY);
+    app.update();
+    let s = app.world().resource::<SensorReadings>().get(key).unwrap();
+    assert_eq!((s.samples, s.rejected, s.latest.unwrap().time), (8, 2, latest));
 
     // A take replayed in a loop (its clock back to 0 every 2 s), and a first stamp from
     // far in the future: the sensor goes on at 100 Hz, its times never run back.

@@ -9,13 +9,17 @@
 //!
 //! Frames of the binary protocol carry the sensor's clock (`device_time_us`, µs, wrapping
 //! at 2³²). The arrival time is that clock plus an offset plus a delay that is never
-//! negative, so the smallest `arrival − device time` over a recent window (10 s) is the
-//! offset with the link's fastest delivery in it; each sample is placed at its device time
-//! plus that offset. The window follows the two clocks' drift (crystals differ by up to
-//! about 100 ppm: 1 ms per 10 s) and a sample's time never runs back. A device clock
-//! that jumps (the sensor restarted) starts a new window. What is left is the link's
-//! fastest delivery itself, the same for every sample of that link; samples of the text
-//! protocol carry no clock and keep their arrival time.
+//! negative, so the smallest `arrival − device time` over a recent window is the offset
+//! with the link's fastest delivery in it; each sample is placed at its device time plus
+//! that offset. The window is ten blocks of one second of device time, each with its
+//! fastest delivery; a line through them, lowered to lie under all of them, follows the
+//! two clocks' drift (a crystal is within about 100 ppm, a ceramic resonator as on many
+//! Arduino Pro Minis within 0.5 %: 50 ms per 10 s), and a sample's time never runs back.
+//! A device clock that goes back or jumps forward (the sensor restarted) starts a new
+//! window; a delivery however late (a link that stalls) does not. What is left is the
+//! sensor's fastest delivery itself, the same for all its samples (a slave's lines take
+//! one hop more, through its master); samples of the text protocol carry no clock and
+//! keep their arrival time.
 //!
 //! ```
 //! use mocap_ingest::device_clock::DeviceClock;
@@ -35,8 +39,11 @@ use std::collections::VecDeque;
 
 /// How far back the fastest delivery is looked for, seconds of the sensor's clock.
 pub const WINDOW: f64 = 10.0;
-/// An `arrival − device time` this far from the window's smallest means the device
-/// clock jumped (the sensor restarted), seconds: a new window starts.
+/// The window is kept as blocks of this much device time, seconds, each with its fastest
+/// delivery.
+pub const BLOCK: f64 = 1.0;
+/// A delivery this much faster than the link's fastest means the device clock jumped
+/// forward (the sensor restarted), seconds: a new window starts.
 pub const MAX_STEP: f64 = 1.0;
 
 /// One sensor's clock, mapped onto the host's (see the module docs).
@@ -44,9 +51,10 @@ pub const MAX_STEP: f64 = 1.0;
 pub struct DeviceClock {
     /// The last raw device time and the unwrapped device time it stands for, µs.
     last_raw: Option<(u32, u64)>,
-    /// (device time, arrival − device time), seconds, with increasing offsets: the
-    /// window's smallest offset first.
-    lows: VecDeque<(f64, f64)>,
+    /// The fastest delivery of each [`BLOCK`] of device time: (block start, device time
+    /// of its fastest delivery, arrival − device time), seconds; the last one is the
+    /// block still filling.
+    lows: VecDeque<(f64, f64, f64)>,
     /// The previous sample's time (arrival clock), seconds.
     last_time: f64,
 }
@@ -79,24 +87,62 @@ impl DeviceClock {
         self.last_raw = Some((device_us, total));
         let device = total as f64 * 1e-6;
         let offset = arrival - device;
+        // A delivery faster by more than MAX_STEP than the link has been: the device clock
+        // jumped forward. (A slow delivery, however late, is only late: a link that
+        // stalls keeps what it learnt.)
         if self
-            .lows
-            .front()
-            .is_some_and(|&(_, low)| (offset - low).abs() > MAX_STEP)
+            .offset_at(device)
+            .is_some_and(|low| offset < low - MAX_STEP)
         {
             self.lows.clear();
         }
-        while self.lows.back().is_some_and(|&(_, low)| low >= offset) {
-            self.lows.pop_back();
+        match self.lows.back_mut() {
+            Some((start, at, low)) if device - *start < BLOCK => {
+                if offset < *low {
+                    (*at, *low) = (device, offset);
+                }
+            }
+            _ => self.lows.push_back((device, device, offset)),
         }
-        self.lows.push_back((device, offset));
-        while self.lows.front().is_some_and(|&(d, _)| d < device - WINDOW) {
+        while self
+            .lows
+            .front()
+            .is_some_and(|&(start, _, _)| start < device - WINDOW)
+        {
             self.lows.pop_front();
         }
-        let low = self.lows.front().map_or(offset, |&(_, low)| low);
+        let low = self.offset_at(device).map_or(offset, |l| l.min(offset));
         let time = (device + low).max(self.last_time).min(arrival);
         self.last_time = time;
         arrival - time
+    }
+
+    /// The fastest delivery at device time `device`: a line through the finished blocks'
+    /// fastest deliveries (the clocks' drift, fast or slow; its slope the median of the
+    /// slopes between pairs of them, so a block the link stalled in does not tilt it),
+    /// lowered to lie under every one of them; the smallest delivery seen while fewer
+    /// than two blocks are finished.
+    fn offset_at(&self, device: f64) -> Option<f64> {
+        let finished = self.lows.len().saturating_sub(1);
+        if finished < 2 {
+            return self.lows.iter().map(|&(_, _, low)| low).reduce(f64::min);
+        }
+        let blocks = || self.lows.iter().take(finished);
+        let mut slopes: Vec<f64> = Vec::with_capacity(finished * (finished - 1) / 2);
+        for (i, &(_, di, oi)) in blocks().enumerate() {
+            for &(_, dj, oj) in blocks().skip(i + 1) {
+                if dj - di > 1e-6 {
+                    slopes.push((oj - oi) / (dj - di));
+                }
+            }
+        }
+        slopes.sort_by(f64::total_cmp);
+        let slope = slopes.get(slopes.len() / 2).copied().unwrap_or(0.0);
+        let d0 = self.lows[0].1;
+        let intercept = blocks()
+            .map(|&(_, d, low)| low - slope * (d - d0))
+            .reduce(f64::min)?;
+        Some(intercept + slope * (device - d0))
     }
 }
 
@@ -112,11 +158,13 @@ mod tests {
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    #[test]
-    fn jittered_bursty_arrivals_are_placed_when_the_samples_were_taken() {
-        // 100 Hz for 60 s on a sensor clock 80 ppm fast that starts 3 s before it wraps;
-        // each sample arrives 4 ms plus up to 25 ms late, in packets: a sample whose
-        // delivery would come before the previous one's waits for it.
+    /// The worst error after the first 4 s (the clock's first blocks) of 100 Hz samples for 60 s on a sensor clock
+    /// `drift` fast (negative: slow) that starts 3 s before it wraps; each sample arrives
+    /// 4 ms plus up to 25 ms late, in packets (a sample whose delivery would come before
+    /// the previous one's waits for it), and with `stall` the link holds everything back
+    /// from 30 s to 31.5 s. Returns (placed, arrivals): how far the placed times and the
+    /// arrivals are from when the samples were taken (plus the fastest delivery).
+    fn worst(drift: f64, stall: bool) -> (f64, f64) {
         let mut clock = DeviceClock::new();
         let mut seed = 7;
         let start_us = u32::MAX - 3_000_000;
@@ -124,20 +172,39 @@ mod tests {
         let (mut worst, mut worst_raw) = (0.0f64, 0.0f64);
         for k in 0..6000u32 {
             let taken = f64::from(k) * 0.01;
-            let device_us = start_us.wrapping_add((f64::from(k) * 10_000.0 * (1.0 + 80e-6)) as u32);
-            let arrival = (taken + 0.004 + 0.025 * uniform(&mut seed)).max(last_arrival);
+            let ticks = (f64::from(k) * 10_000.0 * (1.0 + drift)).round() as u32;
+            let device_us = start_us.wrapping_add(ticks);
+            let mut arrival = taken + 0.004 + 0.025 * uniform(&mut seed);
+            if stall && (30.0..31.5).contains(&taken) {
+                arrival = arrival.max(31.5);
+            }
+            let arrival = arrival.max(last_arrival);
             last_arrival = arrival;
             let placed = arrival - clock.lateness(arrival, device_us);
-            if taken >= 1.0 {
+            if taken >= 4.0 {
                 worst = worst.max((placed - (taken + 0.004)).abs());
                 worst_raw = worst_raw.max((arrival - (taken + 0.004)).abs());
             }
         }
-        assert!(worst_raw > 0.02, "{worst_raw}");
-        assert!(
-            worst < 0.0015,
-            "placed {worst} s off (arrivals: {worst_raw} s)"
-        );
+        (worst, worst_raw)
+    }
+
+    #[test]
+    fn jittered_bursty_arrivals_are_placed_when_the_samples_were_taken() {
+        // Crystals (±80 ppm) and ceramic resonators (±0.5 %), fast and slow.
+        for drift in [0.0, 80e-6, -80e-6, 0.005, -0.005] {
+            let (placed, arrivals) = worst(drift, false);
+            assert!(arrivals > 0.02, "{arrivals}");
+            assert!(
+                placed < 0.002,
+                "drift {drift}: placed {placed} s off (arrivals: {arrivals} s)"
+            );
+        }
+        // A link that stalls 1.5 s keeps its clock: the held-back samples are placed when
+        // they were taken, not when the stall let them through.
+        let (placed, arrivals) = worst(-80e-6, true);
+        assert!(arrivals > 1.0, "{arrivals}");
+        assert!(placed < 0.003, "after a stall: {placed} s off");
     }
 
     #[test]
