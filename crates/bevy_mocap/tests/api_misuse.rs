@@ -460,7 +460,10 @@ fn a_sparse_stream_and_a_clock_that_restarts_keep_their_sensor() {
     inject_at(&mut app, link, 9.0 - 0.5, Quat::IDENTITY);
     app.update();
     let s = app.world().resource::<SensorReadings>().get(key).unwrap();
-    assert_eq!((s.samples, s.rejected, s.latest.unwrap().time), (8, 2, latest));
+    assert_eq!(
+        (s.samples, s.rejected, s.latest.unwrap().time),
+        (8, 2, latest)
+    );
 
     // A take replayed in a loop (its clock back to 0 every 2 s), and a first stamp from
     // far in the future: the sensor goes on at 100 Hz, its times never run back.

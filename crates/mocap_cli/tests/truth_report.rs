@@ -628,3 +628,44 @@ fn python_reads_the_report() {
     assert!(same(theirs[2], p95), "{theirs:?}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Links that deliver up to 25 ms late, bunched (`--link-jitter-ms 25`): text samples,
+/// timed by their arrival, lose accuracy and lag; binary ones, timed by their sensor's
+/// clock, score as if the links were on time.
+#[test]
+fn a_jittery_link_costs_text_samples_not_binary_ones() {
+    let score = |protocol: &str, jitter: &str| {
+        let dir = temp_dir(&format!("jitter_{protocol}_{jitter}"));
+        let o = record_to(
+            &dir,
+            "20",
+            "report.json",
+            &["--protocol", protocol, "--link-jitter-ms", jitter],
+        );
+        assert!(o.status.success(), "{}", text(&o));
+        let r = read_report(&dir);
+        std::fs::remove_dir_all(&dir).unwrap();
+        (number(&r, "segment_mean_deg"), number(&r, "lag_ms"))
+    };
+    let (on_time, _) = score("text", "0");
+    let (text_late, text_lag) = score("text", "25");
+    let (binary_late, binary_lag) = score("binary", "25");
+    assert!(
+        text_late > on_time + 0.5 && text_lag > 10.0,
+        "text: {on_time}° on time, {text_late}° late (lag {text_lag} ms)"
+    );
+    assert!(
+        binary_late < on_time + 0.1 && binary_lag < 3.0,
+        "binary: {binary_late}° late (lag {binary_lag} ms), {on_time}° on time"
+    );
+}
+
+#[test]
+fn link_jitter_and_loop_need_a_simulated_suit() {
+    refused_without_simulate(
+        "jitter",
+        &["--link-jitter-ms", "10"],
+        "--link-jitter-ms needs --simulate",
+    );
+    refused_without_simulate("loop", &["--loop"], "--loop needs --simulate");
+}

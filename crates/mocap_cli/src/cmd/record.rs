@@ -127,7 +127,7 @@ pub struct RecordArgs {
     /// With --simulate: the clip repeats after the calibration prelude, each repeat
     /// carrying on from where the last one ended (a --duration longer than the clip
     /// loops it too).
-    #[arg(long = "loop", requires = "simulate")]
+    #[arg(long = "loop")]
     loop_clip: bool,
     /// Also write the raw sensor stream (from the first sample, calibration included).
     #[arg(long)]
@@ -173,6 +173,12 @@ pub struct RecordArgs {
     /// Simulated suit: run as fast as possible instead of in real time.
     #[arg(long)]
     fast: bool,
+    /// Simulated suit: each link delivers its samples up to this many milliseconds late,
+    /// in order and bunched as a Bluetooth serial link does (default 0: on time). Text
+    /// samples are timed by their arrival; binary ones by their sensor's clock
+    /// (docs/PROTOCOL.md, "Drops and timing").
+    #[arg(long, value_name = "MS", value_parser = crate::cmd::values::delay_ms)]
+    link_jitter_ms: Option<f64>,
     /// Root motion: `contact` (the body stands on the floor and moves with its steps) or
     /// `off` (the hips stay at their rest position).
     #[arg(long, default_value = "contact")]
@@ -256,6 +262,24 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
                 .into(),
         )
         .into());
+    }
+    if args.simulate.is_none() {
+        // Options only a simulated suit has.
+        for (given, option, why) in [
+            (args.loop_clip, "--loop", "it repeats the simulated clip"),
+            (
+                args.link_jitter_ms.is_some(),
+                "--link-jitter-ms",
+                "it delays the simulated suit's links (real links bring their own delays)",
+            ),
+        ] {
+            if given {
+                return Err(crate::cmd::UsageError(format!(
+                    "{option} needs --simulate CLIP: {why}"
+                ))
+                .into());
+            }
+        }
     }
     if args.truth_report.is_some() && args.simulate.is_none() {
         return Err(crate::cmd::UsageError(
@@ -591,6 +615,11 @@ fn simulate(
     let mut display = Display::new();
     let mut rates = Rates::default();
     let mut decode_errors = 0u64;
+    let mut delivery = Delivery::new(
+        stream.stream().link_count(),
+        args.link_jitter_ms.unwrap_or(0.0) / 1000.0,
+        args.seed,
+    );
     let started = Instant::now();
     let period = stream.suit().period();
     let mut announced_frame0 = false;
@@ -610,10 +639,15 @@ fn simulate(
             Ok(s) => {
                 let key = SensorKey { link, id: s.sensor };
                 rates.add(key, t);
-                session.push(key, t, &s);
+                if args.link_jitter_ms.is_some_and(|ms| ms > 0.0) {
+                    delivery.send(link, t, key, s);
+                } else {
+                    session.push(key, t, &s);
+                }
             }
             Err(_) => decode_errors += 1,
         });
+        delivery.deliver(t, |key, time, s| session.push(key, time, s));
         on_session_event(session.update(t)?, &mut display, false)?;
         session.end_frame();
         // As fast as possible, but never faster than the writer: a full queue would
@@ -762,6 +796,66 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
         display.progress(&status_line(&session, now, args.fps, &rates, dropped, None));
     }
     finish(session, &mut display).map(Ended::Done)
+}
+
+/// The simulated suit's links delivering late (`--link-jitter-ms`): samples wait per link
+/// until their arrival, then reach the take timed as a link thread times them, by their
+/// arrival or, with a sensor clock on the wire, by when they were taken
+/// ([`mocap_ingest::device_clock`]).
+struct Delivery {
+    links: Vec<mocap_core::sim::LinkDelivery>,
+    queued: Vec<std::collections::VecDeque<(f64, SensorKey, mocap_core::sample::DecodedSample)>>,
+    clocks: std::collections::HashMap<SensorKey, mocap_ingest::device_clock::DeviceClock>,
+}
+
+impl Delivery {
+    fn new(links: usize, max_delay: f64, seed: u64) -> Self {
+        Delivery {
+            links: (0..links)
+                .map(|l| {
+                    mocap_core::sim::LinkDelivery::new(
+                        max_delay,
+                        seed ^ (0xD1E1_u64 << 16) ^ l as u64,
+                    )
+                })
+                .collect(),
+            queued: vec![Default::default(); links],
+            clocks: Default::default(),
+        }
+    }
+
+    /// A sample sent on `link` at `t`.
+    fn send(
+        &mut self,
+        link: u16,
+        t: f64,
+        key: SensorKey,
+        sample: mocap_core::sample::DecodedSample,
+    ) {
+        let l = usize::from(link);
+        if let (Some(d), Some(q)) = (self.links.get_mut(l), self.queued.get_mut(l)) {
+            q.push_back((d.arrival(t), key, sample));
+        }
+    }
+
+    /// Hands `push` every sample that has arrived by `now`, with its time.
+    fn deliver(
+        &mut self,
+        now: f64,
+        mut push: impl FnMut(SensorKey, f64, &mocap_core::sample::DecodedSample),
+    ) {
+        for q in &mut self.queued {
+            while q.front().is_some_and(|&(at, _, _)| at <= now) {
+                let Some((at, key, sample)) = q.pop_front() else {
+                    break;
+                };
+                let late = sample.device_time_us.map_or(0.0, |device| {
+                    self.clocks.entry(key).or_default().lateness(at, device)
+                });
+                push(key, at - late, &sample);
+            }
+        }
+    }
 }
 
 /// Keeps the time of frame 0 a calibration sets (the latest, after a recalibration).

@@ -66,6 +66,11 @@ pub fn per_second(s: &str) -> Result<f64, String> {
     within(s, 0.0, 100.0, " per second")
 }
 
+/// A link's largest delivery delay, milliseconds.
+pub fn delay_ms(s: &str) -> Result<f64, String> {
+    within(s, 0.0, 1000.0, " ms")
+}
+
 /// An actor's stature, metres.
 pub fn stature(s: &str) -> Result<f32, String> {
     let range = mocap_core::skeleton::STATURE_RANGE_M;

@@ -130,3 +130,66 @@ impl LinkEncoder {
         Ok(())
     }
 }
+
+/// When a link's samples reach the host: a Bluetooth serial module sends what its UART
+/// gave it in radio packets when the link's schedule lets it, so each sample arrives late
+/// by a varying amount, and never before the one sent before it on the same link (a
+/// serial stream keeps its order: a sample whose delay would bring it in earlier arrives
+/// with it, in one packet). Delays are uniform in `[0, max_delay]` seconds, from the
+/// link's own random stream. The host cannot see the delay itself; only a sensor clock
+/// carried on the wire (binary protocol) tells it when a sample was taken.
+#[derive(Clone, Debug)]
+pub struct LinkDelivery {
+    max_delay: f64,
+    rng: SimRng,
+    last: f64,
+}
+
+impl LinkDelivery {
+    /// A link whose samples arrive up to `max_delay` seconds late (0: on time).
+    pub fn new(max_delay: f64, seed: u64) -> Self {
+        LinkDelivery {
+            max_delay: if max_delay.is_finite() {
+                max_delay.max(0.0)
+            } else {
+                0.0
+            },
+            rng: SimRng::new(seed),
+            last: f64::NEG_INFINITY,
+        }
+    }
+
+    /// When a sample sent at `t` seconds arrives.
+    pub fn arrival(&mut self, t: f64) -> f64 {
+        let at = (t + self.max_delay * self.rng.unit()).max(self.last);
+        self.last = at;
+        at
+    }
+}
+
+#[cfg(test)]
+mod delivery_tests {
+    use super::LinkDelivery;
+
+    #[test]
+    fn samples_arrive_late_within_the_limit_and_in_order() {
+        let mut d = LinkDelivery::new(0.025, 3);
+        let mut last = f64::NEG_INFINITY;
+        let mut bunched = 0;
+        for k in 0..1000 {
+            let t = f64::from(k) * 0.01;
+            let a = d.arrival(t);
+            assert!(a >= t && a >= last, "{a} for {t} after {last}");
+            // Late only by the limit, or held behind the sample before it.
+            assert!(a <= t + 0.025 || a == last);
+            bunched += usize::from(a == last);
+            last = a;
+        }
+        assert!(
+            bunched > 50,
+            "{bunched} samples arrived with the one before"
+        );
+        let mut on_time = LinkDelivery::new(0.0, 3);
+        assert_eq!(on_time.arrival(1.5), 1.5);
+    }
+}
