@@ -129,25 +129,25 @@ impl SensorState {
         }
     }
 
-    /// Whether a sample stamped `time` (the sensor's clock, seconds), arriving at app
-    /// time `now`, can follow the latest one, and the time it is kept at. A time that is
-    /// not finite is refused. One not before the latest's and at most
-    /// [`MAX_TIME_JUMP`] after it, or after it by no more than the app time that passed
-    /// since (a sparse stream), is taken as it is; one less than [`MAX_TIME_JUMP`] before
-    /// it is dropped (reordered or repeated). Any other (a stamp far ahead, or far
-    /// before) is held: the next sample believes it if it continues from it (not before
-    /// it, at most [`MAX_TIME_JUMP`] plus the app time that passed after it), and the
-    /// held one is not used.
-    /// A clock that stepped back (a source restarted, a take replayed in a loop) is then
-    /// continued from the sensor's latest time, so the sensor's times never run
-    /// backwards. A sensor's first sample sets its clock. Refused and held samples count
-    /// in [`SensorState::rejected`]; the first is logged once per sensor.
     /// What [`SensorState::plausible_time`] adds to this sensor's times since its clock
     /// stepped back, seconds.
     pub(crate) fn clock_offset(&self) -> f64 {
         self.clock_offset
     }
 
+    /// Whether a sample stamped `time` (the sensor's clock, seconds), arriving at app
+    /// time `now`, can follow the latest one, and the time it is kept at. A time that is
+    /// not finite is refused. One not before the latest's and at most
+    /// [`MAX_TIME_JUMP`] after it, or after it by no more than the app time that passed
+    /// since (a sparse stream), is taken as it is. Any other (a stamp far ahead, or one
+    /// before the latest) is held: the next sample believes it if it continues from it
+    /// (not before it, at most [`MAX_TIME_JUMP`] plus the app time that passed after it),
+    /// and the held one is not used; a held stamp the next sample does not confirm (a
+    /// reordered or repeated one) is dropped.
+    /// A clock that stepped back (a source restarted, a take replayed in a loop) is then
+    /// continued from the sensor's latest time, so the sensor's times never run
+    /// backwards. A sensor's first sample sets its clock. Refused and held samples count
+    /// in [`SensorState::rejected`]; the first is logged once per sensor.
     pub(crate) fn plausible_time(&mut self, time: f64, now: f64) -> Option<f64> {
         let mapped = time + self.clock_offset;
         let held = self.held_time.take();
@@ -160,8 +160,6 @@ impl SensorState {
             {
                 Some(mapped)
             }
-            // A little before the latest: reordered or repeated, not a new clock.
-            Some(latest) if mapped < latest && latest - mapped <= MAX_TIME_JUMP => None,
             Some(latest) => match held
                 .filter(|&(h, at)| mapped >= h && mapped - h <= MAX_TIME_JUMP + (now - at).max(0.0))
             {
@@ -182,7 +180,7 @@ impl SensorState {
             if !self.time_warned {
                 self.time_warned = true;
                 bevy_log::warn!(
-                    "mocap: a sample of {} is stamped {time} s, which cannot follow its latest: held until the next sample confirms its clock (counted as rejected)",
+                    "mocap: a sample of {} is stamped {time} s, which cannot follow its latest: held until the next sample confirms its clock, dropped if it does not (counted as rejected)",
                     self.link_name
                 );
             }

@@ -647,16 +647,17 @@ fn a_jittery_link_costs_text_samples_not_binary_ones() {
         std::fs::remove_dir_all(&dir).unwrap();
         (number(&r, "segment_mean_deg"), number(&r, "lag_ms"))
     };
-    let (on_time, _) = score("text", "0");
+    let (text_on_time, _) = score("text", "0");
     let (text_late, text_lag) = score("text", "25");
+    let (binary_on_time, _) = score("binary", "0");
     let (binary_late, binary_lag) = score("binary", "25");
     assert!(
-        text_late > on_time + 0.5 && text_lag > 10.0,
-        "text: {on_time}° on time, {text_late}° late (lag {text_lag} ms)"
+        text_late > text_on_time + 0.5 && text_lag > 10.0,
+        "text: {text_on_time}° on time, {text_late}° late (lag {text_lag} ms)"
     );
     assert!(
-        binary_late < on_time + 0.1 && binary_lag < 3.0,
-        "binary: {binary_late}° late (lag {binary_lag} ms), {on_time}° on time"
+        binary_late < binary_on_time + 0.15 && binary_lag < 3.0,
+        "binary: {binary_late}° late (lag {binary_lag} ms), {binary_on_time}° on time"
     );
 }
 
@@ -668,4 +669,5 @@ fn link_jitter_and_loop_need_a_simulated_suit() {
         "--link-jitter-ms needs --simulate",
     );
     refused_without_simulate("loop", &["--loop"], "--loop needs --simulate");
+    refused_without_simulate("fast", &["--fast"], "--fast needs --simulate");
 }

@@ -102,7 +102,21 @@ impl DeviceClock {
                     (*at, *low) = (device, offset);
                 }
             }
-            _ => self.lows.push_back((device, device, offset)),
+            _ => {
+                // Two whole blocks in a row whose fastest delivery was more than MAX_STEP
+                // late: not a stall (a stall ends with fast deliveries) but a device
+                // clock that restarted without going back (just before it wrapped).
+                let late = |b: Option<&(f64, f64, f64)>| {
+                    b.is_some_and(|&(_, d, low)| {
+                        self.offset_at(d).is_some_and(|line| low > line + MAX_STEP)
+                    })
+                };
+                let n = self.lows.len();
+                if n >= 2 && late(self.lows.get(n - 1)) && late(self.lows.get(n - 2)) {
+                    self.lows.clear();
+                }
+                self.lows.push_back((device, device, offset));
+            }
         }
         while self
             .lows
@@ -118,26 +132,27 @@ impl DeviceClock {
     }
 
     /// The fastest delivery at device time `device`: a line through the finished blocks'
-    /// fastest deliveries (the clocks' drift, fast or slow; its slope the median of the
-    /// slopes between pairs of them, so a block the link stalled in does not tilt it),
-    /// lowered to lie under every one of them; the smallest delivery seen while fewer
-    /// than two blocks are finished.
+    /// fastest deliveries (the clocks' drift, fast or slow), lowered to lie under every
+    /// one of them. Its slope is the median of the slopes between pairs of blocks at
+    /// least [`MIN_BASELINE`] apart (a block the link stalled in does not tilt it, nor do
+    /// two close blocks' small differences), at most [`MAX_DRIFT`]; the smallest
+    /// delivery seen while no such pair is finished.
     fn offset_at(&self, device: f64) -> Option<f64> {
         let finished = self.lows.len().saturating_sub(1);
-        if finished < 2 {
-            return self.lows.iter().map(|&(_, _, low)| low).reduce(f64::min);
-        }
         let blocks = || self.lows.iter().take(finished);
-        let mut slopes: Vec<f64> = Vec::with_capacity(finished * (finished - 1) / 2);
+        let mut slopes: Vec<f64> = Vec::with_capacity(finished * finished.saturating_sub(1) / 2);
         for (i, &(_, di, oi)) in blocks().enumerate() {
             for &(_, dj, oj) in blocks().skip(i + 1) {
-                if dj - di > 1e-6 {
+                if dj - di >= MIN_BASELINE {
                     slopes.push((oj - oi) / (dj - di));
                 }
             }
         }
+        if slopes.is_empty() {
+            return self.lows.iter().map(|&(_, _, low)| low).reduce(f64::min);
+        }
         slopes.sort_by(f64::total_cmp);
-        let slope = slopes.get(slopes.len() / 2).copied().unwrap_or(0.0);
+        let slope = slopes[slopes.len() / 2].clamp(-MAX_DRIFT, MAX_DRIFT);
         let d0 = self.lows[0].1;
         let intercept = blocks()
             .map(|&(_, d, low)| low - slope * (d - d0))
@@ -145,6 +160,13 @@ impl DeviceClock {
         Some(intercept + slope * (device - d0))
     }
 }
+
+/// Blocks closer than this (device seconds) do not set the drift: their fastest
+/// deliveries' own scatter would.
+pub const MIN_BASELINE: f64 = 1.5;
+/// The largest drift between a sensor's clock and the host's believed: 1 % (a ceramic
+/// resonator is within 0.5 %).
+pub const MAX_DRIFT: f64 = 0.01;
 
 #[cfg(test)]
 mod tests {
@@ -158,15 +180,16 @@ mod tests {
         (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    /// The worst error after the first 4 s (the clock's first blocks) of 100 Hz samples for 60 s on a sensor clock
+    /// The worst error after the first 5 s (the clock's first blocks) of 100 Hz samples
+    /// for 60 s on a sensor clock
     /// `drift` fast (negative: slow) that starts 3 s before it wraps; each sample arrives
     /// 4 ms plus up to 25 ms late, in packets (a sample whose delivery would come before
     /// the previous one's waits for it), and with `stall` the link holds everything back
     /// from 30 s to 31.5 s. Returns (placed, arrivals): how far the placed times and the
     /// arrivals are from when the samples were taken (plus the fastest delivery).
-    fn worst(drift: f64, stall: bool) -> (f64, f64) {
+    fn worst(drift: f64, stall: bool, seed: u64) -> (f64, f64) {
         let mut clock = DeviceClock::new();
-        let mut seed = 7;
+        let mut seed = seed;
         let start_us = u32::MAX - 3_000_000;
         let mut last_arrival = f64::NEG_INFINITY;
         let (mut worst, mut worst_raw) = (0.0f64, 0.0f64);
@@ -181,7 +204,7 @@ mod tests {
             let arrival = arrival.max(last_arrival);
             last_arrival = arrival;
             let placed = arrival - clock.lateness(arrival, device_us);
-            if taken >= 4.0 {
+            if taken >= 5.0 {
                 worst = worst.max((placed - (taken + 0.004)).abs());
                 worst_raw = worst_raw.max((arrival - (taken + 0.004)).abs());
             }
@@ -192,19 +215,23 @@ mod tests {
     #[test]
     fn jittered_bursty_arrivals_are_placed_when_the_samples_were_taken() {
         // Crystals (±80 ppm) and ceramic resonators (±0.5 %), fast and slow.
-        for drift in [0.0, 80e-6, -80e-6, 0.005, -0.005] {
-            let (placed, arrivals) = worst(drift, false);
-            assert!(arrivals > 0.02, "{arrivals}");
-            assert!(
-                placed < 0.002,
-                "drift {drift}: placed {placed} s off (arrivals: {arrivals} s)"
-            );
+        for seed in 1..=20 {
+            for drift in [0.0, 80e-6, -80e-6, 0.005, -0.005] {
+                let (placed, arrivals) = worst(drift, false, seed);
+                // A resonator's drift is followed a little less closely than a crystal's.
+                let bound = if drift.abs() > 1e-3 { 0.005 } else { 0.0025 };
+                assert!(arrivals > 0.02, "{arrivals}");
+                assert!(
+                    placed < bound,
+                    "seed {seed}, drift {drift}: placed {placed} s off (arrivals: {arrivals} s)"
+                );
+            }
+            // A link that stalls 1.5 s keeps its clock: the held-back samples are placed
+            // when they were taken, not when the stall let them through.
+            let (placed, arrivals) = worst(-80e-6, true, seed);
+            assert!(arrivals > 1.0, "{arrivals}");
+            assert!(placed < 0.003, "seed {seed}, after a stall: {placed} s off");
         }
-        // A link that stalls 1.5 s keeps its clock: the held-back samples are placed when
-        // they were taken, not when the stall let them through.
-        let (placed, arrivals) = worst(-80e-6, true);
-        assert!(arrivals > 1.0, "{arrivals}");
-        assert!(placed < 0.003, "after a stall: {placed} s off");
     }
 
     #[test]

@@ -272,6 +272,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
                 "--link-jitter-ms",
                 "it delays the simulated suit's links (real links bring their own delays)",
             ),
+            (
+                args.fast,
+                "--fast",
+                "it runs the simulated suit faster than real time",
+            ),
         ] {
             if given {
                 return Err(crate::cmd::UsageError(format!(

@@ -66,9 +66,10 @@ pub fn per_second(s: &str) -> Result<f64, String> {
     within(s, 0.0, 100.0, " per second")
 }
 
-/// A link's largest delivery delay, milliseconds.
+/// A link's largest delivery delay, milliseconds (up to the 250 ms a take's frames wait
+/// for a late sensor).
 pub fn delay_ms(s: &str) -> Result<f64, String> {
-    within(s, 0.0, 1000.0, " ms")
+    within(s, 0.0, 250.0, " ms")
 }
 
 /// An actor's stature, metres.
