@@ -194,23 +194,7 @@ fn finish_on_despawn(
             );
             // The take on the rig's skeleton is converted still; an entity of its own
             // holds the conversion (its outcome names that entity).
-            if let Some((rig, skeleton, out)) = rig {
-                commands.spawn(RigConversion(RigTakeJob::spawn(
-                    summary.bvh.clone(),
-                    skeleton,
-                    rig,
-                    out,
-                    existing,
-                )));
-            }
-            crate::announce(
-                &mut commands,
-                RecordingFinished {
-                    entity,
-                    path: summary.bvh,
-                    frames: summary.frames,
-                },
-            );
+            announce_take(&mut commands, entity, None, summary, rig, existing);
         }
         Err(e) => {
             warn!("mocap: actor {entity} despawned while recording; the take failed: {e}");
@@ -223,6 +207,44 @@ fn finish_on_despawn(
             );
         }
     }
+}
+
+/// A take of `entity` is written: its take on the rig's skeleton, if asked for, is
+/// converted by a [`RigConversion`] on `holder` (a new entity for `None`), and
+/// [`RecordingFinished`] is announced.
+fn announce_take(
+    commands: &mut Commands,
+    entity: Entity,
+    holder: Option<Entity>,
+    summary: mocap_record::recorder::TakeSummary,
+    rig: Option<(RigSkeleton, Skeleton, PathBuf)>,
+    existing: Existing,
+) {
+    if let Some((rig, skeleton, out)) = rig {
+        let job = RigConversion(RigTakeJob::spawn(
+            summary.bvh.clone(),
+            skeleton,
+            rig,
+            out,
+            existing,
+        ));
+        match holder {
+            Some(e) => {
+                commands.entity(e).insert(job);
+            }
+            None => {
+                commands.spawn(job);
+            }
+        }
+    }
+    crate::announce(
+        commands,
+        RecordingFinished {
+            entity,
+            path: summary.bvh,
+            frames: summary.frames,
+        },
+    );
 }
 
 impl ActiveRecording {
@@ -582,24 +604,14 @@ pub(crate) fn report_recordings(
                         summary.bvh.display(),
                         summary.frames
                     );
-                    if let Some((rig, skeleton, out)) = active.rig.take() {
-                        commands
-                            .entity(entity)
-                            .insert(RigConversion(RigTakeJob::spawn(
-                                summary.bvh.clone(),
-                                skeleton,
-                                rig,
-                                out,
-                                active.existing,
-                            )));
-                    }
-                    crate::announce(
+                    let rig = active.rig.take();
+                    announce_take(
                         &mut commands,
-                        RecordingFinished {
-                            entity,
-                            path: summary.bvh,
-                            frames: summary.frames,
-                        },
+                        entity,
+                        Some(entity),
+                        summary,
+                        rig,
+                        active.existing,
                     );
                     commands.entity(entity).remove::<ActiveRecording>();
                     ended = true;

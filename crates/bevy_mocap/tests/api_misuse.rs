@@ -117,6 +117,25 @@ fn inject_at(app: &mut App, link: u16, t: f64, q: Quat) {
         .inject_at(link, t, sample(q));
 }
 
+/// `frames` app frames, each with one sample 20 ms after the one before (`t` is the last
+/// sample's time), turned about z by its time.
+fn stream(app: &mut App, link: u16, t: &mut f64, frames: usize) {
+    for _ in 0..frames {
+        *t += 0.02;
+        inject_at(app, link, *t, Quat::from_rotation_z(*t as f32));
+        app.update();
+    }
+}
+
+/// The frame count of the first `RecordingFinished` in `log`.
+fn finished_frames(log: &[String]) -> u64 {
+    log.iter()
+        .find_map(|o| o.strip_prefix("recording finished "))
+        .and_then(|o| o.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no RecordingFinished: {log:?}"))
+}
+
 fn all_transforms_finite(app: &mut App) -> bool {
     let mut q = app.world_mut().query::<&Transform>();
     q.iter(app.world())
@@ -256,19 +275,12 @@ fn a_second_start_in_the_same_frame_is_refused_and_the_first_take_is_written() {
     log_outcomes(&mut app);
     let (e, link, _) = one_sensor_actor(&mut app, true);
     let mut t = 0.0;
-    let mut feed = |app: &mut App, frames: usize| {
-        for _ in 0..frames {
-            t += 0.02;
-            inject_at(app, link, t, Quat::from_rotation_z(t as f32));
-            app.update();
-        }
-    };
-    feed(&mut app, 5);
+    stream(&mut app, link, &mut t, 5);
     app.world_mut()
         .write_message(StartRecording::new(e, dir.join("a.bvh")));
     app.world_mut()
         .write_message(StartRecording::new(e, dir.join("b.bvh")));
-    feed(&mut app, 30);
+    stream(&mut app, link, &mut t, 30);
     app.world_mut().write_message(StopRecording { actor: e });
     update_until(&mut app, 200, |app| {
         outcomes(app)
@@ -303,11 +315,7 @@ fn a_stop_in_the_frame_of_its_start_ends_the_take() {
     log_outcomes(&mut app);
     let (e, link, _) = one_sensor_actor(&mut app, true);
     let mut t = 0.0;
-    for _ in 0..5 {
-        t += 0.02;
-        inject_at(&mut app, link, t, Quat::IDENTITY);
-        app.update();
-    }
+    stream(&mut app, link, &mut t, 5);
     app.world_mut()
         .write_message(StartRecording::new(e, dir.join("short.bvh")));
     app.world_mut().write_message(StopRecording { actor: e });
@@ -325,12 +333,7 @@ fn a_stop_in_the_frame_of_its_start_ends_the_take() {
         std::thread::sleep(Duration::from_millis(10));
     }
     let log = outcomes(&app);
-    let frames: u64 = log
-        .iter()
-        .find_map(|o| o.strip_prefix("recording finished "))
-        .and_then(|o| o.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("the take never ended: {log:?}"));
+    let frames = finished_frames(&log);
     assert!(
         frames <= 3,
         "{frames} frames for a take stopped as it started"
@@ -351,29 +354,16 @@ fn an_actor_despawned_while_it_records_has_its_take_written_and_announced() {
     );
     let (e, link, _) = one_sensor_actor(&mut app, true);
     let mut t = 0.0;
-    for _ in 0..5 {
-        t += 0.02;
-        inject_at(&mut app, link, t, Quat::IDENTITY);
-        app.update();
-    }
+    stream(&mut app, link, &mut t, 5);
     app.world_mut()
         .write_message(StartRecording::new(e, dir.join("take.bvh")));
-    for _ in 0..60 {
-        t += 0.02;
-        inject_at(&mut app, link, t, Quat::from_rotation_z(t as f32));
-        app.update();
-    }
+    stream(&mut app, link, &mut t, 60);
     assert!(app.world().get::<ActiveRecording>(e).is_some());
     app.world_mut().despawn(e);
     app.update();
     app.world_mut().run_system(finished).unwrap();
     let log = outcomes(&app);
-    let frames: u64 = log
-        .iter()
-        .find_map(|o| o.strip_prefix("recording finished "))
-        .and_then(|o| o.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no RecordingFinished: {log:?}"));
+    let frames = finished_frames(&log);
     assert!(frames > 30, "{log:?}");
     assert!(
         log.contains(&format!("message: finished {frames}")),
@@ -415,17 +405,9 @@ fn a_link_back_after_an_outage_costs_one_sample() {
     let mut app = common::app(MocapPlugin::new(), 50.0);
     let (e, link, key) = one_sensor_actor(&mut app, true);
     let mut t = 0.0;
-    for _ in 0..50 {
-        t += 0.02;
-        inject_at(&mut app, link, t, Quat::IDENTITY);
-        app.update();
-    }
+    stream(&mut app, link, &mut t, 50);
     t += 5.0;
-    for _ in 0..50 {
-        t += 0.02;
-        inject_at(&mut app, link, t, Quat::IDENTITY);
-        app.update();
-    }
+    stream(&mut app, link, &mut t, 50);
     let s = app.world().resource::<SensorReadings>().get(key).unwrap();
     assert_eq!((s.samples, s.rejected), (99, 1));
     let pose_time = app.world().get::<ActorPose>(e).unwrap().time;
