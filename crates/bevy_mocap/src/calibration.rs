@@ -140,6 +140,9 @@ fn handle_requests(
     actors: &mut ActorQuery,
     readings: &SensorReadings,
 ) -> bool {
+    let fail = |commands: &mut Commands, entity, error| {
+        crate::announce(commands, CalibrationFailed { entity, error });
+    };
     let mut started = false;
     for StartCalibration { actor: entity } in starts.read().copied() {
         let Ok((_, actor, _)) = actors.get(entity) else {
@@ -148,23 +151,11 @@ fn handle_requests(
         };
         if let Err(e) = actor.map.validate() {
             warn!("mocap: calibration of {entity} not started: its sensor map cannot work: {e}");
-            crate::announce(
-                commands,
-                CalibrationFailed {
-                    entity,
-                    error: e.into(),
-                },
-            );
+            fail(commands, entity, e.into());
             continue;
         }
         let Some(clock) = actor.clock(readings) else {
-            crate::announce(
-                commands,
-                CalibrationFailed {
-                    entity,
-                    error: CalibrationFailure::NoData,
-                },
-            );
+            fail(commands, entity, CalibrationFailure::NoData);
             continue;
         };
         let (t, ski) = actor.model_poses();
@@ -189,24 +180,12 @@ fn handle_requests(
             .filter_map(|b| readings.latest(b.key).map(|q| (b.key, q)))
             .collect();
         let Some(cal) = actor.calibration.as_mut() else {
-            crate::announce(
-                commands,
-                CalibrationFailed {
-                    entity,
-                    error: CalibrationFailure::NotCalibrated,
-                },
-            );
+            fail(commands, entity, CalibrationFailure::NotCalibrated);
             continue;
         };
         if current.is_empty() {
             // Nothing to align to: the learned heading corrections stay as they are.
-            crate::announce(
-                commands,
-                CalibrationFailed {
-                    entity,
-                    error: CalibrationFailure::NoData,
-                },
-            );
+            fail(commands, entity, CalibrationFailure::NoData);
             continue;
         }
         let sensors = reset_heading(cal, &current);

@@ -35,7 +35,8 @@
 //! assert!(late[0] == 0.0 && late[3] == 0.0);
 //! ```
 
-use std::collections::VecDeque;
+use std::collections::{HashMap, VecDeque};
+use std::hash::Hash;
 
 /// How far back the fastest delivery is looked for, seconds of the sensor's clock.
 pub const WINDOW: f64 = 10.0;
@@ -158,6 +159,32 @@ impl DeviceClock {
             .map(|&(_, d, low)| low - slope * (d - d0))
             .reduce(f64::min)?;
         Some(intercept + slope * (device - d0))
+    }
+}
+
+/// The clocks of several sensors, by key: how late each sample is, from its own
+/// sensor's clock when it carries one (0 when it does not: it keeps its arrival).
+#[derive(Clone, Debug)]
+pub struct SensorClocks<K>(HashMap<K, DeviceClock>);
+
+impl<K> Default for SensorClocks<K> {
+    fn default() -> Self {
+        SensorClocks(HashMap::new())
+    }
+}
+
+impl<K: Eq + Hash> SensorClocks<K> {
+    /// [`DeviceClock::lateness`] of a sample of `sensor` that arrived at `arrival`
+    /// seconds with device time `device_us`; 0 without one.
+    pub fn lateness(&mut self, sensor: K, arrival: f64, device_us: Option<u32>) -> f64 {
+        device_us.map_or(0.0, |device| {
+            self.0.entry(sensor).or_default().lateness(arrival, device)
+        })
+    }
+
+    /// Forgets every sensor's clock (a link that connected again).
+    pub fn clear(&mut self) {
+        self.0.clear();
     }
 }
 

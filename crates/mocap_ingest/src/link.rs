@@ -97,8 +97,7 @@ struct Reconnect {
     buffered_reported: Option<Duration>,
     /// Each sensor's clock, for when its samples were taken (new on every connection:
     /// the link's delivery may differ).
-    clocks:
-        std::collections::HashMap<mocap_core::sample::SensorId, crate::device_clock::DeviceClock>,
+    clocks: crate::device_clock::SensorClocks<mocap_core::sample::SensorId>,
 }
 
 /// The longest silence timeout a link backs off to while it stays silent.
@@ -127,7 +126,7 @@ impl LinkWorker {
             last_reported: None,
             silence: self.config.silence_timeout,
             buffered_reported: None,
-            clocks: std::collections::HashMap::new(),
+            clocks: Default::default(),
         }
     }
 
@@ -270,12 +269,7 @@ impl LinkWorker {
                 .feed(&buf[..n], host_time, |result| match result {
                     Ok(sample) => {
                         stats.on_sample(now, &sample);
-                        let late = sample.device_time_us.map_or(0.0, |device| {
-                            clocks
-                                .entry(sample.sensor)
-                                .or_default()
-                                .lateness(host_time, device)
-                        });
+                        let late = clocks.lateness(sample.sensor, host_time, sample.device_time_us);
                         batch.push(ReceivedSample {
                             link: self.id,
                             host_time: now,

@@ -255,17 +255,15 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         )
         .into());
     }
-    if args.preset.is_some() && args.simulate.is_none() {
-        return Err(crate::cmd::UsageError(
-            "--preset needs --simulate CLIP: it chooses the simulated suit's sensors (real links \
-             follow the thesis ten-sensor map)"
-                .into(),
-        )
-        .into());
-    }
     if args.simulate.is_none() {
         // Options only a simulated suit has.
         for (given, option, why) in [
+            (
+                args.preset.is_some(),
+                "--preset",
+                "it chooses the simulated suit's sensors (real links follow the thesis \
+                 ten-sensor map)",
+            ),
             (args.loop_clip, "--loop", "it repeats the simulated clip"),
             (
                 args.link_jitter_ms.is_some(),
@@ -277,6 +275,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
                 "--fast",
                 "it runs the simulated suit faster than real time",
             ),
+            (
+                args.truth_report.is_some(),
+                "--truth-report",
+                "only a simulated take has a truth to score against",
+            ),
         ] {
             if given {
                 return Err(crate::cmd::UsageError(format!(
@@ -285,13 +288,6 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
                 .into());
             }
         }
-    }
-    if args.truth_report.is_some() && args.simulate.is_none() {
-        return Err(crate::cmd::UsageError(
-            "--truth-report needs --simulate CLIP: only a simulated take has a truth to score against"
-                .into(),
-        )
-        .into());
     }
     if args.order.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
         return Err(crate::cmd::UsageError(
@@ -810,7 +806,7 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
 struct Delivery {
     links: Vec<mocap_core::sim::LinkDelivery>,
     queued: Vec<std::collections::VecDeque<(f64, SensorKey, mocap_core::sample::DecodedSample)>>,
-    clocks: std::collections::HashMap<SensorKey, mocap_ingest::device_clock::DeviceClock>,
+    clocks: mocap_ingest::device_clock::SensorClocks<SensorKey>,
 }
 
 impl Delivery {
@@ -854,9 +850,7 @@ impl Delivery {
                 let Some((at, key, sample)) = q.pop_front() else {
                     break;
                 };
-                let late = sample.device_time_us.map_or(0.0, |device| {
-                    self.clocks.entry(key).or_default().lateness(at, device)
-                });
+                let late = self.clocks.lateness(key, at, sample.device_time_us);
                 push(key, at - late, &sample);
             }
         }
