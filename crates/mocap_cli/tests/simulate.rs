@@ -232,3 +232,116 @@ fn the_link_names_go_when_the_simulator_ends() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--link-jitter-ms` delays each link's bytes as a Bluetooth link does: the lines reach
+/// the ingest up to that late and bunched, and binary samples, which carry their sensor's
+/// clock, are still timed when they were taken.
+#[test]
+fn late_links_arrive_jittered_and_binary_samples_keep_their_sensor_clock() {
+    let mut child = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--json",
+            "--duration",
+            "6",
+            "--loop",
+            "--protocol",
+            "binary",
+            "--link-jitter-ms",
+            "25",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    let mut ingest = Ingest::new(IngestConfig::default());
+    for l in info["links"].as_array().unwrap() {
+        let path = l["path"].as_str().unwrap().to_owned();
+        ingest.add_link(LinkConfig::new(path).with_protocol(Protocol::Binary));
+    }
+    let mut samples = Vec::new();
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(4) {
+        samples.extend(ingest.receiver().try_iter().filter_map(|e| match e {
+            mocap_ingest::IngestEvent::Sample(s) => Some(s),
+            mocap_ingest::IngestEvent::Link(_) => None,
+        }));
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    drop(ingest);
+    assert!(child.wait().unwrap().success());
+    // Per sensor: how far each time is from the sensor's clock, against its first
+    // sample's; the spread of that after its first second.
+    let device =
+        |s: &mocap_ingest::ReceivedSample| f64::from(s.sample.device_time_us.unwrap()) * 1e-6;
+    let mut sensors: Vec<_> = samples.iter().map(|s| (s.link, s.sample.sensor)).collect();
+    sensors.sort_unstable();
+    sensors.dedup();
+    assert_eq!(sensors.len(), 10, "{sensors:?}");
+    let (mut arrivals, mut taken) = (Vec::new(), Vec::new());
+    for key in &sensors {
+        let own: Vec<_> = samples
+            .iter()
+            .filter(|s| (s.link, s.sample.sensor) == *key)
+            .collect();
+        assert!(own.len() > 250, "{key:?}: {} samples", own.len());
+        assert!(own.iter().all(|s| s.sample_time <= s.host_time));
+        let first = own[0];
+        let spread = |time: &dyn Fn(&mocap_ingest::ReceivedSample) -> Instant| {
+            let offsets: Vec<f64> = own
+                .iter()
+                .filter(|s| device(s) - device(first) >= 1.0)
+                .map(|s| {
+                    time(s).duration_since(time(first)).as_secs_f64() - (device(s) - device(first))
+                })
+                .collect();
+            let max = offsets.iter().copied().fold(f64::MIN, f64::max);
+            let min = offsets.iter().copied().fold(f64::MAX, f64::min);
+            max - min
+        };
+        arrivals.push(spread(&|s| s.host_time));
+        taken.push(spread(&|s| s.sample_time));
+    }
+    println!(
+        "arrivals spread {arrivals:.4?} s about the sensors' clocks, taken times {taken:.4?} s"
+    );
+    // Uniform delays of 0–25 ms: nearly 25 ms apart over 300 samples (load only adds).
+    assert!(
+        arrivals.iter().all(|&a| a > 0.015),
+        "the links were not late: {arrivals:?}"
+    );
+    assert!(
+        taken.iter().all(|&t| t < 0.005),
+        "taken times spread {taken:?} s about the sensors' clocks"
+    );
+}
+
+#[test]
+fn link_jitter_is_refused_without_pseudo_terminals() {
+    let out = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--slimevr",
+            "127.0.0.1:6969",
+            "--link-jitter-ms",
+            "10",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--link-jitter-ms delays the serial links of --pty"),
+        "{out:?}"
+    );
+}

@@ -134,7 +134,9 @@ impl DeviceClock {
 
     /// The fastest delivery at device time `device`: a line through the finished blocks'
     /// fastest deliveries (the clocks' drift, fast or slow), lowered to lie under every
-    /// one of them. Its slope is the median of the slopes between pairs of blocks at
+    /// one of them and under the fastest delivery yet of the block still filling (a
+    /// slope from the first few blocks is uncertain by their scatter over seconds: left
+    /// above a delivery seen since, it would place the samples after it late by that). Its slope is the median of the slopes between pairs of blocks at
     /// least [`MIN_BASELINE`] apart (a block the link stalled in does not tilt it, nor do
     /// two close blocks' small differences), at most [`MAX_DRIFT`]; the smallest
     /// delivery seen while no such pair is finished.
@@ -155,7 +157,9 @@ impl DeviceClock {
         slopes.sort_by(f64::total_cmp);
         let slope = slopes[slopes.len() / 2].clamp(-MAX_DRIFT, MAX_DRIFT);
         let d0 = self.lows[0].1;
-        let intercept = blocks()
+        let intercept = self
+            .lows
+            .iter()
             .map(|&(_, d, low)| low - slope * (d - d0))
             .reduce(f64::min)?;
         Some(intercept + slope * (device - d0))
@@ -215,6 +219,11 @@ mod tests {
     /// from 30 s to 31.5 s. Returns (placed, arrivals): how far the placed times and the
     /// arrivals are from when the samples were taken (plus the fastest delivery).
     fn worst(drift: f64, stall: bool, seed: u64) -> (f64, f64) {
+        worst_from(drift, stall, seed, 5.0)
+    }
+
+    /// [`worst`] from `from` seconds on.
+    fn worst_from(drift: f64, stall: bool, seed: u64, from: f64) -> (f64, f64) {
         let mut clock = DeviceClock::new();
         let mut seed = seed;
         let start_us = u32::MAX - 3_000_000;
@@ -231,7 +240,7 @@ mod tests {
             let arrival = arrival.max(last_arrival);
             last_arrival = arrival;
             let placed = arrival - clock.lateness(arrival, device_us);
-            if taken >= 5.0 {
+            if taken >= from {
                 worst = worst.max((placed - (taken + 0.004)).abs());
                 worst_raw = worst_raw.max((arrival - (taken + 0.004)).abs());
             }
@@ -251,6 +260,16 @@ mod tests {
                 assert!(
                     placed < bound,
                     "seed {seed}, drift {drift}: placed {placed} s off (arrivals: {arrivals} s)"
+                );
+            }
+            // From the first second on, before the drift is known, a crystal's samples are
+            // placed within 3.5 ms (4.4 ms while the line was lowered under the finished
+            // blocks only).
+            for drift in [0.0, 80e-6, -80e-6] {
+                let (placed, _) = worst_from(drift, false, seed, 1.0);
+                assert!(
+                    placed < 0.0035,
+                    "seed {seed}, drift {drift}: {placed} s off from 1 s"
                 );
             }
             // A link that stalls 1.5 s keeps its clock: the held-back samples are placed

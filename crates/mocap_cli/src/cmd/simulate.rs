@@ -7,7 +7,9 @@
 //! with links and sensors) before streaming starts. Each link streams after its reader
 //! sends a start byte, as the firmware does; the actor starts moving (calibration prelude,
 //! then the clip) when the first link is started. Streaming ends at `--duration`, at the
-//! end of the clip (unless `--loop`), or on Ctrl-C.
+//! end of the clip (unless `--loop`), or on Ctrl-C. `--link-jitter-ms MS` makes each link
+//! deliver up to MS late, in order and bunched, as a Bluetooth serial link does
+//! (`mocap_core::sim::LinkDelivery`).
 //!
 //! `mocap simulate --clip FILE --slimevr HOST:PORT` plays the suit as SlimeVR trackers
 //! instead (fused mode only), one tracker per sensor, each with its own UDP socket and a
@@ -21,6 +23,7 @@
 //! calibrates the suit on its prelude, solves it and sends the actor as a VMC performer
 //! (OSC over UDP, Unity's axes; see the `vmc` submodule and docs/PROTOCOL.md).
 
+use crate::cmd::UsageError;
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use mocap_core::protocol::Protocol;
@@ -96,6 +99,11 @@ pub struct SimulateArgs {
     /// names; removed again when the simulator ends).
     #[arg(long)]
     link_dir: Option<PathBuf>,
+    /// With --pty: each link delivers its samples up to this many milliseconds late, in
+    /// order and bunched as a Bluetooth serial link does (default 0: on time; see
+    /// docs/SIMULATOR.md).
+    #[arg(long, value_name = "MS", value_parser = crate::cmd::values::delay_ms)]
+    link_jitter_ms: Option<f64>,
     /// Wire protocol.
     #[arg(long, default_value = "text")]
     protocol: Protocol,
@@ -242,6 +250,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     {
         bail!("--duration must be a positive number of seconds, got {d}");
     }
+    if args.link_jitter_ms.is_some() && !args.pty {
+        return Err(UsageError(
+            "--link-jitter-ms delays the serial links of --pty (SlimeVR and VMC senders have none)"
+                .into(),
+        )
+        .into());
+    }
     if let Some(server) = &args.slimevr {
         return slimevr::run(&args, server);
     }
@@ -277,6 +292,11 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let mut pacer = Pacer::new(stream.suit().period());
     let mut bytes: Vec<Vec<u8>> = Vec::new();
     let mut written = vec![0u64; links.len()];
+    let mut late = LateLinks::new(
+        links.len(),
+        args.link_jitter_ms.unwrap_or(0.0) / 1000.0,
+        args.seed,
+    );
     loop {
         if interrupted.load(Ordering::Relaxed)
             || end.is_some_and(|e| Instant::now() >= e)
@@ -300,22 +320,38 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         {
             tell_called(args.json, ("link", json!(i)), "the host", stream.suit());
         }
-        if !pacer.due(links.iter().any(|l| l.streaming)) {
+        if let Some(t0) = pacer.clock_start() {
+            late.deliver(t0.elapsed().as_secs_f64(), |i, chunk| {
+                write_link(&mut links[i], &mut written[i], chunk);
+            });
+        }
+        let wake = pacer
+            .clock_start()
+            .zip(late.next_arrival())
+            .map(|(t0, at)| t0 + Duration::from_secs_f64(at));
+        if !pacer.due(links.iter().any(|l| l.streaming), wake) {
             continue;
         }
         bytes.iter_mut().for_each(Vec::clear);
         stream.tick(&mut bytes);
+        let sent_at = pacer.last_tick();
         for (i, link) in links.iter_mut().enumerate() {
             if link.streaming && !bytes[i].is_empty() {
-                if link.pty.write_all(&bytes[i]).is_ok() {
-                    written[i] += bytes[i].len() as u64;
+                if late.is_on_time() {
+                    write_link(link, &mut written[i], &bytes[i]);
                 } else {
-                    // The reader went away (or stopped reading): wait for a new start byte.
-                    link.streaming = false;
+                    late.send(i, sent_at, &bytes[i]);
                 }
+            }
+            if !link.streaming {
+                late.forget(i);
             }
         }
     }
+    // What the links still hold arrives (the clip's end, `--duration`, Ctrl-C).
+    late.deliver(f64::INFINITY, |i, chunk| {
+        write_link(&mut links[i], &mut written[i], chunk);
+    });
     let counts = stream.fault_counts();
     let t = stream.suit().time();
     if args.json {
@@ -343,6 +379,81 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
 struct Link {
     pty: PtyLink,
     streaming: bool,
+}
+
+/// Writes `bytes` to a streaming link, counting them; a reader that went away (or stopped
+/// reading) stops the link until it sends a new start byte.
+fn write_link(link: &mut Link, written: &mut u64, bytes: &[u8]) {
+    if !link.streaming {
+        return;
+    }
+    if link.pty.write_all(bytes).is_ok() {
+        *written += bytes.len() as u64;
+    } else {
+        link.streaming = false;
+    }
+}
+
+/// `--link-jitter-ms`: each link's bytes wait until their arrival
+/// ([`mocap_core::sim::LinkDelivery`]: late by up to the limit, in order, bunched), then
+/// go out on its pseudo-terminal. Times are seconds of the pacer's clock.
+struct LateLinks {
+    links: Vec<mocap_core::sim::LinkDelivery>,
+    queued: Vec<std::collections::VecDeque<(f64, Vec<u8>)>>,
+    on_time: bool,
+}
+
+impl LateLinks {
+    fn new(links: usize, max_delay: f64, seed: u64) -> Self {
+        LateLinks {
+            links: (0..links)
+                .map(|l| {
+                    mocap_core::sim::LinkDelivery::new(
+                        max_delay,
+                        seed ^ (0x1a7e_u64 << 16) ^ l as u64,
+                    )
+                })
+                .collect(),
+            queued: vec![Default::default(); links],
+            on_time: max_delay.is_nan() || max_delay <= 0.0,
+        }
+    }
+
+    /// Whether every link delivers on time (no queue).
+    fn is_on_time(&self) -> bool {
+        self.on_time
+    }
+
+    /// `bytes` sent on link `i` at `t`.
+    fn send(&mut self, i: usize, t: f64, bytes: &[u8]) {
+        if let (Some(d), Some(q)) = (self.links.get_mut(i), self.queued.get_mut(i)) {
+            q.push_back((d.arrival(t), bytes.to_vec()));
+        }
+    }
+
+    /// Drops what link `i` still holds (its reader went away: a new one starts afresh).
+    fn forget(&mut self, i: usize) {
+        if let Some(q) = self.queued.get_mut(i) {
+            q.clear();
+        }
+    }
+
+    /// The earliest arrival still waiting.
+    fn next_arrival(&self) -> Option<f64> {
+        self.queued
+            .iter()
+            .filter_map(|q| q.front().map(|&(at, _)| at))
+            .reduce(f64::min)
+    }
+
+    /// Hands `write` every chunk that has arrived by `now`, per link in order.
+    fn deliver(&mut self, now: f64, mut write: impl FnMut(usize, &[u8])) {
+        for (i, q) in self.queued.iter_mut().enumerate() {
+            while let Some((_, chunk)) = q.pop_front_if(|(at, _)| *at <= now) {
+                write(i, &chunk);
+            }
+        }
+    }
 }
 
 impl Link {
@@ -477,7 +588,7 @@ mod slimevr {
                 let mac = json!(trackers[i].mac().to_string());
                 super::tell_called(args.json, ("tracker", mac), "the server", &suit);
             }
-            if !pacer.due(trackers.iter().any(EmulatedTracker::is_connected)) {
+            if !pacer.due(trackers.iter().any(EmulatedTracker::is_connected), None) {
                 continue;
             }
             samples.clear();
@@ -607,10 +718,22 @@ impl Pacer {
         self.clock.is_some()
     }
 
+    /// When the clock started.
+    fn clock_start(&self) -> Option<Instant> {
+        self.clock.map(|(t0, _)| t0)
+    }
+
+    /// When the last tick counted was due, seconds of the clock (0 before any).
+    fn last_tick(&self) -> f64 {
+        self.clock.map_or(0.0, |(_, ticks)| {
+            self.period.as_secs_f64() * ticks.saturating_sub(1) as f64
+        })
+    }
+
     /// Whether a tick is due now (and counts it). When none is, it waits a little: 5 ms
     /// while nothing `listening` yet (the clock starts with the first call that is), at
-    /// most 20 ms towards the next tick otherwise.
-    fn due(&mut self, listening: bool) -> bool {
+    /// most 20 ms towards the next tick otherwise, and never past `wake`.
+    fn due(&mut self, listening: bool, wake: Option<Instant>) -> bool {
         let Some((t0, ticks)) = &mut self.clock else {
             if listening {
                 self.clock = Some((Instant::now(), 0));
@@ -620,8 +743,10 @@ impl Pacer {
             return false;
         };
         let due = *t0 + self.period.mul_f64(*ticks as f64);
-        if let Some(wait) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait.min(Duration::from_millis(20)));
+        let now = Instant::now();
+        if let Some(wait) = due.checked_duration_since(now) {
+            let until_wake = wake.map_or(wait, |w| w.saturating_duration_since(now));
+            std::thread::sleep(wait.min(until_wake).min(Duration::from_millis(20)));
             return false;
         }
         *ticks += 1;
