@@ -6,7 +6,7 @@ mod cli_run;
 use mocap_core::protocol::Protocol;
 use mocap_ingest::{Ingest, IngestConfig, LinkConfig, LinkStats};
 use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
+use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
@@ -49,8 +49,31 @@ fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64)
         &corrupt_s,
     ]);
     args.extend(extra);
+    let (mut child, mut out, paths) = start_simulator(&args);
+    let mut ingest = Ingest::new(IngestConfig::default());
+    for p in &paths {
+        ingest.add_link(LinkConfig::new(p.clone()).with_protocol(protocol));
+    }
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(4) {
+        ingest.receiver().try_iter().for_each(drop);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let links = ingest.stats().into_iter().map(|(_, s)| s).collect();
+    drop(ingest);
+    let mut line = String::new();
+    out.read_line(&mut line).unwrap();
+    assert!(child.wait().unwrap().success());
+    let summary: serde_json::Value =
+        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    Some(Run { links, summary })
+}
+
+/// Starts `mocap ARGS` (a `simulate --pty --json`) and reads its first line: the child,
+/// the rest of its stdout and its five links' paths.
+fn start_simulator(args: &[&str]) -> (Child, BufReader<ChildStdout>, Vec<String>) {
     let mut child = Command::new(MOCAP)
-        .args(&args)
+        .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
@@ -67,23 +90,7 @@ fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64)
         .map(|l| l["path"].as_str().unwrap().to_owned())
         .collect();
     assert_eq!(paths.len(), 5, "ten sensors on five links: {info}");
-    let mut ingest = Ingest::new(IngestConfig::default());
-    for p in &paths {
-        ingest.add_link(LinkConfig::new(p.clone()).with_protocol(protocol));
-    }
-    let start = Instant::now();
-    while start.elapsed() < Duration::from_secs(4) {
-        ingest.receiver().try_iter().for_each(drop);
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    let links = ingest.stats().into_iter().map(|(_, s)| s).collect();
-    drop(ingest);
-    line.clear();
-    out.read_line(&mut line).unwrap();
-    assert!(child.wait().unwrap().success());
-    let summary: serde_json::Value =
-        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
-    Some(Run { links, summary })
+    (child, out, paths)
 }
 
 /// Checks counts and rates; returns (accepted samples, errors, missed) over all links.
@@ -238,33 +245,22 @@ fn the_link_names_go_when_the_simulator_ends() {
 /// clock, are still timed when they were taken.
 #[test]
 fn late_links_arrive_jittered_and_binary_samples_keep_their_sensor_clock() {
-    let mut child = Command::new(MOCAP)
-        .args([
-            "simulate",
-            "--clip",
-            CLIP,
-            "--pty",
-            "--json",
-            "--duration",
-            "6",
-            "--loop",
-            "--protocol",
-            "binary",
-            "--link-jitter-ms",
-            "25",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap();
-    let mut out = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    out.read_line(&mut line).unwrap();
-    let info: serde_json::Value =
-        serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
+    let (mut child, _out, paths) = start_simulator(&[
+        "simulate",
+        "--clip",
+        CLIP,
+        "--pty",
+        "--json",
+        "--duration",
+        "6",
+        "--loop",
+        "--protocol",
+        "binary",
+        "--link-jitter-ms",
+        "25",
+    ]);
     let mut ingest = Ingest::new(IngestConfig::default());
-    for l in info["links"].as_array().unwrap() {
-        let path = l["path"].as_str().unwrap().to_owned();
+    for path in paths {
         ingest.add_link(LinkConfig::new(path).with_protocol(Protocol::Binary));
     }
     let mut samples = Vec::new();
