@@ -13,6 +13,9 @@
 //!   file it replaces, renames it into place and syncs the directory. Without permission to
 //!   replace, the rename is a hard link that fails if the target appeared meanwhile, so
 //!   even a file created during a long take is not overwritten.
+//! - **Devices, pipes and terminals are written in place.** An existing output that is not
+//!   a regular file (`/dev/null`, a fifo, a terminal) is opened and written as it is, never
+//!   renamed over: `--force` onto `/dev/null` must not replace the device with a file.
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, Write};
@@ -231,6 +234,8 @@ pub struct AtomicFile {
     temp: PathBuf,
     file: Option<File>,
     existing: Existing,
+    /// The target is a device, pipe or terminal, written directly (`temp` is the target).
+    in_place: bool,
 }
 
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -268,6 +273,25 @@ impl AtomicFile {
             return Err(already_exists());
         }
         let replaced = std::fs::metadata(target).ok();
+        if let Some(m) = &replaced
+            && !m.is_file()
+        {
+            if m.is_dir() {
+                return Err(io::Error::new(
+                    io::ErrorKind::IsADirectory,
+                    "the path names a directory",
+                ));
+            }
+            // A device, pipe or terminal: written in place.
+            let file = OpenOptions::new().write(true).open(target)?;
+            return Ok(AtomicFile {
+                target: target.to_owned(),
+                temp: target.to_owned(),
+                file: Some(file),
+                existing,
+                in_place: true,
+            });
+        }
         for _ in 0..64 {
             let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
             let temp = target.with_file_name(format!(
@@ -292,6 +316,7 @@ impl AtomicFile {
                         temp,
                         file: Some(file),
                         existing,
+                        in_place: false,
                     });
                 }
                 Err(e) => {
@@ -312,6 +337,9 @@ impl AtomicFile {
     /// Removes the temporary file, leaving the target as it was; says if it could not.
     pub fn discard(mut self) -> io::Result<()> {
         self.file = None;
+        if self.in_place {
+            return Ok(());
+        }
         let removed = std::fs::remove_file(&self.temp);
         forget_temporary(&self.temp);
         removed
@@ -330,7 +358,11 @@ impl AtomicFile {
     /// Syncs the data, moves the file into place (see the module docs) and syncs the
     /// directory. On failure the temporary file is removed and the target left as it was.
     pub fn commit(mut self) -> io::Result<()> {
-        let file = self.file.take().expect("committed once");
+        let mut file = self.file.take().expect("committed once");
+        if self.in_place {
+            // A pipe or terminal cannot be synced; a device takes what it is given.
+            return file.flush();
+        }
         file.sync_all()?;
         drop(file);
         match self.existing {
@@ -367,6 +399,9 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
+        if self.in_place {
+            return;
+        }
         if self.file.is_some() || std::fs::symlink_metadata(&self.temp).is_ok() {
             self.file = None;
             let _ = std::fs::remove_file(&self.temp);
@@ -483,6 +518,55 @@ mod tests {
             )
             .is_ok()
         );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_device_or_pipe_is_written_in_place_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        // `--force` onto /dev/null: written, and still the device.
+        write_atomically(Path::new("/dev/null"), Existing::Replace, b"take").unwrap();
+        assert!(
+            std::fs::metadata("/dev/null")
+                .unwrap()
+                .file_type()
+                .is_char_device()
+        );
+        let mut f = AtomicFile::create(Path::new("/dev/null"), Existing::Replace).unwrap();
+        f.write_all(b"x").unwrap();
+        f.discard().unwrap();
+        assert!(
+            std::fs::metadata("/dev/null")
+                .unwrap()
+                .file_type()
+                .is_char_device()
+        );
+        // Without permission it is refused like any existing output.
+        assert_eq!(
+            AtomicFile::create(Path::new("/dev/null"), Existing::Refuse)
+                .err()
+                .map(|e| e.kind()),
+            Some(io::ErrorKind::AlreadyExists)
+        );
+        // A fifo: its reader gets the bytes, and it stays a fifo.
+        let d = std::env::temp_dir().join(format!("mocap-fifo-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let fifo = d.join("take.bvh");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            let path = fifo.clone();
+            let reader = std::thread::spawn(move || std::fs::read(path).unwrap());
+            write_atomically(&fifo, Existing::Replace, b"HIERARCHY").unwrap();
+            assert_eq!(reader.join().unwrap(), b"HIERARCHY");
+            assert!(std::fs::metadata(&fifo).unwrap().file_type().is_fifo());
+        } else {
+            assert!(std::env::var_os("CI").is_none(), "mkfifo is missing");
+            eprintln!("SKIPPED: the fifo half (no mkfifo here)");
+        }
+        // A directory is refused, not written.
+        let e = AtomicFile::create(&d, Existing::Replace).err().unwrap();
+        assert_eq!(e.kind(), io::ErrorKind::IsADirectory);
         std::fs::remove_dir_all(&d).unwrap();
     }
 
