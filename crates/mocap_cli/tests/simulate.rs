@@ -6,6 +6,7 @@ mod cli_run;
 use mocap_core::protocol::Protocol;
 use mocap_ingest::{Ingest, IngestConfig, LinkConfig, LinkStats};
 use std::io::{BufRead, BufReader};
+use std::path::Path;
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -236,7 +237,94 @@ fn the_link_names_go_when_the_simulator_ends() {
                 "{sub}: {n} left behind"
             );
         }
+        // The simulator made the directory, and it is left empty: it goes too.
+        assert!(!links.exists(), "{sub}: {} left behind", links.display());
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[cfg(unix)]
+#[test]
+fn link_names_that_are_taken_are_left_alone() {
+    let dir = std::env::temp_dir().join(format!("mocap_cli_sim_taken_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(dir.join("link1")).unwrap();
+    std::fs::write(dir.join("link0"), "precious").unwrap();
+    let dir_s = dir.to_str().unwrap();
+    let out = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--link-dir",
+            dir_s,
+            "--duration",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("{dir_s}/link0 already exists and is a file")),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("link0")).unwrap(),
+        "precious"
+    );
+    assert!(dir.join("link1").is_dir());
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(left.len(), 2, "{left:?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    // A second simulator on the first one's directory: refused, the first's links stay.
+    let links = dir.join("first");
+    let (mut first, names) = cli_run::simulated_links(&links, &["--clip", CLIP, "--duration", "4"]);
+    let before: Vec<_> = names
+        .iter()
+        .map(|n| std::fs::read_link(n).unwrap())
+        .collect();
+    let out = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--link-dir",
+            links.to_str().unwrap(),
+            "--duration",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("another simulator's link?"), "{err}");
+    let after: Vec<_> = names
+        .iter()
+        .map(|n| std::fs::read_link(n).unwrap())
+        .collect();
+    assert_eq!(before, after);
+    assert!(first.wait().unwrap().success());
+    // A link left behind by a simulator that was killed (its pty gone) is taken over.
+    std::fs::create_dir_all(&links).unwrap();
+    std::os::unix::fs::symlink("/dev/pts/999999", links.join("link0")).unwrap();
+    let (mut again, names) = cli_run::simulated_links(&links, &["--clip", CLIP, "--duration", "1"]);
+    assert!(
+        std::fs::read_link(&names[0])
+            .unwrap()
+            .starts_with("/dev/pts")
+    );
+    assert_ne!(
+        std::fs::read_link(&names[0]).unwrap(),
+        Path::new("/dev/pts/999999")
+    );
+    assert!(again.wait().unwrap().success());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

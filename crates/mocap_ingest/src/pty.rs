@@ -41,13 +41,59 @@ impl PtyLink {
         &self.path
     }
 
-    /// Points `link` at this pty (atomically replacing an existing symlink), so readers can
-    /// use a stable name across pty generations.
-    pub fn symlink_at(&self, link: &Path) -> io::Result<()> {
-        let tmp = link.with_extension("tmp-link");
-        let _ = std::fs::remove_file(&tmp);
-        std::os::unix::fs::symlink(&self.path, &tmp)?;
-        std::fs::rename(&tmp, link)
+    /// Points `link` at this pty, so readers can use a stable name across pty
+    /// generations. An existing `link` is replaced (atomically) only if it is a symbolic
+    /// link that leads nowhere (left by a simulator that was killed) or to this pty or
+    /// one of `ours` (the caller's other ptys: a left-over link whose pty number the
+    /// system gave out again); anything else there (a file, a directory, a link to a
+    /// pty still open elsewhere, maybe another simulator's) is an `AlreadyExists` error
+    /// naming it, and is left as it is.
+    pub fn symlink_at(&self, link: &Path, ours: &[&Path]) -> io::Result<()> {
+        if let Ok(m) = std::fs::symlink_metadata(link) {
+            let target = m
+                .file_type()
+                .is_symlink()
+                .then(|| std::fs::read_link(link).ok())
+                .flatten();
+            let replaceable = target.as_deref().is_some_and(|t| {
+                std::fs::metadata(link).is_err() || t == self.path || ours.contains(&t)
+            });
+            if !replaceable {
+                let what = match target {
+                    Some(t) => format!("is a link to {}, which is open", t.display()),
+                    None if m.is_dir() => "is a directory".to_owned(),
+                    None => "is a file".to_owned(),
+                };
+                return Err(io::Error::new(
+                    io::ErrorKind::AlreadyExists,
+                    format!(
+                        "{} already exists and {what} (another simulator's link?): remove it or choose another directory",
+                        link.display()
+                    ),
+                ));
+            }
+        }
+        // Made under a name of its own (a symbolic link is created exclusively), then
+        // renamed into place.
+        let name = link
+            .file_name()
+            .map_or_else(Default::default, |n| n.to_string_lossy().into_owned());
+        for n in 0..64u32 {
+            let tmp = link.with_file_name(format!(".{name}.{}.{n}.tmp-link", std::process::id()));
+            match std::os::unix::fs::symlink(&self.path, &tmp) {
+                Ok(()) => {
+                    return std::fs::rename(&tmp, link).inspect_err(|_| {
+                        let _ = std::fs::remove_file(&tmp);
+                    });
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(e),
+            }
+        }
+        Err(io::Error::new(
+            io::ErrorKind::AlreadyExists,
+            "no free temporary name beside the link",
+        ))
     }
 
     /// Waits until the reader sends a byte (the start command); returns it, or `None` on

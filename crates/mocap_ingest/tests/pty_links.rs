@@ -82,7 +82,7 @@ fn temp_link_path(name: &str) -> PathBuf {
 fn master_and_slave_at_200_hz_then_the_link_vanishes_and_returns() {
     let link_path = temp_link_path("reconnect");
     let pty = PtyLink::open().unwrap();
-    pty.symlink_at(&link_path).unwrap();
+    pty.symlink_at(&link_path, &[]).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let writer = sensor_pair(pty, Protocol::Text, 200.0, None, stop.clone());
 
@@ -133,7 +133,7 @@ fn master_and_slave_at_200_hz_then_the_link_vanishes_and_returns() {
 
     // They come back on a new pty behind the same path.
     let pty = PtyLink::open().unwrap();
-    pty.symlink_at(&link_path).unwrap();
+    pty.symlink_at(&link_path, &[]).unwrap();
     let stop = Arc::new(AtomicBool::new(false));
     let writer = sensor_pair(pty, Protocol::Text, 200.0, None, stop.clone());
     assert!(
@@ -288,12 +288,12 @@ fn a_calibration_call_is_sent_once_on_every_link_and_never_again_on_reconnect() 
     }
     ingest.call_for_calibration();
     let mut f = PtyLink::open().unwrap();
-    f.symlink_at(&soon).unwrap();
+    f.symlink_at(&soon, &[]).unwrap();
     assert_eq!(read(&mut f, 5000), Some(DEFAULT_START_BYTE));
     assert_eq!(read(&mut f, 1000), Some(CALIBRATION_CALL_BYTE));
     std::thread::sleep(CALL_LIFETIME + Duration::from_millis(300));
     let mut g = PtyLink::open().unwrap();
-    g.symlink_at(&later).unwrap();
+    g.symlink_at(&later, &[]).unwrap();
     assert_eq!(read(&mut g, 5000), Some(DEFAULT_START_BYTE));
     assert_eq!(read(&mut g, 500), None);
     for path in [&soon, &later] {

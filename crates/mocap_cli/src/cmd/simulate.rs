@@ -53,15 +53,24 @@ pub enum ModeArg {
 /// The `--link-dir` names, removed when the simulator ends (on Ctrl-C, at `--duration`
 /// or on an error; not when it is killed outright) if they still point at its
 /// pseudo-terminals: the next terminal opened reuses a pty's number, and a stale name
-/// would lead a reader into someone else's terminal.
-struct LinkNames(Vec<(PathBuf, PathBuf)>);
+/// would lead a reader into someone else's terminal. The directory goes too if the
+/// simulator made it and it is left empty. A name that is already taken is never
+/// replaced, unless it is a link left over by a simulator ([`PtyLink::symlink_at`]).
+struct LinkNames {
+    links: Vec<(PathBuf, PathBuf)>,
+    made_dir: Option<PathBuf>,
+}
 
 impl Drop for LinkNames {
     fn drop(&mut self) {
-        for (name, pty) in &self.0 {
+        for (name, pty) in &self.links {
             if std::fs::read_link(name).is_ok_and(|t| t == *pty) {
                 let _ = std::fs::remove_file(name);
             }
+        }
+        if let Some(dir) = &self.made_dir {
+            // Only if empty: anything else put there stays.
+            let _ = std::fs::remove_dir(dir);
         }
     }
 }
@@ -272,19 +281,30 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let flag = interrupted.clone();
     let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
 
-    let mut links = Vec::new();
-    let mut names = LinkNames(Vec::new());
-    for l in 0..stream.link_count() {
-        let pty = PtyLink::open().context("cannot open a pseudo-terminal")?;
-        if let Some(dir) = &args.link_dir {
+    let links = (0..stream.link_count())
+        .map(|_| PtyLink::open().map(Link::new))
+        .collect::<Result<Vec<_>, _>>()
+        .context("cannot open a pseudo-terminal")?;
+    let mut names = LinkNames {
+        links: Vec::new(),
+        made_dir: None,
+    };
+    if let Some(dir) = &args.link_dir {
+        if std::fs::symlink_metadata(dir).is_err() {
             std::fs::create_dir_all(dir)
-                .with_context(|| format!("cannot create {}", dir.display()))?;
-            let name = dir.join(format!("link{l}"));
-            pty.symlink_at(&name)?;
-            names.0.push((name, pty.path().to_owned()));
+                .with_context(|| format!("--link-dir: cannot create {}", dir.display()))?;
+            names.made_dir = Some(dir.clone());
         }
-        links.push(Link::new(pty));
+        let ours: Vec<&std::path::Path> = links.iter().map(|l| l.pty.path()).collect();
+        for (l, link) in links.iter().enumerate() {
+            let name = dir.join(format!("link{l}"));
+            link.pty
+                .symlink_at(&name, &ours)
+                .with_context(|| format!("--link-dir: cannot make {}", name.display()))?;
+            names.links.push((name, link.pty.path().to_owned()));
+        }
     }
+    let mut links = links;
     announce(&args, &stream, &links)?;
 
     let launched = Instant::now();
