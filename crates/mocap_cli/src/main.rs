@@ -1,5 +1,23 @@
 //! `mocap`: the command-line face of bevy_mocap. One module per subcommand in [`cmd`].
 
+/// `println!` for a command's output: through [`cmd::write_stdout`], so a reader that
+/// went away (`mocap ports | head -1`) is not a panic.
+macro_rules! outln {
+    () => {
+        $crate::cmd::write_stdout(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::cmd::write_stdout(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` through [`cmd::write_stdout`].
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::cmd::write_stdout(format_args!($($arg)*))
+    };
+}
+
 mod cmd;
 
 use clap::{Parser, Subcommand};

@@ -263,3 +263,35 @@ fn hostile_bvh_files_are_refused_quickly_with_a_reason() {
     assert!(started.elapsed().as_secs() < 60, "{:?}", started.elapsed());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A reader that goes away (`mocap simulate … --json | head -1`) ends nothing with a
+/// panic: the output is dropped, the command finishes and succeeds.
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut child = Command::new(MOCAP)
+        .args([
+            "simulate",
+            "--clip",
+            CLIP,
+            "--pty",
+            "--json",
+            "--duration",
+            "1",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut out = BufReader::new(child.stdout.take().unwrap());
+    let mut first = String::new();
+    out.read_line(&mut first).unwrap();
+    assert!(first.contains("\"links\""), "{first}");
+    // Gone before the summary line is written at the end.
+    drop(out);
+    let done = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(done.status.success(), "{:?}: {err}", done.status);
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -103,7 +103,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     let input = args.input.display();
     let bytes = std::fs::read(&args.input).with_context(|| format!("cannot read {input}"))?;
     let source = Bvh::parse(&bytes).with_context(|| format!("{input} is not a valid BVH file"))?;
-    println!(
+    outln!(
         "read {input}: {} joints, {} frames at {:.3} fps",
         source.joints().len(),
         source.frame_count(),
@@ -140,7 +140,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     };
     mocap_record::files::write_atomically(&args.output, existing, &bytes)
         .with_context(|| format!("cannot write {}", args.output.display()))?;
-    println!(
+    outln!(
         "wrote {}: {} joints, {} frames at {:.3} fps{note}",
         args.output.display(),
         clip.joints().len(),
@@ -167,7 +167,7 @@ fn canonical(args: &ConvertArgs, source: &Bvh) -> anyhow::Result<Bvh> {
         .filter(|j| map.get(**j).is_none())
         .map(|j| j.name())
         .collect();
-    println!(
+    outln!(
         "joint names: {preset}, {} of {} canonical joints found",
         map.mapped_count(),
         Joint::COUNT

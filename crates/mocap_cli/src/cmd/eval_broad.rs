@@ -55,9 +55,14 @@ pub fn run(args: EvalBroadArgs) -> anyhow::Result<()> {
     }
     let mut results: Vec<(String, Vec<ModeErrors>)> = Vec::new();
     if !args.json {
-        println!(
+        outln!(
             "{:<44} {:<14} {:>8} {:>9} {:>10} {:>8}",
-            "TRIAL", "FILTER", "6D INCL", "9D TOTAL", "9D HEADING", "9D INCL"
+            "TRIAL",
+            "FILTER",
+            "6D INCL",
+            "9D TOTAL",
+            "9D HEADING",
+            "9D INCL"
         );
     }
     for file in &files {
@@ -90,13 +95,13 @@ pub fn run(args: EvalBroadArgs) -> anyhow::Result<()> {
                 .collect();
             trials.insert(name.clone(), Value::Object(per));
         }
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&json!({"filters": filters, "trials": trials}))?
         );
     } else {
-        println!();
-        println!(
+        outln!();
+        outln!(
             "mean over {} trials (degrees, RMSE over the movement phase):",
             results.len()
         );
@@ -108,9 +113,14 @@ pub fn run(args: EvalBroadArgs) -> anyhow::Result<()> {
 }
 
 fn print_row(trial: &str, filter: &str, e: &ModeErrors) {
-    println!(
+    outln!(
         "{:<44} {:<14} {:>8.3} {:>9.3} {:>10.3} {:>8.3}",
-        trial, filter, e.six.inclination, e.nine.total, e.nine.heading, e.nine.inclination
+        trial,
+        filter,
+        e.six.inclination,
+        e.nine.total,
+        e.nine.heading,
+        e.nine.inclination
     );
 }
 

@@ -68,6 +68,32 @@ pub fn end_cleanly_on_interrupt() {
     });
 }
 
+/// Writes a command's output to stdout (the `outln!` and `out!` macros). A reader that
+/// went away (`mocap ports | head -1`, a closed pipe) is not an error: the rest of the
+/// output is dropped and the command goes on (a simulator keeps streaming to its links, a
+/// recording keeps recording). Any other failure to write is said once on stderr.
+pub fn write_stdout(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let written = std::io::stdout().lock().write_fmt(args);
+    stdout_failed(written);
+}
+
+/// Flushes stdout, as [`write_stdout`] writes it.
+pub fn flush_stdout() {
+    use std::io::Write;
+    stdout_failed(std::io::stdout().flush());
+}
+
+fn stdout_failed(result: std::io::Result<()>) {
+    static SAID: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    if let Err(e) = result
+        && e.kind() != std::io::ErrorKind::BrokenPipe
+        && !SAID.swap(true, std::sync::atomic::Ordering::Relaxed)
+    {
+        eprintln!("warning: cannot write to stdout: {e}");
+    }
+}
+
 /// Whether `err` is a usage error: wrong paths (one file named twice, an existing output
 /// without `--force`) or settings that cannot work.
 pub fn is_usage_error(err: &anyhow::Error) -> bool {

@@ -137,15 +137,15 @@ pub fn run(args: MonitorArgs) -> anyhow::Result<()> {
     }
     let stats: Vec<LinkStats> = ingest.stats().into_iter().map(|(_, s)| s).collect();
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&summary_json(&stats, start.elapsed()))?
         );
     } else {
         if !live || drawn_lines == 0 {
-            print!("{}", render_table(&stats, start.elapsed()));
+            out!("{}", render_table(&stats, start.elapsed()));
         }
-        println!(
+        outln!(
             "{samples} samples in {:.1} s",
             start.elapsed().as_secs_f64()
         );
@@ -348,15 +348,15 @@ mod slimevr {
         }
         let stats = server.stats();
         if args.json {
-            println!(
+            outln!(
                 "{}",
                 serde_json::to_string_pretty(&summary_json(&stats, start.elapsed()))?
             );
         } else {
             if !live || drawn_lines == 0 {
-                print!("{}", render_table(&stats, start.elapsed()));
+                out!("{}", render_table(&stats, start.elapsed()));
             }
-            println!(
+            outln!(
                 "{samples} samples in {:.1} s",
                 start.elapsed().as_secs_f64()
             );

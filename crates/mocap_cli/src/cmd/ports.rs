@@ -16,16 +16,16 @@ pub fn run(args: PortsArgs) -> anyhow::Result<()> {
     let ports = list_ports();
     if args.json {
         let list: Vec<_> = ports.iter().map(port_json).collect();
-        println!("{}", serde_json::to_string_pretty(&list)?);
+        outln!("{}", serde_json::to_string_pretty(&list)?);
     } else if ports.is_empty() {
-        println!("no serial ports found (Bluetooth sensors: pair, then `rfcomm bind 0 <MAC>`)");
+        outln!("no serial ports found (Bluetooth sensors: pair, then `rfcomm bind 0 <MAC>`)");
     } else {
-        println!("{:<24} {:<10} DESCRIPTION", "PORT", "KIND");
+        outln!("{:<24} {:<10} DESCRIPTION", "PORT", "KIND");
         for p in &ports {
             let timer = p.latency_timer.map_or(String::new(), |t| {
                 format!(" (latency timer {} ms)", t.as_millis())
             });
-            println!(
+            outln!(
                 "{:<24} {:<10} {}{timer}",
                 p.path,
                 p.kind.name(),
@@ -34,7 +34,7 @@ pub fn run(args: PortsArgs) -> anyhow::Result<()> {
         }
         for p in &ports {
             if let Some(t) = p.latency_timer.filter(|&t| t > LATENCY_TIMER_LIMIT) {
-                println!("note: {}", latency_timer_hint(&p.path, t));
+                outln!("note: {}", latency_timer_hint(&p.path, t));
             }
         }
     }

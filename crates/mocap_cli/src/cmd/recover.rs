@@ -24,7 +24,7 @@ pub struct RecoverArgs {
 pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
     crate::cmd::end_cleanly_on_interrupt();
     let r = recover(&args.journal, &args.out, crate::cmd::existing(args.force))?;
-    println!(
+    outln!(
         "recovered {} frames at {} fps ({:.2} s) into {}",
         r.frames,
         r.fps,

@@ -114,7 +114,7 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         ..ResolveOptions::default()
     };
     let r = resolve(&args.raw, &args.out, &options)?;
-    println!(
+    outln!(
         "solved {} frames at {} fps ({:.2} s) into {}",
         r.frames,
         r.fps,

@@ -383,7 +383,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 json!({"link": i, "bytes": w, "sent": c.sent, "dropped": c.dropped, "corrupted": c.corrupted, "bursts": c.bursts, "outage_lost": c.outage_lost})
             })
             .collect();
-        println!("{}", json!({"summary": {"sim_time_s": t, "links": links}}));
+        outln!("{}", json!({"summary": {"sim_time_s": t, "links": links}}));
     } else {
         eprintln!("simulated {t:.1} s");
         for (i, c) in counts.iter().enumerate() {
@@ -516,14 +516,13 @@ fn announce(args: &SimulateArgs, stream: &SuitStream, links: &[Link]) -> anyhow:
             "clip_start_s": suit.timeline().clip_start(),
             "duration_s": suit.timeline().duration(),
         });
-        println!("{info}");
+        outln!("{info}");
     } else {
         for (i, l) in links.iter().enumerate() {
-            println!("link {i}: {}", l.pty.path().display());
+            outln!("link {i}: {}", l.pty.path().display());
         }
     }
-    use std::io::Write;
-    std::io::stdout().flush()?;
+    crate::cmd::flush_stdout();
     Ok(())
 }
 
@@ -639,7 +638,7 @@ mod slimevr {
                 .iter()
                 .map(|tr| json!({"mac": tr.mac().to_string(), "sent": tr.sent(), "connects": tr.connects()}))
                 .collect();
-            println!(
+            outln!(
                 "{}",
                 json!({"summary": {"sim_time_s": t, "dropped": dropped, "trackers": list}})
             );
@@ -675,7 +674,7 @@ mod slimevr {
                     json!({"mac": t.mac().to_string(), "sensor": 0, "site": s.site.name, "joint": s.site.joint.name()})
                 })
                 .collect();
-            println!(
+            outln!(
                 "{}",
                 json!({
                     "slimevr": target.to_string(),
@@ -687,11 +686,10 @@ mod slimevr {
             );
         } else {
             for (i, (s, t)) in suit.sensors().iter().zip(trackers).enumerate() {
-                println!("tracker {i}: {} {}", t.mac(), s.site.name);
+                outln!("tracker {i}: {} {}", t.mac(), s.site.name);
             }
         }
-        use std::io::Write;
-        std::io::stdout().flush()?;
+        crate::cmd::flush_stdout();
         Ok(())
     }
 }
@@ -707,7 +705,7 @@ fn tell_called(json: bool, via: (&str, serde_json::Value), caller: &str, suit: &
         called.insert(kind.to_owned(), id);
         called.insert("at_s".to_owned(), json!(at));
         called.insert("clip_start_s".to_owned(), json!(clip));
-        println!("{}", json!({ "called": called }));
+        outln!("{}", json!({ "called": called }));
     } else {
         let id = id.as_str().map_or_else(|| id.to_string(), str::to_owned);
         eprintln!(

@@ -62,7 +62,7 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
 
     if args.json {
         let list: Vec<_> = sender.targets().iter().map(|t| t.to_string()).collect();
-        println!(
+        outln!(
             "{}",
             json!({
                 "vmc": list,
@@ -75,11 +75,10 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
         );
     } else {
         for t in sender.targets() {
-            println!("vmc: sending to {t} at {rate} frames per second");
+            outln!("vmc: sending to {t} at {rate} frames per second");
         }
     }
-    use std::io::Write;
-    std::io::stdout().flush()?;
+    crate::cmd::flush_stdout();
 
     let interrupted = Arc::new(AtomicBool::new(false));
     let flag = interrupted.clone();
@@ -154,7 +153,7 @@ pub(super) fn run(args: &SimulateArgs) -> anyhow::Result<()> {
     }
     let t = stream.suit().time();
     if args.json {
-        println!(
+        outln!(
             "{}",
             json!({"summary": {
                 "sim_time_s": t,
