@@ -58,7 +58,8 @@ pub struct ConvertArgs {
     /// Stature of the canonical skeleton, metres.
     #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
     height: f32,
-    /// Digits after the decimal point in the output (BVH only).
+    /// Digits after the decimal point of the motion's values (BVH only; the skeleton's
+    /// offsets keep at least 6).
     #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u8).range(0..=15))]
     decimals: u8,
     /// Replace the output if it exists (by default an existing file is never overwritten).

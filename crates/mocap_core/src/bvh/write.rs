@@ -7,7 +7,9 @@
 //!   readers ignore indentation), LF line ends, a final LF, one frame per line with values
 //!   separated by single spaces;
 //! - numbers in fixed-point with [`WriteOptions::decimals`] digits (6 by default:
-//!   1e-6° and 1e-6 file units), never exponents, no negative zero;
+//!   1e-6° and 1e-6 file units), never exponents, no negative zero; offsets with at least
+//!   [`OFFSET_DECIMALS`] (the skeleton is a few lines: rounding it to save space would
+//!   only bend it, `--decimals 0` in metres to a body of zero-length bones);
 //! - `Frame Time` as the shortest decimal that reads back to the same f64, so
 //!   `1 / fps` round-trips exactly (Rust prints floats without exponents).
 
@@ -17,6 +19,10 @@ use std::io;
 use super::euler::EulerOrder;
 use super::model::Bvh;
 
+/// The fewest digits after the decimal point an OFFSET is written with, whatever
+/// [`WriteOptions::decimals`] says.
+pub const OFFSET_DECIMALS: usize = 6;
+
 /// The most tabs a line is indented by.
 pub const MAX_INDENT: usize = 32;
 
@@ -25,7 +31,8 @@ pub const MAX_INDENT: usize = 32;
 pub struct WriteOptions {
     /// Re-encode every joint's rotation in this order; `None` keeps each joint's own.
     pub order: Option<EulerOrder>,
-    /// Digits after the decimal point for offsets and channel values (at most 15).
+    /// Digits after the decimal point for channel values (at most 15); offsets get at
+    /// least [`OFFSET_DECIMALS`].
     pub decimals: usize,
 }
 
@@ -43,6 +50,7 @@ impl Default for WriteOptions {
 pub fn to_string(bvh: &Bvh, options: &WriteOptions) -> String {
     let bvh = bvh.to_conventional(options.order);
     let decimals = options.decimals.min(15);
+    let offset_decimals = decimals.max(OFFSET_DECIMALS);
     let mut out = String::with_capacity(64 * bvh.joints().len() + 12 * bvh.values().len());
     out.push_str("HIERARCHY\n");
     let mut depth = 0usize;
@@ -64,7 +72,7 @@ pub fn to_string(bvh: &Bvh, options: &WriteOptions) -> String {
         line(
             &mut out,
             depth,
-            &format!("OFFSET {}", vector(j.offset.to_array(), decimals)),
+            &format!("OFFSET {}", vector(j.offset.to_array(), offset_decimals)),
         );
         let names: Vec<&str> = j.channels.iter().map(|c| c.name()).collect();
         line(
@@ -78,7 +86,7 @@ pub fn to_string(bvh: &Bvh, options: &WriteOptions) -> String {
             line(
                 &mut out,
                 depth + 1,
-                &format!("OFFSET {}", vector(end.to_array(), decimals)),
+                &format!("OFFSET {}", vector(end.to_array(), offset_decimals)),
             );
             line(&mut out, depth, "}");
         }
@@ -138,6 +146,26 @@ fn push_number(out: &mut String, v: f64, decimals: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn few_decimals_round_the_motion_but_not_the_skeleton() {
+        let text = "HIERARCHY\nROOT Hips\n{\n OFFSET 0 0.954321 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n JOINT Spine\n {\n  OFFSET 0 0.123456 0.01\n  CHANNELS 3 Zrotation Xrotation Yrotation\n  End Site\n  {\n   OFFSET 0 0.25 0\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.01\n0.4 0.96 0 12.6 0 0 30.4 0 0\n";
+        let bvh = crate::bvh::parse::parse(text.as_bytes()).unwrap();
+        let out = to_string(
+            &bvh,
+            &WriteOptions {
+                order: None,
+                decimals: 0,
+            },
+        );
+        let back = crate::bvh::parse::parse(out.as_bytes()).unwrap();
+        for (a, b) in bvh.joints().iter().zip(back.joints()) {
+            assert_eq!(a.offset, b.offset, "{out}");
+            assert_eq!(a.end_site, b.end_site, "{out}");
+        }
+        assert!(out.contains("OFFSET 0.000000 0.954321 0.000000"), "{out}");
+        assert!(out.ends_with("0 1 0 13 0 0 30 0 0\n"), "{out}");
+    }
 
     #[test]
     fn numbers_are_fixed_point() {
