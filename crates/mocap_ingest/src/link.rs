@@ -183,6 +183,11 @@ impl LinkWorker {
         };
         state.backoff = self.config.min_backoff;
         state.last_reported = None;
+        // What the port holds from before (a sensor that kept streaming to a host that
+        // left, a reader that went away from the simulator's pty) is old: thrown away, so
+        // a new connection starts with what comes after its start byte, not with seconds
+        // of stale samples arriving at once.
+        let _ = serialport::SerialPort::clear(&port, serialport::ClearBuffer::Input);
         state.decoder.reset_partial();
         state.clocks.clear();
         lock(&self.stats).on_connected(Instant::now());

@@ -520,3 +520,45 @@ fn a_jittery_bursty_link_keeps_the_times_its_samples_were_taken() {
         "taken times spread {worst_taken} s about the sensor's clock (arrivals {worst_arrival} s)"
     );
 }
+
+/// What a port holds from before a connection (a sensor that kept streaming to a host
+/// that left) is thrown away when the link opens: a new host starts with the lines after
+/// its start byte, not with a burst of stale samples.
+#[test]
+fn lines_left_from_before_the_connection_are_not_taken() {
+    let mut pty = PtyLink::open().unwrap();
+    let mut stale = Vec::new();
+    for _ in 0..200 {
+        text::encode_line(SensorId(b'x'), Quat::IDENTITY, 2, &mut stale);
+    }
+    pty.write_all(&stale).unwrap();
+    let mut ingest = Ingest::new(IngestConfig::default());
+    ingest.add_link(LinkConfig::new(pty.path().to_string_lossy()));
+    // The sensor answers the start byte, as the firmware does, with lines of its own.
+    assert_eq!(
+        pty.wait_for_start(Duration::from_secs(5)),
+        Some(DEFAULT_START_BYTE)
+    );
+    let mut fresh = Vec::new();
+    for _ in 0..20 {
+        text::encode_line(SensorId(b'm'), Quat::IDENTITY, 2, &mut fresh);
+    }
+    pty.write_all(&fresh).unwrap();
+    let mut ids = Vec::new();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(2) && ids.len() < 18 {
+        for e in ingest.receiver().try_iter() {
+            if let IngestEvent::Sample(s) = e {
+                ids.push(s.sample.sensor.0);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(
+        ids.iter().all(|&id| id == b'm'),
+        "{} stale lines taken",
+        ids.iter().filter(|&&id| id == b'x').count()
+    );
+    // The first two wait for a third to confirm a new sensor id, and are dropped.
+    assert_eq!(ids.len(), 18, "{ids:?}");
+}
