@@ -168,10 +168,10 @@ pub enum RecordError {
         /// The journal.
         journal: PathBuf,
     },
-    /// The writer did not finish within the stop timeout (a stalled disk); it goes on in
+    /// The writer made no progress for the stop timeout (a stalled disk); it goes on in
     /// the background and the journal keeps what it wrote.
     #[error(
-        "the recorder did not finish writing within {seconds} s (is the disk stalled?); the journal {} keeps the take",
+        "the recorder wrote nothing for {seconds} s while finishing the take (is the disk stalled?); the journal {} keeps the take",
         journal.display()
     )]
     StopTimedOut {

@@ -209,8 +209,8 @@ impl Recorder {
         }
     }
 
-    /// Stops (if not yet stopped) and blocks until the BVH is written, at most
-    /// [`RecorderSettings::stop_timeout`].
+    /// Stops (if not yet stopped) and blocks until the BVH is written, giving up when the
+    /// writer makes no progress for [`RecorderSettings::stop_timeout`].
     pub fn finish(mut self) -> Result<TakeSummary, RecordError> {
         self.stop(None);
         self.join(Some(self.stop_timeout))
@@ -234,7 +234,8 @@ impl Recorder {
 
     /// Waits for the writer's final event (at most `timeout`), then for its thread.
     fn join(&mut self, timeout: Option<Duration>) -> Result<TakeSummary, RecordError> {
-        let deadline = timeout.map(|t| Instant::now() + t);
+        let mut deadline = timeout.map(|t| Instant::now() + t);
+        let mut finishing = self.shared.finishing.load(Ordering::Relaxed);
         while self.finished.is_none() {
             let event = match deadline {
                 Some(d) => self
@@ -245,7 +246,12 @@ impl Recorder {
             };
             match event {
                 Ok(e) => self.note(&e),
-                // Timed out: the writer goes on in the background, detached.
+                // A long take's BVH is still being written: wait on while it moves.
+                Err(true) if self.shared.finishing.load(Ordering::Relaxed) != finishing => {
+                    finishing = self.shared.finishing.load(Ordering::Relaxed);
+                    deadline = timeout.map(|t| Instant::now() + t);
+                }
+                // Stalled: the writer goes on in the background, detached.
                 Err(true) => {
                     self.thread = None;
                     return Err(RecordError::StopTimedOut {
@@ -281,6 +287,62 @@ impl Drop for Recorder {
 mod tests {
     use super::*;
     use mocap_core::skeleton::Skeleton;
+
+    /// A recorder whose writer is `writer`, given the shared counters and the event
+    /// sender (the real writer's thread stands in for by a test's own).
+    fn with_writer(
+        stop_timeout: Duration,
+        writer: impl FnOnce(Arc<Shared>, crossbeam_channel::Sender<RecorderEvent>) + Send + 'static,
+    ) -> Recorder {
+        let (tx, _rx) = crossbeam_channel::bounded(4);
+        let (_spare_tx, spare) = crossbeam_channel::bounded(1);
+        let (event_tx, events) = crossbeam_channel::unbounded();
+        let shared = Arc::new(Shared::default());
+        let s = shared.clone();
+        Recorder {
+            batch: Vec::new(),
+            tx,
+            spare,
+            events,
+            shared,
+            thread: Some(std::thread::spawn(move || writer(s, event_tx))),
+            journal: PathBuf::from("take.bvh.journal"),
+            stop_timeout,
+            stopped: false,
+            dropped: 0,
+            finished: None,
+        }
+    }
+
+    #[test]
+    fn a_long_finish_that_moves_is_waited_for_and_a_stalled_one_is_not() {
+        let summary = TakeSummary {
+            bvh: PathBuf::from("take.bvh"),
+            raw: None,
+            frames: 3000,
+            fps: 100.0,
+            dropped_readings: 0,
+        };
+        // Writing the take for 0.6 s, six times the stop timeout, a frame every 2 ms.
+        let done = summary.clone();
+        let moving = with_writer(Duration::from_millis(100), move |shared, events| {
+            for _ in 0..300 {
+                shared.finishing.fetch_add(1, Ordering::Relaxed);
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            let _ = events.send(RecorderEvent::Finished(done));
+        });
+        assert_eq!(moving.finish().unwrap(), summary);
+        // The same wait with nothing moving: given up after the timeout.
+        let stalled = with_writer(Duration::from_millis(100), move |_, events| {
+            std::thread::sleep(Duration::from_millis(600));
+            let _ = events.send(RecorderEvent::Finished(summary));
+        });
+        let started = Instant::now();
+        let err = stalled.finish().unwrap_err();
+        assert!(matches!(err, RecordError::StopTimedOut { .. }), "{err}");
+        assert!(started.elapsed() < Duration::from_millis(500));
+    }
 
     #[test]
     fn a_writer_panic_becomes_a_failure_event_naming_the_journal() {

@@ -48,7 +48,7 @@ pub fn recover(journal: &Path, out: &Path, existing: Existing) -> Result<Recover
             existing: Some(existing),
         }],
     )?;
-    journal_to_take(journal, out, existing, None, &GlbOptions::default())
+    journal_to_take(journal, out, existing, None, &GlbOptions::default(), None)
 }
 
 /// How messages name a take file: "the BVH", or "the glTF file" for a `.glb`.
@@ -68,10 +68,18 @@ pub(crate) fn journal_to_take(
     existing: Existing,
     expected: Option<u64>,
     glb: &GlbOptions,
+    progress: Option<&std::sync::atomic::AtomicU64>,
 ) -> Result<Recovered, RecordError> {
+    let step = || {
+        if let Some(p) = progress {
+            p.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+    };
     let read_err = |e: FormatError| RecordError::read(journal, e);
     let mut counter = JournalReader::open(journal).map_err(read_err)?;
-    while counter.next_frame().map_err(read_err)?.is_some() {}
+    while counter.next_frame().map_err(read_err)?.is_some() {
+        step();
+    }
     let frames = counter.frames_read();
     let tail = counter.tail();
     let layout = counter.layout().clone();
@@ -97,7 +105,10 @@ pub(crate) fn journal_to_take(
         still_recording,
     };
     let poses = (0..frames).map(|i| match reader.next_frame() {
-        Ok(Some(p)) => Ok(p),
+        Ok(Some(p)) => {
+            step();
+            Ok(p)
+        }
         Ok(None) => Err(FormatError::BadRecord {
             index: i,
             message: "the journal changed while it was read".into(),

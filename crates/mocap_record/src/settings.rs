@@ -56,9 +56,11 @@ pub struct RecorderSettings {
     /// Batches ([`Recorder::end_frame`](crate::Recorder::end_frame) calls) that may wait for the writer before new
     /// ones are dropped (and counted). Default 4096 (45 s at 90 frames per second).
     pub queue_capacity: usize,
-    /// How long [`Recorder::finish`](crate::Recorder::finish) and dropping the recorder wait for the writer to
-    /// finish the BVH before they give up ([`RecordError::StopTimedOut`]; the writer goes
-    /// on in the background). Default 60 s.
+    /// How long [`Recorder::finish`](crate::Recorder::finish) and dropping the recorder
+    /// wait for a writer that makes no progress before they give up
+    /// ([`RecordError::StopTimedOut`]; the writer goes on in the background). A long
+    /// take's BVH takes as long as it takes: the wait starts again whenever the writer has
+    /// gone through more frames. Default 60 s.
     pub stop_timeout: Duration,
     /// Root motion: floor contact (default) or the hips held at their rest position.
     pub root_motion: RootMotionSettings,

@@ -45,6 +45,9 @@ pub(crate) struct Shared {
     frames_safe: AtomicU64,
     readings: AtomicU64,
     pub dropped: AtomicU64,
+    /// Frames the finish has gone through (read back from the journal, written to the
+    /// take): while it grows, the writer is not stalled.
+    pub finishing: AtomicU64,
     stopped: AtomicBool,
     /// A stop asked for by the caller (with its end time), seen even when the `Stop`
     /// message could not be queued.
@@ -500,6 +503,7 @@ impl<'a> Writer<'a> {
             self.settings.existing,
             Some(frames),
             &self.settings.glb,
+            Some(&self.shared.finishing),
         )
         .map_err(|e| match e {
             RecordError::Create { error, .. } => RecordError::Finalise {
