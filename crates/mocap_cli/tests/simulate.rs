@@ -194,7 +194,22 @@ fn raw_mode_over_text_is_refused_with_a_reason() {
         ])
         .output()
         .unwrap();
-    assert!(!out.status.success());
+    // A usage error (exit code 2), as for `record --simulate`.
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("text protocol carries only fused"));
+    let out = Command::new(MOCAP)
+        .args([
+            "record",
+            "--simulate",
+            CLIP,
+            "--mode",
+            "raw",
+            "--out",
+            "/nonexistent/x.bvh",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("text protocol carries only fused"));
     let out = Command::new(MOCAP)
         .args(["simulate", "--clip", "/nonexistent.bvh", "--pty"])

@@ -85,6 +85,16 @@ impl LinkError {
             }
             _ if err.description.contains("No such file") => LinkError::NotFound { port },
             _ if err.description.contains("busy") => LinkError::Busy { port },
+            // ENOTTY: a regular file, /dev/null, a device that is no terminal.
+            _ if err.description.contains("typewriter")
+                || err.description.contains("ioctl for device") =>
+            {
+                LinkError::Open {
+                    port,
+                    message: "not a serial port (no terminal device: a file, /dev/null?); `mocap ports` lists the serial ports"
+                        .into(),
+                }
+            }
             _ => LinkError::Open {
                 port,
                 message: err.description,

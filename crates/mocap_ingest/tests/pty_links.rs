@@ -359,6 +359,25 @@ fn a_missing_port_is_named_once_and_other_links_keep_running() {
     assert!(matches!(error, LinkError::NotFound { .. }), "{error:?}");
     assert!(error.to_string().contains("no such port"), "{error}");
     assert!(ingest.remove_link(missing));
+    // A path that is no serial port (the OS says "Not a typewriter") is named so.
+    let file = std::env::temp_dir().join(format!("mocap-not-a-port-{}", std::process::id()));
+    std::fs::write(&file, "").unwrap();
+    let plain = ingest.add_link(LinkConfig::new(file.to_string_lossy()));
+    assert!(wait_until(Duration::from_secs(3), || {
+        drain(&ingest, &mut events);
+        events
+            .iter()
+            .any(|e| matches!(e, LinkEvent::Failed { link, .. } if *link == plain))
+    }));
+    let Some(LinkEvent::Failed { error, .. }) = events
+        .iter()
+        .find(|e| matches!(e, LinkEvent::Failed { link, .. } if *link == plain))
+    else {
+        unreachable!()
+    };
+    assert!(error.to_string().contains("not a serial port"), "{error}");
+    assert!(ingest.remove_link(plain));
+    std::fs::remove_file(&file).unwrap();
     assert_eq!(ingest.stats().len(), 1);
     stop.store(true, Ordering::Relaxed);
     writer.join().unwrap();

@@ -818,8 +818,9 @@ pub fn score(
         hips_height_mean_m: mean(&hips_height),
         horizontal_rms_m: horizontal_rms,
         horizontal_fraction: (truth_path >= MIN_PATH_M).then(|| horizontal_rms / truth_path),
-        truth_path_m: truth_path,
-        take_path_m: take_path,
+        // `+ 0.0`: a sum of no steps is −0.0 in Rust, shown as `-0.00`.
+        truth_path_m: truth_path + 0.0,
+        take_path_m: take_path + 0.0,
         alignment_heading_deg: theta.to_degrees(),
         foot_skate_mps: some_mean(&all_skate),
         foot_skate_relative_mps: some_mean(&all_relative),
@@ -880,7 +881,9 @@ impl TruthScores {
         };
         let lag = match (self.lag_ms, self.lag_segment_mean_deg) {
             (Some(ms), Some(deg)) => format!(
-                "\n  lag {ms:.1} ms behind the motion (segments {deg:.2}° mean with it taken out)"
+                "\n  lag {:.1} ms behind the motion (segments {deg:.2}° mean with it taken out)",
+                // Rounded first, so a lag of −0.04 ms is `0.0`, not `-0.0`.
+                (ms * 10.0).round() / 10.0 + 0.0
             ),
             _ => String::new(),
         };
@@ -995,6 +998,17 @@ mod tests {
         // The take's planted feet move exactly as the truth's do.
         assert_eq!(r.foot_skate_relative_mps, Some(0.0));
         assert_eq!(r.foot_skate_mps, r.truth_skate_mps);
+        // No negative zeros for people: a lag a hair below 0, a path of one frame.
+        let mut shown = r.clone();
+        (shown.lag_ms, shown.lag_segment_mean_deg) = (Some(-0.04), Some(0.5));
+        assert!(
+            shown.summary().contains("lag 0.0 ms"),
+            "{}",
+            shown.summary()
+        );
+        let one = score(&body(), &poses[..1], &poses[..1], 120.0, &chords()).unwrap();
+        assert!(one.truth_path_m.is_sign_positive() && one.take_path_m.is_sign_positive());
+        assert!(!one.summary().contains("-0.0"), "{}", one.summary());
         assert!(r.foot_skate_mps.unwrap() < 0.03, "{:?}", r.foot_skate_mps);
         assert!(
             r.truth_contact_fraction > 0.4,

@@ -38,11 +38,13 @@ pub fn fps(s: &str) -> Result<f64, String> {
 
 /// A positive duration of at most a week, seconds.
 pub fn seconds(s: &str) -> Result<f64, String> {
-    let v = within(s, 0.0, MAX_SECONDS, " seconds")?;
-    if v > 0.0 {
+    let v = number(s)?;
+    if v > 0.0 && v <= MAX_SECONDS {
         Ok(v)
     } else {
-        Err("must be a positive number of seconds".into())
+        Err(format!(
+            "must be more than 0 and at most {MAX_SECONDS} seconds (a week)"
+        ))
     }
 }
 
