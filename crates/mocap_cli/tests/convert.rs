@@ -195,4 +195,24 @@ fn bad_input_is_a_clear_error() {
     let run = mocap(&["convert", "a.bvh", "b.bvh", "--order", "XXY"]);
     assert!(!run.status.success());
     assert!(String::from_utf8_lossy(&run.stderr).contains("not a rotation order"));
+
+    // Options that would do nothing are usage errors, not silently ignored.
+    for (args, option) in [
+        (&["a.bvh", "b.bvh", "--names", "mixamo"][..], "--names"),
+        (&["a.bvh", "b.bvh", "--height", "1.6"][..], "--height"),
+        (&["a.bvh", "b.bvh", "--no-mesh"][..], "--no-mesh"),
+        (
+            &["a.bvh", "b.bvh", "--metres-per-unit", "0.05"][..],
+            "--metres-per-unit",
+        ),
+        (&["a.bvh", "b.glb", "--decimals", "2"][..], "--decimals"),
+    ] {
+        let run = mocap(&[&["convert"][..], args].concat());
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(&format!("{option} does nothing here")),
+            "{args:?}: {stderr}"
+        );
+    }
 }

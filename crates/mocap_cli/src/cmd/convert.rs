@@ -55,20 +55,21 @@ pub struct ConvertArgs {
     /// vrm, blender, unreal or rigged-figure [default: detected from the names].
     #[arg(long)]
     names: Option<NamePreset>,
-    /// Stature of the canonical skeleton, metres.
-    #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
-    height: f32,
+    /// Stature of the canonical skeleton, metres (`--skeleton canonical`) [default: 1.75].
+    #[arg(long, value_parser = crate::cmd::values::stature)]
+    height: Option<f32>,
     /// Digits after the decimal point of the motion's values (BVH only; the skeleton's
-    /// offsets keep at least 6).
-    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u8).range(0..=15))]
-    decimals: u8,
+    /// offsets keep at least 6) [default: 6].
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=15))]
+    decimals: Option<u8>,
     /// Replace the output if it exists (by default an existing file is never overwritten).
     #[arg(long)]
     force: bool,
     /// For a `.glb`: metres per length unit of the written hierarchy (1 for bevy_mocap's
-    /// BVH files and `--skeleton canonical`; about 0.0564 for CMU files with `source`).
-    #[arg(long, default_value_t = 1.0, value_parser = metres_per_unit)]
-    metres_per_unit: f64,
+    /// BVH files and `--skeleton canonical`; about 0.0564 for CMU files with `source`)
+    /// [default: 1].
+    #[arg(long, value_parser = metres_per_unit)]
+    metres_per_unit: Option<f64>,
     /// For a `.glb`: leave the mannequin mesh out (skeleton and animation only).
     #[arg(long)]
     no_mesh: bool,
@@ -93,6 +94,38 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
         )
         .into());
     }
+    // Options that would do nothing here are refused, not ignored.
+    let source = args.skeleton == SkeletonChoice::Source;
+    for (given, option, why) in [
+        (
+            source && args.names.is_some(),
+            "--names",
+            "it maps joints onto --skeleton canonical",
+        ),
+        (
+            source && args.height.is_some(),
+            "--height",
+            "it sizes --skeleton canonical",
+        ),
+        (
+            !glb && args.metres_per_unit.is_some(),
+            "--metres-per-unit",
+            "it scales a .glb output",
+        ),
+        (!glb && args.no_mesh, "--no-mesh", "it is for a .glb output"),
+        (
+            glb && args.decimals.is_some(),
+            "--decimals",
+            "it rounds BVH text; a .glb stores binary floats",
+        ),
+    ] {
+        if given {
+            return Err(crate::cmd::UsageError(format!(
+                "{option} does nothing here: {why}; leave it out"
+            ))
+            .into());
+        }
+    }
     mocap_record::files::check_paths(
         &[("BVH", &args.input)],
         &[mocap_record::files::Output {
@@ -110,7 +143,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
         source.frame_count(),
         source.fps()
     );
-    let decimals = usize::from(args.decimals);
+    let decimals = usize::from(args.decimals.unwrap_or(6));
     let (clip, order) = match args.skeleton {
         SkeletonChoice::Source => {
             let clip = match args.fps {
@@ -123,7 +156,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     };
     let (bytes, note) = if glb {
         let options = GlbOptions {
-            metres_per_unit: args.metres_per_unit,
+            metres_per_unit: args.metres_per_unit.unwrap_or(1.0),
             mesh: !args.no_mesh,
         };
         let bytes = gltf_out::bvh_to_glb(&clip, &options)
@@ -179,7 +212,7 @@ fn canonical(args: &ConvertArgs, source: &Bvh) -> anyhow::Result<Bvh> {
             unmapped.join(", ")
         );
     }
-    let body = Skeleton::humanoid(args.height)?;
+    let body = Skeleton::humanoid(args.height.unwrap_or(1.75))?;
     let mut clip = bvh::retarget(source, map, &body)?;
     if let Some(fps) = args.fps {
         clip = clip.resample(fps)?;
