@@ -76,19 +76,21 @@ pub enum SimMode {
 
 /// Arguments of `mocap record`.
 #[derive(Args, Debug)]
+#[command(group(
+    // Where the take comes from: exactly one (a missing one lists all four).
+    clap::ArgGroup::new("source")
+        .required(true)
+        .args(["ports", "simulate", "slimevr", "vmc"])
+))]
 pub struct RecordArgs {
     /// Serial port of a sensor link (repeat for each link, in the body map's order).
-    #[arg(
-        long = "port",
-        required_unless_present_any = ["simulate", "slimevr", "vmc"],
-        conflicts_with_all = ["simulate", "slimevr", "vmc"]
-    )]
+    #[arg(long = "port")]
     ports: Vec<String>,
     /// Record the simulated suit performing this BVH clip instead of real sensors.
-    #[arg(long, conflicts_with_all = ["slimevr", "vmc"])]
+    #[arg(long)]
     simulate: Option<PathBuf>,
     /// Record SlimeVR trackers (UDP) instead of serial links: calibrated like the suit.
-    #[arg(long, conflicts_with = "vmc")]
+    #[arg(long)]
     slimevr: bool,
     /// UDP port to listen on with --slimevr [default: 6969, where trackers look for a
     /// server].
