@@ -66,6 +66,9 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
+            // An output still being written when the command gives up (a writer that
+            // stalled, detached) will never be its file: no hidden temporary is left.
+            mocap_record::files::remove_temporary_files();
             eprintln!("error: {err:#}");
             if cmd::is_usage_error(&err) {
                 std::process::ExitCode::from(2)

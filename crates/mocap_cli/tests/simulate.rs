@@ -282,7 +282,7 @@ fn link_names_that_are_taken_are_left_alone() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(
-        err.contains(&format!("{dir_s}/link0 already exists and is a file")),
+        err.contains(&format!("{dir_s}/link0: it already exists and is a file")),
         "{err}"
     );
     assert_eq!(
@@ -299,7 +299,8 @@ fn link_names_that_are_taken_are_left_alone() {
 
     // A second simulator on the first one's directory: refused, the first's links stay.
     let links = dir.join("first");
-    let (mut first, names) = cli_run::simulated_links(&links, &["--clip", CLIP, "--duration", "4"]);
+    // It runs until told to stop, however slowly the second one starts.
+    let (mut first, names) = cli_run::simulated_links(&links, &["--clip", CLIP, "--loop"]);
     let before: Vec<_> = names
         .iter()
         .map(|n| std::fs::read_link(n).unwrap())
@@ -325,6 +326,10 @@ fn link_names_that_are_taken_are_left_alone() {
         .map(|n| std::fs::read_link(n).unwrap())
         .collect();
     assert_eq!(before, after);
+    // SAFETY: a plain signal to a child process this test started and still owns.
+    #[allow(unsafe_code, reason = "sending SIGINT needs libc::kill")]
+    let sent = unsafe { libc::kill(first.id() as libc::pid_t, libc::SIGINT) };
+    assert_eq!(sent, 0);
     assert!(first.wait().unwrap().success());
     // A link left behind by a simulator that was killed (its pty gone) is taken over.
     std::fs::create_dir_all(&links).unwrap();
@@ -378,7 +383,8 @@ fn late_links_arrive_jittered_and_binary_samples_keep_their_sensor_clock() {
     drop(ingest);
     assert!(child.wait().unwrap().success());
     // Per sensor: how far each time is from the sensor's clock, against its first
-    // sample's; the spread of that after its first second.
+    // sample's; the spread of that after its first two seconds (the line's slope needs
+    // two finished seconds 1.5 s apart).
     let device =
         |s: &mocap_ingest::ReceivedSample| f64::from(s.sample.device_time_us.unwrap()) * 1e-6;
     let mut sensors: Vec<_> = samples.iter().map(|s| (s.link, s.sample.sensor)).collect();
@@ -397,7 +403,7 @@ fn late_links_arrive_jittered_and_binary_samples_keep_their_sensor_clock() {
         let spread = |time: &dyn Fn(&mocap_ingest::ReceivedSample) -> Instant| {
             let offsets: Vec<f64> = own
                 .iter()
-                .filter(|s| device(s) - device(first) >= 1.0)
+                .filter(|s| device(s) - device(first) >= 2.0)
                 .map(|s| {
                     time(s).duration_since(time(first)).as_secs_f64() - (device(s) - device(first))
                 })

@@ -12,9 +12,10 @@
 //! negative, so the smallest `arrival − device time` over a recent window is the offset
 //! with the link's fastest delivery in it; each sample is placed at its device time plus
 //! that offset. The window is ten blocks of one second of device time, each with its
-//! fastest delivery; a line through them, lowered to lie under all of them, follows the
-//! two clocks' drift (a crystal is within about 100 ppm, a ceramic resonator as on many
-//! Arduino Pro Minis within 0.5 %: 50 ms per 10 s), and a sample's time never runs back.
+//! fastest delivery; a line through them, lowered to lie under all of them (the one still
+//! filling too), follows the two clocks' drift (a crystal is within about 100 ppm, a
+//! ceramic resonator as on many Arduino Pro Minis within 0.5 %: 50 ms per 10 s), and a
+//! sample's time never runs back.
 //! A device clock that goes back or jumps forward (the sensor restarted) starts a new
 //! window; a delivery however late (a link that stalls) does not. What is left is the
 //! sensor's fastest delivery itself, the same for all its samples (a slave's lines take
@@ -136,10 +137,11 @@ impl DeviceClock {
     /// fastest deliveries (the clocks' drift, fast or slow), lowered to lie under every
     /// one of them and under the fastest delivery yet of the block still filling (a
     /// slope from the first few blocks is uncertain by their scatter over seconds: left
-    /// above a delivery seen since, it would place the samples after it late by that). Its slope is the median of the slopes between pairs of blocks at
-    /// least [`MIN_BASELINE`] apart (a block the link stalled in does not tilt it, nor do
-    /// two close blocks' small differences), at most [`MAX_DRIFT`]; the smallest
-    /// delivery seen while no such pair is finished.
+    /// above a delivery seen since, it would place the samples after it late by that).
+    /// Its slope is the median of the slopes between pairs of blocks at least
+    /// [`MIN_BASELINE`] apart (a block the link stalled in does not tilt it, nor do two
+    /// close blocks' small differences), at most [`MAX_DRIFT`]; the smallest delivery
+    /// seen while no such pair is finished.
     fn offset_at(&self, device: f64) -> Option<f64> {
         let finished = self.lows.len().saturating_sub(1);
         let blocks = || self.lows.iter().take(finished);

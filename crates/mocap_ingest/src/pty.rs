@@ -43,11 +43,11 @@ impl PtyLink {
 
     /// Points `link` at this pty, so readers can use a stable name across pty
     /// generations. An existing `link` is replaced (atomically) only if it is a symbolic
-    /// link that leads nowhere (left by a simulator that was killed) or to this pty or
-    /// one of `ours` (the caller's other ptys: a left-over link whose pty number the
-    /// system gave out again); anything else there (a file, a directory, a link to a
-    /// pty still open elsewhere, maybe another simulator's) is an `AlreadyExists` error
-    /// naming it, and is left as it is.
+    /// link to this pty or to one of `ours` (the caller's other ptys: a left-over link
+    /// whose pty number the system gave out again), or to a pty that is gone (left by a
+    /// simulator that was killed); anything else there (a file, a directory, a link to
+    /// a pty that is open, maybe another simulator's, or to anything else) is an
+    /// `AlreadyExists` error saying what it is, and is left as it is.
     pub fn symlink_at(&self, link: &Path, ours: &[&Path]) -> io::Result<()> {
         if let Ok(m) = std::fs::symlink_metadata(link) {
             let target = m
@@ -55,21 +55,26 @@ impl PtyLink {
                 .is_symlink()
                 .then(|| std::fs::read_link(link).ok())
                 .flatten();
-            let replaceable = target.as_deref().is_some_and(|t| {
-                std::fs::metadata(link).is_err() || t == self.path || ours.contains(&t)
-            });
+            let is_pty = |t: &Path| t.starts_with("/dev/pts");
+            let exists = std::fs::metadata(link).is_ok();
+            let replaceable = target
+                .as_deref()
+                .is_some_and(|t| t == self.path || ours.contains(&t) || (is_pty(t) && !exists));
             if !replaceable {
-                let what = match target {
-                    Some(t) => format!("is a link to {}, which is open", t.display()),
+                let what = match &target {
+                    Some(t) if is_pty(t) => format!(
+                        "links to {}, which is open (another simulator's link?)",
+                        t.display()
+                    ),
+                    Some(t) if exists => format!("links to {}", t.display()),
+                    Some(t) => format!("links to {}, which does not exist", t.display()),
                     None if m.is_dir() => "is a directory".to_owned(),
-                    None => "is a file".to_owned(),
+                    None if m.is_file() => "is a file".to_owned(),
+                    None => "is a device, pipe or socket".to_owned(),
                 };
                 return Err(io::Error::new(
                     io::ErrorKind::AlreadyExists,
-                    format!(
-                        "{} already exists and {what} (another simulator's link?): remove it or choose another directory",
-                        link.display()
-                    ),
+                    format!("it already exists and {what}: remove it or choose another directory"),
                 ));
             }
         }

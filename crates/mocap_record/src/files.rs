@@ -13,9 +13,11 @@
 //!   file it replaces, renames it into place and syncs the directory. Without permission to
 //!   replace, the rename is a hard link that fails if the target appeared meanwhile, so
 //!   even a file created during a long take is not overwritten.
-//! - **Devices, pipes and terminals are written in place.** An existing output that is not
-//!   a regular file (`/dev/null`, a fifo, a terminal) is opened and written as it is, never
-//!   renamed over: `--force` onto `/dev/null` must not replace the device with a file.
+//! - **Pipes, terminals and character devices are written in place.** An existing output
+//!   that is one (`/dev/null`, `/dev/stdout`, a fifo, a terminal) is opened and written as
+//!   it is, never renamed over: `--force` onto `/dev/null` must not replace the device
+//!   with a file. Such an output is not atomic: a take that fails half-way has sent half
+//!   of itself down the pipe. A block device (a disk) or a directory is refused.
 
 use std::fs::{File, OpenOptions};
 use std::io::{self, Write};
@@ -282,7 +284,14 @@ impl AtomicFile {
                     "the path names a directory",
                 ));
             }
-            // A device, pipe or terminal: written in place.
+            #[cfg(unix)]
+            if std::os::unix::fs::FileTypeExt::is_block_device(&m.file_type()) {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    "the path names a block device (a disk): a take is written to a file, a pipe or a terminal",
+                ));
+            }
+            // A pipe, terminal or character device: written in place.
             let file = OpenOptions::new().write(true).open(target)?;
             return Ok(AtomicFile {
                 target: target.to_owned(),
@@ -334,7 +343,8 @@ impl AtomicFile {
         ))
     }
 
-    /// Removes the temporary file, leaving the target as it was; says if it could not.
+    /// Removes the temporary file, leaving the target as it was; says if it could not. An
+    /// output written in place keeps what was written to it.
     pub fn discard(mut self) -> io::Result<()> {
         self.file = None;
         if self.in_place {
@@ -350,13 +360,15 @@ impl AtomicFile {
         self.file.as_mut().expect("the file is open until commit")
     }
 
-    /// The temporary file's path.
+    /// The temporary file's path (the target itself for an output written in place: a
+    /// pipe, terminal or character device, which must not be removed).
     pub fn temp_path(&self) -> &Path {
         &self.temp
     }
 
     /// Syncs the data, moves the file into place (see the module docs) and syncs the
-    /// directory. On failure the temporary file is removed and the target left as it was.
+    /// directory. On failure the temporary file is removed and the target left as it was
+    /// (an output written in place is only flushed).
     pub fn commit(mut self) -> io::Result<()> {
         let mut file = self.file.take().expect("committed once");
         if self.in_place {
@@ -563,6 +575,34 @@ mod tests {
         } else {
             assert!(std::env::var_os("CI").is_none(), "mkfifo is missing");
             eprintln!("SKIPPED: the fifo half (no mkfifo here)");
+        }
+        // A block device (a disk) is refused, whatever --force says: one of the machine's,
+        // else one made here (a loop device's numbers; needs the right to make devices).
+        let made = d.join("disk");
+        let disk = ["/dev/loop0", "/dev/sda", "/dev/vda", "/dev/nvme0n1"]
+            .into_iter()
+            .map(PathBuf::from)
+            .find(|p| std::fs::metadata(p).is_ok_and(|m| m.file_type().is_block_device()))
+            .or_else(|| {
+                let ok = std::process::Command::new("mknod")
+                    .arg(&made)
+                    .args(["b", "7", "0"])
+                    .status()
+                    .is_ok_and(|s| s.success());
+                ok.then(|| made.clone())
+            });
+        if let Some(disk) = disk {
+            let e = AtomicFile::create(&disk, Existing::Replace).err().unwrap();
+            assert!(e.to_string().contains("block device"), "{e}");
+            assert!(
+                std::fs::metadata(&disk)
+                    .unwrap()
+                    .file_type()
+                    .is_block_device()
+            );
+        } else {
+            assert!(std::env::var_os("CI").is_none(), "no block device to try");
+            eprintln!("SKIPPED: the block-device half (none here, and none can be made)");
         }
         // A directory is refused, not written.
         let e = AtomicFile::create(&d, Existing::Replace).err().unwrap();

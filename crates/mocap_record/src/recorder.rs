@@ -217,8 +217,9 @@ impl Recorder {
     }
 
     /// [`Recorder::finish`] for a recorder its owner cannot give up (one held in a
-    /// component that is being despawned): stops, blocks until the BVH is written (at
-    /// most [`RecorderSettings::stop_timeout`]) and returns the outcome; a second call
+    /// component that is being despawned): stops, blocks until the BVH is written (giving
+    /// up after [`RecorderSettings::stop_timeout`] without progress) and returns the
+    /// outcome; a second call
     /// returns the same outcome at once.
     pub fn finish_in_place(&mut self) -> Result<TakeSummary, RecordError> {
         self.stop(None);
@@ -232,32 +233,38 @@ impl Recorder {
         self.join(None)
     }
 
-    /// Waits for the writer's final event (at most `timeout`), then for its thread.
+    /// Waits for the writer's final event (giving up when it has not moved for `timeout`),
+    /// then for its thread.
     fn join(&mut self, timeout: Option<Duration>) -> Result<TakeSummary, RecordError> {
+        // The writer is looked at ten times per timeout: while it goes through frames
+        // (a long take's BVH being written) the wait starts again, so it gives up about
+        // `timeout` after the writer last moved.
         let mut deadline = timeout.map(|t| Instant::now() + t);
+        let look = timeout.map(|t| (t / 10).max(Duration::from_millis(1)));
         let mut finishing = self.shared.finishing.load(Ordering::Relaxed);
         while self.finished.is_none() {
-            let event = match deadline {
-                Some(d) => self
+            let event = match (deadline, look) {
+                (Some(d), Some(look)) => self
                     .events
-                    .recv_timeout(d.saturating_duration_since(Instant::now()))
+                    .recv_timeout(d.saturating_duration_since(Instant::now()).min(look))
                     .map_err(|e| e.is_timeout()),
-                None => self.events.recv().map_err(|_| false),
+                _ => self.events.recv().map_err(|_| false),
             };
             match event {
                 Ok(e) => self.note(&e),
-                // A long take's BVH is still being written: wait on while it moves.
-                Err(true) if self.shared.finishing.load(Ordering::Relaxed) != finishing => {
-                    finishing = self.shared.finishing.load(Ordering::Relaxed);
-                    deadline = timeout.map(|t| Instant::now() + t);
-                }
-                // Stalled: the writer goes on in the background, detached.
                 Err(true) => {
-                    self.thread = None;
-                    return Err(RecordError::StopTimedOut {
-                        seconds: timeout.unwrap_or_default().as_secs_f64(),
-                        journal: self.journal.clone(),
-                    });
+                    let now = self.shared.finishing.load(Ordering::Relaxed);
+                    if now != finishing {
+                        finishing = now;
+                        deadline = timeout.map(|t| Instant::now() + t);
+                    } else if deadline.is_some_and(|d| Instant::now() >= d) {
+                        // Stalled: the writer goes on in the background, detached.
+                        self.thread = None;
+                        return Err(RecordError::StopTimedOut {
+                            seconds: timeout.unwrap_or_default().as_secs_f64(),
+                            journal: self.journal.clone(),
+                        });
+                    }
                 }
                 // The writer ended without a final event.
                 Err(false) => break,
@@ -273,8 +280,8 @@ impl Recorder {
 }
 
 impl Drop for Recorder {
-    /// Stops the take and waits for the BVH to be written, at most
-    /// [`RecorderSettings::stop_timeout`].
+    /// Stops the take and waits for the BVH to be written, giving up when the writer
+    /// makes no progress for [`RecorderSettings::stop_timeout`].
     fn drop(&mut self) {
         self.stop(None);
         if self.thread.is_some() {
@@ -323,10 +330,10 @@ mod tests {
             fps: 100.0,
             dropped_readings: 0,
         };
-        // Writing the take for 0.6 s, six times the stop timeout, a frame every 2 ms.
+        // Writing the take for 1.5 s, five times the stop timeout, a frame every 2 ms.
         let done = summary.clone();
-        let moving = with_writer(Duration::from_millis(100), move |shared, events| {
-            for _ in 0..300 {
+        let moving = with_writer(Duration::from_millis(300), move |shared, events| {
+            for _ in 0..750 {
                 shared.finishing.fetch_add(1, Ordering::Relaxed);
                 std::thread::sleep(Duration::from_millis(2));
             }
@@ -334,14 +341,14 @@ mod tests {
         });
         assert_eq!(moving.finish().unwrap(), summary);
         // The same wait with nothing moving: given up after the timeout.
-        let stalled = with_writer(Duration::from_millis(100), move |_, events| {
-            std::thread::sleep(Duration::from_millis(600));
+        let stalled = with_writer(Duration::from_millis(300), move |_, events| {
+            std::thread::sleep(Duration::from_millis(2000));
             let _ = events.send(RecorderEvent::Finished(summary));
         });
         let started = Instant::now();
         let err = stalled.finish().unwrap_err();
         assert!(matches!(err, RecordError::StopTimedOut { .. }), "{err}");
-        assert!(started.elapsed() < Duration::from_millis(500));
+        assert!(started.elapsed() < Duration::from_millis(1500));
     }
 
     #[test]

@@ -491,7 +491,11 @@ impl<'a> Writer<'a> {
                 return Err(self.write_error(&path, e));
             }
         }
+        // Each step of the finish counts as progress, as does every frame it goes
+        // through (the syncs of a long take can take a while on a slow disk).
+        self.shared.finishing.fetch_add(1, Ordering::Relaxed);
         self.flush(true)?;
+        self.shared.finishing.fetch_add(1, Ordering::Relaxed);
         if frames == 0 {
             return Err(RecordError::Empty {
                 take_start: self.settings.take_start,

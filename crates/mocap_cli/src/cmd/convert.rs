@@ -13,8 +13,9 @@
 //!   (`mocap_record::gltf_out`) after the options above: nodes named as the joints,
 //!   rest offsets times `--metres-per-unit`, one animation; with the mannequin mesh when
 //!   the hierarchy is canonical (`--skeleton canonical`), unless `--no-mesh`. `--order`
-//!   is refused for a `.glb` (it stores quaternions, not Euler angles) and `--decimals`
-//!   does not apply.
+//!   and `--decimals` are refused for a `.glb` (it stores quaternions as binary floats),
+//!   as are options that would do nothing elsewhere (`--names` and `--height` without
+//!   `--skeleton canonical`, `--metres-per-unit` and `--no-mesh` for a BVH).
 
 use std::path::PathBuf;
 

@@ -123,7 +123,9 @@ pub struct RecordArgs {
     #[arg(long, default_value_t = mocap_record::DEFAULT_FPS, value_parser = crate::cmd::values::fps)]
     fps: f64,
     /// Length of the take, seconds (default: until Ctrl-C; simulated: the clip's length,
-    /// or until Ctrl-C with --loop).
+    /// or until Ctrl-C with --loop). It counts from the take's first frame: waiting for
+    /// sensors, trackers or a VMC sender to appear and calibrating come before it (Ctrl-C
+    /// ends a wait).
     #[arg(long, value_parser = crate::cmd::values::seconds)]
     duration: Option<f64>,
     /// With --simulate: the clip repeats after the calibration prelude, each repeat
@@ -302,6 +304,12 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
         return Err(crate::cmd::UsageError(
             "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"
                 .into(),
+        )
+        .into());
+    }
+    if args.no_mesh && !mocap_record::gltf_out::is_glb_path(&args.out) {
+        return Err(crate::cmd::UsageError(
+            "--no-mesh does nothing here: it is for a .glb take; leave it out".into(),
         )
         .into());
     }

@@ -55,7 +55,8 @@ pub enum ModeArg {
 /// pseudo-terminals: the next terminal opened reuses a pty's number, and a stale name
 /// would lead a reader into someone else's terminal. The directory goes too if the
 /// simulator made it and it is left empty. A name that is already taken is never
-/// replaced, unless it is a link left over by a simulator ([`PtyLink::symlink_at`]).
+/// replaced, unless it is a link to a pty that is gone or is the simulator's own
+/// ([`PtyLink::symlink_at`]).
 struct LinkNames {
     links: Vec<(PathBuf, PathBuf)>,
     made_dir: Option<PathBuf>,
@@ -351,6 +352,12 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             late.deliver(t0.elapsed().as_secs_f64(), |i, chunk| {
                 write_link(&mut links[i], &mut written[i], chunk);
             });
+            // A reader that went away: what it was still owed is not its successor's.
+            for (i, link) in links.iter().enumerate() {
+                if !link.streaming {
+                    late.forget(i);
+                }
+            }
         }
         let wake = pacer
             .clock_start()
