@@ -71,7 +71,7 @@ pub enum GlbError {
     #[error("metres per unit must be a positive finite number, got {0}")]
     BadScale(f64),
     /// A length or time does not fit a 32-bit float (glTF's number type).
-    #[error("{what} is too large for a glTF file ({value})")]
+    #[error("{what} is too large for a glTF file ({value:e}; its 32-bit floats end at 3.4e38)")]
     OutOfRange {
         /// What it is (`"joint `Hips` offset"`).
         what: String,

@@ -49,6 +49,12 @@ pub fn run(args: EvalBroadArgs) -> anyhow::Result<()> {
             }
         }
     };
+    if !args.dir.is_dir() {
+        bail!(
+            "{} is not a directory (does it exist?): give the directory that holds the BROAD `.mat` trials",
+            args.dir.display()
+        );
+    }
     let files = trial_files(&args.dir)?;
     if files.is_empty() {
         bail!("no .mat files in {}", args.dir.display());

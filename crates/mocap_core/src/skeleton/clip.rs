@@ -23,7 +23,9 @@ pub enum ClipError {
     #[error("resampling would make {0} frames, more than the limit of {MAX_FRAMES}")]
     TooManyFrames(f64),
     /// A pose holds a NaN or infinite rotation or root position.
-    #[error("pose {0} holds a non-finite rotation or root position")]
+    #[error(
+        "pose {0} holds a rotation or root position that is not a finite number (NaN, infinite, or beyond the ±3.4e38 of single precision)"
+    )]
     NonFinite(usize),
 }
 
