@@ -80,7 +80,8 @@
 //!   clip at `t − τ`, the mean direction error over the scored set being the measure
 //!   ([`take_lag`]: searched over [`LAG_SEARCH_MS`], frames in the take's first
 //!   [`LAG_WINDOW_S`] seconds, at least [`LAG_SEARCH_MS`]'s reach from either end of a
-//!   clip that does not loop; `null` for a take too short for that). Positive: the take
+//!   clip that does not loop; `null` for a take too short for that, and for a motion too
+//!   still to show a lag, [`LAG_MIN_RISE`]). Positive: the take
 //!   lags. `lag_segment_mean_deg` is that error at `τ`, against `segment_mean_deg` at 0
 //!   over all frames: what lag costs. It is the algorithmic delay (smoothing, filters,
 //!   the recorder's sampling), not the wire's or the operating system's: the simulated
@@ -107,6 +108,13 @@ pub const CONTACT_FLOOR_M: f32 = 0.10;
 pub const CONTACT_SPEED_MPS: f32 = 0.2;
 /// The lags `lag_ms` is searched over, milliseconds (from, to).
 pub const LAG_SEARCH_MS: (f64, f64) = (-100.0, 200.0);
+/// How far either side of the best lag the take is shifted to see if the motion resolves
+/// a lag at all, seconds.
+pub const LAG_PROBE_S: f64 = 0.02;
+/// … and by how much (a fraction) the error must rise there at least: moving clips rise
+/// by 14–250 % (CMU dance, synthetic walks, kneel and jump, fused and raw), an actor
+/// standing quietly by under 2 %, where the best shift is noise.
+pub const LAG_MIN_RISE: f64 = 0.05;
 /// `lag_ms` is measured over at most this many seconds from the take's start.
 pub const LAG_WINDOW_S: f64 = 60.0;
 /// A truth hips path shorter than this has no `horizontal_fraction`, metres.
@@ -354,7 +362,9 @@ pub struct TakeLag {
 /// [`LAG_WINDOW_S`] seconds (frames whose shifted time could leave a clip that does not
 /// loop are left out). Searched every 10 ms, then every 1 ms about the best, then
 /// interpolated by a parabola through the best and its neighbours. `None` when no frame
-/// qualifies or nothing can be scored.
+/// qualifies, nothing can be scored, or the motion does not resolve a lag (shifting the
+/// take [`LAG_PROBE_S`] either way raises its error by less than [`LAG_MIN_RISE`]: a
+/// still actor).
 pub fn take_lag(
     skeleton: &Skeleton,
     take: &[Pose],
@@ -426,6 +436,12 @@ pub fn take_lag(
     } else {
         fine
     };
+    // Only a motion that resolves a lag has one: shifted by LAG_PROBE_S either way, the
+    // take must be clearly worse.
+    let rise = |d: f64| error((fine + d).clamp(from, to)) / e0 - 1.0;
+    if !(rise(-LAG_PROBE_S).max(rise(LAG_PROBE_S)) >= LAG_MIN_RISE) {
+        return None;
+    }
     Some(TakeLag {
         lag_s,
         mean_deg: error(lag_s),
@@ -971,10 +987,33 @@ mod tests {
             );
             assert!(lag.mean_deg < 0.05, "{lag:?}");
         }
-        // A take that does not follow the clip at all still gets a lag, with its error.
+        // A take that does not follow the clip at all has no lag: no shift makes it
+        // clearly better than the shifts beside it.
         let still = vec![clip.sample(0.0); n];
-        let lag = take_lag(&body(), &still, &clip, fps, false, &chords()).unwrap();
-        assert!(lag.mean_deg > 1.0, "{lag:?}");
+        assert_eq!(
+            take_lag(&body(), &still, &clip, fps, false, &chords()),
+            None
+        );
+        // Nor has a quiet stand, however well it is followed: with 0.3° of noise on a
+        // body standing still, the best shift is the noise's.
+        let stand = synthetic::stand(&body(), 10.0).unwrap().clip;
+        let mut rng = mocap_core::sim::SimRng::new(7);
+        let noisy: Vec<Pose> = (0..1000)
+            .map(|k| {
+                let mut p = stand.sample(k as f64 / fps);
+                for j in Joint::ALL {
+                    let axis = Vec3::new(rng.unit() as f32 - 0.5, rng.unit() as f32 - 0.5, 0.3)
+                        .normalize();
+                    let q = Quat::from_axis_angle(axis, 0.3f32.to_radians()) * p.rotation(j);
+                    p.set_rotation(j, q);
+                }
+                p
+            })
+            .collect();
+        assert_eq!(
+            take_lag(&body(), &noisy, &stand, fps, false, &chords()),
+            None
+        );
         // Too short to measure: every frame is within the search's reach of the start.
         assert_eq!(
             take_lag(&body(), &shifted(0.0)[..20], &clip, fps, false, &chords()),
