@@ -439,7 +439,8 @@ pub fn take_lag(
     // Only a motion that resolves a lag has one: shifted by LAG_PROBE_S either way, the
     // take must be clearly worse.
     let rise = |d: f64| error((fine + d).clamp(from, to)) / e0 - 1.0;
-    if !(rise(-LAG_PROBE_S).max(rise(LAG_PROBE_S)) >= LAG_MIN_RISE) {
+    let resolved = rise(-LAG_PROBE_S).max(rise(LAG_PROBE_S));
+    if resolved.is_nan() || resolved < LAG_MIN_RISE {
         return None;
     }
     Some(TakeLag {
