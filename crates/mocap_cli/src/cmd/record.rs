@@ -688,6 +688,7 @@ fn simulate(
             && let Some(outcome) = recorder_events(r, &mut display)?
         {
             display.finish();
+            note_refused(decode_errors);
             return Ok(outcome);
         }
         let line = status_line(
@@ -710,7 +711,18 @@ fn simulate(
             break;
         }
     }
+    note_refused(decode_errors);
     finish(session, &mut display)
+}
+
+/// After a simulated take: the progress line's "dropped" on a suit without link faults
+/// are the plausibility gates' refusals; say so.
+fn note_refused(decode_errors: u64) {
+    if decode_errors > 0 {
+        eprintln!(
+            "note: the plausibility gates refused {decode_errors} readings (the suit has no link faults: the clip's hardest jerks; docs/PROTOCOL.md)"
+        );
+    }
 }
 
 /// Batches `--fast` lets wait for the writer before it pauses the simulation.
