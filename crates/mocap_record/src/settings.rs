@@ -15,7 +15,7 @@ use mocap_core::glam::Quat;
 use mocap_core::sample::DecodedSample;
 use mocap_core::skeleton::Skeleton;
 use mocap_core::solve::{Calibration, HeadingSettings, RootMotionSettings, SensorKey};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// How a take is recorded.
@@ -152,10 +152,11 @@ impl RecorderSettings {
         // An existing journal is never replaced (the writer refuses it too): said now,
         // before anyone calibrates.
         if std::fs::symlink_metadata(&journal).is_ok() {
+            let reason = existing_journal(&journal);
             return Err(RecordError::Paths(crate::files::PathError::Unusable {
                 role: "the journal".to_owned(),
                 path: journal,
-                reason: crate::writer::UNFINISHED_JOURNAL.to_owned(),
+                reason,
             }));
         }
         Ok(())
@@ -249,4 +250,29 @@ pub struct Progress {
     pub dropped_readings: u64,
     /// Whether the writer has stopped (finished or failed).
     pub stopped: bool,
+}
+
+/// What is at an existing journal path, said so the user knows what to do: a recording
+/// writing it now, an unfinished take's journal, or something else (never replaced).
+fn existing_journal(path: &Path) -> String {
+    use std::io::Read;
+    let Ok(mut file) = std::fs::File::open(path) else {
+        return crate::writer::UNFINISHED_JOURNAL.to_owned();
+    };
+    if matches!(
+        file.try_lock_shared(),
+        Err(std::fs::TryLockError::WouldBlock)
+    ) {
+        return "a recording is writing this journal now: give this take another --out (or --journal)"
+            .to_owned();
+    }
+    let magic = crate::journal::JOURNAL_MAGIC.as_bytes();
+    let mut head = vec![0u8; magic.len()];
+    let is_journal = file.read_exact(&mut head).is_ok() && head == magic;
+    if is_journal {
+        crate::writer::UNFINISHED_JOURNAL.to_owned()
+    } else {
+        "a file that is not a journal is already there (it is never replaced): choose another --out or --journal"
+            .to_owned()
+    }
 }

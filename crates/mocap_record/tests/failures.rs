@@ -364,3 +364,30 @@ fn finish_and_drop_give_up_after_the_stop_timeout_on_a_stalled_writer() {
     drain_fifo(&raw).join().unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// An existing journal path is never replaced, and the refusal says what is there: an
+/// unfinished take's journal (recover it), or a file that is no journal at all.
+#[test]
+fn an_existing_journal_path_is_refused_with_what_is_there() {
+    let dir = temp_dir("existing_journal");
+    let s = settings(&dir.join("take.bvh"));
+    let journal = s.journal_path();
+    std::fs::write(&journal, "my notes, not a journal\n").unwrap();
+    let err = s.check_paths(&[], &[]).unwrap_err().to_string();
+    assert!(
+        err.contains("a file that is not a journal is already there"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&journal).unwrap(),
+        "my notes, not a journal\n"
+    );
+    std::fs::write(
+        &journal,
+        format!("{}\nv1\n", mocap_record::journal::JOURNAL_MAGIC),
+    )
+    .unwrap();
+    let err = s.check_paths(&[], &[]).unwrap_err().to_string();
+    assert!(err.contains("recover it with `mocap recover`"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
