@@ -475,7 +475,9 @@ fn panels(
                                     color,
                                     format!(
                                         "{:+.1}°{}{}",
-                                        c.angle.to_degrees(),
+                                        // Rounded first: a hair below 0 shows as +0.0,
+                                        // not -0.0.
+                                        (c.angle.to_degrees() * 10.0).round() / 10.0 + 0.0,
                                         if c.at_rest { " ·" } else { "" },
                                         if c.reanchoring { " 🔄" } else { "" }
                                     ),
