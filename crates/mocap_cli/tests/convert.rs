@@ -216,3 +216,29 @@ fn bad_input_is_a_clear_error() {
         );
     }
 }
+
+/// `-` (or `/dev/stdout`) as the output: the clip is all that goes down the pipe, and
+/// what convert says goes to stderr; an independent reader takes the bytes as the clip.
+#[test]
+fn a_clip_written_to_stdout_is_all_the_pipe_gets() {
+    let stand = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/clips/synthetic/stand.bvh"
+    );
+    let source = read(Path::new(stand));
+    for output in [&["-"][..], &["/dev/stdout", "--force"][..]] {
+        let run = mocap(&[&["convert", stand][..], output].concat());
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{output:?}: {stderr}");
+        assert!(
+            stderr.contains("read ") && stderr.contains("wrote "),
+            "{stderr}"
+        );
+        let clip = Bvh::parse(&run.stdout).unwrap_or_else(|e| {
+            panic!("{output:?}: {e}: {}", String::from_utf8_lossy(&run.stdout))
+        });
+        assert_eq!(clip.frame_count(), source.frame_count());
+        assert_eq!(clip.joints().len(), source.joints().len());
+    }
+    assert!(!Path::new("-").exists(), "a file named `-` was written");
+}

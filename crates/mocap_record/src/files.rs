@@ -13,6 +13,9 @@
 //!   file it replaces, renames it into place and syncs the directory. Without permission to
 //!   replace, the rename is a hard link that fails if the target appeared meanwhile, so
 //!   even a file created during a long take is not overwritten.
+//! - **A symbolic link to a file is written through:** the file it names is replaced
+//!   (atomically, as above) and the link stays, so `--force` onto `/dev/stdout` of a
+//!   command whose output goes to a file never replaces `/dev/stdout` itself.
 //! - **Pipes, terminals and character devices are written in place.** An existing output
 //!   that is one (`/dev/null`, `/dev/stdout`, a fifo, a terminal) is opened and written as
 //!   it is, never renamed over: `--force` onto `/dev/null` must not replace the device
@@ -274,6 +277,19 @@ impl AtomicFile {
         if existing == Existing::Refuse && std::fs::symlink_metadata(target).is_ok() {
             return Err(already_exists());
         }
+        // A symbolic link to a file is written through: the file it names is replaced,
+        // the link stays (`/dev/stdout` of a command whose output goes to a file is such a
+        // link; replacing the link itself put a regular file in /dev).
+        let resolved;
+        let target = if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink())
+            && std::fs::metadata(target).is_ok_and(|m| m.is_file())
+        {
+            resolved = std::fs::canonicalize(target)?;
+            resolved.as_path()
+        } else {
+            target
+        };
+        let name = target.file_name().unwrap_or(name);
         let replaced = std::fs::metadata(target).ok();
         if let Some(m) = &replaced
             && !m.is_file()
@@ -530,6 +546,39 @@ mod tests {
             )
             .is_ok()
         );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_link_to_a_file_is_written_through_and_stays_a_link() {
+        let d = std::env::temp_dir().join(format!("mocap-through-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(d.join("takes")).unwrap();
+        let file = d.join("takes/real.bvh");
+        std::fs::write(&file, b"old").unwrap();
+        let link = d.join("take.bvh");
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        write_atomically(&link, Existing::Replace, b"new").unwrap();
+        assert!(
+            std::fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(std::fs::read(&file).unwrap(), b"new");
+        // No temporary file left beside either.
+        for dir in [&d, &d.join("takes")] {
+            let left: Vec<_> = std::fs::read_dir(dir)
+                .unwrap()
+                .filter_map(Result::ok)
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+                .collect();
+            assert!(left.is_empty(), "{left:?}");
+        }
+        // Without permission it is refused, and nothing changes.
+        assert!(write_atomically(&link, Existing::Refuse, b"newer").is_err());
+        assert_eq!(std::fs::read(&file).unwrap(), b"new");
         std::fs::remove_dir_all(&d).unwrap();
     }
 

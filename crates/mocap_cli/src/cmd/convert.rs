@@ -84,9 +84,24 @@ fn metres_per_unit(s: &str) -> Result<f64, String> {
 }
 
 /// Runs `mocap convert`.
-pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
+pub fn run(mut args: ConvertArgs) -> anyhow::Result<()> {
     crate::cmd::end_cleanly_on_interrupt();
-    let existing = crate::cmd::existing(args.force);
+    // `-` is stdout: the clip goes there, written in place, and what would be said on
+    // stdout goes to stderr (as it does when the output is stdout by another name,
+    // `/dev/stdout`), so the clip is all a pipe receives.
+    let dash = args.output.as_os_str() == "-";
+    if dash {
+        args.output = PathBuf::from("/dev/stdout");
+    }
+    let to_stdout = dash || is_stdout(&args.output);
+    let info = |line: std::fmt::Arguments<'_>| {
+        if to_stdout {
+            eprintln!("{line}");
+        } else {
+            outln!("{line}");
+        }
+    };
+    let existing = crate::cmd::existing(args.force || dash);
     let glb = mocap_record::gltf_out::is_glb_path(&args.output);
     if glb && args.order.is_some() {
         return Err(crate::cmd::UsageError(
@@ -138,12 +153,12 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     let input = args.input.display();
     let bytes = std::fs::read(&args.input).with_context(|| format!("cannot read {input}"))?;
     let source = Bvh::parse(&bytes).with_context(|| format!("{input} is not a valid BVH file"))?;
-    outln!(
+    info(format_args!(
         "read {input}: {} joints, {} frames at {:.3} fps",
         source.joints().len(),
         source.frame_count(),
         source.fps()
-    );
+    ));
     let decimals = usize::from(args.decimals.unwrap_or(6));
     let (clip, order) = match args.skeleton {
         SkeletonChoice::Source => {
@@ -153,7 +168,7 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
             };
             (clip, args.order)
         }
-        SkeletonChoice::Canonical => (canonical(&args, &source)?, None),
+        SkeletonChoice::Canonical => (canonical(&args, &source, &info)?, None),
     };
     let (bytes, note) = if glb {
         let options = GlbOptions {
@@ -175,18 +190,40 @@ pub fn run(args: ConvertArgs) -> anyhow::Result<()> {
     };
     mocap_record::files::write_atomically(&args.output, existing, &bytes)
         .with_context(|| format!("cannot write {}", args.output.display()))?;
-    outln!(
+    info(format_args!(
         "wrote {}: {} joints, {} frames at {:.3} fps{note}",
         args.output.display(),
         clip.joints().len(),
         clip.frame_count(),
         clip.fps()
-    );
+    ));
     Ok(())
 }
 
+/// Whether `path` is this process's stdout (the same file as `/dev/stdout`).
+fn is_stdout(path: &std::path::Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        let id = |m: std::fs::Metadata| (m.dev(), m.ino());
+        match (std::fs::metadata(path), std::fs::metadata("/dev/stdout")) {
+            (Ok(a), Ok(b)) => id(a) == id(b),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = path;
+        false
+    }
+}
+
 /// Retargets (and resamples) onto the canonical skeleton.
-fn canonical(args: &ConvertArgs, source: &Bvh) -> anyhow::Result<Bvh> {
+fn canonical(
+    args: &ConvertArgs,
+    source: &Bvh,
+    info: &dyn Fn(std::fmt::Arguments<'_>),
+) -> anyhow::Result<Bvh> {
     let preset = match args.names {
         Some(p) => p,
         None => NamePreset::detect(source).ok_or_else(|| {
@@ -202,11 +239,11 @@ fn canonical(args: &ConvertArgs, source: &Bvh) -> anyhow::Result<Bvh> {
         .filter(|j| map.get(**j).is_none())
         .map(|j| j.name())
         .collect();
-    outln!(
+    info(format_args!(
         "joint names: {preset}, {} of {} canonical joints found",
         map.mapped_count(),
         Joint::COUNT
-    );
+    ));
     if !unmapped.is_empty() {
         eprintln!(
             "warning: no source joint for {} (they follow their parents)",
