@@ -281,13 +281,21 @@ impl AtomicFile {
         // the link stays (`/dev/stdout` of a command whose output goes to a file is such a
         // link; replacing the link itself put a regular file in /dev).
         let resolved;
-        let target = if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink())
-            && std::fs::metadata(target).is_ok_and(|m| m.is_file())
-        {
-            resolved = std::fs::canonicalize(target)?;
-            resolved.as_path()
-        } else {
-            target
+        let is_link = std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink());
+        let target = match std::fs::metadata(target) {
+            Ok(m) if is_link && m.is_file() => {
+                resolved = std::fs::canonicalize(target)?;
+                resolved.as_path()
+            }
+            // A link that leads nowhere (`/dev/stdout` of a command whose stdout is
+            // closed) is not replaced either: there is no file to write.
+            Err(_) if is_link => {
+                return Err(io::Error::new(
+                    io::ErrorKind::NotFound,
+                    "the path is a symbolic link that leads nowhere",
+                ));
+            }
+            _ => target,
         };
         let name = target.file_name().unwrap_or(name);
         let replaced = std::fs::metadata(target).ok();
@@ -579,6 +587,17 @@ mod tests {
         // Without permission it is refused, and nothing changes.
         assert!(write_atomically(&link, Existing::Refuse, b"newer").is_err());
         assert_eq!(std::fs::read(&file).unwrap(), b"new");
+        // A link that leads nowhere is refused even with permission, and stays.
+        let nowhere = d.join("nowhere.bvh");
+        std::os::unix::fs::symlink(d.join("gone.bvh"), &nowhere).unwrap();
+        let e = write_atomically(&nowhere, Existing::Replace, b"x").unwrap_err();
+        assert!(e.to_string().contains("leads nowhere"), "{e}");
+        assert!(
+            std::fs::symlink_metadata(&nowhere)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         std::fs::remove_dir_all(&d).unwrap();
     }
 
