@@ -197,20 +197,16 @@ fn raw_mode_over_text_is_refused_with_a_reason() {
     // A usage error (exit code 2), as for `record --simulate`.
     assert_eq!(out.status.code(), Some(2), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("text protocol carries only fused"));
+    // Refused where the suit is made, before any file is written.
+    let take = std::env::temp_dir().join(format!("mocap_raw_text_{}.bvh", std::process::id()));
     let out = Command::new(MOCAP)
-        .args([
-            "record",
-            "--simulate",
-            CLIP,
-            "--mode",
-            "raw",
-            "--out",
-            "/nonexistent/x.bvh",
-        ])
+        .args(["record", "--simulate", CLIP, "--mode", "raw", "--out"])
+        .arg(&take)
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("text protocol carries only fused"));
+    assert!(!take.exists() && !take.with_extension("bvh.journal").exists());
     let out = Command::new(MOCAP)
         .args(["simulate", "--clip", "/nonexistent.bvh", "--pty"])
         .output()

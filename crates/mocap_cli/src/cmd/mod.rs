@@ -99,6 +99,12 @@ fn stdout_failed(result: std::io::Result<()>) {
 pub fn is_usage_error(err: &anyhow::Error) -> bool {
     err.downcast_ref::<UsageError>().is_some()
         || err.downcast_ref::<mocap_record::PathError>().is_some()
+        // Raw sensors asked for over the text protocol (`--mode raw` without
+        // `--protocol binary`), found where the simulated suit is made.
+        || matches!(
+            err.downcast_ref::<mocap_core::sim::SimError>(),
+            Some(mocap_core::sim::SimError::TextNeedsFused)
+        )
         || matches!(
             err.downcast_ref::<mocap_record::RecordError>(),
             Some(mocap_record::RecordError::Paths(_) | mocap_record::RecordError::Settings(_))

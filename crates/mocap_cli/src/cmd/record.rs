@@ -293,13 +293,6 @@ pub fn run(args: RecordArgs) -> anyhow::Result<()> {
             }
         }
     }
-    if args.simulate.is_some() && args.mode != SimMode::Fused && args.protocol == Protocol::Text {
-        return Err(crate::cmd::UsageError(
-            "the text protocol carries only fused orientations; use --protocol binary for raw mode"
-                .into(),
-        )
-        .into());
-    }
     if args.order.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
         return Err(crate::cmd::UsageError(
             "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"

@@ -260,13 +260,6 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     {
         bail!("--duration must be a positive number of seconds, got {d}");
     }
-    if args.pty && args.mode != ModeArg::Fused && args.protocol == Protocol::Text {
-        return Err(UsageError(
-            "the text protocol carries only fused orientations; use --protocol binary for raw mode"
-                .into(),
-        )
-        .into());
-    }
     if args.link_jitter_ms.is_some() && !args.pty {
         return Err(UsageError(
             "--link-jitter-ms delays the serial links of --pty (SlimeVR and VMC senders have none)"
