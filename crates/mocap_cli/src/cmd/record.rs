@@ -826,23 +826,14 @@ fn ports(args: &RecordArgs, filter: FilterKind, interrupted: &AtomicBool) -> any
 /// arrival or, with a sensor clock on the wire, by when they were taken
 /// ([`mocap_ingest::device_clock`]).
 struct Delivery {
-    links: Vec<mocap_core::sim::LinkDelivery>,
-    queued: Vec<std::collections::VecDeque<(f64, SensorKey, mocap_core::sample::DecodedSample)>>,
+    late: mocap_core::sim::LateLinks<(SensorKey, mocap_core::sample::DecodedSample)>,
     clocks: mocap_ingest::device_clock::SensorClocks<SensorKey>,
 }
 
 impl Delivery {
     fn new(links: usize, max_delay: f64, seed: u64) -> Self {
         Delivery {
-            links: (0..links)
-                .map(|l| {
-                    mocap_core::sim::LinkDelivery::new(
-                        max_delay,
-                        seed ^ (0xD1E1_u64 << 16) ^ l as u64,
-                    )
-                })
-                .collect(),
-            queued: vec![Default::default(); links],
+            late: mocap_core::sim::LateLinks::new(links, max_delay, seed ^ (0xD1E1_u64 << 16)),
             clocks: Default::default(),
         }
     }
@@ -855,10 +846,7 @@ impl Delivery {
         key: SensorKey,
         sample: mocap_core::sample::DecodedSample,
     ) {
-        let l = usize::from(link);
-        if let (Some(d), Some(q)) = (self.links.get_mut(l), self.queued.get_mut(l)) {
-            q.push_back((d.arrival(t), key, sample));
-        }
+        self.late.send(usize::from(link), t, (key, sample));
     }
 
     /// Hands `push` every sample that has arrived by `now`, with its time.
@@ -867,15 +855,11 @@ impl Delivery {
         now: f64,
         mut push: impl FnMut(SensorKey, f64, &mocap_core::sample::DecodedSample),
     ) {
-        for q in &mut self.queued {
-            while q.front().is_some_and(|&(at, _, _)| at <= now) {
-                let Some((at, key, sample)) = q.pop_front() else {
-                    break;
-                };
-                let late = self.clocks.lateness(key, at, sample.device_time_us);
-                push(key, at - late, &sample);
-            }
-        }
+        let clocks = &mut self.clocks;
+        self.late.deliver(now, |_, at, (key, sample)| {
+            let late = clocks.lateness(key, at, sample.device_time_us);
+            push(key, at - late, &sample);
+        });
     }
 }
 

@@ -313,10 +313,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let mut pacer = Pacer::new(stream.suit().period());
     let mut bytes: Vec<Vec<u8>> = Vec::new();
     let mut written = vec![0u64; links.len()];
-    let mut late = LateLinks::new(
+    // `--link-jitter-ms`: each tick's bytes of a link wait for their arrival
+    // (`sim::LateLinks`: late by up to the limit, in order, bunched; times on the
+    // pacer's clock), then go out on its pseudo-terminal.
+    let mut late = mocap_core::sim::LateLinks::<Vec<u8>>::new(
         links.len(),
         args.link_jitter_ms.unwrap_or(0.0) / 1000.0,
-        args.seed,
+        args.seed ^ (0x1a7e_u64 << 16),
     );
     loop {
         if interrupted.load(Ordering::Relaxed)
@@ -342,8 +345,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
             tell_called(args.json, ("link", json!(i)), "the host", stream.suit());
         }
         if let Some(t0) = pacer.clock_start() {
-            late.deliver(t0.elapsed().as_secs_f64(), |i, chunk| {
-                write_link(&mut links[i], &mut written[i], chunk);
+            late.deliver(t0.elapsed().as_secs_f64(), |i, _, chunk| {
+                write_link(&mut links[i], &mut written[i], &chunk);
             });
             // A reader that went away: what it was still owed is not its successor's.
             for (i, link) in links.iter().enumerate() {
@@ -367,7 +370,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
                 if late.is_on_time() {
                     write_link(link, &mut written[i], &bytes[i]);
                 } else {
-                    late.send(i, sent_at, &bytes[i]);
+                    late.send(i, sent_at, bytes[i].clone());
                 }
             }
             if !link.streaming {
@@ -376,8 +379,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
     }
     // What the links still hold arrives (the clip's end, `--duration`, Ctrl-C).
-    late.deliver(f64::INFINITY, |i, chunk| {
-        write_link(&mut links[i], &mut written[i], chunk);
+    late.deliver(f64::INFINITY, |i, _, chunk| {
+        write_link(&mut links[i], &mut written[i], &chunk);
     });
     let counts = stream.fault_counts();
     let t = stream.suit().time();
@@ -418,68 +421,6 @@ fn write_link(link: &mut Link, written: &mut u64, bytes: &[u8]) {
         *written += bytes.len() as u64;
     } else {
         link.streaming = false;
-    }
-}
-
-/// `--link-jitter-ms`: each link's bytes wait until their arrival
-/// ([`mocap_core::sim::LinkDelivery`]: late by up to the limit, in order, bunched), then
-/// go out on its pseudo-terminal. Times are seconds of the pacer's clock.
-struct LateLinks {
-    links: Vec<mocap_core::sim::LinkDelivery>,
-    queued: Vec<std::collections::VecDeque<(f64, Vec<u8>)>>,
-    on_time: bool,
-}
-
-impl LateLinks {
-    fn new(links: usize, max_delay: f64, seed: u64) -> Self {
-        LateLinks {
-            links: (0..links)
-                .map(|l| {
-                    mocap_core::sim::LinkDelivery::new(
-                        max_delay,
-                        seed ^ (0x1a7e_u64 << 16) ^ l as u64,
-                    )
-                })
-                .collect(),
-            queued: vec![Default::default(); links],
-            on_time: max_delay.is_nan() || max_delay <= 0.0,
-        }
-    }
-
-    /// Whether every link delivers on time (no queue).
-    fn is_on_time(&self) -> bool {
-        self.on_time
-    }
-
-    /// `bytes` sent on link `i` at `t`.
-    fn send(&mut self, i: usize, t: f64, bytes: &[u8]) {
-        if let (Some(d), Some(q)) = (self.links.get_mut(i), self.queued.get_mut(i)) {
-            q.push_back((d.arrival(t), bytes.to_vec()));
-        }
-    }
-
-    /// Drops what link `i` still holds (its reader went away: a new one starts afresh).
-    fn forget(&mut self, i: usize) {
-        if let Some(q) = self.queued.get_mut(i) {
-            q.clear();
-        }
-    }
-
-    /// The earliest arrival still waiting.
-    fn next_arrival(&self) -> Option<f64> {
-        self.queued
-            .iter()
-            .filter_map(|q| q.front().map(|&(at, _)| at))
-            .reduce(f64::min)
-    }
-
-    /// Hands `write` every chunk that has arrived by `now`, per link in order.
-    fn deliver(&mut self, now: f64, mut write: impl FnMut(usize, &[u8])) {
-        for (i, q) in self.queued.iter_mut().enumerate() {
-            while let Some((_, chunk)) = q.pop_front_if(|(at, _)| *at <= now) {
-                write(i, &chunk);
-            }
-        }
     }
 }
 

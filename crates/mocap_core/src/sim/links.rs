@@ -167,9 +167,94 @@ impl LinkDelivery {
     }
 }
 
+/// What several links carry, each item held until its link delivers it
+/// ([`LinkDelivery`], one per link, link `l` drawing from `seed ^ l`): the simulated
+/// suit's late links, for the bytes of `mocap simulate --pty` and the samples of
+/// `mocap record --simulate` alike.
+#[derive(Clone, Debug)]
+pub struct LateLinks<T> {
+    links: Vec<LinkDelivery>,
+    queued: Vec<std::collections::VecDeque<(f64, T)>>,
+}
+
+impl<T> LateLinks<T> {
+    /// `links` links delivering up to `max_delay` seconds late (0: on time).
+    pub fn new(links: usize, max_delay: f64, seed: u64) -> Self {
+        LateLinks {
+            links: (0..links)
+                .map(|l| LinkDelivery::new(max_delay, seed ^ l as u64))
+                .collect(),
+            queued: (0..links).map(|_| Default::default()).collect(),
+        }
+    }
+
+    /// Whether every link delivers on time (items need not wait at all).
+    pub fn is_on_time(&self) -> bool {
+        self.links.iter().all(|d| d.max_delay == 0.0)
+    }
+
+    /// `item` sent on `link` at `t` seconds (a link that does not exist takes nothing).
+    pub fn send(&mut self, link: usize, t: f64, item: T) {
+        if let (Some(d), Some(q)) = (self.links.get_mut(link), self.queued.get_mut(link)) {
+            q.push_back((d.arrival(t), item));
+        }
+    }
+
+    /// Drops what `link` still holds.
+    pub fn forget(&mut self, link: usize) {
+        if let Some(q) = self.queued.get_mut(link) {
+            q.clear();
+        }
+    }
+
+    /// The earliest arrival still waiting.
+    pub fn next_arrival(&self) -> Option<f64> {
+        self.queued
+            .iter()
+            .filter_map(|q| q.front().map(|&(at, _)| at))
+            .reduce(f64::min)
+    }
+
+    /// Hands `take` every item that has arrived by `now` (link, arrival, item), each
+    /// link's in order.
+    pub fn deliver(&mut self, now: f64, mut take: impl FnMut(usize, f64, T)) {
+        for (l, q) in self.queued.iter_mut().enumerate() {
+            while let Some((at, item)) = q.pop_front_if(|(at, _)| *at <= now) {
+                take(l, at, item);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod delivery_tests {
-    use super::LinkDelivery;
+    use super::{LateLinks, LinkDelivery};
+
+    #[test]
+    fn late_links_hold_each_item_until_its_arrival_in_order() {
+        let mut late = LateLinks::new(2, 0.025, 9);
+        assert!(!late.is_on_time() && LateLinks::<u8>::new(2, 0.0, 9).is_on_time());
+        for k in 0..100u32 {
+            late.send((k % 2) as usize, f64::from(k) * 0.005, k);
+        }
+        late.send(5, 0.0, 999);
+        let mut got = Vec::new();
+        let mut now = 0.0;
+        while let Some(next) = late.next_arrival() {
+            assert!(next >= now - 1e-12);
+            now = next;
+            late.deliver(now, |l, at, k| got.push((l, at, k)));
+        }
+        assert_eq!(got.len(), 100, "the missing link took nothing");
+        for l in 0..2 {
+            let own: Vec<_> = got.iter().filter(|g| g.0 == l).collect();
+            assert!(own.windows(2).all(|w| w[0].2 < w[1].2 && w[0].1 <= w[1].1));
+            assert!(own.iter().all(|&&(_, at, k)| at >= f64::from(k) * 0.005));
+        }
+        late.send(0, 1.0, 1);
+        late.forget(0);
+        assert_eq!(late.next_arrival(), None);
+    }
 
     #[test]
     fn samples_arrive_late_within_the_limit_and_in_order() {

@@ -32,7 +32,7 @@ pub mod synthetic;
 mod timeline;
 
 pub use imu_model::{ImuErrors, MagneticField};
-pub use links::{FaultCounts, LinkDelivery, LinkEncoder, LinkFaults};
+pub use links::{FaultCounts, LateLinks, LinkDelivery, LinkEncoder, LinkFaults};
 pub use received::ReceivedSuit;
 pub use rng::SimRng;
 pub use stream::SuitStream;
