@@ -239,8 +239,6 @@ pub struct AtomicFile {
     temp: PathBuf,
     file: Option<File>,
     existing: Existing,
-    /// The target is a device, pipe or terminal, written directly (`temp` is the target).
-    in_place: bool,
 }
 
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
@@ -322,7 +320,6 @@ impl AtomicFile {
                 temp: target.to_owned(),
                 file: Some(file),
                 existing,
-                in_place: true,
             });
         }
         for _ in 0..64 {
@@ -349,7 +346,6 @@ impl AtomicFile {
                         temp,
                         file: Some(file),
                         existing,
-                        in_place: false,
                     });
                 }
                 Err(e) => {
@@ -367,11 +363,17 @@ impl AtomicFile {
         ))
     }
 
+    /// Whether the target is a device, pipe or terminal, written directly: its "temporary
+    /// file" is the target itself.
+    fn in_place(&self) -> bool {
+        self.temp == self.target
+    }
+
     /// Removes the temporary file, leaving the target as it was; says if it could not. An
     /// output written in place keeps what was written to it.
     pub fn discard(mut self) -> io::Result<()> {
         self.file = None;
-        if self.in_place {
+        if self.in_place() {
             return Ok(());
         }
         let removed = std::fs::remove_file(&self.temp);
@@ -395,7 +397,7 @@ impl AtomicFile {
     /// (an output written in place is only flushed).
     pub fn commit(mut self) -> io::Result<()> {
         let mut file = self.file.take().expect("committed once");
-        if self.in_place {
+        if self.in_place() {
             // A pipe or terminal cannot be synced; a device takes what it is given.
             return file.flush();
         }
@@ -435,7 +437,7 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.in_place {
+        if self.in_place() {
             return;
         }
         if self.file.is_some() || std::fs::symlink_metadata(&self.temp).is_ok() {
