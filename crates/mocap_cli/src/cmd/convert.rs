@@ -202,19 +202,13 @@ pub fn run(mut args: ConvertArgs) -> anyhow::Result<()> {
 
 /// Whether `path` is this process's stdout (the same file as `/dev/stdout`).
 fn is_stdout(path: &std::path::Path) -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        let id = |m: std::fs::Metadata| (m.dev(), m.ino());
-        match (std::fs::metadata(path), std::fs::metadata("/dev/stdout")) {
-            (Ok(a), Ok(b)) => id(a) == id(b),
-            _ => false,
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = path;
-        false
+    use mocap_record::files::FileId;
+    match (
+        FileId::of(path),
+        FileId::of(std::path::Path::new("/dev/stdout")),
+    ) {
+        (Ok(a), Ok(b)) => a.same_file(&b),
+        _ => false,
     }
 }
 
