@@ -87,6 +87,100 @@ fn the_independent_bvh_reader_reads_our_takes() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `--out -`: `record`, `resolve` and `recover` write the take to standard output, all
+/// of it and nothing else (their lines go to stderr), and no file named `-` appears. A
+/// take written in place (standard output, a device) needs `--journal`, since none can
+/// go beside it, and cannot have a truth report, which reads the take back.
+#[test]
+fn takes_written_to_standard_output_are_all_the_pipe_gets() {
+    assert_clip_present();
+    let dir = temp_dir("stdout");
+    let run = |args: &[&str]| {
+        Command::new(MOCAP)
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .unwrap()
+    };
+    let record = |extra: &[&str]| {
+        let base = ["record", "--simulate", CLIP, "--fast", "--duration", "1"];
+        run(&[&base[..], extra].concat())
+    };
+    let o = record(&[
+        "--out",
+        "-",
+        "--journal",
+        "take.journal",
+        "--raw",
+        "take.raw",
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let take = dir.join("from_record.bvh");
+    std::fs::write(&take, &o.stdout).unwrap();
+    assert_eq!(read_back(&take).frame_count(), 100);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("wrote "));
+    assert!(!dir.join("take.journal").exists(), "the journal stays");
+
+    let o = run(&["resolve", "take.raw", "--out", "-"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let resolved = dir.join("from_resolve.bvh");
+    std::fs::write(&resolved, &o.stdout).unwrap();
+    assert_eq!(read_back(&resolved).frame_count(), 100);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("into standard output"));
+
+    // A journal left by a recording killed mid-take, recovered to standard output.
+    let mut child = Command::new(MOCAP)
+        .args(["record", "--simulate", CLIP, "--out", "killed.bvh"])
+        .current_dir(&dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while let Some(Ok(line)) = lines.next() {
+        if line.contains("recording: frame 0") || Instant::now() > deadline {
+            break;
+        }
+    }
+    // The journal is synced every second.
+    std::thread::sleep(Duration::from_millis(2500));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let o = run(&["recover", "killed.bvh.journal", "--out", "-"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let recovered = dir.join("from_recover.bvh");
+    std::fs::write(&recovered, &o.stdout).unwrap();
+    assert!(read_back(&recovered).frame_count() > 0);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("into standard output"));
+
+    // Written in place: a journal must be named, a truth report cannot be made, and `-`
+    // does not allow replacing the raw take.
+    for (extra, says) in [
+        (&["--out", "-"][..], "give --journal PATH"),
+        (
+            &["--out", "/dev/null", "--force"][..],
+            "give --journal PATH",
+        ),
+        (
+            &["--out", "-", "--journal", "j", "--truth-report", "r.json"][..],
+            "cannot be read back",
+        ),
+        (
+            &["--out", "-", "--journal", "j", "--raw", "take.raw"][..],
+            "`take.raw` already exists",
+        ),
+    ] {
+        let o = record(extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", text(&o));
+        assert!(text(&o).contains(says), "{extra:?}: {}", text(&o));
+        assert!(o.stdout.is_empty(), "{extra:?}");
+    }
+    assert!(!dir.join("-").exists(), "a file named `-` was written");
+    assert!(!dir.join("j").exists() && !dir.join("r.json").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn simulated_take_is_accurate_and_resolves_at_another_rate() {
     assert_clip_present();

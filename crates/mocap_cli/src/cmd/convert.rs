@@ -86,22 +86,11 @@ fn metres_per_unit(s: &str) -> Result<f64, String> {
 /// Runs `mocap convert`.
 pub fn run(mut args: ConvertArgs) -> anyhow::Result<()> {
     crate::cmd::end_cleanly_on_interrupt();
-    // `-` is stdout: the clip goes there, written in place, and what would be said on
-    // stdout goes to stderr (as it does when the output is stdout by another name,
-    // `/dev/stdout`), so the clip is all a pipe receives.
-    let dash = args.output.as_os_str() == "-";
-    if dash {
-        args.output = PathBuf::from("/dev/stdout");
-    }
-    let to_stdout = dash || is_stdout(&args.output);
-    let info = |line: std::fmt::Arguments<'_>| {
-        if to_stdout {
-            eprintln!("{line}");
-        } else {
-            outln!("{line}");
-        }
-    };
-    let existing = crate::cmd::existing(args.force || dash);
+    // `-` is stdout (crate::cmd::OutputTarget).
+    let target = crate::cmd::OutputTarget::of(&args.output);
+    args.output = target.path.clone();
+    let info = |line: std::fmt::Arguments<'_>| target.say(line);
+    let existing = target.existing(args.force);
     let glb = mocap_record::gltf_out::is_glb_path(&args.output);
     if glb && args.order.is_some() {
         return Err(crate::cmd::UsageError(
@@ -198,18 +187,6 @@ pub fn run(mut args: ConvertArgs) -> anyhow::Result<()> {
         clip.fps()
     ));
     Ok(())
-}
-
-/// Whether `path` is this process's stdout (the same file as `/dev/stdout`).
-fn is_stdout(path: &std::path::Path) -> bool {
-    use mocap_record::files::FileId;
-    match (
-        FileId::of(path),
-        FileId::of(std::path::Path::new("/dev/stdout")),
-    ) {
-        (Ok(a), Ok(b)) => a.same_file(&b),
-        _ => false,
-    }
 }
 
 /// Retargets (and resamples) onto the canonical skeleton.

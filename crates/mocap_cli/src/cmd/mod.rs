@@ -56,6 +56,77 @@ pub fn existing(force: bool) -> mocap_record::Existing {
     }
 }
 
+/// Where a command writes its file (`convert`'s output, the take of `record`, `resolve`
+/// and `recover`). `-` stands for standard output, written in place as `/dev/stdout` is,
+/// and counts as permission to write there; while the file goes to standard output (by
+/// that or another name) the command's own lines go to stderr, so the file is all a pipe
+/// receives.
+pub struct OutputTarget {
+    /// The path to write (`/dev/stdout` for `-`).
+    pub path: std::path::PathBuf,
+    /// Given as `-`.
+    pub dash: bool,
+    /// It is this process's standard output.
+    pub stdout: bool,
+}
+
+impl OutputTarget {
+    /// The target named `given` on the command line.
+    pub fn of(given: &std::path::Path) -> OutputTarget {
+        let dash = given.as_os_str() == "-";
+        let path = if dash {
+            std::path::PathBuf::from("/dev/stdout")
+        } else {
+            given.to_owned()
+        };
+        let stdout = dash || is_stdout(&path);
+        OutputTarget { path, dash, stdout }
+    }
+
+    /// Whether it is written in place rather than as a new file: standard output, or an
+    /// existing pipe, terminal or device (`mocap_record::files`). Nothing can be kept
+    /// beside it (a journal) or read back from it.
+    pub fn in_place(&self) -> bool {
+        self.dash || std::fs::metadata(&self.path).is_ok_and(|m| !m.is_file() && !m.is_dir())
+    }
+
+    /// How messages name it.
+    pub fn name(&self) -> String {
+        if self.dash {
+            "standard output".to_owned()
+        } else {
+            self.path.display().to_string()
+        }
+    }
+
+    /// What may happen to an existing file there: `--force`, or `-`.
+    pub fn existing(&self, force: bool) -> mocap_record::Existing {
+        existing(force || self.dash)
+    }
+
+    /// Says a line where it does not mix with the file: stdout, or stderr while the file
+    /// goes to stdout.
+    pub fn say(&self, line: std::fmt::Arguments<'_>) {
+        if self.stdout {
+            eprintln!("{line}");
+        } else {
+            outln!("{line}");
+        }
+    }
+}
+
+/// Whether `path` is this process's stdout (the same file as `/dev/stdout`).
+fn is_stdout(path: &std::path::Path) -> bool {
+    use mocap_record::files::FileId;
+    match (
+        FileId::of(path),
+        FileId::of(std::path::Path::new("/dev/stdout")),
+    ) {
+        (Ok(a), Ok(b)) => a.same_file(&b),
+        _ => false,
+    }
+}
+
 /// Ctrl-C ends the command at once, first removing the temporary file of the output it
 /// is writing (outputs appear only when complete; without this the partial one stayed as
 /// a hidden `.NAME.PID.N.tmp`). For commands that write one file and need no clean-up

@@ -113,7 +113,8 @@ pub struct RecordArgs {
     #[arg(long, value_name = "PORT")]
     vmc: Option<u16>,
     /// The take to write: BVH, or glTF binary (skeleton, animation and the mannequin
-    /// mesh) when it ends in `.glb`.
+    /// mesh) when it ends in `.glb`; `-` writes the BVH to standard output when the take
+    /// ends (give --journal then: nothing can be kept beside standard output)
     #[arg(long)]
     out: PathBuf,
     /// For a `.glb` take: leave the mannequin mesh out (skeleton and animation only).
@@ -140,7 +141,8 @@ pub struct RecordArgs {
     /// [default: ZXY].
     #[arg(long)]
     order: Option<EulerOrder>,
-    /// Journal path (default: OUT.journal).
+    /// Journal path (default: OUT.journal; needed when OUT is `-`, a pipe, a terminal or a
+    /// device, which have no directory of their own).
     #[arg(long)]
     journal: Option<PathBuf>,
     /// Actor stature, metres (scales the recorded skeleton).
@@ -210,7 +212,44 @@ pub struct RecordArgs {
 }
 
 /// Runs `mocap record`.
-pub fn run(args: RecordArgs) -> anyhow::Result<()> {
+pub fn run(mut args: RecordArgs) -> anyhow::Result<()> {
+    // `-` is standard output (crate::cmd::OutputTarget). A take written in place keeps
+    // nothing beside it and cannot be read back.
+    let target = crate::cmd::OutputTarget::of(&args.out);
+    args.out = target.path.clone();
+    if target.in_place() {
+        let name = target.name();
+        if args.journal.is_none() {
+            return Err(crate::cmd::UsageError(format!(
+                "the take goes to {name}, written in place, so its journal (OUT.journal) has nowhere to go beside it: give --journal PATH"
+            ))
+            .into());
+        }
+        if args.truth_report.is_some() {
+            return Err(crate::cmd::UsageError(format!(
+                "--truth-report reads the take back from its file, and {name} cannot be read back: record to a file"
+            ))
+            .into());
+        }
+    }
+    // `-` is permission to write standard output, and with it the take's outputs may be
+    // replaced (`--force`): the only other one that could exist, the raw take, is checked
+    // here first (a journal that exists is refused by the recorder either way, and a
+    // truth report cannot go with standard output).
+    if target.dash && !args.force {
+        if let Some(raw) = args
+            .raw
+            .as_deref()
+            .filter(|p| std::fs::symlink_metadata(p).is_ok())
+        {
+            return Err(crate::cmd::UsageError(format!(
+                "the raw take `{}` already exists; choose another name or allow replacing it (--force)",
+                raw.display()
+            ))
+            .into());
+        }
+        args.force = true;
+    }
     // Paths first: a take must not start (nor a person calibrate) only to be refused or
     // lost at the end.
     // A sensor map that exists is read; one that does not is written once calibrated.

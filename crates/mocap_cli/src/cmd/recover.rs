@@ -12,7 +12,7 @@ pub struct RecoverArgs {
     /// The journal of the unfinished take (`TAKE.bvh.journal`).
     journal: PathBuf,
     /// The take to write: BVH, or glTF binary (skeleton, animation and the mannequin
-    /// mesh) when it ends in `.glb`.
+    /// mesh) when it ends in `.glb`; `-` writes the BVH to standard output.
     #[arg(long)]
     out: PathBuf,
     /// Replace the output if it exists (by default an existing file is never overwritten).
@@ -23,14 +23,16 @@ pub struct RecoverArgs {
 /// Runs `mocap recover`.
 pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
     crate::cmd::end_cleanly_on_interrupt();
-    let r = recover(&args.journal, &args.out, crate::cmd::existing(args.force))?;
-    outln!(
+    // `-` is standard output (crate::cmd::OutputTarget).
+    let target = crate::cmd::OutputTarget::of(&args.out);
+    let r = recover(&args.journal, &target.path, target.existing(args.force))?;
+    target.say(format_args!(
         "recovered {} frames at {} fps ({:.2} s) into {}",
         r.frames,
         r.fps,
         r.frames.saturating_sub(1) as f64 / r.fps,
-        args.out.display()
-    );
+        target.name()
+    ));
     if r.still_recording {
         // A record being written is no damage: the recording is still going.
         eprintln!(

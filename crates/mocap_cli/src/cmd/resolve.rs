@@ -20,7 +20,7 @@ pub struct ResolveArgs {
     /// The raw take (`mocap record --raw`).
     raw: PathBuf,
     /// The take to write: BVH, or glTF binary (skeleton, animation and the mannequin
-    /// mesh) when it ends in `.glb`.
+    /// mesh) when it ends in `.glb`; `-` writes the BVH to standard output.
     #[arg(long)]
     out: PathBuf,
     /// Frame rate (default: the recorded one).
@@ -65,6 +65,8 @@ pub struct ResolveArgs {
 /// Runs `mocap resolve`.
 pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
     crate::cmd::end_cleanly_on_interrupt();
+    // `-` is standard output (crate::cmd::OutputTarget).
+    let target = crate::cmd::OutputTarget::of(&args.out);
     if args.order.is_some() && mocap_record::gltf_out::is_glb_path(&args.out) {
         return Err(crate::cmd::UsageError(
             "--order sets BVH rotation channels; a .glb stores quaternions: leave --order out"
@@ -101,7 +103,7 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
             mode,
             ..SmoothingSettings::default()
         }),
-        existing: crate::cmd::existing(args.force),
+        existing: target.existing(args.force),
         root_motion: RootMotionSettings {
             mode: args.root_motion,
             ..RootMotionSettings::default()
@@ -113,14 +115,14 @@ pub fn run(args: ResolveArgs) -> anyhow::Result<()> {
         acceleration_tilt: args.acceleration_tilt.on(),
         ..ResolveOptions::default()
     };
-    let r = resolve(&args.raw, &args.out, &options)?;
-    outln!(
+    let r = resolve(&args.raw, &target.path, &options)?;
+    target.say(format_args!(
         "solved {} frames at {} fps ({:.2} s) into {}",
         r.frames,
         r.fps,
         r.frames.saturating_sub(1) as f64 / r.fps,
-        args.out.display()
-    );
+        target.name()
+    ));
     for (key, joint, bursts) in &r.gyro_clipped {
         let who = joint.map_or_else(|| key.to_string(), |j| format!("{} ({key})", j.name()));
         eprintln!(
