@@ -58,11 +58,13 @@ pub struct ResolveOptions {
     /// The calibration.
     pub calibration: CalibrationChoice,
     /// Re-run this filter on raw IMU samples; `None` uses the orientations the
-    /// application fused live. Fused sensors are not affected.
+    /// application fused live. Fused sensors are not affected; a take without raw samples
+    /// is refused ([`RecordError::Settings`]: the choice would change nothing).
     pub filter: Option<FilterKind>,
     /// Smooth fused sensors' orientations again from their readings with these settings
     /// (e.g. [`SmoothingSettings::OFF`]); `None` uses the orientations the application
-    /// smoothed live. Raw sensors are not affected.
+    /// smoothed live. Raw sensors are not affected; a take without fused orientations is
+    /// refused, as for `filter`.
     pub smoothing: Option<SmoothingSettings>,
     /// Whether an existing BVH at the output path may be replaced. Default: refuse.
     pub existing: Existing,
@@ -125,6 +127,10 @@ struct Scan {
     last_sample: Option<f64>,
     /// Why reading stopped before a clean end, if it did (a cut or a damaged record).
     tail: Option<Tail>,
+    /// Whether it holds raw IMU samples (a filter can be re-run on) and fused orientations
+    /// (that can be smoothed again).
+    has_raw: bool,
+    has_fused: bool,
 }
 
 fn open(raw: &Path) -> Result<RawReader, RecordError> {
@@ -139,11 +145,18 @@ fn scan(raw: &Path) -> Result<Scan, RecordError> {
         end: None,
         last_sample: None,
         tail: None,
+        has_raw: false,
+        has_fused: false,
     };
     while let Some(e) = r.next_event().map_err(|e| RecordError::read(raw, e))? {
         match e {
             RawEvent::Sample(x) => {
-                s.last_sample = Some(s.last_sample.map_or(x.time, |t: f64| t.max(x.time)))
+                s.last_sample = Some(s.last_sample.map_or(x.time, |t: f64| t.max(x.time)));
+                match x.sample.payload {
+                    Payload::Raw(_) => s.has_raw = true,
+                    Payload::Orientation(_) => s.has_fused = true,
+                    Payload::Status(_) => {}
+                }
             }
             RawEvent::Calibration { calibration, .. } => {
                 s.first_calibration.get_or_insert(calibration);
@@ -249,6 +262,17 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
         }],
     )?;
     let scan = scan(raw)?;
+    // Options that would change nothing are refused, not ignored.
+    if options.filter.is_some() && !scan.has_raw {
+        return Err(RecordError::Settings(
+            "a host filter is re-run on raw IMU samples, and this take's sensors sent fused orientations only: no filter to choose (smoothing applies to them)".into(),
+        ));
+    }
+    if options.smoothing.is_some() && !scan.has_fused {
+        return Err(RecordError::Settings(
+            "smoothing applies to fused orientations, and this take's sensors sent raw IMU samples only: nothing to smooth (a host filter can be re-run on them)".into(),
+        ));
+    }
     let layout = &scan.layout;
     let fps = options.fps.unwrap_or(layout.fps);
     if !(fps.is_finite() && (crate::MIN_FPS..=crate::MAX_FPS).contains(&fps)) {

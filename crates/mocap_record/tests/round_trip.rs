@@ -16,8 +16,8 @@ use mocap_core::sim::{ImuErrors, LinkFaults, Suit, SuitConfig, SuitMode, SuitStr
 use mocap_core::skeleton::{Joint, PoseClip, Skeleton};
 use mocap_core::solve::{BodyMap, CalibrationSettings, SensorKey};
 use mocap_record::{
-    CalibrationChoice, RecorderSettings, ResolveOptions, SessionEvent, TakeSession, TakeStart,
-    resolve,
+    CalibrationChoice, RecordError, RecorderSettings, ResolveOptions, SessionEvent, TakeSession,
+    TakeStart, resolve,
 };
 use std::path::{Path, PathBuf};
 
@@ -224,6 +224,16 @@ fn raw_imu_take_resolves_with_the_same_or_another_filter() {
     resolve(&take.raw, &vqf, &options).unwrap();
     let same = max_difference_deg(&take.bvh, &vqf);
     assert!(same < 1e-3, "{same}°");
+    // Smoothing is for fused orientations: for raw samples it would change nothing.
+    let refused = dir.join("refused.bvh");
+    let options = ResolveOptions {
+        smoothing: Some(SmoothingSettings::OFF),
+        ..ResolveOptions::default()
+    };
+    let err = resolve(&take.raw, &refused, &options).unwrap_err();
+    assert!(matches!(err, RecordError::Settings(_)), "{err}");
+    assert!(err.to_string().contains("raw IMU samples only"), "{err}");
+    assert!(!refused.exists());
     // Another filter (recalibrated, since its heading differs) changes the result and
     // still makes a complete take; Madgwick has no gyro-bias estimation, so it is worse.
     let madgwick = dir.join("madgwick.bvh");
@@ -261,6 +271,18 @@ fn recorded_take_matches_the_clip_at_the_default_rate() {
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
+
+    // A host filter for a take of fused sensors would change nothing: refused, nothing
+    // written.
+    let refused = dir.join("refused.bvh");
+    let options = ResolveOptions {
+        filter: Some(FilterKind::Madgwick),
+        ..ResolveOptions::default()
+    };
+    let err = resolve(&take.raw, &refused, &options).unwrap_err();
+    assert!(matches!(err, RecordError::Settings(_)), "{err}");
+    assert!(err.to_string().contains("fused orientations only"), "{err}");
+    assert!(!refused.exists());
 
     // Re-solving the raw take with the recorded calibration reproduces the take.
     let again = dir.join("again.bvh");
