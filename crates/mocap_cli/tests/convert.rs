@@ -8,7 +8,7 @@ use mocap_core::bvh::{Bvh, Channel, NamePreset};
 use mocap_core::glam::{DQuat, DVec3};
 use mocap_core::skeleton::Joint;
 
-fn cmu_path() -> Option<PathBuf> {
+fn cmu_path() -> PathBuf {
     let path: PathBuf = [
         env!("CARGO_MANIFEST_DIR"),
         "..",
@@ -24,7 +24,7 @@ fn cmu_path() -> Option<PathBuf> {
         "{} is missing from the repo",
         path.display()
     );
-    Some(path)
+    path
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -54,7 +54,7 @@ fn angle_deg(a: DQuat, b: DQuat) -> f64 {
 
 #[test]
 fn converts_cmu_onto_the_canonical_skeleton() {
-    let Some(input) = cmu_path() else { return };
+    let input = cmu_path();
     let out = scratch("canonical.bvh");
     let run = mocap(&[
         "convert",
@@ -111,7 +111,7 @@ fn converts_cmu_onto_the_canonical_skeleton() {
 
 #[test]
 fn reorders_and_resamples_the_source_skeleton() {
-    let Some(input) = cmu_path() else { return };
+    let input = cmu_path();
     let out = scratch("zxy30.bvh");
     let run = mocap(&[
         "convert",

@@ -21,7 +21,7 @@ struct Run {
     summary: serde_json::Value,
 }
 
-fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64) -> Option<Run> {
+fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64) -> Run {
     assert!(
         std::path::Path::new(CLIP).exists(),
         "{CLIP} is missing from the repo"
@@ -67,7 +67,7 @@ fn run(protocol: Protocol, extra: &[&str], rate: f64, drop_p: f64, corrupt: f64)
     assert!(child.wait().unwrap().success());
     let summary: serde_json::Value =
         serde_json::from_str(&line).unwrap_or_else(|e| panic!("{e}: {line:?}"));
-    Some(Run { links, summary })
+    Run { links, summary }
 }
 
 /// Starts `mocap ARGS` (a `simulate --pty --json`) and reads its first line: the child,
@@ -128,9 +128,7 @@ fn check_rates(run: &Run, rate: f64, expected_loss: f64) -> (u64, u64, u64) {
 #[test]
 fn text_protocol_ten_sensors_at_100_hz_with_corrupted_lines() {
     let (drop, corrupt) = (0.01, 0.03);
-    let Some(run) = run(Protocol::Text, &[], 100.0, drop, corrupt) else {
-        return;
-    };
+    let run = run(Protocol::Text, &[], 100.0, drop, corrupt);
     let (samples, errors, _) = check_rates(&run, 100.0, drop + corrupt / 2.0);
     // A flipped bit in a text line is caught when it breaks the grammar or the norm
     // (about half the time; a flipped newline costs two lines): the counters show it.
@@ -154,9 +152,7 @@ fn text_protocol_ten_sensors_at_100_hz_with_corrupted_lines() {
 #[test]
 fn binary_raw_ten_sensors_at_200_hz_with_drops_and_bit_flips() {
     let (drop, corrupt) = (0.02, 0.02);
-    let Some(run) = run(Protocol::Binary, &["--mode", "raw"], 200.0, drop, corrupt) else {
-        return;
-    };
+    let run = run(Protocol::Binary, &["--mode", "raw"], 200.0, drop, corrupt);
     let (samples, errors, missed) = check_rates(&run, 200.0, drop + corrupt);
     // Every flipped bit fails the CRC (or splits the frame): errors ≈ corrupted frames.
     let seen = errors as f64 / (samples + missed) as f64;

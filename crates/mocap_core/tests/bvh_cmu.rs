@@ -8,7 +8,7 @@ use glam::{DQuat, DVec3};
 use mocap_core::bvh::{Bvh, EulerOrder, NamePreset, Retargeter, WriteOptions};
 use mocap_core::skeleton::{Joint, Skeleton};
 
-fn cmu_clip() -> Option<Bvh> {
+fn cmu_clip() -> Bvh {
     let path: PathBuf = [
         env!("CARGO_MANIFEST_DIR"),
         "..",
@@ -21,7 +21,7 @@ fn cmu_clip() -> Option<Bvh> {
     .collect();
     let bytes =
         std::fs::read(&path).unwrap_or_else(|e| panic!("{} (in the repo): {e}", path.display()));
-    Some(Bvh::parse(bytes).expect("the CMU clip parses"))
+    Bvh::parse(bytes).expect("the CMU clip parses")
 }
 
 fn angle_deg(a: DQuat, b: DQuat) -> f64 {
@@ -60,7 +60,7 @@ fn compare(a: &Bvh, b: &Bvh) -> (f64, f64) {
 
 #[test]
 fn cmu_clip_has_the_documented_shape() {
-    let Some(clip) = cmu_clip() else { return };
+    let clip = cmu_clip();
     assert_eq!(clip.joints().len(), 31);
     assert_eq!(clip.frame_count(), 994);
     assert_eq!(clip.frame_time(), 0.0083333);
@@ -72,7 +72,7 @@ fn cmu_clip_has_the_documented_shape() {
 
 #[test]
 fn cmu_read_write_read_is_lossless() {
-    let Some(clip) = cmu_clip() else { return };
+    let clip = cmu_clip();
     let text = clip.to_bvh_string(&WriteOptions::default());
     for token in text.split_whitespace() {
         if token.parse::<f64>().is_ok() {
@@ -107,7 +107,7 @@ fn cmu_read_write_read_is_lossless() {
 
 #[test]
 fn cmu_retarget_points_every_bone_like_the_source() {
-    let Some(clip) = cmu_clip() else { return };
+    let clip = cmu_clip();
     let body = Skeleton::humanoid(1.75).unwrap();
     let map = NamePreset::CmuJoints.map(&clip);
     assert_eq!(map.mapped_count(), Joint::COUNT);

@@ -15,10 +15,10 @@ const CLIP: &str = concat!(
     "/../../assets/clips/cmu_131_01.bvh"
 );
 
-fn suit(config: SuitConfig) -> Option<Suit> {
+fn suit(config: SuitConfig) -> Suit {
     let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let (skeleton, clip) = load_clip(&bytes, config.body_height).expect("the CMU clip loads");
-    Some(Suit::new(config, skeleton, clip).unwrap())
+    Suit::new(config, skeleton, clip).unwrap()
 }
 
 fn raw_noiseless(rate_hz: f64) -> SuitConfig {
@@ -32,9 +32,7 @@ fn raw_noiseless(rate_hz: f64) -> SuitConfig {
 
 #[test]
 fn integrating_the_noiseless_gyro_reproduces_the_orientation_over_10_s() {
-    let Some(mut suit) = suit(raw_noiseless(200.0)) else {
-        return;
-    };
+    let mut suit = suit(raw_noiseless(200.0));
     // Start inside the clip (after the prelude): 10 s of real motion.
     let start = suit.timeline().clip_start();
     let mut frame = Vec::new();
@@ -71,9 +69,7 @@ fn integrating_the_noiseless_gyro_reproduces_the_orientation_over_10_s() {
 
 #[test]
 fn accelerometer_at_rest_reads_gravity_in_sensor_axes() {
-    let Some(mut suit) = suit(raw_noiseless(100.0)) else {
-        return;
-    };
+    let mut suit = suit(raw_noiseless(100.0));
     let mut frame = Vec::new();
     // Standing still in T-pose for the first 3 s, and in the ski pose later.
     let (ski_start, ski_end) = suit.timeline().prelude().ski_hold_span();
@@ -111,7 +107,7 @@ fn raw_samples_survive_the_binary_wire_within_one_lsb() {
         preset: SensorPreset::Full17,
         ..SuitConfig::default()
     };
-    let Some(mut suit) = suit(config) else { return };
+    let mut suit = suit(config);
     let mut encoder = LinkEncoder::new(Protocol::Binary, 2, LinkFaults::default(), 1);
     let mut decoder = StreamDecoder::new(Protocol::Binary);
     let mut frame: Vec<SimSample> = Vec::new();
@@ -178,7 +174,7 @@ fn fused_orientation_is_the_truth_up_to_heading_and_noise() {
         mounting_error_deg: 30.0,
         ..SuitConfig::default()
     };
-    let Some(mut suit) = suit(config) else { return };
+    let mut suit = suit(config);
     let mut frame = Vec::new();
     let mut first: Vec<(Quat, Quat)> = Vec::new();
     let mut worst = 0f32;
@@ -210,15 +206,12 @@ fn fused_orientation_is_the_truth_up_to_heading_and_noise() {
 
 #[test]
 fn same_seed_same_simulation_other_seed_other_mountings() {
-    let Some(mut a) = suit(SuitConfig::default()) else {
-        return;
-    };
-    let mut b = suit(SuitConfig::default()).unwrap();
+    let mut a = suit(SuitConfig::default());
+    let mut b = suit(SuitConfig::default());
     let mut c = suit(SuitConfig {
         seed: 2,
         ..SuitConfig::default()
-    })
-    .unwrap();
+    });
     let (mut fa, mut fb, mut fc) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..50 {
         a.step(&mut fa);

@@ -23,7 +23,7 @@ const CLIP: &str = concat!(
 
 /// Runs the suit through the wire and the solver; calibrates during the prelude with the
 /// same timed procedure the plugin uses.
-fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<AccuracyReport> {
+fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> AccuracyReport {
     let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let (skeleton, clip) = load_clip(&bytes, config.body_height).unwrap();
     let preset = config.preset;
@@ -94,7 +94,7 @@ fn run(config: SuitConfig, protocol: Protocol, two_pose: bool) -> Option<Accurac
         };
         report.add(&map, truth_world, &solved.world);
     }
-    Some(report)
+    report
 }
 
 fn check(label: &str, report: &AccuracyReport, segment_limit: f32, relative_limit: f32) {
@@ -111,9 +111,7 @@ fn fused_text_suit_with_random_mountings_two_pose_calibration() {
         seed: 11,
         ..SuitConfig::default()
     };
-    let Some(o) = run(config, Protocol::Text, true) else {
-        return;
-    };
+    let o = run(config, Protocol::Text, true);
     check(
         "thesis10 fused, text 2 decimals, ±30° mountings",
         &o,
@@ -130,9 +128,7 @@ fn thesis_style_nearly_aligned_sensors_t_pose_only() {
         seed: 12,
         ..SuitConfig::default()
     };
-    let Some(o) = run(config, Protocol::Text, false) else {
-        return;
-    };
+    let o = run(config, Protocol::Text, false);
     check("thesis10 fused, ±1° mountings, T-pose only", &o, 2.0, 3.0);
 }
 
@@ -144,9 +140,7 @@ fn full_body_binary_fused() {
         seed: 13,
         ..SuitConfig::default()
     };
-    let Some(o) = run(config, Protocol::Binary, true) else {
-        return;
-    };
+    let o = run(config, Protocol::Binary, true);
     check("full17 fused, binary", &o, 2.0, 3.0);
 }
 
@@ -168,9 +162,7 @@ fn raw_suit_with_gyro_bias_fused_on_the_host() {
         seed: 14,
         ..SuitConfig::default()
     };
-    let Some(o) = run(config, Protocol::Binary, true) else {
-        return;
-    };
+    let o = run(config, Protocol::Binary, true);
     check("thesis10 raw 200 Hz, gyro bias on, + VQF 6D", &o, 2.0, 3.0);
 }
 
@@ -187,9 +179,7 @@ fn raw_suit_with_every_default_error_including_gyro_scale() {
         seed: 14,
         ..SuitConfig::default()
     };
-    let Some(o) = run(config, Protocol::Binary, true) else {
-        return;
-    };
+    let o = run(config, Protocol::Binary, true);
     check(
         "thesis10 raw 200 Hz, all default errors, + VQF 6D",
         &o,

@@ -43,7 +43,7 @@ struct Take {
 }
 
 /// Runs the simulated suit through the headless session and records at `fps`.
-fn record(dir: &Path, fps: f64, protocol: Protocol, mode: SuitMode) -> Option<Take> {
+fn record(dir: &Path, fps: f64, protocol: Protocol, mode: SuitMode) -> Take {
     let bytes = std::fs::read(CLIP).unwrap_or_else(|e| panic!("{CLIP} (in the repo): {e}"));
     let raw_mode = mode != SuitMode::Fused;
     let config = SuitConfig {
@@ -124,14 +124,14 @@ fn record(dir: &Path, fps: f64, protocol: Protocol, mode: SuitMode) -> Option<Ta
     let summary = session.into_recorder().unwrap().wait().unwrap();
     assert_eq!(summary.frames, frames);
     assert_eq!(summary.dropped_readings, 0);
-    Some(Take {
+    Take {
         skeleton,
         clip,
         map,
         bvh,
         raw,
         frames,
-    })
+    }
 }
 
 /// Per mapped joint: RMSE (degrees) of the BVH's segment orientation against the clip.
@@ -204,16 +204,14 @@ fn max_difference_deg(a: &Path, b: &Path) -> f64 {
 #[test]
 fn raw_imu_take_resolves_with_the_same_or_another_filter() {
     let dir = temp_dir("raw");
-    let Some(take) = record(
+    let take = record(
         &dir,
         100.0,
         Protocol::Binary,
         SuitMode::Raw {
             magnetometer: false,
         },
-    ) else {
-        return;
-    };
+    );
     check_take("raw 200 Hz + VQF, 100 fps", &take, &take.bvh, 100.0);
     // The same filter re-run from the raw take's first sample reproduces the take.
     let vqf = dir.join("vqf.bvh");
@@ -261,9 +259,7 @@ fn raw_imu_take_resolves_with_the_same_or_another_filter() {
 #[test]
 fn recorded_take_matches_the_clip_at_the_default_rate() {
     let dir = temp_dir("100");
-    let Some(take) = record(&dir, 100.0, Protocol::Text, SuitMode::Fused) else {
-        return;
-    };
+    let take = record(&dir, 100.0, Protocol::Text, SuitMode::Fused);
     check_take("100 fps, text wire", &take, &take.bvh, 100.0);
     // The journal is gone after a normal stop; no temporary file is left.
     let names: Vec<_> = std::fs::read_dir(&dir)
@@ -349,9 +345,7 @@ fn recorded_take_matches_the_clip_at_the_default_rate() {
 #[test]
 fn recorded_take_matches_the_clip_at_240_fps_from_100_hz_sensors() {
     let dir = temp_dir("240");
-    let Some(take) = record(&dir, 240.0, Protocol::Binary, SuitMode::Fused) else {
-        return;
-    };
+    let take = record(&dir, 240.0, Protocol::Binary, SuitMode::Fused);
     check_take("240 fps from 100 Hz, binary wire", &take, &take.bvh, 240.0);
     std::fs::remove_dir_all(&dir).unwrap();
 }
