@@ -143,10 +143,21 @@ fn corrupted_samples_that_still_parse_are_rejected_and_counted_by_kind() {
     }
 }
 
+/// The port is named by a long path (a link in a deep directory, as `simulate --link-dir`
+/// makes): the columns widen with it, so every figure stays under its heading.
 #[test]
 fn the_table_shows_rejected_samples_per_sensor() {
     let pty = PtyLink::open().unwrap();
-    let path = pty.path().to_string_lossy().into_owned();
+    let dir = std::env::temp_dir().join(format!(
+        "mocap-monitor-a-directory-with-a-long-name-{}",
+        std::process::id()
+    ));
+    std::fs::create_dir_all(&dir).unwrap();
+    let link = dir.join("link0");
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(pty.path(), &link).unwrap();
+    let path = link.to_string_lossy().into_owned();
+    assert!(path.len() > 40, "{path}");
     let stop = Arc::new(AtomicBool::new(false));
     let writer = spawn_paced_writer(pty, 100.0, stop.clone(), |n, wire| {
         if n >= 150 {
@@ -187,6 +198,17 @@ fn the_table_shows_rejected_samples_per_sensor() {
     assert_eq!(value("REJECTED"), "5", "{table}");
     assert_eq!(value("ERRORS"), "0", "{table}");
     assert!(table.contains("off_path=5"), "{table}");
+    // Right-aligned figures end where their heading ends, in both tables.
+    let ends_under = |header: &str, row: &str, heading: &str, value: &str| {
+        let end = header.find(heading).unwrap() + heading.len();
+        assert_eq!(&row[end - value.len()..end], value, "{heading}:\n{table}");
+    };
+    let sensor_row = table.lines().find(|l| l.starts_with("m ")).unwrap();
+    ends_under(header, sensor_row, "REJECTED", "5");
+    let port_header = table.lines().find(|l| l.starts_with("PORT")).unwrap();
+    let port_row = table.lines().find(|l| l.starts_with(&path)).unwrap();
+    ends_under(port_header, port_row, "REJECTED", "5");
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 /// `mocap ports --json` is what scripts read: one array, every port with its kind and its

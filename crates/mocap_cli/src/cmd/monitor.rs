@@ -248,14 +248,22 @@ fn describe_payload(p: &Payload) -> String {
 
 fn render_table(stats: &[LinkStats], elapsed: Duration) -> String {
     let mut t = format!("mocap monitor — {:.1} s\n", elapsed.as_secs_f64());
+    // The port column is as wide as the longest port name (at least 22), so a long path
+    // does not push its row's figures out from under their headings.
+    let w = stats
+        .iter()
+        .map(|l| l.port.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(22);
     t += &format!(
-        "{:<6} {:<22} {:>8} {:>9} {:>7} {:>7} {:>8} {:>8}  LAST\n",
+        "{:<6} {:<w$} {:>8} {:>9} {:>7} {:>7} {:>8} {:>8}  LAST\n",
         "SENSOR", "LINK", "RATE Hz", "SAMPLES", "MISSED", "ERRORS", "REJECTED", "AGE ms"
     );
     for link in stats {
         for s in &link.sensors {
             t += &format!(
-                "{:<6} {:<22} {:>8.1} {:>9} {:>7} {:>7} {:>8} {:>8}  {}\n",
+                "{:<6} {:<w$} {:>8.1} {:>9} {:>7} {:>7} {:>8} {:>8}  {}\n",
                 s.id.to_string(),
                 link.port,
                 s.rate_hz,
@@ -269,7 +277,7 @@ fn render_table(stats: &[LinkStats], elapsed: Duration) -> String {
         }
     }
     t += &format!(
-        "{:<22} {:<13} {:>9} {:>10} {:>7} {:>8}  ERRORS BY KIND\n",
+        "{:<w$} {:<13} {:>9} {:>10} {:>7} {:>8}  ERRORS BY KIND\n",
         "PORT", "STATE", "B/s", "RECONNECTS", "ERRORS", "REJECTED"
     );
     for l in stats {
@@ -279,7 +287,7 @@ fn render_table(stats: &[LinkStats], elapsed: Duration) -> String {
             .map(|(k, n)| format!("{}={n}", k.name()))
             .collect();
         t += &format!(
-            "{:<22} {:<13} {:>9.0} {:>10} {:>7} {:>8}  {}\n",
+            "{:<w$} {:<13} {:>9.0} {:>10} {:>7} {:>8}  {}\n",
             l.port,
             l.state.name(),
             l.bytes_per_s,
