@@ -176,7 +176,7 @@ fn binary_raw_ten_sensors_at_200_hz_with_drops_and_bit_flips() {
 }
 
 #[test]
-fn raw_mode_over_text_is_refused_with_a_reason() {
+fn raw_mode_over_text_and_nowhere_to_stream_are_refused_with_a_reason() {
     let out = Command::new(MOCAP)
         .args([
             "simulate",
@@ -203,6 +203,13 @@ fn raw_mode_over_text_is_refused_with_a_reason() {
     assert_eq!(out.status.code(), Some(2), "{out:?}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("text protocol carries only fused"));
     assert!(!take.exists() && !take.with_extension("bvh.journal").exists());
+    // Nowhere to stream to is a usage error too.
+    let out = Command::new(MOCAP)
+        .args(["simulate", "--clip", CLIP])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nothing to stream to"));
     let out = Command::new(MOCAP)
         .args(["simulate", "--clip", "/nonexistent.bvh", "--pty"])
         .output()

@@ -193,6 +193,17 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
                 path: out.path.to_owned(),
             });
         }
+        // A link that leads nowhere has no file to write (`/dev/stdout` with stdout
+        // closed); its directory is not the matter.
+        if std::fs::symlink_metadata(out.path).is_ok_and(|m| m.file_type().is_symlink())
+            && std::fs::metadata(out.path).is_err()
+        {
+            return Err(unusable(
+                out.role,
+                out.path,
+                "is a symbolic link that leads nowhere".into(),
+            ));
+        }
         // Pipes, terminals and devices are written in place, not through a new file.
         let special = std::fs::metadata(out.path).is_ok_and(|m| !m.is_file());
         let probed = if special {
@@ -594,6 +605,23 @@ mod tests {
         std::os::unix::fs::symlink(d.join("gone.bvh"), &nowhere).unwrap();
         let e = write_atomically(&nowhere, Existing::Replace, b"x").unwrap_err();
         assert!(e.to_string().contains("leads nowhere"), "{e}");
+        // … and the path check, run before a take starts, says so (not that its
+        // directory takes no new files).
+        let e = check_paths(
+            &[],
+            &[Output {
+                role: "the raw take",
+                path: &nowhere,
+                existing: Some(Existing::Replace),
+            }],
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("is a symbolic link that leads nowhere"),
+            "{e}"
+        );
+        assert!(!e.to_string().contains("directory"), "{e}");
         assert!(
             std::fs::symlink_metadata(&nowhere)
                 .unwrap()

@@ -148,7 +148,8 @@ pub struct RecordArgs {
     /// Actor stature, metres (scales the recorded skeleton).
     #[arg(long, default_value_t = 1.75, value_parser = crate::cmd::values::stature)]
     height: f32,
-    /// Wire protocol of the links (or of the simulated suit's links).
+    /// Wire protocol of the links (or of the simulated suit's links: text lines with four
+    /// decimals, where the thesis firmware and `simulate --pty` send two).
     #[arg(long, default_value = "text")]
     protocol: Protocol,
     /// Baud rate of every port.
@@ -639,7 +640,9 @@ fn simulate(
     let suit = Suit::new(config, skeleton.clone(), clip)?;
     let clip_start = suit.timeline().clip_start();
     let last_frame = frames.map_or(f64::INFINITY, |n| clip_start + (n - 1) as f64 / args.fps);
-    // Decoder + plausibility gates, exactly as the serial link threads run them.
+    // Decoder + plausibility gates, exactly as the serial link threads run them; text
+    // lines carry four decimals, so the suit's own noise, not the rounding, is what the
+    // take shows (docs/PROTOCOL.md).
     let mut stream = ReceivedSuit::new(
         suit,
         args.protocol,

@@ -99,7 +99,9 @@ pub struct SimulateArgs {
     /// Print link paths (and the final summary) as JSON lines.
     #[arg(long)]
     json: bool,
-    /// Stop after this many seconds from launch.
+    /// Stop after this many seconds from launch at the latest (without --loop the
+    /// simulator also ends with the clip; the suit's clock, prelude first, starts when a
+    /// host sends a link its start byte).
     #[arg(long, value_parser = crate::cmd::values::seconds)]
     duration: Option<f64>,
     /// Repeat the clip forever (the prelude plays once).
@@ -251,9 +253,10 @@ impl SimulateArgs {
 /// Runs `mocap simulate`.
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if !args.pty && args.slimevr.is_none() && args.vmc.is_empty() {
-        bail!(
-            "nothing to stream to: pass --pty, --slimevr HOST:PORT or --vmc HOST:PORT (the in-process suit is used by the plugin and tests)"
-        );
+        return Err(UsageError(
+            "nothing to stream to: pass --pty, --slimevr HOST:PORT or --vmc HOST:PORT (the in-process suit is used by the plugin and tests)".into(),
+        )
+        .into());
     }
     if let Some(d) = args.duration
         && !(d.is_finite() && d > 0.0)
