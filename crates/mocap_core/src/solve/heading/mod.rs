@@ -325,6 +325,15 @@ fn wrap(a: f32) -> f32 {
     (a + PI).rem_euclid(core::f32::consts::TAU) - PI
 }
 
+/// [`wrap`] in double precision (the fit's errors are f64).
+fn wrap_f64(a: f64) -> f64 {
+    use core::f64::consts::PI;
+    if (-PI..PI).contains(&a) {
+        return a;
+    }
+    (a + PI).rem_euclid(core::f64::consts::TAU) - PI
+}
+
 /// `q` without its turn about world +Y (`Ry(-vertical_twist(q)) · q`), without trig.
 fn untwisted(q: Quat) -> Quat {
     let (y, w) = if q.w < 0.0 { (-q.y, -q.w) } else { (q.y, q.w) };
@@ -696,8 +705,16 @@ impl HeadingCorrector {
             }
             let r = same_hemisphere(p.inverse() * q, c.relative);
             c.relative = c.relative * keep + r * dt as f32;
-            let x_rel = f64::from(wrap(xc - xp));
             let (ci, pi) = (c.child.index(), c.parent.index());
+            // The applied corrections' difference, which the observations below take off
+            // the corrected residual: minus the raw relative error the fit models. That
+            // error is a number that may grow past ±π over a long session, the corrections
+            // are angles: it is taken as the turn nearest minus the fit's own error, not
+            // the wrapped one (which jumped by a full turn against the fit when two
+            // sensors' headings drifted half a turn apart, and the body came apart).
+            let x = &self.normal.solution;
+            let predicted = (x[2 * ci] + x[2 * ci + 1] * age) - (x[2 * pi] + x[2 * pi + 1] * age);
+            let x_rel = -predicted + wrap_f64(f64::from(xc - xp) + predicted);
             // Observation of the raw relative error `(a_c + b_c t) − (a_p + b_p t)`.
             let observe = |normal: &mut Normal, value: f64, w: f64| {
                 normal.add(
@@ -850,9 +867,13 @@ impl HeadingCorrector {
                     Some(since) if now - since >= REANCHOR_TIME => {
                         s.lost = None;
                         let i = joint.index();
+                        // As a turn nearest the fit's own error (which may be past ±π).
+                        let x = &self.normal.solution;
+                        let predicted = x[2 * i] + x[2 * i + 1] * age;
+                        let error = predicted + wrap_f64(-f64::from(s.angle) - predicted);
                         self.normal.add(
                             &[(2 * i, 1.0), (2 * i + 1, age)],
-                            -f64::from(s.angle),
+                            error,
                             1.0 / (REANCHORED_SIGMA * REANCHORED_SIGMA),
                         );
                         // Solved at the next step, so the fit's target is the new heading.

@@ -400,16 +400,18 @@ fn a_segment_turning_slowly_on_purpose_is_not_held() {
     assert!(worst.to_degrees() < 0.5, "{}°", worst.to_degrees());
 }
 
-#[test]
-fn a_bending_knee_keeps_its_shank_in_the_thighs_plane() {
-    // Thigh and shank drift apart at 3 °/min while the knee bends 0–70° every 2 s,
-    // the thigh swinging forward and back so the bending plane is not horizontal.
+/// A thigh and shank drifting apart, each at `rate` °/min the opposite way, for
+/// `minutes`, while the knee bends 0–70° every 2 s and the thigh swings forward and back
+/// (so the bending plane is not horizontal). Per minute, the mean error of the corrected
+/// relative heading (shank against thigh) and the largest error of the raw one, degrees;
+/// and the corrector at the end.
+fn knee_drifting_apart(rate: f32, minutes: usize) -> (Vec<(f32, f32)>, HeadingCorrector) {
     let skeleton = body();
     let mut c = HeadingCorrector::new(&skeleton, HeadingSettings::default());
-    let (dt, dp) = ((1.5f32 / 60.0).to_radians(), (-1.5f32 / 60.0).to_radians());
-    let (mut last_err, mut frames) = (0.0, 0);
-    let mut off_err = 0.0;
-    for k in 0..(600 * 100) {
+    let (dt, dp) = ((rate / 60.0).to_radians(), (-rate / 60.0).to_radians());
+    let mut per_minute = vec![(0.0f32, 0.0f32); minutes];
+    let rel = |a: Quat, b: Quat| wrap(heading_of(b, Vec3::X) - heading_of(a, Vec3::X));
+    for k in 0..(minutes * 6000) {
         let t = k as f64 * 0.01;
         let phase = (t * core::f64::consts::PI) as f32;
         let hip = Quat::from_rotation_x(-0.5 * phase.sin().abs());
@@ -422,47 +424,62 @@ fn a_bending_knee_keeps_its_shank_in_the_thighs_plane() {
         m[Joint::LeftLowerLeg.index()] = Some(Quat::from_rotation_y(dt * t as f32) * shank);
         let raw = m;
         c.apply(t, &mut m);
-        if t > 540.0 {
-            let rel = |a: Quat, b: Quat| wrap(heading_of(b, Vec3::X) - heading_of(a, Vec3::X));
-            let truth = rel(thigh, shank);
-            last_err += wrap(
-                rel(
-                    m[Joint::LeftUpperLeg.index()].unwrap(),
-                    m[Joint::LeftLowerLeg.index()].unwrap(),
-                ) - truth,
-            )
-            .abs();
-            frames += 1;
-            off_err = f32::max(
-                off_err,
-                wrap(
-                    rel(
-                        raw[Joint::LeftUpperLeg.index()].unwrap(),
-                        raw[Joint::LeftLowerLeg.index()].unwrap(),
-                    ) - truth,
-                )
-                .abs(),
+        let truth = rel(thigh, shank);
+        let error = |m: &[Option<Quat>; Joint::COUNT]| {
+            let (thigh, shank) = (
+                m[Joint::LeftUpperLeg.index()],
+                m[Joint::LeftLowerLeg.index()],
             );
-        }
+            wrap(rel(thigh.unwrap(), shank.unwrap()) - truth)
+                .abs()
+                .to_degrees()
+        };
+        let minute = &mut per_minute[k / 6000];
+        minute.0 += error(&m) / 6000.0;
+        minute.1 = minute.1.max(error(&raw));
     }
-    assert!(
-        off_err.to_degrees() > 25.0,
-        "the drift is {}°",
-        off_err.to_degrees()
-    );
+    (per_minute, c)
+}
+
+#[test]
+fn a_bending_knee_keeps_its_shank_in_the_thighs_plane() {
+    // Thigh and shank drift apart at 3 °/min.
+    let (per_minute, c) = knee_drifting_apart(1.5, 10);
+    let (last_err, off_err) = per_minute[9];
+    assert!(off_err > 25.0, "the drift is {off_err}°");
     // Mean over the last minute.
-    let last_err = last_err / frames as f32;
-    assert!(
-        last_err.to_degrees() < 1.0,
-        "left {}°",
-        last_err.to_degrees()
-    );
+    assert!(last_err < 1.0, "left {last_err}°");
     let shank = c.correction(Joint::LeftLowerLeg).unwrap();
     let thigh = c.correction(Joint::LeftUpperLeg).unwrap();
     // The relative rate is learned: 3 °/min between them.
     let rel_rate = (thigh.rate - shank.rate).to_degrees() * 60.0;
     assert!((rel_rate - 3.0).abs() < 0.2, "{rel_rate} °/min");
     assert!(shank.confidence > 0.5, "{}", shank.confidence);
+}
+
+/// Two sensors whose headings drift apart by more than half a turn over a long session
+/// (here 12 °/min for 17 minutes: raw sensors' residual gyro biases, or two DMPs at
+/// 2 °/min each way over 45 minutes): the fit's errors grow past ±180° while the
+/// corrections it applies are angles, so each observation is taken as the turn nearest
+/// the fit's own, and the knee stays together through the wrap and after it. (Until
+/// 2026-12-17 the observation was the wrapped angle: at the wrap it jumped by a full
+/// turn against the fit, which then came apart.)
+#[test]
+fn headings_that_drift_apart_by_more_than_half_a_turn_stay_together() {
+    let (per_minute, _) = knee_drifting_apart(6.0, 17);
+    let report = format!("{per_minute:?}");
+    // The raw relative heading passes half a turn in the sixteenth minute.
+    assert!(per_minute[15].1 > 179.0, "{report}");
+    // Before the wrap the corrections lag the fast drift a little (2.6–3.9°: twice the
+    // rate prior, 6 °/min per sensor); through and after it they do as well as before.
+    let before = per_minute[2..15].iter().map(|m| m.0).fold(0.0, f32::max);
+    assert!(before < 4.0, "{report}");
+    for (minute, &(corrected, _)) in per_minute.iter().enumerate().skip(15) {
+        assert!(
+            corrected <= before,
+            "minute {minute}: {corrected}°, {report}"
+        );
+    }
 }
 
 /// A forearm and its hand, the hand moving about its usual pose relative to the
