@@ -176,8 +176,65 @@ fn takes_written_to_standard_output_are_all_the_pipe_gets() {
         assert!(text(&o).contains(says), "{extra:?}: {}", text(&o));
         assert!(o.stdout.is_empty(), "{extra:?}");
     }
+    for (extra, says) in [
+        (
+            &["--out", "t.bvh", "--raw", "-"][..],
+            "--raw - would make a file named `-`",
+        ),
+        (
+            &["--out", "t.bvh", "--journal", "-"][..],
+            "--journal - would make a file named `-`",
+        ),
+    ] {
+        let o = record(extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", text(&o));
+        assert!(text(&o).contains(says), "{extra:?}: {}", text(&o));
+    }
     assert!(!dir.join("-").exists(), "a file named `-` was written");
     assert!(!dir.join("j").exists() && !dir.join("r.json").exists());
+
+    // Standard output redirected to a file by a shell is written through, in place: what
+    // the shell wrote before and after stays, and so does a file opened to append.
+    let shell = |script: &str| {
+        let o = Command::new("sh")
+            .args(["-c", script])
+            .env("MOCAP", MOCAP)
+            .env("CLIP", CLIP)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{script}: {}", text(&o));
+    };
+    shell(
+        r#"{ echo header; "$MOCAP" record --simulate "$CLIP" --fast --duration 1 --out - --journal j.journal; echo trailer; } > framed.bvh"#,
+    );
+    let framed = std::fs::read_to_string(dir.join("framed.bvh")).unwrap();
+    assert!(framed.starts_with("header\nHIERARCHY"), "{}", &framed[..40]);
+    assert!(framed.ends_with("\ntrailer\n"));
+    let take = &framed["header\n".len()..framed.len() - "trailer\n".len()];
+    std::fs::write(dir.join("unframed.bvh"), take).unwrap();
+    assert_eq!(read_back(&dir.join("unframed.bvh")).frame_count(), 100);
+    std::fs::write(dir.join("appended.bvh"), "old\n").unwrap();
+    shell(r#""$MOCAP" resolve take.raw --out - >> appended.bvh"#);
+    let appended = std::fs::read_to_string(dir.join("appended.bvh")).unwrap();
+    assert!(
+        appended.starts_with("old\nHIERARCHY"),
+        "{}",
+        &appended[..40]
+    );
+    // `/dev/stdout` redirected to a file is written in place too, so it needs a journal.
+    let o = Command::new("sh")
+        .args([
+            "-c",
+            r#""$MOCAP" record --simulate "$CLIP" --fast --duration 1 --out /dev/stdout --force > named.bvh"#,
+        ])
+        .env("MOCAP", MOCAP)
+        .env("CLIP", CLIP)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("give --journal PATH"), "{}", text(&o));
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -16,6 +16,10 @@
 //! - **A symbolic link to a file is written through:** the file it names is replaced
 //!   (atomically, as above) and the link stays, so `--force` onto `/dev/stdout` of a
 //!   command whose output goes to a file never replaces `/dev/stdout` itself.
+//! - **This process's standard output is written through**, by whatever name it is given
+//!   (`/dev/stdout`, or the file a shell redirected it to): a duplicate of its descriptor,
+//!   so what the shell and other commands write before and after stays, and a file opened
+//!   to append is appended to. Not atomic either.
 //! - **Pipes, terminals and character devices are written in place.** An existing output
 //!   that is one (`/dev/null`, `/dev/stdout`, a fifo, a terminal) is opened and written as
 //!   it is, never renamed over: `--force` onto `/dev/null` must not replace the device
@@ -187,14 +191,8 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
                 second: out.path.to_owned(),
             });
         }
-        if out.existing == Some(Existing::Refuse) && std::fs::symlink_metadata(out.path).is_ok() {
-            return Err(PathError::Exists {
-                role: out.role.to_owned(),
-                path: out.path.to_owned(),
-            });
-        }
-        // A link that leads nowhere has no file to write (`/dev/stdout` with stdout
-        // closed); its directory is not the matter.
+        // A link that leads nowhere has no file to write, with or without permission to
+        // replace one; its directory is not the matter.
         if std::fs::symlink_metadata(out.path).is_ok_and(|m| m.file_type().is_symlink())
             && std::fs::metadata(out.path).is_err()
         {
@@ -203,6 +201,12 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[Output<'_>]) -> Result<(
                 out.path,
                 "is a symbolic link that leads nowhere".into(),
             ));
+        }
+        if out.existing == Some(Existing::Refuse) && std::fs::symlink_metadata(out.path).is_ok() {
+            return Err(PathError::Exists {
+                role: out.role.to_owned(),
+                path: out.path.to_owned(),
+            });
         }
         // Pipes, terminals and devices are written in place, not through a new file.
         let special = std::fs::metadata(out.path).is_ok_and(|m| !m.is_file());
@@ -285,6 +289,19 @@ impl AtomicFile {
             .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path names no file"))?;
         if existing == Existing::Refuse && std::fs::symlink_metadata(target).is_ok() {
             return Err(already_exists());
+        }
+        // This process's standard output, by any name (`/dev/stdout`, or the file it was
+        // redirected to): written in place through it, as a shell redirect expects. The
+        // shell opened it, maybe to append, and commands before and after this one may
+        // write to it too: replacing the file behind it would lose what they wrote.
+        #[cfg(unix)]
+        if let Some(file) = standard_output_if(target) {
+            return Ok(AtomicFile {
+                target: target.to_owned(),
+                temp: target.to_owned(),
+                file: Some(file),
+                existing,
+            });
         }
         // A symbolic link to a file is written through: the file it names is replaced,
         // the link stays (`/dev/stdout` of a command whose output goes to a file is such a
@@ -457,6 +474,20 @@ impl Drop for AtomicFile {
         }
         forget_temporary(&self.temp);
     }
+}
+
+/// This process's standard output as a file of its own (a duplicate of its descriptor,
+/// sharing its offset and append mode), if `target` is the file it writes to.
+#[cfg(unix)]
+fn standard_output_if(target: &Path) -> Option<File> {
+    use std::os::fd::AsFd;
+    let stdout = FileId::of(Path::new("/dev/stdout")).ok()?;
+    let named = FileId::of(target).ok()?;
+    if stdout.inode.is_none() || !named.same_file(&stdout) {
+        return None;
+    }
+    let fd = io::stdout().as_fd().try_clone_to_owned().ok()?;
+    Some(File::from(fd))
 }
 
 fn already_exists() -> io::Error {

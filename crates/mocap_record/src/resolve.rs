@@ -265,12 +265,12 @@ pub fn resolve(raw: &Path, out: &Path, options: &ResolveOptions) -> Result<Resol
     // Options that would change nothing are refused, not ignored.
     if options.filter.is_some() && !scan.has_raw {
         return Err(RecordError::Settings(
-            "a host filter is re-run on raw IMU samples, and this take's sensors sent fused orientations only: no filter to choose (smoothing applies to them)".into(),
+            "a host filter is re-run on raw IMU samples, and this take has none: no filter to choose (smoothing applies to fused orientations)".into(),
         ));
     }
     if options.smoothing.is_some() && !scan.has_fused {
         return Err(RecordError::Settings(
-            "smoothing applies to fused orientations, and this take's sensors sent raw IMU samples only: nothing to smooth (a host filter can be re-run on them)".into(),
+            "smoothing applies to fused orientations, and this take has none: nothing to smooth (a host filter is re-run on raw IMU samples)".into(),
         ));
     }
     let layout = &scan.layout;

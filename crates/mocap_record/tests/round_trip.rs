@@ -230,7 +230,11 @@ fn raw_imu_take_resolves_with_the_same_or_another_filter() {
     };
     let err = resolve(&take.raw, &refused, &options).unwrap_err();
     assert!(matches!(err, RecordError::Settings(_)), "{err}");
-    assert!(err.to_string().contains("raw IMU samples only"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("fused orientations, and this take has none"),
+        "{err}"
+    );
     assert!(!refused.exists());
     // Another filter (recalibrated, since its heading differs) changes the result and
     // still makes a complete take; Madgwick has no gyro-bias estimation, so it is worse.
@@ -277,7 +281,11 @@ fn recorded_take_matches_the_clip_at_the_default_rate() {
     };
     let err = resolve(&take.raw, &refused, &options).unwrap_err();
     assert!(matches!(err, RecordError::Settings(_)), "{err}");
-    assert!(err.to_string().contains("fused orientations only"), "{err}");
+    assert!(
+        err.to_string()
+            .contains("raw IMU samples, and this take has none"),
+        "{err}"
+    );
     assert!(!refused.exists());
 
     // Re-solving the raw take with the recorded calibration reproduces the take.

@@ -57,8 +57,9 @@ pub fn existing(force: bool) -> mocap_record::Existing {
 }
 
 /// Where a command writes its file (`convert`'s output, the take of `record`, `resolve`
-/// and `recover`). `-` stands for standard output, written in place as `/dev/stdout` is,
-/// and counts as permission to write there; while the file goes to standard output (by
+/// and `recover`). `-` stands for standard output, written in place through it whatever it
+/// is (a pipe, a terminal, a file a shell redirected it to: never replaced,
+/// `mocap_record::files::AtomicFile`), and counts as permission to write there; while the file goes to standard output (by
 /// that or another name) the command's own lines go to stderr, so the file is all a pipe
 /// receives.
 pub struct OutputTarget {
@@ -87,12 +88,12 @@ impl OutputTarget {
     /// existing pipe, terminal or device (`mocap_record::files`). Nothing can be kept
     /// beside it (a journal) or read back from it.
     pub fn in_place(&self) -> bool {
-        self.dash || std::fs::metadata(&self.path).is_ok_and(|m| !m.is_file() && !m.is_dir())
+        self.stdout || std::fs::metadata(&self.path).is_ok_and(|m| !m.is_file() && !m.is_dir())
     }
 
     /// How messages name it.
     pub fn name(&self) -> String {
-        if self.dash {
+        if self.stdout {
             "standard output".to_owned()
         } else {
             self.path.display().to_string()

@@ -218,6 +218,15 @@ pub fn run(mut args: RecordArgs) -> anyhow::Result<()> {
     // nothing beside it and cannot be read back.
     let target = crate::cmd::OutputTarget::of(&args.out);
     args.out = target.path.clone();
+    // Only the take can go to standard output: the others are files of their own.
+    for (option, path) in [("--raw", &args.raw), ("--journal", &args.journal)] {
+        if path.as_deref().is_some_and(|p| p.as_os_str() == "-") {
+            return Err(crate::cmd::UsageError(format!(
+                "{option} - would make a file named `-`: give it a file name (only --out - is standard output)"
+            ))
+            .into());
+        }
+    }
     if target.in_place() {
         let name = target.name();
         if args.journal.is_none() {
@@ -448,7 +457,7 @@ pub(crate) fn ended(args: &RecordArgs, silent: bool, summary: TakeSummary) -> En
 fn tell_written(summary: &TakeSummary) {
     eprintln!(
         "wrote {}: {} frames at {} fps ({:.2} s){}",
-        summary.bvh.display(),
+        crate::cmd::OutputTarget::of(&summary.bvh).name(),
         summary.frames,
         summary.fps,
         summary.frames.saturating_sub(1) as f64 / summary.fps,
