@@ -201,6 +201,16 @@ fn max_difference_deg(a: &Path, b: &Path) -> f64 {
     worst
 }
 
+/// Resolving `take` with `options` is refused as a setting that would change nothing,
+/// with `says` in the message, and writes nothing.
+fn refused(take: &Take, options: &ResolveOptions, says: &str) {
+    let out = take.raw.with_file_name("refused.bvh");
+    let err = resolve(&take.raw, &out, options).unwrap_err();
+    assert!(matches!(err, RecordError::Settings(_)), "{err}");
+    assert!(err.to_string().contains(says), "{err}");
+    assert!(!out.exists());
+}
+
 #[test]
 fn raw_imu_take_resolves_with_the_same_or_another_filter() {
     let dir = temp_dir("raw");
@@ -223,19 +233,15 @@ fn raw_imu_take_resolves_with_the_same_or_another_filter() {
     let same = max_difference_deg(&take.bvh, &vqf);
     assert!(same < 1e-3, "{same}°");
     // Smoothing is for fused orientations: for raw samples it would change nothing.
-    let refused = dir.join("refused.bvh");
     let options = ResolveOptions {
         smoothing: Some(SmoothingSettings::OFF),
         ..ResolveOptions::default()
     };
-    let err = resolve(&take.raw, &refused, &options).unwrap_err();
-    assert!(matches!(err, RecordError::Settings(_)), "{err}");
-    assert!(
-        err.to_string()
-            .contains("fused orientations, and this take has none"),
-        "{err}"
+    refused(
+        &take,
+        &options,
+        "fused orientations, and this take has none",
     );
-    assert!(!refused.exists());
     // Another filter (recalibrated, since its heading differs) changes the result and
     // still makes a complete take; Madgwick has no gyro-bias estimation, so it is worse.
     let madgwick = dir.join("madgwick.bvh");
@@ -272,21 +278,12 @@ fn recorded_take_matches_the_clip_at_the_default_rate() {
         .collect();
     assert_eq!(names.len(), 2, "{names:?}");
 
-    // A host filter for a take of fused sensors would change nothing: refused, nothing
-    // written.
-    let refused = dir.join("refused.bvh");
+    // A host filter for a take of fused sensors would change nothing.
     let options = ResolveOptions {
         filter: Some(FilterKind::Madgwick),
         ..ResolveOptions::default()
     };
-    let err = resolve(&take.raw, &refused, &options).unwrap_err();
-    assert!(matches!(err, RecordError::Settings(_)), "{err}");
-    assert!(
-        err.to_string()
-            .contains("raw IMU samples, and this take has none"),
-        "{err}"
-    );
-    assert!(!refused.exists());
+    refused(&take, &options, "raw IMU samples, and this take has none");
 
     // Re-solving the raw take with the recorded calibration reproduces the take.
     let again = dir.join("again.bvh");
