@@ -196,18 +196,18 @@ fn takes_written_to_standard_output_are_all_the_pipe_gets() {
     // Standard output redirected to a file by a shell is written through, in place: what
     // the shell wrote before and after stays, and so does a file opened to append.
     let shell = |script: &str| {
-        let o = Command::new("sh")
+        Command::new("sh")
             .args(["-c", script])
             .env("MOCAP", MOCAP)
             .env("CLIP", CLIP)
             .current_dir(&dir)
             .output()
-            .unwrap();
-        assert!(o.status.success(), "{script}: {}", text(&o));
+            .unwrap()
     };
-    shell(
+    let o = shell(
         r#"{ echo header; "$MOCAP" record --simulate "$CLIP" --fast --duration 1 --out - --journal j.journal; echo trailer; } > framed.bvh"#,
     );
+    assert!(o.status.success(), "{}", text(&o));
     let framed = std::fs::read_to_string(dir.join("framed.bvh")).unwrap();
     assert!(framed.starts_with("header\nHIERARCHY"), "{}", &framed[..40]);
     assert!(framed.ends_with("\ntrailer\n"));
@@ -215,7 +215,8 @@ fn takes_written_to_standard_output_are_all_the_pipe_gets() {
     std::fs::write(dir.join("unframed.bvh"), take).unwrap();
     assert_eq!(read_back(&dir.join("unframed.bvh")).frame_count(), 100);
     std::fs::write(dir.join("appended.bvh"), "old\n").unwrap();
-    shell(r#""$MOCAP" resolve take.raw --out - >> appended.bvh"#);
+    let o = shell(r#""$MOCAP" resolve take.raw --out - >> appended.bvh"#);
+    assert!(o.status.success(), "{}", text(&o));
     let appended = std::fs::read_to_string(dir.join("appended.bvh")).unwrap();
     assert!(
         appended.starts_with("old\nHIERARCHY"),
@@ -223,16 +224,9 @@ fn takes_written_to_standard_output_are_all_the_pipe_gets() {
         &appended[..40]
     );
     // `/dev/stdout` redirected to a file is written in place too, so it needs a journal.
-    let o = Command::new("sh")
-        .args([
-            "-c",
-            r#""$MOCAP" record --simulate "$CLIP" --fast --duration 1 --out /dev/stdout --force > named.bvh"#,
-        ])
-        .env("MOCAP", MOCAP)
-        .env("CLIP", CLIP)
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+    let o = shell(
+        r#""$MOCAP" record --simulate "$CLIP" --fast --duration 1 --out /dev/stdout --force > named.bvh"#,
+    );
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("give --journal PATH"), "{}", text(&o));
     std::fs::remove_dir_all(&dir).unwrap();

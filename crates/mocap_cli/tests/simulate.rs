@@ -265,19 +265,23 @@ fn link_names_that_are_taken_are_left_alone() {
     std::fs::create_dir_all(dir.join("link1")).unwrap();
     std::fs::write(dir.join("link0"), "precious").unwrap();
     let dir_s = dir.to_str().unwrap();
-    let out = Command::new(MOCAP)
-        .args([
-            "simulate",
-            "--clip",
-            CLIP,
-            "--pty",
-            "--link-dir",
-            dir_s,
-            "--duration",
-            "1",
-        ])
-        .output()
-        .unwrap();
+    // A simulator for a second onto the links in `links`.
+    let simulate_into = |links: &str| {
+        Command::new(MOCAP)
+            .args([
+                "simulate",
+                "--clip",
+                CLIP,
+                "--pty",
+                "--link-dir",
+                links,
+                "--duration",
+                "1",
+            ])
+            .output()
+            .unwrap()
+    };
+    let out = simulate_into(dir_s);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(
@@ -304,19 +308,7 @@ fn link_names_that_are_taken_are_left_alone() {
         .iter()
         .map(|n| std::fs::read_link(n).unwrap())
         .collect();
-    let out = Command::new(MOCAP)
-        .args([
-            "simulate",
-            "--clip",
-            CLIP,
-            "--pty",
-            "--link-dir",
-            links.to_str().unwrap(),
-            "--duration",
-            "1",
-        ])
-        .output()
-        .unwrap();
+    let out = simulate_into(links.to_str().unwrap());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(err.contains("another simulator's link?"), "{err}");

@@ -476,14 +476,23 @@ impl Drop for AtomicFile {
     }
 }
 
+/// Whether `path` names the file this process's standard output writes to (the same
+/// file as `/dev/stdout`, by any name).
+pub fn is_standard_output(path: &Path) -> bool {
+    match (FileId::of(path), FileId::of(Path::new("/dev/stdout"))) {
+        (Ok(a), Ok(b)) => a.same_file(&b),
+        _ => false,
+    }
+}
+
 /// This process's standard output as a file of its own (a duplicate of its descriptor,
 /// sharing its offset and append mode), if `target` is the file it writes to.
 #[cfg(unix)]
 fn standard_output_if(target: &Path) -> Option<File> {
     use std::os::fd::AsFd;
-    let stdout = FileId::of(Path::new("/dev/stdout")).ok()?;
-    let named = FileId::of(target).ok()?;
-    if stdout.inode.is_none() || !named.same_file(&stdout) {
+    // Only a standard output that is a file (not a link that leads nowhere).
+    let exists = FileId::of(Path::new("/dev/stdout")).is_ok_and(|s| s.inode.is_some());
+    if !exists || !is_standard_output(target) {
         return None;
     }
     let fd = io::stdout().as_fd().try_clone_to_owned().ok()?;

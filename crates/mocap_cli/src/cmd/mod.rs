@@ -80,7 +80,7 @@ impl OutputTarget {
         } else {
             given.to_owned()
         };
-        let stdout = dash || is_stdout(&path);
+        let stdout = dash || mocap_record::files::is_standard_output(&path);
         OutputTarget { path, dash, stdout }
     }
 
@@ -113,18 +113,6 @@ impl OutputTarget {
         } else {
             outln!("{line}");
         }
-    }
-}
-
-/// Whether `path` is this process's stdout (the same file as `/dev/stdout`).
-fn is_stdout(path: &std::path::Path) -> bool {
-    use mocap_record::files::FileId;
-    match (
-        FileId::of(path),
-        FileId::of(std::path::Path::new("/dev/stdout")),
-    ) {
-        (Ok(a), Ok(b)) => a.same_file(&b),
-        _ => false,
     }
 }
 

@@ -247,16 +247,15 @@ pub fn run(mut args: RecordArgs) -> anyhow::Result<()> {
     // here first (a journal that exists is refused by the recorder either way, and a
     // truth report cannot go with standard output).
     if target.dash && !args.force {
-        if let Some(raw) = args
-            .raw
-            .as_deref()
-            .filter(|p| std::fs::symlink_metadata(p).is_ok())
-        {
-            return Err(crate::cmd::UsageError(format!(
-                "the raw take `{}` already exists; choose another name or allow replacing it (--force)",
-                raw.display()
-            ))
-            .into());
+        if let Some(raw) = args.raw.as_deref() {
+            mocap_record::files::check_paths(
+                &[],
+                &[Output {
+                    role: "the raw take",
+                    path: raw,
+                    existing: Some(mocap_record::files::Existing::Refuse),
+                }],
+            )?;
         }
         args.force = true;
     }

@@ -28,6 +28,12 @@ impl Normal {
         }
     }
 
+    /// The fitted heading error of joint slot `i` at `age` seconds, `a + b·age` (a number,
+    /// which over a long session may be past ±π).
+    pub(super) fn error(&self, i: usize, age: f64) -> f64 {
+        self.solution[2 * i] + self.solution[2 * i + 1] * age
+    }
+
     /// One observation `Σ h_k · x_k ≈ y` with weight `w`.
     pub(super) fn add(&mut self, row: &[(usize, f64)], y: f64, w: f64) {
         if !(y.is_finite() && w.is_finite() && w > 0.0) {

@@ -634,9 +634,7 @@ impl HeadingCorrector {
 
     /// The correction the fit asks for now on `joint`: minus its heading error.
     fn target(&self, joint: Joint, age: f64) -> f32 {
-        let i = joint.index();
-        let (a, b) = (self.normal.solution[2 * i], self.normal.solution[2 * i + 1]);
-        wrap(-(a + b * age) as f32)
+        wrap(-self.normal.error(joint.index(), age) as f32)
     }
 
     fn step(&mut self, now: f64, age: f64, dt: f64, measured: &[Option<Quat>; Joint::COUNT]) {
@@ -712,8 +710,7 @@ impl HeadingCorrector {
             // are angles: it is taken as the turn nearest minus the fit's own error, not
             // the wrapped one (which jumped by a full turn against the fit when two
             // sensors' headings drifted half a turn apart, and the body came apart).
-            let x = &self.normal.solution;
-            let predicted = (x[2 * ci] + x[2 * ci + 1] * age) - (x[2 * pi] + x[2 * pi + 1] * age);
+            let predicted = self.normal.error(ci, age) - self.normal.error(pi, age);
             let x_rel = -predicted + wrap_f64(f64::from(xc - xp) + predicted);
             // Observation of the raw relative error `(a_c + b_c t) − (a_p + b_p t)`.
             let observe = |normal: &mut Normal, value: f64, w: f64| {
@@ -868,8 +865,7 @@ impl HeadingCorrector {
                         s.lost = None;
                         let i = joint.index();
                         // As a turn nearest the fit's own error (which may be past ±π).
-                        let x = &self.normal.solution;
-                        let predicted = x[2 * i] + x[2 * i + 1] * age;
+                        let predicted = self.normal.error(i, age);
                         let error = predicted + wrap_f64(-f64::from(s.angle) - predicted);
                         self.normal.add(
                             &[(2 * i, 1.0), (2 * i + 1, age)],
