@@ -488,8 +488,9 @@ fn headings_that_drift_apart_by_more_than_half_a_turn_stay_together() {
 /// Returns the hand's mean heading error (corrected against true, degrees) over
 /// [loss + 8 s, loss + 10 s] and over the last 10 s of `end`, the forearm's largest
 /// correction after the loss (degrees) and the hand's fitted drift rate at the end
-/// (degrees per minute; neither drifts).
-fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64) -> (f32, f32, f32, f32) {
+/// (degrees per minute). The forearm's reading drifts at `-drift` and the hand's at
+/// `drift` °/min; the errors are of the hand's heading relative to its forearm's.
+fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64, drift: f32) -> (f32, f32, f32, f32) {
     let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
     let (mut gathered, mut n_gathered, mut last, mut n_last) = (0.0, 0, 0.0, 0);
     let mut lost_told = false;
@@ -503,19 +504,20 @@ fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64) -> (f32, f32, f32,
             * Quat::from_rotation_z(0.15 + 0.3 * (1.9 * tf).sin())
             * Quat::from_rotation_y(0.25 * (1.3 * tf + 0.4).sin());
         let step = if t >= loss { 40f32.to_radians() } else { 0.0 };
+        let drifted = (drift / 60.0).to_radians() * tf;
         let mut m = [None; Joint::COUNT];
-        m[Joint::RightLowerArm.index()] = Some(forearm);
-        m[Joint::RightHand.index()] = Some(Quat::from_rotation_y(step) * hand);
+        m[Joint::RightLowerArm.index()] = Some(Quat::from_rotation_y(-drifted) * forearm);
+        m[Joint::RightHand.index()] = Some(Quat::from_rotation_y(step + drifted) * hand);
         if told && t >= loss && !lost_told {
             c.heading_lost(Joint::RightHand);
             lost_told = true;
         }
         c.apply(t, &mut m);
-        let error = wrap(vertical_twist(
-            m[Joint::RightHand.index()].unwrap() * hand.inverse(),
-        ))
-        .to_degrees()
-        .abs();
+        let turned =
+            |j: Joint, truth: Quat| vertical_twist(m[j.index()].unwrap() * truth.inverse());
+        let error = wrap(turned(Joint::RightHand, hand) - turned(Joint::RightLowerArm, forearm))
+            .to_degrees()
+            .abs();
         if (loss + 8.0..loss + 10.0).contains(&t) {
             (gathered, n_gathered) = (gathered + error, n_gathered + 1);
         }
@@ -543,8 +545,8 @@ fn a_hand_whose_heading_was_lost_finds_it_again_from_its_forearm() {
     // fit has learned much: forgetting the hand must not move its forearm, nor turn
     // the new offset into a drift rate).
     for (loss, end) in [(45.0, 90.0), (6.0, 90.0), (400.0, 460.0)] {
-        let (gathered, after, forearm, rate) = hand_after_a_heading_loss(loss, true, end);
-        let (untold, untold_after, _, _) = hand_after_a_heading_loss(loss, false, end);
+        let (gathered, after, forearm, rate) = hand_after_a_heading_loss(loss, true, end, 0.0);
+        let (untold, untold_after, _, _) = hand_after_a_heading_loss(loss, false, end, 0.0);
         println!(
             "loss at {loss} s: {gathered:.2}° after gathering, {after:.2}° at the end \
              (forearm moved {forearm:.2}°, hand rate {rate:.2} °/min); not told: \
@@ -602,6 +604,27 @@ fn a_hand_whose_heading_was_lost_finds_it_again_from_its_forearm() {
     m[Joint::RightHand.index()] = Some(Quat::IDENTITY);
     off.apply(0.0, &mut m);
     assert!(off.corrections().all(|h| !h.reanchoring));
+}
+
+/// A hand and forearm drifting apart at 9 °/min each way for 21 minutes, so that each
+/// fit's error is past half a turn when the hand's heading is lost: the gathered heading
+/// is handed to the fit as the turn nearest its own error, and the hand stays with its
+/// forearm for the next five minutes. (Handed over as the wrapped angle, a full turn
+/// against the fit, it pulled the hand's fitted rate to +2.4 °/min and the hand 19.8°
+/// off its forearm by the end.)
+#[test]
+fn a_heading_lost_after_half_a_turn_of_drift_is_handed_over_as_the_nearest_turn() {
+    let (loss, end) = (1260.0, 1600.0);
+    let (gathered, after, _, rate) = hand_after_a_heading_loss(loss, true, end, 9.0);
+    let report = format!(
+        "{gathered:.2}° after gathering, {after:.2}° at the end, hand rate {rate:.2} °/min"
+    );
+    // (The corrections lag a drift this fast by 2–4°, as in the knee's test.)
+    assert!(gathered < 5.0, "{report}");
+    assert!(after < 4.0, "{report}");
+    // The hand's correction turns back its 9 °/min and half of the 18 °/min between
+    // the two, which the fit cannot tell from the forearm's.
+    assert!((rate + 9.0).abs() < 1.5, "{report}");
 }
 
 #[test]
