@@ -58,6 +58,10 @@ pub struct VqfParams {
     pub bias_clip: f64,
     /// Converged bias uncertainty during motion, °/s (smaller: trusts motion updates more).
     pub bias_sigma_motion: f64,
+    /// How far motion updates may take the bias estimate, per axis, from what the last
+    /// rest measured, °/s (infinite: only `bias_clip` limits it). Before the first rest
+    /// nothing does: motion is then all there is to learn from.
+    pub motion_bias_reach: f64,
     /// Relative weight of the pull of the unobservable vertical bias to zero during motion.
     pub bias_vertical_forgetting: f64,
     /// Interval (s) between bias-estimator updates. The estimator works on signals low-passed
@@ -112,6 +116,7 @@ impl Default for VqfParams {
             bias_forgetting_time: 100.0,
             bias_clip: 2.0,
             bias_sigma_motion: 0.05,
+            motion_bias_reach: f64::INFINITY,
             bias_vertical_forgetting: 1e-4,
             bias_update_interval: 0.02,
             bias_sigma_rest: 0.03,
@@ -137,15 +142,19 @@ impl Default for VqfParams {
 impl VqfParams {
     /// The parameters host fusion uses for a body-worn suit: the defaults, with the
     /// motion bias estimate trusting the inclination correction less
-    /// (`bias_sigma_motion` 0.2 °/s instead of 0.05). Limbs in sustained dynamic motion
-    /// (a dance) keep accelerations in the low-passed accelerometer that the motion
-    /// update reads as bias: on the simulated suit looping a CMU dance the default
+    /// (`bias_sigma_motion` 0.2 °/s instead of 0.05) and kept within 0.1 °/s per axis of
+    /// what the last rest measured (`motion_bias_reach`). Limbs in sustained dynamic
+    /// motion (a dance) keep accelerations in the low-passed accelerometer that the
+    /// motion update reads as bias: on the simulated suit looping a CMU dance the default
     /// parameters let the bias estimates wander 0.5–1 °/s within three minutes (heading
-    /// errors of 20–45°), these keep them within 0.06 °/s. On BROAD (hand-held, slow) they
-    /// cost 0.03° of inclination (see docs/FUSION.md).
+    /// errors of 20–45°); the weaker trust keeps them within 0.06 °/s for ten minutes,
+    /// but over an hour they wander off again and take the body apart (docs/DRIFT.md), which
+    /// the reach stops. On BROAD (hand-held, slow) the weaker trust costs 0.03° of
+    /// inclination (see docs/FUSION.md).
     pub fn body_worn() -> Self {
         VqfParams {
             bias_sigma_motion: 0.2,
+            motion_bias_reach: 0.1,
             ..VqfParams::default()
         }
     }
@@ -258,6 +267,9 @@ pub struct Vqf {
     delta: f64,
     accel_lp: Lowpass<3>,
     bias: DVec3,
+    /// The bias estimate after the last rest update (`None` before the first rest):
+    /// motion updates stay within `motion_bias_reach` of it.
+    rest_bias: Option<DVec3>,
     bias_p: DMat3,
     block: BiasBlock,
     /// Low-passed rotation matrix (column-major) and low-passed horizontal `R·bias`, both
@@ -299,6 +311,7 @@ impl Vqf {
             delta: 0.0,
             accel_lp: Lowpass::new(p.tau_acc, dt),
             bias: DVec3::ZERO,
+            rest_bias: None,
             bias_p: DMat3::from_diagonal(DVec3::splat(p.bias_sigma_init.to_radians().powi(2))),
             block: BiasBlock::default(),
             rot_lp: Lowpass::new(p.tau_acc, block_dt),
@@ -474,7 +487,8 @@ impl Vqf {
         let rot_lp = DMat3::from_cols_slice(&self.rot_lp.step(cols, time));
         let [rbx, rby] = self.rot_bias_lp.step([rb.x, rb.y], time);
         // (measurement matrix, measurement − prediction, variance for the whole block)
-        let (h, e, w) = if self.rest.at_rest && p.rest_bias {
+        let at_rest = self.rest.at_rest && p.rest_bias;
+        let (h, e, w) = if at_rest {
             let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
             (
                 DMat3::IDENTITY,
@@ -508,6 +522,15 @@ impl Vqf {
         let k = pht * s.inverse();
         self.bias = (self.bias + k * e).clamp(DVec3::splat(-clip), DVec3::splat(clip));
         self.bias_p -= k * pht.transpose();
+        if at_rest {
+            self.rest_bias = Some(self.bias);
+        } else if let Some(rest) = self.rest_bias
+            && p.motion_bias_reach < f64::INFINITY
+        {
+            // (A reach that is not a number limits nothing, as an infinite one.)
+            let reach = DVec3::splat(p.motion_bias_reach.max(0.0).to_radians());
+            self.bias = self.bias.clamp(rest - reach, rest + reach);
+        }
     }
 
     /// Heading correction from one magnetometer sample.
@@ -802,6 +825,50 @@ mod tests {
         assert!(!f.at_rest());
         let err = (f.bias() - bias).length().to_degrees();
         assert!(err < 0.3, "bias error {err} °/s, estimate {}", f.bias());
+    }
+
+    #[test]
+    fn motion_moves_the_bias_only_within_its_reach_of_the_last_rest() {
+        // A horizontal bias appears after a rest that measured none (or is there from
+        // the start, with no rest before the turning): the motion update learns it, as
+        // far as the reach allows once a rest has been seen.
+        let bias = DVec3::from_array([1.0, -0.7, 0.0].map(f64::to_radians));
+        let learned = |reach: f64, rest_first: bool| {
+            let params = VqfParams {
+                motion_bias_reach: reach,
+                ..VqfParams::default()
+            };
+            let mut f = Vqf::with_params(FusionMode::SixAxis, params);
+            let dt = 0.005;
+            let mut truth = DQuat::IDENTITY;
+            if rest_first {
+                let (g, a, _) = ts::readings(truth, DVec3::ZERO);
+                for _ in 0..(10.0 / dt) as usize {
+                    f.update(g, a, None, dt).unwrap();
+                }
+                assert!(f.at_rest());
+            }
+            for i in 0..(120.0 / dt) as usize {
+                let t = i as f64 * dt;
+                let rate = DVec3::new(0.3 * (0.7 * t).sin(), 0.4 * (0.5 * t).cos(), 0.6);
+                let (g, a, _) = ts::readings(truth, rate);
+                f.update(g + bias, a, None, dt).unwrap();
+                truth = (truth * DQuat::from_scaled_axis(rate * dt)).normalize();
+            }
+            f.bias().to_array().map(f64::to_degrees)
+        };
+        let free = learned(f64::INFINITY, true);
+        assert!(
+            (free[0] - 1.0).abs() < 0.3 && (free[1] + 0.7).abs() < 0.3,
+            "{free:?}"
+        );
+        let held = learned(0.1, true);
+        assert!(held.iter().all(|b| b.abs() <= 0.1 + 1e-9), "{held:?}");
+        assert!(held[0] > 0.09 && held[1] < -0.09, "{held:?}");
+        let unrested = learned(0.1, false);
+        assert!((unrested[0] - 1.0).abs() < 0.3, "{unrested:?}");
+        // A reach that is not a number limits nothing.
+        assert_eq!(learned(f64::NAN, true), free);
     }
 
     #[test]
