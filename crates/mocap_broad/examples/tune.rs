@@ -94,6 +94,16 @@ fn variants(filter: &str) -> Vec<(String, Make)> {
                     );
                 }
             }
+            // What a suit's host fusion uses, and its motion bias reach (docs/DRIFT.md).
+            let worn = VqfParams::body_worn();
+            add("body_worn".into(), worn);
+            for motion_bias_reach in [f64::INFINITY, 0.0, 0.05, 0.2] {
+                let p = VqfParams {
+                    motion_bias_reach,
+                    ..worn
+                };
+                add(format!("body_worn motion_bias_reach {motion_bias_reach}"), p);
+            }
         }
         other => panic!("unknown filter {other}"),
     }
