@@ -102,7 +102,10 @@ fn variants(filter: &str) -> Vec<(String, Make)> {
                     motion_bias_reach,
                     ..worn
                 };
-                add(format!("body_worn motion_bias_reach {motion_bias_reach}"), p);
+                add(
+                    format!("body_worn motion_bias_reach {motion_bias_reach}"),
+                    p,
+                );
             }
         }
         other => panic!("unknown filter {other}"),

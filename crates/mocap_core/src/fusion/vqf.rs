@@ -806,6 +806,20 @@ mod tests {
         assert!(loose > 2.0 * err, "{loose} vs {err}");
     }
 
+    /// Turns the sensor about all three axes for `seconds` (200 Hz) from level, its gyro
+    /// reading `bias` (rad/s) too much.
+    fn turn_with_bias(f: &mut Vqf, bias: DVec3, seconds: f64) {
+        let dt = 0.005;
+        let mut truth = DQuat::IDENTITY;
+        for i in 0..(seconds / dt) as usize {
+            let t = i as f64 * dt;
+            let rate = DVec3::new(0.3 * (0.7 * t).sin(), 0.4 * (0.5 * t).cos(), 0.6);
+            let (g, a, _) = ts::readings(truth, rate);
+            f.update(g + bias, a, None, dt).unwrap();
+            truth = (truth * DQuat::from_scaled_axis(rate * dt)).normalize();
+        }
+    }
+
     #[test]
     fn motion_bias_is_learned_while_turning() {
         // Turning continuously (never at rest) with a horizontal bias: the inclination
@@ -813,15 +827,7 @@ mod tests {
         let bias = DVec3::new(1.0, -0.7, 0.0).to_array().map(f64::to_radians);
         let bias = DVec3::from_array(bias);
         let mut f = Vqf::new(FusionMode::SixAxis);
-        let dt = 0.005;
-        let mut truth = DQuat::IDENTITY;
-        for i in 0..(120.0 / dt) as usize {
-            let t = i as f64 * dt;
-            let rate = DVec3::new(0.3 * (0.7 * t).sin(), 0.4 * (0.5 * t).cos(), 0.6);
-            let (g, a, _) = ts::readings(truth, rate);
-            f.update(g + bias, a, None, dt).unwrap();
-            truth = (truth * DQuat::from_scaled_axis(rate * dt)).normalize();
-        }
+        turn_with_bias(&mut f, bias, 120.0);
         assert!(!f.at_rest());
         let err = (f.bias() - bias).length().to_degrees();
         assert!(err < 0.3, "bias error {err} °/s, estimate {}", f.bias());
@@ -839,22 +845,14 @@ mod tests {
                 ..VqfParams::default()
             };
             let mut f = Vqf::with_params(FusionMode::SixAxis, params);
-            let dt = 0.005;
-            let mut truth = DQuat::IDENTITY;
             if rest_first {
-                let (g, a, _) = ts::readings(truth, DVec3::ZERO);
-                for _ in 0..(10.0 / dt) as usize {
-                    f.update(g, a, None, dt).unwrap();
+                let (g, a, _) = ts::readings(DQuat::IDENTITY, DVec3::ZERO);
+                for _ in 0..2000 {
+                    f.update(g, a, None, 0.005).unwrap();
                 }
                 assert!(f.at_rest());
             }
-            for i in 0..(120.0 / dt) as usize {
-                let t = i as f64 * dt;
-                let rate = DVec3::new(0.3 * (0.7 * t).sin(), 0.4 * (0.5 * t).cos(), 0.6);
-                let (g, a, _) = ts::readings(truth, rate);
-                f.update(g + bias, a, None, dt).unwrap();
-                truth = (truth * DQuat::from_scaled_axis(rate * dt)).normalize();
-            }
+            turn_with_bias(&mut f, bias, 120.0);
             f.bias().to_array().map(f64::to_degrees)
         };
         let free = learned(f64::INFINITY, true);
