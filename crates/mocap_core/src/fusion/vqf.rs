@@ -58,9 +58,14 @@ pub struct VqfParams {
     pub bias_clip: f64,
     /// Converged bias uncertainty during motion, °/s (smaller: trusts motion updates more).
     pub bias_sigma_motion: f64,
-    /// How far motion updates may take the bias estimate, per axis, from what the last
-    /// rest measured, °/s (infinite: only `bias_clip` limits it). Before the first rest
-    /// nothing does: motion is then all there is to learn from.
+    /// How far, per axis, the bias the integration removes may be from what the last
+    /// rest measured, °/s (a rest that brought the estimate's standard deviation within
+    /// the reach, or within twice `bias_sigma_rest`; infinite: no limit, only
+    /// `bias_clip`). The
+    /// estimator goes on learning from motion
+    /// beyond it, and the next rest is detected near what it learned too, so a bias that
+    /// really moved is found again. Before the first rest, and with `rest_bias` off,
+    /// nothing limits it: motion is then all there is to learn from.
     pub motion_bias_reach: f64,
     /// Relative weight of the pull of the unobservable vertical bias to zero during motion.
     pub bias_vertical_forgetting: f64,
@@ -142,8 +147,8 @@ impl Default for VqfParams {
 impl VqfParams {
     /// The parameters host fusion uses for a body-worn suit: the defaults, with the
     /// motion bias estimate trusting the inclination correction less
-    /// (`bias_sigma_motion` 0.2 °/s instead of 0.05) and kept within 0.1 °/s per axis of
-    /// what the last rest measured (`motion_bias_reach`). Limbs in sustained dynamic
+    /// (`bias_sigma_motion` 0.2 °/s instead of 0.05), and the bias it removes kept within
+    /// 0.1 °/s per axis of what the last rest measured (`motion_bias_reach`). Limbs in sustained dynamic
     /// motion (a dance) keep accelerations in the low-passed accelerometer that the
     /// motion update reads as bias: on the simulated suit looping a CMU dance the default
     /// parameters let the bias estimates wander 0.5–1 °/s within three minutes (heading
@@ -159,6 +164,11 @@ impl VqfParams {
         }
     }
 }
+
+/// A rest anchors [`VqfParams::motion_bias_reach`] once the bias estimate's standard
+/// deviation is within the reach or within this many times `bias_sigma_rest` (what a
+/// long rest converges to).
+const ANCHORING_SIGMAS: f64 = 2.0;
 
 /// Quantities derived from the parameters for one sampling interval.
 #[derive(Clone, Copy, Debug)]
@@ -266,10 +276,14 @@ pub struct Vqf {
     /// Heading offset δ, 6D earth → ENU, rad.
     delta: f64,
     accel_lp: Lowpass<3>,
+    /// The gyro bias the integration removes: `learned_bias`, kept within
+    /// `motion_bias_reach` of the last rest's estimate.
     bias: DVec3,
-    /// The bias estimate after the last rest update (`None` before the first rest):
-    /// motion updates stay within `motion_bias_reach` of it.
-    rest_bias: Option<DVec3>,
+    /// The bias estimator's state (its covariance is `bias_p`), from rest and motion alike.
+    learned_bias: DVec3,
+    /// The estimate after the last rest update that measured the bias well (`None`
+    /// before the first): `bias` stays within `motion_bias_reach` of it.
+    rest_anchor: Option<DVec3>,
     bias_p: DMat3,
     block: BiasBlock,
     /// Low-passed rotation matrix (column-major) and low-passed horizontal `R·bias`, both
@@ -311,7 +325,8 @@ impl Vqf {
             delta: 0.0,
             accel_lp: Lowpass::new(p.tau_acc, dt),
             bias: DVec3::ZERO,
-            rest_bias: None,
+            learned_bias: DVec3::ZERO,
+            rest_anchor: None,
             bias_p: DMat3::from_diagonal(DVec3::splat(p.bias_sigma_init.to_radians().powi(2))),
             block: BiasBlock::default(),
             rot_lp: Lowpass::new(p.tau_acc, block_dt),
@@ -404,7 +419,7 @@ impl Vqf {
         // Three standard deviations per axis, as a vector: 3·√3·σ.
         let allowed =
             (3.0 * 3f64.sqrt() * self.bias_sigma()).max(self.params.rest_bias_floor.to_radians());
-        let bias = self.bias;
+        let (bias, learned) = (self.bias, self.learned_bias);
         let p = &self.params;
         let rest = &mut self.rest;
         let gyro_lp = DVec3::from_array(rest.gyro_lp.step(gyro.to_array(), dt));
@@ -416,11 +431,14 @@ impl Vqf {
         // current estimate, within what the estimate is still unsure of (three standard
         // deviations on each axis, at least `rest_bias_floor`). Without this a slow periodic sway (a
         // person standing) passes the steadiness test in one phase of every cycle, and its
-        // rate there is taken for bias.
+        // rate there is taken for bias. Near the estimate the integration uses, or near
+        // what the estimator learned beyond its reach: a bias that really moved while the
+        // sensor never rested is found again at the next rest.
+        let near = |b: DVec3| gyro_lp.distance_squared(b) < allowed * allowed;
         let mut steady = gyro.distance_squared(gyro_lp)
             < p.rest_gyro_threshold.to_radians().powi(2)
             && gyro_lp.abs().max_element() <= clip
-            && gyro_lp.distance_squared(bias) < allowed * allowed;
+            && (near(bias) || near(learned));
         if let Some(a) = accel {
             let accel_lp = DVec3::from_array(rest.accel_lp.step(a.to_array(), dt));
             steady &= a.distance_squared(accel_lp) < p.rest_accel_threshold.powi(2);
@@ -492,14 +510,14 @@ impl Vqf {
             let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
             (
                 DMat3::IDENTITY,
-                gyro_lp - self.bias,
+                gyro_lp - self.learned_bias,
                 DVec3::splat(g.w_rest / n),
             )
         } else if p.motion_bias {
             // Drift rate (earth frame, low-passed) = R_lp · (true bias − estimate).
             let measured = DVec3::new(drift[0] / time + rbx, drift[1] / time + rby, 0.0);
             let w = DVec3::new(g.w_motion, g.w_motion, g.w_vertical) / n;
-            (rot_lp, measured - rot_lp * self.bias, w)
+            (rot_lp, measured - rot_lp * self.learned_bias, w)
         } else {
             (DMat3::ZERO, DVec3::ZERO, DVec3::ZERO)
         };
@@ -520,17 +538,24 @@ impl Vqf {
             return;
         }
         let k = pht * s.inverse();
-        self.bias = (self.bias + k * e).clamp(DVec3::splat(-clip), DVec3::splat(clip));
+        self.learned_bias =
+            (self.learned_bias + k * e).clamp(DVec3::splat(-clip), DVec3::splat(clip));
         self.bias_p -= k * pht.transpose();
-        if at_rest {
-            self.rest_bias = Some(self.bias);
-        } else if let Some(rest) = self.rest_bias
-            && p.motion_bias_reach < f64::INFINITY
+        // (A reach that is not a number limits nothing, as an infinite one.)
+        let reach = p.motion_bias_reach.max(0.0).to_radians();
+        // A rest anchors the reach once it knows the bias to within the reach, or as well
+        // as a long rest does (its first moments, or a rest right after motion, do not).
+        if at_rest
+            && self.bias_sigma() <= reach.max(ANCHORING_SIGMAS * p.bias_sigma_rest.to_radians())
         {
-            // (A reach that is not a number limits nothing, as an infinite one.)
-            let reach = DVec3::splat(p.motion_bias_reach.max(0.0).to_radians());
-            self.bias = self.bias.clamp(rest - reach, rest + reach);
+            self.rest_anchor = Some(self.learned_bias);
         }
+        self.bias = match self.rest_anchor {
+            Some(rest) if p.motion_bias_reach < f64::INFINITY => self
+                .learned_bias
+                .clamp(rest - DVec3::splat(reach), rest + DVec3::splat(reach)),
+            _ => self.learned_bias,
+        };
     }
 
     /// Heading correction from one magnetometer sample.
@@ -807,8 +832,8 @@ mod tests {
     }
 
     /// Turns the sensor about all three axes for `seconds` (200 Hz) from level, its gyro
-    /// reading `bias` (rad/s) too much.
-    fn turn_with_bias(f: &mut Vqf, bias: DVec3, seconds: f64) {
+    /// reading `bias` (rad/s) too much; where it ends up.
+    fn turn_with_bias(f: &mut Vqf, bias: DVec3, seconds: f64) -> DQuat {
         let dt = 0.005;
         let mut truth = DQuat::IDENTITY;
         for i in 0..(seconds / dt) as usize {
@@ -817,6 +842,15 @@ mod tests {
             let (g, a, _) = ts::readings(truth, rate);
             f.update(g + bias, a, None, dt).unwrap();
             truth = (truth * DQuat::from_scaled_axis(rate * dt)).normalize();
+        }
+        truth
+    }
+
+    /// Holds the sensor still at `q` for `seconds` (200 Hz), its gyro reading `bias`.
+    fn rest_with_bias(f: &mut Vqf, q: DQuat, bias: DVec3, seconds: f64) {
+        let (g, a, _) = ts::readings(q, DVec3::ZERO);
+        for _ in 0..(seconds / 0.005) as usize {
+            f.update(g + bias, a, None, 0.005).unwrap();
         }
     }
 
@@ -839,21 +873,25 @@ mod tests {
         // the start, with no rest before the turning): the motion update learns it, as
         // far as the reach allows once a rest has been seen.
         let bias = DVec3::from_array([1.0, -0.7, 0.0].map(f64::to_radians));
-        let learned = |reach: f64, rest_first: bool| {
+        let turned = |reach: f64, rest_first: bool| {
             let params = VqfParams {
                 motion_bias_reach: reach,
                 ..VqfParams::default()
             };
             let mut f = Vqf::with_params(FusionMode::SixAxis, params);
             if rest_first {
-                let (g, a, _) = ts::readings(DQuat::IDENTITY, DVec3::ZERO);
-                for _ in 0..2000 {
-                    f.update(g, a, None, 0.005).unwrap();
-                }
+                rest_with_bias(&mut f, DQuat::IDENTITY, DVec3::ZERO, 10.0);
                 assert!(f.at_rest());
             }
-            turn_with_bias(&mut f, bias, 120.0);
-            f.bias().to_array().map(f64::to_degrees)
+            let end = turn_with_bias(&mut f, bias, 120.0);
+            (f, end)
+        };
+        let learned = |reach: f64, rest_first: bool| {
+            turned(reach, rest_first)
+                .0
+                .bias()
+                .to_array()
+                .map(f64::to_degrees)
         };
         let free = learned(f64::INFINITY, true);
         assert!(
@@ -867,6 +905,17 @@ mod tests {
         assert!((unrested[0] - 1.0).abs() < 0.3, "{unrested:?}");
         // A reach that is not a number limits nothing.
         assert_eq!(learned(f64::NAN, true), free);
+        // The next rest finds the bias that moved, though the integration's estimate is
+        // farther from it than a rest's gyro may be (what the estimator learned beyond the
+        // reach is near it).
+        let (mut f, end) = turned(0.1, true);
+        rest_with_bias(&mut f, end, bias, 10.0);
+        assert!(f.at_rest(), "the second rest is not seen");
+        let found = (f.bias() - bias).abs().max_element().to_degrees();
+        assert!(
+            found < 0.05,
+            "{found} °/s off the bias after the second rest"
+        );
     }
 
     #[test]

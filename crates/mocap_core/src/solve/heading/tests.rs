@@ -485,11 +485,12 @@ fn headings_that_drift_apart_by_more_than_half_a_turn_stay_together() {
 /// A forearm and its hand, the hand moving about its usual pose relative to the
 /// forearm (flexing and deviating by up to 25°), the forearm swinging and turning. At
 /// `loss` the hand's reading turns 40° about the vertical, as a clipped gyro leaves it.
-/// Returns the hand's mean heading error (corrected against true, degrees) over
-/// [loss + 8 s, loss + 10 s] and over the last 10 s of `end`, the forearm's largest
-/// correction after the loss (degrees) and the hand's fitted drift rate at the end
-/// (degrees per minute). The forearm's reading drifts at `-drift` and the hand's at
-/// `drift` °/min; the errors are of the hand's heading relative to its forearm's.
+/// The forearm's reading drifts at `-drift` and the hand's at `drift` °/min. Returns the
+/// mean error of the hand's corrected heading relative to its forearm's (against the
+/// true relative heading, degrees) over [loss + 8 s, loss + 10 s] and over the last 10 s
+/// of `end`, the forearm's largest correction after the loss (degrees; with a drift,
+/// mostly that drift turned back) and the hand's fitted drift rate at the end (degrees
+/// per minute).
 fn hand_after_a_heading_loss(loss: f64, told: bool, end: f64, drift: f32) -> (f32, f32, f32, f32) {
     let mut c = HeadingCorrector::new(&body(), HeadingSettings::default());
     let (mut gathered, mut n_gathered, mut last, mut n_last) = (0.0, 0, 0.0, 0);
@@ -608,8 +609,8 @@ fn a_hand_whose_heading_was_lost_finds_it_again_from_its_forearm() {
 
 /// A hand and forearm drifting apart at 9 °/min each way for 21 minutes, so that each
 /// fit's error is past half a turn when the hand's heading is lost: the gathered heading
-/// is handed to the fit as the turn nearest its own error, and the hand stays with its
-/// forearm for the next five minutes. (Handed over as the wrapped angle, a full turn
+/// is handed to the fit as the turn nearest its own error, and five and a half minutes
+/// later the hand is still within 4° of its forearm. (Handed over as the wrapped angle, a full turn
 /// against the fit, it pulled the hand's fitted rate to +2.4 °/min and the hand 19.8°
 /// off its forearm by the end.)
 #[test]
@@ -622,8 +623,8 @@ fn a_heading_lost_after_half_a_turn_of_drift_is_handed_over_as_the_nearest_turn(
     // (The corrections lag a drift this fast by 2–4°, as in the knee's test.)
     assert!(gathered < 5.0, "{report}");
     assert!(after < 4.0, "{report}");
-    // The hand's correction turns back its 9 °/min and half of the 18 °/min between
-    // the two, which the fit cannot tell from the forearm's.
+    // The hand's correction turns back 9 °/min: half of the 18 °/min between the two
+    // (the fit cannot tell which of them drifts), which here is the hand's own.
     assert!((rate + 9.0).abs() < 1.5, "{report}");
 }
 
