@@ -72,6 +72,8 @@ fn main() -> std::process::ExitCode {
             eprintln!("error: {err:#}");
             if cmd::is_usage_error(&err) {
                 std::process::ExitCode::from(2)
+            } else if err.downcast_ref::<cmd::Interrupted>().is_some() {
+                std::process::ExitCode::from(130)
             } else {
                 std::process::ExitCode::FAILURE
             }

@@ -876,6 +876,97 @@ fn ctrl_c_during_a_resolve_leaves_no_partial_file() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// Ctrl-C before a take has started (during the calibration over serial links; a
+/// SlimeVR or VMC listener before anything arrived) ends `record` with exit code 130, as
+/// an interrupted `convert` or `resolve` does, and writes nothing. (It was exit code 1,
+/// the code of a failure.)
+#[cfg(unix)]
+#[test]
+fn ctrl_c_before_the_take_starts_exits_130_and_writes_nothing() {
+    assert_clip_present();
+    let dir = temp_dir("interrupted_calibration");
+    let (mut sim, ports) = simulated_links(
+        &dir.join("links"),
+        &[
+            "--clip",
+            CLIP,
+            "--loop",
+            "--duration",
+            "120",
+            "--t-pose",
+            "30",
+        ],
+    );
+    let out = dir.join("take.bvh");
+    let mut serial = port_args(&ports);
+    serial.extend(["--countdown".to_string(), "20".to_string()]);
+    let listener = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+    let cases = [
+        (
+            serial,
+            "stand in a T-pose",
+            "stopped before the calibration finished",
+        ),
+        (
+            listener(&["--slimevr", "--udp-port", "0"]),
+            "listening for SlimeVR trackers",
+            "stopped before any tracker sent an orientation",
+        ),
+        (
+            listener(&["--vmc", "0"]),
+            "listening for a VMC performer",
+            "stopped before any VMC data arrived",
+        ),
+    ];
+    for (args, ready, said) in cases {
+        let mut child = Command::new(MOCAP)
+            .arg("record")
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        let stderr = child.stderr.take().unwrap();
+        let reader = std::thread::spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        });
+        let mut seen = Vec::new();
+        while !seen.iter().any(|l: &String| l.contains(ready)) {
+            match rx.recv_timeout(Duration::from_secs(30)) {
+                Ok(line) => seen.push(line),
+                Err(_) => {
+                    let _ = child.kill();
+                    panic!("{ready:?} never said: {seen:?}");
+                }
+            }
+        }
+        // SAFETY: a plain signal to a child process this test started and still owns.
+        #[allow(unsafe_code, reason = "sending SIGINT needs libc::kill")]
+        let sent = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
+        assert_eq!(sent, 0);
+        let status = child.wait().unwrap();
+        reader.join().unwrap();
+        seen.extend(rx.try_iter());
+        assert_eq!(status.code(), Some(130), "{args:?}: {seen:#?}");
+        assert!(seen.iter().any(|l| l.contains(said)), "{args:?}: {seen:#?}");
+        let left: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n != "links")
+            .collect();
+        assert!(left.is_empty(), "{args:?}: left {left:?}");
+    }
+    let _ = sim.kill();
+    let _ = sim.wait();
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 #[test]
 fn a_simulated_clip_that_ends_before_the_calibration_says_so() {
     assert_clip_present();

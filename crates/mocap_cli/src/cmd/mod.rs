@@ -22,6 +22,19 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
+/// Ctrl-C (or a termination request) ended the command before it had anything to
+/// write, as the message says: exit code 130, as for an interrupted `convert`.
+#[derive(Debug)]
+pub struct Interrupted(pub &'static str);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
+
 /// `--acceleration-tilt`: whether raw sensors' tilt from the body's own acceleration is
 /// taken back out of their host-fused orientations (docs/FUSION.md).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

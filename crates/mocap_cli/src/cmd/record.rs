@@ -1017,7 +1017,10 @@ fn finish(session: TakeSession, display: &mut Display) -> anyhow::Result<TakeSum
     display.finish();
     match session.into_recorder() {
         Some(r) => Ok(r.finish()?),
-        None => bail!("stopped before the calibration finished: nothing was recorded"),
+        None => Err(crate::cmd::Interrupted(
+            "stopped before the calibration finished: nothing was recorded",
+        )
+        .into()),
     }
 }
 

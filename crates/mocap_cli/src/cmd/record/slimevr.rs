@@ -372,7 +372,10 @@ pub(super) fn run(
     }
     match session {
         Some((session, _)) => finish(session, &mut display).map(|s| ended(args, silent, s)),
-        None => bail!("stopped before any tracker sent an orientation: nothing was recorded"),
+        None => Err(crate::cmd::Interrupted(
+            "stopped before any tracker sent an orientation: nothing was recorded",
+        )
+        .into()),
     }
 }
 

@@ -54,7 +54,10 @@ pub(super) fn run(args: &RecordArgs, port: u16, interrupted: &AtomicBool) -> any
     // The first frame decides frame 0.
     let (first, t0) = loop {
         if interrupted.load(Ordering::Relaxed) {
-            anyhow::bail!("stopped before any VMC data arrived: nothing was recorded");
+            return Err(crate::cmd::Interrupted(
+                "stopped before any VMC data arrived: nothing was recorded",
+            )
+            .into());
         }
         match receiver.receiver().recv_timeout(Duration::from_millis(50)) {
             Ok(f) => {
