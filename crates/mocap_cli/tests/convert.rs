@@ -231,7 +231,7 @@ fn a_clip_written_to_stdout_is_all_the_pipe_gets() {
         let stderr = String::from_utf8_lossy(&run.stderr);
         assert!(run.status.success(), "{output:?}: {stderr}");
         assert!(
-            stderr.contains("read ") && stderr.contains("wrote "),
+            stderr.contains("read ") && stderr.contains("wrote standard output: "),
             "{stderr}"
         );
         let clip = Bvh::parse(&run.stdout).unwrap_or_else(|e| {
@@ -241,4 +241,30 @@ fn a_clip_written_to_stdout_is_all_the_pipe_gets() {
         assert_eq!(clip.joints().len(), source.joints().len());
     }
     assert!(!Path::new("-").exists(), "a file named `-` was written");
+    // A reader that goes away (`| head -1`): the write fails, said of standard output
+    // (not of `/dev/stdout`, which nobody typed).
+    let cmu = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../assets/clips/cmu_131_01.bvh"
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mocap"))
+        .args(["convert", cmu, "-"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+        &mut first,
+    )
+    .unwrap();
+    assert_eq!(first, "HIERARCHY\n");
+    let run = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("cannot write standard output: Broken pipe"),
+        "{stderr}"
+    );
 }

@@ -101,7 +101,7 @@ pub enum RecordError {
     #[error(
         "cannot write {} {}: {error}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
         crate::recover::take_role(path),
-        path.display(),
+        crate::files::message_name(path),
         journal.display(),
         journal.display()
     )]

@@ -485,6 +485,16 @@ pub fn is_standard_output(path: &Path) -> bool {
     }
 }
 
+/// How messages name `path`: "standard output" when it is this process's (`-` on the
+/// command line is `/dev/stdout`, which no user typed), else the path.
+pub fn message_name(path: &Path) -> String {
+    if is_standard_output(path) {
+        "standard output".to_owned()
+    } else {
+        path.display().to_string()
+    }
+}
+
 /// This process's standard output as a file of its own (a duplicate of its descriptor,
 /// sharing its offset and append mode), if `target` is the file it writes to.
 #[cfg(unix)]

@@ -165,7 +165,7 @@ pub fn run(mut args: ConvertArgs) -> anyhow::Result<()> {
             mesh: !args.no_mesh,
         };
         let bytes = gltf_out::bvh_to_glb(&clip, &options)
-            .with_context(|| format!("cannot write {}", args.output.display()))?;
+            .with_context(|| format!("cannot write {}", target.name()))?;
         let mesh = options.mesh && gltf_out::is_canonical_hierarchy(&clip);
         let note = if mesh {
             " (glTF binary, with the mannequin mesh)"
@@ -178,10 +178,10 @@ pub fn run(mut args: ConvertArgs) -> anyhow::Result<()> {
         (text.into_bytes(), "")
     };
     mocap_record::files::write_atomically(&args.output, existing, &bytes)
-        .with_context(|| format!("cannot write {}", args.output.display()))?;
+        .with_context(|| format!("cannot write {}", target.name()))?;
     info(format_args!(
         "wrote {}: {} joints, {} frames at {:.3} fps{note}",
-        args.output.display(),
+        target.name(),
         clip.joints().len(),
         clip.frame_count(),
         clip.fps()

@@ -106,11 +106,7 @@ impl OutputTarget {
 
     /// How messages name it.
     pub fn name(&self) -> String {
-        if self.stdout {
-            "standard output".to_owned()
-        } else {
-            self.path.display().to_string()
-        }
+        mocap_record::files::message_name(&self.path)
     }
 
     /// What may happen to an existing file there: `--force`, or `-`.
