@@ -99,9 +99,8 @@ pub enum RecordError {
     },
     /// Writing the final BVH (or `.glb`) failed; the journal is kept.
     #[error(
-        "cannot write {} {}: {error}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
-        crate::recover::take_role(path),
-        crate::files::message_name(path),
+        "cannot write {}: {error}. The take is safe in {}; run `mocap recover {} --out TAKE.bvh`",
+        finalise_target(path),
         journal.display(),
         journal.display()
     )]
@@ -212,5 +211,16 @@ impl RecordError {
             path: path.into(),
             error: Arc::new(source),
         }
+    }
+}
+
+/// What [`RecordError::Finalise`] could not write: "the BVH out.bvh", or "the BVH to
+/// standard output".
+fn finalise_target(path: &std::path::Path) -> String {
+    let role = crate::recover::take_role(path);
+    if crate::files::is_standard_output(path) {
+        format!("{role} to standard output")
+    } else {
+        format!("{role} {}", path.display())
     }
 }

@@ -65,7 +65,8 @@ pub struct VqfParams {
     /// estimator goes on learning from motion
     /// beyond it, and the next rest is detected near what it learned too, so a bias that
     /// really moved is found again. Before the first rest, and with `rest_bias` off,
-    /// nothing limits it: motion is then all there is to learn from.
+    /// nothing limits it: motion is then all there is to learn from. A negative reach is
+    /// 0: the bias stays what the last rest measured while the sensor moves.
     pub motion_bias_reach: f64,
     /// Relative weight of the pull of the unobservable vertical bias to zero during motion.
     pub bias_vertical_forgetting: f64,
@@ -372,9 +373,16 @@ impl Vqf {
         self.delta
     }
 
-    /// Current gyroscope bias estimate, rad/s, sensor frame.
+    /// The gyroscope bias the integration removes, rad/s, sensor frame: the estimator's
+    /// ([`Self::learned_bias`]) within [`VqfParams::motion_bias_reach`] of the last rest's.
     pub fn bias(&self) -> DVec3 {
         self.bias
+    }
+
+    /// The bias estimator's own estimate, rad/s, sensor frame, from rest and motion
+    /// alike; the same as [`Self::bias`] unless the reach holds it back.
+    pub fn learned_bias(&self) -> DVec3 {
+        self.learned_bias
     }
 
     /// Standard deviation (rad/s) of the bias estimate in its least certain direction (bounded
@@ -909,6 +917,13 @@ mod tests {
         // farther from it than a rest's gyro may be (what the estimator learned beyond the
         // reach is near it).
         let (mut f, end) = turned(0.1, true);
+        let allowed = (3.0 * 3f64.sqrt() * f.bias_sigma()).max(0.2f64.to_radians());
+        let gap = (f.bias() - bias).length();
+        assert!(
+            gap > allowed,
+            "{gap} rad/s is within the rest test's {allowed}"
+        );
+        assert!((f.learned_bias() - bias).length() < allowed);
         rest_with_bias(&mut f, end, bias, 10.0);
         assert!(f.at_rest(), "the second rest is not seen");
         let found = (f.bias() - bias).abs().max_element().to_degrees();

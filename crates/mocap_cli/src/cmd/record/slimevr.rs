@@ -372,10 +372,13 @@ pub(super) fn run(
     }
     match session {
         Some((session, _)) => finish(session, &mut display).map(|s| ended(args, silent, s)),
-        None => Err(crate::cmd::Interrupted(
-            "stopped before any tracker sent an orientation: nothing was recorded",
-        )
-        .into()),
+        None => {
+            display.finish();
+            Err(crate::cmd::Interrupted(
+                "stopped before any tracker sent an orientation: nothing was recorded",
+            )
+            .into())
+        }
     }
 }
 

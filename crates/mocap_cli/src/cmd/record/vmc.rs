@@ -54,6 +54,7 @@ pub(super) fn run(args: &RecordArgs, port: u16, interrupted: &AtomicBool) -> any
     // The first frame decides frame 0.
     let (first, t0) = loop {
         if interrupted.load(Ordering::Relaxed) {
+            display.finish();
             return Err(crate::cmd::Interrupted(
                 "stopped before any VMC data arrived: nothing was recorded",
             )
