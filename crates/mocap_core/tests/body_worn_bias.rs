@@ -2,8 +2,8 @@
 //! the limbs' sustained accelerations as bias, and without a limit the bias the filter
 //! removes wanders off the true bias (which here does not change); `VqfParams::body_worn`
 //! keeps it within `motion_bias_reach` (0.1 °/s) of what the calibration's rest measured
-//! (`Vqf::bias`; the estimator behind it still learns from motion). Rates in °/s, per
-//! axis of the sensor.
+//! (`Vqf::bias`; what motion learned beyond it is kept aside, `Vqf::learned_bias`).
+//! Rates in °/s, per axis of the sensor.
 
 use mocap_core::fusion::vqf::{Vqf, VqfParams};
 use mocap_core::fusion::{FusionMode, OrientationFilter};

@@ -61,9 +61,8 @@ pub struct VqfParams {
     /// How far, per axis, the bias the integration removes may be from what the last
     /// rest measured, °/s (a rest that brought the estimate's standard deviation within
     /// the reach, or within twice `bias_sigma_rest`; infinite: no limit, only
-    /// `bias_clip`). The
-    /// estimator goes on learning from motion
-    /// beyond it, and the next rest is detected near what it learned too, so a bias that
+    /// `bias_clip`). What motion learns beyond it is kept aside
+    /// ([`Vqf::learned_bias`]), and the next rest is detected near it too, so a bias that
     /// really moved is found again. Before the first rest, and with `rest_bias` off,
     /// nothing limits it: motion is then all there is to learn from. A negative reach is
     /// 0: the bias stays what the last rest measured while the sensor moves.
@@ -277,10 +276,12 @@ pub struct Vqf {
     /// Heading offset δ, 6D earth → ENU, rad.
     delta: f64,
     accel_lp: Lowpass<3>,
-    /// The gyro bias the integration removes: `learned_bias`, kept within
-    /// `motion_bias_reach` of the last rest's estimate.
+    /// The gyro bias the integration removes: the estimator's state, kept within
+    /// `motion_bias_reach` of the last rest's estimate after each motion update.
     bias: DVec3,
-    /// The bias estimator's state (its covariance is `bias_p`), from rest and motion alike.
+    /// The same updates (the same gains, from `bias_p`) without the reach: what motion
+    /// alone learned. A rest is detected near it too, and goes on from whichever of the
+    /// two the still gyro agrees with.
     learned_bias: DVec3,
     /// The estimate after the last rest update that measured the bias well (`None`
     /// before the first): `bias` stays within `motion_bias_reach` of it.
@@ -373,14 +374,14 @@ impl Vqf {
         self.delta
     }
 
-    /// The gyroscope bias the integration removes, rad/s, sensor frame: the estimator's
-    /// ([`Self::learned_bias`]) within [`VqfParams::motion_bias_reach`] of the last rest's.
+    /// The gyroscope bias the integration removes, rad/s, sensor frame: the estimate,
+    /// held within [`VqfParams::motion_bias_reach`] of the last rest's while moving.
     pub fn bias(&self) -> DVec3 {
         self.bias
     }
 
-    /// The bias estimator's own estimate, rad/s, sensor frame, from rest and motion
-    /// alike; the same as [`Self::bias`] unless the reach holds it back.
+    /// What the bias estimator learned without the reach, rad/s, sensor frame; the same
+    /// as [`Self::bias`] until the reach holds that back, and again after a rest.
     pub fn learned_bias(&self) -> DVec3 {
         self.learned_bias
     }
@@ -512,20 +513,17 @@ impl Vqf {
         rot.write_cols_to_slice(&mut cols);
         let rot_lp = DMat3::from_cols_slice(&self.rot_lp.step(cols, time));
         let [rbx, rby] = self.rot_bias_lp.step([rb.x, rb.y], time);
-        // (measurement matrix, measurement − prediction, variance for the whole block)
+        // (measurement matrix, measurement, variance for the whole block)
         let at_rest = self.rest.at_rest && p.rest_bias;
-        let (h, e, w) = if at_rest {
+        let (h, z, w) = if at_rest {
             let gyro_lp = DVec3::from_array(self.rest.gyro_lp.output());
-            (
-                DMat3::IDENTITY,
-                gyro_lp - self.learned_bias,
-                DVec3::splat(g.w_rest / n),
-            )
+            (DMat3::IDENTITY, gyro_lp, DVec3::splat(g.w_rest / n))
         } else if p.motion_bias {
-            // Drift rate (earth frame, low-passed) = R_lp · (true bias − estimate).
+            // Drift rate (earth frame, low-passed) = R_lp · (true bias − the bias
+            // removed), to which the removed bias is added back: R_lp · true bias.
             let measured = DVec3::new(drift[0] / time + rbx, drift[1] / time + rby, 0.0);
             let w = DVec3::new(g.w_motion, g.w_motion, g.w_vertical) / n;
-            (rot_lp, measured - rot_lp * self.learned_bias, w)
+            (rot_lp, measured, w)
         } else {
             (DMat3::ZERO, DVec3::ZERO, DVec3::ZERO)
         };
@@ -538,7 +536,6 @@ impl Vqf {
         if w == DVec3::ZERO {
             return;
         }
-        let e = e.clamp(DVec3::splat(-clip), DVec3::splat(clip));
         let pht = self.bias_p * h.transpose();
         let s = h * pht + DMat3::from_diagonal(w);
         let det = s.determinant();
@@ -546,24 +543,37 @@ impl Vqf {
             return;
         }
         let k = pht * s.inverse();
-        self.learned_bias =
-            (self.learned_bias + k * e).clamp(DVec3::splat(-clip), DVec3::splat(clip));
         self.bias_p -= k * pht.transpose();
+        let limit = DVec3::splat(clip);
+        let step = |b: DVec3| (b + k * (z - h * b).clamp(-limit, limit)).clamp(-limit, limit);
+        let (removed, learned) = (step(self.bias), step(self.learned_bias));
         // (A reach that is not a number limits nothing, as an infinite one.)
         let reach = p.motion_bias_reach.max(0.0).to_radians();
-        // A rest anchors the reach once it knows the bias to within the reach, or as well
-        // as a long rest does (its first moments, or a rest right after motion, do not).
-        if at_rest
-            && self.bias_sigma() <= reach.max(ANCHORING_SIGMAS * p.bias_sigma_rest.to_radians())
-        {
-            self.rest_anchor = Some(self.learned_bias);
+        if at_rest {
+            // A rest measures the bias itself: of the bias removed and what motion learned
+            // beyond the reach, the one the still gyro agrees with goes on as both.
+            let nearer = if removed.distance(z) <= learned.distance(z) {
+                removed
+            } else {
+                learned
+            };
+            (self.bias, self.learned_bias) = (nearer, nearer);
+            // It anchors the reach once it knows the bias to within the reach, or as well
+            // as a long rest does (its first moments, or a rest right after motion, do
+            // not).
+            let known = reach.max(ANCHORING_SIGMAS * p.bias_sigma_rest.to_radians());
+            if self.bias_sigma() <= known {
+                self.rest_anchor = Some(self.bias);
+            }
+        } else {
+            (self.bias, self.learned_bias) = (removed, learned);
+            if let Some(rest) = self.rest_anchor
+                && p.motion_bias_reach < f64::INFINITY
+            {
+                let reach = DVec3::splat(reach);
+                self.bias = self.bias.clamp(rest - reach, rest + reach);
+            }
         }
-        self.bias = match self.rest_anchor {
-            Some(rest) if p.motion_bias_reach < f64::INFINITY => self
-                .learned_bias
-                .clamp(rest - DVec3::splat(reach), rest + DVec3::splat(reach)),
-            _ => self.learned_bias,
-        };
     }
 
     /// Heading correction from one magnetometer sample.
@@ -913,9 +923,8 @@ mod tests {
         assert!((unrested[0] - 1.0).abs() < 0.3, "{unrested:?}");
         // A reach that is not a number limits nothing.
         assert_eq!(learned(f64::NAN, true), free);
-        // The next rest finds the bias that moved, though the integration's estimate is
-        // farther from it than a rest's gyro may be (what the estimator learned beyond the
-        // reach is near it).
+        // The next rest finds the bias that moved, though the bias removed is farther from
+        // it than a rest's gyro may be (what motion learned beyond the reach is near it).
         let (mut f, end) = turned(0.1, true);
         let allowed = (3.0 * 3f64.sqrt() * f.bias_sigma()).max(0.2f64.to_radians());
         let gap = (f.bias() - bias).length();
