@@ -8,7 +8,7 @@ mod cli_run;
 #[path = "../../../tests/independent_reader.rs"]
 mod independent_reader;
 
-use cli_run::{MOCAP, mocap, port_args, simulated_links, text};
+use cli_run::{MOCAP, lines_of, mocap, port_args, simulated_links, text};
 
 use mocap_core::bvh::Bvh;
 use mocap_core::sim::load_clip;
@@ -928,13 +928,7 @@ fn ctrl_c_before_the_take_starts_exits_130_and_writes_nothing() {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap();
-        let (tx, rx) = std::sync::mpsc::channel();
-        let stderr = child.stderr.take().unwrap();
-        let reader = std::thread::spawn(move || {
-            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-                let _ = tx.send(line);
-            }
-        });
+        let rx = lines_of(&mut child);
         let mut seen = Vec::new();
         while !seen.iter().any(|l: &String| l.contains(ready)) {
             match rx.recv_timeout(Duration::from_secs(30)) {
@@ -950,8 +944,7 @@ fn ctrl_c_before_the_take_starts_exits_130_and_writes_nothing() {
         let sent = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
         assert_eq!(sent, 0);
         let status = child.wait().unwrap();
-        reader.join().unwrap();
-        seen.extend(rx.try_iter());
+        seen.extend(rx.iter());
         assert_eq!(status.code(), Some(130), "{args:?}: {seen:#?}");
         assert!(seen.iter().any(|l| l.contains(said)), "{args:?}: {seen:#?}");
         let left: Vec<_> = std::fs::read_dir(&dir)

@@ -4,32 +4,26 @@
 //! by one take and kept by the next, which finds the actor dancing and calls it into the
 //! calibration poses. Also the usage errors.
 
+mod cli_run;
 #[path = "../../mocap_ingest/tests/slimevr_emulator/mod.rs"]
 mod slimevr_emulator;
 
+use cli_run::{MOCAP, lines_of};
 use mocap_core::bvh::Bvh;
 use mocap_core::sim::{Prelude, Timeline, load_clip};
 use mocap_core::skeleton::{Joint, SensorPreset};
-use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::Duration;
 
-const MOCAP: &str = env!("CARGO_BIN_EXE_mocap");
 const CLIP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../assets/clips/cmu_131_01.bvh"
 );
 
 fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!(
-        "mocap_cli_slimevr_rec_{name}_{}",
-        std::process::id()
-    ));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    cli_run::temp_dir("slimevr_rec", name)
 }
 
 const LIMBS: [(Joint, Joint); 8] = [
@@ -292,18 +286,6 @@ fn listening_port(line: &str) -> Option<u16> {
         .next()?
         .parse()
         .ok()
-}
-
-/// Reads stderr lines of a child into a channel.
-fn lines_of(child: &mut std::process::Child) -> mpsc::Receiver<String> {
-    let (tx, rx) = mpsc::channel();
-    let stderr = child.stderr.take().unwrap();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            let _ = tx.send(line);
-        }
-    });
-    rx
 }
 
 /// Kills and reaps a child process when dropped (a failed assertion included).

@@ -219,7 +219,7 @@ impl RecordError {
 fn finalise_target(path: &std::path::Path) -> String {
     let role = crate::recover::take_role(path);
     if crate::files::is_standard_output(path) {
-        format!("{role} to standard output")
+        format!("{role} to {}", crate::files::STANDARD_OUTPUT)
     } else {
         format!("{role} {}", path.display())
     }

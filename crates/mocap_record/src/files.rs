@@ -479,17 +479,23 @@ impl Drop for AtomicFile {
 /// Whether `path` names the file this process's standard output writes to (the same
 /// file as `/dev/stdout`, by any name).
 pub fn is_standard_output(path: &Path) -> bool {
-    match (FileId::of(path), FileId::of(Path::new("/dev/stdout"))) {
-        (Ok(a), Ok(b)) => a.same_file(&b),
-        _ => false,
-    }
+    FileId::of(Path::new("/dev/stdout")).is_ok_and(|out| is_file(path, &out))
 }
 
-/// How messages name `path`: "standard output" when it is this process's (`-` on the
-/// command line is `/dev/stdout`, which no user typed), else the path.
+/// Whether `path` names the file `id` identifies.
+fn is_file(path: &Path, id: &FileId) -> bool {
+    FileId::of(path).is_ok_and(|p| p.same_file(id))
+}
+
+/// How messages name this process's standard output (`-` on the command line is
+/// `/dev/stdout`, which no user typed).
+pub const STANDARD_OUTPUT: &str = "standard output";
+
+/// How messages name `path`: [`STANDARD_OUTPUT`] when it is this process's, else the
+/// path.
 pub fn message_name(path: &Path) -> String {
     if is_standard_output(path) {
-        "standard output".to_owned()
+        STANDARD_OUTPUT.to_owned()
     } else {
         path.display().to_string()
     }
@@ -501,8 +507,8 @@ pub fn message_name(path: &Path) -> String {
 fn standard_output_if(target: &Path) -> Option<File> {
     use std::os::fd::AsFd;
     // Only a standard output that is a file (not a link that leads nowhere).
-    let exists = FileId::of(Path::new("/dev/stdout")).is_ok_and(|s| s.inode.is_some());
-    if !exists || !is_standard_output(target) {
+    let out = FileId::of(Path::new("/dev/stdout")).ok()?;
+    if out.inode.is_none() || !is_file(target, &out) {
         return None;
     }
     let fd = io::stdout().as_fd().try_clone_to_owned().ok()?;

@@ -106,7 +106,11 @@ impl OutputTarget {
 
     /// How messages name it.
     pub fn name(&self) -> String {
-        mocap_record::files::message_name(&self.path)
+        if self.stdout {
+            mocap_record::files::STANDARD_OUTPUT.to_owned()
+        } else {
+            self.path.display().to_string()
+        }
     }
 
     /// What may happen to an existing file there: `--force`, or `-`.

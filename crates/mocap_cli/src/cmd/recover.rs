@@ -33,20 +33,18 @@ pub fn run(args: RecoverArgs) -> anyhow::Result<()> {
         r.frames.saturating_sub(1) as f64 / r.fps,
         target.name()
     ));
-    if !r.still_recording {
-        // A recording refuses a journal that is there (an unfinished take), so say whose
-        // it is to remove.
-        eprintln!(
-            "note: the journal {} stays: remove it once the take is checked (a recording to the same take refuses to start while it is there)",
-            args.journal.display()
-        );
-    }
     if r.still_recording {
         // A record being written is no damage: the recording is still going.
         eprintln!(
             "warning: a recording is still writing this journal: this is the take so far (the recording writes the whole take when it ends, and removes the journal)"
         );
     } else {
+        // A recording refuses a journal that is there (an unfinished take), so say whose
+        // it is to remove.
+        eprintln!(
+            "note: the journal {} stays: remove it once the take is checked (a recording to the same take refuses to start while it is there)",
+            args.journal.display()
+        );
         match r.tail {
             None => {}
             Some(Tail::Truncated { bytes }) => eprintln!(

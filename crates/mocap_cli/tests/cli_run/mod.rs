@@ -62,3 +62,16 @@ pub fn port_args(links: &[String]) -> Vec<String> {
         .flat_map(|l| ["--port".to_string(), l.clone()])
         .collect()
 }
+
+/// The lines `child` writes to its stderr (piped), as they come, on a thread of their
+/// own; the channel ends when the child closes it.
+pub fn lines_of(child: &mut Child) -> std::sync::mpsc::Receiver<String> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let stderr = child.stderr.take().expect("stderr is piped");
+    std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            let _ = tx.send(line);
+        }
+    });
+    rx
+}

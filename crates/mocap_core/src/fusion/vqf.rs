@@ -546,7 +546,13 @@ impl Vqf {
         self.bias_p -= k * pht.transpose();
         let limit = DVec3::splat(clip);
         let step = |b: DVec3| (b + k * (z - h * b).clamp(-limit, limit)).clamp(-limit, limit);
-        let (removed, learned) = (step(self.bias), step(self.learned_bias));
+        let removed = step(self.bias);
+        // (The same until the reach first holds the bias back.)
+        let learned = if self.learned_bias == self.bias {
+            removed
+        } else {
+            step(self.learned_bias)
+        };
         // (A reach that is not a number limits nothing, as an infinite one.)
         let reach = p.motion_bias_reach.max(0.0).to_radians();
         if at_rest {
