@@ -927,8 +927,11 @@ mod tests {
         assert!(held[0] > 0.09 && held[1] < -0.09, "{held:?}");
         let unrested = learned(0.1, false);
         assert!((unrested[0] - 1.0).abs() < 0.3, "{unrested:?}");
-        // A reach that is not a number limits nothing.
+        // A reach that is not a number limits nothing; a negative one is 0.
         assert_eq!(learned(f64::NAN, true), free);
+        let pinned = learned(0.0, true);
+        assert!(pinned.iter().all(|b| b.abs() < 0.02), "{pinned:?}");
+        assert_eq!(learned(-1.0, true), pinned);
         // The next rest finds the bias that moved, though the bias removed is farther from
         // it than a rest's gyro may be (what motion learned beyond the reach is near it).
         let (mut f, end) = turned(0.1, true);
