@@ -474,25 +474,37 @@ fn noisy_thesis10(
 #[test]
 fn a_repeated_frame_gives_the_same_pose_with_its_feet_held() {
     let s = body();
-    let clip = synthetic::walk(&s, 2.0, 0.6, 1.8).unwrap();
+    // Walking the legs are held mostly by turns about the hips, sitting on the floor
+    // mostly by bending the knees.
+    for clip in [
+        synthetic::walk(&s, 2.0, 0.6, 1.8).unwrap(),
+        synthetic::sit(&s).unwrap(),
+    ] {
+        same_pose_for_each_frame_repeated(&s, &clip);
+    }
+}
+
+fn same_pose_for_each_frame_repeated(s: &Skeleton, clip: &SyntheticClip) {
     let mut rng = SimRng::new(5);
-    let mut root = RootMotion::new(&s, RootMotionSettings::default());
+    let mut root = RootMotion::new(s, RootMotionSettings::default());
     for (k, p) in clip.clip.poses().iter().enumerate() {
-        let m = noisy_thesis10(&s, p, &mut rng);
+        let m = noisy_thesis10(s, p, &mut rng);
         let t = k as f64 * clip.clip.frame_time();
-        let mut first = fill_body(&s, m);
+        let mut first = fill_body(s, m);
         root.apply(t, &mut first);
-        let mut again = fill_body(&s, m);
+        let mut again = fill_body(s, m);
         root.apply(t, &mut again);
         assert_eq!(
             again.pose.root_position, first.pose.root_position,
-            "frame {k}"
+            "{} frame {k}",
+            clip.name
         );
         for j in Joint::ALL {
             let (a, b) = (first.pose.rotation(j), again.pose.rotation(j));
             assert!(
                 a.abs_diff_eq(b, 1e-6) || a.abs_diff_eq(-b, 1e-6),
-                "frame {k} {j:?}: {a} vs {b}"
+                "{} frame {k} {j:?}: {a} vs {b}",
+                clip.name
             );
         }
     }
@@ -825,4 +837,84 @@ fn a_kneeling_foot_follows_its_shank_again_once_feet_are_no_longer_levelled() {
     // Nothing of the kneeling state stays: no ankle turn, no hold (the foot hangs off the
     // floor), not even the heading hold's 1°.
     assert!(turned_after < 0.01, "{turned_after}°");
+}
+
+/// For the sit clip solved with `settings` (`noise_deg` of sensor noise): the highest a
+/// heel rises above the floor while the truth squats deepest (both feet flat, 1.9–2.3 s),
+/// the largest hips height error while the truth sits on the floor, the planted feet's
+/// mean speed, and how far the root ends from where it started (metres, m/s).
+fn sitting(settings: RootMotionSettings, noise_deg: f32) -> (f32, f32, f32, f32) {
+    use mocap_core::solve::{ContactPoint, ContactPoints};
+    let s = body();
+    let clip = synthetic::sit(&s).unwrap();
+    let poses = solve_poses(&s, &clip, settings, noise_deg, 5);
+    let points = ContactPoints::new(&s);
+    let heels: Vec<usize> = points
+        .points()
+        .iter()
+        .enumerate()
+        .filter(|(_, (p, _, _))| matches!(p, ContactPoint::LeftHeel | ContactPoint::RightHeel))
+        .map(|(i, _)| i)
+        .collect();
+    let (mut heel_up, mut hips_off) = (0.0f32, 0.0f32);
+    let mut at = Vec::new();
+    for (k, (pose, truth)) in poses.iter().zip(clip.clip.poses()).enumerate() {
+        let t = k as f64 * clip.clip.frame_time();
+        if (1.9..=2.3).contains(&t) {
+            points.positions(&s.forward_kinematics(pose), &mut at);
+            heel_up = heels.iter().map(|&i| at[i].y).fold(heel_up, f32::max);
+        }
+        if clip.in_contact(k, ContactPoint::Seat) {
+            hips_off = hips_off.max((pose.root_position.y - truth.root_position.y).abs());
+        }
+    }
+    let moved = horizontal(poses.last().unwrap().root_position - poses[0].root_position).length();
+    (
+        heel_up,
+        hips_off,
+        planted_foot_speed(&s, &clip, &poses),
+        moved,
+    )
+}
+
+#[test]
+fn sitting_on_the_floor_rests_the_soles_and_the_seat_on_it_and_holds_the_feet() {
+    let default = RootMotionSettings::default();
+    assert_eq!(default.deep_knee_plantarflexion_deg, 35.0);
+    assert_eq!(default.hold_knee_deg, 1.0);
+    for noise in [0.0, 0.3] {
+        let (heel_up, hips_off, skate, moved) = sitting(default, noise);
+        // Feet fixed to shanks that lean back stand on their heels, toes up, and hold
+        // the seat above the floor: the measurement can fail.
+        let on_heels = RootMotionSettings {
+            deep_knee_plantarflexion_deg: 0.0,
+            ..default
+        };
+        let (_, heels_hips_off, ..) = sitting(on_heels, noise);
+        // Held only by turns about the hips, the feet of the forward-reaching legs slide
+        // with the noise (a turn moves an ankle only across its leg).
+        let turned_only = RootMotionSettings {
+            hold_knee_deg: 0.0,
+            ..default
+        };
+        let (.., turned_skate, _) = sitting(turned_only, noise);
+        println!(
+            "sit, {noise}° noise: sitting, hips at most {hips_off:.3} m off ({heels_hips_off:.3} \
+             m on the heels); planted feet {skate:.4} m/s ({turned_skate:.4} m/s held without \
+             the knees); ends {moved:.3} m from its start; heels up to {heel_up:.3} m in the \
+             deepest squat (the ankle's 10°: a limit, docs/ROOT_MOTION.md)"
+        );
+        assert!(heels_hips_off > 0.02, "on the heels {heels_hips_off} m off");
+        // Seat and soles on the floor: what is left is the pelvis' roll, which the
+        // thesis' sensors do not measure.
+        assert!(hips_off < 0.015, "hips {hips_off} m off while sitting");
+        assert!(skate < 0.025, "planted feet slide at {skate} m/s");
+        if noise > 0.0 {
+            assert!(
+                turned_skate > 0.05,
+                "{turned_skate} m/s held by the hips alone"
+            );
+        }
+        assert!(moved < 0.01, "stood up {moved} m from where it sat down");
+    }
 }

@@ -46,6 +46,7 @@
 //! | [`walk`] | the root travels exactly `distance_m` along +Z (x and heading unchanged), from and to feet together; every footfall still while on the floor |
 //! | [`turn_and_walk`] | a metre straight, an arc turning by a given angle, a metre straight: the root follows the path and ends turned by exactly that angle; footfalls still |
 //! | [`kneel`] | the right knee then the left come down onto the floor (kneecaps and tucked toes resting), hold, and rise back through the same poses in reverse; the pelvis height while kneeling follows from the leg lengths |
+//! | [`sit`] | both feet flat and still while the seat comes down behind them onto the floor, sits 2 s and rises back through the same poses; the root height while sitting follows from the seat's place below the pelvis |
 //! | [`vertical_jump`] | crouch, push-off, a ballistic flight of the whole body under [`GRAVITY`] whose apex is `height_m` above take-off, landing on the take-off footprints, recovery |
 //!
 //! Same arguments, same clip: nothing is random.
@@ -199,6 +200,8 @@ struct Rig<'a> {
     skeleton: &'a Skeleton,
     height: f32,
     legs: [LegGeom; 2],
+    /// The seat contact point relative to `Hips`, in the pelvis frame.
+    seat: Vec3,
 }
 
 impl<'a> Rig<'a> {
@@ -245,6 +248,7 @@ impl<'a> Rig<'a> {
             skeleton,
             height: skeleton.height(),
             legs: [left, right],
+            seat: offset_of(ContactPoint::Seat).unwrap_or(Vec3::ZERO),
         })
     }
 
@@ -1166,6 +1170,67 @@ pub fn kneel(skeleton: &Skeleton) -> Result<SyntheticClip, SyntheticError> {
     })
 }
 
+/// Sitting down on the floor and getting up again, about 8.6 s: stand; squat with both
+/// feet flat where they stood, the pelvis and trunk leaning forward and the arms reaching
+/// ahead; lower the seat onto the floor behind the heels, the pelvis rolling back and the
+/// trunk coming upright, knees up, hands towards the knees; sit 2 s; rise back through
+/// exactly the same poses in reverse order; stand.
+///
+/// Exact: both feet stay flat and still on their rest footprints throughout; the seat
+/// (the sitting bones, [`ContactPoint::Seat`]) comes down steadily, touches `y = 0`
+/// 0.25 H behind the ankles and stays put while listed; sitting, the pelvis is rolled
+/// back 20°, so the root height is the seat's drop below `Hips` turned by that roll; the
+/// clip ends in the pose it starts in.
+pub fn sit(skeleton: &Skeleton) -> Result<SyntheticClip, SyntheticError> {
+    let rig = Rig::new(skeleton)?;
+    let h = rig.height;
+    let rest = rig.rest_root();
+    let (squat_tilt, sit_tilt) = (0.3f32, -20f32.to_radians());
+    let root_squat = Vec3::new(rest.x, rest.y - 0.26 * h, rest.z - 0.08 * h);
+    let seat_squat = root_squat + Quat::from_rotation_x(squat_tilt) * rig.seat;
+    let ankle_z = 0.5 * (rig.legs[LEFT].ankle_rest.z + rig.legs[RIGHT].ankle_rest.z);
+    let seat_sit = Vec3::new(rest.x, 0.0, ankle_z - 0.25 * h);
+    if seat_squat.y <= 0.0 || rig.seat.y >= 0.0 {
+        return Err(SyntheticError::Proportions(
+            "sit: the skeleton's seat is not below its hips",
+        ));
+    }
+    let prints = [
+        Print::rest(&rig.legs[LEFT], 0.0, 0.0).flat(),
+        Print::rest(&rig.legs[RIGHT], 0.0, 0.0).flat(),
+    ];
+    // Timeline (seconds), mirrored about the middle of the hold.
+    let t_start = 0.6;
+    let t_squat = t_start + 1.5;
+    let t_down = t_squat + 1.2;
+    let hold = 2.0;
+    let t_mid = t_down + hold / 2.0;
+    let duration = 2.0 * t_mid;
+    let seated = [ContactPoint::Seat];
+    sample("sit", duration, |t| {
+        let tm = if t > t_mid { 2.0 * t_mid - t } else { t };
+        let squat = ease(phase(tm, t_start, t_squat - t_start));
+        let down = ease(phase(tm, t_squat, t_down - t_squat));
+        let tilt = squat_tilt * squat + (sit_tilt - squat_tilt) * down;
+        let pelvis = Quat::from_rotation_x(tilt);
+        // Squatting, the root moves; sitting down, the seat does (so it never dips).
+        let root = if tm < t_squat {
+            rest.lerp(root_squat, squat)
+        } else {
+            seat_squat.lerp(seat_sit, down) - pelvis * rig.seat
+        };
+        let upper = Upper {
+            pelvis,
+            lean: 0.3 * squat + 0.15 * down,
+            arm: [1.2 * squat - 0.6 * down; 2],
+            elbow: [0.2 + 0.1 * squat + 0.6 * down; 2],
+            ..Upper::default()
+        };
+        let extra: &[ContactPoint] = if tm >= t_down { &seated } else { &[] };
+        frame(&rig, "sit", t, root, &upper, &prints, extra)
+    })
+}
+
 /// A vertical jump of `height_m` (0.05 to 1 m), about 3.5 s: stand; crouch (hips 0.12 H
 /// lower, pelvis and trunk leaning forward, arms back); push off (heels rising, arms
 /// swinging forward); fly; land on the same footprints through the same poses in
@@ -1290,7 +1355,8 @@ pub const LIBRARY_ORDER: EulerOrder = EulerOrder::ZXY;
 /// The clips `assets/clips/synthetic/` holds, in this order, each written as
 /// `<name>.bvh` by [`library_bvh`] (the generator is `cargo run -p mocap_core --example
 /// make_clips`): 4 s of standing, a 3 m walk (0.7 m steps at 1.8 steps/s), a walk turning
-/// 90° left on a 1.5 m radius (0.6 m steps), the kneel, and a 0.3 m vertical jump, on
+/// 90° left on a 1.5 m radius (0.6 m steps), the kneel, sitting on the floor, and a 0.3 m
+/// vertical jump, on
 /// `Skeleton::humanoid(LIBRARY_HEIGHT)`.
 pub fn library(skeleton: &Skeleton) -> Result<Vec<SyntheticClip>, SyntheticError> {
     Ok(vec![
@@ -1298,6 +1364,7 @@ pub fn library(skeleton: &Skeleton) -> Result<Vec<SyntheticClip>, SyntheticError
         walk(skeleton, 3.0, 0.7, 1.8)?,
         turn_and_walk(skeleton, 90.0, 1.5, 0.6, 1.8)?,
         kneel(skeleton)?,
+        sit(skeleton)?,
         vertical_jump(skeleton, 0.3)?,
     ])
 }
@@ -1489,6 +1556,40 @@ mod tests {
     }
 
     #[test]
+    fn sitting_puts_the_seat_on_the_floor_behind_still_feet_and_rises_the_same_way() {
+        let s = body();
+        let c = sit(&s).unwrap();
+        let at = check_contacts(&s, &c);
+        let poses = c.clip.poses();
+        let seated: Vec<usize> = (0..poses.len())
+            .filter(|&k| c.in_contact(k, ContactPoint::Seat))
+            .collect();
+        // One stretch of 2 s on the seat, both feet flat in every frame.
+        assert_eq!(seated.len(), seated[seated.len() - 1] - seated[0] + 1);
+        assert!((seated.len() as f64 / FPS - 2.0).abs() <= 1.0 / FPS + 1e-9);
+        assert!(c.contacts.iter().all(|k| k.len() >= 4));
+        // Sitting: the seat 0.25 H behind the ankles, hips low, both knees above them.
+        let w = s.forward_kinematics(&poses[seated[seated.len() / 2]]);
+        let seat = ContactPoints::new(&s)
+            .points()
+            .iter()
+            .position(|(p, _, _)| *p == ContactPoint::Seat)
+            .unwrap();
+        let ankle = w.position(Joint::LeftFoot).unwrap();
+        let behind = ankle.z - at[seated[0]][seat].z;
+        assert!((behind - 0.25 * 1.75).abs() < 1e-4, "{behind}");
+        let hips = w.position(Joint::Hips).unwrap().y;
+        assert!((0.05..0.12).contains(&hips), "{hips}");
+        for knee in [Joint::LeftLowerLeg, Joint::RightLowerLeg] {
+            assert!(w.position(knee).unwrap().y > hips + 0.3, "{knee}");
+        }
+        // The seat only ever comes down on the way there: never below the floor.
+        let heights: Vec<f32> = (0..=seated[0]).map(|k| at[k][seat].y).collect();
+        assert!(heights.windows(2).all(|p| p[1] <= p[0] + 1e-6));
+        assert_eq!(poses[0], poses[poses.len() - 1]);
+    }
+
+    #[test]
     fn a_vertical_jump_flies_ballistically_and_lands_where_it_took_off() {
         let s = body();
         let c = vertical_jump(&s, 0.3).unwrap();
@@ -1626,6 +1727,7 @@ mod tests {
             names,
             [
                 "kneel.bvh",
+                "sit.bvh",
                 "stand.bvh",
                 "turn_and_walk.bvh",
                 "vertical_jump.bvh",

@@ -50,7 +50,10 @@ pub use heading::{
 };
 pub use map::{BodyMap, BodyMapError, SensorBinding, SensorKey};
 pub use rig::{RigBoneSpec, RigSkeleton, canonical_poses, drive_rig};
-pub use root::{RootMotion, RootMotionMode, RootMotionSettings, UnknownRootMotion};
+pub use root::{
+    DEEP_KNEE_FROM_DEG, DEEP_KNEE_FULL_DEG, RootMotion, RootMotionMode, RootMotionSettings,
+    UnknownRootMotion,
+};
 pub use session::{CalibrationPhase, CalibrationSession, CalibrationSettings, model_poses};
 pub use tilt::AccelerationTilt;
 pub use yaw_hold::YawHold;

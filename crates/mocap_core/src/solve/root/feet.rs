@@ -11,6 +11,9 @@ pub(super) struct FootHold {
     pub(super) heading: Option<f32>,
     pub(super) foot_turn: f32,
     pub(super) leg_turn: Option<Quat>,
+    /// The bend of its knee (world frame, about the knee) that came before the leg's
+    /// turn (see [`RootMotion::hold_legs`]).
+    pub(super) knee_bend: Option<Quat>,
     /// The turn about the ankle (world frame) that holds a foot resting behind a
     /// kneeling leg on its pin.
     pub(super) ankle_turn: Option<Quat>,
@@ -130,6 +133,7 @@ impl RootMotion {
         let mut turned = false;
         for (f, &(foot, hip)) in FEET.iter().enumerate() {
             self.feet[f].leg_turn = None;
+            self.feet[f].knee_bend = None;
             self.feet[f].ankle_turn = None;
             if !self.settings.hold_feet || !self.skeleton.contains(hip) {
                 continue;
@@ -175,18 +179,37 @@ impl RootMotion {
             if off.length_squared() < 1e-12 || from.length() < MIN_LEG {
                 continue;
             }
-            let turn = Quat::from_rotation_arc(from.normalize(), to.normalize());
-            turn_leg(&self.skeleton, body, hip, foot, turn);
+            // A turn about the hip moves the ankle only across the leg; the knee bends
+            // for the part along it, by at most `hold_knee_deg` (a leg reaching forward,
+            // as when sitting, is held mostly so; near straight, a knee would have to bend
+            // far for a little length). Standing, the way is across the leg and the bend
+            // is of second order.
+            let knee = self.frame.position(SHANKS[f]);
+            let most = self.settings.hold_knee_deg.to_radians();
+            let bend = knee
+                .filter(|_| most > 0.0)
+                .and_then(|knee| knee_bend(at_hip, knee, ankle, to.length(), most));
+            let bent = match (knee, bend) {
+                (Some(knee), Some(bend)) => knee + bend * (ankle - knee) - at_hip,
+                _ => from,
+            };
+            let turn = Quat::from_rotation_arc(bent.normalize(), to.normalize());
+            move_leg(&self.skeleton, self.chains[f], body, f, bend, turn);
+            self.feet[f].knee_bend = bend;
             self.feet[f].leg_turn = Some(turn);
             turned = true;
-            // The foot is carried with its ankle, the knee turns about the hip (no new
-            // forward pass).
-            let carried = turn * from - from;
+            // The foot is carried with its ankle, the knee points turn with the shank
+            // about the knee, then with the leg about the hip (no new forward pass).
+            let carried = turn * bent - from;
             for ((p, j, _), r) in self.points.points().iter().zip(&mut self.relative) {
                 if p.foot() == Some(foot) {
                     *r += carried;
                 } else if *j == SHANKS[f] {
-                    *r = at_hip + turn * (*r - at_hip);
+                    let shank = match (knee, bend) {
+                        (Some(knee), Some(bend)) => knee + bend * (*r - knee),
+                        _ => *r,
+                    };
+                    *r = at_hip + turn * (shank - at_hip);
                 }
             }
         }
@@ -265,9 +288,11 @@ impl RootMotion {
             let level = Quat::from_rotation_arc(current * Vec3::Y, Vec3::Y) * current;
             let mut w = contact_weight(foot_high - lowest, self.settings.level_band.max(1e-4));
             // A foot on its ball (toes down) bends at the ankle towards level, as far as
-            // the ankle allows, by how firmly its lowest point is in contact.
-            let limit = self.settings.ankle_dorsiflexion_deg.to_radians();
-            if limit > 0.0 && (current * Vec3::Z).y < 0.0 {
+            // the ankle allows, by how firmly its lowest point is in contact; toes up
+            // (rolling on its heel) it turns down only under a deeply bent knee.
+            let toes_down = (current * Vec3::Z).y < 0.0;
+            let limit = self.ankle_limit(body, f, toes_down);
+            if limit > 0.0 {
                 let load = contact_weight(foot_low - lowest, self.settings.contact_band.max(1e-4));
                 let need = current.angle_between(level);
                 let reach = if need > limit { limit / need } else { 1.0 };
@@ -288,6 +313,42 @@ impl RootMotion {
             turned = true;
         }
         (turned, kneeling)
+    }
+
+    /// How far, radians, foot `f` (0 left, 1 right) may turn at its ankle towards level
+    /// for the shape of its leg: standing on its ball (`toes_down`),
+    /// [`RootMotionSettings::ankle_dorsiflexion_deg`]; on its heel, nothing while the
+    /// knee bends less than [`DEEP_KNEE_FROM_DEG`] (a heel strike's toes stay up),
+    /// rising smoothly (a smoothstep of the knee's flexion) to
+    /// [`RootMotionSettings::deep_knee_plantarflexion_deg`] at [`DEEP_KNEE_FULL_DEG`].
+    /// The flexion is the angle between the thigh's and the shank's long axes; a leg
+    /// without both segments turns no foot on its heel.
+    fn ankle_limit(&self, body: &SolvedBody, f: usize, toes_down: bool) -> f32 {
+        if toes_down {
+            return self.settings.ankle_dorsiflexion_deg.to_radians();
+        }
+        let deep = self.settings.deep_knee_plantarflexion_deg.to_radians();
+        // Also so for a setting that is not a number.
+        if deep.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return 0.0;
+        }
+        let (thigh, shank) = (FEET[f].1, SHANKS[f]);
+        let (Some(along_thigh), Some(along_shank)) =
+            (self.skeleton.segment(thigh), self.skeleton.segment(shank))
+        else {
+            return 0.0;
+        };
+        let flexion = (body.world[thigh.index()] * along_thigh)
+            .angle_between(body.world[shank.index()] * along_shank);
+        let (from, full) = (
+            DEEP_KNEE_FROM_DEG.to_radians(),
+            DEEP_KNEE_FULL_DEG.to_radians(),
+        );
+        let x = ((flexion - from) / (full - from)).clamp(0.0, 1.0);
+        if !x.is_finite() {
+            return 0.0;
+        }
+        deep * x * x * (3.0 - 2.0 * x)
     }
 
     /// Foot `f` (0 left, 1 right; world rotation `current`) resting on the floor under a
@@ -427,6 +488,29 @@ pub(super) const KNEELING_RELEASE: f32 = 0.15;
 /// kneeling leg follows what its leg's pose asks for.
 pub(super) const KNEELING_SMOOTHING: f32 = 0.1;
 
+/// The turn of the shank about the knee (world frame, about the knee's hinge: the normal
+/// of the plane of hip, knee and ankle) that makes the hip-to-ankle distance `span`
+/// (clamped to what the two segments reach), by at most `most` radians; `None` for a
+/// leg too straight or too folded to have a hinge, or a span that is not a number.
+fn knee_bend(hip: Vec3, knee: Vec3, ankle: Vec3, span: f32, most: f32) -> Option<Quat> {
+    let (thigh, shank) = (knee - hip, ankle - knee);
+    let hinge = thigh.cross(shank);
+    let (a, b) = (thigh.length(), shank.length());
+    // About 1° of flexion for unit segments.
+    if hinge.length().is_nan() || hinge.length() <= 0.02 * a * b || !span.is_finite() {
+        return None;
+    }
+    let interior = |d: f32| {
+        ((a * a + b * b - d * d) / (2.0 * a * b))
+            .clamp(-1.0, 1.0)
+            .acos()
+    };
+    let (now, wanted) = (interior((ankle - hip).length()), interior(span));
+    // Turning the shank about thigh × shank by a positive angle bends the knee farther.
+    let by = (now - wanted).clamp(-most, most);
+    (by != 0.0 && by.is_finite()).then(|| Quat::from_axis_angle(hinge.normalize(), by))
+}
+
 /// Turns `foot` by `turn` (world frame, on the left of its world rotation), its children
 /// following it.
 pub(super) fn turn_foot(skeleton: &Skeleton, body: &mut SolvedBody, foot: Joint, turn: Quat) {
@@ -434,20 +518,57 @@ pub(super) fn turn_foot(skeleton: &Skeleton, body: &mut SolvedBody, foot: Joint,
     set_world(skeleton, body, foot, turned.normalize());
 }
 
-/// Turns the leg from `hip` down by `turn` (world frame, about the hip joint) while its
-/// foot keeps its world rotation (level, held heading, or measured): the ankle moves
-/// with the leg and the whole foot is carried along without tilting.
-pub(super) fn turn_leg(
+/// Bends leg `f`'s knee by `bend` (world frame, about the knee), if any, then turns the
+/// leg from its hip by `turn` (world frame, about the hip joint), while its foot keeps
+/// its world rotation (level, held heading, or measured): the ankle moves with the leg
+/// and the whole foot is carried along without tilting. `chain`: whether thigh, shank
+/// and foot form a chain with no other children (then only their own rotations change;
+/// otherwise every descendant is updated through [`set_world`]).
+pub(super) fn move_leg(
     skeleton: &Skeleton,
+    chain: bool,
     body: &mut SolvedBody,
-    hip: Joint,
-    foot: Joint,
+    f: usize,
+    bend: Option<Quat>,
     turn: Quat,
 ) {
+    let (foot, hip) = FEET[f];
+    let shank = SHANKS[f];
     let kept = body.world[foot.index()];
-    let world = turn * body.world[hip.index()];
-    set_world(skeleton, body, hip, world.normalize());
+    let thigh = (turn * body.world[hip.index()]).normalize();
+    let lower = (turn * bend.unwrap_or(Quat::IDENTITY) * body.world[shank.index()]).normalize();
+    if chain {
+        let parent = skeleton
+            .parent(hip)
+            .map_or(Quat::IDENTITY, |p| body.world[p.index()]);
+        body.world[hip.index()] = thigh;
+        body.pose.set_rotation(hip, parent.inverse() * thigh);
+        body.world[shank.index()] = lower;
+        body.pose.set_rotation(shank, thigh.inverse() * lower);
+        // The foot's world rotation, and so its children's, is unchanged.
+        body.pose.set_rotation(foot, lower.inverse() * kept);
+        return;
+    }
+    set_world(skeleton, body, hip, thigh);
+    if skeleton.contains(shank) {
+        set_world(skeleton, body, shank, lower);
+    }
     if skeleton.contains(foot) {
         set_world(skeleton, body, foot, kept);
     }
+}
+
+/// Whether leg `f`'s thigh, shank and foot are a chain of parent and child in which
+/// the thigh and the shank have no other child (what [`move_leg`] may take a short cut
+/// for).
+pub(super) fn simple_leg(skeleton: &Skeleton, f: usize) -> bool {
+    let (foot, hip) = FEET[f];
+    let shank = SHANKS[f];
+    skeleton.contains(hip)
+        && skeleton.parent(shank) == Some(hip)
+        && skeleton.parent(foot) == Some(shank)
+        && skeleton.bones().iter().all(|b| {
+            let p = skeleton.parent(b.joint);
+            (p != Some(hip) || b.joint == shank) && (p != Some(shank) || b.joint == foot)
+        })
 }

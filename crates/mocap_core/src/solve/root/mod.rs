@@ -15,6 +15,12 @@
 //!    towards level by at most [`RootMotionSettings::ankle_dorsiflexion_deg`] (10°, by
 //!    the ball's contact weight): the ankle bends and the heel comes down as far as an
 //!    ankle allows, where a foot fixed to its shank would stand the body on tiptoe.
+//!    A foot on its heel (toes up, its shank leaning back) under a deeply bent knee is
+//!    turned down towards level, by at most
+//!    [`RootMotionSettings::deep_knee_plantarflexion_deg`] (35°) as the knee bends from
+//!    [`DEEP_KNEE_FROM_DEG`] (70°) to [`DEEP_KNEE_FULL_DEG`] (110°): a body sitting on
+//!    the floor with its knees up rests its soles flat (with the knee straighter a foot
+//!    on its heel keeps its toes up: a heel strike).
 //!    Under a kneeling leg (its knee in contact) the foot is turned at the ankle about
 //!    its lateral axis, by at most [`RootMotionSettings::kneeling_foot_deg`] (30°), until
 //!    its lowest point reaches the floor: it rests on its tucked toes or its instep
@@ -50,7 +56,10 @@
 //!    - then a leg whose foot rests on pins (settled, or still dragged along while it
 //!      comes down) is turned about its hip (the smallest turn taking the ankle where it
 //!      must go), its foot keeping its world rotation, so the foot's points move back
-//!      onto their pins (the mean offset, weighted by contact): by the foot's largest
+//!      onto their pins (the mean offset, weighted by contact; for the part of it along
+//!      the leg, which a turn cannot give, its knee first bends or straightens by at
+//!      most [`RootMotionSettings::hold_knee_deg`], 1°: a leg reaching forward, as when
+//!      sitting, is held mostly so): by the foot's largest
 //!      contact weight, and by at most [`RootMotionSettings::hold_reach`] (1 cm: about
 //!      three times the ≈ 3 mm a foot is off its pins per frame under 0.3° noise;
 //!      farther is a leg shape that really disagrees with the pins, and bending the leg
@@ -95,9 +104,10 @@
 //! - Only feet in contact are held: a foot the sensors show off the floor (more than
 //!   [`RootMotionSettings::contact_band`] above the lowest point) still moves with the
 //!   noise and with its leg. A foot without a sensor follows its shank (within the
-//!   ankle's 10° when it stands on its ball, 30° under a kneeling leg), so at heel
-//!   strike, at toe-off, in a crouch deeper than those 10° (it stands on its ball where
-//!   a real one keeps its heel down) and behind a leg that is going down to kneel or
+//!   ankle's 10° when it stands on its ball, up to 35° down on its heel under a deeply
+//!   bent knee, 30° under a kneeling leg), so at heel strike, at toe-off, in a crouch
+//!   deeper than those 10° (it stands on its ball where a real one keeps its heel down)
+//!   and behind a leg that is going down to kneel or
 //!   getting up (on its ball behind the body, the knee not yet on the floor) it is not
 //!   where a real foot would be, and often not in contact when a real foot would be. A
 //!   landing foot is held to pins that are still being dragged with it, so it is held
@@ -118,7 +128,7 @@ use crate::frames::GRAVITY;
 use crate::skeleton::{Joint, Skeleton, WorldPose};
 use core::fmt;
 use core::str::FromStr;
-use feet::{FootHold, KNEELING_RELEASE, KNEELING_SMOOTHING, turn_foot, turn_leg};
+use feet::{FootHold, KNEELING_RELEASE, KNEELING_SMOOTHING, move_leg, simple_leg, turn_foot};
 use glam::{Quat, Vec2, Vec3, Vec3Swizzles};
 use std::collections::VecDeque;
 use takeoff::{CLIMB_BLEND, Flight, SETTLE_TIME, TAKE_OFF_RUN};
@@ -185,6 +195,15 @@ pub struct RootMotionSettings {
     /// far as the ankle bends. 10° is about what an ankle allows with the knee straight,
     /// the least a walking person has. 0 keeps such a foot on its shank's line.
     pub ankle_dorsiflexion_deg: f32,
+    /// How far, degrees, a foot without a sensor that stands on its heel (its lowest
+    /// point in contact, its toes higher than its heel: its shank leans back over it) is
+    /// turned down towards level when its knee is bent [`DEEP_KNEE_FULL_DEG`] or more;
+    /// from [`DEEP_KNEE_FROM_DEG`] the limit rises smoothly from none. Sitting on the
+    /// floor with the knees up, the soles rest flat, where a foot fixed to its shank
+    /// would stand on its heel and hold the seat above the floor; with the knee
+    /// straighter a foot on its heel keeps its toes up (a heel strike). 35° is well
+    /// within how far an ankle bends down. 0 (or not a number) turns it off.
+    pub deep_knee_plantarflexion_deg: f32,
     /// How far, degrees, a foot without a sensor under a kneeling leg (its knee in
     /// contact) is turned at the ankle, about its own lateral axis, to bring its lowest
     /// point down onto the floor: a kneeling person's foot rests on its tucked toes or
@@ -217,6 +236,13 @@ pub struct RootMotionSettings {
     /// How far, degrees about the vertical, a planted foot's heading may differ from the
     /// heading it was planted with before the held heading is turned along with it.
     pub hold_heading_deg: f32,
+    /// How far, degrees, a held foot's knee may bend or straighten in a frame to move
+    /// the foot along its leg, back onto its pins (a turn about the hip moves it only
+    /// across the leg): a leg reaching forward, as when sitting on the floor, is held
+    /// mostly so. 1° is about three times the bend the sensors' noise gives a knee; near
+    /// straight, a knee would have to bend far for a little length, and this keeps it
+    /// from doing so. 0 (or not a number) holds by the turn about the hip alone.
+    pub hold_knee_deg: f32,
     /// Ballistic flights (see the module docs, step 6): while the accelerometers report
     /// free fall ([`Support::FreeFall`]) the body flies on under gravity from the
     /// velocity it took off with, instead of keeping its lowest point on the floor.
@@ -230,6 +256,7 @@ impl Default for RootMotionSettings {
             contact_band: 0.03,
             level_feet: true,
             ankle_dorsiflexion_deg: 10.0,
+            deep_knee_plantarflexion_deg: 35.0,
             kneeling_foot_deg: 30.0,
             level_band: 0.06,
             slide: 0.02,
@@ -237,6 +264,7 @@ impl Default for RootMotionSettings {
             hold_feet: true,
             hold_reach: 0.01,
             hold_heading_deg: 1.0,
+            hold_knee_deg: 1.0,
             flights: true,
         }
     }
@@ -258,6 +286,8 @@ struct Pin {
 #[derive(Clone, Debug)]
 pub struct RootMotion {
     skeleton: Skeleton,
+    /// Per leg, whether it is a simple chain (see [`feet::simple_leg`]).
+    chains: [bool; 2],
     points: ContactPoints,
     settings: RootMotionSettings,
     rest_root: Vec3,
@@ -302,6 +332,15 @@ const FEET: [(Joint, Joint); 2] = [
     (Joint::RightFoot, Joint::RightUpperLeg),
 ];
 
+/// Knee flexion (degrees between the thigh's and the shank's long axes) above which a
+/// foot standing on its heel is turned down towards level
+/// ([`RootMotionSettings::deep_knee_plantarflexion_deg`]).
+pub const DEEP_KNEE_FROM_DEG: f32 = 70.0;
+
+/// Knee flexion (degrees) at which it turns as far as
+/// [`RootMotionSettings::deep_knee_plantarflexion_deg`].
+pub const DEEP_KNEE_FULL_DEG: f32 = 110.0;
+
 /// The lower legs, left then right (the knee points turn with the leg).
 const SHANKS: [Joint; 2] = [Joint::LeftLowerLeg, Joint::RightLowerLeg];
 
@@ -316,6 +355,7 @@ impl RootMotion {
         let rest_root = skeleton.rest_pose().root_position;
         RootMotion {
             skeleton: skeleton.clone(),
+            chains: [simple_leg(skeleton, 0), simple_leg(skeleton, 1)],
             points,
             settings,
             rest_root,
@@ -425,7 +465,7 @@ impl RootMotion {
                 self.shape(body);
                 self.level_feet(body);
             }
-            for (hold, &(foot, hip)) in self.feet.iter().zip(&FEET) {
+            for (f, (hold, &(foot, _))) in self.feet.iter().zip(&FEET).enumerate() {
                 if hold.foot_turn != 0.0 {
                     turn_foot(
                         &self.skeleton,
@@ -435,7 +475,14 @@ impl RootMotion {
                     );
                 }
                 if let Some(turn) = hold.leg_turn {
-                    turn_leg(&self.skeleton, body, hip, foot, turn);
+                    move_leg(
+                        &self.skeleton,
+                        self.chains[f],
+                        body,
+                        f,
+                        hold.knee_bend,
+                        turn,
+                    );
                 }
                 if let Some(turn) = hold.ankle_turn {
                     turn_foot(&self.skeleton, body, foot, turn);
