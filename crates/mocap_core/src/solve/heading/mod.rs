@@ -21,7 +21,11 @@
 //!   the motion but does not creep: over minutes it keeps the mean it had at the start.
 //!   A heading error between two segments adds to that twist in proportion to how
 //!   vertical the child is. So the mean twist, learned over the first
-//!   [`HeadingSettings::learn_time`] seconds, is held over the fit's window. This is a
+//!   [`HeadingSettings::learn_time`] seconds, is held over the fit's window: one mean
+//!   while the child points down (a hanging arm, a standing thigh) and one while it
+//!   points up (a raised arm, the thigh of a body sitting with its knees up), each once
+//!   that side was seen for about 3 s. The twist differs between the two, and a heading
+//!   error adds to it with opposite signs, so one mean over both would cancel. This is a
 //!   statistical prior, weaker than a
 //!   hinge: a person who sits cross-legged for minutes after standing teaches it a
 //!   wrong mean (see the limits).
@@ -200,16 +204,33 @@ enum Kind {
     Posture {
         /// Child long axis (child frame).
         axis: Vec3,
-        /// First twist seen (radians): the mean is learned relative to it.
-        anchor: Option<f32>,
-        /// Sums over the learning time of `up · dt`, `|up| · dt` and
-        /// `up · (twist − anchor) · dt` (`up`: the vertical component of the child's long
-        /// axis): the mean the fit holds is `Σ up·twist / Σ up`, the one for which the
-        /// observations below balance without drift.
-        up: f32,
-        up_abs: f32,
-        up_twist: f32,
+        /// The twist learned while the child pointed down (`[0]`) and up (`[1]`).
+        sides: [PostureSide; 2],
     },
+}
+
+/// The mean twist of a posture constraint's child on one side of horizontal (pointing
+/// down, as a hanging arm or a standing thigh, or up, as a raised arm or the thigh of a
+/// body sitting with its knees up): a child's twist differs between the two, and a
+/// heading error adds to it with opposite signs.
+#[derive(Clone, Copy, Debug, Default)]
+struct PostureSide {
+    /// First twist seen on this side (radians): the mean is learned relative to it.
+    anchor: Option<f32>,
+    /// Sums over the learning time of `|up| · dt` and `|up| · (twist − anchor) · dt`
+    /// (`up`: the vertical component of the child's long axis): the mean the fit holds
+    /// is `Σ up·twist / Σ up`, the one for which the observations below balance without
+    /// drift.
+    up: f32,
+    up_twist: f32,
+}
+
+impl PostureSide {
+    /// The mean twist, once the side was seen for long enough.
+    fn mean(&self) -> Option<f32> {
+        (self.up >= POSTURE_SIDE_EVIDENCE)
+            .then(|| self.anchor.unwrap_or(0.0) + self.up_twist / self.up)
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -290,6 +311,10 @@ const HOLD_EASE: f32 = 1.0;
 /// Largest twist deviation a posture observation counts with, radians (a larger one is
 /// a deliberate twist, not drift).
 const POSTURE_CLAMP: f32 = 1.0;
+/// How long (seconds, times `|up|`) a posture constraint's child must have pointed down,
+/// or up, while learning before the mean twist of that side is held: about 3 s at 40°
+/// from horizontal (a side seen for a moment has no mean worth holding).
+const POSTURE_SIDE_EVIDENCE: f32 = 2.0;
 /// Longest frame step integrated, seconds (a gap is not extrapolated).
 const MAX_STEP: f64 = 0.1;
 
@@ -355,6 +380,25 @@ fn within(a: Quat, b: Quat, cos_half: f32) -> bool {
 fn twist_about(q: Quat, axis: Vec3) -> f32 {
     let v = Vec3::new(q.x, q.y, q.z);
     wrap(2.0 * v.dot(axis).atan2(q.w))
+}
+
+/// How fast [`twist_about`]`(r, axis)` changes as the child (`r`: its orientation in
+/// the parent's frame) turns about the world's vertical, which is `up` in the parent's
+/// frame (radians per radian). For a small swing it is `up · (r · axis)`, the vertical
+/// component of the child's long axis; for a large one the swing–twist split turns much
+/// of a turn about the vertical into twist, up to the opposite sign (a thigh swung up
+/// 130° against the trunk, sitting with the knees up, twists by −0.8° for each degree
+/// it turns, while its axis points +0.9 up). 0 where the twist is not defined (a swing
+/// of half a turn).
+fn twist_sensitivity(r: Quat, axis: Vec3, up: Vec3) -> f32 {
+    let (w, v) = (r.w, Vec3::new(r.x, r.y, r.z));
+    let t = v.dot(axis);
+    let n = t * t + w * w;
+    if n.is_nan() || n < 1e-4 {
+        return 0.0;
+    }
+    // d/dδ of 2·atan2(t, w) for r → (1 + δ/2 · (0, up)) · r.
+    (w * axis.dot(w * up + up.cross(v)) + t * up.dot(v)) / n
 }
 
 impl HeadingCorrector {
@@ -540,10 +584,7 @@ impl HeadingCorrector {
                 Some(default) => Kind::Hinge(HingeAxis::new(axis, default)),
                 None => Kind::Posture {
                     axis,
-                    anchor: None,
-                    up: 0.0,
-                    up_abs: 0.0,
-                    up_twist: 0.0,
+                    sides: [PostureSide::default(); 2],
                 },
             };
             self.constraints.push(Constraint {
@@ -750,33 +791,26 @@ impl HeadingCorrector {
                         HINGE_WEIGHT * f64::from(g * g * sure) * dt,
                     );
                 }
-                Kind::Posture {
-                    axis,
-                    anchor,
-                    up: sum_up,
-                    up_abs,
-                    up_twist,
-                } => {
+                Kind::Posture { axis, sides } => {
                     let r = p.inverse() * q;
                     let twist = twist_about(r, *axis);
-                    let up = (q * *axis).y;
+                    let up = twist_sensitivity(r, *axis, p.inverse() * Vec3::Y);
                     let w = up * up;
+                    let side = &mut sides[usize::from(up > 0.0)];
                     if learning {
-                        let a = *anchor.get_or_insert(twist);
+                        let a = *side.anchor.get_or_insert(twist);
                         let dt = dt as f32;
-                        *sum_up += up * dt;
-                        *up_abs += up.abs() * dt;
-                        *up_twist += up * wrap(twist - a) * dt;
+                        side.up += up.abs() * dt;
+                        side.up_twist += up.abs() * wrap(twist - a) * dt;
                         continue;
                     }
-                    // A child that pointed up as much as down while learning has no
-                    // twist mean this can hold.
-                    if sum_up.abs() < 0.3 * *up_abs || w < 0.05 {
+                    if w < 0.05 {
                         continue;
                     }
-                    let target = anchor.unwrap_or(0.0) + *up_twist / *sum_up;
+                    let Some(target) = side.mean() else { continue };
                     let dev = wrap(twist - target).clamp(-POSTURE_CLAMP, POSTURE_CLAMP);
-                    // Corrected twist deviation ≈ up · (raw error + applied correction).
+                    // Corrected twist deviation ≈ sensitivity · (raw error + applied
+                    // correction).
                     observe(
                         &mut self.normal,
                         f64::from(dev / up) - x_rel,
