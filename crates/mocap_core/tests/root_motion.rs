@@ -904,6 +904,7 @@ fn sitting_on_the_floor_rests_the_soles_and_the_seat_on_it_and_holds_the_feet() 
              the knees); ends {moved:.3} m from its start; heels up to {heel_up:.3} m in the \
              deepest squat (the ankle's 10°: a limit, docs/ROOT_MOTION.md)"
         );
+        // (`heel_up` is only reported: the squat's heels up is a documented limit.)
         assert!(heels_hips_off > 0.02, "on the heels {heels_hips_off} m off");
         // Seat and soles on the floor: what is left is the pelvis' roll, which the
         // thesis' sensors do not measure.

@@ -19,13 +19,15 @@
 //! - **Posture** (hips, shoulders, neck: ball joints with no fixed plane). Their twist
 //!   (rotation of the child about its own long axis against the parent) wanders with
 //!   the motion but does not creep: over minutes it keeps the mean it had at the start.
-//!   A heading error between two segments adds to that twist in proportion to how
-//!   vertical the child is. So the mean twist, learned over the first
+//!   A heading error between two segments adds to that twist in proportion to its
+//!   sensitivity (`twist_sensitivity`: for a small swing, how vertical the child is; for
+//!   a large one, such as a thigh swung up to sit with the knees up, up to the opposite
+//!   sign). So the mean twist, learned over the first
 //!   [`HeadingSettings::learn_time`] seconds, is held over the fit's window: one mean
-//!   while the child points down (a hanging arm, a standing thigh) and one while it
-//!   points up (a raised arm, the thigh of a body sitting with its knees up), each once
-//!   that side was seen for about 3 s. The twist differs between the two, and a heading
-//!   error adds to it with opposite signs, so one mean over both would cancel. This is a
+//!   for each sign of the sensitivity (a hanging arm, a standing or a sitting thigh;
+//!   an arm raised sideways above the shoulder), each once that sign was seen for about
+//!   3 s. The twist differs between the two, and a heading error adds to it with
+//!   opposite signs, so one mean over both would cancel. This is a
 //!   statistical prior, weaker than a
 //!   hinge: a person who sits cross-legged for minutes after standing teaches it a
 //!   wrong mean (see the limits).
@@ -48,8 +50,8 @@
 //! rate, `t` seconds since the corrector started). Every frame, each constraint adds a
 //! linear observation of the errors it sees — hinges and posture of a child's error
 //! minus its parent's, rest of a sensor's own rate — weighted by how well it sees them
-//! (a hinge in its bending plane's normal direction, a posture by how vertical the child
-//! is), to a weighted least-squares fit whose old observations fade over
+//! (a hinge in its bending plane's normal direction, a posture by its twist's
+//! sensitivity, at most as much as for a vertical child), to a weighted least-squares fit whose old observations fade over
 //! [`HeadingSettings::window`]. The fit is solved ten times a second (its normal
 //! equations by sparse elimination: the constraints join the sensors in a tree); each
 //! sensor's applied correction then runs at minus the fitted rate and eases towards
@@ -204,23 +206,26 @@ enum Kind {
     Posture {
         /// Child long axis (child frame).
         axis: Vec3,
-        /// The twist learned while the child pointed down (`[0]`) and up (`[1]`).
+        /// The twist learned while its sensitivity was negative (`[0]`: the child pointing
+        /// down, or swung far up in front) and positive (`[1]`).
         sides: [PostureSide; 2],
     },
 }
 
-/// The mean twist of a posture constraint's child on one side of horizontal (pointing
-/// down, as a hanging arm or a standing thigh, or up, as a raised arm or the thigh of a
-/// body sitting with its knees up): a child's twist differs between the two, and a
-/// heading error adds to it with opposite signs.
+/// The mean twist of a posture constraint's child for one sign of the twist's
+/// sensitivity to a heading error ([`twist_sensitivity`]): negative for a child pointing
+/// down (a hanging arm, a standing thigh) and for one swung far up in front of its
+/// parent (the thigh of a body sitting with its knees up), positive for an arm raised
+/// sideways above the shoulder. A child's twist differs between the two, and a heading
+/// error adds to it with opposite signs.
 #[derive(Clone, Copy, Debug, Default)]
 struct PostureSide {
     /// First twist seen on this side (radians): the mean is learned relative to it.
     anchor: Option<f32>,
-    /// Sums over the learning time of `|up| · dt` and `|up| · (twist − anchor) · dt`
-    /// (`up`: the vertical component of the child's long axis): the mean the fit holds
-    /// is `Σ up·twist / Σ up`, the one for which the observations below balance without
-    /// drift.
+    /// Sums over the learning time of `c · dt` and `c · (twist − anchor) · dt`, with
+    /// `c = min(|s|, 1 / |s|)` (`s`: the twist's sensitivity; the observation's weight,
+    /// `min(s², 1)`, over `|s|`): the mean the fit holds is the one for which the
+    /// observations balance without drift.
     up: f32,
     up_twist: f32,
 }
@@ -311,9 +316,10 @@ const HOLD_EASE: f32 = 1.0;
 /// Largest twist deviation a posture observation counts with, radians (a larger one is
 /// a deliberate twist, not drift).
 const POSTURE_CLAMP: f32 = 1.0;
-/// How long (seconds, times `|up|`) a posture constraint's child must have pointed down,
-/// or up, while learning before the mean twist of that side is held: about 3 s at 40°
-/// from horizontal (a side seen for a moment has no mean worth holding).
+/// How long (seconds, times `min(|s|, 1 / |s|)` for the twist's sensitivity `s`) a
+/// posture constraint's child must have been seen with one sign of it while learning
+/// before the mean twist of that sign is held: 2 s for a vertical child, about 3 s
+/// with `|s|` at 0.65 or 1.5 (a sign seen for a moment has no mean worth holding).
 const POSTURE_SIDE_EVIDENCE: f32 = 2.0;
 /// Longest frame step integrated, seconds (a gap is not extrapolated).
 const MAX_STEP: f64 = 0.1;
@@ -795,13 +801,22 @@ impl HeadingCorrector {
                     let r = p.inverse() * q;
                     let twist = twist_about(r, *axis);
                     let up = twist_sensitivity(r, *axis, p.inverse() * Vec3::Y);
-                    let w = up * up;
+                    // Weighted by the sensitivity's square, but no more than a vertical
+                    // child: a sensitivity above 1 comes from a swing far from the
+                    // parent's axis, where the twist is least defined and wanders most.
+                    let w = (up * up).min(1.0);
+                    // Where the twist is not defined there is nothing to learn either.
+                    if up == 0.0 {
+                        continue;
+                    }
                     let side = &mut sides[usize::from(up > 0.0)];
                     if learning {
+                        // The observations below balance, Σ (w / s)·(twist − mean) = 0,
+                        // for this mean.
                         let a = *side.anchor.get_or_insert(twist);
-                        let dt = dt as f32;
-                        side.up += up.abs() * dt;
-                        side.up_twist += up.abs() * wrap(twist - a) * dt;
+                        let c = w / up.abs() * dt as f32;
+                        side.up += c;
+                        side.up_twist += c * wrap(twist - a);
                         continue;
                     }
                     if w < 0.05 {

@@ -568,8 +568,10 @@ fn a_hand_whose_heading_was_lost_finds_it_again_from_its_forearm() {
             "loss at {loss} s: the forearm moved {forearm}°"
         );
         // The new offset is fitted with the rate from fewer observations than before
-        // the loss (−0.85 and −0.34 °/min here, −0.07 without a loss); clearing the
-        // rate with the offset gave it the whole offset over the take's age.
+        // the loss (−1.0, −0.6 and −0.35 °/min here; −0.85, −0.8 and −0.34 before the
+        // posture took the twist's true sensitivity, the hand's swing on its forearm
+        // reaching 0.45 rad); clearing the rate with the offset gave it the whole
+        // offset over the take's age (about 50 °/min).
         assert!(rate.abs() < 1.5, "loss at {loss} s: hand rate {rate} °/min");
     }
     // Told before its sensor's first frame (the first frame after a calibration), a
@@ -721,12 +723,12 @@ fn thigh_standing_and_sitting(minutes: usize) -> (Vec<f32>, f32) {
 
 #[test]
 fn a_thigh_that_stands_and_sits_keeps_its_heading_on_the_trunk() {
-    // Its twist is held on each side of horizontal, with the twist's true sensitivity
-    // to a heading error: sitting with the knee up, the thigh swung 130° against the
-    // trunk twists by −0.8° per degree it turns although its axis points up, where the
-    // vertical component of the axis (+0.9) had been taken for it. (So it was, with one
-    // mean for both sides: the error wandered 0.7–4.2°, the fit took the thigh to drift
-    // 3.7 °/min against the chest instead of 3.)
+    // Held with the twist's true sensitivity to a heading error: sitting with the knee
+    // up, the thigh swung 130° against the trunk twists by −1.24° per degree it turns
+    // (its axis points 0.64 up), where the vertical component of its axis had been taken
+    // for it. (So it was before: the fit took the thigh to drift 3.7 °/min against the
+    // chest instead of 3, and the error wandered 0.7–4.2°.) Standing and sitting both
+    // twist with a negative sensitivity, so both are on one side of the learned means.
     let (per_minute, rate) = thigh_standing_and_sitting(10);
     println!("thigh against chest, per minute: {per_minute:.2?}°; relative rate {rate:.2} °/min");
     assert!((rate + 3.0).abs() < 0.3, "relative rate {rate} °/min");
@@ -761,6 +763,74 @@ fn the_twist_sensitivity_is_the_derivative_of_the_twist_under_a_turn_about_the_v
         far_from_up > 0.5,
         "the axis' vertical component would do ({far_from_up})"
     );
+    // For a small swing it is the child axis' vertical component.
+    for _ in 0..200 {
+        let p = Quat::from_scaled_axis(rng.normal_vec3(0.6));
+        let q = p * Quat::from_scaled_axis(rng.normal_vec3(0.02));
+        let s = twist_sensitivity(p.inverse() * q, axis, p.inverse() * Vec3::Y);
+        assert!((s - (q * axis).y).abs() < 0.05, "{s} vs {}", (q * axis).y);
+    }
     // Identity: the child's axis is the parent's, pointing down.
     assert!((twist_sensitivity(Quat::IDENTITY, axis, Vec3::Y) + 1.0).abs() < 1e-6);
+}
+
+/// An upper arm (on the chest) that hangs for 3 s, rises in 1 s to 45° above the
+/// shoulder out to the side, stays 3 s and comes down again, twisted differently up there
+/// (0.5 rad), for ten minutes, its sensor drifting 2 °/min and the chest's −1 °/min. Per
+/// minute, the mean error of its corrected heading relative to the chest's, degrees; and
+/// the relative drift rate the fit learned, °/min.
+fn arm_hanging_and_raised(minutes: usize) -> (Vec<f32>, f32) {
+    let skeleton = body();
+    let mut c = HeadingCorrector::new(&skeleton, HeadingSettings::default());
+    let (d_arm, d_chest) = (2f32.to_radians() / 60.0, -1f32.to_radians() / 60.0);
+    let mut per_minute = vec![0.0f32; minutes];
+    let ease = |x: f32| {
+        let x = x.clamp(0.0, 1.0);
+        x * x * (3.0 - 2.0 * x)
+    };
+    for k in 0..(minutes * 6000) {
+        let t = k as f64 * 0.01;
+        let cycle = (t % 8.0) as f32;
+        let up = if cycle < 4.0 {
+            ease(cycle - 3.0)
+        } else {
+            1.0 - ease(cycle - 7.0)
+        };
+        let sway = 0.05 * (1.3 * t as f32).sin();
+        let chest = Quat::from_rotation_y(sway);
+        // The left arm's rest axis is +X (T-pose): hanging is −90° about +Z, raised 45°
+        // above the shoulder +45°; the twist is about its own axis.
+        let lift = (-90f32 + 135.0 * up).to_radians();
+        let twist = 0.5 * up + 0.05 * (0.7 * t as f32).sin();
+        let arm = chest * Quat::from_rotation_z(lift) * Quat::from_rotation_x(twist);
+        let mut m = [None; Joint::COUNT];
+        m[Joint::Chest.index()] = Some(Quat::from_rotation_y(d_chest * t as f32) * chest);
+        m[Joint::LeftUpperArm.index()] = Some(Quat::from_rotation_y(d_arm * t as f32) * arm);
+        c.apply(t, &mut m);
+        let (Some(a), Some(b)) = (
+            c.correction(Joint::LeftUpperArm),
+            c.correction(Joint::Chest),
+        ) else {
+            continue;
+        };
+        let error = wrap(a.angle - b.angle + (d_arm - d_chest) * t as f32);
+        per_minute[k / 6000] += error.abs().to_degrees() / 6000.0;
+    }
+    let rate = |j: Joint| {
+        c.correction(j)
+            .map_or(f32::NAN, |h| h.rate.to_degrees() * 60.0)
+    };
+    (per_minute, rate(Joint::LeftUpperArm) - rate(Joint::Chest))
+}
+
+#[test]
+fn an_arm_that_hangs_and_is_raised_keeps_its_heading_on_the_trunk() {
+    // Hanging and raised above the shoulder its twist changes with opposite signs under
+    // a heading error, and differs: one mean twist per sign is held. (With one mean for
+    // both, the error grew to 16° and ended at 8.9°.)
+    let (per_minute, rate) = arm_hanging_and_raised(10);
+    println!("arm against chest, per minute: {per_minute:.2?}°; relative rate {rate:.2} °/min");
+    assert!((rate + 3.0).abs() < 0.3, "relative rate {rate} °/min");
+    assert!(per_minute[2..].iter().all(|&e| e < 2.0), "{per_minute:?}");
+    assert!(per_minute[9] < 1.5, "{per_minute:?}");
 }

@@ -1,5 +1,5 @@
 //! The feet on the floor: levelled, bent at the ankle, resting under a kneeling leg,
-//! and held on their pins against the sensors' noise (method points 3 and 6 of the
+//! and held on their pins against the sensors' noise (steps 2 and 5 of the
 //! [parent module](super)).
 
 use super::*;
@@ -122,6 +122,8 @@ impl RootMotion {
     /// world rotation, so that the foot's points come back onto their pins (the mean
     /// offset weighted by contact) for the root at `horizontal`: by at most
     /// [`RootMotionSettings::hold_reach`], scaled by the foot's largest contact weight.
+    /// For the part of the way along the leg, which a turn cannot give, the knee first
+    /// bends or straightens by at most [`RootMotionSettings::hold_knee_deg`].
     /// Whether any leg was turned.
     pub(super) fn hold_legs(
         &mut self,

@@ -116,10 +116,10 @@
 //! Deterministic and allocation-free per frame after the first.
 //!
 //! ## Code
-//! This module places the root from the contacts (points 4 and 5). `feet` turns the feet
-//! (points 3 and 6: levelled, bent at the ankle, resting under a kneeling leg, held on
+//! This module places the root from the contacts (steps 3 and 4). `feet` turns the feet
+//! (steps 2 and 5: levelled, bent at the ankle, resting under a kneeling leg, held on
 //! their pins); `takeoff` decides when the body flies and where it goes meanwhile
-//! (point 7).
+//! (step 6).
 
 use super::body::SolvedBody;
 use super::contact::{ContactPoint, ContactPoints};
@@ -185,9 +185,11 @@ pub struct RootMotionSettings {
     pub mode: RootMotionMode,
     /// Points within this height above the lowest one are in contact, metres.
     pub contact_band: f32,
-    /// Level a foot whose heel and ball are both near the floor (its sole on it), and
-    /// turn a foot standing on its ball up towards level by up to
-    /// [`RootMotionSettings::ankle_dorsiflexion_deg`].
+    /// Level a foot whose heel and ball are both near the floor (its sole on it), turn a
+    /// foot standing on its ball up towards level by up to
+    /// [`RootMotionSettings::ankle_dorsiflexion_deg`], and one standing on its heel
+    /// under a deeply bent knee down by up to
+    /// [`RootMotionSettings::deep_knee_plantarflexion_deg`].
     pub level_feet: bool,
     /// How far, degrees, a foot without a sensor that stands on its ball (its lowest
     /// point in contact, its toes lower than its heel: its shank leans forward over it)
@@ -226,9 +228,10 @@ pub struct RootMotionSettings {
     pub contact_speed: f32,
     /// Hold planted feet where they were planted: a planted foot keeps its heading
     /// (within [`RootMotionSettings::hold_heading_deg`]) and its leg is turned about the
-    /// hip (the foot carried along without tilting, by at most
-    /// [`RootMotionSettings::hold_reach`]) so its points stay on their pins. See the
-    /// module docs, step 5.
+    /// hip, its knee first bent for the part of the way along the leg (within
+    /// [`RootMotionSettings::hold_knee_deg`]; the foot carried along without tilting, by
+    /// at most [`RootMotionSettings::hold_reach`]) so its points stay on their pins. See
+    /// the module docs, step 5.
     pub hold_feet: bool,
     /// Farthest a held foot is moved horizontally to stay on its pins, metres; a foot
     /// farther off is moved this far (the rest is real disagreement, not noise).
