@@ -670,27 +670,56 @@ fn repeated_times_apply_the_same_correction() {
     assert!("maybe".parse::<HeadingMode>().is_err());
 }
 
-/// A thigh (no pelvis sensor: the chest stands in) that stands for 2 s, comes up for 2 s
-/// to a body sitting with its knee up (thigh 40° above horizontal, the hip turned out
-/// 0.4 rad), sits 2 s and goes down again, for ten minutes, its sensor drifting 2 °/min
-/// and the chest's −1 °/min. Per minute, the mean error of the thigh's corrected heading
-/// relative to the chest's, degrees.
-fn thigh_standing_and_sitting(minutes: usize) -> (Vec<f32>, f32) {
+/// A limb on the chest, its sensor drifting 2 °/min and the chest's −1 °/min, for
+/// `minutes`; `pose(t)` gives the true (chest, limb) world rotations. Per minute, the
+/// mean error of the limb's corrected heading relative to the chest's, degrees; and the
+/// relative drift rate the fit learned, °/min.
+fn limb_on_the_chest(
+    minutes: usize,
+    limb: Joint,
+    pose: impl Fn(f64) -> (Quat, Quat),
+) -> (Vec<f32>, f32) {
     let skeleton = body();
     let mut c = HeadingCorrector::new(&skeleton, HeadingSettings::default());
-    let (d_thigh, d_chest) = (2f32.to_radians() / 60.0, -1f32.to_radians() / 60.0);
+    let (d_limb, d_chest) = (2f32.to_radians() / 60.0, -1f32.to_radians() / 60.0);
     let mut per_minute = vec![0.0f32; minutes];
-    let ease = |x: f32| {
-        let x = x.clamp(0.0, 1.0);
-        x * x * (3.0 - 2.0 * x)
-    };
     for k in 0..(minutes * 6000) {
         let t = k as f64 * 0.01;
+        let (chest, truth) = pose(t);
+        let mut m = [None; Joint::COUNT];
+        m[Joint::Chest.index()] = Some(Quat::from_rotation_y(d_chest * t as f32) * chest);
+        m[limb.index()] = Some(Quat::from_rotation_y(d_limb * t as f32) * truth);
+        c.apply(t, &mut m);
+        let (Some(a), Some(b)) = (c.correction(limb), c.correction(Joint::Chest)) else {
+            continue;
+        };
+        // The corrections cancel the drifts: what is left of their difference.
+        let error = wrap(a.angle - b.angle + (d_limb - d_chest) * t as f32);
+        per_minute[k / 6000] += error.abs().to_degrees() / 6000.0;
+    }
+    let rate = |j: Joint| {
+        c.correction(j)
+            .map_or(f32::NAN, |h| h.rate.to_degrees() * 60.0)
+    };
+    (per_minute, rate(limb) - rate(Joint::Chest))
+}
+
+/// 0 → 1 over `[from, from + 1]` with zero slope at both ends.
+fn smooth_rise(x: f32, from: f32) -> f32 {
+    let x = (x - from).clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// A thigh (no pelvis sensor: the chest stands in) that stands for 2 s, comes up for 2 s
+/// to a body sitting with its knee up (thigh 40° above horizontal, the hip turned out
+/// 0.4 rad), sits 2 s and goes down again, for ten minutes (see [`limb_on_the_chest`]).
+fn thigh_standing_and_sitting(minutes: usize) -> (Vec<f32>, f32) {
+    limb_on_the_chest(minutes, Joint::LeftUpperLeg, |t| {
         let cycle = (t % 8.0) as f32;
         let up = if cycle < 4.0 {
-            ease((cycle - 2.0) / 2.0)
+            smooth_rise(cycle / 2.0, 1.0)
         } else {
-            1.0 - ease((cycle - 6.0) / 2.0)
+            1.0 - smooth_rise(cycle / 2.0, 3.0)
         };
         let sway = 0.05 * (1.3 * t as f32).sin();
         let chest = Quat::from_rotation_y(sway) * Quat::from_rotation_x(0.1 * up);
@@ -700,25 +729,8 @@ fn thigh_standing_and_sitting(minutes: usize) -> (Vec<f32>, f32) {
         let thigh = Quat::from_rotation_y(0.5 * sway)
             * Quat::from_rotation_x(-130f32.to_radians() * up)
             * Quat::from_rotation_y(twist);
-        let mut m = [None; Joint::COUNT];
-        m[Joint::Chest.index()] = Some(Quat::from_rotation_y(d_chest * t as f32) * chest);
-        m[Joint::LeftUpperLeg.index()] = Some(Quat::from_rotation_y(d_thigh * t as f32) * thigh);
-        c.apply(t, &mut m);
-        let (Some(a), Some(b)) = (
-            c.correction(Joint::LeftUpperLeg),
-            c.correction(Joint::Chest),
-        ) else {
-            continue;
-        };
-        // The corrections cancel the drifts: what is left of their difference.
-        let error = wrap(a.angle - b.angle + (d_thigh - d_chest) * t as f32);
-        per_minute[k / 6000] += error.abs().to_degrees() / 6000.0;
-    }
-    let rate = |j: Joint| {
-        c.correction(j)
-            .map_or(f32::NAN, |h| h.rate.to_degrees() * 60.0)
-    };
-    (per_minute, rate(Joint::LeftUpperLeg) - rate(Joint::Chest))
+        (chest, thigh)
+    })
 }
 
 #[test]
@@ -776,51 +788,25 @@ fn the_twist_sensitivity_is_the_derivative_of_the_twist_under_a_turn_about_the_v
 
 /// An upper arm (on the chest) that hangs for 3 s, rises in 1 s to 45° above the
 /// shoulder out to the side, stays 3 s and comes down again, twisted differently up there
-/// (0.5 rad), for ten minutes, its sensor drifting 2 °/min and the chest's −1 °/min. Per
-/// minute, the mean error of its corrected heading relative to the chest's, degrees; and
-/// the relative drift rate the fit learned, °/min.
+/// (0.5 rad), for ten minutes (see [`limb_on_the_chest`]).
 fn arm_hanging_and_raised(minutes: usize) -> (Vec<f32>, f32) {
-    let skeleton = body();
-    let mut c = HeadingCorrector::new(&skeleton, HeadingSettings::default());
-    let (d_arm, d_chest) = (2f32.to_radians() / 60.0, -1f32.to_radians() / 60.0);
-    let mut per_minute = vec![0.0f32; minutes];
-    let ease = |x: f32| {
-        let x = x.clamp(0.0, 1.0);
-        x * x * (3.0 - 2.0 * x)
-    };
-    for k in 0..(minutes * 6000) {
-        let t = k as f64 * 0.01;
+    limb_on_the_chest(minutes, Joint::LeftUpperArm, |t| {
         let cycle = (t % 8.0) as f32;
         let up = if cycle < 4.0 {
-            ease(cycle - 3.0)
+            smooth_rise(cycle, 3.0)
         } else {
-            1.0 - ease(cycle - 7.0)
+            1.0 - smooth_rise(cycle, 7.0)
         };
-        let sway = 0.05 * (1.3 * t as f32).sin();
-        let chest = Quat::from_rotation_y(sway);
+        let chest = Quat::from_rotation_y(0.05 * (1.3 * t as f32).sin());
         // The left arm's rest axis is +X (T-pose): hanging is −90° about +Z, raised 45°
         // above the shoulder +45°; the twist is about its own axis.
         let lift = (-90f32 + 135.0 * up).to_radians();
         let twist = 0.5 * up + 0.05 * (0.7 * t as f32).sin();
-        let arm = chest * Quat::from_rotation_z(lift) * Quat::from_rotation_x(twist);
-        let mut m = [None; Joint::COUNT];
-        m[Joint::Chest.index()] = Some(Quat::from_rotation_y(d_chest * t as f32) * chest);
-        m[Joint::LeftUpperArm.index()] = Some(Quat::from_rotation_y(d_arm * t as f32) * arm);
-        c.apply(t, &mut m);
-        let (Some(a), Some(b)) = (
-            c.correction(Joint::LeftUpperArm),
-            c.correction(Joint::Chest),
-        ) else {
-            continue;
-        };
-        let error = wrap(a.angle - b.angle + (d_arm - d_chest) * t as f32);
-        per_minute[k / 6000] += error.abs().to_degrees() / 6000.0;
-    }
-    let rate = |j: Joint| {
-        c.correction(j)
-            .map_or(f32::NAN, |h| h.rate.to_degrees() * 60.0)
-    };
-    (per_minute, rate(Joint::LeftUpperArm) - rate(Joint::Chest))
+        (
+            chest,
+            chest * Quat::from_rotation_z(lift) * Quat::from_rotation_x(twist),
+        )
+    })
 }
 
 #[test]
