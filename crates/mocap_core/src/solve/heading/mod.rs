@@ -226,15 +226,15 @@ struct PostureSide {
     /// `c = min(|s|, 1 / |s|)` (`s`: the twist's sensitivity; the observation's weight,
     /// `min(s², 1)`, over `|s|`): the mean the fit holds is the one for which the
     /// observations balance without drift.
-    up: f32,
-    up_twist: f32,
+    weight: f32,
+    weighted_twist: f32,
 }
 
 impl PostureSide {
     /// The mean twist, once the side was seen for long enough.
     fn mean(&self) -> Option<f32> {
-        (self.up >= POSTURE_SIDE_EVIDENCE)
-            .then(|| self.anchor.unwrap_or(0.0) + self.up_twist / self.up)
+        (self.weight >= POSTURE_SIDE_EVIDENCE)
+            .then(|| self.anchor.unwrap_or(0.0) + self.weighted_twist / self.weight)
     }
 }
 
@@ -815,8 +815,8 @@ impl HeadingCorrector {
                         // for this mean.
                         let a = *side.anchor.get_or_insert(twist);
                         let c = w / up.abs() * dt as f32;
-                        side.up += c;
-                        side.up_twist += c * wrap(twist - a);
+                        side.weight += c;
+                        side.weighted_twist += c * wrap(twist - a);
                         continue;
                     }
                     if w < 0.05 {

@@ -704,6 +704,22 @@ fn limb_on_the_chest(
     (per_minute, rate(limb) - rate(Joint::Chest))
 }
 
+/// What [`limb_on_the_chest`] gave for ten minutes shows the limb held on the chest:
+/// the relative drift (3 °/min) learned within 0.3 °/min, the error under 2° from the
+/// third minute on and under 1.5° in the last.
+fn held_on_the_chest(limb: &str, (per_minute, rate): (Vec<f32>, f32)) {
+    println!("{limb} against chest, per minute: {per_minute:.2?}°; relative rate {rate:.2} °/min");
+    assert!(
+        (rate + 3.0).abs() < 0.3,
+        "{limb}: relative rate {rate} °/min"
+    );
+    assert!(
+        per_minute[2..].iter().all(|&e| e < 2.0),
+        "{limb}: {per_minute:?}"
+    );
+    assert!(per_minute[9] < 1.5, "{limb}: {per_minute:?}");
+}
+
 /// 0 → 1 over `[from, from + 1]` with zero slope at both ends.
 fn smooth_rise(x: f32, from: f32) -> f32 {
     let x = (x - from).clamp(0.0, 1.0);
@@ -741,11 +757,7 @@ fn a_thigh_that_stands_and_sits_keeps_its_heading_on_the_trunk() {
     // for it. (So it was before: the fit took the thigh to drift 3.7 °/min against the
     // chest instead of 3, and the error wandered 0.7–4.2°.) Standing and sitting both
     // twist with a negative sensitivity, so both are on one side of the learned means.
-    let (per_minute, rate) = thigh_standing_and_sitting(10);
-    println!("thigh against chest, per minute: {per_minute:.2?}°; relative rate {rate:.2} °/min");
-    assert!((rate + 3.0).abs() < 0.3, "relative rate {rate} °/min");
-    assert!(per_minute[2..].iter().all(|&e| e < 2.0), "{per_minute:?}");
-    assert!(per_minute[9] < 1.5, "{per_minute:?}");
+    held_on_the_chest("thigh", thigh_standing_and_sitting(10));
 }
 
 #[test]
@@ -814,9 +826,5 @@ fn an_arm_that_hangs_and_is_raised_keeps_its_heading_on_the_trunk() {
     // Hanging and raised above the shoulder its twist changes with opposite signs under
     // a heading error, and differs: one mean twist per sign is held. (With one mean for
     // both, the error grew to 16° and ended at 8.9°.)
-    let (per_minute, rate) = arm_hanging_and_raised(10);
-    println!("arm against chest, per minute: {per_minute:.2?}°; relative rate {rate:.2} °/min");
-    assert!((rate + 3.0).abs() < 0.3, "relative rate {rate} °/min");
-    assert!(per_minute[2..].iter().all(|&e| e < 2.0), "{per_minute:?}");
-    assert!(per_minute[9] < 1.5, "{per_minute:?}");
+    held_on_the_chest("arm", arm_hanging_and_raised(10));
 }

@@ -186,15 +186,19 @@ impl RootMotion {
             // as when sitting, is held mostly so; near straight, a knee would have to bend
             // far for a little length). Standing, the way is across the leg and the bend
             // is of second order.
-            let knee = self.frame.position(SHANKS[f]);
             let most = self.settings.hold_knee_deg.to_radians();
-            let bend = knee
+            // (the knee, the bend about it)
+            let bent_knee = self
+                .frame
+                .position(SHANKS[f])
                 .filter(|_| most > 0.0)
-                .and_then(|knee| knee_bend(at_hip, knee, ankle, to.length(), most));
-            let bent = match (knee, bend) {
-                (Some(knee), Some(bend)) => knee + bend * (ankle - knee) - at_hip,
-                _ => from,
-            };
+                .and_then(|knee| {
+                    knee_bend(at_hip, knee, ankle, to.length(), most).map(|bend| (knee, bend))
+                });
+            // Where a point of the shank goes with the bend.
+            let about_knee = |r: Vec3| bent_knee.map_or(r, |(knee, bend)| knee + bend * (r - knee));
+            let bend = bent_knee.map(|(_, bend)| bend);
+            let bent = about_knee(ankle) - at_hip;
             let turn = Quat::from_rotation_arc(bent.normalize(), to.normalize());
             move_leg(&self.skeleton, self.chains[f], body, f, bend, turn);
             self.feet[f].knee_bend = bend;
@@ -207,11 +211,7 @@ impl RootMotion {
                 if p.foot() == Some(foot) {
                     *r += carried;
                 } else if *j == SHANKS[f] {
-                    let shank = match (knee, bend) {
-                        (Some(knee), Some(bend)) => knee + bend * (*r - knee),
-                        _ => *r,
-                    };
-                    *r = at_hip + turn * (shank - at_hip);
+                    *r = at_hip + turn * (about_knee(*r) - at_hip);
                 }
             }
         }
@@ -346,11 +346,11 @@ impl RootMotion {
             DEEP_KNEE_FROM_DEG.to_radians(),
             DEEP_KNEE_FULL_DEG.to_radians(),
         );
-        let x = ((flexion - from) / (full - from)).clamp(0.0, 1.0);
-        if !x.is_finite() {
+        let share = smoothstep((flexion - from) / (full - from));
+        if !share.is_finite() {
             return 0.0;
         }
-        deep * x * x * (3.0 - 2.0 * x)
+        deep * share
     }
 
     /// Foot `f` (0 left, 1 right; world rotation `current`) resting on the floor under a

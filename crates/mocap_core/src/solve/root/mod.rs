@@ -715,7 +715,12 @@ const SETTLED_WEIGHT: f32 = 0.9;
 
 /// 1 at the lowest point, falling smoothly to 0 at `band` above it.
 fn contact_weight(above_lowest: f32, band: f32) -> f32 {
-    let x = (1.0 - above_lowest / band).clamp(0.0, 1.0);
+    smoothstep(1.0 - above_lowest / band)
+}
+
+/// 0 below 0, 1 above 1, and in between `3x² − 2x³` (zero slope at both ends).
+fn smoothstep(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
 }
 
