@@ -919,3 +919,32 @@ fn sitting_on_the_floor_rests_the_soles_and_the_seat_on_it_and_holds_the_feet() 
         assert!(moved < 0.01, "stood up {moved} m from where it sat down");
     }
 }
+
+#[test]
+fn absurd_sitting_settings_do_not_break_the_solve() {
+    // A heel turn or a knee bend that is not a number, or negative, is none (the same
+    // take as 0); an endless one is as far as the pose asks. Every take stays finite.
+    let default = RootMotionSettings::default();
+    let with = |plantar: f32, knee: f32| {
+        sitting(
+            RootMotionSettings {
+                deep_knee_plantarflexion_deg: plantar,
+                hold_knee_deg: knee,
+                ..default
+            },
+            0.3,
+        )
+    };
+    let none = with(0.0, 0.0);
+    for bad in [f32::NAN, -10.0] {
+        assert_eq!(with(bad, bad), none, "{bad}");
+    }
+    let endless = with(f32::INFINITY, f32::INFINITY);
+    let (heel, hips, skate, moved) = endless;
+    assert!(
+        [heel, hips, skate, moved].iter().all(|v| v.is_finite()),
+        "{endless:?}"
+    );
+    // Seat and soles on the floor as with the defaults.
+    assert!(hips < 0.015, "hips {hips} m off while sitting");
+}
